@@ -1,0 +1,15 @@
+"""Crossfusor: diffusion-based car-following trajectory prediction.
+
+Data in SI units (m, m/s) throughout; feet only at the NGSIM edges.
+"""
+
+from crossfusor.errors import CheckpointError, DataError
+from crossfusor.loading import load_platoons
+from crossfusor.platoon import Platoon, PlatoonSet, load_platoon_file, save_platoons
+from crossfusor.predictor import Predictor
+from crossfusor.windows import History, PlatoonWindows, make_windows, split_windows
+
+__all__ = ["CheckpointError", "DataError", "History", "Platoon", "PlatoonSet",
+           "PlatoonWindows", "Predictor", "load_platoon_file", "load_platoons",
+           "make_windows", "save_platoons", "split_windows"]
+__version__ = "0.1.0"

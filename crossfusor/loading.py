@@ -1,0 +1,144 @@
+"""One entry point for every data source: `load_platoons(path)`.
+
+The reader is chosen by content, not by name:
+
+1. a folder of leader-follower pair CSVs (``*_f<id>_l<id>.csv``);
+2. the project's platoon file (``.npz`` with a ``format`` entry);
+3. a text file whose first line has letters and commas: the NGSIM CSV export;
+4. a text file of 18 whitespace-separated numbers a line: an NGSIM release file.
+
+Parsed platoons are cached under ``$CROSSFUSOR_CACHE`` (default
+``~/.cache/crossfusor``), keyed by the bytes of every input file and the
+settings, so a second load skips parsing. ``cache=False`` turns it off.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+import numpy as np
+
+from crossfusor.errors import DataError
+from crossfusor.ngsim import MIN_PLATOON_FRAMES, extract_platoons, read_csv_export, read_release_file
+from crossfusor.pairs import PAIR_NAME, is_pair_folder, read_pair_folder
+from crossfusor.platoon import (Platoon, PlatoonSet, is_platoon_file, load_platoon_file,
+                                save_platoons)
+
+CACHE_VERSION = "1"
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("CROSSFUSOR_CACHE", Path.home() / ".cache" / "crossfusor"))
+
+
+def detect_kind(path: Path) -> str:
+    """'pairs', 'platoons', 'csv-export' or 'release'; DataError if none fits."""
+    if not path.exists():
+        raise DataError(f"{path}: no such file or folder")
+    if path.is_dir():
+        if is_pair_folder(path):
+            return "pairs"
+        raise DataError(f"{path}: a folder with no pair files (<period>_f<follower>_l<leader>.csv)")
+    if is_platoon_file(path):
+        return "platoons"
+    with open(path, "rb") as fh:
+        head = fh.read(4096)
+    first = head.split(b"\n", 1)[0].decode("utf-8", errors="replace").strip()
+    if not first:
+        raise DataError(f"{path}: empty first line; not an NGSIM file")
+    if "," in first and any(c.isalpha() for c in first):
+        return "csv-export"
+    if len(first.split()) == 18:
+        return "release"
+    raise DataError(
+        f"{path}:1: neither an NGSIM release line (18 whitespace-separated numbers, found "
+        f"{len(first.split())} fields) nor a CSV header: {first[:80]!r}"
+    )
+
+
+def load_platoons(
+    path: str | Path,
+    *,
+    location: str | None = None,
+    smooth: int = 0,
+    min_frames: int = MIN_PLATOON_FRAMES,
+    cache: bool = True,
+    progress: bool = True,
+) -> PlatoonSet:
+    """Read platoons from any supported source (see module docstring).
+
+    Args:
+        path: a file or a pair folder.
+        location: for the CSV export, keep this Location only (None: all).
+        smooth: centred moving-average window [frames] applied to each
+            platoon's positions and speeds, spacings recomputed from them; 0 or
+            1 leaves the values as recorded (the default: raw NGSIM values).
+        min_frames: the shortest platoon kept.
+        cache: read and write the parsed-platoon cache.
+        progress: show progress bars.
+    """
+    path = Path(path)
+    kind = detect_kind(path)
+    if kind == "platoons":
+        return smooth_platoons(load_platoon_file(path), smooth)
+    key = _cache_key(path, kind, location, min_frames)
+    cached = cache_dir() / f"platoons-{key}.npz"
+    if cache and cached.exists():
+        try:
+            return smooth_platoons(load_platoon_file(cached), smooth)
+        except DataError:
+            cached.unlink(missing_ok=True)  # a stale or broken cache entry is rebuilt
+    if kind == "pairs":
+        platoons = read_pair_folder(path, min_frames=min_frames, progress=progress)
+    elif kind == "csv-export":
+        platoons = extract_platoons(read_csv_export(path, location), min_frames)
+    else:
+        platoons = extract_platoons(read_release_file(path), min_frames)
+    if cache:
+        tmp = cached.with_suffix(f".{os.getpid()}.tmp")
+        try:
+            save_platoons(platoons, tmp)
+            tmp.replace(cached)
+        except OSError:
+            tmp.unlink(missing_ok=True)  # a read-only cache must not stop the load
+    return smooth_platoons(platoons, smooth)
+
+
+def _cache_key(path: Path, kind: str, location: str | None, min_frames: int) -> str:
+    h = hashlib.sha256(f"{CACHE_VERSION}|{kind}|{location}|{min_frames}".encode())
+    files = sorted(p for p in path.iterdir() if PAIR_NAME.match(p.name)) if path.is_dir() else [path]
+    for f in files:
+        h.update(f.name.encode())
+        h.update(hashlib.sha256(f.read_bytes()).digest())
+    return h.hexdigest()[:24]
+
+
+def smooth_platoons(platoons: PlatoonSet, window: int) -> PlatoonSet:
+    """Centred moving average of `window` frames on x and v; spacings follow x.
+
+    Near the ends the window shrinks to the frames available, so no frame is
+    lost. Note that a centred window uses up to window//2 frames ahead: it is
+    preprocessing of the whole record, as NGSIM reconstructions are.
+    """
+    if window <= 1:
+        return platoons
+    out = []
+    for p in platoons:
+        x, v = _moving_average(p.x, window), _moving_average(p.v, window)
+        # Keep vehicle lengths as recorded: the gap moves with the positions.
+        lengths = np.stack([p.x[0] - p.gap[0] - p.x[1], p.x[1] - p.gap[1] - p.x[2]])
+        gap = np.stack([x[0] - x[1], x[1] - x[2]]) - lengths
+        out.append(Platoon(x=x, v=v, gap=gap, vehicle_ids=p.vehicle_ids, lane=p.lane,
+                           first_frame=p.first_frame, source=p.source, location=p.location))
+    return PlatoonSet(out, dict(platoons.dropped))
+
+
+def _moving_average(a: np.ndarray, window: int) -> np.ndarray:
+    """a: [C, T] -> [C, T], centred, shrinking at the edges."""
+    half = window // 2
+    c = np.concatenate([np.zeros((a.shape[0], 1)), np.cumsum(a, axis=1)], axis=1)
+    idx = np.arange(a.shape[1])
+    lo, hi = np.maximum(idx - half, 0), np.minimum(idx + half + 1, a.shape[1])
+    return (c[:, hi] - c[:, lo]) / (hi - lo)

@@ -1,0 +1,200 @@
+"""NGSIM vehicle rows: the original release files, the single-CSV export, and
+the extraction of three-vehicle platoons from them.
+
+Feet are converted to metres here, on the way in, and nowhere else.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from crossfusor.errors import DataError
+from crossfusor.platoon import FEET, Platoon, PlatoonSet
+from crossfusor.textfile import load_numeric
+
+RELEASE_COLUMNS = [
+    "Vehicle_ID", "Frame_ID", "Total_Frames", "Global_Time", "Local_X", "Local_Y",
+    "Global_X", "Global_Y", "v_Length", "v_Width", "v_Class", "v_Vel", "v_Acc",
+    "Lane_ID", "Preceding", "Following", "Space_Headway", "Time_Headway",
+]
+# What a platoon needs, in this order, from either layout.
+NEEDED = ["Vehicle_ID", "Frame_ID", "Global_Time", "Local_Y", "v_Length", "v_Vel",
+          "Lane_ID", "Preceding", "Following"]
+MIN_PLATOON_FRAMES = 80  # 3 s history + 5 s future at 10 Hz
+
+
+@dataclass(frozen=True)
+class VehicleRows:
+    """NGSIM rows in SI, one per (vehicle, frame), grouped by location and period.
+
+    Attributes:
+        vehicle, frame, lane, preceding, following: [R] int64 (0 = none).
+        y: [R] (m) longitudinal position of the front centre.
+        v: [R] (m/s) speed.
+        length: [R] (m) vehicle length.
+        group: [R] int64 index into `group_names` (location and period).
+        line: [R] int64 line number in the source file, for messages.
+        group_names: one name per group, e.g. ``"us-101 2005-06-15T14:49Z"``.
+        source: the file.
+    """
+
+    vehicle: np.ndarray
+    frame: np.ndarray
+    y: np.ndarray
+    v: np.ndarray
+    length: np.ndarray
+    lane: np.ndarray
+    preceding: np.ndarray
+    following: np.ndarray
+    group: np.ndarray
+    line: np.ndarray
+    group_names: list[str]
+    source: str
+
+
+def read_release_file(path: str | Path) -> VehicleRows:
+    """Read an original NGSIM release file (18 whitespace-separated columns, no header)."""
+    path = Path(path)
+    table = load_numeric(path, delimiter=None, skiprows=0, ncols=18, colnames=RELEASE_COLUMNS)
+    cols = [RELEASE_COLUMNS.index(n) for n in NEEDED]
+    lines = np.arange(1, table.shape[0] + 1)  # no header, no blank lines expected
+    return _rows_from_table(path, table[:, cols], lines, np.full(len(table), path.stem))
+
+
+def read_csv_export(path: str | Path, location: str | None = None) -> VehicleRows:
+    """Read the later single-CSV NGSIM export (header line, Location and other extra columns).
+
+    Args:
+        path: the CSV file.
+        location: keep only rows whose Location equals this (case-insensitive,
+            e.g. ``"us-101"``); None keeps every location.
+    """
+    path = Path(path)
+    with open(path, encoding="utf-8", errors="replace") as fh:
+        header = [h.strip().strip('"') for h in fh.readline().rstrip("\r\n").split(",")]
+    lower = [h.lower() for h in header]
+    missing = [n for n in NEEDED if n.lower() not in lower]
+    if missing:
+        raise DataError(f"{path}:1: header lacks column(s) {', '.join(missing)}")
+    cols = [lower.index(n.lower()) for n in NEEDED]
+    table = load_numeric(path, delimiter=",", skiprows=1, ncols=len(header), usecols=cols,
+                         colnames=header)
+    if "location" in lower:
+        names = np.loadtxt(path, delimiter=",", skiprows=1, usecols=[lower.index("location")],
+                           dtype=str, comments=None, ndmin=1)
+        names = np.char.lower(np.char.strip(np.char.strip(names), '"'))
+    else:
+        names = np.full(len(table), path.stem)
+    lines = np.arange(2, table.shape[0] + 2)
+    if location is not None:
+        keep = names == location.lower()
+        if not keep.any():
+            raise DataError(
+                f"{path}: no rows with Location '{location}'; present: "
+                f"{', '.join(sorted(set(names.tolist())))}"
+            )
+        table, lines, names = table[keep], lines[keep], names[keep]
+    return _rows_from_table(path, table, lines, names)
+
+
+def _rows_from_table(path: Path, t: np.ndarray, lines: np.ndarray, place: np.ndarray) -> VehicleRows:
+    """`t`: [R, len(NEEDED)] in NGSIM units; periods told apart by Global_Time."""
+    vid, frame, gtime = t[:, 0], t[:, 1], t[:, 2]
+    ints = t[:, [0, 1, 6, 7, 8]]
+    if np.any(ints != np.round(ints)) or np.any(ints < 0):
+        r, c = np.argwhere((ints != np.round(ints)) | (ints < 0))[0]
+        name = ["Vehicle_ID", "Frame_ID", "Lane_ID", "Preceding", "Following"][c]
+        raise DataError(f"{path}:{lines[r]}: {name} is {ints[r, c]!r}, not a whole number >= 0")
+    # Frames of one recording period share t0 = Global_Time - 100 ms * Frame_ID.
+    t0_min = np.round((gtime - 100.0 * frame) / 60000.0).astype(np.int64)
+    keys, group = np.unique(np.stack([place, t0_min.astype(str)], axis=1), axis=0,
+                            return_inverse=True)
+    group = group.reshape(-1)
+    names = [f"{p} {_utc_minute(int(m))}" for p, m in keys]
+    rows = VehicleRows(
+        vehicle=vid.astype(np.int64), frame=frame.astype(np.int64),
+        y=t[:, 3] * FEET, v=t[:, 5] * FEET, length=t[:, 4] * FEET,
+        lane=t[:, 6].astype(np.int64), preceding=t[:, 7].astype(np.int64),
+        following=t[:, 8].astype(np.int64), group=group.astype(np.int64),
+        line=lines.astype(np.int64), group_names=names, source=str(path),
+    )
+    _check_unique(rows)
+    return rows
+
+
+def _utc_minute(minutes: int) -> str:
+    return dt.datetime.fromtimestamp(minutes * 60, dt.timezone.utc).strftime("%Y-%m-%dT%H:%MZ")
+
+
+def _row_keys(group: np.ndarray, vehicle: np.ndarray, frame: np.ndarray) -> np.ndarray:
+    return (group * 1_000_000 + vehicle) * 1_000_000 + frame
+
+
+def _check_unique(rows: VehicleRows) -> None:
+    keys = _row_keys(rows.group, rows.vehicle, rows.frame)
+    order = np.argsort(keys, kind="stable")
+    dup = np.flatnonzero(np.diff(keys[order]) == 0)
+    if dup.size:
+        a, b = rows.line[order[dup[0]]], rows.line[order[dup[0] + 1]]
+        i = order[dup[0]]
+        raise DataError(
+            f"{rows.source}:{b}: duplicate row for vehicle {rows.vehicle[i]} at frame "
+            f"{rows.frame[i]} (first at line {a}); {dup.size} duplicate row(s) in all"
+        )
+
+
+def extract_platoons(rows: VehicleRows, min_frames: int = MIN_PLATOON_FRAMES) -> PlatoonSet:
+    """Find every unbroken leader-study-follower run of at least `min_frames` frames.
+
+    A frame of a study vehicle S counts when S.Preceding = L and S.Following = F
+    are both present at that frame, F.Preceding = S, and L, S, F share a lane.
+    A run ends where the triple or the lane changes or a frame is missing.
+    """
+    keys = _row_keys(rows.group, rows.vehicle, rows.frame)
+    order = np.argsort(keys, kind="stable")
+    skeys = keys[order]
+
+    def lookup(vehicle: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        k = _row_keys(rows.group[idx], vehicle, rows.frame[idx])
+        pos = np.minimum(np.searchsorted(skeys, k), len(skeys) - 1)
+        return np.where((skeys[pos] == k) & (vehicle > 0), order[pos], -1)
+
+    s = order[(rows.preceding[order] > 0) & (rows.following[order] > 0)]  # sorted by key
+    lead, foll = lookup(rows.preceding[s], s), lookup(rows.following[s], s)
+    ok = (lead >= 0) & (foll >= 0)
+    s, lead, foll = s[ok], lead[ok], foll[ok]
+    ok = (rows.preceding[foll] == rows.vehicle[s]) & (rows.lane[lead] == rows.lane[s]) \
+        & (rows.lane[foll] == rows.lane[s])
+    s, lead, foll = s[ok], lead[ok], foll[ok]
+
+    ident = np.stack([rows.group[s], rows.vehicle[s], rows.vehicle[lead], rows.vehicle[foll],
+                      rows.lane[s]], axis=1)
+    brk = np.ones(len(s), dtype=bool)
+    if len(s) > 1:
+        brk[1:] = np.any(ident[1:] != ident[:-1], axis=1) | (np.diff(rows.frame[s]) != 1)
+    starts = np.flatnonzero(brk)
+    ends = np.append(starts[1:], len(s))
+    long = (ends - starts) >= min_frames
+
+    platoons = []
+    for a, b in zip(starts[long], ends[long]):
+        si, li, fi = s[a:b], lead[a:b], foll[a:b]
+        x = np.stack([rows.y[li], rows.y[si], rows.y[fi]])
+        gap = np.stack([x[0] - rows.length[li] - x[1], x[1] - rows.length[si] - x[2]])
+        platoons.append(Platoon(
+            x=x, v=np.stack([rows.v[li], rows.v[si], rows.v[fi]]), gap=gap,
+            vehicle_ids=(int(rows.vehicle[li[0]]), int(rows.vehicle[si[0]]),
+                         int(rows.vehicle[fi[0]])),
+            lane=int(rows.lane[si[0]]), first_frame=int(rows.frame[si[0]]),
+            source=rows.source, location=rows.group_names[int(rows.group[si[0]])],
+        ))
+    short = ~long
+    dropped = {
+        f"runs shorter than {min_frames} frames": int(short.sum()),
+        f"frames in runs shorter than {min_frames} frames": int((ends - starts)[short].sum()),
+    }
+    return PlatoonSet(platoons, dropped)

@@ -1,0 +1,127 @@
+"""A training loop shared by the learned predictors (V-LSTM, Crossfusor, regressor).
+
+The model's loss is passed in, as is the validation score, so this file knows
+nothing of any one network: it shuffles, steps AdamW, validates each epoch,
+keeps the best weights, logs a CSV of the curves and shows progress.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+
+def resolve_device(device: str = "auto") -> torch.device:
+    """'auto' takes CUDA when present, else the CPU."""
+    if device == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(device)
+
+
+def seed_everything(seed: int) -> None:
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+@dataclass
+class TrainLog:
+    """Per-epoch curves and the best epoch."""
+
+    rows: list[dict[str, float]] = field(default_factory=list)
+    best_epoch: int = -1
+    best_score: float = float("inf")
+
+    def write_csv(self, path: str | Path) -> None:
+        if not self.rows:
+            return
+        with open(path, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(self.rows[0]))
+            w.writeheader()
+            w.writerows(self.rows)
+
+
+def train_loop(
+    module: torch.nn.Module,
+    loss_fn: Callable[[tuple[torch.Tensor, ...], torch.Generator], torch.Tensor],
+    data: tuple[torch.Tensor, ...],
+    validate: Callable[[], float],
+    *,
+    epochs: int,
+    batch_size: int,
+    lr: float,
+    weight_decay: float = 1e-2,
+    seed: int = 0,
+    patience: int | None = None,
+    progress: bool = True,
+    desc: str = "train",
+    log_csv: str | Path | None = None,
+    on_epoch: Callable[[int, TrainLog, bool], None] | None = None,
+    optimizer: torch.optim.Optimizer | None = None,
+    start_epoch: int = 0,
+    log: TrainLog | None = None,
+) -> TrainLog:
+    """Minimise `loss_fn` over mini-batches of `data`; keep the weights that score best.
+
+    Args:
+        module: the network; left holding the best weights on return.
+        loss_fn: (batch tensors, generator) -> scalar loss.
+        data: tensors sharing their first dimension, already on the device.
+        validate: lower is better; called once per epoch in eval mode.
+        patience: stop after this many epochs without a better score.
+        on_epoch: called (epoch, log, improved) after each epoch, e.g. to save.
+        optimizer, start_epoch, log: to resume a run.
+    """
+    gen = torch.Generator(device=data[0].device).manual_seed(seed)
+    cpu_gen = torch.Generator().manual_seed(seed)
+    opt = optimizer or torch.optim.AdamW(module.parameters(), lr=lr, weight_decay=weight_decay)
+    log = log or TrainLog()
+    best_state = copy.deepcopy(module.state_dict())
+    n = data[0].shape[0]
+    for epoch in range(start_epoch, epochs):
+        module.train()
+        perm = torch.randperm(n, generator=cpu_gen).to(data[0].device)
+        total, count, t0 = 0.0, 0, time.perf_counter()
+        bar = tqdm(range(0, n, batch_size), desc=f"{desc} epoch {epoch + 1}/{epochs}",
+                   disable=not progress, leave=False)
+        for i in bar:
+            batch = tuple(t[perm[i:i + batch_size]] for t in data)
+            loss = loss_fn(batch, gen)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(module.parameters(), 1.0)
+            opt.step()
+            total += float(loss.detach()) * len(batch[0])
+            count += len(batch[0])
+            bar.set_postfix(loss=f"{total / count:.4f}",
+                            samples_s=f"{count / (time.perf_counter() - t0):.0f}")
+        train_time = time.perf_counter() - t0
+        module.eval()
+        with torch.no_grad():
+            score = float(validate())
+        improved = score < log.best_score
+        if improved:
+            log.best_score, log.best_epoch = score, epoch
+            best_state = copy.deepcopy(module.state_dict())
+        log.rows.append({"epoch": epoch + 1, "train_loss": total / max(count, 1),
+                         "val_score": score, "samples_per_s": count / max(train_time, 1e-9),
+                         "epoch_s": time.perf_counter() - t0})
+        if progress:
+            tqdm.write(f"{desc} epoch {epoch + 1}: loss {total / max(count, 1):.4f}  "
+                       f"val {score:.4f}{'  (best)' if improved else ''}  "
+                       f"{count / max(train_time, 1e-9):.0f} samples/s")
+        if log_csv is not None:
+            log.write_csv(log_csv)
+        if on_epoch is not None:
+            on_epoch(epoch, log, improved)
+        if patience is not None and epoch - log.best_epoch >= patience:
+            break
+    module.load_state_dict(best_state)
+    return log
