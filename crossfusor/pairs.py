@@ -59,10 +59,10 @@ def read_pair(path: Path) -> Pair:
     frame = np.round(t[:, 0] / 0.1).astype(np.int64)
     if np.any(np.abs(frame * 0.1 - t[:, 0]) > 0.01):
         r = int(np.argmax(np.abs(frame * 0.1 - t[:, 0]) > 0.01))
-        raise DataError(f"{path}:{r + 2}: t = {t[r, 0]!r} is not on the 0.1 s grid")
+        raise DataError(f"{path}:{r + 2}: t = {float(t[r, 0])} is not on the 0.1 s grid")
     if np.any(np.diff(frame) <= 0):
         r = int(np.argmax(np.diff(frame) <= 0)) + 1
-        raise DataError(f"{path}:{r + 2}: t = {t[r, 0]!r} does not increase (duplicate or out of order)")
+        raise DataError(f"{path}:{r + 2}: t = {float(t[r, 0])} does not increase (duplicate or out of order)")
     col = {n: t[:, i] for i, n in enumerate(PAIR_COLUMNS)}
     return Pair(
         path=path, period=m["period"], follower=int(m["follower"]), leader=int(m["leader"]),

@@ -60,7 +60,7 @@ def load_numeric(
         r, c = np.argwhere(bad)[0]
         name = colnames[cols[c]] if colnames else f"column {cols[c] + 1}"
         raise DataError(
-            f"{path}:{skiprows + r + 1}: {name} is {table[r, c]!r}; "
+            f"{path}:{skiprows + r + 1}: {name} is {float(table[r, c])}; "
             f"every value must be a finite number ({int(bad.any(axis=1).sum())} such rows)"
         )
     return table

@@ -1,0 +1,207 @@
+"""Benchmark forecasters on NGSIM (or rollout) platoon windows.
+
+    python -m crossfusor.benchmark --data ../shared/data/ngsim/us101-0750am-0805am-first65535rows.txt \\
+        --data ../shared/data/ngsim/i80-pairs --split test --models cv,kf,ca,idm,lstm \\
+        --seed 0 --json out.json --plot out.png
+
+Prints a markdown table (RMSE at 1-5 s, ADE, FDE in feet, the paper's unit;
+ms per window) and, with --json, the full metrics in feet and metres.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from crossfusor.errors import DataError
+from crossfusor.loading import load_platoons
+from crossfusor.metrics import sample_errors, to_feet
+from crossfusor.platoon import PlatoonSet
+from crossfusor.registry import available, make_predictor
+from crossfusor.windows import HORIZONS_S, SPLITS, make_windows, split_windows
+
+LEAK_NOTE = ("LEAKY: the paper's protocol splits overlapping windows at random, so test "
+             "windows share up to 79 of 80 frames with training windows")
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m crossfusor.benchmark", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", action="append", required=True, metavar="PATH",
+                   help="NGSIM file, pair folder or platoon file (repeatable)")
+    p.add_argument("--split", choices=SPLITS, default="test",
+                   help="test/val: platoon split 70/10/20; all: every window is test; "
+                        "paper: random 90/10 window split (leaky)")
+    p.add_argument("--models", default="cv,kf,ca,idm,lstm",
+                   help=f"comma-separated, from: {', '.join(available())}")
+    p.add_argument("--checkpoint", action="append", default=[], metavar="NAME=PATH",
+                   help="load a learned model instead of fitting it (repeatable)")
+    p.add_argument("--samples", type=int, default=20, help="samples per window for sampling models")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--stride", type=int, default=1, help="frames between window starts")
+    p.add_argument("--smooth", type=int, default=0,
+                   help="centred moving-average window [frames] on raw values (0: raw)")
+    p.add_argument("--location", default=None, help="for the NGSIM CSV export: one Location")
+    p.add_argument("--max-test-windows", type=int, default=None,
+                   help="score a seeded random subset of the test windows")
+    p.add_argument("--device", default="auto")
+    p.add_argument("--json", type=Path, default=None, metavar="OUT")
+    p.add_argument("--plot", type=Path, default=None, metavar="OUT.png")
+    p.add_argument("--no-progress", action="store_true")
+    return p.parse_args(argv)
+
+
+def parse_checkpoints(items: list[str]) -> dict[str, str]:
+    out = {}
+    for item in items:
+        name, sep, path = item.partition("=")
+        if not sep or not name or not path:
+            raise SystemExit(f"--checkpoint takes NAME=PATH, got {item!r}")
+        out[name] = path
+    return out
+
+
+def run(args: argparse.Namespace) -> dict:
+    progress = not args.no_progress
+    torch.manual_seed(args.seed)
+    models = [m.strip() for m in args.models.split(",") if m.strip()]
+    for m in models:
+        if m not in available():
+            raise SystemExit(f"unknown model '{m}'; known: {', '.join(available())}")
+    ckpts = parse_checkpoints(args.checkpoint)
+
+    t0 = time.perf_counter()
+    sets = [load_platoons(d, location=args.location, smooth=args.smooth, progress=progress)
+            for d in tqdm(args.data, desc="loading", disable=not progress, leave=False)]
+    platoons = PlatoonSet.concat(sets)
+    windows = make_windows(platoons, stride=args.stride)
+    parts = split_windows(windows, platoons, args.split, seed=args.seed)
+    test = parts["test"]
+    if args.max_test_windows and len(test) > args.max_test_windows:
+        rng = np.random.default_rng(args.seed)
+        test = test.subset(np.sort(rng.choice(len(test), args.max_test_windows, replace=False)))
+    load_s = time.perf_counter() - t0
+
+    result = {
+        "unit": "ft", "horizons_s": list(HORIZONS_S), "split": args.split,
+        "split_note": LEAK_NOTE if args.split == "paper" else
+        ("platoon split 70/10/20 by platoon within each source, seeded"
+         if args.split in ("test", "val") else "every window is test"),
+        "data": [str(d) for d in args.data], "seed": args.seed, "stride": args.stride,
+        "smoothing": f"moving average {args.smooth} frames" if args.smooth > 1 else "none (raw values)",
+        "n_platoons": int(len(np.unique(test.platoon))), "n_windows": int(len(test)),
+        "n_platoons_total": len(platoons), "n_windows_train": int(len(parts["train"])),
+        "dropped": platoons.dropped, "load_s": load_s, "machine": machine(args.device),
+        "models": {},
+    }
+    forecasts = {}
+    history, truth = test.history(), test.future
+    for name in tqdm(models, desc="models", disable=not progress, leave=False):
+        model = make_predictor(name, ckpts.get(name), args.device)
+        fit_s, fitted = 0.0, "checkpoint" if name in ckpts else "none"
+        if model.needs_fit and name not in ckpts:
+            if len(parts["train"]) == 0:
+                if name == "lstm":
+                    raise SystemExit(f"{name} needs training windows: give --checkpoint "
+                                     f"{name}=PATH or a split with a train part")
+                fitted = "defaults (no train split)"
+            else:
+                t = time.perf_counter()
+                model.fit(parts["train"], parts["val"], seed=args.seed, progress=progress)
+                fit_s, fitted = time.perf_counter() - t, "train split"
+        n_samples = args.samples if model.stochastic else 1
+        t = time.perf_counter()
+        samples = model.predict(history, num_samples=n_samples, seed=args.seed)
+        ms = (time.perf_counter() - t) * 1000 / max(len(test), 1)
+        metrics_m = sample_errors(samples, truth)
+        entry = to_feet(metrics_m)
+        entry.update(ms_per_window=ms, fit_s=fit_s, fitted_on=fitted, metres=metrics_m)
+        result["models"][name] = entry
+        forecasts[name] = samples
+    if "cv" in result["models"]:
+        cv = np.array(result["models"]["cv"]["rmse"])
+        for entry in result["models"].values():
+            entry["rmse_ratio_cv"] = [float(a / b) if b > 0 else None
+                                      for a, b in zip(entry["rmse"], cv)]
+    if args.plot:
+        from crossfusor.plots import benchmark_figure
+
+        benchmark_figure(args.plot, test, forecasts, _title(result), seed=args.seed)
+    return result
+
+
+def machine(device: str) -> str:
+    from crossfusor.training import resolve_device
+
+    dev = resolve_device(device)
+    gpu = f", {torch.cuda.get_device_name(dev)}" if dev.type == "cuda" else ""
+    return (f"{platform.machine()} {platform.processor() or platform.system()}, "
+            f"{torch.get_num_threads()} torch threads, device {dev}{gpu}")
+
+
+def _title(r: dict) -> str:
+    split = f"split {r['split']}" + (" (LEAKY window split)" if r["split"] == "paper" else "")
+    return f"{split}, {r['n_windows']} test windows from {r['n_platoons']} platoons, seed {r['seed']}"
+
+
+def markdown_table(r: dict) -> str:
+    hs = " | ".join(f"{h} s" for h in r["horizons_s"])
+    lines = [f"| model | {hs} | ADE | FDE | ms/window |",
+             "|---|" + "---:|" * (len(r["horizons_s"]) + 3)]
+    for name, m in r["models"].items():
+        cells = " | ".join(f"{x:.2f}" for x in m["rmse"])
+        lines.append(f"| {name} | {cells} | {m['ade']:.2f} | {m['fde']:.2f} | "
+                     f"{m['ms_per_window']:.3f} |")
+    if any("rmse_ratio_cv" in m for m in r["models"].values()):
+        lines += ["", f"| RMSE / CV | {hs} |", "|---|" + "---:|" * len(r["horizons_s"])]
+        for name, m in r["models"].items():
+            lines.append(f"| {name} | " + " | ".join(
+                "n/a" if x is None else f"{x:.3f}" for x in m["rmse_ratio_cv"]) + " |")
+    sampled = {n: m for n, m in r["models"].items() if m.get("min_ade") is not None}
+    if sampled:
+        lines += ["", f"| sampling model | samples | minADE | minFDE | coverage90 at {hs} |",
+                  "|---|---:|---:|---:|---|"]
+        for name, m in sampled.items():
+            cov = " / ".join(f"{c:.2f}" for c in m["coverage90"])
+            lines.append(f"| {name} | {m['samples']} | {m['min_ade']:.2f} | {m['min_fde']:.2f} | {cov} |")
+    return "\n".join(lines)
+
+
+def report(r: dict) -> str:
+    head = [
+        f"data: {', '.join(r['data'])}",
+        f"split: {r['split']} ({r['split_note']}), seed {r['seed']}, stride {r['stride']} frames",
+        f"test: {r['n_windows']} windows from {r['n_platoons']} platoons "
+        f"({r['n_platoons_total']} platoons in all, {r['n_windows_train']} train windows); "
+        f"smoothing: {r['smoothing']}",
+        f"machine: {r['machine']}",
+        "RMSE per horizon over test windows, ADE/FDE over 5 s, all in feet",
+        "",
+    ]
+    return "\n".join(head) + markdown_table(r)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        result = run(args)
+    except DataError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(report(result))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

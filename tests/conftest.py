@@ -1,0 +1,21 @@
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+NGSIM = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ngsim"
+US101 = NGSIM / "us101-0750am-0805am-first65535rows.txt"
+I80 = NGSIM / "i80-pairs"
+
+needs_ngsim = pytest.mark.skipif(
+    not NGSIM.is_dir(), reason=f"real NGSIM data folder {NGSIM} is absent"
+)
+
+
+@pytest.fixture(autouse=True)
+def _private_cache(tmp_path_factory, monkeypatch):
+    """Every test session parses into its own cache, never the user's."""
+    monkeypatch.setenv("CROSSFUSOR_CACHE", str(tmp_path_factory.getbasetemp() / "cache"))
+    os.environ.setdefault("TQDM_DISABLE", "1")

@@ -1,0 +1,39 @@
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from crossfusor import save_platoons
+from crossfusor.benchmark import main
+from tests.test_baselines import cv_platoons
+
+
+def test_benchmark_writes_table_json_and_plot(tmp_path, capsys):
+    data = save_platoons(cv_platoons(n=30), tmp_path / "p.npz")
+    out, png = tmp_path / "r.json", tmp_path / "r.png"
+    code = main(["--data", str(data), "--models", "cv,kf,idm", "--split", "test", "--seed", "1",
+                 "--json", str(out), "--plot", str(png), "--no-progress"])
+    assert code == 0
+    text = capsys.readouterr().out
+    assert "| cv |" in text and "| idm |" in text and "feet" in text
+    r = json.loads(out.read_text())
+    assert r["unit"] == "ft" and r["horizons_s"] == [1, 2, 3, 4, 5] and r["split"] == "test"
+    assert r["n_windows"] > 0 and r["n_platoons"] > 0
+    for name in ("cv", "kf", "idm"):
+        m = r["models"][name]
+        assert len(m["rmse"]) == 5 and len(m["rmse_upto"]) == 5 and m["samples"] == 1
+        assert m["min_ade"] is None and m["coverage90"] is None and m["ms_per_window"] >= 0
+    assert np.allclose(r["models"]["cv"]["rmse"], 0, atol=1e-2)  # exact CV data
+    assert png.stat().st_size > 10_000
+
+
+def test_benchmark_labels_the_leaky_paper_split(tmp_path, capsys):
+    data = save_platoons(cv_platoons(n=5), tmp_path / "p.npz")
+    assert main(["--data", str(data), "--models", "cv", "--split", "paper", "--no-progress"]) == 0
+    assert "LEAKY" in capsys.readouterr().out
+
+
+def test_benchmark_reports_data_errors(tmp_path, capsys):
+    assert main(["--data", str(tmp_path / "missing.txt"), "--models", "cv", "--no-progress"]) == 2
+    assert "missing.txt: no such file" in capsys.readouterr().err

@@ -1,0 +1,127 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from crossfusor import DataError, PlatoonSet, load_platoon_file, load_platoons, save_platoons
+from crossfusor.loading import detect_kind
+from crossfusor.windows import make_windows
+from tests.conftest import I80, US101, needs_ngsim
+from tests.synth import FT, platoon_rows, write_export, write_pair, write_release
+
+
+@needs_ngsim
+def test_us101_release_file_platoon_counts():
+    ps = load_platoons(US101, cache=False, progress=False)
+    lengths = np.array([len(p) for p in ps])
+    assert detect_kind(US101) == "release"
+    assert 200 <= len(ps) <= 240  # data README: about 220 runs of >= 80 frames
+    assert 85 <= int((lengths >= 200).sum()) <= 105  # ... 94 of at least 200
+    assert lengths.min() >= 80
+    p = ps[0]
+    assert p.x.shape[0] == 3 and np.all(p.x[0] > p.x[1]) and np.all(p.x[1] > p.x[2])
+    assert ps.dropped["runs shorter than 80 frames"] > 0
+
+
+@needs_ngsim
+def test_i80_pair_folder_platoon_counts():
+    ps = load_platoons(I80, cache=False, progress=False)
+    assert detect_kind(I80) == "pairs"
+    assert len(ps) == 27  # data README: 27 platoons of >= 80 frames
+    assert 17000 <= ps.n_frames <= 19000  # ... about 18,000 platoon frames
+    p = ps[0]
+    # spacing is bumper to bumper: x_leader - x_study - leader_length (positive, < x diff)
+    assert np.all(p.gap[0] > 0) and np.all(p.gap[0] < p.x[0] - p.x[1])
+
+
+def test_constructed_platoon_gives_exact_windows(tmp_path):
+    rows = platoon_rows(n_frames=100, speeds_ft=(40.0, 40.0, 40.0), y0_ft=(200.0, 150.0, 100.0))
+    path = write_release(tmp_path / "synth.txt", rows)
+    ps = load_platoons(path, cache=False, progress=False)
+    assert len(ps) == 1 and len(ps[0]) == 100
+    assert ps[0].vehicle_ids == (1, 2, 3) and ps[0].lane == 2 and ps[0].first_frame == 1
+    w = make_windows(ps, stride=1)
+    assert len(w) == 100 - 80 + 1
+    assert np.array_equal(w.start, np.arange(21))
+    v = 40.0 * FT
+    np.testing.assert_allclose(w.future[0], v * 0.1 * np.arange(1, 51), atol=1e-4)
+    np.testing.assert_allclose(w.x[:, 1, 29], 0.0, atol=1e-6)  # relative to last observed
+    np.testing.assert_allclose(w.x[:, 0, 29], 50 * FT, atol=1e-4)
+    np.testing.assert_allclose(w.gap[:, 0], (50 - 15) * FT, atol=1e-4)
+    np.testing.assert_allclose(w.v, v, atol=1e-5)
+    assert len(make_windows(ps, stride=5)) == 5  # starts 0, 5, 10, 15, 20
+
+
+def test_broken_run_splits_and_short_runs_are_counted(tmp_path):
+    rows = platoon_rows(n_frames=200)
+    rows = rows[rows[:, 1] != 120]  # frame 120 missing for every vehicle
+    ps = load_platoons(write_release(tmp_path / "gap.txt", rows), cache=False, progress=False)
+    assert [len(p) for p in ps] == [119, 80]  # frames 1..119 and 121..200
+    assert [p.first_frame for p in ps] == [1, 121]
+    ps = load_platoons(tmp_path / "gap.txt", cache=False, progress=False, min_frames=100)
+    assert [len(p) for p in ps] == [119]
+    assert ps.dropped["runs shorter than 100 frames"] == 1
+
+
+def test_csv_export_reader_filters_location(tmp_path):
+    a = platoon_rows(n_frames=90)
+    b = platoon_rows(n_frames=120, ids=(11, 12, 13))
+    path = write_export(tmp_path / "export.csv", [(a, "us-101"), (b, "i-80")])
+    assert detect_kind(path) == "csv-export"
+    assert sorted(len(p) for p in load_platoons(path, cache=False, progress=False)) == [90, 120]
+    only = load_platoons(path, location="I-80", cache=False, progress=False)
+    assert [len(p) for p in only] == [120] and only[0].location.startswith("i-80")
+    with pytest.raises(DataError, match="no rows with Location 'peachtree'"):
+        load_platoons(path, location="peachtree", cache=False, progress=False)
+
+
+@needs_ngsim
+def test_csv_export_of_real_rows_matches_release_reader(tmp_path):
+    rows = np.loadtxt(US101, max_rows=20000)
+    path = write_export(tmp_path / "export.csv", [(rows, "us-101")])
+    a = load_platoons(write_release(tmp_path / "r.txt", rows), cache=False, progress=False)
+    b = load_platoons(path, cache=False, progress=False)
+    assert len(a) == len(b) > 0
+    np.testing.assert_allclose(a[0].x, b[0].x, atol=1e-3)
+
+
+def test_pair_folder_join(tmp_path):
+    t = np.round(np.arange(100, 112, 0.1), 1)  # 120 frames
+    x_s = 100 + 30 * (t - t[0])
+    write_pair(tmp_path, "p1", follower=2, leader=1, t=t, x_f=x_s, v_f=30, x_l=x_s + 60, v_l=30)
+    write_pair(tmp_path, "p1", follower=3, leader=2, t=t[10:], x_f=x_s[10:] - 50, v_f=30,
+               x_l=x_s[10:], v_l=30)
+    write_pair(tmp_path, "p2", follower=3, leader=2, t=t, x_f=x_s - 50, v_f=30, x_l=x_s, v_l=30)
+    ps = load_platoons(tmp_path, cache=False, progress=False)
+    assert len(ps) == 1 and len(ps[0]) == 110  # joined on the shared frames of one period
+    assert ps[0].vehicle_ids == (1, 2, 3)
+    np.testing.assert_allclose(ps[0].gap[:, 0], [45 * FT, 35 * FT], atol=1e-4)
+
+
+def test_platoon_file_round_trip_and_detection(tmp_path):
+    ps = load_platoons(write_release(tmp_path / "s.txt", platoon_rows(90)), cache=False,
+                       progress=False)
+    out = save_platoons(PlatoonSet.concat([ps, ps]), tmp_path / "p.npz")
+    assert detect_kind(out) == "platoons"
+    back = load_platoon_file(out)
+    assert len(back) == 2 and back.dropped == {k: 2 * v for k, v in ps.dropped.items()}
+    np.testing.assert_array_equal(back[1].x, ps[0].x)
+    assert back[0].source == ps[0].source and back[0].vehicle_ids == ps[0].vehicle_ids
+
+
+def test_cache_returns_the_same_platoons(tmp_path):
+    path = write_release(tmp_path / "s.txt", platoon_rows(90))
+    first = load_platoons(path, progress=False)
+    second = load_platoons(path, progress=False)  # from the cache
+    np.testing.assert_array_equal(first[0].x, second[0].x)
+    path.write_text(path.read_text().replace(" 2 1 3 ", " 2 1 0 ", 1))  # content change
+    assert len(load_platoons(path, progress=False)[0]) < 90
+
+
+def test_smoothing_keeps_length_and_constant_speed(tmp_path):
+    path = write_release(tmp_path / "s.txt", platoon_rows(90))
+    raw = load_platoons(path, progress=False)
+    sm = load_platoons(path, smooth=5, progress=False)
+    np.testing.assert_allclose(sm[0].v, raw[0].v, atol=1e-9)
+    np.testing.assert_allclose(sm[0].x[:, 2:-2], raw[0].x[:, 2:-2], atol=1e-9)
+    np.testing.assert_allclose(sm[0].gap[:, 2:-2], raw[0].gap[:, 2:-2], atol=1e-9)
