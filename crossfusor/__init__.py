@@ -13,3 +13,10 @@ __all__ = ["CheckpointError", "DataError", "History", "Platoon", "PlatoonSet",
            "PlatoonWindows", "Predictor", "load_platoon_file", "load_platoons",
            "make_windows", "save_platoons", "split_windows"]
 __version__ = "0.1.0"
+
+
+def load_pretrained(device: str = "auto", **kwargs):
+    """The shipped Crossfusor checkpoint (see `crossfusor.model.load_pretrained`)."""
+    from crossfusor.model import load_pretrained as _load
+
+    return _load(device=device, **kwargs)

@@ -73,10 +73,11 @@ def run(args: argparse.Namespace) -> dict:
     progress = not args.no_progress
     torch.manual_seed(args.seed)
     models = [m.strip() for m in args.models.split(",") if m.strip()]
-    for m in models:
-        if m not in available():
-            raise SystemExit(f"unknown model '{m}'; known: {', '.join(available())}")
     ckpts = parse_checkpoints(args.checkpoint)
+    for m in models:
+        if m not in available() and m not in ckpts:
+            raise SystemExit(f"unknown model '{m}'; known: {', '.join(available())} "
+                             f"(or any name given --checkpoint NAME=PATH)")
 
     t0 = time.perf_counter()
     sets = [load_platoons(d, location=args.location, smooth=args.smooth, progress=progress)

@@ -40,7 +40,12 @@ def save_checkpoint(path: str | Path, kind: str, config: dict[str, Any],
     return path
 
 
-def load_checkpoint(path: str | Path, kind: str) -> dict[str, Any]:
+def peek_kind(path: str | Path) -> str:
+    """The kind written in a checkpoint (CheckpointError if unreadable)."""
+    return str(load_checkpoint(path, kind=None)["kind"])
+
+
+def load_checkpoint(path: str | Path, kind: str | None) -> dict[str, Any]:
     """Read a checkpoint of `kind`.
 
     Raises:
@@ -60,7 +65,7 @@ def load_checkpoint(path: str | Path, kind: str) -> dict[str, Any]:
     if payload.get("version") != CHECKPOINT_VERSION:
         raise CheckpointError(f"{path}: checkpoint version {payload.get('version')}; "
                               f"this build reads {CHECKPOINT_VERSION}")
-    if payload.get("kind") != kind:
+    if kind is not None and payload.get("kind") != kind:
         raise CheckpointError(f"{path}: a '{payload.get('kind')}' checkpoint, expected '{kind}'")
     return payload
 

@@ -12,12 +12,19 @@ def _lstm(checkpoint: str | None, device: str) -> Predictor:
     return VanillaLSTM.load(checkpoint, device) if checkpoint else VanillaLSTM(device=device)
 
 
+def _crossfusor(checkpoint: str | None, device: str) -> Predictor:
+    from crossfusor.model import Crossfusor, load_pretrained
+
+    return Crossfusor.load(checkpoint, device) if checkpoint else load_pretrained(device)
+
+
 FACTORIES: dict[str, Callable[[str | None, str], Predictor]] = {
     "cv": lambda ckpt, dev: ConstantVelocity(),
     "kf": lambda ckpt, dev: KalmanCV(),
     "ca": lambda ckpt, dev: ConstantAcceleration(),
     "idm": lambda ckpt, dev: IDM(),
     "lstm": _lstm,
+    "crossfusor": _crossfusor,
 }
 
 
@@ -32,8 +39,24 @@ def make_predictor(name: str, checkpoint: str | None = None, device: str = "auto
         ValueError: for an unknown name.
     """
     if name not in FACTORIES:
-        raise ValueError(f"unknown model '{name}'; known: {', '.join(available())}")
+        if checkpoint:  # any label for a checkpoint of a known kind (ablations, variants)
+            return load_any(checkpoint, device, label=name)
+        raise ValueError(f"unknown model '{name}'; known: {', '.join(available())} "
+                         f"(or any name with --checkpoint NAME=PATH)")
     return FACTORIES[name](checkpoint, device)
+
+
+def load_any(checkpoint: str, device: str = "auto", label: str | None = None) -> Predictor:
+    """Load a Crossfusor or V-LSTM checkpoint by the kind written in it."""
+    from crossfusor.checkpoint import peek_kind
+    from crossfusor.model import Crossfusor
+
+    kind = peek_kind(checkpoint)
+    model = Crossfusor.load(checkpoint, device) if kind == "crossfusor" else \
+        VanillaLSTM.load(checkpoint, device)
+    if label:
+        model.name = label
+    return model
 
 
 def register(name: str, factory: Callable[[str | None, str], Predictor]) -> None:

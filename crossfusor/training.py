@@ -67,6 +67,7 @@ def train_loop(
     optimizer: torch.optim.Optimizer | None = None,
     start_epoch: int = 0,
     log: TrainLog | None = None,
+    verbose: bool = True,
 ) -> TrainLog:
     """Minimise `loss_fn` over mini-batches of `data`; keep the weights that score best.
 
@@ -77,6 +78,7 @@ def train_loop(
         validate: lower is better; called once per epoch in eval mode.
         patience: stop after this many epochs without a better score.
         on_epoch: called (epoch, log, improved) after each epoch, e.g. to save.
+        verbose: print one line per epoch (even without progress bars).
         optimizer, start_epoch, log: to resume a run.
     """
     gen = torch.Generator(device=data[0].device).manual_seed(seed)
@@ -113,7 +115,7 @@ def train_loop(
         log.rows.append({"epoch": epoch + 1, "train_loss": total / max(count, 1),
                          "val_score": score, "samples_per_s": count / max(train_time, 1e-9),
                          "epoch_s": time.perf_counter() - t0})
-        if progress:
+        if verbose:
             tqdm.write(f"{desc} epoch {epoch + 1}: loss {total / max(count, 1):.4f}  "
                        f"val {score:.4f}{'  (best)' if improved else ''}  "
                        f"{count / max(train_time, 1e-9):.0f} samples/s")

@@ -19,3 +19,11 @@ def _private_cache(tmp_path_factory, monkeypatch):
     """Every test session parses into its own cache, never the user's."""
     monkeypatch.setenv("CROSSFUSOR_CACHE", str(tmp_path_factory.getbasetemp() / "cache"))
     os.environ.setdefault("TQDM_DISABLE", "1")
+
+
+def pytest_configure(config):
+    # One thread: these tiny networks run several times faster on 2 cores without
+    # OpenMP contention (measured; see benchmarks/RESULTS.md).
+    import torch
+
+    torch.set_num_threads(1)

@@ -93,7 +93,7 @@ class VanillaLSTM(Predictor):
         c = self.config
         self.log = train_loop(self.net, loss_fn, (x, y), validate, epochs=c.epochs,
                               batch_size=c.batch_size, lr=c.lr, seed=seed, patience=c.patience,
-                              progress=progress, desc="lstm")
+                              progress=progress, desc="lstm", verbose=progress)
         return self
 
     def _predict(self, history: History, num_samples: int, seed: int) -> np.ndarray:

@@ -1,0 +1,86 @@
+"""Crossfusor's configuration: the paper's Table I as defaults, plus switches for
+the ablations of its Table III and for the deterministic regressor."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+MODES = ("diffusion", "regressor")
+KV_SOURCES = ("paper", "joint")
+
+
+@dataclass(frozen=True)
+class CrossfusorConfig:
+    """Network and diffusion settings; saved with every checkpoint.
+
+    Attributes:
+        gru_hidden, gru_layers: study-history GRU (Table I: 50, 2).
+        embed: cross-attention embedding size (50); heads (5); ff (100).
+        unet_channels: U-Net channels per level, down and back up (8..128).
+        steps: diffusion steps K (200); beta_start, beta_end: linear betas.
+        noise_scaling: history-derived per-frame noise scale (off: the
+            "w/o noise scaling" ablation, isotropic noise).
+        history_encoding: GRU + location attention + FFT (off: the "w/o
+            location attention and FFT" ablation, a per-frame linear embedding).
+        cross_attention: the transformer block (off: the "w/o cross-attention"
+            ablation, a linear layer over the pooled encodings).
+        kv_source: "paper" takes keys from the leader and values from the
+            follower, as the paper writes; "joint" takes both from the tokens of
+            leader and follower together.
+        mode: "diffusion", or "regressor" (same encoders, one deterministic
+            forecast, trained on MSE; the strong ablation).
+        sigma_weight: weight of the noise-scale fit (Gaussian NLL of the
+            target under the prior N(0, sigma^2)).
+        noise_draws: noise levels drawn per window per step (the encoders run
+            once for all of them).
+    """
+
+    gru_hidden: int = 50
+    gru_layers: int = 2
+    embed: int = 50
+    heads: int = 5
+    ff: int = 100
+    unet_channels: tuple[int, ...] = (8, 16, 32, 64, 128)
+    steps: int = 200
+    beta_start: float = 1e-4
+    beta_end: float = 0.02
+    noise_scaling: bool = True
+    history_encoding: bool = True
+    cross_attention: bool = True
+    kv_source: str = "paper"
+    mode: str = "diffusion"
+    sigma_weight: float = 0.1
+    noise_draws: int = 1
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "unet_channels", tuple(int(c) for c in self.unet_channels))
+        if self.mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
+        if self.kv_source not in KV_SOURCES:
+            raise ValueError(f"kv_source must be one of {KV_SOURCES}, got {self.kv_source!r}")
+        if self.embed % self.heads:
+            raise ValueError(f"embed ({self.embed}) must be a multiple of heads ({self.heads})")
+        if not 0 < self.beta_start < self.beta_end < 1:
+            raise ValueError(f"need 0 < beta_start < beta_end < 1, got {self.beta_start}, {self.beta_end}")
+        positive = ("gru_hidden", "gru_layers", "embed", "heads", "ff", "steps", "noise_draws")
+        for name in positive:
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if len(self.unet_channels) < 1 or min(self.unet_channels) < 1:
+            raise ValueError(f"unet_channels must be positive, got {self.unet_channels}")
+        if self.sigma_weight < 0:
+            raise ValueError(f"sigma_weight must be >= 0, got {self.sigma_weight}")
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["unet_channels"] = list(self.unet_channels)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> CrossfusorConfig:
+        known = {f.name for f in fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(f"unknown CrossfusorConfig key(s): {', '.join(sorted(unknown))}")
+        return cls(**d)

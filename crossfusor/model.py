@@ -1,0 +1,230 @@
+"""Crossfusor as a `Predictor`: features and standardisation, training, sampling,
+checkpoints, and the shipped pretrained model.
+
+    >>> model = crossfusor.load_pretrained()
+    >>> samples = model.predict(windows.history(), num_samples=20, seed=0)  # [N, 20, 50] (m)
+
+What the network forecasts: the study vehicle's future positions as a residual
+over constant-velocity extrapolation, standardised per future frame,
+y = (x_fut - v_last t) / s_t (s_t the train split's residual spread at t). The
+map is fixed and invertible given the history, so it changes nothing of what is
+predicted, only the scale the diffusion works at (positions grow to ~150 m in
+5 s; the residuals are a few metres).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from crossfusor.checkpoint import load_checkpoint, load_state, save_checkpoint
+from crossfusor.config import CrossfusorConfig
+from crossfusor.errors import CheckpointError
+from crossfusor.metrics import point_errors
+from crossfusor.network import CrossfusorNet, diffusion_loss, regression_loss
+from crossfusor.predictor import Predictor
+from crossfusor.sampling import ddim_sample, ddpm_sample
+from crossfusor.schedule import DiffusionSchedule
+from crossfusor.training import TrainLog, resolve_device, seed_everything, train_loop
+from crossfusor.windows import FUT, History, PlatoonWindows, future_times
+
+PRETRAINED = Path(__file__).parent / "pretrained" / "crossfusor-ngsim.pt"
+SAMPLERS = ("ddim", "ddpm")
+ROLE_SERIES = ((1, (("x", 1), ("v", 1))),  # study: position, speed
+               (0, (("x", 0), ("v", 0), ("gap", 0))),  # leader: position, speed, gap to study
+               (2, (("x", 2), ("v", 2), ("gap", 1))))  # follower: position, speed, gap to study
+
+
+def raw_features(h: History) -> np.ndarray:
+    """[N, 30, 8]: study x, v; leader x, v, gap; follower x, v, gap (m, m/s)."""
+    cols = [getattr(h, name)[:, idx] for _, series in ROLE_SERIES for name, idx in series]
+    return np.stack(cols, axis=-1)
+
+
+class Crossfusor(Predictor):
+    """The diffusion forecaster (or its deterministic regressor ablation).
+
+    Args:
+        config: the network; defaults are the paper's Table I.
+        sampler: "ddim" (few-step, deterministic given the start noise) or
+            "ddpm" (all K ancestral steps).
+        sampler_steps: DDIM steps.
+        device: "auto", "cpu" or "cuda".
+    """
+
+    name = "crossfusor"
+
+    def __init__(self, config: CrossfusorConfig | None = None, sampler: str = "ddim",
+                 sampler_steps: int = 10, device: str = "auto") -> None:
+        self.config = config or CrossfusorConfig()
+        self.device = resolve_device(device)
+        self.net = CrossfusorNet(self.config).to(self.device)
+        self.schedule = DiffusionSchedule(self.config.steps, self.config.beta_start,
+                                          self.config.beta_end)
+        self.set_sampler(sampler, sampler_steps)
+        self.stats: dict[str, list[float]] | None = None
+        self.meta: dict[str, Any] = {}
+        self.log: TrainLog | None = None
+
+    @property
+    def stochastic(self) -> bool:  # type: ignore[override]
+        return self.config.mode == "diffusion"
+
+    @property
+    def needs_fit(self) -> bool:  # type: ignore[override]
+        return self.stats is None
+
+    def set_sampler(self, sampler: str, steps: int = 10) -> Crossfusor:
+        if sampler not in SAMPLERS:
+            raise ValueError(f"sampler must be one of {SAMPLERS}, got {sampler!r}")
+        if not 1 <= steps <= self.config.steps:
+            raise ValueError(f"sampler_steps must be in 1..{self.config.steps}, got {steps}")
+        self.sampler, self.sampler_steps = sampler, steps
+        return self
+
+    # -- features ---------------------------------------------------------------------------
+
+    def _fit_stats(self, train: PlatoonWindows) -> None:
+        f = raw_features(train.history()).reshape(-1, 8).astype(np.float64)
+        resid = train.future - train.v[:, 1, 29:30] * future_times()[None]
+        self.stats = {"feat_mean": f.mean(0).tolist(), "feat_std": (f.std(0) + 1e-3).tolist(),
+                      "resid_std": (resid.std(0) + 1e-3).tolist()}
+
+    def _inputs(self, h: History) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        f = (raw_features(h) - np.array(self.stats["feat_mean"])) / np.array(self.stats["feat_std"])
+        t = torch.as_tensor(f, dtype=torch.float32, device=self.device)
+        return t[..., :2], t[..., 2:5], t[..., 5:8]
+
+    def _targets(self, w: PlatoonWindows) -> torch.Tensor:
+        resid = w.future - w.v[:, 1, 29:30] * future_times()[None]
+        y = resid / np.array(self.stats["resid_std"])
+        return torch.as_tensor(y, dtype=torch.float32, device=self.device)
+
+    def _positions(self, y: np.ndarray, h: History) -> np.ndarray:
+        """y [N, S, 50] standardised residuals -> positions (m)."""
+        cv = h.v[:, 1, -1][:, None, None] * future_times()[None, None]
+        return cv + y * np.array(self.stats["resid_std"])
+
+    # -- training ---------------------------------------------------------------------------
+
+    def fit(self, train: PlatoonWindows, val: PlatoonWindows | None = None, seed: int = 0,
+            progress: bool = True, epochs: int = 10, batch_size: int = 64, lr: float = 1e-3,
+            patience: int | None = 4, log_csv: str | Path | None = None,
+            val_windows: int = 1000, val_samples: int = 4, checkpoint: str | Path | None = None,
+            meta: dict[str, Any] | None = None, warm_start: bool = False,
+            verbose: bool = True) -> Crossfusor:
+        """Train on `train`; keep the epoch with the lowest validation RMSE at 5 s.
+
+        Args:
+            val_windows, val_samples: the validation subset (seeded) and samples per window.
+            checkpoint: written each time validation improves.
+            meta: provenance stored in the checkpoint (data, split, seed...).
+            warm_start: continue from the current weights and statistics (a
+                loaded checkpoint) instead of a fresh network.
+        """
+        seed_everything(seed)
+        if not (warm_start and self.stats is not None):
+            self.net = CrossfusorNet(self.config).to(self.device)
+            self._fit_stats(train)
+        stu, lea, fol = self._inputs(train.history())
+        y = self._targets(train)
+        val = val if val is not None and len(val) else train
+        rng = np.random.default_rng(seed)
+        vsub = val.subset(np.sort(rng.choice(len(val), min(val_windows, len(val)), replace=False)))
+        vh, vf = vsub.history(), vsub.future
+        self.meta = dict(meta or {})
+
+        def loss_fn(batch, gen):
+            if self.config.mode == "regressor":
+                return regression_loss(self.net, *batch)
+            return diffusion_loss(self.net, self.schedule, *batch, generator=gen)
+
+        def validate() -> float:
+            return point_errors(self._predict(vh, val_samples, seed).mean(axis=1), vf)["rmse"][-1]
+
+        def on_epoch(epoch: int, log: TrainLog, improved: bool) -> None:
+            if improved and checkpoint is not None:
+                self.meta["val_rmse_5s_m"] = log.best_score
+                self.meta["best_epoch"] = epoch + 1
+                self.save(checkpoint)
+
+        self.log = train_loop(self.net, loss_fn, (stu, lea, fol, y), validate, epochs=epochs,
+                              batch_size=batch_size, lr=lr, seed=seed, patience=patience,
+                              progress=progress, desc=self.config.mode, log_csv=log_csv,
+                              on_epoch=on_epoch, verbose=verbose)
+        self.meta.update(val_rmse_5s_m=self.log.best_score, best_epoch=self.log.best_epoch + 1)
+        return self
+
+    # -- prediction -------------------------------------------------------------------------
+
+    def _predict(self, history: History, num_samples: int, seed: int) -> np.ndarray:
+        if self.stats is None:
+            raise RuntimeError("Crossfusor must be fitted or loaded before predict")
+        self.net.eval()
+        s = num_samples if self.stochastic else 1
+        gen = torch.Generator(device=self.device).manual_seed(seed)
+        chunk = max(1, 16384 // s)
+        out = []
+        with torch.inference_mode():
+            stu, lea, fol = self._inputs(history)
+            for i in range(0, len(history), chunk):
+                out.append(self._sample(stu[i:i + chunk], lea[i:i + chunk], fol[i:i + chunk], s, gen))
+        return self._positions(np.concatenate(out), history)
+
+    def _sample(self, stu, lea, fol, s: int, gen: torch.Generator) -> np.ndarray:
+        c, sigma = self.net.encode(stu, lea, fol)
+        n = c.shape[0]
+        if self.config.mode == "regressor":
+            return self.net.regress(c).cpu().numpy()[:, None]
+        c_rep = c.repeat_interleave(s, dim=0)
+        eps_fn = lambda u, k: self.net.eps(u, k, c_rep)  # noqa: E731
+        shape = (n * s, FUT)
+        if self.sampler == "ddpm":
+            u0 = ddpm_sample(eps_fn, self.schedule, shape, gen, self.device)
+        else:
+            u0 = ddim_sample(eps_fn, self.schedule, shape, gen, self.device, self.sampler_steps)
+        y = u0 * sigma.repeat_interleave(s, dim=0)
+        return y.view(n, s, FUT).cpu().numpy()
+
+    def noise_scale(self, history: History) -> np.ndarray:
+        """[N, 50] the prior's standard deviation in metres, per future frame."""
+        with torch.inference_mode():
+            _, sigma = self.net.encode(*self._inputs(history))
+        return sigma.cpu().numpy() * np.array(self.stats["resid_std"])
+
+    # -- checkpoints ------------------------------------------------------------------------
+
+    def save(self, path: str | Path) -> Path:
+        return save_checkpoint(path, "crossfusor", self.config.to_dict(), self.net.state_dict(),
+                               stats=self.stats, meta=self.meta)
+
+    @classmethod
+    def load(cls, path: str | Path, device: str = "auto", **kwargs: Any) -> Crossfusor:
+        """Load a checkpoint; CheckpointError on a corrupt file or a config mismatch."""
+        payload = load_checkpoint(path, "crossfusor")
+        try:
+            config = CrossfusorConfig.from_dict(payload["config"])
+        except (TypeError, ValueError) as exc:
+            raise CheckpointError(f"{path}: config does not fit this build ({exc})") from exc
+        model = cls(config, device=device, **kwargs)
+        load_state(model.net, payload["state_dict"], path)
+        stats = payload.get("stats")
+        if not stats or any(len(stats.get(k, [])) != n for k, n in
+                            (("feat_mean", 8), ("feat_std", 8), ("resid_std", FUT))):
+            raise CheckpointError(f"{path}: missing or malformed normalisation statistics")
+        model.stats, model.meta = stats, dict(payload.get("meta") or {})
+        return model
+
+    def variant(self, **changes: Any) -> CrossfusorConfig:
+        return replace(self.config, **changes)
+
+
+def load_pretrained(device: str = "auto", **kwargs: Any) -> Crossfusor:
+    """The checkpoint shipped with the package (trained on the NGSIM train split)."""
+    if not PRETRAINED.is_file():
+        raise CheckpointError(f"{PRETRAINED}: the shipped checkpoint is missing from this install")
+    return Crossfusor.load(PRETRAINED, device=device, **kwargs)

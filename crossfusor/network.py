@@ -1,0 +1,93 @@
+"""CrossfusorNet: encoders, the history-derived noise scale, and the U-Net
+noise predictor (or, in regressor mode, a deterministic head), with the losses.
+
+Targets are standardised residuals y [B, 50] (see `crossfusor.model`); the
+diffusion runs on u = y / sigma.
+
+The noise scale cannot collapse (DESIGN.md): the noise-prediction loss regresses
+the unit-variance noise of u and sees sigma only as a constant (detached), so
+shrinking or growing sigma cannot lower it; sigma itself is fitted by the
+Gaussian negative log-likelihood of y under the prior N(0, sigma^2) -- the
+ELBO's prior-matching term -- whose optimum is sigma^2 = E[y^2 | history].
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from crossfusor.config import CrossfusorConfig
+from crossfusor.encoders import HistoryEncoder, InteractionEncoder
+from crossfusor.schedule import DiffusionSchedule
+from crossfusor.unet import UNet1D
+from crossfusor.windows import FUT
+
+SIGMA_FLOOR = 1e-2  # keeps 1/sigma finite
+
+
+class CrossfusorNet(nn.Module):
+    """stu [B, 30, 2], lea [B, 30, 3], fol [B, 30, 3] (standardised) -> context and sigma."""
+
+    def __init__(self, cfg: CrossfusorConfig) -> None:
+        super().__init__()
+        self.cfg = cfg
+        self.history = HistoryEncoder(cfg)
+        self.interaction = InteractionEncoder(cfg)
+        if cfg.noise_scaling:
+            self.sigma_head = nn.Linear(cfg.embed, FUT)
+            nn.init.zeros_(self.sigma_head.weight)
+            nn.init.constant_(self.sigma_head.bias, math.log(math.e - 1))  # softplus = 1
+        if cfg.mode == "diffusion":
+            self.unet = UNet1D(cfg.unet_channels, cond_dim=cfg.embed, length=FUT)
+        else:
+            self.head = nn.Sequential(nn.Linear(cfg.embed, 128), nn.SiLU(), nn.Linear(128, FUT))
+
+    def encode(self, stu: torch.Tensor, lea: torch.Tensor, fol: torch.Tensor
+               ) -> tuple[torch.Tensor, torch.Tensor]:
+        """-> context c [B, embed], sigma [B, 50] (standard deviation of the prior)."""
+        z_stu = self.history(stu)
+        c = self.interaction(z_stu, lea, fol)
+        if self.cfg.noise_scaling:
+            var = F.softplus(self.sigma_head(z_stu.mean(dim=1)))
+            sigma = torch.sqrt(var + SIGMA_FLOOR**2)
+        else:
+            sigma = torch.ones(stu.shape[0], FUT, device=stu.device, dtype=stu.dtype)
+        return c, sigma
+
+    def eps(self, u_k: torch.Tensor, k: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
+        """Noise estimate for u_k [B, 50] at steps k [B] -> [B, 50]."""
+        return self.unet(u_k.unsqueeze(1), k, c).squeeze(1)
+
+    def regress(self, c: torch.Tensor) -> torch.Tensor:
+        return self.head(c)
+
+
+def sigma_nll(y: torch.Tensor, sigma: torch.Tensor) -> torch.Tensor:
+    """Mean Gaussian NLL (without constants) of y under N(0, sigma^2)."""
+    return (2 * torch.log(sigma) + (y / sigma) ** 2).mean()
+
+
+def diffusion_loss(net: CrossfusorNet, schedule: DiffusionSchedule, stu, lea, fol, y,
+                   generator: torch.Generator | None = None) -> torch.Tensor:
+    """Noise-prediction MSE on u = y / sigma (sigma detached) + the sigma fit."""
+    cfg = net.cfg
+    c, sigma = net.encode(stu, lea, fol)
+    draws = cfg.noise_draws
+    u0 = (y / sigma.detach()).repeat(draws, 1)
+    c_rep = c.repeat(draws, 1)
+    k = torch.randint(1, schedule.steps + 1, (u0.shape[0],), generator=generator,
+                      device=y.device)
+    noise = torch.randn(u0.shape, generator=generator, device=y.device, dtype=y.dtype)
+    u_k = schedule.q_sample(u0, k, noise)
+    loss = F.mse_loss(net.eps(u_k, k, c_rep), noise)
+    if cfg.noise_scaling:
+        loss = loss + cfg.sigma_weight * sigma_nll(y, sigma)
+    return loss
+
+
+def regression_loss(net: CrossfusorNet, stu, lea, fol, y) -> torch.Tensor:
+    c, _ = net.encode(stu, lea, fol)
+    return F.mse_loss(net.regress(c), y)

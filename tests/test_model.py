@@ -1,0 +1,185 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from crossfusor import CheckpointError, History, make_windows
+from crossfusor.checkpoint import load_checkpoint
+from crossfusor.config import CrossfusorConfig
+from crossfusor.model import Crossfusor
+from crossfusor.network import CrossfusorNet, diffusion_loss, regression_loss
+from tests.test_baselines import cv_platoons
+
+TINY = dict(gru_hidden=8, gru_layers=1, embed=10, heads=2, ff=16, unet_channels=(8, 16), steps=20)
+
+
+def tiny(**kw) -> CrossfusorConfig:
+    return CrossfusorConfig(**{**TINY, **kw})
+
+
+def _batch(n=6, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    return (torch.randn(n, 30, 2, generator=g), torch.randn(n, 30, 3, generator=g),
+            torch.randn(n, 30, 3, generator=g), torch.randn(n, 50, generator=g))
+
+
+def test_paper_defaults_and_unknown_keys():
+    cfg = CrossfusorConfig()
+    assert (cfg.gru_hidden, cfg.gru_layers, cfg.embed, cfg.heads, cfg.ff) == (50, 2, 50, 5, 100)
+    assert cfg.unet_channels == (8, 16, 32, 64, 128) and cfg.steps == 200
+    assert (cfg.beta_start, cfg.beta_end) == (1e-4, 0.02)
+    with pytest.raises(ValueError, match="unknown CrossfusorConfig key"):
+        CrossfusorConfig.from_dict({**cfg.to_dict(), "dropout": 0.1})
+    with pytest.raises(ValueError, match="multiple of heads"):
+        CrossfusorConfig(embed=50, heads=3)
+
+
+@pytest.mark.parametrize("switch", [{}, {"noise_scaling": False}, {"history_encoding": False},
+                                    {"cross_attention": False}, {"kv_source": "joint"},
+                                    {"mode": "regressor"}])
+def test_shapes_for_every_variant(switch):
+    net = CrossfusorNet(tiny(**switch))
+    stu, lea, fol, y = _batch()
+    c, sigma = net.encode(stu, lea, fol)
+    assert c.shape == (6, 10) and sigma.shape == (6, 50) and torch.all(sigma > 0)
+    if net.cfg.mode == "diffusion":
+        assert net.eps(y, torch.full((6,), 3), c).shape == (6, 50)
+    else:
+        assert net.regress(c).shape == (6, 50)
+
+
+def test_noise_loss_does_not_reach_the_scale_and_the_scale_fits_the_data():
+    torch.manual_seed(0)
+    net = CrossfusorNet(tiny())
+    from crossfusor.schedule import DiffusionSchedule
+
+    sched = DiffusionSchedule(20, 1e-4, 0.2)
+    stu, lea, fol, _ = _batch(64)
+    y = 2.0 * torch.randn(64, 50, generator=torch.Generator().manual_seed(1))  # std 2
+    # 1) the noise-prediction part sends no gradient to the scale head
+    no_fit = CrossfusorNet(tiny(sigma_weight=0.0))
+    no_fit.load_state_dict(net.state_dict())
+    diffusion_loss(no_fit, sched, stu, lea, fol, y).backward()
+    assert float(no_fit.sigma_head.weight.grad.abs().sum()) == 0.0
+    assert float(no_fit.sigma_head.bias.grad.abs().sum()) == 0.0
+    # 2) training moves sigma towards the data's spread, not towards zero
+    opt = torch.optim.Adam(net.parameters(), lr=1e-2)
+    g = torch.Generator().manual_seed(0)
+    for _ in range(150):
+        loss = diffusion_loss(net, sched, stu, lea, fol, y, generator=g)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    sigma = net.encode(stu, lea, fol)[1]
+    assert 1.5 < float(sigma.mean().detach()) < 2.7
+
+
+def test_regressor_overfits_one_batch():
+    torch.manual_seed(0)
+    net = CrossfusorNet(tiny(mode="regressor"))
+    stu, lea, fol, y = _batch(8)
+    opt = torch.optim.Adam(net.parameters(), lr=1e-2)
+    first = float(regression_loss(net, stu, lea, fol, y).detach())
+    for _ in range(300):
+        loss = regression_loss(net, stu, lea, fol, y)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    assert float(loss) < first / 10
+
+
+def test_diffusion_overfits_one_batch_and_samples_approach_target():
+    from crossfusor.sampling import ddim_sample, ddpm_sample
+    from crossfusor.schedule import DiffusionSchedule
+
+    torch.manual_seed(0)
+    net = CrossfusorNet(tiny(noise_draws=16, sigma_weight=0.0, noise_scaling=False))
+    sched = DiffusionSchedule(20, 1e-4, 0.2)
+    stu, lea, fol, y = _batch(2)
+    y = torch.sin(torch.linspace(0, 3, 50))[None] * torch.tensor([[1.5], [-1.0]])  # known targets
+    opt = torch.optim.Adam(net.parameters(), lr=3e-3)
+    g = torch.Generator().manual_seed(0)
+    losses = []
+    for _ in range(500):
+        loss = diffusion_loss(net, sched, stu, lea, fol, y, generator=g)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(float(loss))
+    assert np.mean(losses[-50:]) < np.mean(losses[:10]) / 10
+    with torch.inference_mode():
+        c = net.encode(stu, lea, fol)[0].repeat_interleave(8, 0)
+        eps_fn = lambda u, k: net.eps(u, k, c)  # noqa: E731
+        for sample in (ddpm_sample, ddim_sample):
+            u = sample(eps_fn, sched, (16, 50), torch.Generator().manual_seed(0), torch.device("cpu"))
+            err = (u.view(2, 8, 50).mean(1) - y).pow(2).mean().sqrt()
+            assert float(err) < 0.3 * float(y.pow(2).mean().sqrt()), sample.__name__
+
+
+def _fitted(tmp_path=None, **kw):
+    w = make_windows(cv_platoons(n=6))
+    model = Crossfusor(tiny(**kw), device="cpu")
+    model.fit(w, w, epochs=1, batch_size=64, progress=False, val_windows=20, val_samples=2,
+              verbose=False)
+    return model, w
+
+
+def test_same_seed_same_samples_and_checkpoint_round_trip(tmp_path):
+    model, w = _fitted()
+    h = w.history()
+    a, b = model.predict(h, 4, seed=3), model.predict(h, 4, seed=3)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, model.predict(h, 4, seed=4))
+    assert a.shape == (len(w), 4, 50) and np.all(np.isfinite(a))
+    path = model.save(tmp_path / "m.pt")
+    assert path.stat().st_size < 10_000_000
+    again = Crossfusor.load(path, device="cpu")
+    np.testing.assert_array_equal(again.predict(h, 4, seed=3), a)
+    model.set_sampler("ddpm")
+    assert model.predict(h, 2, seed=0).shape == (len(w), 2, 50)
+
+
+def test_corrupt_and_mismatched_checkpoints(tmp_path):
+    model, _ = _fitted()
+    path = model.save(tmp_path / "m.pt")
+    broken = tmp_path / "broken.pt"
+    broken.write_bytes(path.read_bytes()[:2000])
+    with pytest.raises(CheckpointError, match="broken.pt: not a readable checkpoint"):
+        Crossfusor.load(broken)
+    payload = load_checkpoint(path, "crossfusor")
+    payload["config"]["gru_hidden"] = 9
+    torch.save(payload, tmp_path / "mismatch.pt")
+    with pytest.raises(CheckpointError, match="mismatch.pt: weights do not fit"):
+        Crossfusor.load(tmp_path / "mismatch.pt")
+    payload["config"]["gru_hidden"] = 8
+    payload["config"]["colour"] = "red"
+    torch.save(payload, tmp_path / "unknown.pt")
+    with pytest.raises(CheckpointError, match="unknown CrossfusorConfig key"):
+        Crossfusor.load(tmp_path / "unknown.pt")
+    from crossfusor.baselines import VanillaLSTM
+
+    with pytest.raises(CheckpointError, match="a 'crossfusor' checkpoint, expected 'vlstm'"):
+        VanillaLSTM.load(path)
+
+
+def test_checkpoint_never_unpickles_objects(tmp_path):
+    class Evil:
+        def __reduce__(self):
+            return (print, ("pwned",))
+
+    torch.save({"format": "crossfusor-checkpoint", "x": Evil()}, tmp_path / "evil.pt")
+    with pytest.raises(CheckpointError, match="not a readable checkpoint"):
+        Crossfusor.load(tmp_path / "evil.pt")
+
+
+def test_predict_rejects_bad_input():
+    model, w = _fitted(mode="regressor")
+    h = w.history()
+    assert model.predict(h).shape == (len(w), 1, 50)
+    bad = History(h.x.copy(), h.v.copy(), h.gap.copy())
+    bad.v[0, 0, 3] = np.nan
+    with pytest.raises(ValueError, match="non-finite"):
+        model.predict(bad)
+    with pytest.raises(ValueError, match="must be a History"):
+        model.predict(h.x)

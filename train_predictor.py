@@ -1,0 +1,124 @@
+"""Train a forecaster on platoon windows and save its checkpoint.
+
+    python train_predictor.py --data ../shared/data/ngsim/us101-0750am-0805am-first65535rows.txt \
+        --data ../shared/data/ngsim/i80-pairs --epochs 10 --batch-size 64 --lr 1e-3 --seed 0 \
+        --out runs/crossfusor.pt
+
+Trains on the train part of the platoon split (70/10/20 by platoon, seeded),
+validates on its val part each epoch (RMSE at 5 s), keeps the best epoch, and
+writes a CSV of the curves beside the checkpoint. Ablations are flags.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from crossfusor import PlatoonSet, load_platoons, make_windows, split_windows
+from crossfusor.baselines import LSTMConfig, VanillaLSTM
+from crossfusor.config import CrossfusorConfig
+from crossfusor.errors import DataError
+from crossfusor.model import Crossfusor
+from crossfusor.training import resolve_device
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", action="append", required=True, metavar="PATH")
+    p.add_argument("--model", choices=("crossfusor", "regressor", "lstm"), default="crossfusor",
+                   help="regressor: Crossfusor's encoders with a deterministic head (no diffusion)")
+    p.add_argument("--split", choices=("test", "paper"), default="test",
+                   help="test: platoon split (honest); paper: random window split (leaky)")
+    p.add_argument("--epochs", type=int, default=10)
+    p.add_argument("--batch-size", type=int, default=64)
+    p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--patience", type=int, default=4, help="epochs without improvement before stopping")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--device", default="auto")
+    p.add_argument("--threads", type=int, default=1,
+                   help="CPU threads for torch (1 is fastest for these small sequential "
+                        "networks on 2 cores, see benchmarks/RESULTS.md)")
+    p.add_argument("--stride", type=int, default=1)
+    p.add_argument("--smooth", type=int, default=0)
+    p.add_argument("--max-train-windows", type=int, default=None,
+                   help="train on a seeded random subset (for quick runs)")
+    p.add_argument("--no-noise-scaling", action="store_true", help="ablation: isotropic noise")
+    p.add_argument("--no-history-encoding", action="store_true",
+                   help="ablation: no GRU / location attention / FFT on the study history")
+    p.add_argument("--no-cross-attention", action="store_true",
+                   help="ablation: a linear layer instead of the cross-attention block")
+    p.add_argument("--kv-source", choices=("paper", "joint"), default="paper")
+    p.add_argument("--noise-draws", type=int, default=1, help="noise levels per window per step")
+    p.add_argument("--resume", type=Path, default=None, help="start from this checkpoint's weights")
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--no-progress", action="store_true")
+    return p.parse_args(argv)
+
+
+def load_split(args: argparse.Namespace):
+    sets = [load_platoons(d, smooth=args.smooth, progress=not args.no_progress) for d in args.data]
+    platoons = PlatoonSet.concat(sets)
+    parts = split_windows(make_windows(platoons, args.stride), platoons, args.split, args.seed)
+    train = parts["train"]
+    if args.max_train_windows and len(train) > args.max_train_windows:
+        rng = np.random.default_rng(args.seed)
+        train = train.subset(np.sort(rng.choice(len(train), args.max_train_windows, replace=False)))
+    return platoons, train, parts["val"]
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    if resolve_device(args.device).type == "cpu":
+        torch.set_num_threads(args.threads)
+    try:
+        platoons, train, val = load_split(args)
+    except DataError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    meta = {"data": [str(d) for d in args.data], "split": args.split, "seed": args.seed,
+            "n_train_windows": len(train), "n_val_windows": len(val),
+            "n_platoons": len(platoons), "smooth": args.smooth, "stride": args.stride,
+            "epochs": args.epochs, "batch_size": args.batch_size, "lr": args.lr}
+    print(f"training {args.model} on {len(train)} windows, validating on {len(val)} "
+          f"({len(platoons)} platoons; split {args.split}, seed {args.seed})")
+    t0 = time.perf_counter()
+    log_csv = args.out.with_suffix(".csv")
+    if args.model == "lstm":
+        model = VanillaLSTM(LSTMConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
+                                       patience=args.patience), device=args.device)
+        model.fit(train, val, seed=args.seed, progress=not args.no_progress)
+        model.log.write_csv(log_csv)
+        model.save(args.out, meta=meta)
+        log = model.log
+    else:
+        config = CrossfusorConfig(
+            mode="regressor" if args.model == "regressor" else "diffusion",
+            noise_scaling=not args.no_noise_scaling, history_encoding=not args.no_history_encoding,
+            cross_attention=not args.no_cross_attention, kv_source=args.kv_source,
+            noise_draws=args.noise_draws)
+        model = Crossfusor.load(args.resume, args.device) if args.resume else \
+            Crossfusor(config, device=args.device)
+        model.fit(train, val, seed=args.seed, progress=not args.no_progress, epochs=args.epochs,
+                  batch_size=args.batch_size, lr=args.lr, patience=args.patience, log_csv=log_csv,
+                  checkpoint=args.out, meta=meta, warm_start=args.resume is not None)
+        model.save(args.out)
+        log = model.log
+    wall = time.perf_counter() - t0
+    rows = log.rows
+    summary = {"out": str(args.out), "wall_s": round(wall, 1), "epochs_run": len(rows),
+               "best_epoch": log.best_epoch + 1, "best_val_rmse_5s_m": log.best_score,
+               "train_samples_per_s": float(np.mean([r["samples_per_s"] for r in rows])),
+               "size_bytes": args.out.stat().st_size}
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
