@@ -54,6 +54,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--no-cross-attention", action="store_true",
                    help="ablation: a linear layer instead of the cross-attention block")
     p.add_argument("--kv-source", choices=("paper", "joint"), default="paper")
+    p.add_argument("--prediction", choices=("eps", "u0"), default="eps",
+                   help="U-Net target: the noise (paper) or the clean trajectory")
+    p.add_argument("--no-prior-mean", action="store_true",
+                   help="the paper's zero-mean prior (no learned prior mean)")
     p.add_argument("--noise-draws", type=int, default=1, help="noise levels per window per step")
     p.add_argument("--resume", type=Path, default=None, help="start from this checkpoint's weights")
     p.add_argument("--out", type=Path, required=True)
@@ -102,7 +106,8 @@ def main(argv: list[str] | None = None) -> int:
             mode="regressor" if args.model == "regressor" else "diffusion",
             noise_scaling=not args.no_noise_scaling, history_encoding=not args.no_history_encoding,
             cross_attention=not args.no_cross_attention, kv_source=args.kv_source,
-            noise_draws=args.noise_draws)
+            noise_draws=args.noise_draws, prediction=args.prediction,
+            prior_mean=not args.no_prior_mean)
         model = Crossfusor.load(args.resume, args.device) if args.resume else \
             Crossfusor(config, device=args.device)
         model.fit(train, val, seed=args.seed, progress=not args.no_progress, epochs=args.epochs,

@@ -7,6 +7,7 @@ from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 MODES = ("diffusion", "regressor")
+PREDICTIONS = ("eps", "u0")
 KV_SOURCES = ("paper", "joint")
 
 
@@ -30,6 +31,13 @@ class CrossfusorConfig:
             leader and follower together.
         mode: "diffusion", or "regressor" (same encoders, one deterministic
             forecast, trained on MSE; the strong ablation).
+        prediction: what the U-Net outputs: "eps", the noise (the paper's
+            L_simple), or "u0", the clean whitened target (an MSE on the
+            trajectory at every noise level); samplers convert either to a
+            noise estimate, so both use the same samplers.
+        prior_mean: also learn a history-derived prior mean mu (an MSE head on
+            the context), so the diffusion runs on (y - mu) / sigma and starts
+            from N(mu, sigma^2); off is the paper's zero-mean prior.
         sigma_weight: weight of the noise-scale fit (Gaussian NLL of the
             target under the prior N(0, sigma^2)).
         noise_draws: noise levels drawn per window per step (the encoders run
@@ -50,6 +58,8 @@ class CrossfusorConfig:
     cross_attention: bool = True
     kv_source: str = "paper"
     mode: str = "diffusion"
+    prediction: str = "eps"
+    prior_mean: bool = True
     sigma_weight: float = 0.1
     noise_draws: int = 1
 
@@ -57,6 +67,8 @@ class CrossfusorConfig:
         object.__setattr__(self, "unet_channels", tuple(int(c) for c in self.unet_channels))
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
+        if self.prediction not in PREDICTIONS:
+            raise ValueError(f"prediction must be one of {PREDICTIONS}, got {self.prediction!r}")
         if self.kv_source not in KV_SOURCES:
             raise ValueError(f"kv_source must be one of {KV_SOURCES}, got {self.kv_source!r}")
         if self.embed % self.heads:

@@ -181,13 +181,13 @@ class Crossfusor(Predictor):
         if self.config.mode == "regressor":
             return self.net.regress(c).cpu().numpy()[:, None]
         c_rep = c.repeat_interleave(s, dim=0)
-        eps_fn = lambda u, k: self.net.eps(u, k, c_rep)  # noqa: E731
+        eps_fn = lambda u, k: self.net.eps(u, k, c_rep, self.schedule)  # noqa: E731
         shape = (n * s, FUT)
         if self.sampler == "ddpm":
             u0 = ddpm_sample(eps_fn, self.schedule, shape, gen, self.device)
         else:
             u0 = ddim_sample(eps_fn, self.schedule, shape, gen, self.device, self.sampler_steps)
-        y = u0 * sigma.repeat_interleave(s, dim=0)
+        y = self.net.prior_mean(c).repeat_interleave(s, dim=0) + u0 * sigma.repeat_interleave(s, dim=0)
         return y.view(n, s, FUT).cpu().numpy()
 
     def noise_scale(self, history: History) -> np.ndarray:

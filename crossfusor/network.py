@@ -2,13 +2,15 @@
 noise predictor (or, in regressor mode, a deterministic head), with the losses.
 
 Targets are standardised residuals y [B, 50] (see `crossfusor.model`); the
-diffusion runs on u = y / sigma.
+diffusion runs on u = (y - mu) / sigma, mu the learned prior mean (zero when
+`prior_mean` is off, as in the paper) and sigma the noise scale.
 
 The noise scale cannot collapse (DESIGN.md): the noise-prediction loss regresses
 the unit-variance noise of u and sees sigma only as a constant (detached), so
 shrinking or growing sigma cannot lower it; sigma itself is fitted by the
-Gaussian negative log-likelihood of y under the prior N(0, sigma^2) -- the
-ELBO's prior-matching term -- whose optimum is sigma^2 = E[y^2 | history].
+Gaussian negative log-likelihood of y - mu under N(0, sigma^2) -- the ELBO's
+prior-matching term -- whose optimum is sigma^2 = E[(y - mu)^2 | history].
+mu is trained by its own MSE and enters the diffusion detached, likewise.
 """
 
 from __future__ import annotations
@@ -42,7 +44,7 @@ class CrossfusorNet(nn.Module):
             nn.init.constant_(self.sigma_head.bias, math.log(math.e - 1))  # softplus = 1
         if cfg.mode == "diffusion":
             self.unet = UNet1D(cfg.unet_channels, cond_dim=cfg.embed, length=FUT)
-        else:
+        if cfg.mode == "regressor" or cfg.prior_mean:
             self.head = nn.Sequential(nn.Linear(cfg.embed, 128), nn.SiLU(), nn.Linear(128, FUT))
 
     def encode(self, stu: torch.Tensor, lea: torch.Tensor, fol: torch.Tensor
@@ -57,12 +59,23 @@ class CrossfusorNet(nn.Module):
             sigma = torch.ones(stu.shape[0], FUT, device=stu.device, dtype=stu.dtype)
         return c, sigma
 
-    def eps(self, u_k: torch.Tensor, k: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
-        """Noise estimate for u_k [B, 50] at steps k [B] -> [B, 50]."""
+    def denoise(self, u_k: torch.Tensor, k: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
+        """The U-Net's output for u_k [B, 50] at steps k [B]: eps or u0 (cfg.prediction)."""
         return self.unet(u_k.unsqueeze(1), k, c).squeeze(1)
 
+    def eps(self, u_k: torch.Tensor, k: torch.Tensor, c: torch.Tensor,
+            schedule: DiffusionSchedule) -> torch.Tensor:
+        """Noise estimate for u_k [B, 50] at steps k [B] -> [B, 50]."""
+        out = self.denoise(u_k, k, c)
+        return out if self.cfg.prediction == "eps" else schedule.eps_from_u0(u_k, k, out)
+
     def regress(self, c: torch.Tensor) -> torch.Tensor:
+        """The deterministic forecast (regressor mode) or the prior mean mu [B, 50]."""
         return self.head(c)
+
+    def prior_mean(self, c: torch.Tensor) -> torch.Tensor:
+        return self.head(c) if self.cfg.prior_mean else torch.zeros(
+            c.shape[0], FUT, device=c.device, dtype=c.dtype)
 
 
 def sigma_nll(y: torch.Tensor, sigma: torch.Tensor) -> torch.Tensor:
@@ -72,19 +85,27 @@ def sigma_nll(y: torch.Tensor, sigma: torch.Tensor) -> torch.Tensor:
 
 def diffusion_loss(net: CrossfusorNet, schedule: DiffusionSchedule, stu, lea, fol, y,
                    generator: torch.Generator | None = None) -> torch.Tensor:
-    """Noise-prediction MSE on u = y / sigma (sigma detached) + the sigma fit."""
+    """Denoising MSE on u = y / sigma (sigma detached) + the sigma fit.
+
+    The MSE is on the noise (prediction "eps") or on u_0 (prediction "u0").
+    """
     cfg = net.cfg
     c, sigma = net.encode(stu, lea, fol)
+    mu = net.prior_mean(c)
+    resid = y - mu.detach()
     draws = cfg.noise_draws
-    u0 = (y / sigma.detach()).repeat(draws, 1)
+    u0 = (resid / sigma.detach()).repeat(draws, 1)
     c_rep = c.repeat(draws, 1)
     k = torch.randint(1, schedule.steps + 1, (u0.shape[0],), generator=generator,
                       device=y.device)
     noise = torch.randn(u0.shape, generator=generator, device=y.device, dtype=y.dtype)
     u_k = schedule.q_sample(u0, k, noise)
-    loss = F.mse_loss(net.eps(u_k, k, c_rep), noise)
+    target = noise if cfg.prediction == "eps" else u0
+    loss = F.mse_loss(net.denoise(u_k, k, c_rep), target)
+    if cfg.prior_mean:
+        loss = loss + F.mse_loss(mu, y)
     if cfg.noise_scaling:
-        loss = loss + cfg.sigma_weight * sigma_nll(y, sigma)
+        loss = loss + cfg.sigma_weight * sigma_nll(resid, sigma)
     return loss
 
 

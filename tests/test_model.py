@@ -35,7 +35,8 @@ def test_paper_defaults_and_unknown_keys():
         CrossfusorConfig(embed=50, heads=3)
 
 
-@pytest.mark.parametrize("switch", [{}, {"noise_scaling": False}, {"history_encoding": False},
+@pytest.mark.parametrize("switch", [{}, {"prediction": "u0"}, {"prior_mean": False},
+                                    {"noise_scaling": False}, {"history_encoding": False},
                                     {"cross_attention": False}, {"kv_source": "joint"},
                                     {"mode": "regressor"}])
 def test_shapes_for_every_variant(switch):
@@ -44,21 +45,21 @@ def test_shapes_for_every_variant(switch):
     c, sigma = net.encode(stu, lea, fol)
     assert c.shape == (6, 10) and sigma.shape == (6, 50) and torch.all(sigma > 0)
     if net.cfg.mode == "diffusion":
-        assert net.eps(y, torch.full((6,), 3), c).shape == (6, 50)
+        assert net.denoise(y, torch.full((6,), 3), c).shape == (6, 50)
     else:
         assert net.regress(c).shape == (6, 50)
 
 
 def test_noise_loss_does_not_reach_the_scale_and_the_scale_fits_the_data():
     torch.manual_seed(0)
-    net = CrossfusorNet(tiny())
+    net = CrossfusorNet(tiny(prior_mean=False))  # sigma alone must carry the spread
     from crossfusor.schedule import DiffusionSchedule
 
     sched = DiffusionSchedule(20, 1e-4, 0.2)
     stu, lea, fol, _ = _batch(64)
     y = 2.0 * torch.randn(64, 50, generator=torch.Generator().manual_seed(1))  # std 2
     # 1) the noise-prediction part sends no gradient to the scale head
-    no_fit = CrossfusorNet(tiny(sigma_weight=0.0))
+    no_fit = CrossfusorNet(tiny(sigma_weight=0.0, prior_mean=False))
     no_fit.load_state_dict(net.state_dict())
     diffusion_loss(no_fit, sched, stu, lea, fol, y).backward()
     assert float(no_fit.sigma_head.weight.grad.abs().sum()) == 0.0
@@ -94,7 +95,8 @@ def test_diffusion_overfits_one_batch_and_samples_approach_target():
     from crossfusor.schedule import DiffusionSchedule
 
     torch.manual_seed(0)
-    net = CrossfusorNet(tiny(noise_draws=16, sigma_weight=0.0, noise_scaling=False))
+    net = CrossfusorNet(tiny(noise_draws=16, sigma_weight=0.0, noise_scaling=False,
+                             prior_mean=False))
     sched = DiffusionSchedule(20, 1e-4, 0.2)
     stu, lea, fol, y = _batch(2)
     y = torch.sin(torch.linspace(0, 3, 50))[None] * torch.tensor([[1.5], [-1.0]])  # known targets
@@ -110,7 +112,7 @@ def test_diffusion_overfits_one_batch_and_samples_approach_target():
     assert np.mean(losses[-50:]) < np.mean(losses[:10]) / 10
     with torch.inference_mode():
         c = net.encode(stu, lea, fol)[0].repeat_interleave(8, 0)
-        eps_fn = lambda u, k: net.eps(u, k, c)  # noqa: E731
+        eps_fn = lambda u, k: net.eps(u, k, c, sched)  # noqa: E731
         for sample in (ddpm_sample, ddim_sample):
             u = sample(eps_fn, sched, (16, 50), torch.Generator().manual_seed(0), torch.device("cpu"))
             err = (u.view(2, 8, 50).mean(1) - y).pow(2).mean().sqrt()
