@@ -59,6 +59,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--no-prior-mean", action="store_true",
                    help="the paper's zero-mean prior (no learned prior mean)")
     p.add_argument("--noise-draws", type=int, default=1, help="noise levels per window per step")
+    p.add_argument("--val-windows", type=int, default=1000,
+                   help="validation subset (seeded) scored each epoch")
+    p.add_argument("--val-samples", type=int, default=4, help="samples per validation window")
     p.add_argument("--resume", type=Path, default=None, help="start from this checkpoint's weights")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--no-progress", action="store_true")
@@ -112,7 +115,8 @@ def main(argv: list[str] | None = None) -> int:
             Crossfusor(config, device=args.device)
         model.fit(train, val, seed=args.seed, progress=not args.no_progress, epochs=args.epochs,
                   batch_size=args.batch_size, lr=args.lr, patience=args.patience, log_csv=log_csv,
-                  checkpoint=args.out, meta=meta, warm_start=args.resume is not None)
+                  checkpoint=args.out, meta=meta, warm_start=args.resume is not None,
+                  val_windows=args.val_windows, val_samples=args.val_samples)
         model.save(args.out)
         log = model.log
     wall = time.perf_counter() - t0

@@ -41,7 +41,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="test/val: platoon split 70/10/20; all: every window is test; "
                         "paper: random 90/10 window split (leaky)")
     p.add_argument("--models", default="cv,kf,ca,idm,lstm",
-                   help=f"comma-separated, from: {', '.join(available())}")
+                   help=f"comma-separated, from: {', '.join(available())}; a diffusion model "
+                        f"takes a sampler after a colon: crossfusor:ddpm, crossfusor:ddim5")
     p.add_argument("--checkpoint", action="append", default=[], metavar="NAME=PATH",
                    help="load a learned model instead of fitting it (repeatable)")
     p.add_argument("--samples", type=int, default=20, help="samples per window for sampling models")
@@ -75,6 +76,7 @@ def run(args: argparse.Namespace) -> dict:
     models = [m.strip() for m in args.models.split(",") if m.strip()]
     ckpts = parse_checkpoints(args.checkpoint)
     for m in models:
+        m = m.split(":")[0]
         if m not in available() and m not in ckpts:
             raise SystemExit(f"unknown model '{m}'; known: {', '.join(available())} "
                              f"(or any name given --checkpoint NAME=PATH)")
@@ -106,9 +108,14 @@ def run(args: argparse.Namespace) -> dict:
     forecasts = {}
     history, truth = test.history(), test.future
     for name in tqdm(models, desc="models", disable=not progress, leave=False):
-        model = make_predictor(name, ckpts.get(name), args.device)
-        fit_s, fitted = 0.0, "checkpoint" if name in ckpts else "none"
-        if model.needs_fit and name not in ckpts:
+        base, _, sampler = name.partition(":")
+        model = make_predictor(base, ckpts.get(base), args.device)
+        if sampler:
+            set_sampler(model, sampler)
+        fit_s, fitted = 0.0, "checkpoint" if base in ckpts else "none"
+        if base == "crossfusor" and base not in ckpts:
+            fitted = "shipped checkpoint"
+        if model.needs_fit and base not in ckpts:
             if len(parts["train"]) == 0:
                 if name == "lstm":
                     raise SystemExit(f"{name} needs training windows: give --checkpoint "
@@ -125,6 +132,8 @@ def run(args: argparse.Namespace) -> dict:
         metrics_m = sample_errors(samples, truth)
         entry = to_feet(metrics_m)
         entry.update(ms_per_window=ms, fit_s=fit_s, fitted_on=fitted, metres=metrics_m)
+        if hasattr(model, "sampler") and model.stochastic:
+            entry["sampler"] = f"{model.sampler}, {model.sampler_steps if model.sampler == 'ddim' else model.config.steps} steps"
         result["models"][name] = entry
         forecasts[name] = samples
     if "cv" in result["models"]:
@@ -137,6 +146,18 @@ def run(args: argparse.Namespace) -> dict:
 
         benchmark_figure(args.plot, test, forecasts, _title(result), seed=args.seed)
     return result
+
+
+def set_sampler(model, spec: str) -> None:
+    """'ddpm' or 'ddimN' (N steps) on a diffusion model."""
+    if not hasattr(model, "set_sampler"):
+        raise SystemExit(f"{model.name} has no sampler to set (got ':{spec}')")
+    if spec == "ddpm":
+        model.set_sampler("ddpm", model.config.steps)
+    elif spec.startswith("ddim") and spec[4:].isdigit():
+        model.set_sampler("ddim", int(spec[4:]))
+    else:
+        raise SystemExit(f"sampler spec must be ddpm or ddimN, got {spec!r}")
 
 
 def machine(device: str) -> str:

@@ -115,12 +115,15 @@ def make_windows(platoons: PlatoonSet, stride: int = 1) -> PlatoonWindows:
         return PlatoonWindows(z, z.copy(), np.zeros((0, 2, WINDOW), np.float32),
                               platoon, start)
     cols = (offsets[platoon] + start)[:, None] + np.arange(WINDOW)
-    x = np.concatenate([p.x for p in platoons], axis=1)[:, cols].transpose(1, 0, 2)
-    v = np.concatenate([p.v for p in platoons], axis=1)[:, cols].transpose(1, 0, 2)
-    gap = np.concatenate([p.gap for p in platoons], axis=1)[:, cols].transpose(1, 0, 2)
-    x = x - x[:, 1:2, HIST - 1: HIST]
-    return PlatoonWindows(x.astype(np.float32), v.astype(np.float32), gap.astype(np.float32),
-                          platoon, start)
+
+    def cut(name: str) -> np.ndarray:  # [C, F] -> [N, C, 80], gathered once, contiguous
+        series = np.concatenate([getattr(p, name) for p in platoons], axis=1)
+        return np.ascontiguousarray(series.T[cols].transpose(0, 2, 1))
+
+    x = cut("x")
+    x -= x[:, 1:2, HIST - 1: HIST]  # relative in float64, then stored as float32
+    return PlatoonWindows(x.astype(np.float32), cut("v").astype(np.float32),
+                          cut("gap").astype(np.float32), platoon, start)
 
 
 def split_windows(

@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# The checkpoints behind benchmarks/RESULTS.md (2-core CPU machine, one thread each,
+# two at a time). Same data, platoon split and seed for all; budgets as listed.
+set -euo pipefail
+D="--data ../shared/data/ngsim/us101-0750am-0805am-first65535rows.txt --data ../shared/data/ngsim/i80-pairs"
+S="--seed 0 --no-progress"
+python train_predictor.py $D $S --epochs 10 --out runs/crossfusor.pt              # shipped default
+python train_predictor.py $D $S --epochs 10 --model regressor --out runs/regressor.pt
+python train_predictor.py $D $S --epochs 6 --split paper --out runs/crossfusor-paper.pt
+python train_predictor.py $D $S --epochs 5 --no-noise-scaling --out runs/abl-no-noise-scaling.pt
+python train_predictor.py $D $S --epochs 5 --no-history-encoding --out runs/abl-no-history-encoding.pt
+python train_predictor.py $D $S --epochs 5 --no-cross-attention --out runs/abl-no-cross-attention.pt
+python train_predictor.py $D $S --epochs 8 --model lstm --out runs/lstm.pt

@@ -1,0 +1,217 @@
+"""`ForecastObservation`: adds a predictor's 5 s forecast of the ego's
+car-following state to any highway-env observation.
+
+    >>> import gymnasium as gym, envs
+    >>> env = envs.ForecastObservation(gym.make("highway-fast-v0"), predictor="cv")
+    >>> obs, info = env.reset(seed=0)
+    >>> obs["forecast"].shape        # (4, 10): 4 quantities at 0.5, 1.0, ... 5.0 s
+    (4, 10)
+
+The forecast rows, each at the configured horizons (default every 0.5 s to 5 s):
+
+====  ==============================================================  ======  ==============
+row   quantity                                                        unit    bounds (clip)
+====  ==============================================================  ======  ==============
+0     ego's predicted displacement from its current position          m       [-10, 250]
+1     ego's predicted speed (finite difference of the mean forecast)  m/s     [0, 60]
+2     predicted bumper-to-bumper gap to the current leader            m       [-50, 300]
+3     spread: std of the ego's displacement across samples            m       [0, 100]
+====  ==============================================================  ======  ==============
+
+The leader's future in row 2 is its own forecast when ``forecast_leader=True``
+(the leader as study vehicle, the ego as its follower), else constant speed.
+
+No leader (follower): a virtual vehicle `virtual_gap` m ahead (behind), bumper
+to bumper, driving at the ego's speed throughout the history. Right after
+reset (less than 3 s recorded), the missing frames are filled by constant-speed
+back-extrapolation of each vehicle's first recorded state; ``info["history_filled"]``
+says which share of the window was recorded.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from crossfusor.platoon import FRAME_DT
+from crossfusor.predictor import Predictor
+from crossfusor.registry import make_predictor
+from crossfusor.windows import History
+from envs.history import RoadRecorder
+
+FORECAST_LOW = np.array([-10.0, 0.0, -50.0, 0.0], dtype=np.float32)
+FORECAST_HIGH = np.array([250.0, 60.0, 300.0, 100.0], dtype=np.float32)
+DEFAULT_HORIZONS = tuple(round(0.5 * i, 1) for i in range(1, 11))  # [s]
+
+
+def resolve_predictor(predictor: str | Path | Predictor, device: str = "cpu") -> Predictor:
+    """A Predictor, a registry name ("crossfusor", "cv", "idm", ...) or a checkpoint path."""
+    if isinstance(predictor, Predictor):
+        return predictor
+    name = str(predictor)
+    if name.endswith(".pt") or Path(name).is_file():
+        from crossfusor.registry import load_any
+
+        return load_any(name, device)
+    return make_predictor(name, None, device)
+
+
+class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
+    """Dict observation ``{"base": <env's observation>, "forecast": Box(4, H)}``.
+
+    Args:
+        env: any highway-env environment (straight or curved lanes).
+        predictor: a `Predictor`, a registry name or a checkpoint path
+            (default: the shipped Crossfusor checkpoint).
+        horizons_s: forecast horizons [s], multiples of 0.1 s up to 5 s.
+        num_samples: samples per forecast for sampling predictors.
+        sampler_steps: DDIM steps for diffusion predictors (None keeps theirs).
+        forecast_leader: forecast the leader too, for row 2.
+        virtual_gap: distance of virtual leader / follower [m].
+        device: where the predictor runs ("cpu", "cuda", "auto").
+        seed: seeds the forecast samples; ``reset(seed=s)`` reseeds from s.
+    """
+
+    def __init__(self, env: gym.Env, predictor: str | Path | Predictor = "crossfusor",
+                 horizons_s: tuple[float, ...] = DEFAULT_HORIZONS, num_samples: int = 8,
+                 sampler_steps: int | None = None, forecast_leader: bool = False,
+                 virtual_gap: float = 100.0, device: str = "cpu", seed: int = 0) -> None:
+        gym.utils.RecordConstructorArgs.__init__(
+            self, predictor=str(predictor) if not isinstance(predictor, Predictor) else predictor.name,
+            horizons_s=horizons_s, num_samples=num_samples, sampler_steps=sampler_steps,
+            forecast_leader=forecast_leader, virtual_gap=virtual_gap, device=device, seed=seed)
+        gym.ObservationWrapper.__init__(self, env)
+        idx = np.round(np.asarray(horizons_s, dtype=float) / FRAME_DT).astype(int) - 1
+        if np.any(idx < 0) or np.any(idx >= 50) or not np.allclose((idx + 1) * FRAME_DT, horizons_s):
+            raise ValueError(f"horizons_s must be multiples of 0.1 s in (0, 5], got {horizons_s}")
+        if num_samples < 1 or virtual_gap <= 0:
+            raise ValueError("num_samples must be >= 1 and virtual_gap > 0")
+        self.horizon_index = idx
+        self.predictor = resolve_predictor(predictor, device)
+        if sampler_steps is not None and hasattr(self.predictor, "set_sampler"):
+            self.predictor.set_sampler("ddim", sampler_steps)
+        self.num_samples = num_samples
+        self.forecast_leader = forecast_leader
+        self.virtual_gap = float(virtual_gap)
+        self._rng = np.random.default_rng(seed)
+        self._recorder: RoadRecorder | None = None
+        self._last_info: dict[str, Any] = {}
+        h = len(idx)
+        self.observation_space = spaces.Dict({
+            "base": env.observation_space,
+            "forecast": spaces.Box(np.repeat(FORECAST_LOW[:, None], h, 1),
+                                   np.repeat(FORECAST_HIGH[:, None], h, 1), dtype=np.float32),
+        })
+
+    # -- gym API ----------------------------------------------------------------------------
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        obs, info = self.env.reset(seed=seed, options=options)
+        if self._recorder is not None:
+            self._recorder.detach()
+        self._recorder = RoadRecorder(self.env.unwrapped.road)
+        obs = self.observation(obs)
+        info.update(self._last_info)
+        return obs, info
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        obs = self.observation(obs)
+        info.update(self._last_info)
+        return obs, reward, terminated, truncated, info
+
+    def observation(self, observation):
+        forecast = self.forecast_now()
+        return {"base": observation, "forecast": forecast}
+
+    # -- forecasting -----------------------------------------------------------------------
+
+    def platoon_history(self) -> tuple[History, dict[str, Any]] | None:
+        """The ego's current platoon window, or None when the ego is off the road.
+
+        Returns:
+            (History of one window, facts: leader/follower present, filled share,
+            the leader's current speed and gap).
+        """
+        base = self.env.unwrapped
+        ego, road = base.vehicle, base.road
+        if ego is None or ego.lane_index is None:
+            return None
+        lane = road.network.get_lane(ego.lane_index)
+        lead, foll = road.neighbour_vehicles(ego, ego.lane_index)
+        rec = self._recorder
+        s_e, v_e, filled = rec.window(ego, lane)
+        length = ego.LENGTH
+        if lead is not None:
+            s_l, v_l, f_l = rec.window(lead, lane)
+            len_l = lead.LENGTH
+        else:
+            s_l, v_l, f_l, len_l = s_e + self.virtual_gap + length, v_e.copy(), 1.0, length
+        if foll is not None:
+            s_f, v_f, f_f = rec.window(foll, lane)
+        else:
+            s_f, v_f, f_f = s_e - self.virtual_gap - length, v_e.copy(), 1.0
+        x = np.stack([s_l, s_e, s_f]) - s_e[-1]
+        gap = np.stack([s_l - len_l - s_e, s_e - length - s_f])
+        hist = History(x[None].astype(np.float32), np.stack([v_l, v_e, v_f])[None].astype(np.float32),
+                       gap[None].astype(np.float32))
+        facts = {"has_leader": lead is not None, "has_follower": foll is not None,
+                 "history_filled": min(filled, f_l, f_f), "leader_speed": float(v_l[-1]),
+                 "gap": float(gap[0, -1]), "leader": lead, "follower": foll}
+        return hist, facts
+
+    def forecast_now(self) -> np.ndarray:
+        """[4, H] the forecast rows (see module docstring), clipped to the space."""
+        h = len(self.horizon_index)
+        got = self.platoon_history() if self._recorder is not None else None
+        if got is None:
+            self._last_info = {"forecast_valid": False}
+            return np.repeat(FORECAST_LOW[:, None], h, 1).copy()
+        hist, facts = got
+        seed = int(self._rng.integers(2**31 - 1))
+        samples = self.predictor.predict(hist, num_samples=self.num_samples, seed=seed)[0]
+        out = self.rows(samples, facts, seed)
+        self._last_info = {"forecast_valid": True, "history_filled": facts["history_filled"],
+                           "has_leader": facts["has_leader"], "has_follower": facts["has_follower"],
+                           "forecast_samples": samples}
+        return out
+
+    def rows(self, samples: np.ndarray, facts: dict[str, Any], seed: int) -> np.ndarray:
+        """samples [S, 50] (m) -> the 4 forecast rows at the horizons."""
+        mean = samples.mean(axis=0)
+        speed = np.diff(np.concatenate([[0.0], mean])) / FRAME_DT
+        t = np.arange(1, 51) * FRAME_DT
+        lead_disp = facts["leader_speed"] * t
+        if self.forecast_leader and facts["has_leader"]:
+            lead_disp = self._leader_forecast(facts, seed)
+        gap = facts["gap"] + lead_disp - mean
+        spread = samples.std(axis=0)
+        i = self.horizon_index
+        out = np.stack([mean[i], speed[i], gap[i], spread[i]]).astype(np.float32)
+        return np.clip(out, FORECAST_LOW[:, None], FORECAST_HIGH[:, None])
+
+    def _leader_forecast(self, facts: dict[str, Any], seed: int) -> np.ndarray:
+        """[50] the leader's mean displacement: the leader as study, the ego as its follower."""
+        base = self.env.unwrapped
+        lead = facts["leader"]
+        lane = base.road.network.get_lane(base.vehicle.lane_index)
+        front, _ = base.road.neighbour_vehicles(lead, lead.lane_index)
+        rec = self._recorder
+        s_l, v_l, _ = rec.window(lead, lane)
+        s_e, v_e, _ = rec.window(base.vehicle, lane)
+        if front is not None:
+            s_ff, v_ff, _ = rec.window(front, lane)
+            len_ff = front.LENGTH
+        else:
+            s_ff, v_ff, len_ff = s_l + self.virtual_gap + lead.LENGTH, v_l.copy(), lead.LENGTH
+        x = np.stack([s_ff, s_l, s_e]) - s_l[-1]
+        gap = np.stack([s_ff - len_ff - s_l, s_l - lead.LENGTH - s_e])
+        hist = History(x[None].astype(np.float32), np.stack([v_ff, v_l, v_e])[None].astype(np.float32),
+                       gap[None].astype(np.float32))
+        return self.predictor.predict(hist, num_samples=self.num_samples, seed=seed + 1)[0].mean(0)

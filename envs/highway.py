@@ -1,0 +1,172 @@
+"""The ACC highway scenario behind ``CrossfusorHighway-v0``.
+
+A small subclass of highway-env's ``HighwayEnv``: IDM/MOBIL traffic, the ego
+under continuous longitudinal control only (it keeps its lane), simulation and
+policy at 10 Hz, and disturbances that stress car-following: vehicles that
+brake hard for a few seconds (stop-and-go waves propagate through IDM traffic
+behind them) and the traffic's own MOBIL lane changes, which cut in. All
+randomness comes from the env's ``np_random``.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from highway_env.envs.common.observation import ObservationType
+from highway_env.envs.highway_env import HighwayEnv
+
+from envs.reward import ACCReward, time_headway, time_to_collision
+
+FREE_GAP = 200.0  # [m] gap reported when no leader is in the lane ahead
+
+
+class ACCObservation(ObservationType):
+    """The ego's car-following state, scaled to about [-1, 1] (finite bounds):
+    [speed / 40 m/s, gap / 200 m, (leader - ego speed) / 20 m/s, leader speed / 40 m/s,
+    acceleration / 6 m/s^2, leader present (0/1)]."""
+
+    SCALE = np.array([40.0, FREE_GAP, 20.0, 40.0, 6.0, 1.0], dtype=np.float32)
+    LOW = np.array([0.0, -0.1, -2.0, 0.0, -2.0, 0.0], dtype=np.float32)
+    HIGH = np.array([1.5, 1.0, 2.0, 1.5, 2.0, 1.0], dtype=np.float32)
+
+    def space(self) -> spaces.Space:
+        return spaces.Box(self.LOW, self.HIGH, dtype=np.float32)
+
+    def observe(self) -> np.ndarray:
+        state = self.env.acc_state()
+        raw = np.array([state["speed"], state["gap"], state["leader_speed"] - state["speed"],
+                        state["leader_speed"], state["acceleration"], float(state["has_leader"])],
+                       dtype=np.float32)
+        return np.clip(raw / self.SCALE, self.LOW, self.HIGH)
+
+
+class CrossfusorHighwayEnv(HighwayEnv):
+    """IDM highway traffic for adaptive cruise control (see module docstring).
+
+    Config keys beyond highway-env's (all in ``config``; nested dicts are
+    merged key by key, never replaced whole):
+        acc_reward: dict of `ACCReward` fields.
+        brake_rate: braking events per vehicle per second [1/s].
+        brake_decel_speed: (lo, hi) share of its speed a braking vehicle slows to.
+        brake_duration: (lo, hi) [s] how long it holds the lower speed.
+    """
+
+    @classmethod
+    def default_config(cls) -> dict:
+        config = super().default_config()
+        config.update({
+            "observation": {"type": "Kinematics"},  # replaced by ACCObservation in define_spaces
+            "action": {"type": "ContinuousAction", "longitudinal": True, "lateral": False,
+                       "acceleration_range": [-6.0, 3.0]},
+            "simulation_frequency": 10,  # [Hz]
+            "policy_frequency": 10,  # [Hz]
+            "lanes_count": 3,
+            "vehicles_count": 20,
+            "vehicles_density": 1.5,
+            "duration": 40,  # [s]
+            "initial_lane_id": None,
+            "acc_reward": {},
+            "brake_rate": 0.02,  # [1/s] per vehicle
+            "brake_decel_speed": (0.2, 0.6),
+            "brake_duration": (2.0, 6.0),  # [s]
+            "offroad_terminal": True,
+        })
+        return config
+
+    def configure(self, config: dict | None) -> None:
+        """Merge nested dicts key by key (highway-env's shallow update would drop keys)."""
+        if not config:
+            return
+        for key, value in config.items():
+            if isinstance(value, dict) and isinstance(self.config.get(key), dict):
+                merged = copy.deepcopy(self.config[key])
+                merged.update(value)
+                self.config[key] = merged
+            else:
+                self.config[key] = value
+        ACCReward.from_dict(self.config["acc_reward"])  # unknown keys fail here, early
+
+    def define_spaces(self) -> None:
+        super().define_spaces()
+        self.observation_type = ACCObservation(self)
+        self.observation_space = self.observation_type.space()
+
+    @property
+    def reward_config(self) -> ACCReward:
+        return ACCReward.from_dict(self.config["acc_reward"])
+
+    # -- scenario -------------------------------------------------------------------------
+
+    def _reset(self) -> None:
+        super()._reset()
+        self._brakes: dict[int, tuple[float, float]] = {}  # id -> (end time, speed to restore)
+        self._last_acc = 0.0
+        self._jerk = 0.0
+
+    def _simulate(self, action=None) -> None:
+        self._disturb()
+        before = float(getattr(self.vehicle, "action", {}).get("acceleration", 0.0))
+        super()._simulate(action)
+        acc = float(self.vehicle.action.get("acceleration", 0.0))
+        dt = 1.0 / self.config["policy_frequency"]
+        self._jerk = (acc - before) / dt
+        self._last_acc = acc
+
+    def _disturb(self) -> None:
+        """Start and end braking events of other vehicles (Poisson in time)."""
+        dt = 1.0 / self.config["policy_frequency"]
+        rng = self.np_random
+        for v in self.road.vehicles:
+            if v is self.vehicle or not hasattr(v, "target_speed"):
+                continue
+            key = id(v)
+            if key in self._brakes:
+                end, restore = self._brakes[key]
+                if self.time >= end:
+                    v.target_speed = restore
+                    del self._brakes[key]
+            elif rng.random() < self.config["brake_rate"] * dt:
+                lo, hi = self.config["brake_decel_speed"]
+                d_lo, d_hi = self.config["brake_duration"]
+                self._brakes[key] = (self.time + rng.uniform(d_lo, d_hi), v.target_speed)
+                v.target_speed = float(v.speed * rng.uniform(lo, hi))
+
+    # -- car-following state, reward, info -------------------------------------------------
+
+    def acc_state(self) -> dict[str, Any]:
+        ego = self.vehicle
+        lead, _ = self.road.neighbour_vehicles(ego, ego.lane_index)
+        speed = float(ego.speed)
+        if lead is None:
+            gap, v_lead = FREE_GAP, speed
+        else:
+            lane = self.road.network.get_lane(ego.lane_index)
+            gap = lane.local_coordinates(lead.position)[0] - lane.local_coordinates(ego.position)[0] \
+                - (lead.LENGTH + ego.LENGTH) / 2
+            v_lead = float(lead.speed)
+        return {"speed": speed, "gap": float(gap), "leader_speed": v_lead,
+                "has_leader": lead is not None, "acceleration": float(getattr(self, "_last_acc", 0.0)),
+                "jerk": float(getattr(self, "_jerk", 0.0))}
+
+    def _rewards(self, action) -> dict[str, float]:
+        s = self.acc_state()
+        return self.reward_config.terms(s["speed"], s["gap"], s["leader_speed"] if s["has_leader"] else None,
+                                        s["jerk"], bool(self.vehicle.crashed))
+
+    def _reward(self, action) -> float:
+        return float(self.reward_config.total(self._rewards(action)))
+
+    def _is_terminated(self) -> bool:
+        return bool(self.vehicle.crashed or (self.config["offroad_terminal"] and not self.vehicle.on_road))
+
+    def _info(self, obs, action=None) -> dict:
+        info = super()._info(obs, action)
+        s = self.acc_state()
+        info.update(speed=s["speed"], gap=s["gap"], has_leader=s["has_leader"],
+                    time_headway=time_headway(s["gap"], s["speed"]) if s["has_leader"] else float("inf"),
+                    ttc=time_to_collision(s["gap"], s["speed"], s["leader_speed"]) if s["has_leader"] else float("inf"),
+                    acceleration=s["acceleration"], jerk=s["jerk"])
+        return info

@@ -1,0 +1,51 @@
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+
+from crossfusor import save_platoons
+from crossfusor.model import Crossfusor
+from tests.test_baselines import cv_platoons
+from train_predictor import main
+
+
+def test_train_command_writes_checkpoint_log_and_resumes(tmp_path, capsys):
+    data = save_platoons(cv_platoons(n=30, frames=100), tmp_path / "p.npz")
+    out = tmp_path / "cf.pt"
+    args = ["--data", str(data), "--epochs", "2", "--max-train-windows", "64", "--val-windows", "16",
+            "--val-samples", "2", "--seed", "0", "--out", str(out), "--no-progress"]
+    assert main(args) == 0
+    summary = json.loads(capsys.readouterr().out.split("\n", 1)[1])
+    assert summary["epochs_run"] == 2 and summary["size_bytes"] < 10_000_000
+    rows = list(csv.DictReader(open(out.with_suffix(".csv"))))
+    assert [r["epoch"] for r in rows] == ["1", "2"] and all(float(r["val_score"]) > 0 for r in rows)
+    model = Crossfusor.load(out, device="cpu")
+    assert model.meta["split"] == "test" and model.meta["n_train_windows"] == 64
+    assert model.meta["best_epoch"] in (1, 2)
+    resumed = tmp_path / "cf2.pt"
+    assert main(args[:-3] + ["--out", str(resumed), "--resume", str(out), "--no-progress"]) == 0
+    assert Crossfusor.load(resumed, device="cpu").config == model.config
+
+
+def test_train_command_ablation_flags_reach_the_config(tmp_path):
+    data = save_platoons(cv_platoons(n=30, frames=100), tmp_path / "p.npz")
+    out = tmp_path / "abl.pt"
+    assert main(["--data", str(data), "--epochs", "1", "--max-train-windows", "32",
+                 "--val-windows", "8", "--val-samples", "2", "--no-noise-scaling",
+                 "--no-cross-attention", "--out", str(out), "--no-progress"]) == 0
+    cfg = Crossfusor.load(out, device="cpu").config
+    assert not cfg.noise_scaling and not cfg.cross_attention and cfg.history_encoding
+
+
+def test_train_command_lstm(tmp_path):
+    from crossfusor.baselines import VanillaLSTM
+
+    data = save_platoons(cv_platoons(n=30, frames=100), tmp_path / "p.npz")
+    out = tmp_path / "lstm.pt"
+    assert main(["--data", str(data), "--model", "lstm", "--epochs", "1", "--max-train-windows",
+                 "64", "--out", str(out), "--no-progress"]) == 0
+    pred = VanillaLSTM.load(out, device="cpu").predict(
+        __import__("crossfusor").make_windows(cv_platoons(n=2)).history())
+    assert pred.shape[1:] == (1, 50) and np.all(np.isfinite(pred))
