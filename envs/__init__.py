@@ -4,12 +4,12 @@
     >>> env = gym.make("CrossfusorHighway-v0")   # or gym.make("envs:CrossfusorHighway-v0")
 """
 
-from envs.forecast import ForecastObservation
+from envs.forecast import Forecaster, ForecastObservation
 from envs.highway import ACCObservation, CrossfusorHighwayEnv
 from envs.registration import ENV_ID, make_crossfusor_highway, register
 from envs.reward import ACCReward
 
 register()
 
-__all__ = ["ACCObservation", "ACCReward", "CrossfusorHighwayEnv", "ENV_ID", "ForecastObservation",
+__all__ = ["ACCObservation", "ACCReward", "CrossfusorHighwayEnv", "ENV_ID", "Forecaster", "ForecastObservation",
            "make_crossfusor_highway", "register"]

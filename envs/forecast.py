@@ -4,10 +4,13 @@ car-following state to any highway-env observation.
     >>> import gymnasium as gym, envs
     >>> env = envs.ForecastObservation(gym.make("highway-fast-v0"), predictor="cv")
     >>> obs, info = env.reset(seed=0)
-    >>> obs["forecast"].shape        # (4, 10): 4 quantities at 0.5, 1.0, ... 5.0 s
+    >>> obs["forecast"].shape        # 4 quantities at 0.5, 1.0, ... 5.0 s, flattened
+    (40,)
+    >>> env.forecaster.unflatten(obs["forecast"]).shape
     (4, 10)
 
-The forecast rows, each at the configured horizons (default every 0.5 s to 5 s):
+The forecast rows, each at the configured horizons (default every 0.5 s to 5 s),
+flattened quantity-major (the 10 displacements first, then the 10 speeds, ...):
 
 ====  ==============================================================  ======  ==============
 row   quantity                                                        unit    bounds (clip)
@@ -60,31 +63,18 @@ def resolve_predictor(predictor: str | Path | Predictor, device: str = "cpu") ->
     return make_predictor(name, None, device)
 
 
-class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
-    """Dict observation ``{"base": <env's observation>, "forecast": Box(4, H)}``.
+class Forecaster:
+    """The forecasting core shared by `ForecastObservation` (any highway-env env)
+    and ``CrossfusorHighway-v0`` (built in): records the road at 10 Hz, builds
+    the ego's platoon window, runs the predictor, and returns the forecast rows.
 
-    Args:
-        env: any highway-env environment (straight or curved lanes).
-        predictor: a `Predictor`, a registry name or a checkpoint path
-            (default: the shipped Crossfusor checkpoint).
-        horizons_s: forecast horizons [s], multiples of 0.1 s up to 5 s.
-        num_samples: samples per forecast for sampling predictors.
-        sampler_steps: DDIM steps for diffusion predictors (None keeps theirs).
-        forecast_leader: forecast the leader too, for row 2.
-        virtual_gap: distance of virtual leader / follower [m].
-        device: where the predictor runs ("cpu", "cuda", "auto").
-        seed: seeds the forecast samples; ``reset(seed=s)`` reseeds from s.
+    Args: see `ForecastObservation`.
     """
 
-    def __init__(self, env: gym.Env, predictor: str | Path | Predictor = "crossfusor",
+    def __init__(self, predictor: str | Path | Predictor = "crossfusor",
                  horizons_s: tuple[float, ...] = DEFAULT_HORIZONS, num_samples: int = 8,
                  sampler_steps: int | None = None, forecast_leader: bool = False,
                  virtual_gap: float = 100.0, device: str = "cpu", seed: int = 0) -> None:
-        gym.utils.RecordConstructorArgs.__init__(
-            self, predictor=str(predictor) if not isinstance(predictor, Predictor) else predictor.name,
-            horizons_s=horizons_s, num_samples=num_samples, sampler_steps=sampler_steps,
-            forecast_leader=forecast_leader, virtual_gap=virtual_gap, device=device, seed=seed)
-        gym.ObservationWrapper.__init__(self, env)
         idx = np.round(np.asarray(horizons_s, dtype=float) / FRAME_DT).astype(int) - 1
         if np.any(idx < 0) or np.any(idx >= 50) or not np.allclose((idx + 1) * FRAME_DT, horizons_s):
             raise ValueError(f"horizons_s must be multiples of 0.1 s in (0, 5], got {horizons_s}")
@@ -99,38 +89,28 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
         self.virtual_gap = float(virtual_gap)
         self._rng = np.random.default_rng(seed)
         self._recorder: RoadRecorder | None = None
-        self._last_info: dict[str, Any] = {}
+        self.base: Any = None
+        self.last_info: dict[str, Any] = {}
         h = len(idx)
-        self.observation_space = spaces.Dict({
-            "base": env.observation_space,
-            "forecast": spaces.Box(np.repeat(FORECAST_LOW[:, None], h, 1),
-                                   np.repeat(FORECAST_HIGH[:, None], h, 1), dtype=np.float32),
-        })
+        # Flat [4 * H], quantity-major (all displacements, then speeds, ...): SB3
+        # wants 1-D vectors; `unflatten` gives back [4, H].
+        self.space = spaces.Box(np.repeat(FORECAST_LOW, h), np.repeat(FORECAST_HIGH, h),
+                                dtype=np.float32)
 
-    # -- gym API ----------------------------------------------------------------------------
+    def unflatten(self, forecast: np.ndarray) -> np.ndarray:
+        """[..., 4 * H] -> [..., 4, H]."""
+        return forecast.reshape(*forecast.shape[:-1], 4, len(self.horizon_index))
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
+    def reseed(self, seed: int | None) -> None:
         if seed is not None:
             self._rng = np.random.default_rng(seed)
-        obs, info = self.env.reset(seed=seed, options=options)
+
+    def attach(self, base_env: Any) -> None:
+        """Start recording the (new) road of `base_env` (call after each reset)."""
         if self._recorder is not None:
             self._recorder.detach()
-        self._recorder = RoadRecorder(self.env.unwrapped.road)
-        obs = self.observation(obs)
-        info.update(self._last_info)
-        return obs, info
-
-    def step(self, action):
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        obs = self.observation(obs)
-        info.update(self._last_info)
-        return obs, reward, terminated, truncated, info
-
-    def observation(self, observation):
-        forecast = self.forecast_now()
-        return {"base": observation, "forecast": forecast}
-
-    # -- forecasting -----------------------------------------------------------------------
+        self.base = base_env
+        self._recorder = RoadRecorder(base_env.road)
 
     def platoon_history(self) -> tuple[History, dict[str, Any]] | None:
         """The ego's current platoon window, or None when the ego is off the road.
@@ -139,7 +119,7 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
             (History of one window, facts: leader/follower present, filled share,
             the leader's current speed and gap).
         """
-        base = self.env.unwrapped
+        base = self.base
         ego, road = base.vehicle, base.road
         if ego is None or ego.lane_index is None:
             return None
@@ -167,23 +147,23 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
         return hist, facts
 
     def forecast_now(self) -> np.ndarray:
-        """[4, H] the forecast rows (see module docstring), clipped to the space."""
+        """[4 * H] the forecast rows, flattened (see module docstring), clipped to the space."""
         h = len(self.horizon_index)
         got = self.platoon_history() if self._recorder is not None else None
         if got is None:
-            self._last_info = {"forecast_valid": False}
-            return np.repeat(FORECAST_LOW[:, None], h, 1).copy()
+            self.last_info = {"forecast_valid": False}
+            return np.repeat(FORECAST_LOW, h)
         hist, facts = got
         seed = int(self._rng.integers(2**31 - 1))
         samples = self.predictor.predict(hist, num_samples=self.num_samples, seed=seed)[0]
         out = self.rows(samples, facts, seed)
-        self._last_info = {"forecast_valid": True, "history_filled": facts["history_filled"],
+        self.last_info = {"forecast_valid": True, "history_filled": facts["history_filled"],
                            "has_leader": facts["has_leader"], "has_follower": facts["has_follower"],
                            "forecast_samples": samples}
         return out
 
     def rows(self, samples: np.ndarray, facts: dict[str, Any], seed: int) -> np.ndarray:
-        """samples [S, 50] (m) -> the 4 forecast rows at the horizons."""
+        """samples [S, 50] (m) -> the 4 forecast rows at the horizons, flattened [4 * H]."""
         mean = samples.mean(axis=0)
         speed = np.diff(np.concatenate([[0.0], mean])) / FRAME_DT
         t = np.arange(1, 51) * FRAME_DT
@@ -194,11 +174,11 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
         spread = samples.std(axis=0)
         i = self.horizon_index
         out = np.stack([mean[i], speed[i], gap[i], spread[i]]).astype(np.float32)
-        return np.clip(out, FORECAST_LOW[:, None], FORECAST_HIGH[:, None])
+        return np.clip(out, FORECAST_LOW[:, None], FORECAST_HIGH[:, None]).reshape(-1)
 
     def _leader_forecast(self, facts: dict[str, Any], seed: int) -> np.ndarray:
         """[50] the leader's mean displacement: the leader as study, the ego as its follower."""
-        base = self.env.unwrapped
+        base = self.base
         lead = facts["leader"]
         lane = base.road.network.get_lane(base.vehicle.lane_index)
         front, _ = base.road.neighbour_vehicles(lead, lead.lane_index)
@@ -215,3 +195,51 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
         hist = History(x[None].astype(np.float32), np.stack([v_ff, v_l, v_e])[None].astype(np.float32),
                        gap[None].astype(np.float32))
         return self.predictor.predict(hist, num_samples=self.num_samples, seed=seed + 1)[0].mean(0)
+
+
+class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
+    """Dict observation ``{"base": <env's observation>, "forecast": Box(4 * H)}``.
+
+    Args:
+        env: any highway-env environment (straight or curved lanes).
+        predictor: a `Predictor`, a registry name or a checkpoint path
+            (default: the shipped Crossfusor checkpoint).
+        horizons_s: forecast horizons [s], multiples of 0.1 s up to 5 s.
+        num_samples: samples per forecast for sampling predictors.
+        sampler_steps: DDIM steps for diffusion predictors (None keeps theirs).
+        forecast_leader: forecast the leader too, for row 2.
+        virtual_gap: distance of virtual leader / follower [m].
+        device: where the predictor runs ("cpu", "cuda", "auto").
+        seed: seeds the forecast samples; ``reset(seed=s)`` reseeds from s.
+    """
+
+    def __init__(self, env: gym.Env, predictor: str | Path | Predictor = "crossfusor",
+                 horizons_s: tuple[float, ...] = DEFAULT_HORIZONS, num_samples: int = 8,
+                 sampler_steps: int | None = None, forecast_leader: bool = False,
+                 virtual_gap: float = 100.0, device: str = "cpu", seed: int = 0) -> None:
+        gym.utils.RecordConstructorArgs.__init__(
+            self, predictor=str(predictor) if not isinstance(predictor, Predictor) else predictor.name,
+            horizons_s=horizons_s, num_samples=num_samples, sampler_steps=sampler_steps,
+            forecast_leader=forecast_leader, virtual_gap=virtual_gap, device=device, seed=seed)
+        gym.ObservationWrapper.__init__(self, env)
+        self.forecaster = Forecaster(predictor, horizons_s, num_samples, sampler_steps,
+                                     forecast_leader, virtual_gap, device, seed)
+        self.observation_space = spaces.Dict({"base": env.observation_space,
+                                              "forecast": self.forecaster.space})
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        self.forecaster.reseed(seed)
+        obs, info = self.env.reset(seed=seed, options=options)
+        self.forecaster.attach(self.env.unwrapped)
+        obs = self.observation(obs)
+        info.update(self.forecaster.last_info)
+        return obs, info
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        obs = self.observation(obs)
+        info.update(self.forecaster.last_info)
+        return obs, reward, terminated, truncated, info
+
+    def observation(self, observation):
+        return {"base": observation, "forecast": self.forecaster.forecast_now()}

@@ -43,6 +43,21 @@ class ACCObservation(ObservationType):
         return np.clip(raw / self.SCALE, self.LOW, self.HIGH)
 
 
+class ForecastACCObservation(ObservationType):
+    """``{"base": ACCObservation, "forecast": the Forecaster's rows}`` (a Dict space)."""
+
+    def __init__(self, env: Any, forecaster: Any) -> None:
+        super().__init__(env)
+        self.acc = ACCObservation(env)
+        self.forecaster = forecaster
+
+    def space(self) -> spaces.Space:
+        return spaces.Dict({"base": self.acc.space(), "forecast": self.forecaster.space})
+
+    def observe(self) -> dict[str, np.ndarray]:
+        return {"base": self.acc.observe(), "forecast": self.forecaster.forecast_now()}
+
+
 class CrossfusorHighwayEnv(HighwayEnv):
     """IDM highway traffic for adaptive cruise control (see module docstring).
 
@@ -52,6 +67,9 @@ class CrossfusorHighwayEnv(HighwayEnv):
         brake_rate: braking events per vehicle per second [1/s].
         brake_decel_speed: (lo, hi) share of its speed a braking vehicle slows to.
         brake_duration: (lo, hi) [s] how long it holds the lower speed.
+        forecast: None for the plain ACC observation, or a dict of `Forecaster`
+            arguments (predictor, num_samples, ...) for the Dict observation
+            with forecasts, built in (what ``CrossfusorHighway-v0`` uses).
     """
 
     @classmethod
@@ -73,6 +91,7 @@ class CrossfusorHighwayEnv(HighwayEnv):
             "brake_decel_speed": (0.2, 0.6),
             "brake_duration": (2.0, 6.0),  # [s]
             "offroad_terminal": True,
+            "forecast": None,
         })
         return config
 
@@ -91,8 +110,26 @@ class CrossfusorHighwayEnv(HighwayEnv):
 
     def define_spaces(self) -> None:
         super().define_spaces()
-        self.observation_type = ACCObservation(self)
+        forecaster = self.forecaster
+        self.observation_type = ACCObservation(self) if forecaster is None else \
+            ForecastACCObservation(self, forecaster)
         self.observation_space = self.observation_type.space()
+
+    @property
+    def forecaster(self):
+        """The built-in `Forecaster` (None without config["forecast"]); made once."""
+        if self.config.get("forecast") is None:
+            return None
+        if getattr(self, "_forecaster", None) is None:
+            from envs.forecast import Forecaster
+
+            self._forecaster = Forecaster(**self.config["forecast"])
+        return self._forecaster
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if self.forecaster is not None:
+            self.forecaster.reseed(seed)
+        return super().reset(seed=seed, options=options)
 
     @property
     def reward_config(self) -> ACCReward:
@@ -105,6 +142,8 @@ class CrossfusorHighwayEnv(HighwayEnv):
         self._brakes: dict[int, tuple[float, float]] = {}  # id -> (end time, speed to restore)
         self._last_acc = 0.0
         self._jerk = 0.0
+        if self.forecaster is not None:
+            self.forecaster.attach(self)
 
     def _simulate(self, action=None) -> None:
         self._disturb()
@@ -169,4 +208,6 @@ class CrossfusorHighwayEnv(HighwayEnv):
                     time_headway=time_headway(s["gap"], s["speed"]) if s["has_leader"] else float("inf"),
                     ttc=time_to_collision(s["gap"], s["speed"], s["leader_speed"]) if s["has_leader"] else float("inf"),
                     acceleration=s["acceleration"], jerk=s["jerk"])
+        if self.forecaster is not None:
+            info.update(self.forecaster.last_info)
         return info

@@ -6,7 +6,6 @@ from typing import Any
 
 import gymnasium as gym
 
-from envs.forecast import ForecastObservation
 from envs.highway import CrossfusorHighwayEnv
 
 ENV_ID = "CrossfusorHighway-v0"
@@ -15,14 +14,19 @@ POLICY_HZ = 10
 
 def make_crossfusor_highway(config: dict | None = None, render_mode: str | None = None,
                             forecast: dict[str, Any] | None = None) -> gym.Env:
-    """The scenario wrapped in `ForecastObservation`.
+    """The scenario with forecasts built into its observation.
+
+    The same `Forecaster` that `ForecastObservation` wraps around any highway-env
+    env runs inside, so ``env.unwrapped`` already has the Dict observation and
+    Gymnasium's and SB3's env checkers see the whole thing.
 
     Args:
         config: `CrossfusorHighwayEnv` config overrides (merged key by key).
-        forecast: `ForecastObservation` keyword arguments (predictor, num_samples, ...).
+        forecast: `Forecaster` keyword arguments (predictor, num_samples, ...);
+            default: the shipped Crossfusor checkpoint.
     """
-    env = CrossfusorHighwayEnv(config=config, render_mode=render_mode)
-    return ForecastObservation(env, **(forecast or {}))
+    return CrossfusorHighwayEnv(config={**(config or {}), "forecast": dict(forecast or {})},
+                                render_mode=render_mode)
 
 
 def register() -> None:

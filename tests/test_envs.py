@@ -1,0 +1,112 @@
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import envs
+from envs import ACCReward, ForecastObservation
+
+FAST = {"vehicles_count": 8, "duration": 10}
+
+
+def make(predictor="cv", **forecast):
+    return gym.make("CrossfusorHighway-v0", config=FAST,
+                    forecast={"predictor": predictor, **forecast})
+
+
+def test_registered_once_both_ways():
+    assert gym.spec("CrossfusorHighway-v0").max_episode_steps == 400
+    env = gym.make("envs:CrossfusorHighway-v0", config=FAST, forecast={"predictor": "cv"})
+    assert isinstance(env.unwrapped, envs.CrossfusorHighwayEnv)
+    envs.register()  # idempotent
+
+
+def test_gymnasium_and_sb3_check_env_without_warnings():
+    from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(make_env_for_check())
+        sb3_check_env(make_env_for_check(), warn=True)
+
+
+def make_env_for_check():
+    return make().unwrapped  # the forecasts are built in, so unwrapped is the whole env
+
+
+def test_observations_stay_in_space_and_repeat_with_the_seed():
+    def run(seed):
+        env = make(num_samples=2)
+        obs, _ = env.reset(seed=seed)
+        rng = np.random.default_rng(0)
+        out = [obs]
+        for _ in range(60):
+            obs, _, term, trunc, info = env.step(rng.uniform(-0.3, 0.6, size=1).astype(np.float32))
+            assert env.observation_space.contains(obs), obs
+            assert all(np.all(np.isfinite(v)) for v in obs.values())
+            for key in ("speed", "gap", "time_headway", "ttc", "acceleration", "jerk"):
+                assert key in info
+            out.append(obs)
+            if term or trunc:
+                obs, _ = env.reset()
+        return out
+
+    a, b, c = run(3), run(3), run(4)
+    assert all(np.array_equal(x["forecast"], y["forecast"]) and np.array_equal(x["base"], y["base"])
+               for x, y in zip(a, b))
+    assert not all(np.array_equal(x["base"], y["base"]) for x, y in zip(a, c))
+
+
+def test_warm_up_is_filled_not_garbage_and_cv_forecast_is_consistent():
+    env = make()
+    obs, info = env.reset(seed=0)
+    assert info["history_filled"] < 0.1 and info["forecast_valid"]
+    for _ in range(30):
+        obs, _, term, trunc, info = env.step(np.array([0.33], dtype=np.float32))  # ~0 m/s^2
+    assert info["history_filled"] == 1.0
+    speed = env.unwrapped.vehicle.speed
+    fc = obs["forecast"].reshape(4, 10)
+    np.testing.assert_allclose(fc[0], speed * np.arange(0.5, 5.01, 0.5), rtol=1e-3)  # CV displacement
+    np.testing.assert_allclose(fc[1], speed, rtol=1e-3)
+    assert np.all(fc[3] == 0)  # a deterministic predictor has no spread
+
+
+def test_wrapper_works_on_highway_fast_and_without_neighbours():
+    base = gym.make("highway-fast-v0", config={"vehicles_count": 0})
+    env = ForecastObservation(base, predictor="cv", virtual_gap=80.0)
+    obs, info = env.reset(seed=1)
+    assert not info["has_leader"] and not info["has_follower"]
+    obs, *_ = env.step(1)
+    assert env.observation_space["forecast"].contains(obs["forecast"])
+    np.testing.assert_allclose(env.forecaster.unflatten(obs["forecast"])[2], 80.0, atol=1e-3)  # virtual leader at ego speed
+    with pytest.raises(ValueError, match="multiples of 0.1 s"):
+        ForecastObservation(base, predictor="cv", horizons_s=(0.25,))
+
+
+def test_reward_terms_by_hand():
+    r = ACCReward()
+    t = r.terms(speed=25.0, gap=37.5, leader_speed=25.0, jerk=0.0, crashed=False)  # 1.5 s headway
+    assert t == {"speed": 1.0, "headway": 1.0, "ttc": 0.0, "jerk": 0.0, "collision": 0.0}
+    t = r.terms(speed=20.0, gap=10.0, leader_speed=15.0, jerk=5.0, crashed=False)
+    assert t["headway"] == pytest.approx(-1 + 2 * 0.5 / 1.0)  # 0.5 s headway
+    assert t["ttc"] == pytest.approx(-(1 - 2.0 / 4.0))  # 10 m closing at 5 m/s: 2 s
+    assert t["jerk"] == pytest.approx(-0.25) and t["speed"] == pytest.approx(0.8)
+    assert r.terms(0.0, 50.0, 10.0, 0.0, False)["headway"] == -1.0  # standing still does not pay
+    assert r.terms(0.0, 5.0, 0.0, 0.0, False)["headway"] == 1.0  # queued at a good gap
+    assert r.total(r.terms(25.0, 37.5, 25.0, 0.0, True)) < 0
+    with pytest.raises(ValueError, match="unknown ACCReward key"):
+        ACCReward.from_dict({"w_fun": 1.0})
+
+
+def test_crash_terminates():
+    env = make()
+    env.reset(seed=0)
+    for _ in range(400):
+        _, reward, term, trunc, info = env.step(np.array([1.0], dtype=np.float32))  # full throttle
+        if term or trunc:
+            break
+    assert term and info["crashed"] and reward < -1
