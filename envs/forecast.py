@@ -68,7 +68,8 @@ class Forecaster:
     and ``CrossfusorHighway-v0`` (built in): records the road at 10 Hz, builds
     the ego's platoon window, runs the predictor, and returns the forecast rows.
 
-    Args: see `ForecastObservation`.
+    Args: see `ForecastObservation`; ``predictor="defer"`` leaves the forecast
+    to `BatchedForecastVecEnv`, which reads the window from ``info``.
     """
 
     def __init__(self, predictor: str | Path | Predictor = "crossfusor",
@@ -81,7 +82,10 @@ class Forecaster:
         if num_samples < 1 or virtual_gap <= 0:
             raise ValueError("num_samples must be >= 1 and virtual_gap > 0")
         self.horizon_index = idx
-        self.predictor = resolve_predictor(predictor, device)
+        self.deferred = str(predictor) == "defer"
+        if self.deferred and forecast_leader:
+            raise ValueError("forecast_leader is not available with predictor='defer' (batched)")
+        self.predictor = None if self.deferred else resolve_predictor(predictor, device)
         if sampler_steps is not None and hasattr(self.predictor, "set_sampler"):
             self.predictor.set_sampler("ddim", sampler_steps)
         self.num_samples = num_samples
@@ -155,6 +159,13 @@ class Forecaster:
             return np.repeat(FORECAST_LOW, h)
         hist, facts = got
         seed = int(self._rng.integers(2**31 - 1))
+        if self.deferred:  # the batched VecEnv wrapper forecasts all sub-envs at once
+            self.last_info = {"forecast_valid": True, "history_filled": facts["history_filled"],
+                              "has_leader": facts["has_leader"], "has_follower": facts["has_follower"],
+                              "platoon_window": (hist.x[0], hist.v[0], hist.gap[0]),
+                              "forecast_facts": {k: facts[k] for k in ("leader_speed", "gap", "has_leader")},
+                              "forecast_seed": seed}
+            return np.repeat(FORECAST_LOW, h)
         samples = self.predictor.predict(hist, num_samples=self.num_samples, seed=seed)[0]
         out = self.rows(samples, facts, seed)
         self.last_info = {"forecast_valid": True, "history_filled": facts["history_filled"],

@@ -110,3 +110,42 @@ def test_crash_terminates():
         if term or trunc:
             break
     assert term and info["crashed"] and reward < -1
+
+
+def test_collect_platoons_writes_a_platoon_file(tmp_path, capsys):
+    from crossfusor import load_platoons, make_windows
+    from envs.collect_platoons import main
+
+    out = tmp_path / "roll.npz"
+    assert main(["--episodes", "1", "--seed", "0", "--duration", "10", "--vehicles", "10",
+                 "--out", str(out), "--no-progress"]) == 0
+    assert "platoons/s" in capsys.readouterr().out
+    ps = load_platoons(out, progress=False)
+    assert len(ps) > 0 and min(len(p) for p in ps) >= 80
+    p = ps[0]
+    assert np.all(p.gap > 0) and np.all(p.x[0] > p.x[1]) and np.all(p.x[1] > p.x[2])
+    assert len(make_windows(ps)) > 0
+
+
+def test_batched_vec_env_matches_per_env_forecasts():
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from envs.batched import BatchedForecastVecEnv
+
+    kw = {"config": FAST}
+    plain = make_vec_env("CrossfusorHighway-v0", n_envs=3, seed=5,
+                         env_kwargs={**kw, "forecast": {"predictor": "cv"}})
+    batched = BatchedForecastVecEnv(
+        make_vec_env("CrossfusorHighway-v0", n_envs=3, seed=5,
+                     env_kwargs={**kw, "forecast": {"predictor": "defer"}}), predictor="cv")
+    a, b = plain.reset(), batched.reset()
+    np.testing.assert_allclose(a["forecast"], b["forecast"], atol=1e-4)
+    actions = np.full((3, 1), 0.4, dtype=np.float32)
+    for _ in range(120):  # 10 s episodes: includes auto-resets
+        (a, _, da, ia), (b, _, db, ib) = plain.step(actions.copy()), batched.step(actions.copy())
+        np.testing.assert_allclose(a["forecast"], b["forecast"], atol=1e-4)
+        assert np.array_equal(da, db)
+        for x, y in zip(ia, ib):
+            if "terminal_observation" in x:
+                np.testing.assert_allclose(x["terminal_observation"]["forecast"],
+                                           y["terminal_observation"]["forecast"], atol=1e-4)
