@@ -198,6 +198,16 @@ class CrossfusorHighwayEnv(HighwayEnv):
     def _reward(self, action) -> float:
         return float(self.reward_config.total(self._rewards(action)))
 
+    def render(self):
+        """highway-env's frame, with the ego's forecast drawn on it when there is one."""
+        frame = super().render()
+        fc = self.forecaster
+        if frame is not None and fc is not None and "forecast_samples" in fc.last_info:
+            from envs.render import draw_forecast
+
+            frame = draw_forecast(frame, self, fc.last_info["forecast_samples"], fc.horizon_index)
+        return frame
+
     def _is_terminated(self) -> bool:
         return bool(self.vehicle.crashed or (self.config["offroad_terminal"] and not self.vehicle.on_road))
 

@@ -149,3 +149,13 @@ def test_batched_vec_env_matches_per_env_forecasts():
             if "terminal_observation" in x:
                 np.testing.assert_allclose(x["terminal_observation"]["forecast"],
                                            y["terminal_observation"]["forecast"], atol=1e-4)
+
+
+def test_demo_runs_on_shipped_defaults(tmp_path, capsys):
+    from envs.demo import main
+
+    assert main(["--episodes", "1", "--steps", "100", "--seed", "0", "--samples", "2",
+                 "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "RMSE predictor [m]" in out and "RMSE const. velocity [m]" in out
+    assert (tmp_path / "episode.png").stat().st_size > 10_000

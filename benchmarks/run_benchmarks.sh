@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# The benchmark runs behind benchmarks/RESULTS.md (after benchmarks/train_all.sh).
+set -euo pipefail
+D="--data ../shared/data/ngsim/us101-0750am-0805am-first65535rows.txt --data ../shared/data/ngsim/i80-pairs"
+B="python -m crossfusor.benchmark $D --seed 0 --no-progress"
+# 1. honest protocol: every model, platoon split, full test set
+$B --split test --models cv,kf,ca,idm,lstm,regressor,crossfusor --samples 10 \
+   --checkpoint lstm=runs/lstm.pt --checkpoint regressor=runs/regressor.pt \
+   --json benchmarks/test.json --plot benchmarks/test.png
+# 2. samplers on the same weights (subset: 200-step sampling is slow on CPU)
+$B --split test --models cv,crossfusor:ddpm,crossfusor:ddim10,crossfusor:ddim5,crossfusor:ddim2 \
+   --samples 10 --max-test-windows 500 --json benchmarks/samplers.json
+# 3. the ablations of the paper's Table III plus the regressor, honest protocol
+$B --split test --models cv,crossfusor,no_noise_scaling,no_history_encoding,no_cross_attention,regressor \
+   --samples 10 --checkpoint regressor=runs/regressor.pt \
+   --checkpoint no_noise_scaling=runs/abl-no-noise-scaling.pt \
+   --checkpoint no_history_encoding=runs/abl-no-history-encoding.pt \
+   --checkpoint no_cross_attention=runs/abl-no-cross-attention.pt --json benchmarks/ablations.json
+# 4. the paper's (leaky) protocol, like for like with its table
+$B --split paper --models cv,kf,ca,idm,lstm,crossfusor --samples 10 \
+   --checkpoint crossfusor=runs/crossfusor-paper.pt --json benchmarks/paper.json

@@ -1,0 +1,158 @@
+"""Drive ``CrossfusorHighway-v0`` with an IDM ego and score the shipped
+predictor's live forecasts against what the ego then really did.
+
+    python -m envs.demo --episodes 2 --seed 0 --out demo
+
+Needs no data and no training: it uses the Crossfusor checkpoint shipped in
+the package. Prints, per horizon, the RMSE of the forecast ego displacement
+(Crossfusor and constant velocity, same steps) and the share of outcomes
+inside the forecast's +-1.64 std band; writes ``demo/episode.png`` (speed, gap,
+time headway, and forecast fans at a few moments) and, with ``--gif``, an
+animation of the rendered first episode with the forecast drawn on it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+import envs  # noqa: F401  (registers the env)
+from envs.collect_platoons import idm_action
+
+
+def run_episode(env: gym.Env, seed: int, frames: list | None, max_steps: int) -> dict[str, np.ndarray]:
+    obs, info = env.reset(seed=seed)
+    base = env.unwrapped
+    fc = base.forecaster
+    lane = base.road.network.get_lane(base.vehicle.lane_index)
+    log: dict[str, list] = {k: [] for k in ("t", "s", "speed", "gap", "headway", "forecast",
+                                             "samples", "valid")}
+    for step in range(max_steps):
+        log["t"].append(base.time)
+        log["s"].append(lane.local_coordinates(base.vehicle.position)[0])
+        log["speed"].append(info["speed"])
+        log["gap"].append(info["gap"] if info["has_leader"] else np.nan)
+        log["headway"].append(info["time_headway"] if info["has_leader"] else np.nan)
+        log["forecast"].append(fc.unflatten(obs["forecast"]))
+        log["samples"].append(fc.last_info.get("forecast_samples"))
+        log["valid"].append(info.get("history_filled", 0.0) >= 1.0)
+        if frames is not None:
+            frames.append(env.render())
+        obs, _, term, trunc, info = env.step(idm_action(base))
+        if term or trunc:
+            break
+    return {k: np.array(v) if k != "samples" else v for k, v in log.items()}
+
+
+def score(logs: list[dict], horizon_index: np.ndarray) -> dict[str, np.ndarray]:
+    """Forecast errors at each horizon over steps whose future is recorded."""
+    err_cf, err_cv, inside, spread = [], [], [], []
+    for log in logs:
+        n = len(log["t"])
+        for k in range(n):
+            last = k + horizon_index[-1] + 1
+            if last >= n or not log["valid"][k]:
+                continue
+            truth = log["s"][k + horizon_index + 1] - log["s"][k]
+            fc = log["forecast"][k]
+            err_cf.append(fc[0] - truth)
+            err_cv.append(log["speed"][k] * (horizon_index + 1) * 0.1 - truth)
+            inside.append(np.abs(fc[0] - truth) <= 1.64 * fc[3])
+            spread.append(fc[3])
+    if not err_cf:
+        raise SystemExit("episodes too short to score a 5 s forecast: raise --steps")
+    e1, e2 = np.array(err_cf), np.array(err_cv)
+    return {"rmse_crossfusor": np.sqrt((e1**2).mean(0)), "rmse_cv": np.sqrt((e2**2).mean(0)),
+            "inside": np.array(inside).mean(0), "spread": np.array(spread).mean(0), "n": len(e1)}
+
+
+def figure(path: Path, log: dict, horizons: np.ndarray, seed: int) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = log["t"]
+    fig, axes = plt.subplots(4, 1, figsize=(10, 10), sharex=True, constrained_layout=True)
+    axes[0].plot(t, log["speed"], "b-")
+    axes[0].set_ylabel("ego speed [m/s]")
+    axes[1].plot(t, log["gap"], "k-")
+    axes[1].set_ylabel("gap to leader [m]")
+    axes[2].plot(t, log["headway"], "g-")
+    axes[2].axhspan(1.0, 2.5, color="g", alpha=0.1, label="ACC headway band")
+    axes[2].set_ylim(0, 6)
+    axes[2].set_ylabel("time headway [s]")
+    axes[2].legend(loc="upper right")
+    ax = axes[3]
+    ax.plot(t, log["s"] - log["s"][0], "b-", lw=1, label="ego position (truth)")
+    for k in np.linspace(35, len(t) - 52, 4).astype(int) if len(t) > 90 else []:
+        samples = log["samples"][k]
+        if samples is None:
+            continue
+        tt = t[k] + np.arange(1, 51) * 0.1
+        base = log["s"][k] - log["s"][0]
+        lo, hi = np.quantile(samples, [0.05, 0.95], axis=0)
+        ax.fill_between(tt, base + lo, base + hi, color="r", alpha=0.25, lw=0)
+        ax.plot(tt, base + samples.mean(0), "r--", lw=1)
+    ax.set_ylabel("position [m] (forecast fans: 90% band)")
+    ax.set_xlabel("time [s]")
+    ax.legend(loc="upper left")
+    fig.suptitle(f"CrossfusorHighway-v0, IDM ego, seed {seed}: forecasts of the shipped Crossfusor")
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--episodes", type=int, default=2)
+    p.add_argument("--steps", type=int, default=300, help="steps per episode at most (10 Hz)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--predictor", default="crossfusor", help="crossfusor, cv, idm or a checkpoint path")
+    p.add_argument("--samples", type=int, default=8)
+    p.add_argument("--out", type=Path, default=Path("demo"))
+    p.add_argument("--gif", action="store_true", help="also write demo/episode.gif (slower)")
+    args = p.parse_args(argv)
+    torch.set_num_threads(1)
+    args.out.mkdir(parents=True, exist_ok=True)
+    env = gym.make("CrossfusorHighway-v0", render_mode="rgb_array" if args.gif else None,
+                   forecast={"predictor": args.predictor, "num_samples": args.samples, "seed": args.seed})
+    fc = env.unwrapped.forecaster
+    logs, frames = [], [] if args.gif else None
+    t0 = time.perf_counter()
+    steps = 0
+    for ep in tqdm(range(args.episodes), desc="episodes"):
+        logs.append(run_episode(env, args.seed + ep, frames if ep == 0 else None, args.steps))
+        steps += len(logs[-1]["t"])
+    wall = time.perf_counter() - t0
+    horizons = (fc.horizon_index + 1) * 0.1
+    s = score(logs, fc.horizon_index)
+    print(f"{args.episodes} episodes, {steps} steps in {wall:.1f} s ({steps / wall:.1f} steps/s), "
+          f"seed {args.seed}, predictor {args.predictor} ({args.samples} samples)")
+    print(f"forecast of the ego's displacement over {s['n']} steps with a full 5 s future:\n")
+    print("| horizon [s] | " + " | ".join(f"{h:.1f}" for h in horizons) + " |")
+    print("|---|" + "---:|" * len(horizons))
+    print("| RMSE predictor [m] | " + " | ".join(f"{x:.2f}" for x in s["rmse_crossfusor"]) + " |")
+    print("| RMSE const. velocity [m] | " + " | ".join(f"{x:.2f}" for x in s["rmse_cv"]) + " |")
+    print("| mean spread (std) [m] | " + " | ".join(f"{x:.2f}" for x in s["spread"]) + " |")
+    print("| inside +-1.64 std | " + " | ".join(f"{x:.2f}" for x in s["inside"]) + " |")
+    figure(args.out / "episode.png", logs[0], horizons, args.seed)
+    print(f"\nwrote {args.out / 'episode.png'}")
+    if frames:
+        from PIL import Image
+
+        images = [Image.fromarray(f) for f in frames if f is not None]
+        images[0].save(args.out / "episode.gif", save_all=True, append_images=images[1:],
+                       duration=100, loop=0)
+        print(f"wrote {args.out / 'episode.gif'} ({len(images)} frames)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,48 @@
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from agents.metrics import episode_metrics, rate_ci, summarise
+
+FAST = {"vehicles_count": 8, "duration": 5}
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3", "ppo"])
+def test_learn_128_with_the_forecast_extractor(algo, tmp_path):
+    from agents.train_acc import build, make_env
+
+    env = make_env("cv", 1, seed=0, config=FAST)
+    kwargs = {"n_steps": 64, "batch_size": 32} if algo == "ppo" else {"learning_starts": 32, "batch_size": 32}
+    model = build(algo, "cv", env, seed=0, **kwargs)
+    model.learn(128)
+    model.save(tmp_path / "m")
+    obs = env.reset()
+    action, _ = model.predict(obs, deterministic=True)
+    assert action.shape == (1, 1) and np.all(np.abs(action) <= 1)
+
+
+def test_metrics_on_hand_made_trajectories():
+    n = 100
+    const = episode_metrics(np.full(n, 1.5), np.full(n, np.inf), np.zeros(n), np.full(n, 20.0),
+                            np.ones(n), crashed=False)
+    assert const.mean_headway == 1.5 and const.p5_headway == 1.5 and const.share_headway_below_1s == 0
+    assert const.rms_jerk == 0 and const.mean_speed == 20 and math.isinf(const.min_ttc)
+    jerky = episode_metrics(np.r_[np.full(50, 0.5), np.full(50, 2.0)], np.r_[np.full(99, 9.0), 2.0],
+                            np.tile([3.0, -3.0], 50), np.full(n, 10.0), np.zeros(n), crashed=True)
+    assert jerky.rms_jerk == pytest.approx(3.0) and jerky.share_headway_below_1s == 0.5
+    assert jerky.min_ttc == 2.0 and jerky.collision
+    s = summarise([const, jerky])
+    assert s["collision_rate"][0] == 0.5 and s["share_episodes_min_ttc_below_3s"][0] == 0.5
+    p, lo, hi = rate_ci(0, 100)
+    assert p == 0 and lo == pytest.approx(0, abs=1e-12) and 0.02 < hi < 0.05  # Wilson: a 0/100 rate still has an upper bound
+
+
+def test_evaluate_idm_same_seed_same_figures(tmp_path):
+    from agents.evaluate import run
+
+    a = run("idm", 2, seed=3, forecast=None, config=FAST, progress=False)
+    b = run("idm", 2, seed=3, forecast=None, config=FAST, progress=False)
+    assert a == b and a[0].steps == 50
