@@ -45,4 +45,4 @@ def test_evaluate_idm_same_seed_same_figures(tmp_path):
 
     a = run("idm", 2, seed=3, forecast=None, config=FAST, progress=False)
     b = run("idm", 2, seed=3, forecast=None, config=FAST, progress=False)
-    assert a == b and a[0].steps == 50
+    assert a == b and a[0].steps in (50, 51)  # highway-env sums 0.1 s steps in floats
