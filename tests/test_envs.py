@@ -159,3 +159,14 @@ def test_demo_runs_on_shipped_defaults(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "RMSE predictor [m]" in out and "RMSE const. velocity [m]" in out
     assert (tmp_path / "episode.png").stat().st_size > 10_000
+
+
+def test_forecast_leader_agrees_with_constant_speed_under_cv():
+    a, b = make(), make(forecast_leader=True)
+    oa, _ = a.reset(seed=2)
+    ob, _ = b.reset(seed=2)
+    for _ in range(35):
+        oa, *_ = a.step(np.array([0.3], dtype=np.float32))
+        ob, _, _, _, info = b.step(np.array([0.3], dtype=np.float32))
+    assert info["has_leader"]
+    np.testing.assert_allclose(oa["forecast"], ob["forecast"], atol=1e-3)
