@@ -54,6 +54,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--max-test-windows", type=int, default=None,
                    help="score a seeded random subset of the test windows")
     p.add_argument("--device", default="auto")
+    p.add_argument("--threads", type=int, default=1,
+                   help="CPU threads for torch (1 is fastest for these small networks on 2 cores)")
     p.add_argument("--json", type=Path, default=None, metavar="OUT")
     p.add_argument("--plot", type=Path, default=None, metavar="OUT.png")
     p.add_argument("--no-progress", action="store_true")
@@ -73,6 +75,7 @@ def parse_checkpoints(items: list[str]) -> dict[str, str]:
 def run(args: argparse.Namespace) -> dict:
     progress = not args.no_progress
     torch.manual_seed(args.seed)
+    torch.set_num_threads(args.threads)
     models = [m.strip() for m in args.models.split(",") if m.strip()]
     ckpts = parse_checkpoints(args.checkpoint)
     for m in models:
