@@ -62,6 +62,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--val-windows", type=int, default=1000,
                    help="validation subset (seeded) scored each epoch")
     p.add_argument("--val-samples", type=int, default=4, help="samples per validation window")
+    p.add_argument("--calibrate-samplers", default="ddim10,ddim5,ddim2,ddim1",
+                   help="samplers whose spread is calibrated on val after training")
+    p.add_argument("--no-calibration", action="store_true")
     p.add_argument("--resume", type=Path, default=None, help="start from this checkpoint's weights")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--no-progress", action="store_true")
@@ -117,6 +120,11 @@ def main(argv: list[str] | None = None) -> int:
                   batch_size=args.batch_size, lr=args.lr, patience=args.patience, log_csv=log_csv,
                   checkpoint=args.out, meta=meta, warm_start=args.resume is not None,
                   val_windows=args.val_windows, val_samples=args.val_samples)
+        if model.stochastic and not args.no_calibration:
+            from crossfusor.calibration import calibrate
+
+            calibrate(model, val, args.calibrate_samplers.split(","), args.seed)
+            model.meta["calibration"] = {"split": args.split, "part": "val", "seed": args.seed}
         model.save(args.out)
         log = model.log
     wall = time.perf_counter() - t0

@@ -68,6 +68,7 @@ class Crossfusor(Predictor):
         self.set_sampler(sampler, sampler_steps)
         self.stats: dict[str, list[float]] | None = None
         self.meta: dict[str, Any] = {}
+        self.spread_scale: dict[str, list[float]] = {}  # sampler spec -> [50] (calibration)
         self.log: TrainLog | None = None
 
     @property
@@ -85,6 +86,10 @@ class Crossfusor(Predictor):
             raise ValueError(f"sampler_steps must be in 1..{self.config.steps}, got {steps}")
         self.sampler, self.sampler_steps = sampler, steps
         return self
+
+    @property
+    def sampler_spec(self) -> str:
+        return "ddpm" if self.sampler == "ddpm" else f"ddim{self.sampler_steps}"
 
     # -- features ---------------------------------------------------------------------------
 
@@ -188,7 +193,12 @@ class Crossfusor(Predictor):
         else:
             u0 = ddim_sample(eps_fn, self.schedule, shape, gen, self.device, self.sampler_steps)
         y = self.net.prior_mean(c).repeat_interleave(s, dim=0) + u0 * sigma.repeat_interleave(s, dim=0)
-        return y.view(n, s, FUT).cpu().numpy()
+        y = y.view(n, s, FUT).cpu().numpy()
+        scale = self.spread_scale.get(self.sampler_spec)
+        if scale is not None and s > 1:  # calibrated spread around the unchanged mean
+            mean = y.mean(axis=1, keepdims=True)
+            y = mean + np.asarray(scale, dtype=y.dtype) * (y - mean)
+        return y
 
     def noise_scale(self, history: History) -> np.ndarray:
         """[N, 50] the prior's standard deviation in metres, per future frame."""
@@ -200,7 +210,7 @@ class Crossfusor(Predictor):
 
     def save(self, path: str | Path) -> Path:
         return save_checkpoint(path, "crossfusor", self.config.to_dict(), self.net.state_dict(),
-                               stats=self.stats, meta=self.meta)
+                               stats=self.stats, meta=self.meta, spread_scale=self.spread_scale)
 
     @classmethod
     def load(cls, path: str | Path, device: str = "auto", **kwargs: Any) -> Crossfusor:
@@ -217,6 +227,10 @@ class Crossfusor(Predictor):
                             (("feat_mean", 8), ("feat_std", 8), ("resid_std", FUT))):
             raise CheckpointError(f"{path}: missing or malformed normalisation statistics")
         model.stats, model.meta = stats, dict(payload.get("meta") or {})
+        model.spread_scale = {str(k): [float(x) for x in v]
+                              for k, v in (payload.get("spread_scale") or {}).items()}
+        if any(len(v) != FUT for v in model.spread_scale.values()):
+            raise CheckpointError(f"{path}: malformed spread calibration")
         return model
 
     def variant(self, **changes: Any) -> CrossfusorConfig:

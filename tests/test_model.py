@@ -185,3 +185,23 @@ def test_predict_rejects_bad_input():
         model.predict(bad)
     with pytest.raises(ValueError, match="must be a History"):
         model.predict(h.x)
+
+
+def test_spread_calibration_fits_coverage_and_keeps_the_mean(tmp_path):
+    from crossfusor.calibration import calibrate, fit_spread_scale
+
+    rng = np.random.default_rng(0)
+    truth = rng.normal(size=(4000, 50))
+    samples = 0.5 * rng.normal(size=(4000, 20, 50))  # half as wide as the truth's spread
+    s = fit_spread_scale(samples, truth)
+    assert np.all((s > 1.6) & (s < 2.6))
+    model, w = _fitted()
+    h = w.history()
+    before = model.predict(h, 6, seed=1)
+    calibrate(model, w, ["ddim10", "ddim2"], seed=0, num_samples=6, max_windows=50)
+    after = model.predict(h, 6, seed=1)
+    np.testing.assert_allclose(after.mean(1), before.mean(1), atol=1e-4)
+    path = model.save(tmp_path / "c.pt")
+    again = Crossfusor.load(path, device="cpu")
+    assert set(again.spread_scale) == {"ddim10", "ddim2"}
+    np.testing.assert_array_equal(again.predict(h, 6, seed=1), after)

@@ -1,0 +1,99 @@
+"""Post-hoc calibration of Crossfusor's sample spread on the validation split.
+
+Diffusion samples here come out under-dispersed (the central 90% band of the
+raw samples covers the truth about half the time; benchmarks/RESULTS.md).
+Calibration widens (or narrows) the samples around their mean, per future
+frame: x' = mean + s_t (x - mean), with s_t the smallest factor that makes the
+central 90% band cover 90% of the validation windows. It changes no point
+forecast (the mean), only the spread. The factors depend on the sampler, so one
+set is fitted per sampler spec ("ddim10", "ddpm", ...) and stored in the
+checkpoint; a sampler without factors is left as it samples.
+
+    python -m crossfusor.calibration --checkpoint runs/crossfusor.pt --seed 0 \\
+        --data ../shared/data/ngsim/us101-0750am-0805am-first65535rows.txt \\
+        --data ../shared/data/ngsim/i80-pairs
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from crossfusor.windows import PlatoonWindows
+
+BAND = 0.9
+
+
+def fit_spread_scale(samples: np.ndarray, truth: np.ndarray, band: float = BAND) -> np.ndarray:
+    """samples [N, S, 50], truth [N, 50] -> s [50], per frame.
+
+    For each window the smallest s putting the truth inside the scaled band is
+    closed-form; s_t is the `band` quantile of those over windows.
+    """
+    mean = samples.mean(axis=1)
+    lo, hi = np.quantile(samples, [(1 - band) / 2, (1 + band) / 2], axis=1)
+    d = truth - mean
+    width = np.where(d >= 0, hi - mean, mean - lo)
+    need = np.abs(d) / np.maximum(width, 1e-6)
+    return np.quantile(need, band, axis=0).clip(0.05, 50.0)
+
+
+def calibrate(model, val: PlatoonWindows, specs: list[str], seed: int = 0, num_samples: int = 10,
+              max_windows: int = 1000, ddpm_windows: int = 300) -> dict[str, list[float]]:
+    """Fit factors for each sampler spec on (a seeded subset of) `val`; store them in `model`."""
+    rng = np.random.default_rng(seed)
+    saved = (model.sampler, model.sampler_steps)
+    out = {}
+    for spec in specs:
+        n = min(len(val), ddpm_windows if spec == "ddpm" else max_windows)
+        sub = val.subset(np.sort(rng.choice(len(val), n, replace=False)))
+        model.set_sampler(*parse_spec(spec, model.config.steps))
+        model.spread_scale.pop(spec, None)
+        raw = model.predict(sub.history(), num_samples, seed)
+        out[spec] = fit_spread_scale(raw, sub.future).tolist()
+    model.set_sampler(*saved)
+    model.spread_scale.update(out)
+    return out
+
+
+def parse_spec(spec: str, k_steps: int) -> tuple[str, int]:
+    if spec == "ddpm":
+        return "ddpm", k_steps
+    if spec.startswith("ddim") and spec[4:].isdigit():
+        return "ddim", int(spec[4:])
+    raise ValueError(f"sampler spec must be ddpm or ddimN, got {spec!r}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    import torch
+
+    from crossfusor import PlatoonSet, load_platoons, make_windows, split_windows
+    from crossfusor.model import Crossfusor
+
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--checkpoint", type=Path, required=True, help="rewritten in place (or --out)")
+    p.add_argument("--data", action="append", required=True)
+    p.add_argument("--split", choices=("test", "paper"), default="test")
+    p.add_argument("--samplers", default="ddim10,ddim5,ddim2,ddim1,ddpm")
+    p.add_argument("--samples", type=int, default=10)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, default=None)
+    args = p.parse_args(argv)
+    torch.set_num_threads(1)
+    platoons = PlatoonSet.concat([load_platoons(d, progress=False) for d in args.data])
+    val = split_windows(make_windows(platoons), platoons, args.split, args.seed)["val"]
+    model = Crossfusor.load(args.checkpoint, device="cpu")
+    scales = calibrate(model, val, args.samplers.split(","), args.seed, args.samples)
+    model.meta["calibration"] = {"split": args.split, "part": "val", "seed": args.seed,
+                                 "samples": args.samples, "band": BAND}
+    model.save(args.out or args.checkpoint)
+    for spec, s in scales.items():
+        print(f"{spec}: spread x{np.mean(s):.2f} on average (1 s {s[9]:.2f}, 5 s {s[49]:.2f})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
