@@ -74,7 +74,7 @@ class Forecaster:
 
     def __init__(self, predictor: str | Path | Predictor = "crossfusor",
                  horizons_s: tuple[float, ...] = DEFAULT_HORIZONS, num_samples: int = 8,
-                 sampler_steps: int | None = None, forecast_leader: bool = False,
+                 sampler_steps: int | None = 2, forecast_leader: bool = False,
                  virtual_gap: float = 100.0, device: str = "cpu", seed: int = 0) -> None:
         idx = np.round(np.asarray(horizons_s, dtype=float) / FRAME_DT).astype(int) - 1
         if np.any(idx < 0) or np.any(idx >= 50) or not np.allclose((idx + 1) * FRAME_DT, horizons_s):
@@ -217,7 +217,9 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
             (default: the shipped Crossfusor checkpoint).
         horizons_s: forecast horizons [s], multiples of 0.1 s up to 5 s.
         num_samples: samples per forecast for sampling predictors.
-        sampler_steps: DDIM steps for diffusion predictors (None keeps theirs).
+        sampler_steps: DDIM steps for diffusion predictors (None keeps theirs). The
+            default, 2, forecasts as accurately as 200 ancestral steps on NGSIM
+            (benchmarks/RESULTS.md) at a hundredth of the cost.
         forecast_leader: forecast the leader too, for row 2.
         virtual_gap: distance of virtual leader / follower [m].
         device: where the predictor runs ("cpu", "cuda", "auto").
@@ -226,7 +228,7 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
 
     def __init__(self, env: gym.Env, predictor: str | Path | Predictor = "crossfusor",
                  horizons_s: tuple[float, ...] = DEFAULT_HORIZONS, num_samples: int = 8,
-                 sampler_steps: int | None = None, forecast_leader: bool = False,
+                 sampler_steps: int | None = 2, forecast_leader: bool = False,
                  virtual_gap: float = 100.0, device: str = "cpu", seed: int = 0) -> None:
         gym.utils.RecordConstructorArgs.__init__(
             self, predictor=str(predictor) if not isinstance(predictor, Predictor) else predictor.name,
