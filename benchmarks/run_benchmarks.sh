@@ -5,10 +5,11 @@ D="--data ../shared/data/ngsim/us101-0750am-0805am-first65535rows.txt --data ../
 B="python -m crossfusor.benchmark $D --seed 0 --no-progress"
 # 1. honest protocol: every model, platoon split, full test set
 $B --split test --models cv,kf,ca,idm,lstm,regressor,crossfusor --samples 10 \
-   --checkpoint lstm=runs/lstm.pt --checkpoint regressor=runs/regressor.pt \
+   --checkpoint regressor=runs/regressor.pt \
    --json benchmarks/test.json --plot benchmarks/test.png
-# 2. samplers on the same weights (subset: 200-step sampling is slow on CPU)
-$B --split test --models cv,crossfusor:ddpm,crossfusor:ddim10,crossfusor:ddim5,crossfusor:ddim2 \
+# 2. samplers on the same weights (subset: 200-step sampling is slow on CPU); run once
+#    before the spread calibration (samplers-uncalibrated.json) and once after (samplers.json)
+$B --split test --models cv,idm,crossfusor:ddpm,crossfusor:ddim10,crossfusor:ddim5,crossfusor:ddim2,crossfusor:ddim1 \
    --samples 10 --max-test-windows 500 --json benchmarks/samplers.json
 # 3. the ablations of the paper's Table III plus the regressor, honest protocol
 $B --split test --models cv,crossfusor,no_noise_scaling,no_history_encoding,no_cross_attention,regressor \

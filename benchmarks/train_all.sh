@@ -10,4 +10,5 @@ python train_predictor.py $D $S --epochs 6 --split paper --out runs/crossfusor-p
 python train_predictor.py $D $S --epochs 5 --no-noise-scaling --out runs/abl-no-noise-scaling.pt
 python train_predictor.py $D $S --epochs 5 --no-history-encoding --out runs/abl-no-history-encoding.pt
 python train_predictor.py $D $S --epochs 5 --no-cross-attention --out runs/abl-no-cross-attention.pt
-python train_predictor.py $D $S --epochs 8 --model lstm --out runs/lstm.pt
+# V-LSTM: the benchmark fits it on the train split in-process (8 epochs max, patience 3)
+# python train_predictor.py $D $S --epochs 8 --model lstm --out runs/lstm.pt
