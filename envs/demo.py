@@ -116,13 +116,20 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--predictor", default="crossfusor", help="crossfusor, cv, idm or a checkpoint path")
     p.add_argument("--samples", type=int, default=8)
+    p.add_argument("--sampler-steps", type=int, default=None, help="DDIM steps (default: the env's)")
+    p.add_argument("--refresh-every", type=int, default=None, help="steps between predictor runs")
     p.add_argument("--out", type=Path, default=Path("demo"))
     p.add_argument("--gif", action="store_true", help="also write demo/episode.gif (slower)")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     args.out.mkdir(parents=True, exist_ok=True)
+    forecast = {"predictor": args.predictor, "num_samples": args.samples, "seed": args.seed}
+    if args.sampler_steps is not None:
+        forecast["sampler_steps"] = args.sampler_steps
+    if args.refresh_every is not None:
+        forecast["refresh_every"] = args.refresh_every
     env = gym.make("CrossfusorHighway-v0", render_mode="rgb_array" if args.gif else None,
-                   forecast={"predictor": args.predictor, "num_samples": args.samples, "seed": args.seed})
+                   forecast=forecast)
     fc = env.unwrapped.forecaster
     logs, frames = [], [] if args.gif else None
     t0 = time.perf_counter()

@@ -75,7 +75,12 @@ class Forecaster:
     def __init__(self, predictor: str | Path | Predictor = "crossfusor",
                  horizons_s: tuple[float, ...] = DEFAULT_HORIZONS, num_samples: int = 8,
                  sampler_steps: int | None = 2, forecast_leader: bool = False,
-                 virtual_gap: float = 100.0, device: str = "cpu", seed: int = 0) -> None:
+                 virtual_gap: float = 100.0, device: str = "cpu", seed: int = 0,
+                 refresh_every: int = 1) -> None:
+        if refresh_every < 1:
+            raise ValueError(f"refresh_every must be >= 1, got {refresh_every}")
+        self.refresh_every = refresh_every
+        self._cache: dict[str, Any] | None = None
         idx = np.round(np.asarray(horizons_s, dtype=float) / FRAME_DT).astype(int) - 1
         if np.any(idx < 0) or np.any(idx >= 50) or not np.allclose((idx + 1) * FRAME_DT, horizons_s):
             raise ValueError(f"horizons_s must be multiples of 0.1 s in (0, 5], got {horizons_s}")
@@ -115,6 +120,7 @@ class Forecaster:
             self._recorder.detach()
         self.base = base_env
         self._recorder = RoadRecorder(base_env.road)
+        self._cache = None
 
     def platoon_history(self) -> tuple[History, dict[str, Any]] | None:
         """The ego's current platoon window, or None when the ego is off the road.
@@ -146,6 +152,8 @@ class Forecaster:
         hist = History(x[None].astype(np.float32), np.stack([v_l, v_e, v_f])[None].astype(np.float32),
                        gap[None].astype(np.float32))
         facts = {"has_leader": lead is not None, "has_follower": foll is not None,
+                 "s_now": float(s_e[-1]), "time": rec.time,
+                 "key": (ego.lane_index, id(lead) if lead is not None else None),
                  "history_filled": min(filled, f_l, f_f), "leader_speed": float(v_l[-1]),
                  "gap": float(gap[0, -1]), "leader": lead, "follower": foll}
         return hist, facts
@@ -166,12 +174,32 @@ class Forecaster:
                               "forecast_facts": {k: facts[k] for k in ("leader_speed", "gap", "has_leader")},
                               "forecast_seed": seed}
             return np.repeat(FORECAST_LOW, h)
-        samples = self.predictor.predict(hist, num_samples=self.num_samples, seed=seed)[0]
+        samples = self._stale(facts)
+        if samples is None:
+            samples = self.predictor.predict(hist, num_samples=self.num_samples, seed=seed)[0]
+            self._cache = {"samples": samples, "s": facts["s_now"], "time": facts["time"],
+                           "key": facts["key"]}
         out = self.rows(samples, facts, seed)
         self.last_info = {"forecast_valid": True, "history_filled": facts["history_filled"],
                            "has_leader": facts["has_leader"], "has_follower": facts["has_follower"],
                            "forecast_samples": samples}
         return out
+
+    def _stale(self, facts: dict[str, Any]) -> np.ndarray | None:
+        """The last forecast re-based on the ego's current position, while it is
+        younger than `refresh_every` steps and the lane and leader are unchanged;
+        else None. Frames beyond the old forecast's 5 s extend it at its final speed."""
+        c = self._cache
+        if self.refresh_every == 1 or c is None or c["key"] != facts["key"]:
+            return None
+        j = int(round((facts["time"] - c["time"]) / FRAME_DT))
+        if j <= 0 or j >= self.refresh_every:
+            return None
+        old = c["samples"]  # [S, 50] from the old position
+        v_end = (old[:, -1] - old[:, -2]) / FRAME_DT
+        ext = old[:, -1:] + v_end[:, None] * FRAME_DT * np.arange(1, j + 1)
+        full = np.concatenate([old, ext], axis=1)  # [S, 50 + j]
+        return full[:, j:j + 50] - (facts["s_now"] - c["s"])
 
     def rows(self, samples: np.ndarray, facts: dict[str, Any], seed: int) -> np.ndarray:
         """samples [S, 50] (m) -> the 4 forecast rows at the horizons, flattened [4 * H]."""
@@ -224,19 +252,24 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
         virtual_gap: distance of virtual leader / follower [m].
         device: where the predictor runs ("cpu", "cuda", "auto").
         seed: seeds the forecast samples; ``reset(seed=s)`` reseeds from s.
+        refresh_every: run the predictor every this many steps; in between, the
+            last forecast is re-based on the ego's current position (stale by
+            up to refresh_every - 1 steps); a lane or leader change refreshes.
     """
 
     def __init__(self, env: gym.Env, predictor: str | Path | Predictor = "crossfusor",
                  horizons_s: tuple[float, ...] = DEFAULT_HORIZONS, num_samples: int = 8,
                  sampler_steps: int | None = 2, forecast_leader: bool = False,
-                 virtual_gap: float = 100.0, device: str = "cpu", seed: int = 0) -> None:
+                 virtual_gap: float = 100.0, device: str = "cpu", seed: int = 0,
+                 refresh_every: int = 1) -> None:
         gym.utils.RecordConstructorArgs.__init__(
             self, predictor=str(predictor) if not isinstance(predictor, Predictor) else predictor.name,
             horizons_s=horizons_s, num_samples=num_samples, sampler_steps=sampler_steps,
-            forecast_leader=forecast_leader, virtual_gap=virtual_gap, device=device, seed=seed)
+            forecast_leader=forecast_leader, virtual_gap=virtual_gap, device=device, seed=seed,
+            refresh_every=refresh_every)
         gym.ObservationWrapper.__init__(self, env)
         self.forecaster = Forecaster(predictor, horizons_s, num_samples, sampler_steps,
-                                     forecast_leader, virtual_gap, device, seed)
+                                     forecast_leader, virtual_gap, device, seed, refresh_every)
         self.observation_space = spaces.Dict({"base": env.observation_space,
                                               "forecast": self.forecaster.space})
 

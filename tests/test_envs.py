@@ -170,3 +170,21 @@ def test_forecast_leader_agrees_with_constant_speed_under_cv():
         ob, _, _, _, info = b.step(np.array([0.3], dtype=np.float32))
     assert info["has_leader"]
     np.testing.assert_allclose(oa["forecast"], ob["forecast"], atol=1e-3)
+
+
+def test_refresh_every_rebases_the_last_forecast():
+    fresh, stale = make(), make(refresh_every=3)
+    of, _ = fresh.reset(seed=4)
+    os_, _ = stale.reset(seed=4)
+    from envs.collect_platoons import idm_action
+
+    diffs = []
+    for _ in range(40):
+        of, *_ = fresh.step(idm_action(fresh.unwrapped))
+        os_, _, _, _, info = stale.step(idm_action(stale.unwrapped))
+        diffs.append(np.abs(of["forecast"][:2] - os_["forecast"][:2]).max())  # 0.5 and 1 s
+    # every third step is fresh in both; in between the re-based forecast differs only by
+    # what the speed changed over <= 0.2 s (<= 0.6 m/s at IDM's 3 m/s^2), times the horizon
+    assert min(diffs) == 0.0 and max(diffs) < 0.7 and sum(d > 0 for d in diffs) > 10
+    with pytest.raises(ValueError, match="refresh_every"):
+        make(refresh_every=0)
