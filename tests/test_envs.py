@@ -184,7 +184,7 @@ def test_refresh_every_rebases_the_last_forecast():
         os_, _, _, _, info = stale.step(idm_action(stale.unwrapped))
         diffs.append(np.abs(of["forecast"][:2] - os_["forecast"][:2]).max())  # 0.5 and 1 s
     # every third step is fresh in both; in between the re-based forecast differs only by
-    # what the speed changed over <= 0.2 s (<= 0.6 m/s at IDM's 3 m/s^2), times the horizon
-    assert min(diffs) == 0.0 and max(diffs) < 0.7 and sum(d > 0 for d in diffs) > 10
+    # what the speed changed over <= 0.2 s (<= 1.2 m/s at the 6 m/s^2 braking bound), times 1 s
+    assert min(diffs) == 0.0 and max(diffs) < 1.3 and sum(d > 0 for d in diffs) > 10
     with pytest.raises(ValueError, match="refresh_every"):
         make(refresh_every=0)
