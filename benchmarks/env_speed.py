@@ -64,6 +64,7 @@ def main() -> None:
     p.add_argument("--samples", type=int, default=8)
     p.add_argument("--sampler-steps", default="10,5,2", help="DDIM steps to time, comma-separated")
     p.add_argument("--predictor", default="crossfusor")
+    p.add_argument("--refresh", default="1", help="refresh_every values to time, comma-separated")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--memory-steps", type=int, default=0, help="only the memory run, this long")
     args = p.parse_args()
@@ -87,13 +88,14 @@ def main() -> None:
     print(f"{args.steps} steps, seed {args.seed}, {args.samples} samples, {args.threads} torch thread(s)\n")
     print("| env | steps/s | ratio to unwrapped |\n|---|---:|---:|")
     print(f"| CrossfusorHighwayEnv, no forecast | {base:.1f} | 1.00 |")
-    variants = [("cv", None)] + [(args.predictor, int(k)) for k in args.sampler_steps.split(",")]
-    for pred, k in variants:
-        fc = {"predictor": pred, "num_samples": args.samples}
+    variants = [("cv", None, 1)] + [(args.predictor, int(k), int(r)) for k in args.sampler_steps.split(",")
+                                    for r in args.refresh.split(",")]
+    for pred, k, r in variants:
+        fc = {"predictor": pred, "num_samples": args.samples, "refresh_every": r}
         if k is not None:
             fc["sampler_steps"] = k
         sps = steps_per_s(gym.make("CrossfusorHighway-v0", forecast=fc), acts, args.seed)
-        label = pred if k is None else f"{pred}, DDIM {k} steps"
+        label = pred if k is None else f"{pred}, DDIM {k} steps, refresh every {r}"
         print(f"| forecast: {label} | {sps:.1f} | {sps / base:.2f} |")
     print("\n| sub-envs | forecast ms per env per step (batched) |\n|---:|---:|")
     for n in (1, 4, 8):

@@ -37,7 +37,7 @@ class BatchedForecastVecEnv(VecEnvWrapper):
 
     def __init__(self, venv: VecEnv, predictor: str | Path | Predictor = "crossfusor",
                  horizons_s: tuple[float, ...] = DEFAULT_HORIZONS, num_samples: int = 8,
-                 sampler_steps: int | None = 2, device: str = "cpu") -> None:
+                 sampler_steps: int | None = 1, device: str = "cpu") -> None:
         super().__init__(venv)
         self.forecaster = Forecaster(predictor, horizons_s, num_samples, sampler_steps,
                                      device=device)

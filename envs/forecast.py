@@ -74,9 +74,9 @@ class Forecaster:
 
     def __init__(self, predictor: str | Path | Predictor = "crossfusor",
                  horizons_s: tuple[float, ...] = DEFAULT_HORIZONS, num_samples: int = 8,
-                 sampler_steps: int | None = 2, forecast_leader: bool = False,
+                 sampler_steps: int | None = 1, forecast_leader: bool = False,
                  virtual_gap: float = 100.0, device: str = "cpu", seed: int = 0,
-                 refresh_every: int = 1) -> None:
+                 refresh_every: int = 3) -> None:
         if refresh_every < 1:
             raise ValueError(f"refresh_every must be >= 1, got {refresh_every}")
         self.refresh_every = refresh_every
@@ -246,8 +246,8 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
         horizons_s: forecast horizons [s], multiples of 0.1 s up to 5 s.
         num_samples: samples per forecast for sampling predictors.
         sampler_steps: DDIM steps for diffusion predictors (None keeps theirs). The
-            default, 2, forecasts as accurately as 200 ancestral steps on NGSIM
-            (benchmarks/RESULTS.md) at a hundredth of the cost.
+            default, 1, forecasts as accurately as 200 ancestral steps on NGSIM
+            (RMSE at 5 s within 0.3%, benchmarks/RESULTS.md) at 1/200 of the cost.
         forecast_leader: forecast the leader too, for row 2.
         virtual_gap: distance of virtual leader / follower [m].
         device: where the predictor runs ("cpu", "cuda", "auto").
@@ -255,13 +255,15 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
         refresh_every: run the predictor every this many steps; in between, the
             last forecast is re-based on the ego's current position (stale by
             up to refresh_every - 1 steps); a lane or leader change refreshes.
+            The default, 3 (forecasts up to 0.2 s old), keeps the env at >= 0.5 of
+            its unwrapped speed; it costs +4.6% RMSE at 5 s in-env (RESULTS.md).
     """
 
     def __init__(self, env: gym.Env, predictor: str | Path | Predictor = "crossfusor",
                  horizons_s: tuple[float, ...] = DEFAULT_HORIZONS, num_samples: int = 8,
-                 sampler_steps: int | None = 2, forecast_leader: bool = False,
+                 sampler_steps: int | None = 1, forecast_leader: bool = False,
                  virtual_gap: float = 100.0, device: str = "cpu", seed: int = 0,
-                 refresh_every: int = 1) -> None:
+                 refresh_every: int = 3) -> None:
         gym.utils.RecordConstructorArgs.__init__(
             self, predictor=str(predictor) if not isinstance(predictor, Predictor) else predictor.name,
             horizons_s=horizons_s, num_samples=num_samples, sampler_steps=sampler_steps,
