@@ -133,8 +133,8 @@ def test_batched_vec_env_matches_per_env_forecasts():
     from envs.batched import BatchedForecastVecEnv
 
     kw = {"config": FAST}
-    plain = make_vec_env("CrossfusorHighway-v0", n_envs=3, seed=5,
-                         env_kwargs={**kw, "forecast": {"predictor": "cv"}})
+    plain = make_vec_env("CrossfusorHighway-v0", n_envs=3, seed=5,  # batched forecasts are always fresh
+                         env_kwargs={**kw, "forecast": {"predictor": "cv", "refresh_every": 1}})
     batched = BatchedForecastVecEnv(
         make_vec_env("CrossfusorHighway-v0", n_envs=3, seed=5,
                      env_kwargs={**kw, "forecast": {"predictor": "defer"}}), predictor="cv")
@@ -173,7 +173,7 @@ def test_forecast_leader_agrees_with_constant_speed_under_cv():
 
 
 def test_refresh_every_rebases_the_last_forecast():
-    fresh, stale = make(), make(refresh_every=3)
+    fresh, stale = make(refresh_every=1), make(refresh_every=3)
     of, _ = fresh.reset(seed=4)
     os_, _ = stale.reset(seed=4)
     from envs.collect_platoons import idm_action
