@@ -39,12 +39,12 @@ def make_env_for_check():
 
 
 def test_observations_stay_in_space_and_repeat_with_the_seed():
-    def run(seed):
+    def run(seed, steps=60):
         env = make(num_samples=2)
         obs, _ = env.reset(seed=seed)
         rng = np.random.default_rng(0)
         out = [obs]
-        for _ in range(60):
+        for _ in range(steps):
             obs, _, term, trunc, info = env.step(rng.uniform(-0.3, 0.6, size=1).astype(np.float32))
             assert env.observation_space.contains(obs), obs
             assert all(np.all(np.isfinite(v)) for v in obs.values())
@@ -55,7 +55,8 @@ def test_observations_stay_in_space_and_repeat_with_the_seed():
                 obs, _ = env.reset()
         return out
 
-    a, b, c = run(3), run(3), run(4)
+    a, b, c = run(3, steps=1000), run(3), run(4)  # 1000 steps: many resets, crashes, warm-ups
+    assert len(a) == 1001
     assert all(np.array_equal(x["forecast"], y["forecast"]) and np.array_equal(x["base"], y["base"])
                for x, y in zip(a, b))
     assert not all(np.array_equal(x["base"], y["base"]) for x, y in zip(a, c))
