@@ -87,7 +87,7 @@ def test_regressor_overfits_one_batch():
         opt.zero_grad()
         loss.backward()
         opt.step()
-    assert float(loss) < first / 10
+    assert float(loss.detach()) < first / 10
 
 
 def test_diffusion_overfits_one_batch_and_samples_approach_target():

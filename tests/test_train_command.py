@@ -17,7 +17,9 @@ def test_train_command_writes_checkpoint_log_and_resumes(tmp_path, capsys):
     args = ["--data", str(data), "--epochs", "2", "--max-train-windows", "64", "--val-windows", "16",
             "--val-samples", "2", "--seed", "0", "--out", str(out), "--no-progress"]
     assert main(args) == 0
-    summary = json.loads(capsys.readouterr().out.split("\n", 1)[1])
+    printed = capsys.readouterr().out
+    assert "epoch 1:" in printed and "epoch 2:" in printed  # one line per epoch, even without bars
+    summary = json.loads(printed[printed.index("\n{") + 1:])
     assert summary["epochs_run"] == 2 and summary["size_bytes"] < 10_000_000
     rows = list(csv.DictReader(open(out.with_suffix(".csv"))))
     assert [r["epoch"] for r in rows] == ["1", "2"] and all(float(r["val_score"]) > 0 for r in rows)
