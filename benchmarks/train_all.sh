@@ -5,6 +5,8 @@ set -euo pipefail
 D="--data ../shared/data/ngsim/us101-0750am-0805am-first65535rows.txt --data ../shared/data/ngsim/i80-pairs"
 S="--seed 0 --no-progress"
 python train_predictor.py $D $S --epochs 10 --out runs/crossfusor.pt              # shipped default
+python -m crossfusor.calibration --checkpoint runs/crossfusor.pt $D --seed 0     # + ddpm factors
+cp runs/crossfusor.pt crossfusor/pretrained/crossfusor-ngsim.pt
 python train_predictor.py $D $S --epochs 10 --model regressor --out runs/regressor.pt
 python train_predictor.py $D $S --epochs 6 --split paper --out runs/crossfusor-paper.pt
 python train_predictor.py $D $S --epochs 5 --no-noise-scaling --out runs/abl-no-noise-scaling.pt
