@@ -108,7 +108,7 @@ def test_diffusion_overfits_one_batch_and_samples_approach_target():
         opt.zero_grad()
         loss.backward()
         opt.step()
-        losses.append(float(loss))
+        losses.append(float(loss.detach()))
     assert np.mean(losses[-50:]) < np.mean(losses[:10]) / 10
     with torch.inference_mode():
         c = net.encode(stu, lea, fol)[0].repeat_interleave(8, 0)
