@@ -14,7 +14,6 @@ predicted, only the scale the diffusion works at (positions grow to ~150 m in
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -232,9 +231,6 @@ class Crossfusor(Predictor):
         if any(len(v) != FUT for v in model.spread_scale.values()):
             raise CheckpointError(f"{path}: malformed spread calibration")
         return model
-
-    def variant(self, **changes: Any) -> CrossfusorConfig:
-        return replace(self.config, **changes)
 
 
 def load_pretrained(device: str = "auto", **kwargs: Any) -> Crossfusor:

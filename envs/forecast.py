@@ -122,6 +122,30 @@ class Forecaster:
         self._recorder = RoadRecorder(base_env.road)
         self._cache = None
 
+    def _window(self, study: Any, leader: Any, follower: Any, lane: Any
+                ) -> tuple[History, np.ndarray, float]:
+        """One platoon window on `lane`; a missing leader/follower is a virtual
+        vehicle `virtual_gap` m away at the study's speed.
+
+        Returns: (History, the study's absolute s [30] (m), filled share).
+        """
+        rec = self._recorder
+        s_s, v_s, filled = rec.window(study, lane)
+        series, fills = [], [filled]
+        for other, sign in ((leader, 1.0), (follower, -1.0)):
+            if other is not None:
+                s_o, v_o, f_o = rec.window(other, lane)
+                fills.append(f_o)
+            else:
+                s_o, v_o = s_s + sign * (self.virtual_gap + study.LENGTH), v_s.copy()
+            series.append((s_o, v_o, other.LENGTH if other is not None else study.LENGTH))
+        (s_l, v_l, len_l), (s_f, v_f, _) = series
+        x = np.stack([s_l, s_s, s_f]) - s_s[-1]
+        gap = np.stack([s_l - len_l - s_s, s_s - study.LENGTH - s_f])
+        hist = History(x[None].astype(np.float32), np.stack([v_l, v_s, v_f])[None].astype(np.float32),
+                       gap[None].astype(np.float32))
+        return hist, s_s, min(fills)
+
     def platoon_history(self) -> tuple[History, dict[str, Any]] | None:
         """The ego's current platoon window, or None when the ego is off the road.
 
@@ -135,27 +159,12 @@ class Forecaster:
             return None
         lane = road.network.get_lane(ego.lane_index)
         lead, foll = road.neighbour_vehicles(ego, ego.lane_index)
-        rec = self._recorder
-        s_e, v_e, filled = rec.window(ego, lane)
-        length = ego.LENGTH
-        if lead is not None:
-            s_l, v_l, f_l = rec.window(lead, lane)
-            len_l = lead.LENGTH
-        else:
-            s_l, v_l, f_l, len_l = s_e + self.virtual_gap + length, v_e.copy(), 1.0, length
-        if foll is not None:
-            s_f, v_f, f_f = rec.window(foll, lane)
-        else:
-            s_f, v_f, f_f = s_e - self.virtual_gap - length, v_e.copy(), 1.0
-        x = np.stack([s_l, s_e, s_f]) - s_e[-1]
-        gap = np.stack([s_l - len_l - s_e, s_e - length - s_f])
-        hist = History(x[None].astype(np.float32), np.stack([v_l, v_e, v_f])[None].astype(np.float32),
-                       gap[None].astype(np.float32))
+        hist, s_e, filled = self._window(ego, lead, foll, lane)
         facts = {"has_leader": lead is not None, "has_follower": foll is not None,
-                 "s_now": float(s_e[-1]), "time": rec.time,
+                 "s_now": float(s_e[-1]), "time": self._recorder.time,
                  "key": (ego.lane_index, id(lead) if lead is not None else None),
-                 "history_filled": min(filled, f_l, f_f), "leader_speed": float(v_l[-1]),
-                 "gap": float(gap[0, -1]), "leader": lead, "follower": foll}
+                 "history_filled": filled, "leader_speed": float(hist.v[0, 0, -1]),
+                 "gap": float(hist.gap[0, 0, -1]), "leader": lead, "follower": foll}
         return hist, facts
 
     def forecast_now(self) -> np.ndarray:
@@ -217,22 +226,10 @@ class Forecaster:
 
     def _leader_forecast(self, facts: dict[str, Any], seed: int) -> np.ndarray:
         """[50] the leader's mean displacement: the leader as study, the ego as its follower."""
-        base = self.base
-        lead = facts["leader"]
+        base, lead = self.base, facts["leader"]
         lane = base.road.network.get_lane(base.vehicle.lane_index)
         front, _ = base.road.neighbour_vehicles(lead, lead.lane_index)
-        rec = self._recorder
-        s_l, v_l, _ = rec.window(lead, lane)
-        s_e, v_e, _ = rec.window(base.vehicle, lane)
-        if front is not None:
-            s_ff, v_ff, _ = rec.window(front, lane)
-            len_ff = front.LENGTH
-        else:
-            s_ff, v_ff, len_ff = s_l + self.virtual_gap + lead.LENGTH, v_l.copy(), lead.LENGTH
-        x = np.stack([s_ff, s_l, s_e]) - s_l[-1]
-        gap = np.stack([s_ff - len_ff - s_l, s_l - lead.LENGTH - s_e])
-        hist = History(x[None].astype(np.float32), np.stack([v_ff, v_l, v_e])[None].astype(np.float32),
-                       gap[None].astype(np.float32))
+        hist, _, _ = self._window(lead, front, base.vehicle, lane)
         return self.predictor.predict(hist, num_samples=self.num_samples, seed=seed + 1)[0].mean(0)
 
 
