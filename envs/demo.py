@@ -91,19 +91,23 @@ def figure(path: Path, log: dict, horizons: np.ndarray, seed: int) -> None:
     axes[2].set_ylabel("time headway [s]")
     axes[2].legend(loc="upper right")
     ax = axes[3]
-    ax.plot(t, log["s"] - log["s"][0], "b-", lw=1, label="ego position (truth)")
-    for k in np.linspace(35, len(t) - 52, 4).astype(int) if len(t) > 90 else []:
+    for n, k in enumerate(np.linspace(35, len(t) - 52, 4).astype(int) if len(t) > 90 else []):
         samples = log["samples"][k]
         if samples is None:
             continue
-        tt = t[k] + np.arange(1, 51) * 0.1
-        base = log["s"][k] - log["s"][0]
+        dt = np.arange(1, 51) * 0.1
+        cv = log["speed"][k] * dt  # both curves shown relative to constant velocity
+        truth = log["s"][k + 1:k + 51] - log["s"][k]
         lo, hi = np.quantile(samples, [0.05, 0.95], axis=0)
-        ax.fill_between(tt, base + lo, base + hi, color="r", alpha=0.25, lw=0)
-        ax.plot(tt, base + samples.mean(0), "r--", lw=1)
-    ax.set_ylabel("position [m] (forecast fans: 90% band)")
+        ax.fill_between(t[k] + dt, lo - cv, hi - cv, color="r", alpha=0.25, lw=0,
+                        label="forecast 90% band" if n == 0 else None)
+        ax.plot(t[k] + dt, samples.mean(0) - cv, "r--", lw=1, label="forecast mean" if n == 0 else None)
+        ax.plot(t[k] + dt[:len(truth)], truth - cv[:len(truth)], "b-", lw=1.5,
+                label="what the ego did" if n == 0 else None)
+    ax.axhline(0, color="grey", lw=0.5)
+    ax.set_ylabel("5 s ahead, minus const.\nvelocity [m]")
     ax.set_xlabel("time [s]")
-    ax.legend(loc="upper left")
+    ax.legend(loc="lower left", fontsize=8)
     fig.suptitle(f"CrossfusorHighway-v0, IDM ego, seed {seed}: forecasts of the shipped Crossfusor")
     fig.savefig(path, dpi=100)
     plt.close(fig)
