@@ -142,6 +142,7 @@ class CrossfusorHighwayEnv(HighwayEnv):
         self._brakes: dict[int, tuple[float, float]] = {}  # id -> (end time, speed to restore)
         self._last_acc = 0.0
         self._jerk = 0.0
+        self._acc_cache = None
         if self.forecaster is not None:
             self.forecaster.attach(self)
 
@@ -176,6 +177,18 @@ class CrossfusorHighwayEnv(HighwayEnv):
     # -- car-following state, reward, info -------------------------------------------------
 
     def acc_state(self) -> dict[str, Any]:
+        """Speed, gap, leader speed, acceleration, jerk of the ego now.
+
+        Observation, reward and info all ask for it each step; the neighbour
+        search runs once per simulation step (cached on ``self.steps``)."""
+        cached = getattr(self, "_acc_cache", None)
+        if cached is not None and cached[0] == self.steps:
+            return cached[1]
+        state = self._compute_acc_state()
+        self._acc_cache = (self.steps, state)
+        return state
+
+    def _compute_acc_state(self) -> dict[str, Any]:
         ego = self.vehicle
         lead, _ = self.road.neighbour_vehicles(ego, ego.lane_index)
         speed = float(ego.speed)

@@ -11,6 +11,15 @@ def _load(path, **kw):
     return load_platoons(path, cache=False, progress=False, **kw)
 
 
+def _edit_field(path, line_index, field, value):
+    """Replace one whitespace-separated field of one line of a release file."""
+    lines = path.read_text().splitlines()
+    f = lines[line_index].split()
+    f[field] = value
+    lines[line_index] = " ".join(f)
+    path.write_text("\n".join(lines) + "\n")
+
+
 def test_missing_file(tmp_path):
     with pytest.raises(DataError, match="nope.txt: no such file"):
         _load(tmp_path / "nope.txt")
@@ -27,22 +36,14 @@ def test_wrong_column_count_names_line(tmp_path):
 
 def test_non_numeric_value_names_line_column_value(tmp_path):
     path = write_release(tmp_path / "s.txt", platoon_rows(90))
-    lines = path.read_text().splitlines()
-    f = lines[9].split()
-    f[5] = "abc"
-    lines[9] = " ".join(f)
-    path.write_text("\n".join(lines) + "\n")
+    _edit_field(path, 9, 5, "abc")
     with pytest.raises(DataError, match=r"s.txt:10: Local_Y is 'abc', not a number"):
         _load(path)
 
 
 def test_nan_value_names_line(tmp_path):
     path = write_release(tmp_path / "s.txt", platoon_rows(90))
-    lines = path.read_text().splitlines()
-    f = lines[4].split()
-    f[11] = "nan"
-    lines[4] = " ".join(f)
-    path.write_text("\n".join(lines) + "\n")
+    _edit_field(path, 4, 11, "nan")
     with pytest.raises(DataError, match=r"s.txt:5: v_Vel is nan"):
         _load(path)
 
