@@ -17,6 +17,7 @@ import numpy as np
 from gymnasium import spaces
 from highway_env.envs.common.observation import ObservationType
 from highway_env.envs.highway_env import HighwayEnv
+from highway_env.vehicle.kinematics import Vehicle
 
 from envs.reward import ACCReward, time_headway, time_to_collision
 
@@ -56,6 +57,17 @@ class ForecastACCObservation(ObservationType):
 
     def observe(self) -> dict[str, np.ndarray]:
         return {"base": self.acc.observe(), "forecast": self.forecaster.forecast_now()}
+
+
+class ACCEgoVehicle(Vehicle):
+    """highway-env's kinematic vehicle, except that braking stops it rather than
+    driving it backwards (a plain `Vehicle` reverses down to -40 m/s under a
+    negative acceleration, which an ACC car cannot do)."""
+
+    def step(self, dt: float) -> None:
+        self.clip_actions()
+        self.action["acceleration"] = max(self.action["acceleration"], -self.speed / dt)
+        super().step(dt)
 
 
 class CrossfusorHighwayEnv(HighwayEnv):
@@ -145,6 +157,13 @@ class CrossfusorHighwayEnv(HighwayEnv):
         self._acc_cache = None
         if self.forecaster is not None:
             self.forecaster.attach(self)
+
+    def _create_vehicles(self) -> None:
+        super()._create_vehicles()
+        old = self.controlled_vehicles[0]
+        ego = ACCEgoVehicle(self.road, old.position, old.heading, old.speed)
+        self.road.vehicles[self.road.vehicles.index(old)] = ego
+        self.controlled_vehicles[0] = ego
 
     def _simulate(self, action=None) -> None:
         self._disturb()

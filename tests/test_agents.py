@@ -46,3 +46,20 @@ def test_evaluate_idm_same_seed_same_figures(tmp_path):
     a = run("idm", 2, seed=3, forecast=None, config=FAST, progress=False)
     b = run("idm", 2, seed=3, forecast=None, config=FAST, progress=False)
     assert a == b and a[0].steps in (50, 51)  # highway-env sums 0.1 s steps in floats
+
+
+def test_no_scripted_gaming_driver_beats_idm_on_the_reward():
+    from agents.reward_check import DRIVERS, check
+
+    table, gamed = check(1, seed=0, config={"vehicles_count": 8, "duration": 12}, progress=False)
+    assert set(table) == set(DRIVERS) and gamed == [], table
+    assert table["stand_still"]["mean_speed"] < table["idm"]["mean_speed"]
+
+
+def test_the_ego_stops_rather_than_reverses_under_full_braking():
+    from envs.highway import CrossfusorHighwayEnv
+
+    env = CrossfusorHighwayEnv(config=FAST)
+    env.reset(seed=0)
+    speeds = [env.step(np.array([-1.0], dtype=np.float32))[4]["speed"] for _ in range(50)]
+    assert min(speeds) >= 0 and speeds[-1] == 0
