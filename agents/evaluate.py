@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any, Callable
@@ -26,68 +27,142 @@ from agents.metrics import EpisodeMetrics, episode_metrics, summarise
 from envs.collect_platoons import idm_action
 
 
-def load_driver(agent: str, env: gym.Env) -> Callable[[Any], np.ndarray]:
-    """'idm' or an SB3 zip (its algorithm read from the file)."""
-    if agent == "idm":
-        return lambda obs: idm_action(env.unwrapped)
+PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
+PRETRAINED = PRETRAINED_DIR / "acc-sac-crossfusor.zip"
+
+
+def pretrained_info() -> dict[str, Any]:
+    """What the shipped agent was trained on (the JSON beside its zip)."""
+    meta = PRETRAINED.with_suffix(".json")
+    if not PRETRAINED.is_file() or not meta.is_file():
+        raise SystemExit(f"{PRETRAINED}: the shipped agent is missing from this install")
+    return json.loads(meta.read_text())
+
+
+def load_agent(path: str | Path):
+    """An SB3 SAC, TD3 or PPO model from its zip (the algorithm read from the file)."""
     from stable_baselines3 import PPO, SAC, TD3
 
-    path = Path(agent)
+    path = PRETRAINED if str(path) == "pretrained" else Path(path)
     if not path.is_file():
         raise SystemExit(f"{path}: no such agent file")
+    errors = []
     for algo in (SAC, TD3, PPO):
         try:
-            model = algo.load(path, device="cpu")
-            break
-        except Exception:  # noqa: BLE001 - try the next algorithm's loader
-            continue
-    else:
-        raise SystemExit(f"{path}: not a SAC, TD3 or PPO zip")
+            return algo.load(path, device="cpu")
+        except Exception as e:  # noqa: BLE001 - try the next algorithm's loader
+            errors.append(f"{algo.__name__}: {e}")
+    raise SystemExit(f"{path}: not a SAC, TD3 or PPO zip ({'; '.join(errors)})")
+
+
+def load_driver(agent: str, env: gym.Env) -> Callable[[Any], np.ndarray]:
+    """'idm', 'pretrained' (the shipped agent) or an SB3 zip."""
+    if agent == "idm":
+        return lambda obs: idm_action(env.unwrapped)
+    model = load_agent(agent)
+    if model.observation_space != env.observation_space:
+        raise SystemExit(f"{agent}: trained on observations {model.observation_space}, but this env gives "
+                         f"{env.observation_space}: pass the --forecast it was trained with")
     return lambda obs: model.predict(obs, deterministic=True)[0]
+
+
+def make_eval_env(forecast: dict | None, config: dict | None = None, render_mode: str | None = None) -> gym.Env:
+    """The plain ACC env (forecast None) or ``CrossfusorHighway-v0`` with forecasts."""
+    if forecast is None:
+        return envs.CrossfusorHighwayEnv(config=config, render_mode=render_mode)
+    return gym.make("CrossfusorHighway-v0", config=config, forecast=forecast, render_mode=render_mode)
+
+
+STEP_KEYS = ("time_headway", "ttc", "jerk", "speed", "gap", "acceleration")
+
+
+def drive_episode(env: gym.Env, drive: Callable[[Any], np.ndarray], seed: int,
+                  frames: list | None = None) -> dict[str, Any]:
+    """One episode from ``reset(seed=seed)``. Per step, after each action: the
+    info values of `STEP_KEYS`, the reward, the time, the ego's position along
+    its lane [m], and the forecast samples the next observation carries (None
+    without a forecaster); and whether it crashed. With `frames`, the rendered
+    frames are appended to it."""
+    obs, info = env.reset(seed=seed)
+    base = env.unwrapped
+    fc = getattr(base, "forecaster", None)
+    lane = base.road.network.get_lane(base.vehicle.lane_index)
+    log: dict[str, list] = {k: [] for k in (*STEP_KEYS, "t", "s", "reward", "samples")}
+    done = False
+    while not done:
+        obs, reward, term, trunc, info = env.step(drive(obs))
+        for k in STEP_KEYS:
+            log[k].append(info[k])
+        log["reward"].append(reward)
+        log["t"].append(base.time)
+        log["s"].append(lane.local_coordinates(base.vehicle.position)[0])
+        log["samples"].append(fc.last_info.get("forecast_samples") if fc is not None else None)
+        if frames is not None:
+            frames.append(env.render())
+        done = term or trunc
+    out: dict[str, Any] = {k: np.asarray(v, float) for k, v in log.items() if k != "samples"}
+    out["samples"] = log["samples"]
+    out["crashed"] = bool(info["crashed"])
+    return out
+
+
+def metrics_of(log: dict[str, Any]) -> EpisodeMetrics:
+    return episode_metrics(log["time_headway"], log["ttc"], log["jerk"], log["speed"], log["reward"],
+                           log["crashed"])
+
+
+def trained_forecast(agent: str) -> str:
+    """The forecast an agent zip was trained with: 'none' for idm, else from the
+    ``train_acc.json`` beside it (written by `agents.train_acc`) or the shipped
+    agent's JSON."""
+    if agent == "idm":
+        return "none"
+    path = PRETRAINED if agent == "pretrained" else Path(agent)
+    for meta in (path.with_suffix(".json"), path.parent / "train_acc.json"):
+        if meta.is_file():
+            return json.loads(meta.read_text())["forecast"]
+    raise SystemExit(f"{agent}: no train_acc.json beside it to say which forecast it was trained with; "
+                     "pass --forecast")
 
 
 def run(agent: str, episodes: int, seed: int, forecast: dict | None, config: dict | None = None,
         progress: bool = True) -> list[EpisodeMetrics]:
-    env = gym.make("CrossfusorHighway-v0", config=config, forecast=forecast) if forecast is not None \
-        else envs.CrossfusorHighwayEnv(config=config)
+    """Metrics of `episodes` episodes; episode i is ``reset(seed=seed + i)``.
+    `forecast`: None for the plain ACC observation, else the Forecaster's arguments."""
+    env = make_eval_env(forecast, config)
     drive = load_driver(agent, env)
-    out = []
-    for i in tqdm(range(episodes), desc=f"evaluating {agent}", disable=not progress):
-        obs, info = env.reset(seed=seed + i)
-        rows: dict[str, list] = {k: [] for k in ("time_headway", "ttc", "jerk", "speed", "reward")}
-        done = False
-        while not done:
-            obs, reward, term, trunc, info = env.step(drive(obs))
-            for k in ("time_headway", "ttc", "jerk", "speed"):
-                rows[k].append(info[k])
-            rows["reward"].append(reward)
-            done = term or trunc
-        out.append(episode_metrics(rows["time_headway"], rows["ttc"], rows["jerk"], rows["speed"],
-                                   rows["reward"], bool(info["crashed"])))
+    out = [metrics_of(drive_episode(env, drive, seed + i))
+           for i in tqdm(range(episodes), desc=f"evaluating {agent}", disable=not progress)]
+    env.close()
     return out
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--agent", required=True, help="idm or a SB3 .zip")
+    p.add_argument("--agent", required=True, help="idm, pretrained (the shipped agent) or an SB3 .zip")
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--seed", type=int, default=100)
-    p.add_argument("--forecast", choices=("crossfusor", "cv", "none"), default="none",
-                   help="the forecasts the agent was trained with (none for idm)")
+    p.add_argument("--forecast", choices=("crossfusor", "cv", "none"), default=None,
+                   help="the forecasts the agent was trained with (default: read from its train_acc.json)")
+    p.add_argument("--no-progress", action="store_true")
     p.add_argument("--duration", type=int, default=None, help="episode length [s]")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
     torch.set_num_threads(1)
-    forecast = None if args.forecast == "none" else {"predictor": args.forecast, "seed": args.seed}
+    kind = args.forecast or trained_forecast(args.agent)
+    forecast = None if kind == "none" else {"predictor": kind, "seed": args.seed}
     config = {"duration": args.duration} if args.duration else None
-    episodes = run(args.agent, args.episodes, args.seed, forecast, config)
+    t0 = time.perf_counter()
+    episodes = run(args.agent, args.episodes, args.seed, forecast, config, progress=not args.no_progress)
+    wall = time.perf_counter() - t0
     summary = summarise(episodes)
-    print(f"{args.agent}: {args.episodes} episodes from seed {args.seed}")
+    print(f"{args.agent} (forecast {kind}): {args.episodes} episodes from seed {args.seed} in {wall:.0f} s")
     for name, (m, lo, hi) in summary.items():
         print(f"  {name:32s} {m:8.3f}  [{lo:.3f}, {hi:.3f}]")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"agent": args.agent, "seed": args.seed,
+        args.json.write_text(json.dumps({"agent": args.agent, "forecast": kind, "seed": args.seed,
+                                         "duration": args.duration, "wall_s": wall,
                                          "episodes": [asdict(e) for e in episodes],
                                          "summary": summary}, indent=2, default=float))
     return 0

@@ -14,21 +14,46 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import json
 import sys
 from pathlib import Path
 
 import torch
 from stable_baselines3 import PPO, SAC, TD3
-from stable_baselines3.common.callbacks import EvalCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.utils import set_random_seed
 from stable_baselines3.common.vec_env import SubprocVecEnv
+from tqdm.auto import tqdm
 
 import envs  # noqa: F401  (registers the env)
 from agents.extractor import ForecastExtractor
 from envs.batched import BatchedForecastVecEnv
 
 ALGOS = {"sac": SAC, "ppo": PPO, "td3": TD3}
+
+
+class ProgressCallback(BaseCallback):
+    """A tqdm bar over timesteps showing the last evaluation's mean reward
+    (SB3's own bar needs `rich`; tqdm is already a dependency)."""
+
+    def __init__(self, total: int, evaluation: EvalCallback | None = None, disable: bool = False) -> None:
+        super().__init__()
+        self.total, self.evaluation, self.disable = total, evaluation, disable
+        self.bar = None
+
+    def _on_training_start(self) -> None:
+        self.bar = tqdm(total=self.total, unit="step", desc="training", disable=self.disable)
+
+    def _on_step(self) -> bool:
+        self.bar.update(self.training_env.num_envs)
+        if self.evaluation is not None and self.evaluation.evaluations_results:
+            self.bar.set_postfix(eval_return=f"{self.evaluation.last_mean_reward:.1f}",
+                                 best=f"{self.evaluation.best_mean_reward:.1f}", refresh=False)
+        return True
+
+    def _on_training_end(self) -> None:
+        self.bar.close()
 
 
 def make_env(forecast: str, n_envs: int, seed: int, config: dict | None = None):
@@ -45,9 +70,14 @@ def make_env(forecast: str, n_envs: int, seed: int, config: dict | None = None):
 
 
 def build(algo: str, forecast: str, env, seed: int, tensorboard_log: str | None = None,
-          **algo_kwargs):
+          net_arch: tuple[int, ...] = (64, 64), **algo_kwargs):
+    """An SB3 model; `net_arch` is the hidden layers of actor and critic (SB3's
+    defaults, 256-256 for SAC/TD3, cost 1.5x the training time here and were
+    not needed for a 6-number state)."""
     policy = "MlpPolicy" if forecast == "none" else "MultiInputPolicy"
-    policy_kwargs = {} if forecast == "none" else {"features_extractor_class": ForecastExtractor}
+    policy_kwargs: dict = {"net_arch": list(net_arch)}
+    if forecast != "none":
+        policy_kwargs["features_extractor_class"] = ForecastExtractor
     return ALGOS[algo](policy, env, seed=seed, policy_kwargs=policy_kwargs, verbose=0,
                        tensorboard_log=tensorboard_log, device="cpu", **algo_kwargs)
 
@@ -61,21 +91,27 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--eval-every", type=int, default=5_000, help="timesteps between evaluations")
     p.add_argument("--eval-episodes", type=int, default=5)
+    p.add_argument("--net-arch", default="64,64", help="hidden layer sizes, comma-separated")
     p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--no-progress", action="store_true", help="print evaluations as lines instead of a bar")
     args = p.parse_args(argv)
+    net_arch = tuple(int(n) for n in args.net_arch.split(","))
     torch.set_num_threads(1)
     set_random_seed(args.seed)
     args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "train_acc.json").write_text(json.dumps(
+        {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()}, indent=2))
     env = make_env(args.forecast, args.n_envs, args.seed)
     eval_env = make_env(args.forecast, 1, args.seed + 10_000)
     tb = str(args.out / "tb") if importlib.util.find_spec("tensorboard") else None
-    model = build(args.algo, args.forecast, env, args.seed, tensorboard_log=tb)
-    callback = EvalCallback(eval_env, best_model_save_path=str(args.out),
-                            log_path=str(args.out / "eval"),
-                            eval_freq=max(args.eval_every // args.n_envs, 1),
-                            n_eval_episodes=args.eval_episodes, deterministic=True)
-    progress = importlib.util.find_spec("rich") is not None
-    model.learn(total_timesteps=args.timesteps, callback=callback, progress_bar=progress)
+    model = build(args.algo, args.forecast, env, args.seed, tensorboard_log=tb, net_arch=net_arch)
+    evaluation = EvalCallback(eval_env, best_model_save_path=str(args.out),
+                              log_path=str(args.out / "eval"),
+                              eval_freq=max(args.eval_every // args.n_envs, 1),
+                              n_eval_episodes=args.eval_episodes, deterministic=True,
+                              verbose=1 if args.no_progress else 0)
+    callback = CallbackList([evaluation, ProgressCallback(args.timesteps, evaluation, args.no_progress)])
+    model.learn(total_timesteps=args.timesteps, callback=callback)
     model.save(args.out / "final_model")
     print(f"saved {args.out / 'final_model.zip'} and the best evaluated model in {args.out}")
     return 0

@@ -73,6 +73,32 @@ def score(logs: list[dict], horizon_index: np.ndarray) -> dict[str, np.ndarray]:
             "inside": np.array(inside).mean(0), "spread": np.array(spread).mean(0), "n": len(e1)}
 
 
+def plot_fans(ax, t: np.ndarray, s: np.ndarray, speed: np.ndarray, samples: list, moments: int = 4) -> None:
+    """Forecast fans (90% band and mean of the samples) at a few moments, against
+    what the ego then did, all relative to constant velocity; `samples[k]` is
+    the [N, 50] forecast made at step k (or None), `s` the ego's position [m]."""
+    t, s, speed = np.asarray(t), np.asarray(s), np.asarray(speed)
+    first = next((k for k, x in enumerate(samples) if x is not None), None)
+    ks = np.linspace(max(first or 0, 30), len(t) - 52, moments).astype(int) \
+        if first is not None and len(t) - 52 > max(first, 30) else []
+    dt = np.arange(1, 51) * 0.1
+    for n, k in enumerate(ks):
+        if samples[k] is None:
+            continue
+        cv = speed[k] * dt  # both curves shown relative to constant velocity
+        truth = s[k + 1:k + 51] - s[k]
+        lo, hi = np.quantile(samples[k], [0.05, 0.95], axis=0)
+        ax.fill_between(t[k] + dt, lo - cv, hi - cv, color="r", alpha=0.25, lw=0,
+                        label="forecast 90% band" if n == 0 else None)
+        ax.plot(t[k] + dt, samples[k].mean(0) - cv, "r--", lw=1, label="forecast mean" if n == 0 else None)
+        ax.plot(t[k] + dt[:len(truth)], truth - cv[:len(truth)], "b-", lw=1.5,
+                label="what the ego did" if n == 0 else None)
+    ax.axhline(0, color="grey", lw=0.5)
+    ax.set_ylabel("5 s ahead, minus const.\nvelocity [m]")
+    if len(ks):
+        ax.legend(loc="lower left", fontsize=8)
+
+
 def figure(path: Path, log: dict, horizons: np.ndarray, seed: int) -> None:
     import matplotlib
 
@@ -90,24 +116,8 @@ def figure(path: Path, log: dict, horizons: np.ndarray, seed: int) -> None:
     axes[2].set_ylim(0, 6)
     axes[2].set_ylabel("time headway [s]")
     axes[2].legend(loc="upper right")
-    ax = axes[3]
-    for n, k in enumerate(np.linspace(35, len(t) - 52, 4).astype(int) if len(t) > 90 else []):
-        samples = log["samples"][k]
-        if samples is None:
-            continue
-        dt = np.arange(1, 51) * 0.1
-        cv = log["speed"][k] * dt  # both curves shown relative to constant velocity
-        truth = log["s"][k + 1:k + 51] - log["s"][k]
-        lo, hi = np.quantile(samples, [0.05, 0.95], axis=0)
-        ax.fill_between(t[k] + dt, lo - cv, hi - cv, color="r", alpha=0.25, lw=0,
-                        label="forecast 90% band" if n == 0 else None)
-        ax.plot(t[k] + dt, samples.mean(0) - cv, "r--", lw=1, label="forecast mean" if n == 0 else None)
-        ax.plot(t[k] + dt[:len(truth)], truth - cv[:len(truth)], "b-", lw=1.5,
-                label="what the ego did" if n == 0 else None)
-    ax.axhline(0, color="grey", lw=0.5)
-    ax.set_ylabel("5 s ahead, minus const.\nvelocity [m]")
-    ax.set_xlabel("time [s]")
-    ax.legend(loc="lower left", fontsize=8)
+    plot_fans(axes[3], t, log["s"], log["speed"], log["samples"])
+    axes[3].set_xlabel("time [s]")
     fig.suptitle(f"CrossfusorHighway-v0, IDM ego, seed {seed}: forecasts of the shipped Crossfusor")
     fig.savefig(path, dpi=100)
     plt.close(fig)

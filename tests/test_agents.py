@@ -63,3 +63,17 @@ def test_the_ego_stops_rather_than_reverses_under_full_braking():
     env.reset(seed=0)
     speeds = [env.step(np.array([-1.0], dtype=np.float32))[4]["speed"] for _ in range(50)]
     assert min(speeds) >= 0 and speeds[-1] == 0
+
+
+def test_an_agent_meets_the_observations_it_was_trained_on(tmp_path):
+    from agents.evaluate import load_driver, make_eval_env, trained_forecast
+    from agents.train_acc import build, make_env
+
+    model = build("sac", "cv", make_env("cv", 1, seed=0, config=FAST), seed=0)
+    model.save(tmp_path / "agent")
+    with pytest.raises(SystemExit, match="no train_acc.json"):
+        trained_forecast(str(tmp_path / "agent.zip"))
+    (tmp_path / "train_acc.json").write_text('{"forecast": "cv"}')
+    assert trained_forecast(str(tmp_path / "agent.zip")) == "cv"
+    with pytest.raises(SystemExit, match="trained on observations"):
+        load_driver(str(tmp_path / "agent.zip"), make_eval_env(None, FAST))

@@ -1,0 +1,143 @@
+"""The project's main job: the shipped ACC agent drives ``CrossfusorHighway-v0``
+with the shipped Crossfusor's forecasts, beside highway-env's IDM ego on the same traffic.
+
+    python -m agents.demo --episodes 3 --seed 0 --out demo
+
+Needs no data and no training. Episode i of every driver is
+``reset(seed=seed + i)``, so both meet the same traffic. Prints the
+evaluation figures (collisions, time headway, TTC, jerk, speed, reward, with
+95% confidence intervals) of the agent and of the IDM ego; writes
+``OUT/acc_episode.png``: speed, gap and time headway of both drivers over the
+first episode, and the agent's forecast fans at a few moments. ``--gif`` adds
+``OUT/acc_episode.gif``, the rendered first episode with the forecast drawn
+ahead of the ego. Any other agent zip trained by `agents.train_acc` can be
+given with ``--agent``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from agents.evaluate import drive_episode, load_driver, make_eval_env, metrics_of, trained_forecast
+from agents.metrics import summarise
+
+COLUMNS = [("collision_rate", "collision rate", "{:.2f}"), ("p5_headway_s", "5th pct headway [s]", "{:.2f}"),
+           ("mean_headway_s", "mean headway [s]", "{:.2f}"),
+           ("share_headway_below_1s", "time below 1 s headway", "{:.3f}"), ("min_ttc_s", "min TTC [s]", "{:.1f}"),
+           ("share_episodes_min_ttc_below_3s", "episodes with TTC < 3 s", "{:.2f}"),
+           ("rms_jerk", "RMS jerk [m/s^3]", "{:.2f}"), ("mean_speed", "mean speed [m/s]", "{:.2f}"),
+           ("mean_reward", "mean reward", "{:.3f}")]
+
+
+def drive(agent: str, episodes: int, seed: int, forecast: dict | None, config: dict | None,
+          gif: bool, progress: bool) -> tuple[list[dict[str, Any]], list]:
+    env = make_eval_env(forecast, config, render_mode="rgb_array" if gif else None)
+    policy = load_driver(agent, env)
+    frames: list = []
+    logs = [drive_episode(env, policy, seed + i, frames if gif and i == 0 else None)
+            for i in tqdm(range(episodes), desc=agent, disable=not progress)]
+    env.close()
+    return logs, frames
+
+
+def table(rows: dict[str, dict[str, list[float]]]) -> str:
+    names = list(rows)
+    out = ["| metric | " + " | ".join(names) + " |", "|---|" + "---:|" * len(names)]
+    for key, label, fmt in COLUMNS:
+        cells = []
+        for n in names:
+            m, lo, hi = rows[n][key]
+            cells.append(fmt.format(m) + ("" if np.isnan(lo) else f" [{fmt.format(lo)}, {fmt.format(hi)}]"))
+        out.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
+def figure(path: Path, agent_log: dict, idm_log: dict, seed: int, agent_name: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from envs.demo import plot_fans
+
+    fig, axes = plt.subplots(4, 1, figsize=(10, 10), sharex=True, constrained_layout=True)
+    for log, style, label in ((agent_log, "r-", agent_name), (idm_log, "k--", "IDM ego")):
+        gap = np.where(np.isfinite(log["time_headway"]), log["gap"], np.nan)
+        axes[0].plot(log["t"], log["speed"], style, lw=1.2, label=label)
+        axes[1].plot(log["t"], gap, style, lw=1.2, label=label)
+        axes[2].plot(log["t"], np.where(np.isfinite(log["time_headway"]), log["time_headway"], np.nan),
+                     style, lw=1.2, label=label)
+    axes[0].set_ylabel("ego speed [m/s]")
+    axes[0].legend(loc="lower right")
+    axes[1].set_ylabel("gap to leader [m]")
+    axes[2].axhspan(1.0, 2.5, color="g", alpha=0.1, label="reward's headway band")
+    axes[2].set_ylim(0, 6)
+    axes[2].set_ylabel("time headway [s]")
+    axes[2].legend(loc="upper right", fontsize=8)
+    if any(x is not None for x in agent_log["samples"]):
+        plot_fans(axes[3], agent_log["t"], agent_log["s"], agent_log["speed"], agent_log["samples"])
+        axes[3].set_title("the agent's observed forecasts of its own motion", fontsize=9)
+    else:
+        axes[3].text(0.5, 0.5, "this agent drives without forecasts", ha="center", transform=axes[3].transAxes)
+    axes[3].set_xlabel("time [s]")
+    end = " (crashed)" if agent_log["crashed"] else ""
+    fig.suptitle(f"CrossfusorHighway-v0, episode seed {seed}: {agent_name}{end} and the IDM ego, same traffic")
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--agent", default="pretrained", help="pretrained (the shipped agent) or an SB3 zip")
+    p.add_argument("--episodes", type=int, default=3)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--duration", type=int, default=None, help="episode length [s] (default: the env's 40)")
+    p.add_argument("--out", type=Path, default=Path("demo"))
+    p.add_argument("--gif", action="store_true", help="also write OUT/acc_episode.gif (slower)")
+    p.add_argument("--json", type=Path, default=None, help="write both drivers' figures here")
+    p.add_argument("--no-progress", action="store_true")
+    args = p.parse_args(argv)
+    torch.set_num_threads(1)
+    args.out.mkdir(parents=True, exist_ok=True)
+    config = {"duration": args.duration} if args.duration else None
+    kind = trained_forecast(args.agent)
+    forecast = None if kind == "none" else {"predictor": kind, "seed": args.seed}
+    t0 = time.perf_counter()
+    agent_logs, frames = drive(args.agent, args.episodes, args.seed, forecast, config, args.gif,
+                               not args.no_progress)
+    idm_logs, _ = drive("idm", args.episodes, args.seed, None, config, False, not args.no_progress)
+    wall = time.perf_counter() - t0
+    name = "shipped agent" if args.agent == "pretrained" else Path(args.agent).name
+    rows = {f"{name} ({kind} forecasts)": summarise([metrics_of(g) for g in agent_logs]),
+            "IDM ego": summarise([metrics_of(g) for g in idm_logs])}
+    steps = sum(len(g["t"]) for g in agent_logs + idm_logs)
+    print(f"{args.episodes} episodes per driver from seed {args.seed}, same traffic; "
+          f"{steps} steps in {wall:.0f} s\n")
+    print(table(rows))
+    figure(args.out / "acc_episode.png", agent_logs[0], idm_logs[0], args.seed, f"{name} ({kind} forecasts)")
+    print(f"\nwrote {args.out / 'acc_episode.png'}")
+    if frames:
+        from PIL import Image
+
+        images = [Image.fromarray(f) for f in frames if f is not None]
+        images[0].save(args.out / "acc_episode.gif", save_all=True, append_images=images[1:],
+                       duration=100, loop=0)
+        print(f"wrote {args.out / 'acc_episode.gif'} ({len(images)} frames)")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({"agent": args.agent, "forecast": kind, "seed": args.seed,
+                                         "episodes": args.episodes, "summary": rows}, indent=2, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
