@@ -126,12 +126,10 @@ def main(argv: list[str] | None = None) -> int:
     figure(args.out / "acc_episode.png", agent_logs[0], idm_logs[0], args.seed, f"{name} ({kind} forecasts)")
     print(f"\nwrote {args.out / 'acc_episode.png'}")
     if frames:
-        from PIL import Image
+        from envs.render import save_gif
 
-        images = [Image.fromarray(f) for f in frames if f is not None]
-        images[0].save(args.out / "acc_episode.gif", save_all=True, append_images=images[1:],
-                       duration=100, loop=0)
-        print(f"wrote {args.out / 'acc_episode.gif'} ({len(images)} frames)")
+        n = save_gif(args.out / "acc_episode.gif", frames)
+        print(f"wrote {args.out / 'acc_episode.gif'} ({n} frames)")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"agent": args.agent, "forecast": kind, "seed": args.seed,

@@ -166,12 +166,10 @@ def main(argv: list[str] | None = None) -> int:
     figure(args.out / "episode.png", logs[0], horizons, args.seed)
     print(f"\nwrote {args.out / 'episode.png'}")
     if frames:
-        from PIL import Image
+        from envs.render import save_gif
 
-        images = [Image.fromarray(f) for f in frames if f is not None]
-        images[0].save(args.out / "episode.gif", save_all=True, append_images=images[1:],
-                       duration=100, loop=0)
-        print(f"wrote {args.out / 'episode.gif'} ({len(images)} frames)")
+        n = save_gif(args.out / "episode.gif", frames)
+        print(f"wrote {args.out / 'episode.gif'} ({n} frames)")
     return 0
 
 

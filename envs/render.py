@@ -36,3 +36,14 @@ def draw_forecast(frame: np.ndarray, env: Any, samples: np.ndarray, horizon_inde
             _paint(out, *surface.vec2pix(lane.position(s0 + d, lat)), 0, BAR)
         _paint(out, *surface.vec2pix(lane.position(s0 + mean[i], lat)), 2, DOT)
     return out
+
+
+def save_gif(path, frames: list, fps: int = 10) -> int:
+    """Write rendered RGB frames (None entries skipped) as a looping GIF; returns the frame count."""
+    from PIL import Image
+
+    images = [Image.fromarray(f) for f in frames if f is not None]
+    if not images:
+        raise ValueError(f"{path}: no rendered frames to write")
+    images[0].save(path, save_all=True, append_images=images[1:], duration=1000 // fps, loop=0)
+    return len(images)

@@ -1,0 +1,54 @@
+"""The ACC comparison table of RESULTS.md from `agents.evaluate --json` files.
+
+    python benchmarks/acc_table.py benchmarks/acc/*.json
+
+Groups the files by driver kind (the IDM ego; agents by their training
+forecast), pools each group's episodes over its training seeds, and prints
+one row per group (mean and 95% interval over the pooled episodes, Wilson
+for rates) and one row per file beneath it.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from agents.metrics import EpisodeMetrics, summarise
+
+COLUMNS = [("collision_rate", "collisions", "{:.2f}"), ("p5_headway_s", "p5 headway [s]", "{:.2f}"),
+           ("mean_headway_s", "mean headway [s]", "{:.2f}"), ("share_headway_below_1s", "time < 1 s headway", "{:.3f}"),
+           ("share_episodes_min_ttc_below_3s", "episodes min TTC < 3 s", "{:.2f}"),
+           ("rms_jerk", "RMS jerk [m/s^3]", "{:.2f}"), ("mean_speed", "speed [m/s]", "{:.2f}"),
+           ("mean_reward", "reward/step", "{:.3f}")]
+
+
+def cell(v: list[float], fmt: str) -> str:
+    m, lo, hi = v
+    return fmt.format(m) if lo != lo else f"{fmt.format(m)} [{fmt.format(lo)}, {fmt.format(hi)}]"
+
+
+def main(paths: list[str]) -> int:
+    groups: dict[str, list[dict]] = {}
+    for p in paths:
+        r = json.loads(Path(p).read_text())
+        r["file"] = Path(p).name
+        key = "IDM ego" if r["agent"] == "idm" else f"SAC, forecast {r['forecast']}"
+        groups.setdefault(key, []).append(r)
+    seeds = {(r["seed"], len(r["episodes"]), r.get("duration")) for g in groups.values() for r in g}
+    print(f"evaluation episodes (seed of the first, count, duration): {sorted(seeds, key=str)}\n")
+    print("| driver | episodes | " + " | ".join(c[1] for c in COLUMNS) + " |")
+    print("|---|---:|" + "---:|" * len(COLUMNS))
+    for key, runs in groups.items():
+        pooled = [EpisodeMetrics(**e) for r in runs for e in r["episodes"]]
+        s = summarise(pooled)
+        print(f"| **{key}** (all) | {len(pooled)} | " + " | ".join(cell(s[c], f) for c, _, f in COLUMNS) + " |")
+        if len(runs) > 1:
+            for r in runs:
+                print(f"| {r['file']} | {len(r['episodes'])} | "
+                      + " | ".join(cell(r["summary"][c], f) for c, _, f in COLUMNS) + " |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
