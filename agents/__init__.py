@@ -1,5 +1,8 @@
 """Stable-Baselines3 side: the ACC agent that drives with Crossfusor's forecasts.
 
-Not built yet (issue 5): the features extractor, ``python -m agents.train_acc``,
-``python -m agents.evaluate`` and ``python -m agents.demo`` come with it.
+* `agents.extractor.ForecastExtractor`: features extractor for the Dict observation.
+* ``python -m agents.train_acc``: train SAC / TD3 / PPO with or without forecasts.
+* ``python -m agents.evaluate``: ACC metrics with 95% intervals, any driver.
+* ``python -m agents.reward_check``: scripted gaming drivers against the reward.
+* ``python -m agents.demo``: the shipped agent beside the IDM ego (the main job).
 """
