@@ -22,7 +22,9 @@ class ACCReward:
             does not pay); queued behind a stopped leader, +1 for a gap in
             `standstill_gap`, else -0.5.
         ttc: 0 when not closing in or TTC >= ttc_threshold; else -(1 - TTC / threshold).
-        jerk: -(jerk / jerk_scale)^2, clipped to [-1, 0].
+        jerk: -(jerk / jerk_scale)^2, clipped to [-1, 0]. (Tuned: with the first
+            weights, scale 10 m/s^3 and weight 0.1, SAC agents drove with 2.2x the
+            IDM ego's RMS jerk; benchmarks/RESULTS.md section 11.)
         collision: -1 on a crash (the episode terminates).
     """
 
@@ -31,12 +33,12 @@ class ACCReward:
     headway_max: float = 2.5  # [s]
     headway_slack: float = 2.5  # [s] beyond headway_max until the term reaches -1
     ttc_threshold: float = 4.0  # [s]
-    jerk_scale: float = 10.0  # [m/s^3]
+    jerk_scale: float = 5.0  # [m/s^3]
     standstill_gap: tuple[float, float] = (2.0, 10.0)  # [m] good gap when both stand
     w_speed: float = 0.4
     w_headway: float = 0.4
     w_ttc: float = 0.5
-    w_jerk: float = 0.1
+    w_jerk: float = 0.3
     w_collision: float = 5.0
 
     def __post_init__(self) -> None:
