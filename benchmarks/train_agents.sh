@@ -5,9 +5,6 @@
 # the same traffic for every driver) into benchmarks/acc/KIND-sSEED.json. Two lanes, one
 # per core: LANE=a (no forecast, cv) and LANE=b (crossfusor); LANE=idm scores the IDM ego.
 # A step is skipped when its output exists.
-# (Seed 0 of none and crossfusor ran with --timesteps 15000 --eval-episodes 5 and were
-# stopped after their 10,000-step evaluation: with SAC's constant learning rate that is
-# the same run as --timesteps 10000 up to that point, but for 5 evaluation episodes.)
 set -euo pipefail
 T="python -m agents.train_acc --algo sac --timesteps 10000 --eval-every 5000 --no-progress"
 E="python -m agents.evaluate --episodes 10 --seed 100 --no-progress"
