@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
-# The ACC agents behind RESULTS.md section 11: SAC (64-64 nets), 10,000 steps, 3 training
-# seeds for each forecast kind, evaluated at 5,000 and 10,000 steps on 3 episodes (the
-# better kept as best_model.zip), then scored on 10 held-out episodes (seeds 100-109,
+# The ACC agents behind RESULTS.md section 11: SAC (64-64 nets), 20,000 steps, 3 training
+# seeds for each forecast kind, evaluated every 5,000 steps on 3 episodes (the
+# best kept as best_model.zip), then scored on 10 held-out episodes (seeds 100-109,
 # the same traffic for every driver) into benchmarks/acc/KIND-sSEED.json. Two lanes, one
 # per core: LANE=a (no forecast, cv) and LANE=b (crossfusor); LANE=idm scores the IDM ego.
 # A step is skipped when its output exists.
 set -euo pipefail
-T="python -m agents.train_acc --algo sac --timesteps 10000 --eval-every 5000 --no-progress"
+T="python -m agents.train_acc --algo sac --timesteps 20000 --eval-every 5000 --no-progress"
 E="python -m agents.evaluate --episodes 10 --seed 100 --no-progress"
 run() {
   local out="runs/acc/$1-s$2"
