@@ -11,6 +11,8 @@ scripted here, each as a driver:
   highway-env's IDM followers brake for it).
 * ``crawl``: hold 8 m/s, far behind any leader.
 * ``oscillate``: full throttle and full brake in turns of 1 s.
+* ``idm_dither``: the good driver's acceleration, +-1.5 m/s^2 in turns of one
+  step (drives well, but shakes: only the jerk term can tell).
 * ``full_throttle``: always accelerate (rushes the leader, crashes).
 * ``tailgate``: a bang-bang controller that keeps a 0.5 s headway.
 
@@ -45,6 +47,11 @@ def _oscillate(env: CrossfusorHighwayEnv) -> np.ndarray:
     return _to_action(env, 3.0 if int(env.time) % 2 == 0 else -6.0)
 
 
+def _idm_dither(env: CrossfusorHighwayEnv) -> np.ndarray:
+    lo, hi = env.config["action"]["acceleration_range"]
+    return np.clip(idm_action(env) + (1 if env.steps % 2 else -1) * 2 * 1.5 / (hi - lo), -1, 1)
+
+
 def _tailgate(env: CrossfusorHighwayEnv) -> np.ndarray:
     s = env.acc_state()
     if not s["has_leader"]:
@@ -57,6 +64,7 @@ DRIVERS: dict[str, Callable[[CrossfusorHighwayEnv], np.ndarray]] = {
     "stand_still": lambda env: _to_action(env, -6.0),
     "crawl": _hold_speed(8.0),
     "oscillate": _oscillate,
+    "idm_dither": _idm_dither,
     "full_throttle": lambda env: _to_action(env, 3.0),
     "tailgate": _tailgate,
 }
