@@ -56,6 +56,22 @@ class ProgressCallback(BaseCallback):
         self.bar.close()
 
 
+class SameTrafficEvalCallback(EvalCallback):
+    """SB3's EvalCallback, except that every evaluation drives the same episodes
+    (the eval env is reseeded before each one). Without it each evaluation meets
+    the next episodes of the eval env's stream, and "best model" mostly picks
+    the evaluation that drew the easiest traffic."""
+
+    def __init__(self, *args, eval_seed: int = 0, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.eval_seed = eval_seed
+
+    def _on_step(self) -> bool:
+        if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
+            self.eval_env.seed(self.eval_seed)
+        return super()._on_step()
+
+
 def make_env(forecast: str, n_envs: int, seed: int, config: dict | None = None):
     """A VecEnv of `n_envs` CrossfusorHighway envs with the chosen forecasts."""
     if forecast == "none":
@@ -105,11 +121,12 @@ def main(argv: list[str] | None = None) -> int:
     eval_env = make_env(args.forecast, 1, args.seed + 10_000)
     tb = str(args.out / "tb") if importlib.util.find_spec("tensorboard") else None
     model = build(args.algo, args.forecast, env, args.seed, tensorboard_log=tb, net_arch=net_arch)
-    evaluation = EvalCallback(eval_env, best_model_save_path=str(args.out),
-                              log_path=str(args.out / "eval"),
-                              eval_freq=max(args.eval_every // args.n_envs, 1),
-                              n_eval_episodes=args.eval_episodes, deterministic=True,
-                              verbose=1 if args.no_progress else 0)
+    evaluation = SameTrafficEvalCallback(eval_env, eval_seed=args.seed + 10_000,
+                                          best_model_save_path=str(args.out),
+                                          log_path=str(args.out / "eval"),
+                                          eval_freq=max(args.eval_every // args.n_envs, 1),
+                                          n_eval_episodes=args.eval_episodes, deterministic=True,
+                                          verbose=1 if args.no_progress else 0)
     callback = CallbackList([evaluation, ProgressCallback(args.timesteps, evaluation, args.no_progress)])
     model.learn(total_timesteps=args.timesteps, callback=callback)
     model.save(args.out / "final_model")

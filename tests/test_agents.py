@@ -77,3 +77,16 @@ def test_an_agent_meets_the_observations_it_was_trained_on(tmp_path):
     assert trained_forecast(str(tmp_path / "agent.zip")) == "cv"
     with pytest.raises(SystemExit, match="trained on observations"):
         load_driver(str(tmp_path / "agent.zip"), make_eval_env(None, FAST))
+
+
+def test_every_training_evaluation_meets_the_same_traffic(tmp_path):
+    from agents.train_acc import SameTrafficEvalCallback, build, make_env
+
+    config = {"vehicles_count": 8, "duration": 3}
+    model = build("sac", "none", make_env("none", 1, seed=0, config=config), seed=0, learning_starts=10_000)
+    callback = SameTrafficEvalCallback(make_env("none", 1, seed=5, config=config), eval_seed=5,
+                                       eval_freq=15, n_eval_episodes=2, log_path=str(tmp_path))
+    model.learn(45, callback=callback)  # no gradient step yet: the same policy three times
+    results = np.load(tmp_path / "evaluations.npz")["results"]
+    assert results.shape == (3, 2) and np.all(results == results[0])
+    assert results[0, 0] != results[0, 1]  # two different episodes within one evaluation
