@@ -22,9 +22,11 @@ class ACCReward:
             does not pay); queued behind a stopped leader, +1 for a gap in
             `standstill_gap`, else -0.5.
         ttc: 0 when not closing in or TTC >= ttc_threshold; else -(1 - TTC / threshold).
-        jerk: -(jerk / jerk_scale)^2, clipped to [-1, 0]. (Tuned: with the first
-            weights, scale 10 m/s^3 and weight 0.1, SAC agents drove with 2.2x the
-            IDM ego's RMS jerk; benchmarks/RESULTS.md section 11.)
+        jerk: -(jerk / jerk_scale)^2, clipped to [-jerk_cap, 0]. (Tuned, see
+            benchmarks/RESULTS.md section 11: with scale 10 m/s^3, weight 0.1 and
+            a floor of -1, SAC agents drove with 2.2x the IDM ego's RMS jerk, and
+            with the floor at -1 any jerk above the scale costs the same, so
+            agents trained longer learnt bang-bang control at 11-12 m/s^3.)
         collision: -1 on a crash (the episode terminates).
     """
 
@@ -34,6 +36,7 @@ class ACCReward:
     headway_slack: float = 2.5  # [s] beyond headway_max until the term reaches -1
     ttc_threshold: float = 4.0  # [s]
     jerk_scale: float = 5.0  # [m/s^3]
+    jerk_cap: float = 4.0  # the jerk term's floor, in units of w_jerk
     standstill_gap: tuple[float, float] = (2.0, 10.0)  # [m] good gap when both stand
     w_speed: float = 0.4
     w_headway: float = 0.4
@@ -79,7 +82,7 @@ class ACCReward:
                 r_headway = 1 - 2 * min((th - self.headway_max) / self.headway_slack, 1.0)
             ttc = time_to_collision(gap, speed, leader_speed)
             r_ttc = -(1 - ttc / self.ttc_threshold) if ttc < self.ttc_threshold else 0.0
-        r_jerk = -min((jerk / self.jerk_scale) ** 2, 1.0)
+        r_jerk = -min((jerk / self.jerk_scale) ** 2, self.jerk_cap)
         return {"speed": r_speed, "headway": float(r_headway), "ttc": float(r_ttc),
                 "jerk": float(r_jerk), "collision": -1.0 if crashed else 0.0}
 

@@ -92,10 +92,11 @@ def test_reward_terms_by_hand():
     r = ACCReward()
     t = r.terms(speed=25.0, gap=37.5, leader_speed=25.0, jerk=0.0, crashed=False)  # 1.5 s headway
     assert t == {"speed": 1.0, "headway": 1.0, "ttc": 0.0, "jerk": 0.0, "collision": 0.0}
-    t = r.terms(speed=20.0, gap=10.0, leader_speed=15.0, jerk=5.0, crashed=False)
+    t = r.terms(speed=20.0, gap=10.0, leader_speed=15.0, jerk=2.5, crashed=False)
     assert t["headway"] == pytest.approx(-1 + 2 * 0.5 / 1.0)  # 0.5 s headway
     assert t["ttc"] == pytest.approx(-(1 - 2.0 / 4.0))  # 10 m closing at 5 m/s: 2 s
-    assert t["jerk"] == pytest.approx(-0.25) and t["speed"] == pytest.approx(0.8)
+    assert t["jerk"] == pytest.approx(-(2.5 / 5.0) ** 2) and t["speed"] == pytest.approx(0.8)
+    assert r.terms(20.0, 30.0, 20.0, 90.0, False)["jerk"] == -r.jerk_cap  # bang-bang: floored
     assert r.terms(0.0, 50.0, 10.0, 0.0, False)["headway"] == -1.0  # standing still does not pay
     assert r.terms(0.0, 5.0, 0.0, 0.0, False)["headway"] == 1.0  # queued at a good gap
     assert r.total(r.terms(25.0, 37.5, 25.0, 0.0, True)) < 0
