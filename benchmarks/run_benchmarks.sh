@@ -20,3 +20,12 @@ $B --split test --models cv,crossfusor,no_noise_scaling,no_history_encoding,no_c
 # 4. the paper's (leaky) protocol, like for like with its table
 $B --split paper --models cv,kf,ca,idm,lstm,crossfusor --samples 10 \
    --checkpoint crossfusor=runs/crossfusor-paper.pt --json benchmarks/paper.json
+# 6-7. the default checkpoint (NGSIM + rollouts) against the NGSIM-only one, on the NGSIM
+#    test split and on held-out rollouts (runs/rollouts-heldout.npz: collect_platoons
+#    --episodes 10 --seed 1000). Run before the default switched: today, pass
+#    --models crossfusor-ngsim,crossfusor for the same comparison.
+$B --split test --models cv,idm,crossfusor,crossfusor_mixed --samples 10 \
+   --checkpoint crossfusor_mixed=runs/crossfusor-mixed.pt --json benchmarks/mixed-ngsim-test.json
+python -m crossfusor.benchmark --data runs/rollouts-heldout.npz --split all --seed 0 --no-progress \
+   --models cv,ca,crossfusor,crossfusor_mixed --checkpoint crossfusor_mixed=runs/crossfusor-mixed.pt \
+   --samples 10 --max-test-windows 3000 --json benchmarks/mixed-rollouts-heldout.json

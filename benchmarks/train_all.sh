@@ -14,3 +14,9 @@ python train_predictor.py $D $S --epochs 5 --no-history-encoding --out runs/abl-
 python train_predictor.py $D $S --epochs 5 --no-cross-attention --out runs/abl-no-cross-attention.pt
 # V-LSTM: the benchmark fits it on the train split in-process (8 epochs max, patience 3)
 # python train_predictor.py $D $S --epochs 8 --model lstm --out runs/lstm.pt
+# The default since issue 4: fine-tuned on NGSIM + 20 episodes of rollout platoons
+python -m envs.collect_platoons --episodes 20 --seed 0 --out runs/rollouts-train.npz --no-progress
+python -m envs.collect_platoons --episodes 10 --seed 1000 --out runs/rollouts-heldout.npz --no-progress
+python train_predictor.py $D --data runs/rollouts-train.npz $S --epochs 2 --max-train-windows 30000 --lr 5e-4 \
+  --resume crossfusor/pretrained/crossfusor-ngsim.pt --out runs/crossfusor-mixed.pt
+cp runs/crossfusor-mixed.pt crossfusor/pretrained/crossfusor-mixed.pt

@@ -192,7 +192,8 @@ def markdown_table(r: dict) -> str:
                 "n/a" if x is None else f"{x:.3f}" for x in m["rmse_ratio_cv"]) + " |")
     sampled = {n: m for n, m in r["models"].items() if m.get("min_ade") is not None}
     if sampled:
-        lines += ["", f"| sampling model | samples | minADE | minFDE | coverage90 at {hs} |",
+        at = " / ".join(f"{h:g}" for h in r["horizons_s"])
+        lines += ["", f"| sampling model | samples | minADE | minFDE | coverage90 at {at} s |",
                   "|---|---:|---:|---:|---|"]
         for name, m in sampled.items():
             cov = " / ".join(f"{c:.2f}" for c in m["coverage90"])
