@@ -24,6 +24,7 @@ from tqdm.auto import tqdm
 
 import envs  # noqa: F401  (registers the env)
 from agents.metrics import EpisodeMetrics, episode_metrics, summarise
+from agents.train_acc import FORECASTS
 from envs.collect_platoons import idm_action
 
 
@@ -142,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--agent", required=True, help="idm, pretrained (the shipped agent) or an SB3 .zip")
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--seed", type=int, default=100)
-    p.add_argument("--forecast", choices=("crossfusor", "cv", "none"), default=None,
+    p.add_argument("--forecast", choices=FORECASTS, default=None,
                    help="the forecasts the agent was trained with (default: read from its train_acc.json)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--duration", type=int, default=None, help="episode length [s]")

@@ -31,6 +31,9 @@ from agents.extractor import ForecastExtractor
 from envs.batched import BatchedForecastVecEnv
 
 ALGOS = {"sac": SAC, "ppo": PPO, "td3": TD3}
+#: Forecast kinds: none, a baseline, or a shipped Crossfusor checkpoint (crossfusor =
+#: NGSIM + rollouts, the default; crossfusor-ngsim = NGSIM only).
+FORECASTS = ("crossfusor", "crossfusor-ngsim", "cv", "none")
 
 
 class ProgressCallback(BaseCallback):
@@ -101,7 +104,7 @@ def build(algo: str, forecast: str, env, seed: int, tensorboard_log: str | None 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--algo", choices=sorted(ALGOS), default="sac")
-    p.add_argument("--forecast", choices=("crossfusor", "cv", "none"), default="crossfusor")
+    p.add_argument("--forecast", choices=FORECASTS, default="crossfusor")
     p.add_argument("--timesteps", type=int, default=50_000)
     p.add_argument("--n-envs", type=int, default=1)
     p.add_argument("--seed", type=int, default=0)

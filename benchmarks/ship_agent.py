@@ -2,9 +2,10 @@
 
     python benchmarks/ship_agent.py runs/acc/crossfusor-s0 runs/acc/crossfusor-s1 runs/acc/crossfusor-s2
 
-Picks the run whose best periodic evaluation during training (its own
-EvalCallback episodes, never the held-out episodes 100-109 of RESULTS.md)
-is highest, and writes ``acc-sac-crossfusor.zip`` and ``.json`` beside it.
+Scores each run's best_model.zip on the same 5 validation episodes (seeds
+50-54: neither the training-time evaluation episodes, which differ per training
+seed, nor the held-out episodes 100-109 of RESULTS.md), ships the one with the
+highest mean reward, and writes ``acc-sac-crossfusor.zip`` and ``.json``.
 """
 
 from __future__ import annotations
@@ -16,15 +17,21 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.evaluate import PRETRAINED
+from agents.evaluate import PRETRAINED, run
 from envs.reward import ACCReward
+
+
+VAL_SEED, VAL_EPISODES = 50, 5
 
 
 def main(runs: list[str]) -> int:
     scored = []
     for r in map(Path, runs):
-        ev = np.load(r / "eval" / "evaluations.npz")
-        scored.append((float(ev["results"].mean(axis=1).max()), r))
+        kind = json.loads((r / "train_acc.json").read_text())["forecast"]
+        episodes = run(str(r / "best_model.zip"), VAL_EPISODES, VAL_SEED, {"predictor": kind, "seed": VAL_SEED},
+                       progress=False)
+        scored.append((float(np.mean([e.mean_reward for e in episodes])), r))
+        print(f"{r}: mean reward {scored[-1][0]:.3f} on validation episodes {VAL_SEED}-{VAL_SEED + VAL_EPISODES - 1}")
     best_score, best = max(scored)
     meta = json.loads((best / "train_acc.json").read_text())
     PRETRAINED.parent.mkdir(parents=True, exist_ok=True)
@@ -32,15 +39,16 @@ def main(runs: list[str]) -> int:
     PRETRAINED.with_suffix(".json").write_text(json.dumps({
         "forecast": meta["forecast"], "algo": meta["algo"], "seed": meta["seed"],
         "timesteps": meta["timesteps"], "net_arch": meta["net_arch"],
-        "predictor": "crossfusor (crossfusor/pretrained/crossfusor-ngsim.pt), the env's default forecaster",
+        "predictor_checkpoint": "the shipped checkpoint that `forecast` names in crossfusor.registry",
         "reward": ACCReward().to_dict(),
         "command": f"python -m agents.train_acc --algo {meta['algo']} --forecast {meta['forecast']} "
                    f"--timesteps {meta['timesteps']} --eval-every {meta['eval_every']} "
                    f"--eval-episodes {meta['eval_episodes']} --seed {meta['seed']} --out {best}",
-        "selected_by": "highest mean return of the training-time evaluations among "
-                       + ", ".join(f"{r.name} ({s:.1f})" for s, r in scored),
+        "selected_by": f"highest mean reward per step on validation episodes {VAL_SEED}-"
+                       f"{VAL_SEED + VAL_EPISODES - 1} among "
+                       + ", ".join(f"{r.name} ({s:.3f})" for s, r in scored),
     }, indent=2, default=list))
-    print(f"shipped {best} (training-eval return {best_score:.1f}) -> {PRETRAINED}")
+    print(f"shipped {best} (validation reward {best_score:.3f}) -> {PRETRAINED}")
     return 0
 
 

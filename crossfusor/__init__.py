@@ -15,8 +15,8 @@ __all__ = ["CheckpointError", "DataError", "History", "Platoon", "PlatoonSet",
 __version__ = "0.1.0"
 
 
-def load_pretrained(device: str = "auto", **kwargs):
-    """The shipped Crossfusor checkpoint (see `crossfusor.model.load_pretrained`)."""
+def load_pretrained(device: str = "auto", which: str = "mixed", **kwargs):
+    """A shipped Crossfusor checkpoint, "mixed" (default) or "ngsim" (see `crossfusor.model.load_pretrained`)."""
     from crossfusor.model import load_pretrained as _load
 
-    return _load(device=device, **kwargs)
+    return _load(device=device, which=which, **kwargs)

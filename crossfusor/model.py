@@ -31,7 +31,11 @@ from crossfusor.schedule import DiffusionSchedule
 from crossfusor.training import TrainLog, resolve_device, seed_everything, train_loop
 from crossfusor.windows import FUT, History, PlatoonWindows, future_times
 
-PRETRAINED = Path(__file__).parent / "pretrained" / "crossfusor-ngsim.pt"
+PRETRAINED_DIR = Path(__file__).parent / "pretrained"
+#: The shipped checkpoints: "mixed" (the default) trained on the NGSIM train split plus
+#: highway-env rollout platoons, "ngsim" on the NGSIM train split alone.
+SHIPPED = {"mixed": PRETRAINED_DIR / "crossfusor-mixed.pt", "ngsim": PRETRAINED_DIR / "crossfusor-ngsim.pt"}
+PRETRAINED = SHIPPED["mixed"]
 SAMPLERS = ("ddim", "ddpm")
 ROLE_SERIES = ((1, (("x", 1), ("v", 1))),  # study: position, speed
                (0, (("x", 0), ("v", 0), ("gap", 0))),  # leader: position, speed, gap to study
@@ -233,8 +237,12 @@ class Crossfusor(Predictor):
         return model
 
 
-def load_pretrained(device: str = "auto", **kwargs: Any) -> Crossfusor:
-    """The checkpoint shipped with the package (trained on the NGSIM train split)."""
-    if not PRETRAINED.is_file():
-        raise CheckpointError(f"{PRETRAINED}: the shipped checkpoint is missing from this install")
-    return Crossfusor.load(PRETRAINED, device=device, **kwargs)
+def load_pretrained(device: str = "auto", which: str = "mixed", **kwargs: Any) -> Crossfusor:
+    """A checkpoint shipped with the package: ``"mixed"`` (default; NGSIM train split
+    plus env rollouts, fine-tuned from ``"ngsim"``) or ``"ngsim"`` (NGSIM train split only)."""
+    if which not in SHIPPED:
+        raise ValueError(f"which must be one of {sorted(SHIPPED)}, got {which!r}")
+    path = SHIPPED[which]
+    if not path.is_file():
+        raise CheckpointError(f"{path}: the shipped checkpoint is missing from this install")
+    return Crossfusor.load(path, device=device, **kwargs)

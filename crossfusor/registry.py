@@ -18,13 +18,22 @@ def _crossfusor(checkpoint: str | None, device: str) -> Predictor:
     return Crossfusor.load(checkpoint, device) if checkpoint else load_pretrained(device)
 
 
+def _crossfusor_ngsim(checkpoint: str | None, device: str) -> Predictor:
+    from crossfusor.model import Crossfusor, load_pretrained
+
+    model = Crossfusor.load(checkpoint, device) if checkpoint else load_pretrained(device, which="ngsim")
+    model.name = "crossfusor-ngsim"
+    return model
+
+
 FACTORIES: dict[str, Callable[[str | None, str], Predictor]] = {
     "cv": lambda ckpt, dev: ConstantVelocity(),
     "kf": lambda ckpt, dev: KalmanCV(),
     "ca": lambda ckpt, dev: ConstantAcceleration(),
     "idm": lambda ckpt, dev: IDM(),
     "lstm": _lstm,
-    "crossfusor": _crossfusor,
+    "crossfusor": _crossfusor,  # the shipped default: NGSIM + rollouts
+    "crossfusor-ngsim": _crossfusor_ngsim,  # the shipped NGSIM-only checkpoint
 }
 
 

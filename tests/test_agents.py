@@ -90,3 +90,18 @@ def test_every_training_evaluation_meets_the_same_traffic(tmp_path):
     results = np.load(tmp_path / "evaluations.npz")["results"]
     assert results.shape == (3, 2) and np.all(results == results[0])
     assert results[0, 0] != results[0, 1]  # two different episodes within one evaluation
+
+
+def test_demo_on_one_short_episode_with_the_shipped_agent(tmp_path, capsys):
+    import json
+
+    from agents.demo import main
+
+    assert main(["--episodes", "1", "--duration", "4", "--seed", "0", "--out", str(tmp_path),
+                 "--json", str(tmp_path / "d.json"), "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "IDM ego" in out and "5th pct headway" in out
+    assert (tmp_path / "acc_episode.png").stat().st_size > 10_000
+    rows = json.loads((tmp_path / "d.json").read_text())["summary"]
+    assert len(rows) == 2 and all(0 <= r["collision_rate"][0] <= 1 for r in rows.values())
+    assert all(r["mean_speed"][0] > 0 for r in rows.values())

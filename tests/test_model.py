@@ -205,3 +205,15 @@ def test_spread_calibration_fits_coverage_and_keeps_the_mean(tmp_path):
     again = Crossfusor.load(path, device="cpu")
     assert set(again.spread_scale) == {"ddim10", "ddim2"}
     np.testing.assert_array_equal(again.predict(h, 6, seed=1), after)
+
+
+def test_the_shipped_checkpoints_default_and_ngsim_only():
+    import crossfusor
+    from crossfusor.registry import make_predictor
+
+    default, ngsim = crossfusor.load_pretrained("cpu"), crossfusor.load_pretrained("cpu", which="ngsim")
+    assert any("rollouts" in d for d in default.meta["data"])  # NGSIM + env rollouts
+    assert not any("rollouts" in d for d in ngsim.meta["data"])
+    assert make_predictor("crossfusor-ngsim", device="cpu").name == "crossfusor-ngsim"
+    with pytest.raises(ValueError, match="which must be one of"):
+        crossfusor.load_pretrained("cpu", which="nope")
