@@ -28,16 +28,7 @@ from agents.train_acc import FORECASTS
 from envs.collect_platoons import idm_action
 
 
-PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
-PRETRAINED = PRETRAINED_DIR / "acc-sac-crossfusor.zip"
-
-
-def pretrained_info() -> dict[str, Any]:
-    """What the shipped agent was trained on (the JSON beside its zip)."""
-    meta = PRETRAINED.with_suffix(".json")
-    if not PRETRAINED.is_file() or not meta.is_file():
-        raise SystemExit(f"{PRETRAINED}: the shipped agent is missing from this install")
-    return json.loads(meta.read_text())
+PRETRAINED = Path(__file__).resolve().parent / "pretrained" / "acc-sac-crossfusor.zip"  # + .json: how it was made
 
 
 def load_agent(path: str | Path):
