@@ -71,11 +71,10 @@ def figure(path: Path, agent_log: dict, idm_log: dict, seed: int, agent_name: st
 
     fig, axes = plt.subplots(4, 1, figsize=(10, 10), sharex=True, constrained_layout=True)
     for log, style, label in ((agent_log, "r-", agent_name), (idm_log, "k--", "IDM ego")):
-        gap = np.where(np.isfinite(log["time_headway"]), log["gap"], np.nan)
+        led = np.isfinite(log["time_headway"])  # steps with a leader
         axes[0].plot(log["t"], log["speed"], style, lw=1.2, label=label)
-        axes[1].plot(log["t"], gap, style, lw=1.2, label=label)
-        axes[2].plot(log["t"], np.where(np.isfinite(log["time_headway"]), log["time_headway"], np.nan),
-                     style, lw=1.2, label=label)
+        axes[1].plot(log["t"], np.where(led, log["gap"], np.nan), style, lw=1.2, label=label)
+        axes[2].plot(log["t"], np.where(led, log["time_headway"], np.nan), style, lw=1.2, label=label)
     axes[0].set_ylabel("ego speed [m/s]")
     axes[0].legend(loc="lower right")
     axes[1].set_ylabel("gap to leader [m]")

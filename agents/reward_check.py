@@ -86,7 +86,7 @@ def drive(name: str, episodes: int, seed: int, config: dict | None = None,
             _, reward, term, trunc, info = env.step(policy(env))
             rewards.append(reward)
             speeds.append(info["speed"])
-            for k, v in env._rewards(None).items():
+            for k, v in info["rewards"].items():  # highway-env's info carries the reward terms
                 terms.setdefault(k, []).append(v)
             done = term or trunc
         crashes += bool(info["crashed"])
