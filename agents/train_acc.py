@@ -89,7 +89,7 @@ def make_env(forecast: str, n_envs: int, seed: int, config: dict | None = None):
 
 
 def build(algo: str, forecast: str, env, seed: int, tensorboard_log: str | None = None,
-          net_arch: tuple[int, ...] = (64, 64), **algo_kwargs):
+          net_arch: tuple[int, ...] = (64, 64), device: str = "cpu", **algo_kwargs):
     """An SB3 model; `net_arch` is the hidden layers of actor and critic (SB3's
     defaults, 256-256 for SAC/TD3, cost 1.5x the training time here and were
     not needed for a 6-number state)."""
@@ -98,7 +98,7 @@ def build(algo: str, forecast: str, env, seed: int, tensorboard_log: str | None 
     if forecast != "none":
         policy_kwargs["features_extractor_class"] = ForecastExtractor
     return ALGOS[algo](policy, env, seed=seed, policy_kwargs=policy_kwargs, verbose=0,
-                       tensorboard_log=tensorboard_log, device="cpu", **algo_kwargs)
+                       tensorboard_log=tensorboard_log, device=device, **algo_kwargs)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -111,6 +111,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--eval-every", type=int, default=5_000, help="timesteps between evaluations")
     p.add_argument("--eval-episodes", type=int, default=5)
     p.add_argument("--net-arch", default="64,64", help="hidden layer sizes, comma-separated")
+    p.add_argument("--device", default="cpu",
+                   help="torch device for the networks: cpu (default; SB3 advises it for MLP policies, "
+                        "and it was faster here), cuda or auto")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--no-progress", action="store_true", help="print evaluations as lines instead of a bar")
     args = p.parse_args(argv)
@@ -123,7 +126,8 @@ def main(argv: list[str] | None = None) -> int:
     env = make_env(args.forecast, args.n_envs, args.seed)
     eval_env = make_env(args.forecast, 1, args.seed + 10_000)
     tb = str(args.out / "tb") if importlib.util.find_spec("tensorboard") else None
-    model = build(args.algo, args.forecast, env, args.seed, tensorboard_log=tb, net_arch=net_arch)
+    model = build(args.algo, args.forecast, env, args.seed, tensorboard_log=tb, net_arch=net_arch,
+                  device=args.device)
     evaluation = SameTrafficEvalCallback(eval_env, eval_seed=args.seed + 10_000,
                                           best_model_save_path=str(args.out),
                                           log_path=str(args.out / "eval"),
