@@ -65,6 +65,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--calibrate-samplers", default="ddim10,ddim5,ddim2,ddim1",
                    help="samplers whose spread is calibrated on val after training")
     p.add_argument("--no-calibration", action="store_true")
+    p.add_argument("--ema", type=float, default=0.0,
+                   help="keep an exponential moving average of the weights with this decay per step "
+                        "(e.g. 0.999) and validate/save it; 0 = off")
     p.add_argument("--resume", type=Path, default=None, help="start from this checkpoint's weights")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--no-progress", action="store_true")
@@ -95,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     meta = {"data": [str(d) for d in args.data], "split": args.split, "seed": args.seed,
             "n_train_windows": len(train), "n_val_windows": len(val),
             "n_platoons": len(platoons), "smooth": args.smooth, "stride": args.stride,
-            "epochs": args.epochs, "batch_size": args.batch_size, "lr": args.lr}
+            "epochs": args.epochs, "batch_size": args.batch_size, "lr": args.lr, "ema": args.ema}
     print(f"training {args.model} on {len(train)} windows, validating on {len(val)} "
           f"({len(platoons)} platoons; split {args.split}, seed {args.seed})")
     t0 = time.perf_counter()
@@ -119,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
         model.fit(train, val, seed=args.seed, progress=not args.no_progress, epochs=args.epochs,
                   batch_size=args.batch_size, lr=args.lr, patience=args.patience, log_csv=log_csv,
                   checkpoint=args.out, meta=meta, warm_start=args.resume is not None,
-                  val_windows=args.val_windows, val_samples=args.val_samples)
+                  val_windows=args.val_windows, val_samples=args.val_samples, ema=args.ema)
         if model.stochastic and not args.no_calibration:
             from crossfusor.calibration import calibrate
 

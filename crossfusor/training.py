@@ -68,6 +68,7 @@ def train_loop(
     start_epoch: int = 0,
     log: TrainLog | None = None,
     verbose: bool = True,
+    ema: float = 0.0,
 ) -> TrainLog:
     """Minimise `loss_fn` over mini-batches of `data`; keep the weights that score best.
 
@@ -80,11 +81,21 @@ def train_loop(
         on_epoch: called (epoch, log, improved) after each epoch, e.g. to save.
         verbose: print one line per epoch (even without progress bars).
         optimizer, start_epoch, log: to resume a run.
+        ema: when > 0, also keep an exponential moving average of the weights
+            with this decay per optimiser step (torch's `AveragedModel`);
+            validation, `on_epoch` (so a checkpoint saved there) and the
+            returned module then use the averaged weights, the optimiser goes
+            on with the raw ones.
     """
+    if not 0.0 <= ema < 1.0:
+        raise ValueError(f"ema decay must be in [0, 1), got {ema}")
     gen = torch.Generator(device=data[0].device).manual_seed(seed)
     cpu_gen = torch.Generator().manual_seed(seed)
     opt = optimizer or torch.optim.AdamW(module.parameters(), lr=lr, weight_decay=weight_decay)
     log = log or TrainLog()
+    averaged = (torch.optim.swa_utils.AveragedModel(
+        module, multi_avg_fn=torch.optim.swa_utils.get_ema_multi_avg_fn(ema), use_buffers=True)
+        if ema > 0 else None)
     best_state = copy.deepcopy(module.state_dict())
     n = data[0].shape[0]
     for epoch in range(start_epoch, epochs):
@@ -100,11 +111,17 @@ def train_loop(
             loss.backward()
             torch.nn.utils.clip_grad_norm_(module.parameters(), 1.0)
             opt.step()
+            if averaged is not None:
+                averaged.update_parameters(module)
             total += float(loss.detach()) * len(batch[0])
             count += len(batch[0])
             bar.set_postfix(loss=f"{total / count:.4f}",
                             samples_s=f"{count / (time.perf_counter() - t0):.0f}")
         train_time = time.perf_counter() - t0
+        raw_state = None
+        if averaged is not None:  # validate (and let on_epoch save) the averaged weights
+            raw_state = copy.deepcopy(module.state_dict())
+            module.load_state_dict(averaged.module.state_dict())
         module.eval()
         with torch.no_grad():
             score = float(validate())
@@ -123,6 +140,8 @@ def train_loop(
             log.write_csv(log_csv)
         if on_epoch is not None:
             on_epoch(epoch, log, improved)
+        if raw_state is not None:
+            module.load_state_dict(raw_state)
         if patience is not None and epoch - log.best_epoch >= patience:
             break
     module.load_state_dict(best_state)
