@@ -105,3 +105,20 @@ def test_demo_on_one_short_episode_with_the_shipped_agent(tmp_path, capsys):
     rows = json.loads((tmp_path / "d.json").read_text())["summary"]
     assert len(rows) == 2 and all(0 <= r["collision_rate"][0] <= 1 for r in rows.values())
     assert all(r["mean_speed"][0] > 0 for r in rows.values())
+
+
+def test_permutation_importance_finds_the_one_feature_a_policy_reads():
+    from agents.sensitivity import groups, importance
+
+    class ReadsGapAt2s:  # acts on forecast row 2 (gap) at horizon index 3 only
+        def predict(self, obs, deterministic=True):
+            return np.tanh(obs["forecast"][:, [2 * 10 + 3]] / 50.0), None
+
+    rng = np.random.default_rng(0)
+    obs = {"base": rng.uniform(0, 1, (200, 6)).astype(np.float32),
+           "forecast": rng.uniform(0, 100, (200, 40)).astype(np.float32)}
+    names = groups(obs, 10)
+    imp = importance(ReadsGapAt2s(), obs, np.arange(200), names, (-6.0, 3.0), repeats=2, seed=0)
+    touched = {"forecast row: gap", "forecast horizon 3", "cell 2 3"}
+    assert all(imp[n] > 0.5 for n in touched)
+    assert all(imp[n] == 0.0 for n in names if n not in touched)
