@@ -34,3 +34,20 @@ class ForecastExtractor(BaseFeaturesExtractor):
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         fc = 2 * (obs["forecast"] - self.fc_low) / self.fc_span - 1
         return torch.cat([self.base(obs["base"]), self.forecast(fc)], dim=1)
+
+
+class StateExtractor(BaseFeaturesExtractor):
+    """The no-forecast agent's extractor: `ForecastExtractor`'s base branch alone
+    (Linear + Tanh on the ACC state), so an agent with and one without forecasts
+    differ only in the forecast branch. (SB3's default for a Box, a plain
+    flatten into the ReLU nets, is a different network; RESULTS.md section 11
+    says what that changed.)"""
+
+    def __init__(self, observation_space: spaces.Box, hidden: int = 64) -> None:
+        if not isinstance(observation_space, spaces.Box) or len(observation_space.shape) != 1:
+            raise ValueError(f"StateExtractor needs a flat Box, got {observation_space}")
+        super().__init__(observation_space, features_dim=hidden)
+        self.base = nn.Sequential(nn.Linear(observation_space.shape[0], hidden), nn.Tanh())
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.base(obs)

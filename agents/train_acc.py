@@ -2,7 +2,8 @@
 
     python -m agents.train_acc --algo sac --forecast crossfusor --timesteps 50000 --seed 0 --out runs/acc
 
-``--forecast none`` trains on the plain ACC observation (MlpPolicy); ``cv`` and
+``--forecast none`` trains on the plain ACC observation (MlpPolicy with
+`StateExtractor`, the base branch of `ForecastExtractor`); ``cv`` and
 ``crossfusor`` add the forecast (MultiInputPolicy with `ForecastExtractor`).
 With ``--n-envs`` > 1 the sub-envs run in subprocesses and one
 `BatchedForecastVecEnv` call forecasts for all of them. An evaluation callback
@@ -27,7 +28,7 @@ from stable_baselines3.common.vec_env import SubprocVecEnv
 from tqdm.auto import tqdm
 
 import envs  # noqa: F401  (registers the env)
-from agents.extractor import ForecastExtractor
+from agents.extractor import ForecastExtractor, StateExtractor
 from envs.batched import BatchedForecastVecEnv
 
 ALGOS = {"sac": SAC, "ppo": PPO, "td3": TD3}
@@ -94,9 +95,8 @@ def build(algo: str, forecast: str, env, seed: int, tensorboard_log: str | None 
     defaults, 256-256 for SAC/TD3, cost 1.5x the training time here and were
     not needed for a 6-number state)."""
     policy = "MlpPolicy" if forecast == "none" else "MultiInputPolicy"
-    policy_kwargs: dict = {"net_arch": list(net_arch)}
-    if forecast != "none":
-        policy_kwargs["features_extractor_class"] = ForecastExtractor
+    policy_kwargs: dict = {"net_arch": list(net_arch),
+                           "features_extractor_class": StateExtractor if forecast == "none" else ForecastExtractor}
     return ALGOS[algo](policy, env, seed=seed, policy_kwargs=policy_kwargs, verbose=0,
                        tensorboard_log=tensorboard_log, device=device, **algo_kwargs)
 

@@ -24,6 +24,22 @@ def test_learn_128_with_the_forecast_extractor(algo, tmp_path):
     assert action.shape == (1, 1) and np.all(np.abs(action) <= 1)
 
 
+def test_with_and_without_forecasts_the_state_branch_is_the_same_network():
+    from agents.extractor import ForecastExtractor, StateExtractor
+    from agents.train_acc import build, make_env
+
+    with_fc = build("sac", "cv", make_env("cv", 1, seed=0, config=FAST), seed=0).policy.actor
+    without = build("sac", "none", make_env("none", 1, seed=0, config=FAST), seed=0).policy.actor
+    assert isinstance(with_fc.features_extractor, ForecastExtractor)
+    assert isinstance(without.features_extractor, StateExtractor)
+    shapes = lambda m: [tuple(p.shape) for p in m.parameters()]  # noqa: E731
+    assert shapes(without.features_extractor.base) == shapes(with_fc.features_extractor.base)
+    assert shapes(without.latent_pi) == [(64, 64), (64,), (64, 64), (64,)]
+    assert shapes(with_fc.latent_pi) == [(64, 128), (64,), (64, 64), (64,)]
+    with pytest.raises(ValueError, match="flat Box"):
+        StateExtractor(with_fc.observation_space)
+
+
 def test_metrics_on_hand_made_trajectories():
     n = 100
     const = episode_metrics(np.full(n, 1.5), np.full(n, np.inf), np.zeros(n), np.full(n, 20.0),
