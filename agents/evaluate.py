@@ -58,6 +58,34 @@ def load_driver(agent: str, env: gym.Env) -> Callable[[Any], np.ndarray]:
     return lambda obs: model.predict(obs, deterministic=True)[0]
 
 
+class ForecastShield:
+    """A safety layer over a driver that sees forecasts: when the forecast gap
+    to the current leader at `horizon_s` falls below `min_gap` metres, the
+    command becomes the smaller (harder braking) of the driver's and the IDM
+    driver's; otherwise the driver's own. Counts its interventions."""
+
+    def __init__(self, drive: Callable[[Any], np.ndarray], env: gym.Env, min_gap: float = 2.0,
+                 horizon_s: float = 1.0) -> None:
+        fc = getattr(env.unwrapped, "forecaster", None)
+        if fc is None:
+            raise SystemExit("--shield needs an agent that sees forecasts (its trigger is the forecast gap)")
+        steps = np.round((np.asarray(fc.horizon_index) + 1) * 0.1, 1)
+        if not np.any(np.isclose(steps, horizon_s)):
+            raise SystemExit(f"--shield horizon {horizon_s} s is not one of the forecast's horizons {list(steps)}")
+        self.drive, self.env, self.min_gap = drive, env, float(min_gap)
+        self.column = int(np.flatnonzero(np.isclose(steps, horizon_s))[0])
+        self.forecaster = fc
+        self.steps = self.interventions = 0
+
+    def __call__(self, obs: Any) -> np.ndarray:
+        action = self.drive(obs)
+        self.steps += 1
+        if self.forecaster.unflatten(obs["forecast"])[2][self.column] < self.min_gap:
+            self.interventions += 1
+            return np.minimum(action, idm_action(self.env.unwrapped))
+        return action
+
+
 def make_eval_env(forecast: dict | None, config: dict | None = None, render_mode: str | None = None) -> gym.Env:
     """The plain ACC env (forecast None) or ``CrossfusorHighway-v0`` with forecasts."""
     if forecast is None:
@@ -118,13 +146,20 @@ def trained_forecast(agent: str) -> str:
 
 
 def run(agent: str, episodes: int, seed: int, forecast: dict | None, config: dict | None = None,
-        progress: bool = True) -> list[EpisodeMetrics]:
+        progress: bool = True, shield: dict | None = None) -> list[EpisodeMetrics]:
     """Metrics of `episodes` episodes; episode i is ``reset(seed=seed + i)``.
-    `forecast`: None for the plain ACC observation, else the Forecaster's arguments."""
+    `forecast`: None for the plain ACC observation, else the Forecaster's arguments.
+    `shield`: `ForecastShield` arguments (min_gap, horizon_s), or None; its
+    intervention count is then written into the dict (key "interventions", "steps")."""
     env = make_eval_env(forecast, config)
     drive = load_driver(agent, env)
+    if shield is not None:
+        drive = guard = ForecastShield(drive, env, **{k: v for k, v in shield.items()
+                                                      if k in ("min_gap", "horizon_s")})
     out = [metrics_of(drive_episode(env, drive, seed + i))
            for i in tqdm(range(episodes), desc=f"evaluating {agent}", disable=not progress)]
+    if shield is not None:
+        shield.update(interventions=guard.interventions, steps=guard.steps)
     env.close()
     return out
 
@@ -138,6 +173,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="the forecasts the agent was trained with (default: read from its train_acc.json)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--duration", type=int, default=None, help="episode length [s]")
+    p.add_argument("--shield", type=float, default=None, metavar="MIN_GAP",
+                   help="wrap the agent in a ForecastShield: brake at least as hard as IDM whenever the "
+                        "forecast gap at 1 s is below MIN_GAP metres")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
     torch.set_num_threads(1)
@@ -145,16 +183,21 @@ def main(argv: list[str] | None = None) -> int:
     forecast = None if kind == "none" else {"predictor": kind, "seed": args.seed}
     config = {"duration": args.duration} if args.duration else None
     t0 = time.perf_counter()
-    episodes = run(args.agent, args.episodes, args.seed, forecast, config, progress=not args.no_progress)
+    shield = None if args.shield is None else {"min_gap": args.shield, "horizon_s": 1.0}
+    episodes = run(args.agent, args.episodes, args.seed, forecast, config, progress=not args.no_progress,
+                   shield=shield)
     wall = time.perf_counter() - t0
     summary = summarise(episodes)
     print(f"{args.agent} (forecast {kind}): {args.episodes} episodes from seed {args.seed} in {wall:.0f} s")
+    if shield is not None:
+        print(f"  shield (forecast gap at 1 s < {args.shield} m): took over {shield['interventions']} of "
+              f"{shield['steps']} steps")
     for name, (m, lo, hi) in summary.items():
         print(f"  {name:32s} {m:8.3f}  [{lo:.3f}, {hi:.3f}]")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"agent": args.agent, "forecast": kind, "seed": args.seed,
-                                         "duration": args.duration, "wall_s": wall,
+                                         "duration": args.duration, "wall_s": wall, "shield": shield,
                                          "episodes": [asdict(e) for e in episodes],
                                          "summary": summary}, indent=2, default=float))
     return 0

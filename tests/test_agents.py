@@ -138,3 +138,21 @@ def test_permutation_importance_finds_the_one_feature_a_policy_reads():
     touched = {"forecast row: gap", "forecast horizon 3", "cell 2 3"}
     assert all(imp[n] > 0.5 for n in touched)
     assert all(imp[n] == 0.0 for n in names if n not in touched)
+
+
+def test_forecast_shield_brakes_like_idm_only_when_the_forecast_gap_is_short():
+    from agents.evaluate import ForecastShield, make_eval_env
+    from envs.collect_platoons import idm_action
+
+    env = make_eval_env({"predictor": "cv", "seed": 0}, FAST)
+    obs, _ = env.reset(seed=0)
+    throttle = lambda obs: np.array([1.0], dtype=np.float32)  # noqa: E731
+    always, never = ForecastShield(throttle, env, min_gap=1e6), ForecastShield(throttle, env, min_gap=-1e6)
+    for _ in range(5):
+        a_always, a_never = always(obs), never(obs)
+        assert a_never[0] == 1.0
+        assert a_always[0] == pytest.approx(min(1.0, float(idm_action(env.unwrapped)[0])))
+        obs, *_ = env.step(a_always)
+    assert (always.interventions, never.interventions, always.steps) == (5, 0, 5)
+    with pytest.raises(SystemExit, match="needs an agent that sees forecasts"):
+        ForecastShield(throttle, make_eval_env(None, FAST))
