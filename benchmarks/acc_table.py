@@ -34,6 +34,9 @@ def main(paths: list[str]) -> int:
         r = json.loads(Path(p).read_text())
         r["file"] = Path(p).name
         key = "IDM ego" if r["agent"] == "idm" else f"SAC, forecast {r['forecast']}"
+        if r.get("shield"):
+            key += (f", shield (gap at {r['shield']['horizon_s']:g} s < {r['shield']['min_gap']:g} m; took over "
+                    f"{r['shield']['interventions']} of {r['shield']['steps']} steps)")
         groups.setdefault(key, []).append(r)
     seeds = {(r["seed"], len(r["episodes"]), r.get("duration")) for g in groups.values() for r in g}
     print(f"evaluation episodes (seed of the first, count, duration): {sorted(seeds, key=str)}\n")

@@ -31,7 +31,7 @@ def main(runs: list[str]) -> int:
         episodes = run(str(r / "best_model.zip"), VAL_EPISODES, VAL_SEED, {"predictor": kind, "seed": VAL_SEED},
                        progress=False)
         scored.append((float(np.mean([e.mean_reward for e in episodes])), r))
-        print(f"{r}: mean reward {scored[-1][0]:.3f} on validation episodes {VAL_SEED}-{VAL_SEED + VAL_EPISODES - 1}")
+        print(f"{r}: mean reward {scored[-1][0]:.4f} on validation episodes {VAL_SEED}-{VAL_SEED + VAL_EPISODES - 1}")
     best_score, best = max(scored)
     meta = json.loads((best / "train_acc.json").read_text())
     PRETRAINED.parent.mkdir(parents=True, exist_ok=True)
@@ -46,7 +46,7 @@ def main(runs: list[str]) -> int:
                    f"--eval-episodes {meta['eval_episodes']} --seed {meta['seed']} --out {best}",
         "selected_by": f"highest mean reward per step on validation episodes {VAL_SEED}-"
                        f"{VAL_SEED + VAL_EPISODES - 1} among "
-                       + ", ".join(f"{r.name} ({s:.3f})" for s, r in scored),
+                       + ", ".join(f"{r.name} ({s:.4f})" for s, r in scored),
     }, indent=2, default=list))
     print(f"shipped {best} (validation reward {best_score:.3f}) -> {PRETRAINED}")
     return 0
