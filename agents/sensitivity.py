@@ -11,6 +11,12 @@ feature; each forecast row (all horizons); each forecast horizon (all rows);
 and, for the heatmap, each row at each horizon. Reported for all steps and
 for the steps where the ego closes in on its leader (leader slower by more
 than 1 m/s), where a forecast should matter most.
+
+Read the groups before the cells: the forecast's cells are strongly
+correlated (the gap at 1 s and at 1.5 s say nearly the same), so shuffling a
+whole row or horizon measures what the policy takes from it, while shuffling
+one cell alone also builds forecasts that never occur (a speed at 0.5 s that
+contradicts the one at 1 s) and measures how the policy reacts to those.
 """
 
 from __future__ import annotations
