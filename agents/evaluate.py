@@ -25,6 +25,7 @@ from tqdm.auto import tqdm
 import envs  # noqa: F401  (registers the env)
 from agents.metrics import EpisodeMetrics, episode_metrics, summarise
 from agents.train_acc import FORECASTS
+from crossfusor.platoon import FRAME_DT
 from envs.collect_platoons import idm_action
 
 
@@ -69,7 +70,7 @@ class ForecastShield:
         fc = getattr(env.unwrapped, "forecaster", None)
         if fc is None:
             raise SystemExit("--shield needs an agent that sees forecasts (its trigger is the forecast gap)")
-        steps = np.round((np.asarray(fc.horizon_index) + 1) * 0.1, 1)
+        steps = np.round((np.asarray(fc.horizon_index) + 1) * FRAME_DT, 1)
         if not np.any(np.isclose(steps, horizon_s)):
             raise SystemExit(f"--shield horizon {horizon_s} s is not one of the forecast's horizons {list(steps)}")
         self.drive, self.env, self.min_gap = drive, env, float(min_gap)

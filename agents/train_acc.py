@@ -112,8 +112,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--eval-episodes", type=int, default=5)
     p.add_argument("--net-arch", default="64,64", help="hidden layer sizes, comma-separated")
     p.add_argument("--device", default="cpu",
-                   help="torch device for the networks: cpu (default; SB3 advises it for MLP policies, "
-                        "and it was faster here), cuda or auto")
+                   help="torch device for the networks: cpu (default: SB3 advises it for MLP policies; "
+                        "the env and forecasts run on the CPU anyway), cuda or auto")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--no-progress", action="store_true", help="print evaluations as lines instead of a bar")
     args = p.parse_args(argv)
