@@ -25,7 +25,6 @@ from tqdm.auto import tqdm
 import envs  # noqa: F401  (registers the env)
 from agents.metrics import EpisodeMetrics, episode_metrics, summarise
 from agents.train_acc import FORECASTS
-from crossfusor.platoon import FRAME_DT
 from envs.collect_platoons import idm_action
 
 
@@ -48,14 +47,20 @@ def load_agent(path: str | Path):
     raise SystemExit(f"{path}: not a SAC, TD3 or PPO zip ({'; '.join(errors)})")
 
 
-def load_driver(agent: str, env: gym.Env) -> Callable[[Any], np.ndarray]:
-    """'idm', 'pretrained' (the shipped agent) or an SB3 zip."""
-    if agent == "idm":
-        return lambda obs: idm_action(env.unwrapped)
+def load_agent_for(agent: str, env: gym.Env):
+    """`load_agent`, refusing an agent trained on another observation space than `env`'s."""
     model = load_agent(agent)
     if model.observation_space != env.observation_space:
         raise SystemExit(f"{agent}: trained on observations {model.observation_space}, but this env gives "
                          f"{env.observation_space}: pass the --forecast it was trained with")
+    return model
+
+
+def load_driver(agent: str, env: gym.Env) -> Callable[[Any], np.ndarray]:
+    """'idm', 'pretrained' (the shipped agent) or an SB3 zip."""
+    if agent == "idm":
+        return lambda obs: idm_action(env.unwrapped)
+    model = load_agent_for(agent, env)
     return lambda obs: model.predict(obs, deterministic=True)[0]
 
 
@@ -70,11 +75,11 @@ class ForecastShield:
         fc = getattr(env.unwrapped, "forecaster", None)
         if fc is None:
             raise SystemExit("--shield needs an agent that sees forecasts (its trigger is the forecast gap)")
-        steps = np.round((np.asarray(fc.horizon_index) + 1) * FRAME_DT, 1)
-        if not np.any(np.isclose(steps, horizon_s)):
-            raise SystemExit(f"--shield horizon {horizon_s} s is not one of the forecast's horizons {list(steps)}")
+        if not np.any(np.isclose(fc.horizons_s, horizon_s)):
+            raise SystemExit(f"--shield horizon {horizon_s} s is not one of the forecast's horizons "
+                             f"{list(fc.horizons_s)}")
         self.drive, self.env, self.min_gap = drive, env, float(min_gap)
-        self.column = int(np.flatnonzero(np.isclose(steps, horizon_s))[0])
+        self.column = int(np.flatnonzero(np.isclose(fc.horizons_s, horizon_s))[0])
         self.forecaster = fc
         self.steps = self.interventions = 0
 

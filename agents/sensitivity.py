@@ -31,9 +31,8 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from agents.evaluate import load_agent, make_eval_env, trained_forecast
+from agents.evaluate import load_agent_for, make_eval_env, trained_forecast
 from agents.train_acc import FORECASTS
-from crossfusor.platoon import FRAME_DT
 
 BASE_NAMES = ("speed", "gap", "relative speed", "leader speed", "acceleration", "leader present")
 ROW_NAMES = ("displacement", "speed", "gap", "spread")
@@ -138,14 +137,11 @@ def main(argv: list[str] | None = None) -> int:
     kind = args.forecast or trained_forecast(args.agent)
     forecast = None if kind == "none" else {"predictor": kind, "seed": args.seed}
     env = make_eval_env(forecast, {"duration": args.duration} if args.duration else None)
-    model = load_agent(args.agent)
-    if model.observation_space != env.observation_space:
-        raise SystemExit(f"{args.agent}: trained on {model.observation_space}, the env gives "
-                         f"{env.observation_space}: pass the --forecast it was trained with")
+    model = load_agent_for(args.agent, env)
     obs = stack(collect(model, env, args.episodes, args.seed, not args.no_progress))
     base = obs["base"] if isinstance(obs, dict) else obs
     fc = getattr(env.unwrapped, "forecaster", None)
-    horizons_s = [] if fc is None else [round(float(i + 1) * FRAME_DT, 1) for i in fc.horizon_index]
+    horizons_s = [] if fc is None else [float(h) for h in fc.horizons_s]
     accel_range = tuple(env.unwrapped.config["action"]["acceleration_range"])
     env.close()
     rel_speed = base[:, 2] * 20.0  # (leader - ego) [m/s], see ACCObservation

@@ -48,7 +48,7 @@ def main(runs: list[str]) -> int:
                        f"{VAL_SEED + VAL_EPISODES - 1} among "
                        + ", ".join(f"{r.name} ({s:.4f})" for s, r in scored),
     }, indent=2, default=list))
-    print(f"shipped {best} (validation reward {best_score:.3f}) -> {PRETRAINED}")
+    print(f"shipped {best} (validation reward {best_score:.4f}) -> {PRETRAINED}")
     return 0
 
 

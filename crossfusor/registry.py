@@ -12,16 +12,15 @@ def _lstm(checkpoint: str | None, device: str) -> Predictor:
     return VanillaLSTM.load(checkpoint, device) if checkpoint else VanillaLSTM(device=device)
 
 
-def _crossfusor(checkpoint: str | None, device: str) -> Predictor:
+def _crossfusor(checkpoint: str | None, device: str, which: str = "mixed") -> Predictor:
+    """`checkpoint` if given, else the shipped checkpoint `which` ("mixed" or "ngsim")."""
     from crossfusor.model import Crossfusor, load_pretrained
 
-    return Crossfusor.load(checkpoint, device) if checkpoint else load_pretrained(device)
+    return Crossfusor.load(checkpoint, device) if checkpoint else load_pretrained(device, which=which)
 
 
 def _crossfusor_ngsim(checkpoint: str | None, device: str) -> Predictor:
-    from crossfusor.model import Crossfusor, load_pretrained
-
-    model = Crossfusor.load(checkpoint, device) if checkpoint else load_pretrained(device, which="ngsim")
+    model = _crossfusor(checkpoint, device, which="ngsim")
     model.name = "crossfusor-ngsim"
     return model
 

@@ -152,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
         logs.append(run_episode(env, args.seed + ep, frames if ep == 0 else None, args.steps))
         steps += len(logs[-1]["t"])
     wall = time.perf_counter() - t0
-    horizons = (fc.horizon_index + 1) * 0.1
+    horizons = fc.horizons_s
     s = score(logs, fc.horizon_index)
     print(f"{args.episodes} episodes, {steps} steps in {wall:.1f} s ({steps / wall:.1f} steps/s), "
           f"seed {args.seed}, predictor {args.predictor} ({args.samples} samples)")

@@ -86,7 +86,8 @@ class Forecaster:
             raise ValueError(f"horizons_s must be multiples of 0.1 s in (0, 5], got {horizons_s}")
         if num_samples < 1 or virtual_gap <= 0:
             raise ValueError("num_samples must be >= 1 and virtual_gap > 0")
-        self.horizon_index = idx
+        self.horizon_index = idx  # frame indices into the 50-frame forecast
+        self.horizons_s = np.round((idx + 1) * FRAME_DT, 1)  # [s] the same horizons
         self.deferred = str(predictor) == "defer"
         if self.deferred and forecast_leader:
             raise ValueError("forecast_leader is not available with predictor='defer' (batched)")
