@@ -11,7 +11,9 @@ evaluation figures (collisions, time headway, TTC, jerk, speed, reward, with
 first episode, and the agent's forecast fans at a few moments. ``--gif`` adds
 ``OUT/acc_episode.gif``, the rendered first episode with the forecast drawn
 ahead of the ego. Any other agent zip trained by `agents.train_acc` can be
-given with ``--agent``.
+given with ``--agent``. An agent trained with an actuator lag
+(``train_acc --action-smoothing``) drives through that lag, and the IDM ego is
+then shown twice: as highway-env has it, and through the same lag.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from agents.evaluate import drive_episode, load_driver, make_eval_env, metrics_of, trained_forecast
+from agents.evaluate import drive_episode, load_driver, make_eval_env, metrics_of, trained_config, trained_forecast
 from agents.metrics import summarise
 
 COLUMNS = [("collision_rate", "collision rate", "{:.2f}"), ("p5_headway_s", "5th pct headway [s]", "{:.2f}"),
@@ -107,18 +109,24 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     args.out.mkdir(parents=True, exist_ok=True)
-    config = {"duration": args.duration} if args.duration else None
+    config = {"duration": args.duration} if args.duration else {}
+    lag = trained_config(args.agent)  # the actuator the agent was trained with
     kind = trained_forecast(args.agent)
     forecast = None if kind == "none" else {"predictor": kind, "seed": args.seed}
     t0 = time.perf_counter()
-    agent_logs, frames = drive(args.agent, args.episodes, args.seed, forecast, config, args.gif,
+    agent_logs, frames = drive(args.agent, args.episodes, args.seed, forecast, config | lag, args.gif,
                                not args.no_progress)
     idm_logs, _ = drive("idm", args.episodes, args.seed, None, config, False, not args.no_progress)
-    wall = time.perf_counter() - t0
     name = "shipped agent" if args.agent == "pretrained" else Path(args.agent).name
     rows = {f"{name} ({kind} forecasts)": summarise([metrics_of(g) for g in agent_logs]),
             "IDM ego": summarise([metrics_of(g) for g in idm_logs])}
-    steps = sum(len(g["t"]) for g in agent_logs + idm_logs)
+    all_logs = agent_logs + idm_logs
+    if lag["action_smoothing"] > 0:  # the agent drives through a lag: show IDM through the same one too
+        lagged, _ = drive("idm", args.episodes, args.seed, None, config | lag, False, not args.no_progress)
+        rows[f"IDM ego, same actuator lag ({lag['action_smoothing']})"] = summarise([metrics_of(g) for g in lagged])
+        all_logs += lagged
+    wall = time.perf_counter() - t0
+    steps = sum(len(g["t"]) for g in all_logs)
     print(f"{args.episodes} episodes per driver from seed {args.seed}, same traffic; "
           f"{steps} steps in {wall:.0f} s\n")
     print(table(rows))

@@ -137,18 +137,30 @@ def metrics_of(log: dict[str, Any]) -> EpisodeMetrics:
                            log["crashed"])
 
 
-def trained_forecast(agent: str) -> str:
-    """The forecast an agent zip was trained with: 'none' for idm, else from the
-    ``train_acc.json`` beside it (written by `agents.train_acc`) or the shipped
-    agent's JSON."""
+def agent_meta(agent: str) -> dict:
+    """How an agent zip was trained: the ``train_acc.json`` beside it (written by
+    `agents.train_acc`) or the shipped agent's JSON; {} for idm."""
     if agent == "idm":
-        return "none"
+        return {}
     path = PRETRAINED if agent == "pretrained" else Path(agent)
     for meta in (path.with_suffix(".json"), path.parent / "train_acc.json"):
         if meta.is_file():
-            return json.loads(meta.read_text())["forecast"]
+            return json.loads(meta.read_text())
     raise SystemExit(f"{agent}: no train_acc.json beside it to say which forecast it was trained with; "
                      "pass --forecast")
+
+
+def trained_forecast(agent: str) -> str:
+    """The forecast an agent was trained with ('none' for idm)."""
+    return agent_meta(agent).get("forecast", "none") if agent != "idm" else "none"
+
+
+def trained_config(agent: str) -> dict:
+    """The env config an agent was trained under that the driving depends on: its
+    actuator lag (``action_smoothing``, 0 for agents from before it existed and
+    for idm)."""
+    meta = agent_meta(agent) if agent != "idm" else {}
+    return {"action_smoothing": float(meta.get("action_smoothing", 0.0))}
 
 
 def run(agent: str, episodes: int, seed: int, forecast: dict | None, config: dict | None = None,
@@ -182,19 +194,27 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--shield", type=float, default=None, metavar="MIN_GAP",
                    help="wrap the agent in a ForecastShield: brake at least as hard as IDM whenever the "
                         "forecast gap at 1 s is below MIN_GAP metres")
+    p.add_argument("--action-smoothing", type=float, default=None, metavar="S",
+                   help="the ego's actuator lag (env config action_smoothing; default: the agent's "
+                        "own, 0 for idm); e.g. run idm with an agent's value to compare on one actuator")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     kind = args.forecast or trained_forecast(args.agent)
     forecast = None if kind == "none" else {"predictor": kind, "seed": args.seed}
-    config = {"duration": args.duration} if args.duration else None
+    config = trained_config(args.agent)
+    if args.action_smoothing is not None:
+        config["action_smoothing"] = args.action_smoothing
+    if args.duration:
+        config["duration"] = args.duration
     t0 = time.perf_counter()
     shield = None if args.shield is None else {"min_gap": args.shield, "horizon_s": 1.0}
     episodes = run(args.agent, args.episodes, args.seed, forecast, config, progress=not args.no_progress,
                    shield=shield)
     wall = time.perf_counter() - t0
     summary = summarise(episodes)
-    print(f"{args.agent} (forecast {kind}): {args.episodes} episodes from seed {args.seed} in {wall:.0f} s")
+    print(f"{args.agent} (forecast {kind}, action smoothing {config['action_smoothing']}): "
+          f"{args.episodes} episodes from seed {args.seed} in {wall:.0f} s")
     if shield is not None:
         print(f"  shield (forecast gap at 1 s < {args.shield} m): took over {shield['interventions']} of "
               f"{shield['steps']} steps")
@@ -204,6 +224,7 @@ def main(argv: list[str] | None = None) -> int:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"agent": args.agent, "forecast": kind, "seed": args.seed,
                                          "duration": args.duration, "wall_s": wall, "shield": shield,
+                                         "action_smoothing": config["action_smoothing"],
                                          "episodes": [asdict(e) for e in episodes],
                                          "summary": summary}, indent=2, default=float))
     return 0

@@ -114,6 +114,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--device", default="cpu",
                    help="torch device for the networks: cpu (default: SB3 advises it for MLP policies; "
                         "the env and forecasts run on the CPU anyway), cuda or auto")
+    p.add_argument("--action-smoothing", type=float, default=0.0, metavar="S",
+                   help="the ego's actuator lag, a = S a_prev + (1 - S) a_command per step (env config "
+                        "action_smoothing; 0.6 at 10 Hz is a 0.2 s time constant); evaluation and the "
+                        "demo read it back from OUT/train_acc.json")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--no-progress", action="store_true", help="print evaluations as lines instead of a bar")
     args = p.parse_args(argv)
@@ -123,8 +127,9 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "train_acc.json").write_text(json.dumps(
         {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()}, indent=2))
-    env = make_env(args.forecast, args.n_envs, args.seed)
-    eval_env = make_env(args.forecast, 1, args.seed + 10_000)
+    config = {"action_smoothing": args.action_smoothing}
+    env = make_env(args.forecast, args.n_envs, args.seed, config)
+    eval_env = make_env(args.forecast, 1, args.seed + 10_000, config)
     tb = str(args.out / "tb") if importlib.util.find_spec("tensorboard") else None
     model = build(args.algo, args.forecast, env, args.seed, tensorboard_log=tb, net_arch=net_arch,
                   device=args.device)

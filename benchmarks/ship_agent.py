@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.evaluate import PRETRAINED, run
+from agents.evaluate import PRETRAINED, run, trained_config
 from envs.reward import ACCReward
 
 
@@ -29,7 +29,7 @@ def main(runs: list[str]) -> int:
     for r in map(Path, runs):
         kind = json.loads((r / "train_acc.json").read_text())["forecast"]
         episodes = run(str(r / "best_model.zip"), VAL_EPISODES, VAL_SEED, {"predictor": kind, "seed": VAL_SEED},
-                       progress=False)
+                       trained_config(str(r / "best_model.zip")), progress=False)
         scored.append((float(np.mean([e.mean_reward for e in episodes])), r))
         print(f"{r}: mean reward {scored[-1][0]:.4f} on validation episodes {VAL_SEED}-{VAL_SEED + VAL_EPISODES - 1}")
     best_score, best = max(scored)
@@ -39,11 +39,13 @@ def main(runs: list[str]) -> int:
     PRETRAINED.with_suffix(".json").write_text(json.dumps({
         "forecast": meta["forecast"], "algo": meta["algo"], "seed": meta["seed"],
         "timesteps": meta["timesteps"], "net_arch": meta["net_arch"],
+        "action_smoothing": meta.get("action_smoothing", 0.0),
         "predictor_checkpoint": "the shipped checkpoint that `forecast` names in crossfusor.registry",
         "reward": ACCReward().to_dict(),
         "command": f"python -m agents.train_acc --algo {meta['algo']} --forecast {meta['forecast']} "
                    f"--timesteps {meta['timesteps']} --eval-every {meta['eval_every']} "
-                   f"--eval-episodes {meta['eval_episodes']} --seed {meta['seed']} --out {best}",
+                   f"--eval-episodes {meta['eval_episodes']} --action-smoothing {meta.get('action_smoothing', 0.0)} "
+                   f"--seed {meta['seed']} --out {best}",
         "selected_by": f"highest mean reward per step on validation episodes {VAL_SEED}-"
                        f"{VAL_SEED + VAL_EPISODES - 1} among "
                        + ", ".join(f"{r.name} ({s:.4f})" for s, r in scored),

@@ -7,12 +7,16 @@
 # benchmarks/acc-STEPS/KIND-sSEED.json (benchmarks/acc/ for the 10,000-step runs).
 # Two lanes, one per core: LANE=a (no forecast, cv) and LANE=b (crossfusor, the
 # default NGSIM + rollouts checkpoint; FORECAST=crossfusor-ngsim for the NGSIM-only
-# one); LANE=idm scores the IDM ego. A step is skipped when its output exists.
+# one); LANE=idm scores the IDM ego. LAG=S trains and scores every driver with the
+# actuator lag S (train_acc --action-smoothing S; RESULTS.md section 11.3) into
+# runs/acc-STEPS-lagS and benchmarks/acc-STEPS-lagS. A step is skipped when its output exists.
 set -euo pipefail
 STEPS="${STEPS:-30000}"
 FORECAST="${FORECAST:-crossfusor}"
+LAG="${LAG:-0}"
 if [ "$STEPS" = 10000 ]; then RUNS=runs/acc; RES=benchmarks/acc; else RUNS="runs/acc-$STEPS"; RES="benchmarks/acc-$STEPS"; fi
-T="python -m agents.train_acc --algo sac --timesteps $STEPS --eval-every 5000 --no-progress"
+if [ "$LAG" != 0 ]; then RUNS="$RUNS-lag$LAG"; RES="$RES-lag$LAG"; fi
+T="python -m agents.train_acc --algo sac --timesteps $STEPS --eval-every 5000 --action-smoothing $LAG --no-progress"
 E="python -m agents.evaluate --episodes 10 --seed 100 --no-progress"
 run() {
   local out="$RUNS/$1-s$2"
@@ -23,5 +27,5 @@ mkdir -p "$RUNS" "$RES"
 case "${LANE:-a}" in
   a) for s in 0 1 2; do run none "$s"; run cv "$s"; done ;;
   b) for s in 0 1 2; do run "$FORECAST" "$s"; done ;;
-  idm) $E --agent idm --json "$RES/idm.json" ;;
+  idm) $E --agent idm --action-smoothing "$LAG" --json "$RES/idm.json" ;;
 esac

@@ -62,7 +62,19 @@ class ForecastACCObservation(ObservationType):
 class ACCEgoVehicle(Vehicle):
     """highway-env's kinematic vehicle, except that braking stops it rather than
     driving it backwards (a plain `Vehicle` reverses down to -40 m/s under a
-    negative acceleration, which an ACC car cannot do)."""
+    negative acceleration, which an ACC car cannot do), and that with
+    `smoothing` s > 0 the commanded acceleration reaches the wheels through a
+    first-order lag, ``a = s * a_previous + (1 - s) * a_command`` per action
+    (an actuator with time constant ``-dt / ln s``; s = 0 applies it at once)."""
+
+    smoothing: float = 0.0
+
+    def act(self, action: dict | str | None = None) -> None:
+        previous = float(self.action.get("acceleration", 0.0))
+        super().act(action)
+        if action and self.smoothing > 0:
+            self.action["acceleration"] = (self.smoothing * previous
+                                           + (1 - self.smoothing) * float(self.action["acceleration"]))
 
     def step(self, dt: float) -> None:
         self.clip_actions()
@@ -79,6 +91,10 @@ class CrossfusorHighwayEnv(HighwayEnv):
         brake_rate: braking events per vehicle per second [1/s].
         brake_decel_speed: (lo, hi) share of its speed a braking vehicle slows to.
         brake_duration: (lo, hi) [s] how long it holds the lower speed.
+        action_smoothing: s in [0, 1), the ego's actuator lag (see
+            `ACCEgoVehicle`): 0 (default) applies each command at once; 0.6 at
+            10 Hz is a time constant of 0.2 s. It applies to whatever drives
+            the ego (an agent, the IDM driver, a shield).
         forecast: None for the plain ACC observation, or a dict of `Forecaster`
             arguments (predictor, num_samples, ...) for the Dict observation
             with forecasts, built in (what ``CrossfusorHighway-v0`` uses).
@@ -102,6 +118,7 @@ class CrossfusorHighwayEnv(HighwayEnv):
             "brake_rate": 0.02,  # [1/s] per vehicle
             "brake_decel_speed": (0.2, 0.6),
             "brake_duration": (2.0, 6.0),  # [s]
+            "action_smoothing": 0.0,
             "offroad_terminal": True,
             "forecast": None,
         })
@@ -119,6 +136,9 @@ class CrossfusorHighwayEnv(HighwayEnv):
             else:
                 self.config[key] = value
         ACCReward.from_dict(self.config["acc_reward"])  # unknown keys fail here, early
+        s = self.config["action_smoothing"]
+        if not 0 <= s < 1:
+            raise ValueError(f"config['action_smoothing'] must be in [0, 1), got {s}")
 
     def define_spaces(self) -> None:
         super().define_spaces()
@@ -162,6 +182,7 @@ class CrossfusorHighwayEnv(HighwayEnv):
         super()._create_vehicles()
         old = self.controlled_vehicles[0]
         ego = ACCEgoVehicle(self.road, old.position, old.heading, old.speed)
+        ego.smoothing = float(self.config["action_smoothing"])
         self.road.vehicles[self.road.vehicles.index(old)] = ego
         self.controlled_vehicles[0] = ego
 

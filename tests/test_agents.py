@@ -95,6 +95,24 @@ def test_an_agent_meets_the_observations_it_was_trained_on(tmp_path):
         load_driver(str(tmp_path / "agent.zip"), make_eval_env(None, FAST))
 
 
+def test_the_actuator_lag_an_agent_trained_with_comes_back_at_evaluation(tmp_path):
+    import json
+
+    from agents import evaluate, train_acc
+
+    out = tmp_path / "agent"
+    assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
+                           "--action-smoothing", "0.6", "--no-progress", "--out", str(out)]) == 0
+    agent = str(out / "final_model.zip")
+    assert evaluate.trained_config(agent) == {"action_smoothing": 0.6}
+    assert evaluate.trained_config("idm") == {"action_smoothing": 0.0}
+    for who, extra, expect in ((agent, [], 0.6), ("idm", [], 0.0), ("idm", ["--action-smoothing", "0.6"], 0.6)):
+        js = tmp_path / "eval.json"
+        assert evaluate.main(["--agent", who, "--episodes", "1", "--duration", "2", "--no-progress",
+                              "--json", str(js), *extra]) == 0
+        assert json.loads(js.read_text())["action_smoothing"] == expect
+
+
 def test_every_training_evaluation_meets_the_same_traffic(tmp_path):
     from agents.train_acc import SameTrafficEvalCallback, build, make_env
 

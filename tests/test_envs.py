@@ -104,6 +104,28 @@ def test_reward_terms_by_hand():
         ACCReward.from_dict({"w_fun": 1.0})
 
 
+def test_action_smoothing_is_a_first_order_lag_on_the_command():
+    s = 0.6
+    env = envs.CrossfusorHighwayEnv(config={**FAST, "action_smoothing": s})
+    env.reset(seed=0)
+    applied, jerks = [], []
+    for command in (1.0, 1.0, 1.0, -1 / 3):  # [-1, 1] -> [-6, 3] m/s^2: 3, 3, 3, -3
+        info = env.step(np.array([command], dtype=np.float32))[4]
+        applied.append(info["acceleration"])
+        jerks.append(info["jerk"])
+    expect, a = [], 0.0
+    for cmd in (3.0, 3.0, 3.0, -3.0):
+        a = s * a + (1 - s) * cmd
+        expect.append(a)
+    assert applied == pytest.approx(expect)
+    assert jerks == pytest.approx(np.diff([0.0, *expect]) / 0.1)  # jerk of what reached the wheels
+    plain = envs.CrossfusorHighwayEnv(config=FAST)
+    plain.reset(seed=0)
+    assert plain.step(np.array([1.0], dtype=np.float32))[4]["acceleration"] == pytest.approx(3.0)
+    with pytest.raises(ValueError, match="action_smoothing"):
+        envs.CrossfusorHighwayEnv(config={"action_smoothing": 1.0})
+
+
 def test_crash_terminates():
     env = make()
     env.reset(seed=0)
