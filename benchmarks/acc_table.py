@@ -3,7 +3,8 @@
     python benchmarks/acc_table.py benchmarks/acc/*.json
 
 Groups the files by driver kind (the IDM ego; agents by their training
-forecast), pools each group's episodes over its training seeds, and prints
+forecast, and by actuator lag and shield where used), pools each group's
+episodes over its training seeds, and prints
 one row per group (mean and 95% interval over the pooled episodes, Wilson
 for rates) and one row per file beneath it.
 """
@@ -34,6 +35,8 @@ def main(paths: list[str]) -> int:
         r = json.loads(Path(p).read_text())
         r["file"] = Path(p).name
         key = "IDM ego" if r["agent"] == "idm" else f"SAC, forecast {r['forecast']}"
+        if r.get("action_smoothing"):  # files from before the actuator lag have no key: no lag
+            key += f", actuator lag {r['action_smoothing']:g}"
         if r.get("shield"):
             key += (f", shield (gap at {r['shield']['horizon_s']:g} s < {r['shield']['min_gap']:g} m; took over "
                     f"{r['shield']['interventions']} of {r['shield']['steps']} steps)")
