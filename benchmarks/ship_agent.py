@@ -2,8 +2,9 @@
 
     python benchmarks/ship_agent.py runs/acc/crossfusor-s0 runs/acc/crossfusor-s1 runs/acc/crossfusor-s2
 
-Scores each run's best_model.zip on the same 5 validation episodes (seeds
-50-54: neither the training-time evaluation episodes, which differ per training
+Scores each run's best_model.zip (or a zip named directly, e.g.
+RUN/final_model.zip) on the same 10 validation episodes (seeds
+50-59: neither the training-time evaluation episodes, which differ per training
 seed, nor the held-out episodes 100-109 of RESULTS.md), ships the one with the
 highest mean reward, and writes ``acc-sac-crossfusor.zip`` and ``.json``.
 """
@@ -21,26 +22,39 @@ from agents.evaluate import PRETRAINED, run, trained_config
 from envs.reward import ACCReward
 
 
-VAL_SEED, VAL_EPISODES = 50, 5
+VAL_SEED, VAL_EPISODES = 50, 10  # 5 (seeds 50-54) before session 4
+
+
+def candidate(arg: str) -> Path:
+    """A run folder means its best_model.zip (the best of the training-time
+    evaluations); a zip inside a run folder (final_model.zip) means itself."""
+    path = Path(arg)
+    zipped = path if path.suffix == ".zip" else path / "best_model.zip"
+    if not zipped.is_file() or not (zipped.parent / "train_acc.json").is_file():
+        raise SystemExit(f"{arg}: not a train_acc run folder or a model zip inside one")
+    return zipped
 
 
 def main(runs: list[str]) -> int:
     scored = []
-    for r in map(Path, runs):
-        kind = json.loads((r / "train_acc.json").read_text())["forecast"]
-        episodes = run(str(r / "best_model.zip"), VAL_EPISODES, VAL_SEED, {"predictor": kind, "seed": VAL_SEED},
-                       trained_config(str(r / "best_model.zip")), progress=False)
-        scored.append((float(np.mean([e.mean_reward for e in episodes])), r))
-        print(f"{r}: mean reward {scored[-1][0]:.4f} on validation episodes {VAL_SEED}-{VAL_SEED + VAL_EPISODES - 1}")
-    best_score, best = max(scored)
+    for zipped in map(candidate, runs):
+        kind = json.loads((zipped.parent / "train_acc.json").read_text())["forecast"]
+        episodes = run(str(zipped), VAL_EPISODES, VAL_SEED, {"predictor": kind, "seed": VAL_SEED},
+                       trained_config(str(zipped)), progress=False)
+        scored.append((float(np.mean([e.mean_reward for e in episodes])), zipped))
+        print(f"{zipped}: mean reward {scored[-1][0]:.4f} on validation episodes "
+              f"{VAL_SEED}-{VAL_SEED + VAL_EPISODES - 1}")
+    best_score, chosen = max(scored)
+    best = chosen.parent
     meta = json.loads((best / "train_acc.json").read_text())
     PRETRAINED.parent.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(best / "best_model.zip", PRETRAINED)
+    shutil.copyfile(chosen, PRETRAINED)
     PRETRAINED.with_suffix(".json").write_text(json.dumps({
         "forecast": meta["forecast"], "algo": meta["algo"], "seed": meta["seed"],
         "timesteps": meta["timesteps"], "net_arch": meta["net_arch"],
         "action_smoothing": meta.get("action_smoothing", 0.0),
         "predictor_checkpoint": "the shipped checkpoint that `forecast` names in crossfusor.registry",
+        "model": f"{chosen.name} of the run below",
         "reward": ACCReward().to_dict(),
         "command": f"python -m agents.train_acc --algo {meta['algo']} --forecast {meta['forecast']} "
                    f"--timesteps {meta['timesteps']} --eval-every {meta['eval_every']} "
@@ -48,9 +62,9 @@ def main(runs: list[str]) -> int:
                    f"--seed {meta['seed']} --out {best}",
         "selected_by": f"highest mean reward per step on validation episodes {VAL_SEED}-"
                        f"{VAL_SEED + VAL_EPISODES - 1} among "
-                       + ", ".join(f"{r.name} ({s:.4f})" for s, r in scored),
+                       + ", ".join(f"{z.parent.name}/{z.name} ({s:.4f})" for s, z in scored),
     }, indent=2, default=list))
-    print(f"shipped {best} (validation reward {best_score:.4f}) -> {PRETRAINED}")
+    print(f"shipped {chosen} (validation reward {best_score:.4f}) -> {PRETRAINED}")
     return 0
 
 
