@@ -35,6 +35,17 @@ def candidate(arg: str) -> Path:
     return zipped
 
 
+def describe(zipped: Path) -> str:
+    """Which model of the run a zip is: for best_model.zip, the training-time
+    evaluation that kept it (SB3 keeps the first best, read from eval/evaluations.npz)."""
+    log = zipped.parent / "eval" / "evaluations.npz"
+    if zipped.name != "best_model.zip" or not log.is_file():
+        return f"{zipped.name} of the run below"
+    ev = np.load(log)
+    step = int(ev["timesteps"][int(np.argmax(ev["results"].mean(axis=1)))])
+    return f"{zipped.name} of the run below: its training-time evaluation at {step} steps"
+
+
 def main(runs: list[str]) -> int:
     scored = []
     for zipped in map(candidate, runs):
@@ -54,7 +65,7 @@ def main(runs: list[str]) -> int:
         "timesteps": meta["timesteps"], "net_arch": meta["net_arch"],
         "action_smoothing": meta.get("action_smoothing", 0.0),
         "predictor_checkpoint": "the shipped checkpoint that `forecast` names in crossfusor.registry",
-        "model": f"{chosen.name} of the run below",
+        "model": describe(chosen),
         "reward": ACCReward().to_dict(),
         "command": f"python -m agents.train_acc --algo {meta['algo']} --forecast {meta['forecast']} "
                    f"--timesteps {meta['timesteps']} --eval-every {meta['eval_every']} "

@@ -130,6 +130,7 @@ def test_demo_on_one_short_episode_with_the_shipped_agent(tmp_path, capsys):
     import json
 
     from agents.demo import main
+    from agents.evaluate import trained_config
 
     assert main(["--episodes", "1", "--duration", "4", "--seed", "0", "--out", str(tmp_path),
                  "--json", str(tmp_path / "d.json"), "--no-progress"]) == 0
@@ -137,7 +138,9 @@ def test_demo_on_one_short_episode_with_the_shipped_agent(tmp_path, capsys):
     assert "IDM ego" in out and "5th pct headway" in out
     assert (tmp_path / "acc_episode.png").stat().st_size > 10_000
     rows = json.loads((tmp_path / "d.json").read_text())["summary"]
-    assert len(rows) == 2 and all(0 <= r["collision_rate"][0] <= 1 for r in rows.values())
+    lagged = trained_config("pretrained")["action_smoothing"] > 0  # then IDM also drives through the lag
+    assert len(rows) == (3 if lagged else 2) and ("same actuator lag" in out) == lagged
+    assert all(0 <= r["collision_rate"][0] <= 1 for r in rows.values())
     assert all(r["mean_speed"][0] > 0 for r in rows.values())
 
 
