@@ -152,15 +152,14 @@ def agent_meta(agent: str) -> dict:
 
 def trained_forecast(agent: str) -> str:
     """The forecast an agent was trained with ('none' for idm)."""
-    return agent_meta(agent).get("forecast", "none") if agent != "idm" else "none"
+    return "none" if agent == "idm" else agent_meta(agent)["forecast"]
 
 
 def trained_config(agent: str) -> dict:
     """The env config an agent was trained under that the driving depends on: its
     actuator lag (``action_smoothing``, 0 for agents from before it existed and
     for idm)."""
-    meta = agent_meta(agent) if agent != "idm" else {}
-    return {"action_smoothing": float(meta.get("action_smoothing", 0.0))}
+    return {"action_smoothing": float(agent_meta(agent).get("action_smoothing", 0.0))}
 
 
 def run(agent: str, episodes: int, seed: int, forecast: dict | None, config: dict | None = None,
