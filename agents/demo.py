@@ -29,7 +29,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from agents.evaluate import drive_episode, load_driver, make_eval_env, metrics_of, trained_config, trained_forecast
+from agents.evaluate import drive_episode, load_driver, make_agent_env, metrics_of, trained_config, trained_forecast
 from agents.metrics import summarise
 
 COLUMNS = [("collision_rate", "collision rate", "{:.2f}"), ("p5_headway_s", "5th pct headway [s]", "{:.2f}"),
@@ -42,7 +42,7 @@ COLUMNS = [("collision_rate", "collision rate", "{:.2f}"), ("p5_headway_s", "5th
 
 def drive(agent: str, episodes: int, seed: int, forecast: dict | None, config: dict | None,
           gif: bool, progress: bool) -> tuple[list[dict[str, Any]], list]:
-    env = make_eval_env(forecast, config, render_mode="rgb_array" if gif else None)
+    env = make_agent_env(agent, forecast, config, render_mode="rgb_array" if gif else None)
     policy = load_driver(agent, env)
     frames: list = []
     logs = [drive_episode(env, policy, seed + i, frames if gif and i == 0 else None)
@@ -114,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
     kind = trained_forecast(args.agent)
     forecast = None if kind == "none" else {"predictor": kind, "seed": args.seed}
     t0 = time.perf_counter()
-    agent_logs, frames = drive(args.agent, args.episodes, args.seed, forecast, config | lag, args.gif,
+    agent_logs, frames = drive(args.agent, args.episodes, args.seed, forecast, config, args.gif,
                                not args.no_progress)
     idm_logs, _ = drive("idm", args.episodes, args.seed, None, config, False, not args.no_progress)
     name = "shipped agent" if args.agent == "pretrained" else Path(args.agent).name

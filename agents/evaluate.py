@@ -99,6 +99,13 @@ def make_eval_env(forecast: dict | None, config: dict | None = None, render_mode
     return gym.make("CrossfusorHighway-v0", config=config, forecast=forecast, render_mode=render_mode)
 
 
+def make_agent_env(agent: str, forecast: dict | None, config: dict | None = None,
+                   render_mode: str | None = None) -> gym.Env:
+    """`make_eval_env` under the env config `agent` was trained with
+    (`trained_config`: its actuator lag); keys of `config` override it."""
+    return make_eval_env(forecast, trained_config(agent) | (config or {}), render_mode)
+
+
 STEP_KEYS = ("time_headway", "ttc", "jerk", "speed", "gap", "acceleration")
 
 
@@ -168,7 +175,7 @@ def run(agent: str, episodes: int, seed: int, forecast: dict | None, config: dic
     `forecast`: None for the plain ACC observation, else the Forecaster's arguments.
     `shield`: `ForecastShield` arguments (min_gap, horizon_s), or None; its
     intervention count is then written into the dict (key "interventions", "steps")."""
-    env = make_eval_env(forecast, config)
+    env = make_agent_env(agent, forecast, config)
     drive = load_driver(agent, env)
     if shield is not None:
         drive = guard = ForecastShield(drive, env, **{k: v for k, v in shield.items()

@@ -31,7 +31,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from agents.evaluate import load_agent_for, make_eval_env, trained_config, trained_forecast
+from agents.evaluate import load_agent_for, make_agent_env, trained_forecast
 from agents.train_acc import FORECASTS
 
 BASE_NAMES = ("speed", "gap", "relative speed", "leader speed", "acceleration", "leader present")
@@ -136,8 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(1)
     kind = args.forecast or trained_forecast(args.agent)
     forecast = None if kind == "none" else {"predictor": kind, "seed": args.seed}
-    config = trained_config(args.agent) | ({"duration": args.duration} if args.duration else {})
-    env = make_eval_env(forecast, config)
+    env = make_agent_env(args.agent, forecast, {"duration": args.duration} if args.duration else None)
     model = load_agent_for(args.agent, env)
     obs = stack(collect(model, env, args.episodes, args.seed, not args.no_progress))
     base = obs["base"] if isinstance(obs, dict) else obs

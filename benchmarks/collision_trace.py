@@ -17,7 +17,7 @@ import sys
 import numpy as np
 import torch
 
-from agents.evaluate import load_driver, make_eval_env, trained_config, trained_forecast
+from agents.evaluate import load_driver, make_agent_env, trained_forecast
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -28,8 +28,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     kind = trained_forecast(args.agent)
-    env = make_eval_env(None if kind == "none" else {"predictor": kind, "seed": args.seed},
-                        trained_config(args.agent))
+    env = make_agent_env(args.agent, None if kind == "none" else {"predictor": kind, "seed": args.seed})
     drive = load_driver(args.agent, env)
     obs, info = env.reset(seed=args.seed)
     base = env.unwrapped

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.evaluate import PRETRAINED, run, trained_config
+from agents.evaluate import PRETRAINED, run
 from envs.reward import ACCReward
 
 
@@ -51,7 +51,7 @@ def main(runs: list[str]) -> int:
     for zipped in map(candidate, runs):
         kind = json.loads((zipped.parent / "train_acc.json").read_text())["forecast"]
         episodes = run(str(zipped), VAL_EPISODES, VAL_SEED, {"predictor": kind, "seed": VAL_SEED},
-                       trained_config(str(zipped)), progress=False)
+                       progress=False)
         scored.append((float(np.mean([e.mean_reward for e in episodes])), zipped))
         print(f"{zipped}: mean reward {scored[-1][0]:.4f} on validation episodes "
               f"{VAL_SEED}-{VAL_SEED + VAL_EPISODES - 1}")
