@@ -8,7 +8,9 @@
 With ``--n-envs`` > 1 the sub-envs run in subprocesses and one
 `BatchedForecastVecEnv` call forecasts for all of them. An evaluation callback
 keeps the best model (``OUT/best_model.zip``); TensorBoard logs go to OUT/tb
-when tensorboard is installed.
+when tensorboard is installed. ``--hard-starts P`` makes a share P of the
+training episodes start in a jam or close behind a braking leader (states the
+env's spawn almost never gives); evaluation always uses the plain start.
 """
 
 from __future__ import annotations
@@ -89,6 +91,13 @@ def make_env(forecast: str, n_envs: int, seed: int, config: dict | None = None):
     return BatchedForecastVecEnv(venv, predictor=forecast)
 
 
+def env_configs(action_smoothing: float = 0.0, hard_starts: float = 0.0) -> tuple[dict, dict]:
+    """(training, evaluation) env configs: both drive through the same actuator
+    lag; only training starts a share `hard_starts` of its episodes hard."""
+    evaluation = {"action_smoothing": action_smoothing}
+    return {**evaluation, "hard_start_rate": hard_starts}, evaluation
+
+
 def build(algo: str, forecast: str, env, seed: int, tensorboard_log: str | None = None,
           net_arch: tuple[int, ...] = (64, 64), device: str = "cpu", **algo_kwargs):
     """An SB3 model; `net_arch` is the hidden layers of actor and critic (SB3's
@@ -118,6 +127,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="the ego's actuator lag, a = S a_prev + (1 - S) a_command per step (env config "
                         "action_smoothing; 0.6 at 10 Hz is a 0.2 s time constant); evaluation and the "
                         "demo read it back from OUT/train_acc.json")
+    p.add_argument("--hard-starts", type=float, default=0.0, metavar="P",
+                   help="share of training episodes that start in a jam or close behind a braking "
+                        "leader (env config hard_start_rate); the evaluation env never does")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--no-progress", action="store_true", help="print evaluations as lines instead of a bar")
     args = p.parse_args(argv)
@@ -127,9 +139,9 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "train_acc.json").write_text(json.dumps(
         {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()}, indent=2))
-    config = {"action_smoothing": args.action_smoothing}
-    env = make_env(args.forecast, args.n_envs, args.seed, config)
-    eval_env = make_env(args.forecast, 1, args.seed + 10_000, config)
+    train_config, eval_config = env_configs(args.action_smoothing, args.hard_starts)
+    env = make_env(args.forecast, args.n_envs, args.seed, train_config)
+    eval_env = make_env(args.forecast, 1, args.seed + 10_000, eval_config)
     tb = str(args.out / "tb") if importlib.util.find_spec("tensorboard") else None
     model = build(args.algo, args.forecast, env, args.seed, tensorboard_log=tb, net_arch=net_arch,
                   device=args.device)

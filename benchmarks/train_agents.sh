@@ -9,18 +9,24 @@
 # default NGSIM + rollouts checkpoint; FORECAST=crossfusor-ngsim for the NGSIM-only
 # one); LANE=idm scores the IDM ego. LAG=S trains and scores every driver with the
 # actuator lag S (train_acc --action-smoothing S; RESULTS.md section 11.3) into
-# runs/acc-STEPS-lagS and benchmarks/acc-STEPS-lagS. A step is skipped when its output exists.
+# runs/acc-STEPS-lagS and benchmarks/acc-STEPS-lagS. HARD=P starts a share P of the
+# training episodes in a jam or close behind a braking leader (train_acc --hard-starts P;
+# section 11.4) into ...-hardP. EVAL_EPISODES (default 3) is the training-time
+# evaluation's episode count. A step is skipped when its output exists.
 set -euo pipefail
 STEPS="${STEPS:-30000}"
 FORECAST="${FORECAST:-crossfusor}"
 LAG="${LAG:-0}"
+HARD="${HARD:-0}"
+EVAL_EPISODES="${EVAL_EPISODES:-3}"
 if [ "$STEPS" = 10000 ]; then RUNS=runs/acc; RES=benchmarks/acc; else RUNS="runs/acc-$STEPS"; RES="benchmarks/acc-$STEPS"; fi
 if [ "$LAG" != 0 ]; then RUNS="$RUNS-lag$LAG"; RES="$RES-lag$LAG"; fi
-T="python -m agents.train_acc --algo sac --timesteps $STEPS --eval-every 5000 --action-smoothing $LAG --no-progress"
+if [ "$HARD" != 0 ]; then RUNS="$RUNS-hard$HARD"; RES="$RES-hard$HARD"; fi
+T="python -m agents.train_acc --algo sac --timesteps $STEPS --eval-every 5000 --action-smoothing $LAG --hard-starts $HARD --no-progress"
 E="python -m agents.evaluate --episodes 10 --seed 100 --no-progress"
 run() {
   local out="$RUNS/$1-s$2"
-  [ -f "$out/done" ] || { $T --forecast "$1" --seed "$2" --eval-episodes 3 --out "$out" > "$out.log" 2>&1; touch "$out/done"; }
+  [ -f "$out/done" ] || { $T --forecast "$1" --seed "$2" --eval-episodes "$EVAL_EPISODES" --out "$out" > "$out.log" 2>&1; touch "$out/done"; }
   [ -f "$RES/$1-s$2.json" ] || $E --agent "$out/best_model.zip" --json "$RES/$1-s$2.json" > "$out-eval.log" 2>&1
 }
 mkdir -p "$RUNS" "$RES"

@@ -98,6 +98,21 @@ class CrossfusorHighwayEnv(HighwayEnv):
         forecast: None for the plain ACC observation, or a dict of `Forecaster`
             arguments (predictor, num_samples, ...) for the Dict observation
             with forecasts, built in (what ``CrossfusorHighway-v0`` uses).
+        hard_start_rate: share of episodes (0 by default) that start in one of
+            two states the spawn of highway-env almost never gives, drawn
+            half and half (``info["start"]`` says which); training uses them,
+            evaluation does not:
+            "jam": every vehicle, the ego included, starts at a share
+                ``hard_start_jam_speed`` (lo, hi) of its speed, the others
+                holding it for a braking event's duration before they pull
+                away (the ego must learn to start from a crawl);
+            "close": the ego's leader is moved to a time headway
+                ``hard_start_headway`` (lo, hi) [s] ahead, at a share
+                ``hard_start_leader_speed`` (lo, hi) of the ego's speed, and
+                starts a braking event at once (an emergency stop that
+                braking in time survives).
+            With the rate at 0 no random number is drawn for it, so the
+            traffic of a seed is what it was before the key existed.
     """
 
     @classmethod
@@ -119,6 +134,10 @@ class CrossfusorHighwayEnv(HighwayEnv):
             "brake_decel_speed": (0.2, 0.6),
             "brake_duration": (2.0, 6.0),  # [s]
             "action_smoothing": 0.0,
+            "hard_start_rate": 0.0,
+            "hard_start_jam_speed": (0.0, 0.3),
+            "hard_start_headway": (0.4, 1.0),  # [s]
+            "hard_start_leader_speed": (0.9, 1.0),
             "offroad_terminal": True,
             "forecast": None,
         })
@@ -139,6 +158,13 @@ class CrossfusorHighwayEnv(HighwayEnv):
         s = self.config["action_smoothing"]
         if not 0 <= s < 1:
             raise ValueError(f"config['action_smoothing'] must be in [0, 1), got {s}")
+        r = self.config["hard_start_rate"]
+        if not 0 <= r <= 1:
+            raise ValueError(f"config['hard_start_rate'] must be in [0, 1], got {r}")
+        for key in ("hard_start_jam_speed", "hard_start_headway", "hard_start_leader_speed"):
+            lo, hi = self.config[key]
+            if not 0 <= lo <= hi:
+                raise ValueError(f"config['{key}'] must be (lo, hi) with 0 <= lo <= hi, got {self.config[key]}")
 
     def define_spaces(self) -> None:
         super().define_spaces()
@@ -175,8 +201,44 @@ class CrossfusorHighwayEnv(HighwayEnv):
         self._last_acc = 0.0
         self._jerk = 0.0
         self._acc_cache = None
+        self._start = self._hard_start()
         if self.forecaster is not None:
             self.forecaster.attach(self)
+
+    def _hard_start(self) -> str:
+        """Maybe turn this episode's start into a "jam" or a "close" one
+        (config ``hard_start_rate``); returns the kind, "normal" if neither."""
+        rate = self.config["hard_start_rate"]
+        if rate <= 0:
+            return "normal"
+        rng = self.np_random
+        if rng.random() >= rate:
+            return "normal"
+        ego, d_lo, d_hi = self.vehicle, *self.config["brake_duration"]
+        if rng.random() < 0.5:
+            share = float(rng.uniform(*self.config["hard_start_jam_speed"]))
+            for v in self.road.vehicles:
+                v.speed *= share
+                if v is not ego and hasattr(v, "target_speed"):
+                    self._brakes[id(v)] = (self.time + rng.uniform(d_lo, d_hi), v.target_speed)
+                    v.target_speed = float(v.speed)
+            return "jam"
+        lead, _ = self.road.neighbour_vehicles(ego, ego.lane_index)
+        if lead is None or not hasattr(lead, "target_speed"):
+            return "normal"
+        lane = self.road.network.get_lane(ego.lane_index)
+        s_ego = lane.local_coordinates(ego.position)[0]
+        s_lead, lateral = lane.local_coordinates(lead.position)
+        offset = float(rng.uniform(*self.config["hard_start_headway"])) * max(ego.speed, 1.0) \
+            + (lead.LENGTH + ego.LENGTH) / 2
+        if offset < s_lead - s_ego:  # only ever closer: the leader stays the vehicle ahead
+            lead.position = lane.position(s_ego + offset, lateral)
+        # at most a little slower than the ego: much slower and this close, no brake avoids the crash
+        lead.speed = float(ego.speed * rng.uniform(*self.config["hard_start_leader_speed"]))
+        lo, hi = self.config["brake_decel_speed"]
+        self._brakes[id(lead)] = (self.time + rng.uniform(d_lo, d_hi), lead.target_speed)
+        lead.target_speed = float(lead.speed * rng.uniform(lo, hi))
+        return "close"
 
     def _create_vehicles(self) -> None:
         super()._create_vehicles()
@@ -270,7 +332,7 @@ class CrossfusorHighwayEnv(HighwayEnv):
         info.update(speed=s["speed"], gap=s["gap"], has_leader=s["has_leader"],
                     time_headway=time_headway(s["gap"], s["speed"]) if s["has_leader"] else float("inf"),
                     ttc=time_to_collision(s["gap"], s["speed"], s["leader_speed"]) if s["has_leader"] else float("inf"),
-                    acceleration=s["acceleration"], jerk=s["jerk"])
+                    acceleration=s["acceleration"], jerk=s["jerk"], start=getattr(self, "_start", "normal"))
         if self.forecaster is not None:
             info.update(self.forecaster.last_info)
         return info

@@ -113,6 +113,24 @@ def test_the_actuator_lag_an_agent_trained_with_comes_back_at_evaluation(tmp_pat
         assert json.loads(js.read_text())["action_smoothing"] == expect
 
 
+def test_hard_starts_train_only_and_are_recorded(tmp_path):
+    import json
+
+    from agents import evaluate, train_acc
+
+    train, evaluation = train_acc.env_configs(0.6, 0.3)
+    assert train == {"action_smoothing": 0.6, "hard_start_rate": 0.3}
+    assert evaluation == {"action_smoothing": 0.6}  # model selection sees the plain start
+    out = tmp_path / "agent"
+    assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
+                           "--hard-starts", "1.0", "--no-progress", "--out", str(out)]) == 0
+    assert json.loads((out / "train_acc.json").read_text())["hard_starts"] == 1.0
+    assert evaluate.trained_config(str(out / "final_model.zip")) == {"action_smoothing": 0.0}  # test starts plain
+    with pytest.raises(ValueError, match="hard_start_rate"):
+        train_acc.main(["--forecast", "none", "--timesteps", "40", "--hard-starts", "2", "--no-progress",
+                        "--out", str(tmp_path / "bad")])
+
+
 def test_every_training_evaluation_meets_the_same_traffic(tmp_path):
     from agents.train_acc import SameTrafficEvalCallback, build, make_env
 
