@@ -12,13 +12,17 @@
 # runs/acc-STEPS-lagS and benchmarks/acc-STEPS-lagS. HARD=P starts a share P of the
 # training episodes in a jam or close behind a braking leader (train_acc --hard-starts P;
 # section 11.4) into ...-hardP. EVAL_EPISODES (default 3) is the training-time
-# evaluation's episode count. A step is skipped when its output exists.
+# evaluation's episode count. SEEDS (default "0 1 2") and, for lane a, KINDS (default
+# "none cv") pick a part of a lane, so that a round can be spread over the cores in
+# another order. A step is skipped when its output exists.
 set -euo pipefail
 STEPS="${STEPS:-30000}"
 FORECAST="${FORECAST:-crossfusor}"
 LAG="${LAG:-0}"
 HARD="${HARD:-0}"
 EVAL_EPISODES="${EVAL_EPISODES:-3}"
+SEEDS="${SEEDS:-0 1 2}"
+KINDS="${KINDS:-none cv}"
 if [ "$STEPS" = 10000 ]; then RUNS=runs/acc; RES=benchmarks/acc; else RUNS="runs/acc-$STEPS"; RES="benchmarks/acc-$STEPS"; fi
 if [ "$LAG" != 0 ]; then RUNS="$RUNS-lag$LAG"; RES="$RES-lag$LAG"; fi
 if [ "$HARD" != 0 ]; then RUNS="$RUNS-hard$HARD"; RES="$RES-hard$HARD"; fi
@@ -31,7 +35,7 @@ run() {
 }
 mkdir -p "$RUNS" "$RES"
 case "${LANE:-a}" in
-  a) for s in 0 1 2; do run none "$s"; run cv "$s"; done ;;
-  b) for s in 0 1 2; do run "$FORECAST" "$s"; done ;;
+  a) for s in $SEEDS; do for k in $KINDS; do run "$k" "$s"; done; done ;;
+  b) for s in $SEEDS; do run "$FORECAST" "$s"; done ;;
   idm) $E --agent idm --action-smoothing "$LAG" --json "$RES/idm.json" ;;
 esac
