@@ -231,6 +231,7 @@ def main(argv: list[str] | None = None) -> int:
         args.json.write_text(json.dumps({"agent": args.agent, "forecast": kind, "seed": args.seed,
                                          "duration": args.duration, "wall_s": wall, "shield": shield,
                                          "action_smoothing": config["action_smoothing"],
+                                         "trained_hard_starts": float(agent_meta(args.agent).get("hard_starts", 0.0)),
                                          "episodes": [asdict(e) for e in episodes],
                                          "summary": summary}, indent=2, default=float))
     return 0

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -113,7 +114,7 @@ def test_the_actuator_lag_an_agent_trained_with_comes_back_at_evaluation(tmp_pat
         assert json.loads(js.read_text())["action_smoothing"] == expect
 
 
-def test_hard_starts_train_only_and_are_recorded(tmp_path):
+def test_hard_starts_train_only_and_are_recorded(tmp_path, capsys, monkeypatch):
     import json
 
     from agents import evaluate, train_acc
@@ -126,6 +127,15 @@ def test_hard_starts_train_only_and_are_recorded(tmp_path):
                            "--hard-starts", "1.0", "--no-progress", "--out", str(out)]) == 0
     assert json.loads((out / "train_acc.json").read_text())["hard_starts"] == 1.0
     assert evaluate.trained_config(str(out / "final_model.zip")) == {"action_smoothing": 0.0}  # test starts plain
+    js = tmp_path / "eval.json"
+    assert evaluate.main(["--agent", str(out / "final_model.zip"), "--episodes", "1", "--duration", "2",
+                          "--no-progress", "--json", str(js)]) == 0
+    assert json.loads(js.read_text())["trained_hard_starts"] == 1.0
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import acc_table
+
+    acc_table.main([str(js)])
+    assert "SAC, forecast none, hard starts 1 in training" in capsys.readouterr().out
     with pytest.raises(ValueError, match="hard_start_rate"):
         train_acc.main(["--forecast", "none", "--timesteps", "40", "--hard-starts", "2", "--no-progress",
                         "--out", str(tmp_path / "bad")])
