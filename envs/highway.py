@@ -99,13 +99,15 @@ class CrossfusorHighwayEnv(HighwayEnv):
             arguments (predictor, num_samples, ...) for the Dict observation
             with forecasts, built in (what ``CrossfusorHighway-v0`` uses).
         hard_start_rate: share of episodes (0 by default) that start in one of
-            two states the spawn of highway-env almost never gives, drawn
-            half and half (``info["start"]`` says which); training uses them,
-            evaluation does not:
+            three states the spawn of highway-env almost never gives, drawn
+            with equal odds (``info["start"]`` says which); training uses
+            them, evaluation does not:
             "jam": every vehicle, the ego included, starts at a share
                 ``hard_start_jam_speed`` (lo, hi) of its speed, the others
                 holding it for a braking event's duration before they pull
                 away (the ego must learn to start from a crawl);
+            "open": the same jam with the ego's lane empty for 200 m ahead
+                (as if its leader had just changed lane);
             "close": the ego's leader is moved to a time headway
                 ``hard_start_headway`` (lo, hi) [s] ahead, at a share
                 ``hard_start_leader_speed`` (lo, hi) of the ego's speed, and
@@ -215,14 +217,20 @@ class CrossfusorHighwayEnv(HighwayEnv):
         if rng.random() >= rate:
             return "normal"
         ego, d_lo, d_hi = self.vehicle, *self.config["brake_duration"]
-        if rng.random() < 0.5:
+        kind = ("jam", "open", "close")[int(rng.integers(3))]
+        if kind in ("jam", "open"):
             share = float(rng.uniform(*self.config["hard_start_jam_speed"]))
             for v in self.road.vehicles:
                 v.speed *= share
                 if v is not ego and hasattr(v, "target_speed"):
                     self._brakes[id(v)] = (self.time + rng.uniform(d_lo, d_hi), v.target_speed)
                     v.target_speed = float(v.speed)
-            return "jam"
+            if kind == "open":  # as if the leader had just left the lane
+                lane = self.road.network.get_lane(ego.lane_index)
+                s_ego = lane.local_coordinates(ego.position)[0]
+                self.road.vehicles = [v for v in self.road.vehicles if v is ego or v.lane_index != ego.lane_index
+                                      or not 0 < lane.local_coordinates(v.position)[0] - s_ego < FREE_GAP]
+            return kind
         lead, _ = self.road.neighbour_vehicles(ego, ego.lane_index)
         if lead is None or not hasattr(lead, "target_speed"):
             return "normal"

@@ -134,7 +134,7 @@ def test_hard_starts_jam_and_close_and_leave_plain_traffic_alone():
         assert (a["speed"], a["gap"], a["start"]) == (b["speed"], b["gap"], "normal")
     env = envs.CrossfusorHighwayEnv(config={**FAST, "hard_start_rate": 1.0, "hard_start_headway": (0.5, 0.5)})
     kinds = {}
-    for seed in range(12):
+    for seed in range(20):
         info = env.reset(seed=seed)[1]
         kinds.setdefault(info["start"], []).append(info)
         if info["start"] == "jam":  # everyone slowed to <= 30 % of a ~20-30 m/s spawn, held there
@@ -142,12 +142,14 @@ def test_hard_starts_jam_and_close_and_leave_plain_traffic_alone():
             others = [v for v in env.road.vehicles if v is not env.vehicle]
             assert max(v.speed for v in others) <= 0.3 * 30 + 1e-6
             assert all(v.target_speed == pytest.approx(v.speed) for v in others)
+        if info["start"] == "open":  # the same crawl with nobody ahead in the lane
+            assert info["speed"] <= 0.3 * 30 + 1e-6 and not info["has_leader"]
         elif info["start"] == "close":  # 0.5 s behind a leader that brakes at once
             assert info["time_headway"] <= 0.5 + 1e-6
             lead = env.road.neighbour_vehicles(env.vehicle, env.vehicle.lane_index)[0]
             assert lead.target_speed <= 0.6 * lead.speed + 1e-6
             assert id(lead) in env._brakes
-    assert {"jam", "close"} <= set(kinds)
+    assert {"jam", "open", "close"} <= set(kinds)
     for bad in ({"hard_start_rate": 1.5}, {"hard_start_headway": (1.0, 0.5)}):
         with pytest.raises(ValueError, match="hard_start"):
             envs.CrossfusorHighwayEnv(config=bad)
