@@ -205,3 +205,21 @@ def test_forecast_shield_brakes_like_idm_only_when_the_forecast_gap_is_short():
     assert (always.interventions, never.interventions, always.steps) == (5, 0, 5)
     with pytest.raises(SystemExit, match="needs an agent that sees forecasts"):
         ForecastShield(throttle, make_eval_env(None, FAST))
+
+
+def test_policy_probe_builds_the_observation_the_env_gives(monkeypatch):
+    """At reset (constant-speed history, no acceleration) the env's CV forecast is
+    exactly the constant-speed rows the probe builds, and the ACC state too."""
+    import gymnasium as gym
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from policy_probe import observation
+
+    env = gym.make("CrossfusorHighway-v0", config=FAST, forecast={"predictor": "cv"})
+    for seed in range(3):
+        obs = env.reset(seed=seed)[0]
+        s = env.unwrapped.acc_state()
+        probe = observation(s["speed"], s["gap"] if s["has_leader"] else None, s["leader_speed"], True)
+        np.testing.assert_allclose(probe["base"], obs["base"], atol=1e-6)
+        np.testing.assert_allclose(probe["forecast"], obs["forecast"], atol=1e-4)
+    assert observation(0.0, None, 0.0, False)[-1] == 0.0  # no leader flag
