@@ -9,8 +9,9 @@ With ``--n-envs`` > 1 the sub-envs run in subprocesses and one
 `BatchedForecastVecEnv` call forecasts for all of them. An evaluation callback
 keeps the best model (``OUT/best_model.zip``); TensorBoard logs go to OUT/tb
 when tensorboard is installed. ``--hard-starts P`` makes a share P of the
-training episodes start in a jam or close behind a braking leader (states the
-env's spawn almost never gives); evaluation always uses the plain start.
+training episodes start in a jam, a jam with the lane empty ahead, or close
+behind a braking leader (states the env's spawn almost never gives);
+evaluation always uses the plain start.
 """
 
 from __future__ import annotations
@@ -128,8 +129,9 @@ def main(argv: list[str] | None = None) -> int:
                         "action_smoothing; 0.6 at 10 Hz is a 0.2 s time constant); evaluation and the "
                         "demo read it back from OUT/train_acc.json")
     p.add_argument("--hard-starts", type=float, default=0.0, metavar="P",
-                   help="share of training episodes that start in a jam or close behind a braking "
-                        "leader (env config hard_start_rate); the evaluation env never does")
+                   help="share of training episodes that start in a jam, a jam with the lane empty ahead, "
+                        "or close behind a braking leader (env config hard_start_rate); the "
+                        "evaluation env never does")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--no-progress", action="store_true", help="print evaluations as lines instead of a bar")
     args = p.parse_args(argv)

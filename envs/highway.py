@@ -208,8 +208,8 @@ class CrossfusorHighwayEnv(HighwayEnv):
             self.forecaster.attach(self)
 
     def _hard_start(self) -> str:
-        """Maybe turn this episode's start into a "jam" or a "close" one
-        (config ``hard_start_rate``); returns the kind, "normal" if neither."""
+        """Maybe turn this episode's start into a "jam", "open" or "close" one
+        (config ``hard_start_rate``); returns the kind, "normal" if none."""
         rate = self.config["hard_start_rate"]
         if rate <= 0:
             return "normal"
