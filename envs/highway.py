@@ -216,15 +216,14 @@ class CrossfusorHighwayEnv(HighwayEnv):
         rng = self.np_random
         if rng.random() >= rate:
             return "normal"
-        ego, d_lo, d_hi = self.vehicle, *self.config["brake_duration"]
+        ego = self.vehicle
         kind = ("jam", "open", "close")[int(rng.integers(3))]
         if kind in ("jam", "open"):
             share = float(rng.uniform(*self.config["hard_start_jam_speed"]))
             for v in self.road.vehicles:
                 v.speed *= share
                 if v is not ego and hasattr(v, "target_speed"):
-                    self._brakes[id(v)] = (self.time + rng.uniform(d_lo, d_hi), v.target_speed)
-                    v.target_speed = float(v.speed)
+                    self._start_brake(v, share=1.0)  # hold the crawl
             if kind == "open":  # as if the leader had just left the lane
                 lane = self.road.network.get_lane(ego.lane_index)
                 s_ego = lane.local_coordinates(ego.position)[0]
@@ -243,9 +242,7 @@ class CrossfusorHighwayEnv(HighwayEnv):
             lead.position = lane.position(s_ego + offset, lateral)
         # at most a little slower than the ego: much slower and this close, no brake avoids the crash
         lead.speed = float(ego.speed * rng.uniform(*self.config["hard_start_leader_speed"]))
-        lo, hi = self.config["brake_decel_speed"]
-        self._brakes[id(lead)] = (self.time + rng.uniform(d_lo, d_hi), lead.target_speed)
-        lead.target_speed = float(lead.speed * rng.uniform(lo, hi))
+        self._start_brake(lead)
         return "close"
 
     def _create_vehicles(self) -> None:
@@ -279,10 +276,17 @@ class CrossfusorHighwayEnv(HighwayEnv):
                     v.target_speed = restore
                     del self._brakes[key]
             elif rng.random() < self.config["brake_rate"] * dt:
-                lo, hi = self.config["brake_decel_speed"]
-                d_lo, d_hi = self.config["brake_duration"]
-                self._brakes[key] = (self.time + rng.uniform(d_lo, d_hi), v.target_speed)
-                v.target_speed = float(v.speed * rng.uniform(lo, hi))
+                self._start_brake(v)
+
+    def _start_brake(self, v: Any, share: float | None = None) -> None:
+        """A braking event of `v`: its target speed drops to `share` of its
+        speed (drawn from ``brake_decel_speed`` if None) for a duration drawn
+        from ``brake_duration``, then the old target comes back (`_disturb`)."""
+        rng = self.np_random
+        self._brakes[id(v)] = (self.time + rng.uniform(*self.config["brake_duration"]), v.target_speed)
+        if share is None:
+            share = rng.uniform(*self.config["brake_decel_speed"])
+        v.target_speed = float(v.speed * share)
 
     # -- car-following state, reward, info -------------------------------------------------
 
