@@ -203,6 +203,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--action-smoothing", type=float, default=None, metavar="S",
                    help="the ego's actuator lag (env config action_smoothing; default: the agent's "
                         "own, 0 for idm); e.g. run idm with an agent's value to compare on one actuator")
+    p.add_argument("--speed-cap", type=float, default=None, metavar="V",
+                   help="an ACC set speed [m/s] over whatever drives: the command is capped at "
+                        "(V - speed) / 1 s (env config speed_cap; no agent here was trained with it)")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
     torch.set_num_threads(1)
@@ -211,6 +214,8 @@ def main(argv: list[str] | None = None) -> int:
     config = trained_config(args.agent)
     if args.action_smoothing is not None:
         config["action_smoothing"] = args.action_smoothing
+    if args.speed_cap is not None:
+        config["speed_cap"] = args.speed_cap
     if args.duration:
         config["duration"] = args.duration
     t0 = time.perf_counter()
@@ -219,7 +224,8 @@ def main(argv: list[str] | None = None) -> int:
                    shield=shield)
     wall = time.perf_counter() - t0
     summary = summarise(episodes)
-    print(f"{args.agent} (forecast {kind}, action smoothing {config['action_smoothing']}): "
+    print(f"{args.agent} (forecast {kind}, action smoothing {config['action_smoothing']}, "
+          f"speed cap {config.get('speed_cap')}): "
           f"{args.episodes} episodes from seed {args.seed} in {wall:.0f} s")
     if shield is not None:
         print(f"  shield (forecast gap at 1 s < {args.shield} m): took over {shield['interventions']} of "
@@ -231,6 +237,7 @@ def main(argv: list[str] | None = None) -> int:
         args.json.write_text(json.dumps({"agent": args.agent, "forecast": kind, "seed": args.seed,
                                          "duration": args.duration, "wall_s": wall, "shield": shield,
                                          "action_smoothing": config["action_smoothing"],
+                                         "speed_cap": config.get("speed_cap"),
                                          "trained_hard_starts": float(agent_meta(args.agent).get("hard_starts", 0.0)),
                                          "episodes": [asdict(e) for e in episodes],
                                          "summary": summary}, indent=2, default=float))

@@ -3,7 +3,7 @@
     python benchmarks/acc_table.py benchmarks/acc/*.json
 
 Groups the files by driver kind (the IDM ego; agents by their training
-forecast, and by actuator lag, hard starts in training and shield where used), pools each group's
+forecast, and by actuator lag, speed cap, hard starts in training and shield where used), pools each group's
 episodes over its training seeds, and prints
 one row per group (mean and 95% interval over the pooled episodes, Wilson
 for rates) and one row per file beneath it.
@@ -37,6 +37,8 @@ def main(paths: list[str]) -> int:
         key = "IDM ego" if r["agent"] == "idm" else f"SAC, forecast {r['forecast']}"
         if r.get("action_smoothing"):  # files from before the actuator lag have no key: no lag
             key += f", actuator lag {r['action_smoothing']:g}"
+        if r.get("speed_cap"):
+            key += f", speed cap {r['speed_cap']:g} m/s"
         if r.get("trained_hard_starts"):
             key += f", hard starts {r['trained_hard_starts']:g} in training"
         if r.get("shield"):

@@ -68,10 +68,18 @@ class ACCEgoVehicle(Vehicle):
     (an actuator with time constant ``-dt / ln s``; s = 0 applies it at once)."""
 
     smoothing: float = 0.0
+    #: [m/s] an ACC's set speed, or None: a command is capped at
+    #: (speed_cap - speed) / CAP_TIME, so the ego settles at the set speed and
+    #: never accelerates past it (braking is never limited).
+    speed_cap: float | None = None
+    CAP_TIME = 1.0  # [s]
 
     def act(self, action: dict | str | None = None) -> None:
         previous = float(self.action.get("acceleration", 0.0))
         super().act(action)
+        if action and self.speed_cap is not None:
+            self.action["acceleration"] = min(float(self.action["acceleration"]),
+                                              (self.speed_cap - self.speed) / self.CAP_TIME)
         if action and self.smoothing > 0:
             self.action["acceleration"] = (self.smoothing * previous
                                            + (1 - self.smoothing) * float(self.action["acceleration"]))
@@ -95,6 +103,8 @@ class CrossfusorHighwayEnv(HighwayEnv):
             `ACCEgoVehicle`): 0 (default) applies each command at once; 0.6 at
             10 Hz is a time constant of 0.2 s. It applies to whatever drives
             the ego (an agent, the IDM driver, a shield).
+        speed_cap: None (default) or an ACC set speed [m/s] that caps the
+            ego's command (see `ACCEgoVehicle.speed_cap`), for any driver.
         forecast: None for the plain ACC observation, or a dict of `Forecaster`
             arguments (predictor, num_samples, ...) for the Dict observation
             with forecasts, built in (what ``CrossfusorHighway-v0`` uses).
@@ -136,6 +146,7 @@ class CrossfusorHighwayEnv(HighwayEnv):
             "brake_decel_speed": (0.2, 0.6),
             "brake_duration": (2.0, 6.0),  # [s]
             "action_smoothing": 0.0,
+            "speed_cap": None,
             "hard_start_rate": 0.0,
             "hard_start_jam_speed": (0.0, 0.3),
             "hard_start_headway": (0.4, 1.0),  # [s]
@@ -160,6 +171,9 @@ class CrossfusorHighwayEnv(HighwayEnv):
         s = self.config["action_smoothing"]
         if not 0 <= s < 1:
             raise ValueError(f"config['action_smoothing'] must be in [0, 1), got {s}")
+        cap = self.config["speed_cap"]
+        if cap is not None and not cap > 0:
+            raise ValueError(f"config['speed_cap'] must be None or > 0 m/s, got {cap}")
         r = self.config["hard_start_rate"]
         if not 0 <= r <= 1:
             raise ValueError(f"config['hard_start_rate'] must be in [0, 1], got {r}")
@@ -250,6 +264,7 @@ class CrossfusorHighwayEnv(HighwayEnv):
         old = self.controlled_vehicles[0]
         ego = ACCEgoVehicle(self.road, old.position, old.heading, old.speed)
         ego.smoothing = float(self.config["action_smoothing"])
+        ego.speed_cap = None if self.config["speed_cap"] is None else float(self.config["speed_cap"])
         self.road.vehicles[self.road.vehicles.index(old)] = ego
         self.controlled_vehicles[0] = ego
 

@@ -129,13 +129,14 @@ def test_hard_starts_train_only_and_are_recorded(tmp_path, capsys, monkeypatch):
     assert evaluate.trained_config(str(out / "final_model.zip")) == {"action_smoothing": 0.0}  # test starts plain
     js = tmp_path / "eval.json"
     assert evaluate.main(["--agent", str(out / "final_model.zip"), "--episodes", "1", "--duration", "2",
-                          "--no-progress", "--json", str(js)]) == 0
+                          "--speed-cap", "25", "--no-progress", "--json", str(js)]) == 0
     assert json.loads(js.read_text())["trained_hard_starts"] == 1.0
+    assert json.loads(js.read_text())["speed_cap"] == 25.0
     monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
     import acc_table
 
     acc_table.main([str(js)])
-    assert "SAC, forecast none, hard starts 1 in training" in capsys.readouterr().out
+    assert "SAC, forecast none, speed cap 25 m/s, hard starts 1 in training" in capsys.readouterr().out
     with pytest.raises(ValueError, match="hard_start_rate"):
         train_acc.main(["--forecast", "none", "--timesteps", "40", "--hard-starts", "2", "--no-progress",
                         "--out", str(tmp_path / "bad")])

@@ -155,6 +155,22 @@ def test_hard_starts_jam_and_close_and_leave_plain_traffic_alone():
             envs.CrossfusorHighwayEnv(config=bad)
 
 
+def test_speed_cap_holds_the_ego_at_the_set_speed_and_never_limits_braking():
+    cap = 30.0  # above the ~25 m/s spawn
+    env = envs.CrossfusorHighwayEnv(config={**FAST, "speed_cap": cap, "vehicles_count": 1})
+    env.reset(seed=0)
+    v0 = env.vehicle.speed
+    info = env.step(np.array([1.0], dtype=np.float32))[4]  # full throttle (3 m/s^2) asked for
+    assert info["acceleration"] == pytest.approx(min(3.0, (cap - v0) / 1.0))
+    speeds = []
+    for _ in range(60):
+        speeds.append(env.step(np.array([1.0], dtype=np.float32))[4]["speed"])
+    assert max(speeds) <= cap + 1e-6 and speeds[-1] == pytest.approx(cap, abs=0.1)
+    assert env.step(np.array([-1.0], dtype=np.float32))[4]["acceleration"] == pytest.approx(-6.0)
+    with pytest.raises(ValueError, match="speed_cap"):
+        envs.CrossfusorHighwayEnv(config={"speed_cap": 0.0})
+
+
 def test_crash_terminates():
     env = make()
     env.reset(seed=0)
