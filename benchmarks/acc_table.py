@@ -3,8 +3,8 @@
     python benchmarks/acc_table.py benchmarks/acc/*.json
 
 Groups the files by driver kind (the IDM ego; agents by their training
-forecast, and by actuator lag, speed cap, hard starts in training and shield where used), pools each group's
-episodes over its training seeds, and prints
+forecast, and by actuator lag, speed cap, hard starts in training and shield
+where used), pools each group's episodes over its training seeds, and prints
 one row per group (mean and 95% interval over the pooled episodes, Wilson
 for rates) and one row per file beneath it.
 """

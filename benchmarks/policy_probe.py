@@ -6,7 +6,7 @@ Each state (ego speed, gap, leader speed, or no leader) is turned into the
 observation the agent was trained on: the ACC state with zero current
 acceleration, and, for a forecast agent, the forecast rows a constant-speed
 forecast would give (ego and leader at their speeds, no spread; no leader: the
-virtual leader `Forecaster.virtual_gap` ahead at the ego's speed). It prints
+virtual leader `DEFAULT_VIRTUAL_GAP` ahead at the ego's speed). It prints
 one column per agent: the deterministic command in m/s^2 (the action mapped
 onto the env's acceleration range). It reads the policy, not the traffic: a
 state the agent never visited in training shows here as a command that makes
@@ -24,7 +24,7 @@ import torch
 
 import envs
 from agents.evaluate import load_agent, trained_forecast
-from envs.forecast import DEFAULT_HORIZONS, FORECAST_HIGH, FORECAST_LOW
+from envs.forecast import DEFAULT_HORIZONS, DEFAULT_VIRTUAL_GAP, FORECAST_HIGH, FORECAST_LOW
 from envs.highway import FREE_GAP, ACCObservation
 
 #: (label, ego speed [m/s], gap [m] or None for no leader, leader speed [m/s])
@@ -44,7 +44,8 @@ STATES = [
 ]
 
 
-def observation(speed: float, gap: float | None, v_lead: float, forecast: bool, virtual_gap: float = 100.0):
+def observation(speed: float, gap: float | None, v_lead: float, forecast: bool,
+                virtual_gap: float = DEFAULT_VIRTUAL_GAP):
     has = gap is not None
     g, vl = (gap, v_lead) if has else (FREE_GAP, speed)
     raw = np.array([speed, g, vl - speed, vl, 0.0, float(has)], dtype=np.float32)
@@ -58,8 +59,11 @@ def observation(speed: float, gap: float | None, v_lead: float, forecast: bool, 
     return {"base": base, "forecast": rows.reshape(-1).astype(np.float32)}
 
 
+ACC_RANGE = tuple(envs.CrossfusorHighwayEnv.default_config()["action"]["acceleration_range"])  # [m/s^2]
+
+
 def command(model, obs) -> float:
-    lo, hi = envs.CrossfusorHighwayEnv.default_config()["action"]["acceleration_range"]
+    lo, hi = ACC_RANGE
     a = float(np.clip(model.predict(obs, deterministic=True)[0][0], -1, 1))
     return lo + (a + 1) / 2 * (hi - lo)
 

@@ -10,8 +10,8 @@
 # one); LANE=idm scores the IDM ego. LAG=S trains and scores every driver with the
 # actuator lag S (train_acc --action-smoothing S; RESULTS.md section 11.3) into
 # runs/acc-STEPS-lagS and benchmarks/acc-STEPS-lagS. HARD=P starts a share P of the
-# training episodes in a jam or close behind a braking leader (train_acc --hard-starts P;
-# section 11.4) into ...-hardP. EVAL_EPISODES (default 3) is the training-time
+# training episodes in a jam, a jam with the lane empty ahead, or close behind a braking
+# leader (train_acc --hard-starts P; section 11.4) into ...-hardP. EVAL_EPISODES (default 3) is the training-time
 # evaluation's episode count. SEEDS (default "0 1 2") and, for lane a, KINDS (default
 # "none cv") pick a part of a lane, so that a round can be spread over the cores in
 # another order. A step is skipped when its output exists.

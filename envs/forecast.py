@@ -49,6 +49,7 @@ from envs.history import RoadRecorder
 FORECAST_LOW = np.array([-10.0, 0.0, -50.0, 0.0], dtype=np.float32)
 FORECAST_HIGH = np.array([250.0, 60.0, 300.0, 100.0], dtype=np.float32)
 DEFAULT_HORIZONS = tuple(round(0.5 * i, 1) for i in range(1, 11))  # [s]
+DEFAULT_VIRTUAL_GAP = 100.0  # [m] where the virtual leader / follower drives when there is none
 
 
 def resolve_predictor(predictor: str | Path | Predictor, device: str = "cpu") -> Predictor:
@@ -75,7 +76,7 @@ class Forecaster:
     def __init__(self, predictor: str | Path | Predictor = "crossfusor",
                  horizons_s: tuple[float, ...] = DEFAULT_HORIZONS, num_samples: int = 8,
                  sampler_steps: int | None = 1, forecast_leader: bool = False,
-                 virtual_gap: float = 100.0, device: str = "cpu", seed: int = 0,
+                 virtual_gap: float = DEFAULT_VIRTUAL_GAP, device: str = "cpu", seed: int = 0,
                  refresh_every: int = 3) -> None:
         if refresh_every < 1:
             raise ValueError(f"refresh_every must be >= 1, got {refresh_every}")
@@ -260,7 +261,7 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
     def __init__(self, env: gym.Env, predictor: str | Path | Predictor = "crossfusor",
                  horizons_s: tuple[float, ...] = DEFAULT_HORIZONS, num_samples: int = 8,
                  sampler_steps: int | None = 1, forecast_leader: bool = False,
-                 virtual_gap: float = 100.0, device: str = "cpu", seed: int = 0,
+                 virtual_gap: float = DEFAULT_VIRTUAL_GAP, device: str = "cpu", seed: int = 0,
                  refresh_every: int = 3) -> None:
         gym.utils.RecordConstructorArgs.__init__(
             self, predictor=str(predictor) if not isinstance(predictor, Predictor) else predictor.name,
