@@ -121,9 +121,11 @@ def main(argv: list[str] | None = None) -> int:
     rows = {f"{name} ({kind} forecasts)": summarise([metrics_of(g) for g in agent_logs]),
             "IDM ego": summarise([metrics_of(g) for g in idm_logs])}
     all_logs = agent_logs + idm_logs
-    if lag["action_smoothing"] > 0:  # the agent drives through a lag: show IDM through the same one too
+    if lag["action_smoothing"] > 0 or lag["speed_cap"]:  # show IDM on the agent's actuator too
         lagged, _ = drive("idm", args.episodes, args.seed, None, config | lag, False, not args.no_progress)
-        rows[f"IDM ego, same actuator lag ({lag['action_smoothing']})"] = summarise([metrics_of(g) for g in lagged])
+        same = ", ".join(([f"lag {lag['action_smoothing']}"] if lag["action_smoothing"] > 0 else [])
+                         + ([f"set speed {lag['speed_cap']:g} m/s"] if lag["speed_cap"] else []))
+        rows[f"IDM ego, same actuator ({same})"] = summarise([metrics_of(g) for g in lagged])
         all_logs += lagged
     wall = time.perf_counter() - t0
     steps = sum(len(g["t"]) for g in all_logs)

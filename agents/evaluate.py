@@ -165,8 +165,11 @@ def trained_forecast(agent: str) -> str:
 def trained_config(agent: str) -> dict:
     """The env config an agent was trained under that the driving depends on: its
     actuator lag (``action_smoothing``, 0 for agents from before it existed and
-    for idm)."""
-    return {"action_smoothing": float(agent_meta(agent).get("action_smoothing", 0.0))}
+    for idm) and its set speed (``speed_cap``, None when it had none)."""
+    meta = agent_meta(agent)
+    cap = meta.get("speed_cap")
+    return {"action_smoothing": float(meta.get("action_smoothing", 0.0)),
+            "speed_cap": None if cap is None else float(cap)}
 
 
 def run(agent: str, episodes: int, seed: int, forecast: dict | None, config: dict | None = None,
@@ -205,7 +208,8 @@ def main(argv: list[str] | None = None) -> int:
                         "own, 0 for idm); e.g. run idm with an agent's value to compare on one actuator")
     p.add_argument("--speed-cap", type=float, default=None, metavar="V",
                    help="an ACC set speed [m/s] over whatever drives: the command is capped at "
-                        "(V - speed) / 1 s (env config speed_cap; no agent here was trained with it)")
+                        "(V - speed) / 1 s (env config speed_cap; default: the agent's own set speed "
+                        "from its train_acc.json, none for idm)")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
     torch.set_num_threads(1)
@@ -225,7 +229,7 @@ def main(argv: list[str] | None = None) -> int:
     wall = time.perf_counter() - t0
     summary = summarise(episodes)
     print(f"{args.agent} (forecast {kind}, action smoothing {config['action_smoothing']}, "
-          f"speed cap {config.get('speed_cap')}): "
+          f"speed cap {config['speed_cap']}): "
           f"{args.episodes} episodes from seed {args.seed} in {wall:.0f} s")
     if shield is not None:
         print(f"  shield (forecast gap at 1 s < {args.shield} m): took over {shield['interventions']} of "
@@ -237,7 +241,7 @@ def main(argv: list[str] | None = None) -> int:
         args.json.write_text(json.dumps({"agent": args.agent, "forecast": kind, "seed": args.seed,
                                          "duration": args.duration, "wall_s": wall, "shield": shield,
                                          "action_smoothing": config["action_smoothing"],
-                                         "speed_cap": config.get("speed_cap"),
+                                         "speed_cap": config["speed_cap"],
                                          "trained_hard_starts": float(agent_meta(args.agent).get("hard_starts", 0.0)),
                                          "episodes": [asdict(e) for e in episodes],
                                          "summary": summary}, indent=2, default=float))

@@ -11,7 +11,10 @@ keeps the best model (``OUT/best_model.zip``); TensorBoard logs go to OUT/tb
 when tensorboard is installed. ``--hard-starts P`` makes a share P of the
 training episodes start in a jam, a jam with the lane empty ahead, or close
 behind a braking leader (states the env's spawn almost never gives);
-evaluation always uses the plain start.
+evaluation always uses the plain start. ``--speed-cap V`` gives the ego an ACC
+set speed V [m/s] (its command is capped at (V - speed) / 1 s), in training and
+evaluation alike: like the actuator lag it is part of the car the agent drives, and
+`agents.evaluate` and the demo read it back from OUT/train_acc.json.
 """
 
 from __future__ import annotations
@@ -92,10 +95,12 @@ def make_env(forecast: str, n_envs: int, seed: int, config: dict | None = None):
     return BatchedForecastVecEnv(venv, predictor=forecast)
 
 
-def env_configs(action_smoothing: float = 0.0, hard_starts: float = 0.0) -> tuple[dict, dict]:
+def env_configs(action_smoothing: float = 0.0, hard_starts: float = 0.0,
+                speed_cap: float | None = None) -> tuple[dict, dict]:
     """(training, evaluation) env configs: both drive through the same actuator
-    lag; only training starts a share `hard_starts` of its episodes hard."""
-    evaluation = {"action_smoothing": action_smoothing}
+    lag and set speed; only training starts a share `hard_starts` of its
+    episodes hard."""
+    evaluation = {"action_smoothing": action_smoothing, "speed_cap": speed_cap}
     return {**evaluation, "hard_start_rate": hard_starts}, evaluation
 
 
@@ -132,6 +137,10 @@ def main(argv: list[str] | None = None) -> int:
                    help="share of training episodes that start in a jam, a jam with the lane empty ahead, "
                         "or close behind a braking leader (env config hard_start_rate); the "
                         "evaluation env never does")
+    p.add_argument("--speed-cap", type=float, default=None, metavar="V",
+                   help="an ACC set speed [m/s]: the ego's command is capped at (V - speed) / 1 s, in "
+                        "training and evaluation (env config speed_cap; the reward's desired speed is "
+                        "25); evaluation and the demo read it back from OUT/train_acc.json")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--no-progress", action="store_true", help="print evaluations as lines instead of a bar")
     args = p.parse_args(argv)
@@ -141,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "train_acc.json").write_text(json.dumps(
         {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()}, indent=2))
-    train_config, eval_config = env_configs(args.action_smoothing, args.hard_starts)
+    train_config, eval_config = env_configs(args.action_smoothing, args.hard_starts, args.speed_cap)
     env = make_env(args.forecast, args.n_envs, args.seed, train_config)
     eval_env = make_env(args.forecast, 1, args.seed + 10_000, eval_config)
     tb = str(args.out / "tb") if importlib.util.find_spec("tensorboard") else None

@@ -65,13 +65,16 @@ def main(runs: list[str]) -> int:
         "timesteps": meta["timesteps"], "net_arch": meta["net_arch"],
         "action_smoothing": meta.get("action_smoothing", 0.0),
         "hard_starts": meta.get("hard_starts", 0.0),
+        "speed_cap": meta.get("speed_cap"),
         "predictor_checkpoint": "the shipped checkpoint that `forecast` names in crossfusor.registry",
         "model": describe(chosen),
         "reward": ACCReward().to_dict(),
         "command": f"python -m agents.train_acc --algo {meta['algo']} --forecast {meta['forecast']} "
                    f"--timesteps {meta['timesteps']} --eval-every {meta['eval_every']} "
                    f"--eval-episodes {meta['eval_episodes']} --action-smoothing {meta.get('action_smoothing', 0.0)} "
-                   f"--hard-starts {meta.get('hard_starts', 0.0)} --seed {meta['seed']} --out {best}",
+                   f"--hard-starts {meta.get('hard_starts', 0.0)} "
+                   + (f"--speed-cap {meta['speed_cap']} " if meta.get("speed_cap") else "")
+                   + f"--seed {meta['seed']} --out {best}",
         "selected_by": f"highest mean reward per step on validation episodes {VAL_SEED}-"
                        f"{VAL_SEED + VAL_EPISODES - 1} among "
                        + ", ".join(f"{z.parent.name}/{z.name} ({s:.4f})" for s, z in scored),

@@ -11,7 +11,9 @@
 # actuator lag S (train_acc --action-smoothing S; RESULTS.md section 11.3) into
 # runs/acc-STEPS-lagS and benchmarks/acc-STEPS-lagS. HARD=P starts a share P of the
 # training episodes in a jam, a jam with the lane empty ahead, or close behind a braking
-# leader (train_acc --hard-starts P; section 11.4) into ...-hardP. EVAL_EPISODES (default 3) is the training-time
+# leader (train_acc --hard-starts P; section 11.4) into ...-hardP. CAP=V gives every driver
+# the ACC set speed V m/s, in training and scoring (train_acc --speed-cap V; section 11.5)
+# into ...-capV. EVAL_EPISODES (default 3) is the training-time
 # evaluation's episode count. SEEDS (default "0 1 2") and, for lane a, KINDS (default
 # "none cv") pick a part of a lane, so that a round can be spread over the cores in
 # another order. A step is skipped when its output exists.
@@ -20,13 +22,15 @@ STEPS="${STEPS:-30000}"
 FORECAST="${FORECAST:-crossfusor}"
 LAG="${LAG:-0}"
 HARD="${HARD:-0}"
+CAP="${CAP:-}"
 EVAL_EPISODES="${EVAL_EPISODES:-3}"
 SEEDS="${SEEDS:-0 1 2}"
 KINDS="${KINDS:-none cv}"
 if [ "$STEPS" = 10000 ]; then RUNS=runs/acc; RES=benchmarks/acc; else RUNS="runs/acc-$STEPS"; RES="benchmarks/acc-$STEPS"; fi
 if [ "$LAG" != 0 ]; then RUNS="$RUNS-lag$LAG"; RES="$RES-lag$LAG"; fi
 if [ "$HARD" != 0 ]; then RUNS="$RUNS-hard$HARD"; RES="$RES-hard$HARD"; fi
-T="python -m agents.train_acc --algo sac --timesteps $STEPS --eval-every 5000 --action-smoothing $LAG --hard-starts $HARD --no-progress"
+if [ -n "$CAP" ]; then RUNS="$RUNS-cap$CAP"; RES="$RES-cap$CAP"; fi
+T="python -m agents.train_acc --algo sac --timesteps $STEPS --eval-every 5000 --action-smoothing $LAG --hard-starts $HARD ${CAP:+--speed-cap $CAP} --no-progress"
 E="python -m agents.evaluate --episodes 10 --seed 100 --no-progress"
 run() {
   local out="$RUNS/$1-s$2"
@@ -37,5 +41,5 @@ mkdir -p "$RUNS" "$RES"
 case "${LANE:-a}" in
   a) for s in $SEEDS; do for k in $KINDS; do run "$k" "$s"; done; done ;;
   b) for s in $SEEDS; do run "$FORECAST" "$s"; done ;;
-  idm) $E --agent idm --action-smoothing "$LAG" --json "$RES/idm.json" ;;
+  idm) $E --agent idm --action-smoothing "$LAG" ${CAP:+--speed-cap "$CAP"} --json "$RES/idm.json" ;;
 esac

@@ -105,8 +105,8 @@ def test_the_actuator_lag_an_agent_trained_with_comes_back_at_evaluation(tmp_pat
     assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
                            "--action-smoothing", "0.6", "--no-progress", "--out", str(out)]) == 0
     agent = str(out / "final_model.zip")
-    assert evaluate.trained_config(agent) == {"action_smoothing": 0.6}
-    assert evaluate.trained_config("idm") == {"action_smoothing": 0.0}
+    assert evaluate.trained_config(agent) == {"action_smoothing": 0.6, "speed_cap": None}
+    assert evaluate.trained_config("idm") == {"action_smoothing": 0.0, "speed_cap": None}
     for who, extra, expect in ((agent, [], 0.6), ("idm", [], 0.0), ("idm", ["--action-smoothing", "0.6"], 0.6)):
         js = tmp_path / "eval.json"
         assert evaluate.main(["--agent", who, "--episodes", "1", "--duration", "2", "--no-progress",
@@ -120,13 +120,14 @@ def test_hard_starts_train_only_and_are_recorded(tmp_path, capsys, monkeypatch):
     from agents import evaluate, train_acc
 
     train, evaluation = train_acc.env_configs(0.6, 0.3)
-    assert train == {"action_smoothing": 0.6, "hard_start_rate": 0.3}
-    assert evaluation == {"action_smoothing": 0.6}  # model selection sees the plain start
+    assert train == {"action_smoothing": 0.6, "speed_cap": None, "hard_start_rate": 0.3}
+    assert evaluation == {"action_smoothing": 0.6, "speed_cap": None}  # model selection sees the plain start
     out = tmp_path / "agent"
     assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
                            "--hard-starts", "1.0", "--no-progress", "--out", str(out)]) == 0
     assert json.loads((out / "train_acc.json").read_text())["hard_starts"] == 1.0
-    assert evaluate.trained_config(str(out / "final_model.zip")) == {"action_smoothing": 0.0}  # test starts plain
+    assert evaluate.trained_config(str(out / "final_model.zip")) == {"action_smoothing": 0.0,  # test starts plain
+                                                                     "speed_cap": None}
     js = tmp_path / "eval.json"
     assert evaluate.main(["--agent", str(out / "final_model.zip"), "--episodes", "1", "--duration", "2",
                           "--speed-cap", "25", "--no-progress", "--json", str(js)]) == 0
@@ -155,6 +156,29 @@ def test_every_training_evaluation_meets_the_same_traffic(tmp_path):
     assert results[0, 0] != results[0, 1]  # two different episodes within one evaluation
 
 
+def test_a_set_speed_trained_with_holds_in_training_and_comes_back_at_evaluation(tmp_path):
+    import json
+
+    from agents import evaluate, train_acc
+
+    train, evaluation = train_acc.env_configs(0.6, 0.1, 25.0)
+    assert train["speed_cap"] == evaluation["speed_cap"] == 25.0  # part of the car, not of the start
+    out = tmp_path / "agent"
+    assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
+                           "--speed-cap", "20", "--no-progress", "--out", str(out)]) == 0
+    agent = str(out / "final_model.zip")
+    assert evaluate.trained_config(agent) == {"action_smoothing": 0.0, "speed_cap": 20.0}
+    env = evaluate.make_agent_env(agent, None)
+    env.reset(seed=0)
+    assert env.unwrapped.vehicle.speed_cap == 20.0
+    env.close()
+    for extra, expect in (([], 20.0), (["--speed-cap", "30"], 30.0)):  # an explicit flag overrides it
+        js = tmp_path / "eval.json"
+        assert evaluate.main(["--agent", agent, "--episodes", "1", "--duration", "2", "--no-progress",
+                              "--json", str(js), *extra]) == 0
+        assert json.loads(js.read_text())["speed_cap"] == expect
+
+
 def test_demo_on_one_short_episode_with_the_shipped_agent(tmp_path, capsys):
     import json
 
@@ -167,8 +191,9 @@ def test_demo_on_one_short_episode_with_the_shipped_agent(tmp_path, capsys):
     assert "IDM ego" in out and "5th pct headway" in out
     assert (tmp_path / "acc_episode.png").stat().st_size > 10_000
     rows = json.loads((tmp_path / "d.json").read_text())["summary"]
-    lagged = trained_config("pretrained")["action_smoothing"] > 0  # then IDM also drives through the lag
-    assert len(rows) == (3 if lagged else 2) and ("same actuator lag" in out) == lagged
+    own = trained_config("pretrained")  # a lag or set speed: then IDM also drives on that actuator
+    lagged = own["action_smoothing"] > 0 or own["speed_cap"] is not None
+    assert len(rows) == (3 if lagged else 2) and ("IDM ego, same actuator (" in out) == lagged
     assert all(0 <= r["collision_rate"][0] <= 1 for r in rows.values())
     assert all(r["mean_speed"][0] > 0 for r in rows.values())
 
