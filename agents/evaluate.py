@@ -26,6 +26,7 @@ import envs  # noqa: F401  (registers the env)
 from agents.metrics import EpisodeMetrics, episode_metrics, summarise
 from agents.train_acc import FORECASTS
 from envs.collect_platoons import idm_action
+from envs.reward import time_to_collision
 
 
 PRETRAINED = Path(__file__).resolve().parent / "pretrained" / "acc-sac-crossfusor.zip"  # + .json: how it was made
@@ -64,32 +65,69 @@ def load_driver(agent: str, env: gym.Env) -> Callable[[Any], np.ndarray]:
     return lambda obs: model.predict(obs, deterministic=True)[0]
 
 
-class ForecastShield:
-    """A safety layer over a driver that sees forecasts: when the forecast gap
-    to the current leader at `horizon_s` falls below `min_gap` metres, the
-    command becomes the smaller (harder braking) of the driver's and the IDM
-    driver's; otherwise the driver's own. Counts its interventions."""
+class Shield:
+    """A safety layer over a driver: when `triggered` says so, the command
+    becomes the smaller (harder braking) of the driver's and the IDM driver's;
+    otherwise the driver's own. Counts its interventions and steps."""
+
+    def __init__(self, drive: Callable[[Any], np.ndarray], env: gym.Env) -> None:
+        self.drive, self.env = drive, env
+        self.steps = self.interventions = 0
+
+    def triggered(self, obs: Any) -> bool:
+        raise NotImplementedError
+
+    def __call__(self, obs: Any) -> np.ndarray:
+        action = self.drive(obs)
+        self.steps += 1
+        if self.triggered(obs):
+            self.interventions += 1
+            return np.minimum(action, idm_action(self.env.unwrapped))
+        return action
+
+
+class ForecastShield(Shield):
+    """Triggered when the forecast gap to the current leader at `horizon_s`
+    falls below `min_gap` metres (needs a driver that sees forecasts)."""
 
     def __init__(self, drive: Callable[[Any], np.ndarray], env: gym.Env, min_gap: float = 2.0,
                  horizon_s: float = 1.0) -> None:
+        super().__init__(drive, env)
         fc = getattr(env.unwrapped, "forecaster", None)
         if fc is None:
             raise SystemExit("--shield needs an agent that sees forecasts (its trigger is the forecast gap)")
         if not np.any(np.isclose(fc.horizons_s, horizon_s)):
             raise SystemExit(f"--shield horizon {horizon_s} s is not one of the forecast's horizons "
                              f"{list(fc.horizons_s)}")
-        self.drive, self.env, self.min_gap = drive, env, float(min_gap)
+        self.min_gap = float(min_gap)
         self.column = int(np.flatnonzero(np.isclose(fc.horizons_s, horizon_s))[0])
         self.forecaster = fc
-        self.steps = self.interventions = 0
 
-    def __call__(self, obs: Any) -> np.ndarray:
-        action = self.drive(obs)
-        self.steps += 1
-        if self.forecaster.unflatten(obs["forecast"])[2][self.column] < self.min_gap:
-            self.interventions += 1
-            return np.minimum(action, idm_action(self.env.unwrapped))
-        return action
+    def triggered(self, obs: Any) -> bool:
+        return bool(self.forecaster.unflatten(obs["forecast"])[2][self.column] < self.min_gap)
+
+
+class TTCShield(Shield):
+    """An emergency brake (AEB-like) for any driver, forecasts or not: triggered
+    while the time to collision with the current leader (gap over closing
+    speed, now) is below `ttc` seconds."""
+
+    def __init__(self, drive: Callable[[Any], np.ndarray], env: gym.Env, ttc: float = 3.0) -> None:
+        super().__init__(drive, env)
+        if not ttc > 0:
+            raise SystemExit(f"--aeb needs a time to collision > 0 s, got {ttc}")
+        self.ttc = float(ttc)
+
+    def triggered(self, obs: Any) -> bool:
+        s = self.env.unwrapped.acc_state()
+        return bool(s["has_leader"]) and time_to_collision(s["gap"], s["speed"], s["leader_speed"]) < self.ttc
+
+
+def make_shield(drive: Callable[[Any], np.ndarray], env: gym.Env, shield: dict) -> Shield:
+    """A `TTCShield` for {"ttc": T}, else a `ForecastShield` for {"min_gap", "horizon_s"}."""
+    if "ttc" in shield:
+        return TTCShield(drive, env, ttc=shield["ttc"])
+    return ForecastShield(drive, env, min_gap=shield["min_gap"], horizon_s=shield["horizon_s"])
 
 
 def make_eval_env(forecast: dict | None, config: dict | None = None, render_mode: str | None = None) -> gym.Env:
@@ -176,19 +214,26 @@ def run(agent: str, episodes: int, seed: int, forecast: dict | None, config: dic
         progress: bool = True, shield: dict | None = None) -> list[EpisodeMetrics]:
     """Metrics of `episodes` episodes; episode i is ``reset(seed=seed + i)``.
     `forecast`: None for the plain ACC observation, else the Forecaster's arguments.
-    `shield`: `ForecastShield` arguments (min_gap, horizon_s), or None; its
-    intervention count is then written into the dict (key "interventions", "steps")."""
+    `shield`: `make_shield` arguments ({"ttc": T}, or {"min_gap", "horizon_s"}), or
+    None; its intervention count is then written into the dict (keys
+    "interventions", "steps")."""
     env = make_agent_env(agent, forecast, config)
     drive = load_driver(agent, env)
     if shield is not None:
-        drive = guard = ForecastShield(drive, env, **{k: v for k, v in shield.items()
-                                                      if k in ("min_gap", "horizon_s")})
+        drive = guard = make_shield(drive, env, shield)
     out = [metrics_of(drive_episode(env, drive, seed + i))
            for i in tqdm(range(episodes), desc=f"evaluating {agent}", disable=not progress)]
     if shield is not None:
         shield.update(interventions=guard.interventions, steps=guard.steps)
     env.close()
     return out
+
+
+def shield_label(shield: dict) -> str:
+    """How a run's safety layer reads in tables: its trigger and how often it acted."""
+    trigger = (f"emergency brake (TTC < {shield['ttc']:g} s" if "ttc" in shield
+               else f"shield (gap at {shield['horizon_s']:g} s < {shield['min_gap']:g} m")
+    return f"{trigger}; took over {shield['interventions']} of {shield['steps']} steps)"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -203,6 +248,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--shield", type=float, default=None, metavar="MIN_GAP",
                    help="wrap the agent in a ForecastShield: brake at least as hard as IDM whenever the "
                         "forecast gap at 1 s is below MIN_GAP metres")
+    p.add_argument("--aeb", type=float, default=None, metavar="TTC",
+                   help="wrap the driver in an emergency brake (TTCShield): brake at least as hard as IDM "
+                        "whenever the time to collision with the leader is below TTC seconds; for any "
+                        "driver, forecasts or not")
     p.add_argument("--action-smoothing", type=float, default=None, metavar="S",
                    help="the ego's actuator lag (env config action_smoothing; default: the agent's "
                         "own, 0 for idm); e.g. run idm with an agent's value to compare on one actuator")
@@ -223,7 +272,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.duration:
         config["duration"] = args.duration
     t0 = time.perf_counter()
-    shield = None if args.shield is None else {"min_gap": args.shield, "horizon_s": 1.0}
+    if args.shield is not None and args.aeb is not None:
+        raise SystemExit("--shield and --aeb are two safety layers: pass one")
+    shield = ({"min_gap": args.shield, "horizon_s": 1.0} if args.shield is not None
+              else {"ttc": args.aeb} if args.aeb is not None else None)
     episodes = run(args.agent, args.episodes, args.seed, forecast, config, progress=not args.no_progress,
                    shield=shield)
     wall = time.perf_counter() - t0
@@ -232,8 +284,7 @@ def main(argv: list[str] | None = None) -> int:
           f"speed cap {config['speed_cap']}): "
           f"{args.episodes} episodes from seed {args.seed} in {wall:.0f} s")
     if shield is not None:
-        print(f"  shield (forecast gap at 1 s < {args.shield} m): took over {shield['interventions']} of "
-              f"{shield['steps']} steps")
+        print(f"  {shield_label(shield)}")
     for name, (m, lo, hi) in summary.items():
         print(f"  {name:32s} {m:8.3f}  [{lo:.3f}, {hi:.3f}]")
     if args.json:

@@ -15,6 +15,7 @@ import json
 import sys
 from pathlib import Path
 
+from agents.evaluate import shield_label
 from agents.metrics import EpisodeMetrics, summarise
 
 COLUMNS = [("collision_rate", "collisions", "{:.2f}"), ("p5_headway_s", "p5 headway [s]", "{:.2f}"),
@@ -42,8 +43,7 @@ def main(paths: list[str]) -> int:
         if r.get("trained_hard_starts"):
             key += f", hard starts {r['trained_hard_starts']:g} in training"
         if r.get("shield"):
-            key += (f", shield (gap at {r['shield']['horizon_s']:g} s < {r['shield']['min_gap']:g} m; took over "
-                    f"{r['shield']['interventions']} of {r['shield']['steps']} steps)")
+            key += ", " + shield_label(r["shield"])
         groups.setdefault(key, []).append(r)
     seeds = {(r["seed"], len(r["episodes"]), r.get("duration")) for g in groups.values() for r in g}
     print(f"evaluation episodes (seed of the first, count, duration): {sorted(seeds, key=str)}\n")

@@ -233,6 +233,44 @@ def test_forecast_shield_brakes_like_idm_only_when_the_forecast_gap_is_short():
         ForecastShield(throttle, make_eval_env(None, FAST))
 
 
+def test_emergency_brake_acts_only_below_its_time_to_collision_for_any_driver(tmp_path):
+    import json
+
+    from agents import evaluate
+    from agents.evaluate import TTCShield, make_eval_env
+    from envs.collect_platoons import idm_action
+    from envs.reward import time_to_collision
+
+    env = make_eval_env(None, FAST)  # no forecasts: the emergency brake does not need them
+    obs, _ = env.reset(seed=0)
+    throttle = lambda obs: np.array([1.0], dtype=np.float32)  # noqa: E731
+    aeb = TTCShield(throttle, env, ttc=4.0)
+    acted = 0
+    for _ in range(60):
+        s = env.unwrapped.acc_state()
+        ttc = time_to_collision(s["gap"], s["speed"], s["leader_speed"]) if s["has_leader"] else np.inf
+        a = aeb(obs)
+        expect = min(1.0, float(idm_action(env.unwrapped)[0])) if ttc < 4.0 else 1.0
+        assert a[0] == pytest.approx(expect)
+        acted += ttc < 4.0
+        obs, _, terminated, truncated, _ = env.step(a)
+        if terminated or truncated:
+            break
+    assert acted > 0 and aeb.interventions == acted  # full throttle closes in on the leader: it did act
+    with pytest.raises(SystemExit, match="> 0 s"):
+        TTCShield(throttle, env, ttc=0.0)
+    js = tmp_path / "aeb.json"
+    assert evaluate.main(["--agent", "idm", "--episodes", "1", "--duration", "2", "--aeb", "3", "--no-progress",
+                          "--json", str(js)]) == 0
+    shield = json.loads(js.read_text())["shield"]
+    assert shield["ttc"] == 3.0 and shield["steps"] == 20
+    assert evaluate.shield_label(shield).startswith("emergency brake (TTC < 3 s; took over ")
+    assert evaluate.shield_label({"min_gap": 2.0, "horizon_s": 1.0, "interventions": 1, "steps": 9}) == \
+        "shield (gap at 1 s < 2 m; took over 1 of 9 steps)"
+    with pytest.raises(SystemExit, match="pass one"):
+        evaluate.main(["--agent", "idm", "--episodes", "1", "--shield", "2", "--aeb", "3"])
+
+
 def test_policy_probe_builds_the_observation_the_env_gives(monkeypatch):
     """At reset (constant-speed history, no acceleration) the env's CV forecast is
     exactly the constant-speed rows the probe builds, and the ACC state too."""
