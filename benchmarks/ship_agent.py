@@ -77,7 +77,7 @@ def main(runs: list[str]) -> int:
                    + f"--seed {meta['seed']} --out {best}",
         "selected_by": f"highest mean reward per step on validation episodes {VAL_SEED}-"
                        f"{VAL_SEED + VAL_EPISODES - 1} among "
-                       + ", ".join(f"{z.parent.name}/{z.name} ({s:.4f})" for s, z in scored),
+                       + ", ".join(f"{z.parent.parent.name}/{z.parent.name}/{z.name} ({s:.4f})" for s, z in scored),
     }, indent=2, default=list))
     print(f"shipped {chosen} (validation reward {best_score:.4f}) -> {PRETRAINED}")
     return 0
