@@ -140,7 +140,7 @@ def make_eval_env(forecast: dict | None, config: dict | None = None, render_mode
 def make_agent_env(agent: str, forecast: dict | None, config: dict | None = None,
                    render_mode: str | None = None) -> gym.Env:
     """`make_eval_env` under the env config `agent` was trained with
-    (`trained_config`: its actuator lag); keys of `config` override it."""
+    (`trained_config`: its actuator lag and set speed); keys of `config` override it."""
     return make_eval_env(forecast, trained_config(agent) | (config or {}), render_mode)
 
 
