@@ -11,9 +11,10 @@ evaluation figures (collisions, time headway, TTC, jerk, speed, reward, with
 first episode, and the agent's forecast fans at a few moments. ``--gif`` adds
 ``OUT/acc_episode.gif``, the rendered first episode with the forecast drawn
 ahead of the ego. Any other agent zip trained by `agents.train_acc` can be
-given with ``--agent``. An agent trained with an actuator lag
-(``train_acc --action-smoothing``) drives through that lag, and the IDM ego is
-then shown twice: as highway-env has it, and through the same lag.
+given with ``--agent``. An agent trained with an actuator lag or a set speed
+(``train_acc --action-smoothing``, ``--speed-cap``) drives with them, and the
+IDM ego is then shown twice: as highway-env has it, and with the same lag and
+set speed.
 """
 
 from __future__ import annotations
@@ -110,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(1)
     args.out.mkdir(parents=True, exist_ok=True)
     config = {"duration": args.duration} if args.duration else {}
-    lag = trained_config(args.agent)  # the actuator the agent was trained with
+    actuator = trained_config(args.agent)  # the lag and set speed the agent was trained with
     kind = trained_forecast(args.agent)
     forecast = None if kind == "none" else {"predictor": kind, "seed": args.seed}
     t0 = time.perf_counter()
@@ -121,10 +122,10 @@ def main(argv: list[str] | None = None) -> int:
     rows = {f"{name} ({kind} forecasts)": summarise([metrics_of(g) for g in agent_logs]),
             "IDM ego": summarise([metrics_of(g) for g in idm_logs])}
     all_logs = agent_logs + idm_logs
-    if lag["action_smoothing"] > 0 or lag["speed_cap"]:  # show IDM on the agent's actuator too
-        lagged, _ = drive("idm", args.episodes, args.seed, None, config | lag, False, not args.no_progress)
-        same = ", ".join(([f"lag {lag['action_smoothing']}"] if lag["action_smoothing"] > 0 else [])
-                         + ([f"set speed {lag['speed_cap']:g} m/s"] if lag["speed_cap"] else []))
+    lag, cap = actuator["action_smoothing"], actuator["speed_cap"]
+    if lag > 0 or cap:  # show IDM on the agent's actuator too
+        lagged, _ = drive("idm", args.episodes, args.seed, None, config | actuator, False, not args.no_progress)
+        same = ", ".join(([f"lag {lag}"] if lag > 0 else []) + ([f"set speed {cap:g} m/s"] if cap else []))
         rows[f"IDM ego, same actuator ({same})"] = summarise([metrics_of(g) for g in lagged])
         all_logs += lagged
     wall = time.perf_counter() - t0
