@@ -7,6 +7,8 @@ RUN/final_model.zip) on the same 10 validation episodes (seeds
 50-59: neither the training-time evaluation episodes, which differ per training
 seed, nor the held-out episodes 100-109 of RESULTS.md), ships the one with the
 highest mean reward, and writes ``acc-sac-crossfusor.zip`` and ``.json``.
+``--score-only`` prints the scores and the best without shipping anything (to
+pick the best of another forecast kind, e.g. no-forecast runs, by the same rule).
 """
 
 from __future__ import annotations
@@ -46,16 +48,19 @@ def describe(zipped: Path) -> str:
     return f"{zipped.name} of the run below: its training-time evaluation at {step} steps"
 
 
-def main(runs: list[str]) -> int:
+def main(runs: list[str], score_only: bool = False) -> int:
     scored = []
     for zipped in map(candidate, runs):
         kind = json.loads((zipped.parent / "train_acc.json").read_text())["forecast"]
-        episodes = run(str(zipped), VAL_EPISODES, VAL_SEED, {"predictor": kind, "seed": VAL_SEED},
-                       progress=False)
+        forecast = None if kind == "none" else {"predictor": kind, "seed": VAL_SEED}
+        episodes = run(str(zipped), VAL_EPISODES, VAL_SEED, forecast, progress=False)
         scored.append((float(np.mean([e.mean_reward for e in episodes])), zipped))
         print(f"{zipped}: mean reward {scored[-1][0]:.4f} on validation episodes "
               f"{VAL_SEED}-{VAL_SEED + VAL_EPISODES - 1}")
     best_score, chosen = max(scored)
+    if score_only:
+        print(f"best: {chosen} (validation reward {best_score:.4f}); nothing shipped (--score-only)")
+        return 0
     best = chosen.parent
     meta = json.loads((best / "train_acc.json").read_text())
     PRETRAINED.parent.mkdir(parents=True, exist_ok=True)
@@ -84,4 +89,5 @@ def main(runs: list[str]) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    args = sys.argv[1:]
+    sys.exit(main([a for a in args if a != "--score-only"], score_only="--score-only" in args))

@@ -287,3 +287,19 @@ def test_policy_probe_builds_the_observation_the_env_gives(monkeypatch):
         np.testing.assert_allclose(probe["base"], obs["base"], atol=1e-6)
         np.testing.assert_allclose(probe["forecast"], obs["forecast"], atol=1e-4)
     assert observation(0.0, None, 0.0, False)[-1] == 0.0  # no leader flag
+
+
+def test_ship_agent_scores_no_forecast_runs_and_ships_nothing_when_asked(tmp_path, monkeypatch, capsys):
+    from agents import train_acc
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import ship_agent
+
+    out = tmp_path / "none-s0"
+    assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
+                           "--no-progress", "--out", str(out)]) == 0
+    monkeypatch.setattr(ship_agent, "VAL_EPISODES", 1)
+    monkeypatch.setattr(ship_agent, "PRETRAINED", tmp_path / "pretrained" / "agent.zip")
+    assert ship_agent.main([str(out / "final_model.zip")], score_only=True) == 0
+    assert "nothing shipped" in capsys.readouterr().out
+    assert not (tmp_path / "pretrained").exists()
