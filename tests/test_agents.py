@@ -303,3 +303,13 @@ def test_ship_agent_scores_no_forecast_runs_and_ships_nothing_when_asked(tmp_pat
     assert ship_agent.main([str(out / "final_model.zip")], score_only=True) == 0
     assert "nothing shipped" in capsys.readouterr().out
     assert not (tmp_path / "pretrained").exists()
+
+
+def test_collision_trace_marks_the_steps_the_emergency_brake_acted(monkeypatch, capsys):
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import collision_trace
+
+    assert collision_trace.main(["--agent", "idm", "--seed", "0", "--aeb", "1000", "--last", "3"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[1].endswith("| brake") and len(out) == 5
+    assert all(line.endswith("| AEB") for line in out[2:])  # any closing leader is under 1000 s TTC
