@@ -229,6 +229,17 @@ def run(agent: str, episodes: int, seed: int, forecast: dict | None, config: dic
     return out
 
 
+def speed_cap_arg(value: str) -> float | str:
+    """``--speed-cap``: a set speed [m/s], or off (none) to drive an agent trained
+    with one without it."""
+    if value.lower() in ("off", "none"):
+        return "off"
+    try:
+        return float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"a speed in m/s or off, got {value!r}") from None
+
+
 def shield_label(shield: dict) -> str:
     """How a run's safety layer reads in tables: its trigger and how often it acted."""
     trigger = (f"emergency brake (TTC < {shield['ttc']:g} s" if "ttc" in shield
@@ -255,10 +266,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--action-smoothing", type=float, default=None, metavar="S",
                    help="the ego's actuator lag (env config action_smoothing; default: the agent's "
                         "own, 0 for idm); e.g. run idm with an agent's value to compare on one actuator")
-    p.add_argument("--speed-cap", type=float, default=None, metavar="V",
+    p.add_argument("--speed-cap", type=speed_cap_arg, default=None, metavar="V|off",
                    help="an ACC set speed [m/s] over whatever drives: the command is capped at "
                         "(V - speed) / 1 s (env config speed_cap; default: the agent's own set speed "
-                        "from its train_acc.json, none for idm)")
+                        "from its train_acc.json, none for idm); off drives without one")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
     torch.set_num_threads(1)
@@ -268,7 +279,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.action_smoothing is not None:
         config["action_smoothing"] = args.action_smoothing
     if args.speed_cap is not None:
-        config["speed_cap"] = args.speed_cap
+        config["speed_cap"] = None if args.speed_cap == "off" else args.speed_cap
     if args.duration:
         config["duration"] = args.duration
     t0 = time.perf_counter()

@@ -19,7 +19,7 @@ import sys
 import numpy as np
 import torch
 
-from agents.evaluate import TTCShield, load_driver, make_agent_env, trained_forecast
+from agents.evaluate import TTCShield, load_driver, make_agent_env, speed_cap_arg, trained_forecast
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -28,12 +28,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, required=True, help="the episode: reset(seed=SEED)")
     p.add_argument("--last", type=int, default=40, help="steps to print before the end")
     p.add_argument("--aeb", type=float, default=None, metavar="TTC", help="as agents.evaluate --aeb")
-    p.add_argument("--speed-cap", type=float, default=None, metavar="V", help="as agents.evaluate --speed-cap")
+    p.add_argument("--speed-cap", type=speed_cap_arg, default=None, metavar="V|off",
+                   help="as agents.evaluate --speed-cap")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     kind = trained_forecast(args.agent)
     env = make_agent_env(args.agent, None if kind == "none" else {"predictor": kind, "seed": args.seed},
-                         {} if args.speed_cap is None else {"speed_cap": args.speed_cap})
+                         {} if args.speed_cap is None
+                         else {"speed_cap": None if args.speed_cap == "off" else args.speed_cap})
     drive = guard = load_driver(args.agent, env)
     if args.aeb is not None:
         drive = guard = TTCShield(drive, env, ttc=args.aeb)

@@ -172,7 +172,8 @@ def test_a_set_speed_trained_with_holds_in_training_and_comes_back_at_evaluation
     env.reset(seed=0)
     assert env.unwrapped.vehicle.speed_cap == 20.0
     env.close()
-    for extra, expect in (([], 20.0), (["--speed-cap", "30"], 30.0)):  # an explicit flag overrides it
+    for extra, expect in (([], 20.0), (["--speed-cap", "30"], 30.0), (["--speed-cap", "off"], None)):
+        # an explicit flag overrides it; off drives without one
         js = tmp_path / "eval.json"
         assert evaluate.main(["--agent", agent, "--episodes", "1", "--duration", "2", "--no-progress",
                               "--json", str(js), *extra]) == 0
