@@ -229,13 +229,13 @@ def run(agent: str, episodes: int, seed: int, forecast: dict | None, config: dic
     return out
 
 
-def speed_cap_arg(value: str) -> float | str:
-    """``--speed-cap``: a set speed [m/s], or off (none) to drive an agent trained
-    with one without it."""
+def speed_cap_arg(value: str) -> dict:
+    """``--speed-cap``: the env config it sets, a set speed [m/s] or, for off
+    (none), no set speed (to drive an agent trained with one without it)."""
     if value.lower() in ("off", "none"):
-        return "off"
+        return {"speed_cap": None}
     try:
-        return float(value)
+        return {"speed_cap": float(value)}
     except ValueError:
         raise argparse.ArgumentTypeError(f"a speed in m/s or off, got {value!r}") from None
 
@@ -266,7 +266,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--action-smoothing", type=float, default=None, metavar="S",
                    help="the ego's actuator lag (env config action_smoothing; default: the agent's "
                         "own, 0 for idm); e.g. run idm with an agent's value to compare on one actuator")
-    p.add_argument("--speed-cap", type=speed_cap_arg, default=None, metavar="V|off",
+    p.add_argument("--speed-cap", type=speed_cap_arg, default={}, metavar="V|off",
                    help="an ACC set speed [m/s] over whatever drives: the command is capped at "
                         "(V - speed) / 1 s (env config speed_cap; default: the agent's own set speed "
                         "from its train_acc.json, none for idm); off drives without one")
@@ -278,8 +278,7 @@ def main(argv: list[str] | None = None) -> int:
     config = trained_config(args.agent)
     if args.action_smoothing is not None:
         config["action_smoothing"] = args.action_smoothing
-    if args.speed_cap is not None:
-        config["speed_cap"] = None if args.speed_cap == "off" else args.speed_cap
+    config.update(args.speed_cap)
     if args.duration:
         config["duration"] = args.duration
     t0 = time.perf_counter()

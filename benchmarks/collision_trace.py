@@ -28,14 +28,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, required=True, help="the episode: reset(seed=SEED)")
     p.add_argument("--last", type=int, default=40, help="steps to print before the end")
     p.add_argument("--aeb", type=float, default=None, metavar="TTC", help="as agents.evaluate --aeb")
-    p.add_argument("--speed-cap", type=speed_cap_arg, default=None, metavar="V|off",
+    p.add_argument("--speed-cap", type=speed_cap_arg, default={}, metavar="V|off",
                    help="as agents.evaluate --speed-cap")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     kind = trained_forecast(args.agent)
     env = make_agent_env(args.agent, None if kind == "none" else {"predictor": kind, "seed": args.seed},
-                         {} if args.speed_cap is None
-                         else {"speed_cap": None if args.speed_cap == "off" else args.speed_cap})
+                         args.speed_cap)
     drive = guard = load_driver(args.agent, env)
     if args.aeb is not None:
         drive = guard = TTCShield(drive, env, ttc=args.aeb)

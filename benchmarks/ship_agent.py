@@ -13,6 +13,7 @@ pick the best of another forecast kind, e.g. no-forecast runs, by the same rule)
 
 from __future__ import annotations
 
+import argparse
 import json
 import shutil
 import sys
@@ -89,5 +90,8 @@ def main(runs: list[str], score_only: bool = False) -> int:
 
 
 if __name__ == "__main__":
-    args = sys.argv[1:]
-    sys.exit(main([a for a in args if a != "--score-only"], score_only="--score-only" in args))
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("runs", nargs="+", help="run folders (their best_model.zip) or model zips inside them")
+    p.add_argument("--score-only", action="store_true", help="print the scores and the best; ship nothing")
+    args = p.parse_args()
+    sys.exit(main(args.runs, score_only=args.score_only))
