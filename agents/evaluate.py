@@ -203,11 +203,13 @@ def trained_forecast(agent: str) -> str:
 def trained_config(agent: str) -> dict:
     """The env config an agent was trained under that the driving depends on: its
     actuator lag (``action_smoothing``, 0 for agents from before it existed and
-    for idm) and its set speed (``speed_cap``, None when it had none)."""
+    for idm), its set speed (``speed_cap``, None when it had none) and whether it
+    observed time headway and inverse TTC (``ttc_features``)."""
     meta = agent_meta(agent)
     cap = meta.get("speed_cap")
     return {"action_smoothing": float(meta.get("action_smoothing", 0.0)),
-            "speed_cap": None if cap is None else float(cap)}
+            "speed_cap": None if cap is None else float(cap),
+            "ttc_features": bool(meta.get("ttc_features", False))}
 
 
 def run(agent: str, episodes: int, seed: int, forecast: dict | None, config: dict | None = None,
@@ -303,6 +305,7 @@ def main(argv: list[str] | None = None) -> int:
                                          "duration": args.duration, "wall_s": wall, "shield": shield,
                                          "action_smoothing": config["action_smoothing"],
                                          "speed_cap": config["speed_cap"],
+                                         "ttc_features": config["ttc_features"],
                                          "trained_hard_starts": float(agent_meta(args.agent).get("hard_starts", 0.0)),
                                          "episodes": [asdict(e) for e in episodes],
                                          "summary": summary}, indent=2, default=float))

@@ -15,6 +15,8 @@ evaluation always uses the plain start. ``--speed-cap V`` gives the ego an ACC
 set speed V [m/s] (its command is capped at (V - speed) / 1 s), in training and
 evaluation alike: like the actuator lag it is part of the car the agent drives, and
 `agents.evaluate` and the demo read it back from OUT/train_acc.json.
+``--ttc-features`` adds time headway and inverse TTC to the observation (read back
+the same way).
 """
 
 from __future__ import annotations
@@ -96,11 +98,11 @@ def make_env(forecast: str, n_envs: int, seed: int, config: dict | None = None):
 
 
 def env_configs(action_smoothing: float = 0.0, hard_starts: float = 0.0,
-                speed_cap: float | None = None) -> tuple[dict, dict]:
+                speed_cap: float | None = None, ttc_features: bool = False) -> tuple[dict, dict]:
     """(training, evaluation) env configs: both drive through the same actuator
-    lag and set speed; only training starts a share `hard_starts` of its
-    episodes hard."""
-    evaluation = {"action_smoothing": action_smoothing, "speed_cap": speed_cap}
+    lag and set speed and see the same observation; only training starts a share
+    `hard_starts` of its episodes hard."""
+    evaluation = {"action_smoothing": action_smoothing, "speed_cap": speed_cap, "ttc_features": ttc_features}
     return {**evaluation, "hard_start_rate": hard_starts}, evaluation
 
 
@@ -141,6 +143,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="an ACC set speed [m/s]: the ego's command is capped at (V - speed) / 1 s, in "
                         "training and evaluation (env config speed_cap; the reward's desired speed is "
                         "25); evaluation and the demo read it back from OUT/train_acc.json")
+    p.add_argument("--ttc-features", action="store_true",
+                   help="two more observation entries, time headway and inverse TTC (env config "
+                        "ttc_features; see envs.ACCObservation); evaluation and the demo read it back")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--no-progress", action="store_true", help="print evaluations as lines instead of a bar")
     args = p.parse_args(argv)
@@ -150,7 +155,8 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "train_acc.json").write_text(json.dumps(
         {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()}, indent=2))
-    train_config, eval_config = env_configs(args.action_smoothing, args.hard_starts, args.speed_cap)
+    train_config, eval_config = env_configs(args.action_smoothing, args.hard_starts, args.speed_cap,
+                                            args.ttc_features)
     env = make_env(args.forecast, args.n_envs, args.seed, train_config)
     eval_env = make_env(args.forecast, 1, args.seed + 10_000, eval_config)
     tb = str(args.out / "tb") if importlib.util.find_spec("tensorboard") else None

@@ -23,7 +23,7 @@ import numpy as np
 import torch
 
 import envs
-from agents.evaluate import load_agent, trained_forecast
+from agents.evaluate import load_agent, trained_config, trained_forecast
 from envs.forecast import DEFAULT_HORIZONS, DEFAULT_VIRTUAL_GAP, FORECAST_HIGH, FORECAST_LOW
 from envs.highway import FREE_GAP, ACCObservation
 
@@ -45,11 +45,11 @@ STATES = [
 
 
 def observation(speed: float, gap: float | None, v_lead: float, forecast: bool,
-                virtual_gap: float = DEFAULT_VIRTUAL_GAP):
+                virtual_gap: float = DEFAULT_VIRTUAL_GAP, ttc_features: bool = False):
     has = gap is not None
     g, vl = (gap, v_lead) if has else (FREE_GAP, speed)
-    raw = np.array([speed, g, vl - speed, vl, 0.0, float(has)], dtype=np.float32)
-    base = np.clip(raw / ACCObservation.SCALE, ACCObservation.LOW, ACCObservation.HIGH)
+    base = ACCObservation.features({"speed": speed, "gap": g, "leader_speed": vl, "acceleration": 0.0,
+                                    "has_leader": has}, ttc_features)
     if not forecast:
         return base
     t = np.asarray(DEFAULT_HORIZONS, dtype=np.float32)
@@ -82,11 +82,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0, help="unused by the deterministic policies; for uniformity")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
-    models = [(a, load_agent(a), trained_forecast(a) != "none") for a in args.agents]
-    print("| state | speed [m/s] | gap [m] | leader [m/s] | " + " | ".join(label(a) for a, _, _ in models) + " |")
+    models = [(a, load_agent(a), trained_forecast(a) != "none", trained_config(a)["ttc_features"])
+              for a in args.agents]
+    print("| state | speed [m/s] | gap [m] | leader [m/s] | " + " | ".join(label(m[0]) for m in models) + " |")
     print("|---|---:|---:|---:|" + "---:|" * len(models))
     for state, v, gap, vl in STATES:
-        cells = [f"{command(m, observation(v, gap, vl, fc)):+.2f}" for _, m, fc in models]
+        cells = [f"{command(m, observation(v, gap, vl, fc, ttc_features=ttc)):+.2f}" for _, m, fc, ttc in models]
         print(f"| {state} | {v:g} | {'none' if gap is None else f'{gap:g}'} | "
               f"{'-' if gap is None else f'{vl:g}'} | " + " | ".join(cells) + " |")
     print("\ncommanded acceleration [m/s^2], zero current acceleration, constant-speed forecasts")

@@ -72,6 +72,7 @@ def main(runs: list[str], score_only: bool = False) -> int:
         "action_smoothing": meta.get("action_smoothing", 0.0),
         "hard_starts": meta.get("hard_starts", 0.0),
         "speed_cap": meta.get("speed_cap"),
+        "ttc_features": meta.get("ttc_features", False),
         "predictor_checkpoint": "the shipped checkpoint that `forecast` names in crossfusor.registry",
         "model": describe(chosen),
         "reward": ACCReward().to_dict(),
@@ -80,6 +81,7 @@ def main(runs: list[str], score_only: bool = False) -> int:
                    f"--eval-episodes {meta['eval_episodes']} --action-smoothing {meta.get('action_smoothing', 0.0)} "
                    f"--hard-starts {meta.get('hard_starts', 0.0)} "
                    + (f"--speed-cap {meta['speed_cap']} " if meta.get("speed_cap") else "")
+                   + ("--ttc-features " if meta.get("ttc_features") else "")
                    + f"--seed {meta['seed']} --out {best}",
         "selected_by": f"highest mean reward per step on validation episodes {VAL_SEED}-"
                        f"{VAL_SEED + VAL_EPISODES - 1} among "

@@ -13,7 +13,8 @@
 # training episodes in a jam, a jam with the lane empty ahead, or close behind a braking
 # leader (train_acc --hard-starts P; section 11.4) into ...-hardP. CAP=V gives every driver
 # the ACC set speed V m/s, in training and scoring (train_acc --speed-cap V; section 11.5)
-# into ...-capV. EVAL_EPISODES (default 3) is the training-time
+# into ...-capV. TTC=1 adds time headway and inverse TTC to every agent's observation
+# (train_acc --ttc-features; section 11.6) into ...-ttc. EVAL_EPISODES (default 3) is the training-time
 # evaluation's episode count. SEEDS (default "0 1 2") and, for lane a, KINDS (default
 # "none cv") pick a part of a lane, so that a round can be spread over the cores in
 # another order. A step is skipped when its output exists.
@@ -23,6 +24,7 @@ FORECAST="${FORECAST:-crossfusor}"
 LAG="${LAG:-0}"
 HARD="${HARD:-0}"
 CAP="${CAP:-}"
+TTC="${TTC:-}"
 EVAL_EPISODES="${EVAL_EPISODES:-3}"
 SEEDS="${SEEDS:-0 1 2}"
 KINDS="${KINDS:-none cv}"
@@ -30,7 +32,8 @@ if [ "$STEPS" = 10000 ]; then RUNS=runs/acc; RES=benchmarks/acc; else RUNS="runs
 if [ "$LAG" != 0 ]; then RUNS="$RUNS-lag$LAG"; RES="$RES-lag$LAG"; fi
 if [ "$HARD" != 0 ]; then RUNS="$RUNS-hard$HARD"; RES="$RES-hard$HARD"; fi
 if [ -n "$CAP" ]; then RUNS="$RUNS-cap$CAP"; RES="$RES-cap$CAP"; fi
-T="python -m agents.train_acc --algo sac --timesteps $STEPS --eval-every 5000 --action-smoothing $LAG --hard-starts $HARD ${CAP:+--speed-cap $CAP} --no-progress"
+if [ -n "$TTC" ]; then RUNS="$RUNS-ttc"; RES="$RES-ttc"; fi
+T="python -m agents.train_acc --algo sac --timesteps $STEPS --eval-every 5000 --action-smoothing $LAG --hard-starts $HARD ${CAP:+--speed-cap $CAP} ${TTC:+--ttc-features} --no-progress"
 E="python -m agents.evaluate --episodes 10 --seed 100 --no-progress"
 run() {
   local out="$RUNS/$1-s$2"

@@ -27,21 +27,52 @@ FREE_GAP = 200.0  # [m] gap reported when no leader is in the lane ahead
 class ACCObservation(ObservationType):
     """The ego's car-following state, scaled to about [-1, 1] (finite bounds):
     [speed / 40 m/s, gap / 200 m, (leader - ego speed) / 20 m/s, leader speed / 40 m/s,
-    acceleration / 6 m/s^2, leader present (0/1)]."""
+    acceleration / 6 m/s^2, leader present (0/1)], and with the env config
+    ``ttc_features`` two more: [time headway / 5 s (clipped to [0, 1]; 1 with no
+    leader), closing speed / gap in 1/s, the inverse TTC (clipped to [-2, 2]; 0 with
+    no leader)]. The gap / 200 m column gives a 10 m and a 1 m gap as 0.05 and
+    0.005; the two ratios spread the last metres before a collision over their
+    whole range."""
 
     SCALE = np.array([40.0, FREE_GAP, 20.0, 40.0, 6.0, 1.0], dtype=np.float32)
     LOW = np.array([0.0, -0.1, -2.0, 0.0, -2.0, 0.0], dtype=np.float32)
     HIGH = np.array([1.5, 1.0, 2.0, 1.5, 2.0, 1.0], dtype=np.float32)
+    TTC_LOW = np.array([0.0, -2.0], dtype=np.float32)
+    TTC_HIGH = np.array([1.0, 2.0], dtype=np.float32)
+    HEADWAY_SCALE = 5.0  # [s]
+    MIN_GAP = 0.1  # [m] the inverse TTC's denominator at least (touching is gap 0)
+
+    def __init__(self, env: Any, ttc_features: bool | None = None) -> None:
+        super().__init__(env)
+        self.ttc_features = bool(env.config.get("ttc_features", False) if ttc_features is None
+                                 else ttc_features)
 
     def space(self) -> spaces.Space:
+        if self.ttc_features:
+            return spaces.Box(np.concatenate([self.LOW, self.TTC_LOW]),
+                              np.concatenate([self.HIGH, self.TTC_HIGH]), dtype=np.float32)
         return spaces.Box(self.LOW, self.HIGH, dtype=np.float32)
 
     def observe(self) -> np.ndarray:
-        state = self.env.acc_state()
+        return self.features(self.env.acc_state(), self.ttc_features)
+
+    @classmethod
+    def features(cls, state: dict[str, Any], ttc_features: bool = False) -> np.ndarray:
+        """The observation of an `acc_state`-like dict (speed, gap, leader_speed,
+        acceleration, has_leader)."""
         raw = np.array([state["speed"], state["gap"], state["leader_speed"] - state["speed"],
                         state["leader_speed"], state["acceleration"], float(state["has_leader"])],
                        dtype=np.float32)
-        return np.clip(raw / self.SCALE, self.LOW, self.HIGH)
+        base = np.clip(raw / cls.SCALE, cls.LOW, cls.HIGH)
+        if not ttc_features:
+            return base
+        if state["has_leader"]:
+            headway = time_headway(state["gap"], state["speed"]) / cls.HEADWAY_SCALE
+            inverse_ttc = (state["speed"] - state["leader_speed"]) / max(state["gap"], cls.MIN_GAP)
+        else:
+            headway, inverse_ttc = 1.0, 0.0
+        extra = np.clip(np.array([headway, inverse_ttc], dtype=np.float32), cls.TTC_LOW, cls.TTC_HIGH)
+        return np.concatenate([base, extra])
 
 
 class ForecastACCObservation(ObservationType):
@@ -105,6 +136,8 @@ class CrossfusorHighwayEnv(HighwayEnv):
             the ego (an agent, the IDM driver, a shield).
         speed_cap: None (default) or an ACC set speed [m/s] that caps the
             ego's command (see `ACCEgoVehicle.speed_cap`), for any driver.
+        ttc_features: False (default) or True for two more observation
+            entries, time headway and inverse TTC (see `ACCObservation`).
         forecast: None for the plain ACC observation, or a dict of `Forecaster`
             arguments (predictor, num_samples, ...) for the Dict observation
             with forecasts, built in (what ``CrossfusorHighway-v0`` uses).
@@ -147,6 +180,7 @@ class CrossfusorHighwayEnv(HighwayEnv):
             "brake_duration": (2.0, 6.0),  # [s]
             "action_smoothing": 0.0,
             "speed_cap": None,
+            "ttc_features": False,
             "hard_start_rate": 0.0,
             "hard_start_jam_speed": (0.0, 0.3),
             "hard_start_headway": (0.4, 1.0),  # [s]
@@ -174,6 +208,8 @@ class CrossfusorHighwayEnv(HighwayEnv):
         cap = self.config["speed_cap"]
         if cap is not None and not cap > 0:
             raise ValueError(f"config['speed_cap'] must be None or > 0 m/s, got {cap}")
+        if not isinstance(self.config["ttc_features"], bool):
+            raise ValueError(f"config['ttc_features'] must be True or False, got {self.config['ttc_features']!r}")
         r = self.config["hard_start_rate"]
         if not 0 <= r <= 1:
             raise ValueError(f"config['hard_start_rate'] must be in [0, 1], got {r}")

@@ -105,8 +105,8 @@ def test_the_actuator_lag_an_agent_trained_with_comes_back_at_evaluation(tmp_pat
     assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
                            "--action-smoothing", "0.6", "--no-progress", "--out", str(out)]) == 0
     agent = str(out / "final_model.zip")
-    assert evaluate.trained_config(agent) == {"action_smoothing": 0.6, "speed_cap": None}
-    assert evaluate.trained_config("idm") == {"action_smoothing": 0.0, "speed_cap": None}
+    assert evaluate.trained_config(agent) == {"action_smoothing": 0.6, "speed_cap": None, "ttc_features": False}
+    assert evaluate.trained_config("idm") == {"action_smoothing": 0.0, "speed_cap": None, "ttc_features": False}
     for who, extra, expect in ((agent, [], 0.6), ("idm", [], 0.0), ("idm", ["--action-smoothing", "0.6"], 0.6)):
         js = tmp_path / "eval.json"
         assert evaluate.main(["--agent", who, "--episodes", "1", "--duration", "2", "--no-progress",
@@ -120,14 +120,14 @@ def test_hard_starts_train_only_and_are_recorded(tmp_path, capsys, monkeypatch):
     from agents import evaluate, train_acc
 
     train, evaluation = train_acc.env_configs(0.6, 0.3)
-    assert train == {"action_smoothing": 0.6, "speed_cap": None, "hard_start_rate": 0.3}
-    assert evaluation == {"action_smoothing": 0.6, "speed_cap": None}  # model selection sees the plain start
+    assert train == {"action_smoothing": 0.6, "speed_cap": None, "ttc_features": False, "hard_start_rate": 0.3}
+    assert evaluation == {"action_smoothing": 0.6, "speed_cap": None, "ttc_features": False}  # model selection sees the plain start
     out = tmp_path / "agent"
     assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
                            "--hard-starts", "1.0", "--no-progress", "--out", str(out)]) == 0
     assert json.loads((out / "train_acc.json").read_text())["hard_starts"] == 1.0
     assert evaluate.trained_config(str(out / "final_model.zip")) == {"action_smoothing": 0.0,  # test starts plain
-                                                                     "speed_cap": None}
+                                                                     "speed_cap": None, "ttc_features": False}
     js = tmp_path / "eval.json"
     assert evaluate.main(["--agent", str(out / "final_model.zip"), "--episodes", "1", "--duration", "2",
                           "--speed-cap", "25", "--no-progress", "--json", str(js)]) == 0
@@ -167,7 +167,7 @@ def test_a_set_speed_trained_with_holds_in_training_and_comes_back_at_evaluation
     assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
                            "--speed-cap", "20", "--no-progress", "--out", str(out)]) == 0
     agent = str(out / "final_model.zip")
-    assert evaluate.trained_config(agent) == {"action_smoothing": 0.0, "speed_cap": 20.0}
+    assert evaluate.trained_config(agent) == {"action_smoothing": 0.0, "speed_cap": 20.0, "ttc_features": False}
     env = evaluate.make_agent_env(agent, None)
     env.reset(seed=0)
     assert env.unwrapped.vehicle.speed_cap == 20.0
@@ -178,6 +178,30 @@ def test_a_set_speed_trained_with_holds_in_training_and_comes_back_at_evaluation
         assert evaluate.main(["--agent", agent, "--episodes", "1", "--duration", "2", "--no-progress",
                               "--json", str(js), *extra]) == 0
         assert json.loads(js.read_text())["speed_cap"] == expect
+
+
+def test_ttc_features_an_agent_trained_with_come_back_at_evaluation(tmp_path):
+    import json
+
+    from agents import evaluate, train_acc
+
+    train, evaluation = train_acc.env_configs(0.6, 0.3, None, True)
+    assert train["ttc_features"] is evaluation["ttc_features"] is True  # what the policy sees, in both
+    out = tmp_path / "agent"
+    assert train_acc.main(["--forecast", "cv", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
+                           "--ttc-features", "--no-progress", "--out", str(out)]) == 0
+    agent = str(out / "final_model.zip")
+    assert evaluate.trained_config(agent)["ttc_features"] is True
+    env = evaluate.make_agent_env(agent, {"predictor": "cv"})
+    assert env.observation_space["base"].shape == (8,)
+    assert evaluate.load_agent_for(agent, env).observation_space == env.observation_space
+    env.close()
+    js = tmp_path / "eval.json"
+    assert evaluate.main(["--agent", agent, "--episodes", "1", "--duration", "2", "--no-progress",
+                          "--json", str(js)]) == 0
+    assert json.loads(js.read_text())["ttc_features"] is True
+    with pytest.raises(SystemExit, match="trained on observations"):  # the 6-entry env refuses it
+        evaluate.load_driver(agent, evaluate.make_eval_env({"predictor": "cv"}, FAST))
 
 
 def test_demo_on_one_short_episode_with_the_shipped_agent(tmp_path, capsys):

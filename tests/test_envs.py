@@ -171,6 +171,36 @@ def test_speed_cap_holds_the_ego_at_the_set_speed_and_never_limits_braking():
         envs.CrossfusorHighwayEnv(config={"speed_cap": 0.0})
 
 
+def test_ttc_features_by_hand_and_on_the_road():
+    features = envs.ACCObservation.features
+    closing = features({"speed": 20.0, "gap": 10.0, "leader_speed": 15.0, "acceleration": -3.0,
+                        "has_leader": True}, ttc_features=True)
+    assert closing.shape == (8,)
+    np.testing.assert_allclose(closing[6:], [0.5 / 5.0, 5.0 / 10.0])  # headway 0.5 s; 1 / TTC 0.5 1/s
+    np.testing.assert_array_equal(closing[:6], features({"speed": 20.0, "gap": 10.0, "leader_speed": 15.0,
+                                                         "acceleration": -3.0, "has_leader": True}))
+    touching = features({"speed": 10.0, "gap": 0.0, "leader_speed": 4.0, "acceleration": 0.0,
+                         "has_leader": True}, ttc_features=True)
+    np.testing.assert_allclose(touching[6:], [0.0, 2.0])  # clipped, never a division by zero
+    opening = features({"speed": 10.0, "gap": 80.0, "leader_speed": 14.0, "acceleration": 0.0,
+                        "has_leader": True}, ttc_features=True)
+    np.testing.assert_allclose(opening[6:], [1.0, -4.0 / 80.0])  # headway 8 s clipped to 5 s
+    alone = features({"speed": 25.0, "gap": 200.0, "leader_speed": 25.0, "acceleration": 0.0,
+                      "has_leader": False}, ttc_features=True)
+    np.testing.assert_allclose(alone[6:], [1.0, 0.0])
+
+    plain, extra = envs.CrossfusorHighwayEnv(config=FAST), envs.CrossfusorHighwayEnv(
+        config={**FAST, "ttc_features": True})
+    a, b = plain.reset(seed=2)[0], extra.reset(seed=2)[0]
+    assert extra.observation_space.shape == (8,) and extra.observation_space.contains(b)
+    for _ in range(30):  # the same traffic; the first six entries are the plain observation
+        np.testing.assert_array_equal(a, b[:6])
+        a, b = plain.step(np.array([0.2], np.float32))[0], extra.step(np.array([0.2], np.float32))[0]
+        assert extra.observation_space.contains(b)
+    with pytest.raises(ValueError, match="ttc_features"):
+        envs.CrossfusorHighwayEnv(config={"ttc_features": 1})
+
+
 def test_crash_terminates():
     env = make()
     env.reset(seed=0)
