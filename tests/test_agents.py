@@ -338,3 +338,31 @@ def test_collision_trace_marks_the_steps_the_emergency_brake_acted(monkeypatch, 
     out = capsys.readouterr().out.splitlines()
     assert out[1].endswith("| brake") and len(out) == 5
     assert all(line.endswith("| AEB") for line in out[2:])  # any closing leader is under 1000 s TTC
+
+
+def test_critic_probe_reads_the_critic_the_agent_was_trained_with(tmp_path, capsys, monkeypatch):
+    import torch
+
+    from agents import train_acc
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import critic_probe
+
+    out = tmp_path / "agent"
+    assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
+                           "--no-progress", "--out", str(out)]) == 0
+    from agents.evaluate import load_agent
+
+    model = load_agent(out / "final_model.zip")
+    obs = np.array([0.5, 0.1, -0.1, 0.45, 0.0, 1.0], dtype=np.float32)
+    q = critic_probe.critic_values(model, obs, np.array([-1.0, 0.0, 1.0]))
+    with torch.no_grad():  # SAC acts on the smaller of its two critics
+        q1, q2 = model.critic(torch.as_tensor(obs)[None], torch.tensor([[0.0]]))
+    assert q.shape == (3,) and q[1] == pytest.approx(min(q1.item(), q2.item()), abs=1e-6)
+    capsys.readouterr()  # training's own lines
+    assert critic_probe.main(["--agent", str(out / "final_model.zip"), "--seed", "0", "--ttc-below", "0",
+                              "--first", "3", "--points", "4"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].endswith("a = -6.0 -3.0 +0.0 +3.0 m/s^2")
+    assert len(lines) == 2 + 3 + 1 and lines[-1].split(" steps, crashed=")[1] in ("True", "False")
+    assert [float(line.split("|")[0]) for line in lines[2:5]] == [0.0, 0.1, 0.2]  # the first three steps
