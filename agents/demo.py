@@ -14,7 +14,8 @@ ahead of the ego. Any other agent zip trained by `agents.train_acc` can be
 given with ``--agent``. An agent trained with an actuator lag or a set speed
 (``train_acc --action-smoothing``, ``--speed-cap``) drives with them, and the
 IDM ego is then shown twice: as highway-env has it, and with the same lag and
-set speed.
+set speed. ``--aeb T`` drives the agent with the emergency brake of
+``agents.evaluate --aeb`` and says how often it acted.
 """
 
 from __future__ import annotations
@@ -30,7 +31,8 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from agents.evaluate import drive_episode, load_driver, make_agent_env, metrics_of, trained_config, trained_forecast
+from agents.evaluate import (drive_episode, load_driver, make_agent_env, make_shield, metrics_of, shield_label,
+                             trained_config, trained_forecast)
 from agents.metrics import summarise
 
 COLUMNS = [("collision_rate", "collision rate", "{:.2f}"), ("p5_headway_s", "5th pct headway [s]", "{:.2f}"),
@@ -42,14 +44,21 @@ COLUMNS = [("collision_rate", "collision rate", "{:.2f}"), ("p5_headway_s", "5th
 
 
 def drive(agent: str, episodes: int, seed: int, forecast: dict | None, config: dict | None,
-          gif: bool, progress: bool) -> tuple[list[dict[str, Any]], list]:
+          gif: bool, progress: bool, aeb: float | None = None) -> tuple[list[dict[str, Any]], list, dict | None]:
+    """The driver's episode logs, the first episode's frames (with `gif`) and, with
+    `aeb` (a TTC in s), the emergency brake's `make_shield` dict with its counts."""
     env = make_agent_env(agent, forecast, config, render_mode="rgb_array" if gif else None)
     policy = load_driver(agent, env)
+    shield = None if aeb is None else {"ttc": aeb}
+    if shield is not None:
+        policy = guard = make_shield(policy, env, shield)
     frames: list = []
     logs = [drive_episode(env, policy, seed + i, frames if gif and i == 0 else None)
             for i in tqdm(range(episodes), desc=agent, disable=not progress)]
+    if shield is not None:
+        shield.update(interventions=guard.interventions, steps=guard.steps)
     env.close()
-    return logs, frames
+    return logs, frames, shield
 
 
 def table(rows: dict[str, dict[str, list[float]]]) -> str:
@@ -106,6 +115,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=Path("demo"))
     p.add_argument("--gif", action="store_true", help="also write OUT/acc_episode.gif (slower)")
     p.add_argument("--json", type=Path, default=None, help="write both drivers' figures here")
+    p.add_argument("--aeb", type=float, default=None, metavar="TTC",
+                   help="drive the agent with the emergency brake of agents.evaluate --aeb: while the TTC "
+                        "to the leader is below TTC s, brake at least as hard as IDM")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
@@ -115,16 +127,17 @@ def main(argv: list[str] | None = None) -> int:
     kind = trained_forecast(args.agent)
     forecast = None if kind == "none" else {"predictor": kind, "seed": args.seed}
     t0 = time.perf_counter()
-    agent_logs, frames = drive(args.agent, args.episodes, args.seed, forecast, config, args.gif,
-                               not args.no_progress)
-    idm_logs, _ = drive("idm", args.episodes, args.seed, None, config, False, not args.no_progress)
+    agent_logs, frames, shield = drive(args.agent, args.episodes, args.seed, forecast, config, args.gif,
+                                       not args.no_progress, args.aeb)
+    idm_logs, _, _ = drive("idm", args.episodes, args.seed, None, config, False, not args.no_progress)
     name = "shipped agent" if args.agent == "pretrained" else Path(args.agent).name
-    rows = {f"{name} ({kind} forecasts)": summarise([metrics_of(g) for g in agent_logs]),
+    name = f"{name} ({kind} forecasts)" + ("" if shield is None else " + emergency brake")
+    rows = {name: summarise([metrics_of(g) for g in agent_logs]),
             "IDM ego": summarise([metrics_of(g) for g in idm_logs])}
     all_logs = agent_logs + idm_logs
     lag, cap = actuator["action_smoothing"], actuator["speed_cap"]
     if lag > 0 or cap:  # show IDM on the agent's actuator too
-        lagged, _ = drive("idm", args.episodes, args.seed, None, config | actuator, False, not args.no_progress)
+        lagged, _, _ = drive("idm", args.episodes, args.seed, None, config | actuator, False, not args.no_progress)
         same = ", ".join(([f"lag {lag}"] if lag > 0 else []) + ([f"set speed {cap:g} m/s"] if cap else []))
         rows[f"IDM ego, same actuator ({same})"] = summarise([metrics_of(g) for g in lagged])
         all_logs += lagged
@@ -133,7 +146,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{args.episodes} episodes per driver from seed {args.seed}, same traffic; "
           f"{steps} steps in {wall:.0f} s\n")
     print(table(rows))
-    figure(args.out / "acc_episode.png", agent_logs[0], idm_logs[0], args.seed, f"{name} ({kind} forecasts)")
+    if shield is not None:
+        print(f"\n{name}: {shield_label(shield)}")
+    figure(args.out / "acc_episode.png", agent_logs[0], idm_logs[0], args.seed, name)
     print(f"\nwrote {args.out / 'acc_episode.png'}")
     if frames:
         from envs.render import save_gif
@@ -143,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"agent": args.agent, "forecast": kind, "seed": args.seed,
-                                         "episodes": args.episodes, "summary": rows}, indent=2, default=float))
+                                         "episodes": args.episodes, "shield": shield, "summary": rows}, indent=2, default=float))
     return 0
 
 

@@ -366,3 +366,18 @@ def test_critic_probe_reads_the_critic_the_agent_was_trained_with(tmp_path, caps
     assert lines[0].endswith("a = -6.0 -3.0 +0.0 +3.0 m/s^2")
     assert len(lines) == 2 + 3 + 1 and lines[-1].split(" steps, crashed=")[1] in ("True", "False")
     assert [float(line.split("|")[0]) for line in lines[2:5]] == [0.0, 0.1, 0.2]  # the first three steps
+
+
+def test_demo_with_the_emergency_brake_says_how_often_it_acted(tmp_path, capsys):
+    import json
+
+    from agents.demo import main
+
+    assert main(["--episodes", "1", "--duration", "3", "--seed", "0", "--out", str(tmp_path), "--aeb", "60",
+                 "--json", str(tmp_path / "d.json"), "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    d = json.loads((tmp_path / "d.json").read_text())
+    assert d["shield"]["ttc"] == 60 and d["shield"]["steps"] == 30  # 3 s at 10 Hz, every step guarded
+    assert 0 <= d["shield"]["interventions"] <= 30
+    assert "shipped agent (crossfusor forecasts) + emergency brake" in d["summary"]
+    assert f"took over {d['shield']['interventions']} of 30 steps" in out
