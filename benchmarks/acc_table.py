@@ -3,7 +3,8 @@
     python benchmarks/acc_table.py benchmarks/acc/*.json
 
 Groups the files by driver kind (the IDM ego; agents by their training
-forecast, and by actuator lag, speed cap, hard starts in training and shield
+forecast, and by actuator lag, speed cap, TTC features, hard starts in training
+and shield
 where used), pools each group's episodes over its training seeds, and prints
 one row per group (mean and 95% interval over the pooled episodes, Wilson
 for rates) and one row per file beneath it.
@@ -40,6 +41,8 @@ def main(paths: list[str]) -> int:
             key += f", actuator lag {r['action_smoothing']:g}"
         if r.get("speed_cap"):
             key += f", speed cap {r['speed_cap']:g} m/s"
+        if r.get("ttc_features"):
+            key += ", TTC features"
         if r.get("trained_hard_starts"):
             key += f", hard starts {r['trained_hard_starts']:g} in training"
         if r.get("shield"):

@@ -180,7 +180,7 @@ def test_a_set_speed_trained_with_holds_in_training_and_comes_back_at_evaluation
         assert json.loads(js.read_text())["speed_cap"] == expect
 
 
-def test_ttc_features_an_agent_trained_with_come_back_at_evaluation(tmp_path):
+def test_ttc_features_an_agent_trained_with_come_back_at_evaluation(tmp_path, capsys, monkeypatch):
     import json
 
     from agents import evaluate, train_acc
@@ -200,6 +200,11 @@ def test_ttc_features_an_agent_trained_with_come_back_at_evaluation(tmp_path):
     assert evaluate.main(["--agent", agent, "--episodes", "1", "--duration", "2", "--no-progress",
                           "--json", str(js)]) == 0
     assert json.loads(js.read_text())["ttc_features"] is True
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import acc_table
+
+    acc_table.main([str(js)])
+    assert "**SAC, forecast cv, TTC features** (all)" in capsys.readouterr().out
     with pytest.raises(SystemExit, match="trained on observations"):  # the 6-entry env refuses it
         evaluate.load_driver(agent, evaluate.make_eval_env({"predictor": "cv"}, FAST))
 
