@@ -16,7 +16,9 @@ set speed V [m/s] (its command is capped at (V - speed) / 1 s), in training and
 evaluation alike: like the actuator lag it is part of the car the agent drives, and
 `agents.evaluate` and the demo read it back from OUT/train_acc.json.
 ``--ttc-features`` adds time headway and inverse TTC to the observation (read back
-the same way).
+the same way). ``--reward KEY=VALUE`` changes an `envs.ACCReward` field for
+training (``w_impact=5``: a crash costs more the faster it is); it is recorded
+too, but `agents.evaluate` scores every driver on the default reward.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ from tqdm.auto import tqdm
 import envs  # noqa: F401  (registers the env)
 from agents.extractor import ForecastExtractor, StateExtractor
 from envs.batched import BatchedForecastVecEnv
+from envs.reward import ACCReward
 
 ALGOS = {"sac": SAC, "ppo": PPO, "td3": TD3}
 #: Forecast kinds: none, a baseline, or a shipped Crossfusor checkpoint (crossfusor =
@@ -98,12 +101,27 @@ def make_env(forecast: str, n_envs: int, seed: int, config: dict | None = None):
 
 
 def env_configs(action_smoothing: float = 0.0, hard_starts: float = 0.0,
-                speed_cap: float | None = None, ttc_features: bool = False) -> tuple[dict, dict]:
+                speed_cap: float | None = None, ttc_features: bool = False,
+                reward: dict | None = None) -> tuple[dict, dict]:
     """(training, evaluation) env configs: both drive through the same actuator
-    lag and set speed and see the same observation; only training starts a share
-    `hard_starts` of its episodes hard."""
+    lag and set speed, see the same observation and, with `reward` (`ACCReward`
+    fields), earn the same reward; only training starts a share `hard_starts` of
+    its episodes hard."""
     evaluation = {"action_smoothing": action_smoothing, "speed_cap": speed_cap, "ttc_features": ttc_features}
+    if reward:
+        evaluation["acc_reward"] = dict(reward)
     return {**evaluation, "hard_start_rate": hard_starts}, evaluation
+
+
+def reward_arg(value: str) -> tuple[str, float]:
+    """``--reward KEY=VALUE``: one `ACCReward` field and its number."""
+    key, sep, number = value.partition("=")
+    try:
+        if not sep:
+            raise ValueError
+        return key.strip(), float(number)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"KEY=VALUE with a number, e.g. w_impact=5, got {value!r}") from None
 
 
 def build(algo: str, forecast: str, env, seed: int, tensorboard_log: str | None = None,
@@ -146,9 +164,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ttc-features", action="store_true",
                    help="two more observation entries, time headway and inverse TTC (env config "
                         "ttc_features; see envs.ACCObservation); evaluation and the demo read it back")
+    p.add_argument("--reward", type=reward_arg, action="append", default=[], metavar="KEY=VALUE",
+                   help="an ACCReward field for training (repeatable), e.g. w_impact=5; the training-time "
+                        "evaluation uses it too, agents.evaluate scores every driver on the default reward")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--no-progress", action="store_true", help="print evaluations as lines instead of a bar")
     args = p.parse_args(argv)
+    args.reward = dict(kv for kv in args.reward)
+    try:  # an unknown field or a bad value fails before any training
+        ACCReward.from_dict(args.reward)
+    except ValueError as e:
+        p.error(f"--reward: {e}")
     net_arch = tuple(int(n) for n in args.net_arch.split(","))
     torch.set_num_threads(1)
     set_random_seed(args.seed)
@@ -156,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
     (args.out / "train_acc.json").write_text(json.dumps(
         {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()}, indent=2))
     train_config, eval_config = env_configs(args.action_smoothing, args.hard_starts, args.speed_cap,
-                                            args.ttc_features)
+                                            args.ttc_features, args.reward)
     env = make_env(args.forecast, args.n_envs, args.seed, train_config)
     eval_env = make_env(args.forecast, 1, args.seed + 10_000, eval_config)
     tb = str(args.out / "tb") if importlib.util.find_spec("tensorboard") else None

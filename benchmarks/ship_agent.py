@@ -75,13 +75,14 @@ def main(runs: list[str], score_only: bool = False) -> int:
         "ttc_features": meta.get("ttc_features", False),
         "predictor_checkpoint": "the shipped checkpoint that `forecast` names in crossfusor.registry",
         "model": describe(chosen),
-        "reward": ACCReward().to_dict(),
+        "reward": ACCReward.from_dict(meta.get("reward", {})).to_dict(),
         "command": f"python -m agents.train_acc --algo {meta['algo']} --forecast {meta['forecast']} "
                    f"--timesteps {meta['timesteps']} --eval-every {meta['eval_every']} "
                    f"--eval-episodes {meta['eval_episodes']} --action-smoothing {meta.get('action_smoothing', 0.0)} "
                    f"--hard-starts {meta.get('hard_starts', 0.0)} "
                    + (f"--speed-cap {meta['speed_cap']} " if meta.get("speed_cap") else "")
                    + ("--ttc-features " if meta.get("ttc_features") else "")
+                   + "".join(f"--reward {k}={v:g} " for k, v in meta.get("reward", {}).items())
                    + f"--seed {meta['seed']} --out {best}",
         "selected_by": f"highest mean reward per step on validation episodes {VAL_SEED}-"
                        f"{VAL_SEED + VAL_EPISODES - 1} among "

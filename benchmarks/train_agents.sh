@@ -14,7 +14,9 @@
 # leader (train_acc --hard-starts P; section 11.4) into ...-hardP. CAP=V gives every driver
 # the ACC set speed V m/s, in training and scoring (train_acc --speed-cap V; section 11.5)
 # into ...-capV. TTC=1 adds time headway and inverse TTC to every agent's observation
-# (train_acc --ttc-features; section 11.6) into ...-ttc. EVAL_EPISODES (default 3) is the training-time
+# (train_acc --ttc-features; section 11.6) into ...-ttc. IMPACT=W trains with a crash
+# costing W more per 10 m/s of closing speed (train_acc --reward w_impact=W; section 11.6)
+# into ...-impactW. EVAL_EPISODES (default 3) is the training-time
 # evaluation's episode count. SEEDS (default "0 1 2") and, for lane a, KINDS (default
 # "none cv") pick a part of a lane, so that a round can be spread over the cores in
 # another order. A step is skipped when its output exists.
@@ -25,6 +27,7 @@ LAG="${LAG:-0}"
 HARD="${HARD:-0}"
 CAP="${CAP:-}"
 TTC="${TTC:-}"
+IMPACT="${IMPACT:-}"
 EVAL_EPISODES="${EVAL_EPISODES:-3}"
 SEEDS="${SEEDS:-0 1 2}"
 KINDS="${KINDS:-none cv}"
@@ -33,7 +36,8 @@ if [ "$LAG" != 0 ]; then RUNS="$RUNS-lag$LAG"; RES="$RES-lag$LAG"; fi
 if [ "$HARD" != 0 ]; then RUNS="$RUNS-hard$HARD"; RES="$RES-hard$HARD"; fi
 if [ -n "$CAP" ]; then RUNS="$RUNS-cap$CAP"; RES="$RES-cap$CAP"; fi
 if [ -n "$TTC" ]; then RUNS="$RUNS-ttc"; RES="$RES-ttc"; fi
-T="python -m agents.train_acc --algo sac --timesteps $STEPS --eval-every 5000 --action-smoothing $LAG --hard-starts $HARD ${CAP:+--speed-cap $CAP} ${TTC:+--ttc-features} --no-progress"
+if [ -n "$IMPACT" ]; then RUNS="$RUNS-impact$IMPACT"; RES="$RES-impact$IMPACT"; fi
+T="python -m agents.train_acc --algo sac --timesteps $STEPS --eval-every 5000 --action-smoothing $LAG --hard-starts $HARD ${CAP:+--speed-cap $CAP} ${TTC:+--ttc-features} ${IMPACT:+--reward w_impact=$IMPACT} --no-progress"
 E="python -m agents.evaluate --episodes 10 --seed 100 --no-progress"
 run() {
   local out="$RUNS/$1-s$2"

@@ -28,6 +28,12 @@ class ACCReward:
             with the floor at -1 any jerk above the scale costs the same, so
             agents trained longer learnt bang-bang control at 11-12 m/s^3.)
         collision: -1 on a crash (the episode terminates).
+        impact: on a crash, -(closing speed on the leader) / impact_speed_scale,
+            clipped to [-1, 0]; 0 otherwise. Off by default (w_impact 0). With
+            the collision term alone, a crash costs the same however fast it
+            is, so an agent that sees one coming has no reason left to brake
+            (and the jerk term a reason not to): benchmarks/critic_probe.py
+            shows a critic doing exactly that (RESULTS.md section 11.6).
     """
 
     desired_speed: float = 25.0  # [m/s]
@@ -38,11 +44,13 @@ class ACCReward:
     jerk_scale: float = 5.0  # [m/s^3]
     jerk_cap: float = 4.0  # the jerk term's floor, in units of w_jerk
     standstill_gap: tuple[float, float] = (2.0, 10.0)  # [m] good gap when both stand
+    impact_speed_scale: float = 10.0  # [m/s] closing speed at which the impact term reaches -1
     w_speed: float = 0.4
     w_headway: float = 0.4
     w_ttc: float = 0.5
     w_jerk: float = 0.3
     w_collision: float = 5.0
+    w_impact: float = 0.0
 
     def __post_init__(self) -> None:
         if not 0 < self.headway_min < self.headway_max:
@@ -50,8 +58,9 @@ class ACCReward:
         for f in fields(self):
             if f.name != "standstill_gap" and getattr(self, f.name) < 0:
                 raise ValueError(f"ACCReward.{f.name} must be >= 0")
-        if self.desired_speed <= 0 or self.ttc_threshold <= 0 or self.jerk_scale <= 0:
-            raise ValueError("desired_speed, ttc_threshold and jerk_scale must be > 0")
+        if (self.desired_speed <= 0 or self.ttc_threshold <= 0 or self.jerk_scale <= 0
+                or self.impact_speed_scale <= 0):
+            raise ValueError("desired_speed, ttc_threshold, jerk_scale and impact_speed_scale must be > 0")
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ACCReward:
@@ -83,13 +92,15 @@ class ACCReward:
             ttc = time_to_collision(gap, speed, leader_speed)
             r_ttc = -(1 - ttc / self.ttc_threshold) if ttc < self.ttc_threshold else 0.0
         r_jerk = -min((jerk / self.jerk_scale) ** 2, self.jerk_cap)
+        closing = max(speed - leader_speed, 0.0) if crashed and leader_speed is not None else 0.0
+        r_impact = -min(closing / self.impact_speed_scale, 1.0)
         return {"speed": r_speed, "headway": float(r_headway), "ttc": float(r_ttc),
-                "jerk": float(r_jerk), "collision": -1.0 if crashed else 0.0}
+                "jerk": float(r_jerk), "collision": -1.0 if crashed else 0.0, "impact": float(r_impact)}
 
     def total(self, terms: dict[str, float]) -> float:
         return (self.w_speed * terms["speed"] + self.w_headway * terms["headway"]
                 + self.w_ttc * terms["ttc"] + self.w_jerk * terms["jerk"]
-                + self.w_collision * terms["collision"])
+                + self.w_collision * terms["collision"] + self.w_impact * terms.get("impact", 0.0))
 
 
 def time_headway(gap: float, speed: float) -> float:

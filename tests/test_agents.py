@@ -209,6 +209,29 @@ def test_ttc_features_an_agent_trained_with_come_back_at_evaluation(tmp_path, ca
         evaluate.load_driver(agent, evaluate.make_eval_env({"predictor": "cv"}, FAST))
 
 
+def test_a_training_reward_is_used_in_training_recorded_and_checked(tmp_path, capsys):
+    import json
+
+    from agents import train_acc
+
+    train, evaluation = train_acc.env_configs(0.6, 0.3, None, False, {"w_impact": 5.0})
+    assert train["acc_reward"] == evaluation["acc_reward"] == {"w_impact": 5.0}
+    assert "acc_reward" not in train_acc.env_configs(0.6, 0.3)[0]  # the env's default reward
+    out = tmp_path / "agent"
+    assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
+                           "--reward", "w_impact=5", "--reward", "impact_speed_scale=8", "--no-progress",
+                           "--out", str(out)]) == 0
+    assert json.loads((out / "train_acc.json").read_text())["reward"] == {"w_impact": 5.0, "impact_speed_scale": 8.0}
+    env = train_acc.make_env("none", 1, 0, train)
+    assert env.get_attr("reward_config")[0].w_impact == 5.0
+    for bad, says in (("w_fun=1", "unknown ACCReward key"), ("w_impact", "KEY=VALUE"),
+                      ("w_impact=-1", "w_impact must be >= 0")):
+        with pytest.raises(SystemExit):
+            train_acc.main(["--forecast", "none", "--reward", bad, "--out", str(tmp_path / "bad")])
+        assert says in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()  # refused before anything is written
+
+
 def test_demo_on_one_short_episode_with_the_shipped_agent(tmp_path, capsys):
     import json
 

@@ -91,7 +91,7 @@ def test_wrapper_works_on_highway_fast_and_without_neighbours():
 def test_reward_terms_by_hand():
     r = ACCReward()
     t = r.terms(speed=25.0, gap=37.5, leader_speed=25.0, jerk=0.0, crashed=False)  # 1.5 s headway
-    assert t == {"speed": 1.0, "headway": 1.0, "ttc": 0.0, "jerk": 0.0, "collision": 0.0}
+    assert t == {"speed": 1.0, "headway": 1.0, "ttc": 0.0, "jerk": 0.0, "collision": 0.0, "impact": 0.0}
     t = r.terms(speed=20.0, gap=10.0, leader_speed=15.0, jerk=2.5, crashed=False)
     assert t["headway"] == pytest.approx(-1 + 2 * 0.5 / 1.0)  # 0.5 s headway
     assert t["ttc"] == pytest.approx(-(1 - 2.0 / 4.0))  # 10 m closing at 5 m/s: 2 s
@@ -100,6 +100,15 @@ def test_reward_terms_by_hand():
     assert r.terms(0.0, 50.0, 10.0, 0.0, False)["headway"] == -1.0  # standing still does not pay
     assert r.terms(0.0, 5.0, 0.0, 0.0, False)["headway"] == 1.0  # queued at a good gap
     assert r.total(r.terms(25.0, 37.5, 25.0, 0.0, True)) < 0
+    crash = r.terms(12.0, -0.2, 8.0, 0.0, True)  # into the leader at 4 m/s closing speed
+    assert crash["collision"] == -1.0 and crash["impact"] == pytest.approx(-0.4)
+    assert r.total(crash) == pytest.approx(r.total({**crash, "impact": 0.0}))  # w_impact 0: as before
+    hard = ACCReward(w_impact=5.0)
+    assert hard.total(crash) == pytest.approx(r.total(crash) - 5.0 * 0.4)
+    slower = hard.terms(10.0, -0.2, 8.0, 0.0, True)  # braked harder before it: a milder crash pays more
+    assert hard.total(slower) > hard.total(crash)
+    assert r.terms(40.0, -0.2, 5.0, 0.0, True)["impact"] == -1.0  # clipped
+    assert r.terms(12.0, 5.0, 8.0, 0.0, False)["impact"] == 0.0  # closing without a crash: the ttc term's job
     with pytest.raises(ValueError, match="unknown ACCReward key"):
         ACCReward.from_dict({"w_fun": 1.0})
 
