@@ -307,6 +307,7 @@ def main(argv: list[str] | None = None) -> int:
                                          "speed_cap": config["speed_cap"],
                                          "ttc_features": config["ttc_features"],
                                          "trained_hard_starts": float(agent_meta(args.agent).get("hard_starts", 0.0)),
+                                         "trained_reward": agent_meta(args.agent).get("reward", {}),
                                          "episodes": [asdict(e) for e in episodes],
                                          "summary": summary}, indent=2, default=float))
     return 0

@@ -3,8 +3,8 @@
     python benchmarks/acc_table.py benchmarks/acc/*.json
 
 Groups the files by driver kind (the IDM ego; agents by their training
-forecast, and by actuator lag, speed cap, TTC features, hard starts in training
-and shield
+forecast, and by actuator lag, speed cap, TTC features, hard starts and reward
+in training and shield
 where used), pools each group's episodes over its training seeds, and prints
 one row per group (mean and 95% interval over the pooled episodes, Wilson
 for rates) and one row per file beneath it.
@@ -45,6 +45,8 @@ def main(paths: list[str]) -> int:
             key += ", TTC features"
         if r.get("trained_hard_starts"):
             key += f", hard starts {r['trained_hard_starts']:g} in training"
+        if r.get("trained_reward"):
+            key += ", trained on reward " + ", ".join(f"{k}={v:g}" for k, v in r["trained_reward"].items())
         if r.get("shield"):
             key += ", " + shield_label(r["shield"])
         groups.setdefault(key, []).append(r)

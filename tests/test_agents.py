@@ -209,7 +209,7 @@ def test_ttc_features_an_agent_trained_with_come_back_at_evaluation(tmp_path, ca
         evaluate.load_driver(agent, evaluate.make_eval_env({"predictor": "cv"}, FAST))
 
 
-def test_a_training_reward_is_used_in_training_recorded_and_checked(tmp_path, capsys):
+def test_a_training_reward_is_used_in_training_recorded_and_checked(tmp_path, capsys, monkeypatch):
     import json
 
     from agents import train_acc
@@ -224,6 +224,18 @@ def test_a_training_reward_is_used_in_training_recorded_and_checked(tmp_path, ca
     assert json.loads((out / "train_acc.json").read_text())["reward"] == {"w_impact": 5.0, "impact_speed_scale": 8.0}
     env = train_acc.make_env("none", 1, 0, train)
     assert env.get_attr("reward_config")[0].w_impact == 5.0
+    from agents import evaluate
+
+    js = tmp_path / "eval.json"
+    assert evaluate.main(["--agent", str(out / "final_model.zip"), "--episodes", "1", "--duration", "2",
+                          "--no-progress", "--json", str(js)]) == 0
+    assert json.loads(js.read_text())["trained_reward"] == {"w_impact": 5.0, "impact_speed_scale": 8.0}
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import acc_table
+
+    capsys.readouterr()
+    acc_table.main([str(js)])
+    assert "trained on reward w_impact=5, impact_speed_scale=8** (all)" in capsys.readouterr().out
     for bad, says in (("w_fun=1", "unknown ACCReward key"), ("w_impact", "KEY=VALUE"),
                       ("w_impact=-1", "w_impact must be >= 0")):
         with pytest.raises(SystemExit):
