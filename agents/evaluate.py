@@ -308,6 +308,7 @@ def main(argv: list[str] | None = None) -> int:
                                          "ttc_features": config["ttc_features"],
                                          "trained_hard_starts": float(agent_meta(args.agent).get("hard_starts", 0.0)),
                                          "trained_reward": agent_meta(args.agent).get("reward", {}),
+                                         "trained_hard_start_mix": agent_meta(args.agent).get("hard_start_mix"),
                                          "episodes": [asdict(e) for e in episodes],
                                          "summary": summary}, indent=2, default=float))
     return 0

@@ -102,15 +102,19 @@ def make_env(forecast: str, n_envs: int, seed: int, config: dict | None = None):
 
 def env_configs(action_smoothing: float = 0.0, hard_starts: float = 0.0,
                 speed_cap: float | None = None, ttc_features: bool = False,
-                reward: dict | None = None) -> tuple[dict, dict]:
+                reward: dict | None = None,
+                hard_start_mix: tuple[float, float, float] | None = None) -> tuple[dict, dict]:
     """(training, evaluation) env configs: both drive through the same actuator
     lag and set speed, see the same observation and, with `reward` (`ACCReward`
     fields), earn the same reward; only training starts a share `hard_starts` of
-    its episodes hard."""
+    its episodes hard, with the odds `hard_start_mix` (jam, open, close) when given."""
     evaluation = {"action_smoothing": action_smoothing, "speed_cap": speed_cap, "ttc_features": ttc_features}
     if reward:
         evaluation["acc_reward"] = dict(reward)
-    return {**evaluation, "hard_start_rate": hard_starts}, evaluation
+    train = {**evaluation, "hard_start_rate": hard_starts}
+    if hard_start_mix is not None:
+        train["hard_start_mix"] = tuple(hard_start_mix)
+    return train, evaluation
 
 
 def reward_arg(value: str) -> tuple[str, float]:
@@ -122,6 +126,17 @@ def reward_arg(value: str) -> tuple[str, float]:
         return key.strip(), float(number)
     except ValueError:
         raise argparse.ArgumentTypeError(f"KEY=VALUE with a number, e.g. w_impact=5, got {value!r}") from None
+
+
+def mix_arg(value: str) -> tuple[float, float, float]:
+    """``--hard-start-mix JAM,OPEN,CLOSE``: three weights."""
+    try:
+        mix = tuple(float(x) for x in value.split(","))
+        if len(mix) != 3 or min(mix) < 0 or sum(mix) <= 0:
+            raise ValueError
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"three weights >= 0 with a positive sum, e.g. 1,1,4, got {value!r}") from None
+    return mix
 
 
 def build(algo: str, forecast: str, env, seed: int, tensorboard_log: str | None = None,
@@ -157,6 +172,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="share of training episodes that start in a jam, a jam with the lane empty ahead, "
                         "or close behind a braking leader (env config hard_start_rate); the "
                         "evaluation env never does")
+    p.add_argument("--hard-start-mix", type=mix_arg, default=None, metavar="JAM,OPEN,CLOSE",
+                   help="the odds of the three hard starts (env config hard_start_mix; default 1,1,1), "
+                        "e.g. 1,1,4 for more emergency starts close behind a braking leader")
     p.add_argument("--speed-cap", type=float, default=None, metavar="V",
                    help="an ACC set speed [m/s]: the ego's command is capped at (V - speed) / 1 s, in "
                         "training and evaluation (env config speed_cap; the reward's desired speed is "
@@ -182,7 +200,7 @@ def main(argv: list[str] | None = None) -> int:
     (args.out / "train_acc.json").write_text(json.dumps(
         {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()}, indent=2))
     train_config, eval_config = env_configs(args.action_smoothing, args.hard_starts, args.speed_cap,
-                                            args.ttc_features, args.reward)
+                                            args.ttc_features, args.reward, args.hard_start_mix)
     env = make_env(args.forecast, args.n_envs, args.seed, train_config)
     eval_env = make_env(args.forecast, 1, args.seed + 10_000, eval_config)
     tb = str(args.out / "tb") if importlib.util.find_spec("tensorboard") else None

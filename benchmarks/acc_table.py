@@ -44,7 +44,10 @@ def main(paths: list[str]) -> int:
         if r.get("ttc_features"):
             key += ", TTC features"
         if r.get("trained_hard_starts"):
-            key += f", hard starts {r['trained_hard_starts']:g} in training"
+            key += f", hard starts {r['trained_hard_starts']:g}"
+            if r.get("trained_hard_start_mix"):
+                key += " (jam, open, close " + ":".join(f"{w:g}" for w in r["trained_hard_start_mix"]) + ")"
+            key += " in training"
         if r.get("trained_reward"):
             key += ", trained on reward " + ", ".join(f"{k}={v:g}" for k, v in r["trained_reward"].items())
         if r.get("shield"):

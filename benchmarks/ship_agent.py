@@ -71,6 +71,7 @@ def main(runs: list[str], score_only: bool = False) -> int:
         "timesteps": meta["timesteps"], "net_arch": meta["net_arch"],
         "action_smoothing": meta.get("action_smoothing", 0.0),
         "hard_starts": meta.get("hard_starts", 0.0),
+        "hard_start_mix": meta.get("hard_start_mix"),
         "speed_cap": meta.get("speed_cap"),
         "ttc_features": meta.get("ttc_features", False),
         "predictor_checkpoint": "the shipped checkpoint that `forecast` names in crossfusor.registry",
@@ -82,6 +83,8 @@ def main(runs: list[str], score_only: bool = False) -> int:
                    f"--hard-starts {meta.get('hard_starts', 0.0)} "
                    + (f"--speed-cap {meta['speed_cap']} " if meta.get("speed_cap") else "")
                    + ("--ttc-features " if meta.get("ttc_features") else "")
+                   + (f"--hard-start-mix {','.join(f'{w:g}' for w in meta['hard_start_mix'])} "
+                      if meta.get("hard_start_mix") else "")
                    + "".join(f"--reward {k}={v:g} " for k, v in meta.get("reward", {}).items())
                    + f"--seed {meta['seed']} --out {best}",
         "selected_by": f"highest mean reward per step on validation episodes {VAL_SEED}-"

@@ -16,7 +16,8 @@
 # into ...-capV. TTC=1 adds time headway and inverse TTC to every agent's observation
 # (train_acc --ttc-features; section 11.6) into ...-ttc. IMPACT=W trains with a crash
 # costing W more per 10 m/s of closing speed (train_acc --reward w_impact=W; section 11.6)
-# into ...-impactW. EVAL_EPISODES (default 3) is the training-time
+# into ...-impactW. MIX=J,O,C sets the odds of the jam, open and close hard starts
+# (train_acc --hard-start-mix; default equal) into ...-mixJ-O-C. EVAL_EPISODES (default 3) is the training-time
 # evaluation's episode count. SEEDS (default "0 1 2") and, for lane a, KINDS (default
 # "none cv") pick a part of a lane, so that a round can be spread over the cores in
 # another order. A step is skipped when its output exists.
@@ -28,6 +29,7 @@ HARD="${HARD:-0}"
 CAP="${CAP:-}"
 TTC="${TTC:-}"
 IMPACT="${IMPACT:-}"
+MIX="${MIX:-}"
 EVAL_EPISODES="${EVAL_EPISODES:-3}"
 SEEDS="${SEEDS:-0 1 2}"
 KINDS="${KINDS:-none cv}"
@@ -37,7 +39,8 @@ if [ "$HARD" != 0 ]; then RUNS="$RUNS-hard$HARD"; RES="$RES-hard$HARD"; fi
 if [ -n "$CAP" ]; then RUNS="$RUNS-cap$CAP"; RES="$RES-cap$CAP"; fi
 if [ -n "$TTC" ]; then RUNS="$RUNS-ttc"; RES="$RES-ttc"; fi
 if [ -n "$IMPACT" ]; then RUNS="$RUNS-impact$IMPACT"; RES="$RES-impact$IMPACT"; fi
-T="python -m agents.train_acc --algo sac --timesteps $STEPS --eval-every 5000 --action-smoothing $LAG --hard-starts $HARD ${CAP:+--speed-cap $CAP} ${TTC:+--ttc-features} ${IMPACT:+--reward w_impact=$IMPACT} --no-progress"
+if [ -n "$MIX" ]; then RUNS="$RUNS-mix${MIX//,/-}"; RES="$RES-mix${MIX//,/-}"; fi
+T="python -m agents.train_acc --algo sac --timesteps $STEPS --eval-every 5000 --action-smoothing $LAG --hard-starts $HARD ${CAP:+--speed-cap $CAP} ${TTC:+--ttc-features} ${IMPACT:+--reward w_impact=$IMPACT} ${MIX:+--hard-start-mix $MIX} --no-progress"
 E="python -m agents.evaluate --episodes 10 --seed 100 --no-progress"
 run() {
   local out="$RUNS/$1-s$2"

@@ -143,8 +143,9 @@ class CrossfusorHighwayEnv(HighwayEnv):
             with forecasts, built in (what ``CrossfusorHighway-v0`` uses).
         hard_start_rate: share of episodes (0 by default) that start in one of
             three states the spawn of highway-env almost never gives, drawn
-            with equal odds (``info["start"]`` says which); training uses
-            them, evaluation does not:
+            with the odds ``hard_start_mix`` (jam, open, close; equal by
+            default) (``info["start"]`` says which); training uses them,
+            evaluation does not:
             "jam": every vehicle, the ego included, starts at a share
                 ``hard_start_jam_speed`` (lo, hi) of its speed, the others
                 holding it for a braking event's duration before they pull
@@ -182,6 +183,7 @@ class CrossfusorHighwayEnv(HighwayEnv):
             "speed_cap": None,
             "ttc_features": False,
             "hard_start_rate": 0.0,
+            "hard_start_mix": (1.0, 1.0, 1.0),
             "hard_start_jam_speed": (0.0, 0.3),
             "hard_start_headway": (0.4, 1.0),  # [s]
             "hard_start_leader_speed": (0.9, 1.0),
@@ -213,6 +215,10 @@ class CrossfusorHighwayEnv(HighwayEnv):
         r = self.config["hard_start_rate"]
         if not 0 <= r <= 1:
             raise ValueError(f"config['hard_start_rate'] must be in [0, 1], got {r}")
+        mix = self.config["hard_start_mix"]
+        if len(mix) != 3 or min(mix) < 0 or sum(mix) <= 0:
+            raise ValueError(f"config['hard_start_mix'] must be three weights >= 0 (jam, open, close) "
+                             f"with a positive sum, got {mix}")
         for key in ("hard_start_jam_speed", "hard_start_headway", "hard_start_leader_speed"):
             lo, hi = self.config[key]
             if not 0 <= lo <= hi:
@@ -267,7 +273,10 @@ class CrossfusorHighwayEnv(HighwayEnv):
         if rng.random() >= rate:
             return "normal"
         ego = self.vehicle
-        kind = ("jam", "open", "close")[int(rng.integers(3))]
+        mix = np.asarray(self.config["hard_start_mix"], dtype=float)
+        # equal odds draw as before the mix existed, so earlier rounds' traffic is unchanged
+        pick = rng.integers(3) if np.all(mix == mix[0]) else rng.choice(3, p=mix / mix.sum())
+        kind = ("jam", "open", "close")[int(pick)]
         if kind in ("jam", "open"):
             share = float(rng.uniform(*self.config["hard_start_jam_speed"]))
             for v in self.road.vehicles:

@@ -121,11 +121,14 @@ def test_hard_starts_train_only_and_are_recorded(tmp_path, capsys, monkeypatch):
 
     train, evaluation = train_acc.env_configs(0.6, 0.3)
     assert train == {"action_smoothing": 0.6, "speed_cap": None, "ttc_features": False, "hard_start_rate": 0.3}
+    mixed, plain = train_acc.env_configs(0.6, 0.3, hard_start_mix=(1, 1, 4))
+    assert mixed["hard_start_mix"] == (1, 1, 4) and "hard_start_mix" not in plain  # training only
     assert evaluation == {"action_smoothing": 0.6, "speed_cap": None, "ttc_features": False}  # model selection sees the plain start
     out = tmp_path / "agent"
     assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
-                           "--hard-starts", "1.0", "--no-progress", "--out", str(out)]) == 0
+                           "--hard-starts", "1.0", "--hard-start-mix", "1,1,4", "--no-progress", "--out", str(out)]) == 0
     assert json.loads((out / "train_acc.json").read_text())["hard_starts"] == 1.0
+    assert json.loads((out / "train_acc.json").read_text())["hard_start_mix"] == [1, 1, 4]
     assert evaluate.trained_config(str(out / "final_model.zip")) == {"action_smoothing": 0.0,  # test starts plain
                                                                      "speed_cap": None, "ttc_features": False}
     js = tmp_path / "eval.json"
@@ -137,7 +140,11 @@ def test_hard_starts_train_only_and_are_recorded(tmp_path, capsys, monkeypatch):
     import acc_table
 
     acc_table.main([str(js)])
-    assert "SAC, forecast none, speed cap 25 m/s, hard starts 1 in training" in capsys.readouterr().out
+    assert "SAC, forecast none, speed cap 25 m/s, hard starts 1 (jam, open, close 1:1:4) in training" \
+        in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        train_acc.main(["--forecast", "none", "--hard-start-mix", "1,1", "--out", str(tmp_path / "bad")])
+    assert "three weights" in capsys.readouterr().err
     with pytest.raises(ValueError, match="hard_start_rate"):
         train_acc.main(["--forecast", "none", "--timesteps", "40", "--hard-starts", "2", "--no-progress",
                         "--out", str(tmp_path / "bad")])

@@ -164,6 +164,21 @@ def test_hard_starts_jam_and_close_and_leave_plain_traffic_alone():
             envs.CrossfusorHighwayEnv(config=bad)
 
 
+def test_hard_start_mix_sets_the_odds_of_the_three_starts():
+    def kinds(mix, n=24):
+        env = envs.CrossfusorHighwayEnv(config={**FAST, "hard_start_rate": 1.0, "hard_start_mix": mix})
+        return [env.reset(seed=seed)[1]["start"] for seed in range(n)]
+
+    assert set(kinds((0, 0, 1))) <= {"close", "normal"}  # normal only when there is no leader to move
+    assert kinds((0, 0, 1)).count("close") >= 20
+    assert set(kinds((1, 0, 0))) == {"jam"}
+    mixed = kinds((1, 1, 4), n=60)
+    assert mixed.count("close") > mixed.count("jam") + mixed.count("open")
+    for bad in ((1, 1), (1, -1, 1), (0, 0, 0)):
+        with pytest.raises(ValueError, match="hard_start_mix"):
+            envs.CrossfusorHighwayEnv(config={"hard_start_mix": bad})
+
+
 def test_speed_cap_holds_the_ego_at_the_set_speed_and_never_limits_braking():
     cap = 30.0  # above the ~25 m/s spawn
     env = envs.CrossfusorHighwayEnv(config={**FAST, "speed_cap": cap, "vehicles_count": 1})
