@@ -428,3 +428,15 @@ def test_demo_with_the_emergency_brake_says_how_often_it_acted(tmp_path, capsys)
     assert 0 <= d["shield"]["interventions"] <= 30
     assert "shipped agent (crossfusor forecasts) + emergency brake" in d["summary"]
     assert f"took over {d['shield']['interventions']} of 30 steps" in out
+
+
+def test_close_starts_drives_emergency_starts_with_both_scripted_drivers(capsys, monkeypatch):
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import close_starts
+
+    assert close_starts.main(["--episodes", "2", "--seed", "0"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split(":")[0] for line in lines] == ["IDM ego", "full brake"]
+    for line in lines:
+        survived, close = (int(x) for x in line.split(": ")[1].split(" close starts")[0].split(" of "))
+        assert 0 <= survived <= close <= 2
