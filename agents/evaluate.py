@@ -140,7 +140,8 @@ def make_eval_env(forecast: dict | None, config: dict | None = None, render_mode
 def make_agent_env(agent: str, forecast: dict | None, config: dict | None = None,
                    render_mode: str | None = None) -> gym.Env:
     """`make_eval_env` under the env config `agent` was trained with
-    (`trained_config`: its actuator lag and set speed); keys of `config` override it."""
+    (`trained_config`: its actuator lag, set speed and observation); keys of `config`
+    override it."""
     return make_eval_env(forecast, trained_config(agent) | (config or {}), render_mode)
 
 
@@ -300,15 +301,16 @@ def main(argv: list[str] | None = None) -> int:
     for name, (m, lo, hi) in summary.items():
         print(f"  {name:32s} {m:8.3f}  [{lo:.3f}, {hi:.3f}]")
     if args.json:
+        meta = agent_meta(args.agent)  # how it was trained, for the tables
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"agent": args.agent, "forecast": kind, "seed": args.seed,
                                          "duration": args.duration, "wall_s": wall, "shield": shield,
                                          "action_smoothing": config["action_smoothing"],
                                          "speed_cap": config["speed_cap"],
                                          "ttc_features": config["ttc_features"],
-                                         "trained_hard_starts": float(agent_meta(args.agent).get("hard_starts", 0.0)),
-                                         "trained_reward": agent_meta(args.agent).get("reward", {}),
-                                         "trained_hard_start_mix": agent_meta(args.agent).get("hard_start_mix"),
+                                         "trained_hard_starts": float(meta.get("hard_starts", 0.0)),
+                                         "trained_reward": meta.get("reward", {}),
+                                         "trained_hard_start_mix": meta.get("hard_start_mix"),
                                          "episodes": [asdict(e) for e in episodes],
                                          "summary": summary}, indent=2, default=float))
     return 0

@@ -20,9 +20,10 @@ import sys
 import numpy as np
 import torch
 
+import envs
 from agents.evaluate import load_agent_for, make_agent_env, trained_forecast
 
-ACC_RANGE = (-6.0, 3.0)  # [m/s^2] the env's acceleration_range
+ACC_RANGE = tuple(envs.CrossfusorHighwayEnv.default_config()["action"]["acceleration_range"])  # [m/s^2]
 
 
 def critic_values(model, obs, actions: np.ndarray) -> np.ndarray:

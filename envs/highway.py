@@ -42,10 +42,9 @@ class ACCObservation(ObservationType):
     HEADWAY_SCALE = 5.0  # [s]
     MIN_GAP = 0.1  # [m] the inverse TTC's denominator at least (touching is gap 0)
 
-    def __init__(self, env: Any, ttc_features: bool | None = None) -> None:
+    def __init__(self, env: Any) -> None:
         super().__init__(env)
-        self.ttc_features = bool(env.config.get("ttc_features", False) if ttc_features is None
-                                 else ttc_features)
+        self.ttc_features = bool(env.config.get("ttc_features", False))
 
     def space(self) -> spaces.Space:
         if self.ttc_features:
