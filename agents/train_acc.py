@@ -40,6 +40,7 @@ from tqdm.auto import tqdm
 import envs  # noqa: F401  (registers the env)
 from agents.extractor import ForecastExtractor, StateExtractor
 from envs.batched import BatchedForecastVecEnv
+from envs.highway import valid_hard_start_mix
 from envs.reward import ACCReward
 
 ALGOS = {"sac": SAC, "ppo": PPO, "td3": TD3}
@@ -132,7 +133,7 @@ def mix_arg(value: str) -> tuple[float, float, float]:
     """``--hard-start-mix JAM,OPEN,CLOSE``: three weights."""
     try:
         mix = tuple(float(x) for x in value.split(","))
-        if len(mix) != 3 or min(mix) < 0 or sum(mix) <= 0:
+        if not valid_hard_start_mix(mix):  # the env's own check, before anything is written
             raise ValueError
     except ValueError:
         raise argparse.ArgumentTypeError(f"three weights >= 0 with a positive sum, e.g. 1,1,4, got {value!r}") from None

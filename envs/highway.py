@@ -24,6 +24,11 @@ from envs.reward import ACCReward, time_headway, time_to_collision
 FREE_GAP = 200.0  # [m] gap reported when no leader is in the lane ahead
 
 
+def valid_hard_start_mix(mix: Any) -> bool:
+    """Whether `mix` is a ``hard_start_mix``: three weights >= 0 with a positive sum."""
+    return len(mix) == 3 and min(mix) >= 0 and sum(mix) > 0
+
+
 class ACCObservation(ObservationType):
     """The ego's car-following state, scaled to about [-1, 1] (finite bounds):
     [speed / 40 m/s, gap / 200 m, (leader - ego speed) / 20 m/s, leader speed / 40 m/s,
@@ -214,10 +219,9 @@ class CrossfusorHighwayEnv(HighwayEnv):
         r = self.config["hard_start_rate"]
         if not 0 <= r <= 1:
             raise ValueError(f"config['hard_start_rate'] must be in [0, 1], got {r}")
-        mix = self.config["hard_start_mix"]
-        if len(mix) != 3 or min(mix) < 0 or sum(mix) <= 0:
+        if not valid_hard_start_mix(self.config["hard_start_mix"]):
             raise ValueError(f"config['hard_start_mix'] must be three weights >= 0 (jam, open, close) "
-                             f"with a positive sum, got {mix}")
+                             f"with a positive sum, got {self.config['hard_start_mix']}")
         for key in ("hard_start_jam_speed", "hard_start_headway", "hard_start_leader_speed"):
             lo, hi = self.config[key]
             if not 0 <= lo <= hi:

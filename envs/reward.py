@@ -100,7 +100,7 @@ class ACCReward:
     def total(self, terms: dict[str, float]) -> float:
         return (self.w_speed * terms["speed"] + self.w_headway * terms["headway"]
                 + self.w_ttc * terms["ttc"] + self.w_jerk * terms["jerk"]
-                + self.w_collision * terms["collision"] + self.w_impact * terms.get("impact", 0.0))
+                + self.w_collision * terms["collision"] + self.w_impact * terms["impact"])
 
 
 def time_headway(gap: float, speed: float) -> float:
