@@ -311,6 +311,7 @@ def main(argv: list[str] | None = None) -> int:
                                          "trained_hard_starts": float(meta.get("hard_starts", 0.0)),
                                          "trained_reward": meta.get("reward", {}),
                                          "trained_hard_start_mix": meta.get("hard_start_mix"),
+                                         "trained_demos": int(meta.get("demos", 0)),
                                          "episodes": [asdict(e) for e in episodes],
                                          "summary": summary}, indent=2, default=float))
     return 0

@@ -19,6 +19,10 @@ evaluation alike: like the actuator lag it is part of the car the agent drives, 
 the same way). ``--reward KEY=VALUE`` changes an `envs.ACCReward` field for
 training (``w_impact=5``: a crash costs more the faster it is); it is recorded
 too, but `agents.evaluate` scores every driver on the default reward.
+``--demos N`` (SAC and TD3) puts N steps of the IDM ego driving emergency starts
+(close behind a braking leader, 8 s each, through the training env's car, observation
+and reward) into the replay buffer before training: transitions in which hard
+braking saves the episode, which the agent's own exploration rarely finds.
 """
 
 from __future__ import annotations
@@ -40,6 +44,7 @@ from tqdm.auto import tqdm
 import envs  # noqa: F401  (registers the env)
 from agents.extractor import ForecastExtractor, StateExtractor
 from envs.batched import BatchedForecastVecEnv
+from envs.collect_platoons import idm_action
 from envs.highway import valid_hard_start_mix
 from envs.reward import ACCReward
 
@@ -140,6 +145,41 @@ def mix_arg(value: str) -> tuple[float, float, float]:
     return mix
 
 
+#: The demonstrations' episodes: every one an emergency start, 8 s long (as in
+#: benchmarks/close_starts.py, where the IDM ego survives 40 of 40).
+DEMO_CONFIG = {"hard_start_rate": 1.0, "hard_start_mix": (0.0, 0.0, 1.0), "duration": 8}
+
+
+def add_demonstrations(model, venv, steps: int, progress: bool = True) -> dict[str, int]:
+    """Drive the IDM ego in `venv` (a one-env VecEnv whose transitions match the
+    training env's) for `steps` steps and add every transition to `model`'s replay
+    buffer as SB3 would store its own (the true last observation of an episode,
+    time-outs marked so that they bootstrap). Returns counts of the episodes
+    finished, those that began with an emergency start and those that crashed."""
+    if venv.num_envs != 1:
+        raise ValueError(f"demonstrations are driven in one env, got a VecEnv of {venv.num_envs}")
+    base = venv.envs[0].unwrapped
+    counts = {"steps": steps, "episodes": 0, "close_starts": 0, "crashed": 0}
+    obs = venv.reset()
+    for _ in tqdm(range(steps), desc="IDM demonstrations", unit="step", disable=not progress):
+        action = idm_action(base)[None]
+        next_obs, reward, done, infos = venv.step(action)
+        stored = {k: v.copy() for k, v in next_obs.items()} if isinstance(next_obs, dict) else next_obs.copy()
+        if done[0]:
+            last = infos[0]["terminal_observation"]
+            if isinstance(stored, dict):
+                for k in stored:
+                    stored[k][0] = last[k]
+            else:
+                stored[0] = last
+            counts["episodes"] += 1
+            counts["close_starts"] += infos[0]["start"] == "close"  # the terminal step's info
+            counts["crashed"] += bool(infos[0].get("crashed"))
+        model.replay_buffer.add(obs, stored, action, reward, done, infos)
+        obs = next_obs
+    return counts
+
+
 def build(algo: str, forecast: str, env, seed: int, tensorboard_log: str | None = None,
           net_arch: tuple[int, ...] = (64, 64), device: str = "cpu", **algo_kwargs):
     """An SB3 model; `net_arch` is the hidden layers of actor and critic (SB3's
@@ -186,6 +226,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--reward", type=reward_arg, action="append", default=[], metavar="KEY=VALUE",
                    help="an ACCReward field for training (repeatable), e.g. w_impact=5; the training-time "
                         "evaluation uses it too, agents.evaluate scores every driver on the default reward")
+    p.add_argument("--demos", type=int, default=0, metavar="N",
+                   help="SAC/TD3: N replay-buffer steps of the IDM ego driving emergency starts, added "
+                        "before training (default 0, none)")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--no-progress", action="store_true", help="print evaluations as lines instead of a bar")
     args = p.parse_args(argv)
@@ -194,6 +237,8 @@ def main(argv: list[str] | None = None) -> int:
         ACCReward.from_dict(args.reward)
     except ValueError as e:
         p.error(f"--reward: {e}")
+    if args.demos < 0 or (args.demos and args.algo == "ppo"):
+        p.error(f"--demos needs an off-policy algorithm (sac, td3) and N >= 0, got {args.demos} with {args.algo}")
     net_arch = tuple(int(n) for n in args.net_arch.split(","))
     torch.set_num_threads(1)
     set_random_seed(args.seed)
@@ -207,6 +252,13 @@ def main(argv: list[str] | None = None) -> int:
     tb = str(args.out / "tb") if importlib.util.find_spec("tensorboard") else None
     model = build(args.algo, args.forecast, env, args.seed, tensorboard_log=tb, net_arch=net_arch,
                   device=args.device)
+    if args.demos:
+        demo_env = make_env(args.forecast, 1, args.seed + 20_000, {**train_config, **DEMO_CONFIG})
+        counts = add_demonstrations(model, demo_env, args.demos, progress=not args.no_progress)
+        demo_env.close()
+        (args.out / "demos.json").write_text(json.dumps(counts, indent=2))
+        print(f"IDM demonstrations: {counts['steps']} steps, {counts['episodes']} episodes finished "
+              f"({counts['close_starts']} emergency starts), {counts['crashed']} crashed")
     evaluation = SameTrafficEvalCallback(eval_env, eval_seed=args.seed + 10_000,
                                           best_model_save_path=str(args.out),
                                           log_path=str(args.out / "eval"),

@@ -50,6 +50,8 @@ def main(paths: list[str]) -> int:
             key += " in training"
         if r.get("trained_reward"):
             key += ", trained on reward " + ", ".join(f"{k}={v:g}" for k, v in r["trained_reward"].items())
+        if r.get("trained_demos"):
+            key += f", {r['trained_demos']} IDM demonstration steps"
         if r.get("shield"):
             key += ", " + shield_label(r["shield"])
         groups.setdefault(key, []).append(r)

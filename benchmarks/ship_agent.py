@@ -86,6 +86,7 @@ def main(runs: list[str], score_only: bool = False) -> int:
                    + (f"--hard-start-mix {','.join(f'{w:g}' for w in meta['hard_start_mix'])} "
                       if meta.get("hard_start_mix") else "")
                    + "".join(f"--reward {k}={v:g} " for k, v in meta.get("reward", {}).items())
+                   + (f"--demos {meta['demos']} " if meta.get("demos") else "")
                    + f"--seed {meta['seed']} --out {best}",
         "selected_by": f"highest mean reward per step on validation episodes {VAL_SEED}-"
                        f"{VAL_SEED + VAL_EPISODES - 1} among "

@@ -251,6 +251,61 @@ def test_a_training_reward_is_used_in_training_recorded_and_checked(tmp_path, ca
     assert not (tmp_path / "bad").exists()  # refused before anything is written
 
 
+def test_idm_demonstrations_enter_the_replay_buffer_as_sb3_would_store_them(monkeypatch):
+    from agents import train_acc
+    from envs.collect_platoons import idm_action
+
+    commanded = []
+    monkeypatch.setattr(train_acc, "idm_action", lambda env: commanded.append(idm_action(env)) or commanded[-1])
+    venv = train_acc.make_env("cv", 1, seed=3, config={**FAST, **train_acc.DEMO_CONFIG})
+    model = train_acc.build("sac", "cv", train_acc.make_env("cv", 1, seed=0, config=FAST), seed=0)
+    counts = train_acc.add_demonstrations(model, venv, 100, progress=False)
+    buf = model.replay_buffer
+    assert buf.pos == 100 and counts["steps"] == 100
+    np.testing.assert_array_equal(buf.actions[:100, 0], np.array(commanded))  # what IDM commanded
+    assert np.any(np.array(commanded) < -0.9)  # an emergency: IDM brakes near -6 m/s^2
+    ends = np.flatnonzero(buf.dones[:100, 0] + buf.timeouts[:100, 0])
+    assert counts["episodes"] == len(ends) >= 1 and counts["crashed"] == 0  # 8 s episodes; IDM survives
+    assert counts["close_starts"] == len(ends)  # every finished episode began close behind a braking leader
+    assert buf.timeouts[ends[0], 0] == 1 and buf.dones[ends[0], 0] == 1  # a time-out, bootstrapped by SAC
+    for key in buf.observations:  # one transition's next observation is the next one's observation ...
+        steps = np.setdiff1d(np.arange(99), ends)
+        np.testing.assert_array_equal(buf.next_observations[key][steps], buf.observations[key][steps + 1])
+    state = buf.next_observations["base"][ends[0], 0]  # ... except at an episode's end: its last one
+    assert not np.array_equal(state, buf.observations["base"][ends[0] + 1, 0])
+    with pytest.raises(ValueError, match="one env"):
+        train_acc.add_demonstrations(model, train_acc.make_env("none", 2, seed=0, config=FAST), 1)
+
+
+def test_demonstrations_are_recorded_and_refused_for_ppo(tmp_path, capsys, monkeypatch):
+    import json
+
+    from agents import evaluate, train_acc
+
+    out = tmp_path / "agent"
+    assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
+                           "--demos", "90", "--no-progress", "--out", str(out)]) == 0
+    assert json.loads((out / "train_acc.json").read_text())["demos"] == 90
+    counts = json.loads((out / "demos.json").read_text())
+    assert counts["steps"] == 90 and counts["episodes"] == 1 and counts["crashed"] == 0
+    assert "IDM demonstrations: 90 steps, 1 episodes finished" in capsys.readouterr().out
+    js = tmp_path / "eval.json"
+    assert evaluate.main(["--agent", str(out / "final_model.zip"), "--episodes", "1", "--duration", "2",
+                          "--no-progress", "--json", str(js)]) == 0
+    assert json.loads(js.read_text())["trained_demos"] == 90
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import acc_table
+
+    capsys.readouterr()
+    acc_table.main([str(js)])
+    assert "SAC, forecast none, 90 IDM demonstration steps** (all)" in capsys.readouterr().out
+    for algo, n in (("ppo", "10"), ("sac", "-1")):
+        with pytest.raises(SystemExit):
+            train_acc.main(["--algo", algo, "--forecast", "none", "--demos", n, "--out", str(tmp_path / "bad")])
+        assert "--demos needs an off-policy algorithm" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()
+
+
 def test_demo_on_one_short_episode_with_the_shipped_agent(tmp_path, capsys):
     import json
 
