@@ -312,6 +312,7 @@ def main(argv: list[str] | None = None) -> int:
                                          "trained_reward": meta.get("reward", {}),
                                          "trained_hard_start_mix": meta.get("hard_start_mix"),
                                          "trained_demos": int(meta.get("demos", 0)),
+                                         "trained_demo_cloning": bool(meta.get("demo_cloning", False)),
                                          "episodes": [asdict(e) for e in episodes],
                                          "summary": summary}, indent=2, default=float))
     return 0

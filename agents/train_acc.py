@@ -23,6 +23,8 @@ too, but `agents.evaluate` scores every driver on the default reward.
 (close behind a braking leader, 8 s each, through the training env's car, observation
 and reward) into the replay buffer before training: transitions in which hard
 braking saves the episode, which the agent's own exploration rarely finds.
+``--demo-cloning`` also steps the actor toward those commands wherever the critic
+values them above the actor's own (`DemoCloningCallback`).
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
 import torch
 from stable_baselines3 import PPO, SAC, TD3
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
@@ -180,6 +183,46 @@ def add_demonstrations(model, venv, steps: int, progress: bool = True) -> dict[s
     return counts
 
 
+class DemoCloningCallback(BaseCallback):
+    """After every env step, one more actor step toward the demonstrations' commands,
+    only where the critic prefers them (the Q filter of Nair et al. 2018, "Overcoming
+    exploration in reinforcement learning with demonstrations"): over a batch of the
+    first `demos` replay-buffer entries (`add_demonstrations` put them there), the loss
+    is mean([Q(s, a_demo) > Q(s, mu(s))] * (mu(s) - a_demo)^2), with mu the actor's
+    deterministic command and Q the smaller of the two critics. Its own Adam at the
+    model's learning rate, so that SAC's actor loss and this one do not share moment
+    estimates. `kept` is the share of demonstration samples the filter let through."""
+
+    def __init__(self, demos: int, seed: int = 0) -> None:
+        super().__init__()
+        self.demos, self.rng = demos, np.random.default_rng(seed)
+        self.optimizer = None
+        self.steps, self.kept_sum = 0, 0.0
+
+    @property
+    def kept(self) -> float:
+        return self.kept_sum / max(self.steps, 1)
+
+    def _on_training_start(self) -> None:
+        self.optimizer = torch.optim.Adam(self.model.actor.parameters(), lr=self.model.lr_schedule(1.0))
+
+    def _on_step(self) -> bool:
+        model = self.model
+        data = model.replay_buffer._get_samples(self.rng.integers(0, self.demos, size=model.batch_size))
+        mu = (model.actor(data.observations, deterministic=True) if isinstance(model, SAC)
+              else model.actor(data.observations))  # TD3's actor is deterministic
+        with torch.no_grad():
+            q_demo = torch.cat(model.critic(data.observations, data.actions), dim=1).min(dim=1).values
+            q_mu = torch.cat(model.critic(data.observations, mu), dim=1).min(dim=1).values
+            keep = (q_demo > q_mu).float()
+        loss = (keep * ((mu - data.actions) ** 2).sum(dim=1)).mean()
+        self.optimizer.zero_grad()
+        loss.backward()
+        self.optimizer.step()
+        self.steps, self.kept_sum = self.steps + 1, self.kept_sum + float(keep.mean())
+        return True
+
+
 def build(algo: str, forecast: str, env, seed: int, tensorboard_log: str | None = None,
           net_arch: tuple[int, ...] = (64, 64), device: str = "cpu", **algo_kwargs):
     """An SB3 model; `net_arch` is the hidden layers of actor and critic (SB3's
@@ -229,6 +272,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--demos", type=int, default=0, metavar="N",
                    help="SAC/TD3: N replay-buffer steps of the IDM ego driving emergency starts, added "
                         "before training (default 0, none)")
+    p.add_argument("--demo-cloning", action="store_true",
+                   help="with --demos: after every env step one more actor step toward the "
+                        "demonstrations' commands where the critic prefers them (DemoCloningCallback)")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--no-progress", action="store_true", help="print evaluations as lines instead of a bar")
     args = p.parse_args(argv)
@@ -239,6 +285,8 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"--reward: {e}")
     if args.demos < 0 or (args.demos and args.algo == "ppo"):
         p.error(f"--demos needs an off-policy algorithm (sac, td3) and N >= 0, got {args.demos} with {args.algo}")
+    if args.demo_cloning and not args.demos:
+        p.error("--demo-cloning clones the demonstrations: give --demos N too")
     net_arch = tuple(int(n) for n in args.net_arch.split(","))
     torch.set_num_threads(1)
     set_random_seed(args.seed)
@@ -265,8 +313,13 @@ def main(argv: list[str] | None = None) -> int:
                                           eval_freq=max(args.eval_every // args.n_envs, 1),
                                           n_eval_episodes=args.eval_episodes, deterministic=True,
                                           verbose=1 if args.no_progress else 0)
-    callback = CallbackList([evaluation, ProgressCallback(args.timesteps, evaluation, args.no_progress)])
-    model.learn(total_timesteps=args.timesteps, callback=callback)
+    callbacks = [evaluation, ProgressCallback(args.timesteps, evaluation, args.no_progress)]
+    cloning = DemoCloningCallback(args.demos, args.seed) if args.demo_cloning else None
+    model.learn(total_timesteps=args.timesteps, callback=CallbackList(callbacks + [cloning] * bool(cloning)))
+    if cloning is not None:
+        (args.out / "demo_cloning.json").write_text(json.dumps({"steps": cloning.steps, "kept": cloning.kept}))
+        print(f"demonstration cloning: {cloning.steps} actor steps; the Q filter kept {cloning.kept:.1%} "
+              "of the demonstration samples")
     model.save(args.out / "final_model")
     print(f"saved {args.out / 'final_model.zip'} and the best evaluated model in {args.out}")
     return 0

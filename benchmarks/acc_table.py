@@ -52,6 +52,8 @@ def main(paths: list[str]) -> int:
             key += ", trained on reward " + ", ".join(f"{k}={v:g}" for k, v in r["trained_reward"].items())
         if r.get("trained_demos"):
             key += f", {r['trained_demos']} IDM demonstration steps"
+            if r.get("trained_demo_cloning"):
+                key += " (cloned where the critic prefers them)"
         if r.get("shield"):
             key += ", " + shield_label(r["shield"])
         groups.setdefault(key, []).append(r)

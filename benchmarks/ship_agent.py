@@ -87,6 +87,7 @@ def main(runs: list[str], score_only: bool = False) -> int:
                       if meta.get("hard_start_mix") else "")
                    + "".join(f"--reward {k}={v:g} " for k, v in meta.get("reward", {}).items())
                    + (f"--demos {meta['demos']} " if meta.get("demos") else "")
+                   + ("--demo-cloning " if meta.get("demo_cloning") else "")
                    + f"--seed {meta['seed']} --out {best}",
         "selected_by": f"highest mean reward per step on validation episodes {VAL_SEED}-"
                        f"{VAL_SEED + VAL_EPISODES - 1} among "

@@ -18,7 +18,9 @@
 # costing W more per 10 m/s of closing speed (train_acc --reward w_impact=W; section 11.6)
 # into ...-impactW. MIX=J,O,C sets the odds of the jam, open and close hard starts
 # (train_acc --hard-start-mix; default equal) into ...-mixJ-O-C. DEMOS=N puts N steps of
-# the IDM ego in emergency starts into the replay buffer first (train_acc --demos N) into ...-demosN. EVAL_EPISODES (default 3) is the training-time
+# the IDM ego in emergency starts into the replay buffer first (train_acc --demos N) into ...-demosN; with
+# CLONE=1 the actor is also cloned toward them where the critic prefers them
+# (train_acc --demo-cloning) into ...-demosN-clone. EVAL_EPISODES (default 3) is the training-time
 # evaluation's episode count. SEEDS (default "0 1 2") and, for lane a, KINDS (default
 # "none cv") pick a part of a lane, so that a round can be spread over the cores in
 # another order. A step is skipped when its output exists.
@@ -32,6 +34,7 @@ TTC="${TTC:-}"
 IMPACT="${IMPACT:-}"
 MIX="${MIX:-}"
 DEMOS="${DEMOS:-}"
+CLONE="${CLONE:-}"
 EVAL_EPISODES="${EVAL_EPISODES:-3}"
 SEEDS="${SEEDS:-0 1 2}"
 KINDS="${KINDS:-none cv}"
@@ -43,7 +46,8 @@ if [ -n "$TTC" ]; then RUNS="$RUNS-ttc"; RES="$RES-ttc"; fi
 if [ -n "$IMPACT" ]; then RUNS="$RUNS-impact$IMPACT"; RES="$RES-impact$IMPACT"; fi
 if [ -n "$MIX" ]; then RUNS="$RUNS-mix${MIX//,/-}"; RES="$RES-mix${MIX//,/-}"; fi
 if [ -n "$DEMOS" ]; then RUNS="$RUNS-demos$DEMOS"; RES="$RES-demos$DEMOS"; fi
-T="python -m agents.train_acc --algo sac --timesteps $STEPS --eval-every 5000 --action-smoothing $LAG --hard-starts $HARD ${CAP:+--speed-cap $CAP} ${TTC:+--ttc-features} ${IMPACT:+--reward w_impact=$IMPACT} ${MIX:+--hard-start-mix $MIX} ${DEMOS:+--demos $DEMOS} --no-progress"
+if [ -n "$CLONE" ]; then RUNS="$RUNS-clone"; RES="$RES-clone"; fi
+T="python -m agents.train_acc --algo sac --timesteps $STEPS --eval-every 5000 --action-smoothing $LAG --hard-starts $HARD ${CAP:+--speed-cap $CAP} ${TTC:+--ttc-features} ${IMPACT:+--reward w_impact=$IMPACT} ${MIX:+--hard-start-mix $MIX} ${DEMOS:+--demos $DEMOS} ${CLONE:+--demo-cloning} --no-progress"
 E="python -m agents.evaluate --episodes 10 --seed 100 --no-progress"
 run() {
   local out="$RUNS/$1-s$2"
