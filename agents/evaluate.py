@@ -26,6 +26,7 @@ import envs  # noqa: F401  (registers the env)
 from agents.metrics import EpisodeMetrics, episode_metrics, summarise
 from agents.train_acc import FORECASTS
 from envs.collect_platoons import idm_action
+from envs.highway import headroom_config
 from envs.reward import time_to_collision
 
 
@@ -205,12 +206,14 @@ def trained_config(agent: str) -> dict:
     """The env config an agent was trained under that the driving depends on: its
     actuator lag (``action_smoothing``, 0 for agents from before it existed and
     for idm), its set speed (``speed_cap``, None when it had none) and whether it
-    observed time headway and inverse TTC (``ttc_features``)."""
+    observed time headway and inverse TTC (``ttc_features``), and, for an agent
+    trained with brake headroom, its action map (``action``, ``max_brake``)."""
     meta = agent_meta(agent)
     cap = meta.get("speed_cap")
     return {"action_smoothing": float(meta.get("action_smoothing", 0.0)),
             "speed_cap": None if cap is None else float(cap),
-            "ttc_features": bool(meta.get("ttc_features", False))}
+            "ttc_features": bool(meta.get("ttc_features", False)),
+            **headroom_config(float(meta.get("brake_headroom", 0.0)))}
 
 
 def run(agent: str, episodes: int, seed: int, forecast: dict | None, config: dict | None = None,
@@ -311,6 +314,7 @@ def main(argv: list[str] | None = None) -> int:
                                          "trained_hard_starts": float(meta.get("hard_starts", 0.0)),
                                          "trained_reward": meta.get("reward", {}),
                                          "trained_hard_start_mix": meta.get("hard_start_mix"),
+                                         "brake_headroom": float(meta.get("brake_headroom", 0.0)),
                                          "trained_demos": int(meta.get("demos", 0)),
                                          "trained_demo_cloning": bool(meta.get("demo_cloning", False)),
                                          "episodes": [asdict(e) for e in episodes],

@@ -15,7 +15,8 @@ evaluation always uses the plain start. ``--speed-cap V`` gives the ego an ACC
 set speed V [m/s] (its command is capped at (V - speed) / 1 s), in training and
 evaluation alike: like the actuator lag it is part of the car the agent drives, and
 `agents.evaluate` and the demo read it back from OUT/train_acc.json.
-``--ttc-features`` adds time headway and inverse TTC to the observation (read back
+``--brake-headroom H`` maps the action onto [-6 - H, 3] m/s^2 with the car still
+braking at most at -6 (read back the same way). ``--ttc-features`` adds time headway and inverse TTC to the observation (read back
 the same way). ``--reward KEY=VALUE`` changes an `envs.ACCReward` field for
 training (``w_impact=5``: a crash costs more the faster it is); it is recorded
 too, but `agents.evaluate` scores every driver on the default reward.
@@ -48,7 +49,7 @@ import envs  # noqa: F401  (registers the env)
 from agents.extractor import ForecastExtractor, StateExtractor
 from envs.batched import BatchedForecastVecEnv
 from envs.collect_platoons import idm_action
-from envs.highway import valid_hard_start_mix
+from envs.highway import headroom_config, valid_hard_start_mix
 from envs.reward import ACCReward
 
 ALGOS = {"sac": SAC, "ppo": PPO, "td3": TD3}
@@ -112,12 +113,15 @@ def make_env(forecast: str, n_envs: int, seed: int, config: dict | None = None):
 def env_configs(action_smoothing: float = 0.0, hard_starts: float = 0.0,
                 speed_cap: float | None = None, ttc_features: bool = False,
                 reward: dict | None = None,
-                hard_start_mix: tuple[float, float, float] | None = None) -> tuple[dict, dict]:
+                hard_start_mix: tuple[float, float, float] | None = None,
+                brake_headroom: float = 0.0) -> tuple[dict, dict]:
     """(training, evaluation) env configs: both drive through the same actuator
-    lag and set speed, see the same observation and, with `reward` (`ACCReward`
-    fields), earn the same reward; only training starts a share `hard_starts` of
-    its episodes hard, with the odds `hard_start_mix` (jam, open, close) when given."""
-    evaluation = {"action_smoothing": action_smoothing, "speed_cap": speed_cap, "ttc_features": ttc_features}
+    lag, set speed and action map (`headroom_config`), see the same observation
+    and, with `reward` (`ACCReward` fields), earn the same reward; only training
+    starts a share `hard_starts` of its episodes hard, with the odds
+    `hard_start_mix` (jam, open, close) when given."""
+    evaluation = {"action_smoothing": action_smoothing, "speed_cap": speed_cap, "ttc_features": ttc_features,
+                  **headroom_config(brake_headroom)}
     if reward:
         evaluation["acc_reward"] = dict(reward)
     train = {**evaluation, "hard_start_rate": hard_starts}
@@ -266,6 +270,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ttc-features", action="store_true",
                    help="two more observation entries, time headway and inverse TTC (env config "
                         "ttc_features; see envs.ACCObservation); evaluation and the demo read it back")
+    p.add_argument("--brake-headroom", type=float, default=0.0, metavar="H",
+                   help="map the action onto [-6 - H, 3] m/s^2 with the car's braking still limited at "
+                        "-6 (env configs acceleration_range and max_brake), so that full braking lies "
+                        "inside the action range rather than at its tanh-squashed end; evaluation and "
+                        "the demo read it back")
     p.add_argument("--reward", type=reward_arg, action="append", default=[], metavar="KEY=VALUE",
                    help="an ACCReward field for training (repeatable), e.g. w_impact=5; the training-time "
                         "evaluation uses it too, agents.evaluate scores every driver on the default reward")
@@ -285,6 +294,8 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"--reward: {e}")
     if args.demos < 0 or (args.demos and args.algo == "ppo"):
         p.error(f"--demos needs an off-policy algorithm (sac, td3) and N >= 0, got {args.demos} with {args.algo}")
+    if args.brake_headroom < 0:
+        p.error(f"--brake-headroom must be >= 0 m/s^2, got {args.brake_headroom}")
     if args.demo_cloning and not args.demos:
         p.error("--demo-cloning clones the demonstrations: give --demos N too")
     net_arch = tuple(int(n) for n in args.net_arch.split(","))
@@ -294,7 +305,8 @@ def main(argv: list[str] | None = None) -> int:
     (args.out / "train_acc.json").write_text(json.dumps(
         {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()}, indent=2))
     train_config, eval_config = env_configs(args.action_smoothing, args.hard_starts, args.speed_cap,
-                                            args.ttc_features, args.reward, args.hard_start_mix)
+                                            args.ttc_features, args.reward, args.hard_start_mix,
+                                            args.brake_headroom)
     env = make_env(args.forecast, args.n_envs, args.seed, train_config)
     eval_env = make_env(args.forecast, 1, args.seed + 10_000, eval_config)
     tb = str(args.out / "tb") if importlib.util.find_spec("tensorboard") else None

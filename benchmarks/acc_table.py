@@ -41,6 +41,8 @@ def main(paths: list[str]) -> int:
             key += f", actuator lag {r['action_smoothing']:g}"
         if r.get("speed_cap"):
             key += f", speed cap {r['speed_cap']:g} m/s"
+        if r.get("brake_headroom"):
+            key += f", brake headroom {r['brake_headroom']:g} m/s^2"
         if r.get("ttc_features"):
             key += ", TTC features"
         if r.get("trained_hard_starts"):

@@ -20,11 +20,8 @@ import sys
 import numpy as np
 import torch
 
-import envs
 from agents.evaluate import load_agent_for, make_agent_env, trained_forecast
-
-ACC_RANGE = tuple(envs.CrossfusorHighwayEnv.default_config()["action"]["acceleration_range"])  # [m/s^2]
-
+from envs.highway import commanded_acceleration
 
 def critic_values(model, obs, actions: np.ndarray) -> np.ndarray:
     """Q(obs, a) for each action in `actions` (in [-1, 1]); SAC: the smaller of its critics."""
@@ -50,9 +47,10 @@ def main(argv: list[str] | None = None) -> int:
     model = load_agent_for(args.agent, env)
     if not hasattr(model, "critic"):
         raise SystemExit(f"{args.agent}: a {type(model).__name__} has no Q critic (SAC or TD3 only)")
-    actions = np.linspace(-1.0, 1.0, args.points)
-    lo, hi = ACC_RANGE
-    accels = lo + (actions + 1) / 2 * (hi - lo)
+    lo, hi = env.unwrapped.config["action"]["acceleration_range"]  # the agent's action map
+    brake = env.unwrapped.config["max_brake"]
+    accels = np.linspace(lo if brake is None else -brake, hi, args.points)  # what the car can do
+    actions = 2 * (accels - lo) / (hi - lo) - 1  # the actions that command them
     obs, info = env.reset(seed=args.seed)
     print(f"{args.agent} (forecast {kind}), episode seed {args.seed}; Q(s, a) for a = "
           + " ".join(f"{a:+.1f}" for a in accels) + " m/s^2")
@@ -62,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
         action, _ = model.predict(obs, deterministic=True)
         if step < args.first or info["ttc"] < args.ttc_below:
             q = critic_values(model, obs, actions)
-            cmd = lo + (float(np.clip(action[0], -1, 1)) + 1) / 2 * (hi - lo)
+            cmd = commanded_acceleration(action[0], (lo, hi), brake)
             print(f"{step / 10:5.1f} | {info['gap']:6.1f} | {info['speed']:5.1f} | {min(info['ttc'], 60):5.2f} | "
                   f"{cmd:+6.2f} | {accels[q.argmax()]:+5.1f} | " + " ".join(f"{x:5.1f}" for x in q))
         obs, _, term, trunc, info = env.step(action)

@@ -25,7 +25,7 @@ import torch
 import envs
 from agents.evaluate import load_agent, trained_config, trained_forecast
 from envs.forecast import DEFAULT_HORIZONS, DEFAULT_VIRTUAL_GAP, FORECAST_HIGH, FORECAST_LOW
-from envs.highway import FREE_GAP, ACCObservation
+from envs.highway import FREE_GAP, ACCObservation, commanded_acceleration
 
 #: (label, ego speed [m/s], gap [m] or None for no leader, leader speed [m/s])
 STATES = [
@@ -59,13 +59,12 @@ def observation(speed: float, gap: float | None, v_lead: float, forecast: bool,
     return {"base": base, "forecast": rows.reshape(-1).astype(np.float32)}
 
 
-ACC_RANGE = tuple(envs.CrossfusorHighwayEnv.default_config()["action"]["acceleration_range"])  # [m/s^2]
-
-
-def command(model, obs) -> float:
-    lo, hi = ACC_RANGE
-    a = float(np.clip(model.predict(obs, deterministic=True)[0][0], -1, 1))
-    return lo + (a + 1) / 2 * (hi - lo)
+def command(model, obs, config: dict | None = None) -> float:
+    """The acceleration [m/s^2] the policy commands in `obs`, through the action map
+    and brake limit of `config` (an agent's `trained_config`; the env's default)."""
+    cfg = {**envs.CrossfusorHighwayEnv.default_config(), **(config or {})}
+    return commanded_acceleration(model.predict(obs, deterministic=True)[0][0],
+                                  cfg["action"]["acceleration_range"], cfg["max_brake"])
 
 
 def label(agent: str) -> str:
@@ -82,12 +81,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0, help="unused by the deterministic policies; for uniformity")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
-    models = [(a, load_agent(a), trained_forecast(a) != "none", trained_config(a)["ttc_features"])
-              for a in args.agents]
+    models = [(a, load_agent(a), trained_forecast(a) != "none", trained_config(a)) for a in args.agents]
     print("| state | speed [m/s] | gap [m] | leader [m/s] | " + " | ".join(label(m[0]) for m in models) + " |")
     print("|---|---:|---:|---:|" + "---:|" * len(models))
     for state, v, gap, vl in STATES:
-        cells = [f"{command(m, observation(v, gap, vl, fc, ttc_features=ttc)):+.2f}" for _, m, fc, ttc in models]
+        cells = [f"{command(m, observation(v, gap, vl, fc, ttc_features=c['ttc_features']), c):+.2f}"
+                 for _, m, fc, c in models]
         print(f"| {state} | {v:g} | {'none' if gap is None else f'{gap:g}'} | "
               f"{'-' if gap is None else f'{vl:g}'} | " + " | ".join(cells) + " |")
     print("\ncommanded acceleration [m/s^2], zero current acceleration, constant-speed forecasts")

@@ -74,6 +74,9 @@ def main(runs: list[str], score_only: bool = False) -> int:
         "hard_start_mix": meta.get("hard_start_mix"),
         "speed_cap": meta.get("speed_cap"),
         "ttc_features": meta.get("ttc_features", False),
+        "brake_headroom": meta.get("brake_headroom", 0.0),
+        "demos": meta.get("demos", 0),
+        "demo_cloning": meta.get("demo_cloning", False),
         "predictor_checkpoint": "the shipped checkpoint that `forecast` names in crossfusor.registry",
         "model": describe(chosen),
         "reward": ACCReward.from_dict(meta.get("reward", {})).to_dict(),
@@ -83,6 +86,7 @@ def main(runs: list[str], score_only: bool = False) -> int:
                    f"--hard-starts {meta.get('hard_starts', 0.0)} "
                    + (f"--speed-cap {meta['speed_cap']} " if meta.get("speed_cap") else "")
                    + ("--ttc-features " if meta.get("ttc_features") else "")
+                   + (f"--brake-headroom {meta['brake_headroom']:g} " if meta.get("brake_headroom") else "")
                    + (f"--hard-start-mix {','.join(f'{w:g}' for w in meta['hard_start_mix'])} "
                       if meta.get("hard_start_mix") else "")
                    + "".join(f"--reward {k}={v:g} " for k, v in meta.get("reward", {}).items())

@@ -20,7 +20,8 @@
 # (train_acc --hard-start-mix; default equal) into ...-mixJ-O-C. DEMOS=N puts N steps of
 # the IDM ego in emergency starts into the replay buffer first (train_acc --demos N) into ...-demosN; with
 # CLONE=1 the actor is also cloned toward them where the critic prefers them
-# (train_acc --demo-cloning) into ...-demosN-clone. EVAL_EPISODES (default 3) is the training-time
+# (train_acc --demo-cloning) into ...-demosN-clone. HEADROOM=H maps the action onto
+# [-6 - H, 3] m/s^2, braking still limited at -6 (train_acc --brake-headroom H) into ...-headroomH. EVAL_EPISODES (default 3) is the training-time
 # evaluation's episode count. SEEDS (default "0 1 2") and, for lane a, KINDS (default
 # "none cv") pick a part of a lane, so that a round can be spread over the cores in
 # another order. A step is skipped when its output exists.
@@ -35,6 +36,7 @@ IMPACT="${IMPACT:-}"
 MIX="${MIX:-}"
 DEMOS="${DEMOS:-}"
 CLONE="${CLONE:-}"
+HEADROOM="${HEADROOM:-}"
 EVAL_EPISODES="${EVAL_EPISODES:-3}"
 SEEDS="${SEEDS:-0 1 2}"
 KINDS="${KINDS:-none cv}"
@@ -47,7 +49,8 @@ if [ -n "$IMPACT" ]; then RUNS="$RUNS-impact$IMPACT"; RES="$RES-impact$IMPACT"; 
 if [ -n "$MIX" ]; then RUNS="$RUNS-mix${MIX//,/-}"; RES="$RES-mix${MIX//,/-}"; fi
 if [ -n "$DEMOS" ]; then RUNS="$RUNS-demos$DEMOS"; RES="$RES-demos$DEMOS"; fi
 if [ -n "$CLONE" ]; then RUNS="$RUNS-clone"; RES="$RES-clone"; fi
-T="python -m agents.train_acc --algo sac --timesteps $STEPS --eval-every 5000 --action-smoothing $LAG --hard-starts $HARD ${CAP:+--speed-cap $CAP} ${TTC:+--ttc-features} ${IMPACT:+--reward w_impact=$IMPACT} ${MIX:+--hard-start-mix $MIX} ${DEMOS:+--demos $DEMOS} ${CLONE:+--demo-cloning} --no-progress"
+if [ -n "$HEADROOM" ]; then RUNS="$RUNS-headroom$HEADROOM"; RES="$RES-headroom$HEADROOM"; fi
+T="python -m agents.train_acc --algo sac --timesteps $STEPS --eval-every 5000 --action-smoothing $LAG --hard-starts $HARD ${CAP:+--speed-cap $CAP} ${TTC:+--ttc-features} ${IMPACT:+--reward w_impact=$IMPACT} ${MIX:+--hard-start-mix $MIX} ${DEMOS:+--demos $DEMOS} ${CLONE:+--demo-cloning} ${HEADROOM:+--brake-headroom $HEADROOM} --no-progress"
 E="python -m agents.evaluate --episodes 10 --seed 100 --no-progress"
 run() {
   local out="$RUNS/$1-s$2"

@@ -29,6 +29,15 @@ def valid_hard_start_mix(mix: Any) -> bool:
     return len(mix) == 3 and min(mix) >= 0 and sum(mix) > 0
 
 
+def commanded_acceleration(action: float, acceleration_range=(-6.0, 3.0), max_brake: float | None = None) -> float:
+    """The acceleration [m/s^2] an action in [-1, 1] commands: highway-env's linear
+    map onto `acceleration_range`, then the car's brake limit (before the set speed
+    and the actuator lag act on it)."""
+    lo, hi = acceleration_range
+    acc = lo + (float(np.clip(action, -1.0, 1.0)) + 1.0) / 2.0 * (hi - lo)
+    return acc if max_brake is None else max(acc, -float(max_brake))
+
+
 class ACCObservation(ObservationType):
     """The ego's car-following state, scaled to about [-1, 1] (finite bounds):
     [speed / 40 m/s, gap / 200 m, (leader - ego speed) / 20 m/s, leader speed / 40 m/s,
@@ -108,10 +117,15 @@ class ACCEgoVehicle(Vehicle):
     #: never accelerates past it (braking is never limited).
     speed_cap: float | None = None
     CAP_TIME = 1.0  # [s]
+    #: [m/s^2] the hardest braking the car gives, or None: a command below
+    #: -max_brake is applied as -max_brake (env config ``max_brake``).
+    max_brake: float | None = None
 
     def act(self, action: dict | str | None = None) -> None:
         previous = float(self.action.get("acceleration", 0.0))
         super().act(action)
+        if action and self.max_brake is not None:
+            self.action["acceleration"] = max(float(self.action["acceleration"]), -self.max_brake)
         if action and self.speed_cap is not None:
             self.action["acceleration"] = min(float(self.action["acceleration"]),
                                               (self.speed_cap - self.speed) / self.CAP_TIME)
@@ -140,6 +154,11 @@ class CrossfusorHighwayEnv(HighwayEnv):
             the ego (an agent, the IDM driver, a shield).
         speed_cap: None (default) or an ACC set speed [m/s] that caps the
             ego's command (see `ACCEgoVehicle.speed_cap`), for any driver.
+        max_brake: None (default: the low end of the action's
+            ``acceleration_range``) or the hardest braking [m/s^2] the ego's car
+            gives, for any driver. With an ``acceleration_range`` that goes
+            below -max_brake the agent has headroom: it reaches full braking
+            before the end of its action range (`commanded_acceleration`).
         ttc_features: False (default) or True for two more observation
             entries, time headway and inverse TTC (see `ACCObservation`).
         forecast: None for the plain ACC observation, or a dict of `Forecaster`
@@ -185,6 +204,7 @@ class CrossfusorHighwayEnv(HighwayEnv):
             "brake_duration": (2.0, 6.0),  # [s]
             "action_smoothing": 0.0,
             "speed_cap": None,
+            "max_brake": None,
             "ttc_features": False,
             "hard_start_rate": 0.0,
             "hard_start_mix": (1.0, 1.0, 1.0),
@@ -214,6 +234,9 @@ class CrossfusorHighwayEnv(HighwayEnv):
         cap = self.config["speed_cap"]
         if cap is not None and not cap > 0:
             raise ValueError(f"config['speed_cap'] must be None or > 0 m/s, got {cap}")
+        brake = self.config["max_brake"]
+        if brake is not None and not brake > 0:
+            raise ValueError(f"config['max_brake'] must be None or > 0 m/s^2, got {brake}")
         if not isinstance(self.config["ttc_features"], bool):
             raise ValueError(f"config['ttc_features'] must be True or False, got {self.config['ttc_features']!r}")
         r = self.config["hard_start_rate"]
@@ -313,6 +336,7 @@ class CrossfusorHighwayEnv(HighwayEnv):
         ego = ACCEgoVehicle(self.road, old.position, old.heading, old.speed)
         ego.smoothing = float(self.config["action_smoothing"])
         ego.speed_cap = None if self.config["speed_cap"] is None else float(self.config["speed_cap"])
+        ego.max_brake = None if self.config["max_brake"] is None else float(self.config["max_brake"])
         self.road.vehicles[self.road.vehicles.index(old)] = ego
         self.controlled_vehicles[0] = ego
 
@@ -411,3 +435,13 @@ class CrossfusorHighwayEnv(HighwayEnv):
         if self.forecaster is not None:
             info.update(self.forecaster.last_info)
         return info
+
+
+def headroom_config(brake_headroom: float) -> dict:
+    """The env config of an action map that goes `brake_headroom` [m/s^2] below the
+    car's hardest braking (the default range's low end, -6), which stays the limit
+    (env config ``max_brake``); {} for none."""
+    if not brake_headroom:
+        return {}
+    lo, hi = CrossfusorHighwayEnv.default_config()["action"]["acceleration_range"]
+    return {"action": {"acceleration_range": [lo - brake_headroom, hi]}, "max_brake": -lo}

@@ -216,6 +216,54 @@ def test_ttc_features_an_agent_trained_with_come_back_at_evaluation(tmp_path, ca
         evaluate.load_driver(agent, evaluate.make_eval_env({"predictor": "cv"}, FAST))
 
 
+def test_brake_headroom_an_agent_trained_with_comes_back_in_evaluation_and_the_probes(tmp_path, capsys, monkeypatch):
+    import json
+
+    from agents import evaluate, train_acc
+
+    train, evaluation = train_acc.env_configs(0.6, 0.3, brake_headroom=1.5)
+    for config in (train, evaluation):  # the same car and action map in both
+        assert config["action"] == {"acceleration_range": [-7.5, 3.0]} and config["max_brake"] == 6.0
+    out = tmp_path / "agent"
+    assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
+                           "--brake-headroom", "1.5", "--no-progress", "--out", str(out)]) == 0
+    agent = str(out / "final_model.zip")
+    assert evaluate.trained_config(agent) == {"action_smoothing": 0.0, "speed_cap": None, "ttc_features": False,
+                                              "action": {"acceleration_range": [-7.5, 3.0]}, "max_brake": 6.0}
+    env = evaluate.make_agent_env(agent, None)
+    assert env.unwrapped.config["action"]["acceleration_range"] == [-7.5, 3.0]
+    assert env.unwrapped.config["action"]["longitudinal"] is True  # merged into the env's own action config
+    env.close()
+    js = tmp_path / "eval.json"
+    assert evaluate.main(["--agent", agent, "--episodes", "1", "--duration", "2", "--no-progress",
+                          "--json", str(js)]) == 0
+    assert json.loads(js.read_text())["brake_headroom"] == 1.5
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import acc_table
+    import critic_probe
+    import policy_probe
+
+    capsys.readouterr()
+    acc_table.main([str(js)])
+    assert "**SAC, forecast none, brake headroom 1.5 m/s^2** (all)" in capsys.readouterr().out
+    assert critic_probe.main(["--agent", agent, "--seed", "0", "--ttc-below", "0", "--first", "1",
+                              "--points", "4"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].endswith("a = -6.0 -3.0 +0.0 +3.0 m/s^2")  # what the car can do, not the action's ends
+    assert -6.0 <= float(lines[2].split("|")[4]) <= 3.0
+    model = evaluate.load_agent(agent)
+
+    class Full:  # a policy at the end of its range
+        def predict(self, obs, deterministic=True):
+            return np.array([-1.0]), None
+
+    assert policy_probe.command(Full(), None, evaluate.trained_config(agent)) == -6.0
+    assert policy_probe.command(model, np.zeros(6, dtype=np.float32), evaluate.trained_config(agent)) >= -6.0
+    with pytest.raises(SystemExit):
+        train_acc.main(["--forecast", "none", "--brake-headroom", "-1", "--out", str(tmp_path / "bad")])
+    assert "--brake-headroom must be >= 0" in capsys.readouterr().err
+
+
 def test_a_training_reward_is_used_in_training_recorded_and_checked(tmp_path, capsys, monkeypatch):
     import json
 

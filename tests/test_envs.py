@@ -195,6 +195,28 @@ def test_speed_cap_holds_the_ego_at_the_set_speed_and_never_limits_braking():
         envs.CrossfusorHighwayEnv(config={"speed_cap": 0.0})
 
 
+def test_brake_headroom_reaches_full_braking_inside_the_action_range_and_never_beyond():
+    from envs.highway import commanded_acceleration, headroom_config
+
+    config = headroom_config(1.5)
+    assert config == {"action": {"acceleration_range": [-7.5, 3.0]}, "max_brake": 6.0} and headroom_config(0) == {}
+    assert commanded_acceleration(-1.0, (-7.5, 3.0), 6.0) == -6.0  # the end of the range: still -6
+    assert commanded_acceleration(-5 / 7, (-7.5, 3.0), 6.0) == pytest.approx(-6.0)  # reached at 1/7 from the end
+    assert commanded_acceleration(0.0, (-7.5, 3.0), 6.0) == pytest.approx(-2.25)
+    assert commanded_acceleration(-1.0) == -6.0 and commanded_acceleration(1.0) == 3.0  # the default map
+    env = envs.CrossfusorHighwayEnv(config={**FAST, **config, "vehicles_count": 1})
+    env.reset(seed=0)
+    assert env.step(np.array([-1.0], dtype=np.float32))[4]["acceleration"] == pytest.approx(-6.0)
+    assert env.step(np.array([-5 / 7 + 0.1], dtype=np.float32))[4]["acceleration"] == pytest.approx(-6.0 + 0.525)
+    assert env.step(np.array([1.0], dtype=np.float32))[4]["acceleration"] == pytest.approx(3.0)
+    plain = envs.CrossfusorHighwayEnv(config={**FAST, "action": {"acceleration_range": [-7.5, 3.0]},
+                                              "vehicles_count": 1})
+    plain.reset(seed=0)  # without max_brake the range's end is the limit
+    assert plain.step(np.array([-1.0], dtype=np.float32))[4]["acceleration"] == pytest.approx(-7.5)
+    with pytest.raises(ValueError, match="max_brake"):
+        envs.CrossfusorHighwayEnv(config={"max_brake": -1.0})
+
+
 def test_ttc_features_by_hand_and_on_the_road():
     features = envs.ACCObservation.features
     closing = features({"speed": 20.0, "gap": 10.0, "leader_speed": 15.0, "acceleration": -3.0,
