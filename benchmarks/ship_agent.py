@@ -5,8 +5,10 @@
 Scores each run's best_model.zip (or a zip named directly, e.g.
 RUN/final_model.zip) on the same 10 validation episodes (seeds
 50-59: neither the training-time evaluation episodes, which differ per training
-seed, nor the held-out episodes 100-109 of RESULTS.md), ships the one with the
-highest mean reward, and writes ``acc-sac-crossfusor.zip`` and ``.json``.
+seed, nor the held-out episodes 100-299 of RESULTS.md), ships the one with the
+fewest collisions there and, among those, the highest mean reward per step, and
+writes ``acc-sac-crossfusor.zip`` and ``.json``. ``--val-episodes 50`` scores on
+seeds 50-99 instead: ten episodes seldom hold a collision (RESULTS.md 11.7).
 ``--score-only`` prints the scores and the best without shipping anything (to
 pick the best of another forecast kind, e.g. no-forecast runs, by the same rule).
 """
@@ -49,18 +51,22 @@ def describe(zipped: Path) -> str:
     return f"{zipped.name} of the run below: its training-time evaluation at {step} steps"
 
 
-def main(runs: list[str], score_only: bool = False) -> int:
-    scored = []
+def main(runs: list[str], score_only: bool = False, val_episodes: int | None = None) -> int:
+    n = VAL_EPISODES if val_episodes is None else val_episodes
+    if not 1 <= n <= 100 - VAL_SEED:  # seeds from 100 on are the held-out test episodes
+        raise SystemExit(f"--val-episodes must be 1-{100 - VAL_SEED} (seeds {VAL_SEED}-99), got {n}")
+    scored = []  # (collisions, mean reward per step, zip)
     for zipped in map(candidate, runs):
         kind = json.loads((zipped.parent / "train_acc.json").read_text())["forecast"]
         forecast = None if kind == "none" else {"predictor": kind, "seed": VAL_SEED}
-        episodes = run(str(zipped), VAL_EPISODES, VAL_SEED, forecast, progress=False)
-        scored.append((float(np.mean([e.mean_reward for e in episodes])), zipped))
-        print(f"{zipped}: mean reward {scored[-1][0]:.4f} on validation episodes "
-              f"{VAL_SEED}-{VAL_SEED + VAL_EPISODES - 1}")
-    best_score, chosen = max(scored)
+        episodes = run(str(zipped), n, VAL_SEED, forecast, progress=False)
+        scored.append((sum(e.collision for e in episodes), float(np.mean([e.mean_reward for e in episodes])), zipped))
+        print(f"{zipped}: mean reward {scored[-1][1]:.4f}, {scored[-1][0]} collisions on validation episodes "
+              f"{VAL_SEED}-{VAL_SEED + n - 1}")
+    crashes, best_score, chosen = min(scored, key=lambda c: (c[0], -c[1]))
     if score_only:
-        print(f"best: {chosen} (validation reward {best_score:.4f}); nothing shipped (--score-only)")
+        print(f"best: {chosen} (validation reward {best_score:.4f}, {crashes} collisions); "
+              "nothing shipped (--score-only)")
         return 0
     best = chosen.parent
     meta = json.loads((best / "train_acc.json").read_text())
@@ -93,9 +99,10 @@ def main(runs: list[str], score_only: bool = False) -> int:
                    + (f"--demos {meta['demos']} " if meta.get("demos") else "")
                    + ("--demo-cloning " if meta.get("demo_cloning") else "")
                    + f"--seed {meta['seed']} --out {best}",
-        "selected_by": f"highest mean reward per step on validation episodes {VAL_SEED}-"
-                       f"{VAL_SEED + VAL_EPISODES - 1} among "
-                       + ", ".join(f"{z.parent.parent.name}/{z.parent.name}/{z.name} ({s:.4f})" for s, z in scored),
+        "selected_by": f"fewest collisions, then highest mean reward per step, on validation episodes "
+                       f"{VAL_SEED}-{VAL_SEED + n - 1} among "
+                       + ", ".join(f"{z.parent.parent.name}/{z.parent.name}/{z.name} ({s:.4f}, {c} collisions)"
+                                   for c, s, z in scored),
     }, indent=2, default=list))
     print(f"shipped {chosen} (validation reward {best_score:.4f}) -> {PRETRAINED}")
     return 0
@@ -105,5 +112,7 @@ if __name__ == "__main__":
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("runs", nargs="+", help="run folders (their best_model.zip) or model zips inside them")
     p.add_argument("--score-only", action="store_true", help="print the scores and the best; ship nothing")
+    p.add_argument("--val-episodes", type=int, default=VAL_EPISODES,
+                   help=f"validation episodes from seed {VAL_SEED} (default {VAL_EPISODES}; at most {100 - VAL_SEED})")
     args = p.parse_args()
-    sys.exit(main(args.runs, score_only=args.score_only))
+    sys.exit(main(args.runs, score_only=args.score_only, val_episodes=args.val_episodes))

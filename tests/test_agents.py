@@ -524,6 +524,40 @@ def test_ship_agent_scores_no_forecast_runs_and_ships_nothing_when_asked(tmp_pat
     assert not (tmp_path / "pretrained").exists()
 
 
+def test_ship_agent_ships_the_fewest_collisions_first_with_what_made_it(tmp_path, monkeypatch, capsys):
+    import json
+
+    from agents import train_acc
+    from agents.metrics import EpisodeMetrics
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import ship_agent
+
+    for name, extra in (("fast", []), ("safe", ["--brake-headroom", "1.5", "--demos", "20"])):
+        assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
+                               "--no-progress", "--out", str(tmp_path / name), *extra]) == 0
+
+    def fake_run(agent, episodes, seed, forecast, progress=True):  # "fast" earns more but collides once
+        crash = "fast" in agent
+        return [EpisodeMetrics(collision=crash and i == 0, mean_headway=2.0, p5_headway=1.5,
+                               share_headway_below_1s=0.0, min_ttc=5.0, rms_jerk=1.0, mean_speed=20.0,
+                               mean_reward=0.7 if crash else 0.6, steps=10) for i in range(episodes)]
+
+    monkeypatch.setattr(ship_agent, "run", fake_run)
+    monkeypatch.setattr(ship_agent, "PRETRAINED", tmp_path / "pretrained" / "agent.zip")
+    zips = [str(tmp_path / name / "final_model.zip") for name in ("fast", "safe")]
+    assert ship_agent.main(zips, val_episodes=50) == 0
+    assert "fast/final_model.zip: mean reward 0.7000, 1 collisions on validation episodes 50-99" \
+        in capsys.readouterr().out
+    shipped = json.loads((tmp_path / "pretrained" / "agent.json").read_text())
+    assert shipped["brake_headroom"] == 1.5 and shipped["demos"] == 20  # the safe one, and how it was made
+    assert "--brake-headroom 1.5 --demos 20 " in shipped["command"]
+    assert shipped["selected_by"].startswith("fewest collisions, then highest mean reward per step, on "
+                                             "validation episodes 50-99")
+    with pytest.raises(SystemExit, match="--val-episodes must be 1-50"):
+        ship_agent.main(zips, val_episodes=51)  # seeds from 100 on are test episodes
+
+
 def test_collision_trace_marks_the_steps_the_emergency_brake_acted(monkeypatch, capsys):
     monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
     import collision_trace
