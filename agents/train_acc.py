@@ -16,8 +16,9 @@ set speed V [m/s] (its command is capped at (V - speed) / 1 s), in training and
 evaluation alike: like the actuator lag it is part of the car the agent drives, and
 `agents.evaluate` and the demo read it back from OUT/train_acc.json.
 ``--brake-headroom H`` maps the action onto [-6 - H, 3] m/s^2 with the car still
-braking at most at -6 (read back the same way). ``--ttc-features`` adds time headway and inverse TTC to the observation (read back
-the same way). ``--reward KEY=VALUE`` changes an `envs.ACCReward` field for
+braking at most at -6 (read back the same way). ``--ttc-features`` adds time
+headway and inverse TTC to the observation (read back the same way).
+``--reward KEY=VALUE`` changes an `envs.ACCReward` field for
 training (``w_impact=5``: a crash costs more the faster it is); it is recorded
 too, but `agents.evaluate` scores every driver on the default reward.
 ``--demos N`` (SAC and TD3) puts N steps of the IDM ego driving emergency starts

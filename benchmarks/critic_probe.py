@@ -23,6 +23,7 @@ import torch
 from agents.evaluate import load_agent_for, make_agent_env, trained_forecast
 from envs.highway import commanded_acceleration
 
+
 def critic_values(model, obs, actions: np.ndarray) -> np.ndarray:
     """Q(obs, a) for each action in `actions` (in [-1, 1]); SAC: the smaller of its critics."""
     ot, _ = model.policy.obs_to_tensor(obs)
