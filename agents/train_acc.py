@@ -284,7 +284,8 @@ def main(argv: list[str] | None = None) -> int:
                         "before training (default 0, none)")
     p.add_argument("--demo-cloning", action="store_true",
                    help="with --demos: after every env step one more actor step toward the "
-                        "demonstrations' commands where the critic prefers them (DemoCloningCallback)")
+                        "demonstrations' commands where the critic prefers them (DemoCloningCallback; "
+                        "it destabilised training in RESULTS.md 11.7)")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--no-progress", action="store_true", help="print evaluations as lines instead of a bar")
     args = p.parse_args(argv)
