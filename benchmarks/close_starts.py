@@ -23,6 +23,7 @@ import numpy as np
 
 import envs
 from agents.evaluate import idm_action
+from envs.highway import action_for
 
 ACTUATOR = {"action_smoothing": 0.6, "speed_cap": 25.0, "duration": 8}
 CLOSE = {**ACTUATOR, "hard_start_rate": 1.0, "hard_start_mix": (0.0, 0.0, 1.0)}
@@ -30,8 +31,8 @@ CLOSE = {**ACTUATOR, "hard_start_rate": 1.0, "hard_start_mix": (0.0, 0.0, 1.0)}
 
 def constant_brake(acc: float):
     """A driver that commands `acc` [m/s^2] at every step (through the default action map)."""
-    lo, hi = envs.CrossfusorHighwayEnv.default_config()["action"]["acceleration_range"]
-    action = np.array([2 * (acc - lo) / (hi - lo) - 1], dtype=np.float32)
+    action = np.array([action_for(acc, envs.CrossfusorHighwayEnv.default_config()["action"]["acceleration_range"])],
+                      dtype=np.float32)
     return lambda env: action
 
 

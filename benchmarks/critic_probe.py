@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 from agents.evaluate import load_agent_for, make_agent_env, trained_forecast
-from envs.highway import commanded_acceleration
+from envs.highway import action_for, commanded_acceleration
 
 
 def critic_values(model, obs, actions: np.ndarray) -> np.ndarray:
@@ -51,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     lo, hi = env.unwrapped.config["action"]["acceleration_range"]  # the agent's action map
     brake = env.unwrapped.config["max_brake"]
     accels = np.linspace(lo if brake is None else -brake, hi, args.points)  # what the car can do
-    actions = 2 * (accels - lo) / (hi - lo) - 1  # the actions that command them
+    actions = action_for(accels, (lo, hi))  # the actions that command them
     obs, info = env.reset(seed=args.seed)
     print(f"{args.agent} (forecast {kind}), episode seed {args.seed}; Q(s, a) for a = "
           + " ".join(f"{a:+.1f}" for a in accels) + " m/s^2")

@@ -38,6 +38,13 @@ def commanded_acceleration(action: float, acceleration_range=(-6.0, 3.0), max_br
     return acc if max_brake is None else max(acc, -float(max_brake))
 
 
+def action_for(acc, acceleration_range=(-6.0, 3.0)):
+    """The action in [-1, 1] that commands `acc` [m/s^2] (a number or an array):
+    the inverse of highway-env's map onto `acceleration_range`, unclipped."""
+    lo, hi = acceleration_range
+    return 2 * (np.asarray(acc, dtype=float) - lo) / (hi - lo) - 1
+
+
 class ACCObservation(ObservationType):
     """The ego's car-following state, scaled to about [-1, 1] (finite bounds):
     [speed / 40 m/s, gap / 200 m, (leader - ego speed) / 20 m/s, leader speed / 40 m/s,
