@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -629,3 +630,53 @@ def test_close_starts_drives_emergency_starts_with_both_scripted_drivers(capsys,
     with pytest.raises(SystemExit):
         close_starts.main(["--brakes", "1"])
     assert "not a brake" in capsys.readouterr().err
+
+
+def _evaluation_json(path: Path, jerks: list[float], collisions: list[bool], seed: int = 200) -> str:
+    episodes = [{"collision": c, "mean_headway": 2.0, "p5_headway": math.inf if i == 0 else 1.5,
+                 "share_headway_below_1s": 0.0, "min_ttc": 2.0 if c else 9.0, "rms_jerk": j, "mean_speed": 20.0,
+                 "mean_reward": 0.7, "steps": 400} for i, (j, c) in enumerate(zip(jerks, collisions))]
+    path.write_text(json.dumps({"agent": "x.zip", "forecast": "none", "seed": seed, "duration": None,
+                                "episodes": episodes}))
+    return str(path)
+
+
+def test_acc_paired_differences_episode_by_episode_and_widens_with_seed_spread(tmp_path, capsys, monkeypatch):
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import acc_paired
+
+    rng = np.random.default_rng(0)
+    traffic = rng.uniform(0.5, 3.0, size=40)  # jerk set by the traffic: the same episodes for both drivers
+    calm = [False] * 40
+    b = [_evaluation_json(tmp_path / f"b{s}.json", list(traffic), calm) for s in range(2)]
+    # A: every seed exactly 0.2 smoother on every episode, one collision in episode 3 of seed 0
+    a = [_evaluation_json(tmp_path / f"a{s}.json", list(traffic - 0.2), [s == 0 and i == 3 for i in range(40)])
+         for s in range(2)]
+    rows = {m[0]: m[1] for m in acc_paired.METRICS}
+    r = acc_paired.paired(acc_paired.table(acc_paired.load(a)[0], rows["RMS jerk [m/s^3]"]),
+                          acc_paired.table(acc_paired.load(b)[0], rows["RMS jerk [m/s^3]"]), 500,
+                          np.random.default_rng(1))
+    # paired: the traffic's spread (0.5-3) cancels, the interval is the shift itself
+    assert r["diff"] == pytest.approx(-0.2) and r["episodes"] == pytest.approx((-0.2, -0.2))
+    assert r["episodes_and_seeds"] == pytest.approx((-0.2, -0.2))
+    r = acc_paired.paired(acc_paired.table(acc_paired.load(a)[0], rows["collision"]),
+                          acc_paired.table(acc_paired.load(b)[0], rows["collision"]), 2000, np.random.default_rng(1))
+    assert r["diff"] == pytest.approx(1 / 80)
+    lo, hi = r["episodes_and_seeds"]  # resampling seeds can drop seed 0 (no collision) or double it
+    assert lo == 0.0 and r["episodes"][0] == 0.0 and hi > r["episodes"][1] > 0
+    p5 = acc_paired.table(acc_paired.load(a)[0], rows["p5 headway [s]"])
+    assert np.isnan(p5[:, 0]).all() and np.isfinite(p5[:, 1:]).all()  # no leader: left out, not a number
+
+    assert acc_paired.main(["--a", *a, "--b", *b, "--resamples", "200", "--seed", "0"]) == 0
+    out = capsys.readouterr().out
+    assert "| RMS jerk [m/s^3] | -0.200 | [-0.200, -0.200] | [-0.200, -0.200] |" in out
+    assert "| p5 headway [s] (4 not finite, left out) | +0.000 |" in out
+    assert acc_paired.main(["--a", *a, "--b", *b, "--resamples", "200", "--seed", "0"]) == 0
+    assert capsys.readouterr().out == out  # same seed, same intervals
+
+    other = _evaluation_json(tmp_path / "other.json", list(traffic), calm, seed=100)
+    with pytest.raises(SystemExit, match="other.json: evaluation episodes"):
+        acc_paired.main(["--a", *a, "--b", other])
+    (tmp_path / "broken.json").write_text("{")
+    with pytest.raises(SystemExit, match="broken.json: not an agents.evaluate --json file"):
+        acc_paired.main(["--a", str(tmp_path / "broken.json"), "--b", *b])
