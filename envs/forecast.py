@@ -77,7 +77,7 @@ class Forecaster:
                  horizons_s: tuple[float, ...] = DEFAULT_HORIZONS, num_samples: int = 8,
                  sampler_steps: int | None = 1, forecast_leader: bool = False,
                  virtual_gap: float = DEFAULT_VIRTUAL_GAP, device: str = "cpu", seed: int = 0,
-                 refresh_every: int = 3) -> None:
+                 refresh_every: int = 3, common_noise: bool = False) -> None:
         if refresh_every < 1:
             raise ValueError(f"refresh_every must be >= 1, got {refresh_every}")
         self.refresh_every = refresh_every
@@ -99,6 +99,8 @@ class Forecaster:
         self.forecast_leader = forecast_leader
         self.virtual_gap = float(virtual_gap)
         self._rng = np.random.default_rng(seed)
+        self.common_noise = bool(common_noise)
+        self._episode_seed = 0  # drawn at each attach() when common_noise
         self._recorder: RoadRecorder | None = None
         self.base: Any = None
         self.last_info: dict[str, Any] = {}
@@ -123,6 +125,8 @@ class Forecaster:
         self.base = base_env
         self._recorder = RoadRecorder(base_env.road)
         self._cache = None
+        if self.common_noise:  # only then: the default's seed sequence stays as it was
+            self._episode_seed = int(self._rng.integers(2**31 - 1))
 
     def _window(self, study: Any, leader: Any, follower: Any, lane: Any
                 ) -> tuple[History, np.ndarray, float]:
@@ -177,7 +181,7 @@ class Forecaster:
             self.last_info = {"forecast_valid": False}
             return np.repeat(FORECAST_LOW, h)
         hist, facts = got
-        seed = int(self._rng.integers(2**31 - 1))
+        seed = self._episode_seed if self.common_noise else int(self._rng.integers(2**31 - 1))
         if self.deferred:  # the batched VecEnv wrapper forecasts all sub-envs at once
             self.last_info = {"forecast_valid": True, "history_filled": facts["history_filled"],
                               "has_leader": facts["has_leader"], "has_follower": facts["has_follower"],
@@ -256,21 +260,26 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
             up to refresh_every - 1 steps); a lane or leader change refreshes.
             The default, 3 (forecasts up to 0.2 s old), keeps the env at >= 0.5 of
             its unwrapped speed; it costs +4.6% RMSE at 5 s in-env (RESULTS.md).
+        common_noise: draw the samples' noise once per episode (at reset) instead
+            of for every forecast, so that the forecast moves only as the history
+            does (common random numbers). Off by default, as the shipped agents
+            were trained: it smooths the 5 s rows but changed no agent's jerk
+            (RESULTS.md section 11.8).
     """
 
     def __init__(self, env: gym.Env, predictor: str | Path | Predictor = "crossfusor",
                  horizons_s: tuple[float, ...] = DEFAULT_HORIZONS, num_samples: int = 8,
                  sampler_steps: int | None = 1, forecast_leader: bool = False,
                  virtual_gap: float = DEFAULT_VIRTUAL_GAP, device: str = "cpu", seed: int = 0,
-                 refresh_every: int = 3) -> None:
+                 refresh_every: int = 3, common_noise: bool = False) -> None:
         gym.utils.RecordConstructorArgs.__init__(
             self, predictor=str(predictor) if not isinstance(predictor, Predictor) else predictor.name,
             horizons_s=horizons_s, num_samples=num_samples, sampler_steps=sampler_steps,
             forecast_leader=forecast_leader, virtual_gap=virtual_gap, device=device, seed=seed,
-            refresh_every=refresh_every)
+            refresh_every=refresh_every, common_noise=common_noise)
         gym.ObservationWrapper.__init__(self, env)
         self.forecaster = Forecaster(predictor, horizons_s, num_samples, sampler_steps,
-                                     forecast_leader, virtual_gap, device, seed, refresh_every)
+                                     forecast_leader, virtual_gap, device, seed, refresh_every, common_noise)
         self.observation_space = spaces.Dict({"base": env.observation_space,
                                               "forecast": self.forecaster.space})
 

@@ -680,3 +680,19 @@ def test_acc_paired_differences_episode_by_episode_and_widens_with_seed_spread(t
     (tmp_path / "broken.json").write_text("{")
     with pytest.raises(SystemExit, match="broken.json: not an agents.evaluate --json file"):
         acc_paired.main(["--a", str(tmp_path / "broken.json"), "--b", *b])
+
+
+def test_forecast_jitter_drives_the_shipped_agent_with_its_forecasts_varied(tmp_path, capsys, monkeypatch):
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import forecast_jitter
+
+    js = tmp_path / "j.json"
+    assert forecast_jitter.main(["--episodes", "1", "--duration", "3", "--variants", "trained,common-noise,cv",
+                                 "--no-progress", "--json", str(js)]) == 0
+    d = json.loads(js.read_text())["variants"]
+    assert d["cv"]["forecast"]["predictor"] == "cv" and d["common-noise"]["forecast"]["common_noise"] is True
+    assert d["trained"]["jerk_minus_trained"][0] == 0.0 and len(d["cv"]["rms_jerk"]) == 1
+    assert all(v >= 0 for r in d.values() for v in r["median_gap_change_m"].values())
+    assert "| cv | " in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="pick from"):
+        forecast_jitter.main(["--variants", "cv"])  # nothing to pair with

@@ -333,3 +333,29 @@ def test_refresh_every_rebases_the_last_forecast():
     assert min(diffs) == 0.0 and max(diffs) < 1.3 and sum(d > 0 for d in diffs) > 10
     with pytest.raises(ValueError, match="refresh_every"):
         make(refresh_every=0)
+
+
+def test_common_noise_draws_one_sample_seed_per_episode():
+    from crossfusor.registry import make_predictor
+
+    class SeedLog(type(make_predictor("cv", None, "cpu"))):
+        def predict(self, history, num_samples=1, seed=0):
+            self.seeds.append(seed)
+            return super().predict(history, num_samples, seed)
+
+    def seeds(env_seed, **forecast):
+        pred = SeedLog()
+        pred.seeds = []
+        env = make(pred, refresh_every=1, **forecast)
+        pred.seeds.clear()  # highway-env's constructor resets once, unseeded
+        env.reset(seed=env_seed)
+        for _ in range(5):
+            env.step(np.array([0.0], dtype=np.float32))
+        return pred.seeds
+
+    common = seeds(3, common_noise=True)
+    assert len(common) == 6 and len(set(common)) == 1  # the reset's forecast and five steps, one seed
+    assert seeds(3, common_noise=True) == common and seeds(4, common_noise=True) != common  # set by the reset seed
+    fresh = seeds(3)
+    assert len(set(fresh)) == 6  # the default: a new seed for every forecast
+    assert fresh[0] == int(np.random.default_rng(3).integers(2**31 - 1))  # its sequence untouched by the option
