@@ -27,7 +27,7 @@ from agents.metrics import EpisodeMetrics, episode_metrics, summarise
 from agents.train_acc import FORECASTS
 from envs.collect_platoons import idm_action
 from envs.highway import headroom_config
-from envs.reward import time_to_collision
+from envs.reward import ACCReward, time_to_collision
 
 
 PRETRAINED = Path(__file__).resolve().parent / "pretrained" / "acc-sac-crossfusor.zip"  # + .json: how it was made
@@ -197,6 +197,14 @@ def agent_meta(agent: str) -> dict:
                      "pass --forecast")
 
 
+def reward_overrides(reward: dict) -> dict:
+    """The `ACCReward` fields that differ from the defaults: train_acc.json keeps
+    only those, the shipped agent's JSON the whole reward."""
+    default = ACCReward().to_dict()
+    return {k: v for k, v in reward.items()
+            if k not in default or np.atleast_1d(v).tolist() != np.atleast_1d(default[k]).tolist()}
+
+
 def trained_forecast(agent: str) -> str:
     """The forecast an agent was trained with ('none' for idm)."""
     return "none" if agent == "idm" else agent_meta(agent)["forecast"]
@@ -306,13 +314,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         meta = agent_meta(args.agent)  # how it was trained, for the tables
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"agent": args.agent, "forecast": kind, "seed": args.seed,
+        args.json.write_text(json.dumps({"agent": args.agent, "forecast": kind,
+                                         "trained_forecast": meta.get("forecast", "none"), "seed": args.seed,
                                          "duration": args.duration, "wall_s": wall, "shield": shield,
                                          "action_smoothing": config["action_smoothing"],
                                          "speed_cap": config["speed_cap"],
                                          "ttc_features": config["ttc_features"],
                                          "trained_hard_starts": float(meta.get("hard_starts", 0.0)),
-                                         "trained_reward": meta.get("reward", {}),
+                                         "trained_reward": reward_overrides(meta.get("reward", {})),
                                          "trained_hard_start_mix": meta.get("hard_start_mix"),
                                          "brake_headroom": float(meta.get("brake_headroom", 0.0)),
                                          "trained_demos": int(meta.get("demos", 0)),

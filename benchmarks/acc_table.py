@@ -3,11 +3,11 @@
     python benchmarks/acc_table.py benchmarks/acc/*.json
 
 Groups the files by driver kind (the IDM ego; agents by their training
-forecast, and by actuator lag, speed cap, TTC features, hard starts and reward
-in training and shield
-where used), pools each group's episodes over its training seeds, and prints
-one row per group (mean and 95% interval over the pooled episodes, Wilson
-for rates) and one row per file beneath it.
+forecast and, where evaluation swapped it, the one they drove with; by
+actuator lag, speed cap, TTC features, hard starts and reward in training;
+and by shield where used), pools each group's episodes over its training
+seeds, and prints one row per group (mean and 95% interval over the pooled
+episodes, Wilson for rates) and one row per file beneath it.
 """
 
 from __future__ import annotations
@@ -37,6 +37,8 @@ def main(paths: list[str]) -> int:
         r = json.loads(Path(p).read_text())
         r["file"] = Path(p).name
         key = "IDM ego" if r["agent"] == "idm" else f"SAC, forecast {r['forecast']}"
+        if r.get("trained_forecast", r["forecast"]) != r["forecast"]:  # older files have no key: as trained
+            key = f"SAC trained on {r['trained_forecast']} forecasts, driven with {r['forecast']}"
         if r.get("action_smoothing"):  # files from before the actuator lag have no key: no lag
             key += f", actuator lag {r['action_smoothing']:g}"
         if r.get("speed_cap"):

@@ -696,3 +696,22 @@ def test_forecast_jitter_drives_the_shipped_agent_with_its_forecasts_varied(tmp_
     assert "| cv | " in capsys.readouterr().out
     with pytest.raises(SystemExit, match="pick from"):
         forecast_jitter.main(["--variants", "cv"])  # nothing to pair with
+
+
+def test_a_forecast_swapped_at_evaluation_is_labelled_apart_from_agents_trained_on_it(tmp_path, capsys, monkeypatch):
+    from agents import evaluate
+
+    js = tmp_path / "swap.json"
+    assert evaluate.main(["--agent", "pretrained", "--forecast", "cv", "--episodes", "1", "--duration", "2",
+                          "--no-progress", "--json", str(js)]) == 0
+    r = json.loads(js.read_text())
+    assert (r["forecast"], r["trained_forecast"]) == ("cv", "crossfusor")
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import acc_table
+
+    capsys.readouterr()
+    acc_table.main([str(js)])
+    out = capsys.readouterr().out
+    assert "**SAC trained on crossfusor forecasts, driven with cv, actuator lag 0.6" in out
+    assert "SAC, forecast cv" not in out
+    assert "trained on reward w_impact=10, 5000 IDM" in out  # the shipped JSON's whole reward, as overrides
