@@ -35,6 +35,7 @@ from agents.evaluate import load_agent_for, make_agent_env, trained_forecast
 from agents.train_acc import FORECASTS
 
 BASE_NAMES = ("speed", "gap", "relative speed", "leader speed", "acceleration", "leader present")
+TTC_NAMES = ("time headway", "inverse TTC")  # appended with the env's ttc_features
 ROW_NAMES = ("displacement", "speed", "gap", "spread")
 
 
@@ -60,7 +61,12 @@ def stack(seen: list[Any]) -> dict[str, np.ndarray] | np.ndarray:
 def groups(obs, horizons: int) -> dict[str, tuple[str, np.ndarray]]:
     """name -> (observation key or None, column indices)."""
     base_key = "base" if isinstance(obs, dict) else None
-    out = {f"base: {n}": (base_key, np.array([i])) for i, n in enumerate(BASE_NAMES)}
+    width = (obs["base"] if isinstance(obs, dict) else obs).shape[-1]
+    known = BASE_NAMES + TTC_NAMES
+    if width not in (len(BASE_NAMES), len(known)):
+        raise ValueError(f"a base observation of {width} features; this module names {len(BASE_NAMES)} "
+                         f"(or {len(known)} with ttc_features)")
+    out = {f"base: {n}": (base_key, np.array([i])) for i, n in enumerate(known[:width])}
     if isinstance(obs, dict):
         for r, n in enumerate(ROW_NAMES):
             out[f"forecast row: {n}"] = ("forecast", np.arange(r * horizons, (r + 1) * horizons))

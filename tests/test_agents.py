@@ -433,6 +433,10 @@ def test_permutation_importance_finds_the_one_feature_a_policy_reads():
     touched = {"forecast row: gap", "forecast horizon 3", "cell 2 3"}
     assert all(imp[n] > 0.5 for n in touched)
     assert all(imp[n] == 0.0 for n in names if n not in touched)
+    ttc = {"base": rng.uniform(0, 1, (200, 8)).astype(np.float32), "forecast": obs["forecast"]}
+    assert {"base: time headway", "base: inverse TTC"} <= set(groups(ttc, 10))  # ttc_features: none left out
+    with pytest.raises(ValueError, match="a base observation of 7 features"):
+        groups({"base": ttc["base"][:, :7], "forecast": obs["forecast"]}, 10)
 
 
 def test_forecast_shield_brakes_like_idm_only_when_the_forecast_gap_is_short():
