@@ -71,7 +71,7 @@ def table(runs: list[dict], metric) -> np.ndarray:
     return x
 
 
-def paired(a: np.ndarray, b: np.ndarray, resamples: int, rng: np.random.Generator) -> dict[str, float]:
+def paired(a: np.ndarray, b: np.ndarray, resamples: int, rng: np.random.Generator) -> dict:
     """mean(a) - mean(b) and its two bootstrap intervals; a, b are [seeds, episodes]."""
     n = a.shape[1]
     diff = float(np.nanmean(a) - np.nanmean(b))

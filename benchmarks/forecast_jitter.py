@@ -87,7 +87,8 @@ def main(argv: list[str] | None = None) -> int:
     if unknown or "trained" not in variants:
         raise SystemExit(f"--variants {args.variants}: pick from {', '.join(VARIANTS)}, 'trained' among them")
     t0 = time.perf_counter()
-    out = {v: drive(args.agent, kind, v, args.episodes, args.seed, not args.no_progress, args.duration) for v in variants}
+    out = {v: drive(args.agent, kind, v, args.episodes, args.seed, not args.no_progress, args.duration)
+           for v in variants}
     base = np.array(out["trained"]["rms_jerk"])
     print(f"{args.agent} (trained with {kind} forecasts), episodes {args.seed}-{args.seed + args.episodes - 1}\n")
     print("| forecasts | median gap-row change per step at " + " / ".join(f"{h:g}" for h in SHOWN_HORIZONS_S)

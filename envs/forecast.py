@@ -262,9 +262,11 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
             its unwrapped speed; it costs +4.6% RMSE at 5 s in-env (RESULTS.md).
         common_noise: draw the samples' noise once per episode (at reset) instead
             of for every forecast, so that the forecast moves only as the history
-            does (common random numbers). Off by default, as the shipped agents
-            were trained: it smooths the 5 s rows but changed no agent's jerk
-            (RESULTS.md section 11.8).
+            does (common random numbers). Off by default, as every agent was
+            trained; on the shipped agent it neither calmed the rows' step-to-step
+            movement nor changed its jerk (RESULTS.md section 11.8). Under
+            `BatchedForecastVecEnv` all sub-envs share one seeded call, so the
+            noise stays common only while the batch does not change.
     """
 
     def __init__(self, env: gym.Env, predictor: str | Path | Predictor = "crossfusor",
