@@ -33,9 +33,9 @@ from tqdm.auto import tqdm
 
 from agents.evaluate import load_agent_for, make_agent_env, trained_forecast
 from agents.train_acc import FORECASTS
+from envs.highway import ACCObservation
 
-BASE_NAMES = ("speed", "gap", "relative speed", "leader speed", "acceleration", "leader present")
-TTC_NAMES = ("time headway", "inverse TTC")  # appended with the env's ttc_features
+BASE_NAMES, TTC_NAMES = ACCObservation.NAMES, ACCObservation.TTC_NAMES
 ROW_NAMES = ("displacement", "speed", "gap", "spread")
 
 

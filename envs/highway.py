@@ -55,6 +55,8 @@ class ACCObservation(ObservationType):
     0.005; the two ratios spread the last metres before a collision over their
     whole range."""
 
+    NAMES = ("speed", "gap", "relative speed", "leader speed", "acceleration", "leader present")
+    TTC_NAMES = ("time headway", "inverse TTC")  # appended with ttc_features
     SCALE = np.array([40.0, FREE_GAP, 20.0, 40.0, 6.0, 1.0], dtype=np.float32)
     LOW = np.array([0.0, -0.1, -2.0, 0.0, -2.0, 0.0], dtype=np.float32)
     HIGH = np.array([1.5, 1.0, 2.0, 1.5, 2.0, 1.0], dtype=np.float32)
