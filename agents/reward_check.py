@@ -31,12 +31,12 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from envs.collect_platoons import idm_action
-from envs.highway import CrossfusorHighwayEnv
+from envs.highway import CrossfusorHighwayEnv, action_for
 
 
 def _to_action(env: CrossfusorHighwayEnv, acc: float) -> np.ndarray:
-    lo, hi = env.config["action"]["acceleration_range"]
-    return np.array([np.clip(2 * (acc - lo) / (hi - lo) - 1, -1, 1)], dtype=np.float32)
+    return np.array([np.clip(action_for(acc, env.config["action"]["acceleration_range"]), -1, 1)],
+                    dtype=np.float32)
 
 
 def _hold_speed(target: float) -> Callable[[CrossfusorHighwayEnv], np.ndarray]:

@@ -33,7 +33,7 @@ from tqdm.auto import tqdm
 
 from agents.evaluate import load_agent_for, make_agent_env, trained_forecast
 from agents.train_acc import FORECASTS
-from envs.highway import ACCObservation
+from envs.highway import ACCObservation, commanded_acceleration
 
 BASE_NAMES, TTC_NAMES = ACCObservation.NAMES, ACCObservation.TTC_NAMES
 ROW_NAMES = ("displacement", "speed", "gap", "spread")
@@ -77,19 +77,20 @@ def groups(obs, horizons: int) -> dict[str, tuple[str, np.ndarray]]:
     return out
 
 
-def acceleration(model, obs, accel_range: tuple[float, float]) -> np.ndarray:
-    """[N] the deterministic command in m/s^2 (SB3 actions are in [-1, 1])."""
+def acceleration(model, obs, action_map: dict) -> np.ndarray:
+    """[N] the deterministic command in m/s^2: the env's map of SB3's actions in
+    [-1, 1] (`action_map`: ``acceleration_range`` and ``max_brake``), so that two
+    commands below an agent's brake limit count as the same command."""
     n = len(obs["base"]) if isinstance(obs, dict) else len(obs)
     a = np.asarray(model.predict(obs, deterministic=True)[0]).reshape(n, -1)[:, 0]
-    lo, hi = accel_range
-    return lo + (np.clip(a, -1, 1) + 1) / 2 * (hi - lo)
+    return np.atleast_1d(commanded_acceleration(a, action_map["acceleration_range"], action_map["max_brake"]))
 
 
-def importance(model, obs, rows: np.ndarray, names: dict, accel_range, repeats: int,
+def importance(model, obs, rows: np.ndarray, names: dict, action_map, repeats: int,
                seed: int) -> dict[str, float]:
     """RMS change [m/s^2] of the command when each group is shuffled over `rows`."""
     sub = {k: v[rows] for k, v in obs.items()} if isinstance(obs, dict) else obs[rows]
-    ref = acceleration(model, sub, accel_range)
+    ref = acceleration(model, sub, action_map)
     rng = np.random.default_rng(seed)
     out = {}
     for name, (key, cols) in names.items():
@@ -99,7 +100,7 @@ def importance(model, obs, rows: np.ndarray, names: dict, accel_range, repeats: 
             shuffled = {k: v.copy() for k, v in sub.items()} if isinstance(sub, dict) else sub.copy()
             arr = shuffled[key] if key is not None else shuffled
             arr[:, cols] = arr[perm][:, cols]
-            moved.append(np.sqrt(np.mean((acceleration(model, shuffled, accel_range) - ref) ** 2)))
+            moved.append(np.sqrt(np.mean((acceleration(model, shuffled, action_map) - ref) ** 2)))
         out[name] = float(np.mean(moved))
     return out
 
@@ -148,7 +149,8 @@ def main(argv: list[str] | None = None) -> int:
     base = obs["base"] if isinstance(obs, dict) else obs
     fc = getattr(env.unwrapped, "forecaster", None)
     horizons_s = [] if fc is None else [float(h) for h in fc.horizons_s]
-    accel_range = tuple(env.unwrapped.config["action"]["acceleration_range"])
+    action_map = {"acceleration_range": tuple(env.unwrapped.config["action"]["acceleration_range"]),
+                  "max_brake": env.unwrapped.config["max_brake"]}
     env.close()
     rel_speed = base[:, 2] * 20.0  # (leader - ego) [m/s], see ACCObservation
     closing = np.flatnonzero((base[:, 5] > 0.5) & (rel_speed < -1.0))
@@ -157,8 +159,8 @@ def main(argv: list[str] | None = None) -> int:
                               "seed": args.seed, "repeats": args.repeats, "horizons_s": horizons_s,
                               "unit": "RMS change of the acceleration command [m/s^2]",
                               "n_all": int(len(base)), "n_closing": int(len(closing))}
-    result["all"] = importance(model, obs, np.arange(len(base)), names, accel_range, args.repeats, args.seed)
-    result["closing"] = (importance(model, obs, closing, names, accel_range, args.repeats, args.seed)
+    result["all"] = importance(model, obs, np.arange(len(base)), names, action_map, args.repeats, args.seed)
+    result["closing"] = (importance(model, obs, closing, names, action_map, args.repeats, args.seed)
                          if len(closing) > 1 else {n: float("nan") for n in names})
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "sensitivity.json").write_text(json.dumps(result, indent=2))

@@ -62,9 +62,17 @@ def drive(agent: str, kind: str, variant: str, episodes: int, seed: int, progres
         collisions += m.collision
     env.close()
     change = np.concatenate(gap_rows)  # [steps, H]
-    cols = [int(np.flatnonzero(np.isclose(fc.horizons_s, h))[0]) for h in SHOWN_HORIZONS_S]
+    shown = shown_horizons(fc.horizons_s)
     return {"forecast": forecast, "collisions": collisions, "rms_jerk": jerk,
-            "median_gap_change_m": {f"{h:g}": float(np.median(change[:, c])) for h, c in zip(SHOWN_HORIZONS_S, cols)}}
+            "median_gap_change_m": {f"{h:g}": float(np.median(change[:, c])) for h, c in shown.items()}}
+
+
+def shown_horizons(horizons_s) -> dict[float, int]:
+    """The forecaster's horizons nearest to SHOWN_HORIZONS_S -> their column (a
+    forecaster with other horizons than the default's is shown at its own)."""
+    h = np.asarray(horizons_s, dtype=float)
+    cols = sorted({int(np.argmin(np.abs(h - want))) for want in SHOWN_HORIZONS_S})
+    return {float(h[c]): c for c in cols}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -91,7 +99,8 @@ def main(argv: list[str] | None = None) -> int:
            for v in variants}
     base = np.array(out["trained"]["rms_jerk"])
     print(f"{args.agent} (trained with {kind} forecasts), episodes {args.seed}-{args.seed + args.episodes - 1}\n")
-    print("| forecasts | median gap-row change per step at " + " / ".join(f"{h:g}" for h in SHOWN_HORIZONS_S)
+    shown = next(iter(out.values()))["median_gap_change_m"]
+    print("| forecasts | median gap-row change per step at " + " / ".join(shown)
           + " s [m] | collisions | RMS jerk [m/s^3] | jerk minus trained's, paired |")
     print("|---|---:|---:|---:|---:|")
     for v, r in out.items():

@@ -22,7 +22,7 @@ from tqdm.auto import tqdm
 
 from crossfusor.ngsim import VehicleRows, extract_platoons
 from crossfusor.platoon import PlatoonSet, save_platoons
-from envs.highway import CrossfusorHighwayEnv
+from envs.highway import CrossfusorHighwayEnv, action_for
 
 
 def idm_action(env: CrossfusorHighwayEnv) -> np.ndarray:
@@ -31,8 +31,8 @@ def idm_action(env: CrossfusorHighwayEnv) -> np.ndarray:
     v, gap, dv = s["speed"], max(s["gap"], 0.5), s["speed"] - s["leader_speed"]
     s_star = 2.0 + max(0.0, v * 1.5 + v * dv / (2 * np.sqrt(1.5 * 2.0)))
     acc = 1.5 * (1 - (v / 25.0) ** 4 - (s_star / gap) ** 2)
-    lo, hi = env.config["action"]["acceleration_range"]
-    return np.array([np.clip(2 * (acc - lo) / (hi - lo) - 1, -1, 1)], dtype=np.float32)
+    return np.array([np.clip(action_for(acc, env.config["action"]["acceleration_range"]), -1, 1)],
+                    dtype=np.float32)
 
 
 def record_frame(env: CrossfusorHighwayEnv, frame: int, vid: dict[int, int], rows: list) -> None:

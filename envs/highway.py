@@ -29,13 +29,15 @@ def valid_hard_start_mix(mix: Any) -> bool:
     return len(mix) == 3 and min(mix) >= 0 and sum(mix) > 0
 
 
-def commanded_acceleration(action: float, acceleration_range=(-6.0, 3.0), max_brake: float | None = None) -> float:
+def commanded_acceleration(action, acceleration_range=(-6.0, 3.0), max_brake: float | None = None):
     """The acceleration [m/s^2] an action in [-1, 1] commands: highway-env's linear
     map onto `acceleration_range`, then the car's brake limit (before the set speed
-    and the actuator lag act on it)."""
+    and the actuator lag act on it). A number gives a float, an array an array."""
     lo, hi = acceleration_range
-    acc = lo + (float(np.clip(action, -1.0, 1.0)) + 1.0) / 2.0 * (hi - lo)
-    return acc if max_brake is None else max(acc, -float(max_brake))
+    acc = lo + (np.clip(np.asarray(action, dtype=float), -1.0, 1.0) + 1.0) / 2.0 * (hi - lo)
+    if max_brake is not None:
+        acc = np.maximum(acc, -float(max_brake))
+    return float(acc) if acc.ndim == 0 else acc
 
 
 def action_for(acc, acceleration_range=(-6.0, 3.0)):

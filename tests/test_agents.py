@@ -429,10 +429,19 @@ def test_permutation_importance_finds_the_one_feature_a_policy_reads():
     obs = {"base": rng.uniform(0, 1, (200, 6)).astype(np.float32),
            "forecast": rng.uniform(0, 100, (200, 40)).astype(np.float32)}
     names = groups(obs, 10)
-    imp = importance(ReadsGapAt2s(), obs, np.arange(200), names, (-6.0, 3.0), repeats=2, seed=0)
+    default_map = {"acceleration_range": (-6.0, 3.0), "max_brake": None}
+    imp = importance(ReadsGapAt2s(), obs, np.arange(200), names, default_map, repeats=2, seed=0)
     touched = {"forecast row: gap", "forecast horizon 3", "cell 2 3"}
     assert all(imp[n] > 0.5 for n in touched)
     assert all(imp[n] == 0.0 for n in names if n not in touched)
+
+    class BrakesHardestByGap(ReadsGapAt2s):  # always beyond the brake limit, by how much the gap says
+        def predict(self, obs, deterministic=True):
+            return -1.0 + 0.1 * (obs["forecast"][:, [2 * 10 + 3]] / 100.0), None
+
+    headroom = {"acceleration_range": (-7.5, 3.0), "max_brake": 6.0}  # every command above is -6 at the wheels
+    assert importance(BrakesHardestByGap(), obs, np.arange(200), names, headroom, 2, 0)["cell 2 3"] == 0.0
+    assert importance(BrakesHardestByGap(), obs, np.arange(200), names, default_map, 2, 0)["cell 2 3"] > 0.05
     ttc = {"base": rng.uniform(0, 1, (200, 8)).astype(np.float32), "forecast": obs["forecast"]}
     assert {"base: time headway", "base: inverse TTC"} <= set(groups(ttc, 10))  # ttc_features: none left out
     with pytest.raises(ValueError, match="a base observation of 7 features"):
@@ -698,6 +707,8 @@ def test_forecast_jitter_drives_the_shipped_agent_with_its_forecasts_varied(tmp_
     assert d["trained"]["jerk_minus_trained"][0] == 0.0 and len(d["cv"]["rms_jerk"]) == 1
     assert all(v >= 0 for r in d.values() for v in r["median_gap_change_m"].values())
     assert "| cv | " in capsys.readouterr().out
+    assert forecast_jitter.shown_horizons(np.arange(1, 51) / 10) == {1.0: 9, 3.0: 29, 5.0: 49}
+    assert forecast_jitter.shown_horizons([0.5, 2.0]) == {0.5: 0, 2.0: 1}  # other horizons: its own, nearest
     with pytest.raises(SystemExit, match="pick from"):
         forecast_jitter.main(["--variants", "cv"])  # nothing to pair with
 

@@ -204,6 +204,9 @@ def test_brake_headroom_reaches_full_braking_inside_the_action_range_and_never_b
     assert commanded_acceleration(-5 / 7, (-7.5, 3.0), 6.0) == pytest.approx(-6.0)  # reached at 1/7 from the end
     assert commanded_acceleration(0.0, (-7.5, 3.0), 6.0) == pytest.approx(-2.25)
     assert commanded_acceleration(-1.0) == -6.0 and commanded_acceleration(1.0) == 3.0  # the default map
+    assert isinstance(commanded_acceleration(np.float32(0.5)), float)
+    np.testing.assert_allclose(commanded_acceleration(np.array([-1.0, 0.0, 2.0]), (-7.5, 3.0), 6.0),
+                               [-6.0, -2.25, 3.0])  # arrays too, clipped into the range
     env = envs.CrossfusorHighwayEnv(config={**FAST, **config, "vehicles_count": 1})
     env.reset(seed=0)
     assert env.step(np.array([-1.0], dtype=np.float32))[4]["acceleration"] == pytest.approx(-6.0)
