@@ -141,9 +141,18 @@ def make_eval_env(forecast: dict | None, config: dict | None = None, render_mode
 def make_agent_env(agent: str, forecast: dict | None, config: dict | None = None,
                    render_mode: str | None = None) -> gym.Env:
     """`make_eval_env` under the env config `agent` was trained with
-    (`trained_config`: its actuator lag, set speed and observation); keys of `config`
-    override it."""
+    (`trained_config`: its actuator lag, set speed and observation) and, for a
+    forecast, its forecast options (`trained_forecast_options`); keys of `config`
+    and `forecast` override them."""
+    if forecast is not None:
+        forecast = trained_forecast_options(agent) | forecast
     return make_eval_env(forecast, trained_config(agent) | (config or {}), render_mode)
+
+
+def trained_forecast_options(agent: str) -> dict:
+    """The `Forecaster` options an agent was trained with beyond the predictor:
+    ``{"forecast_leader": True}`` for ``train_acc --forecast-leader``, else {}."""
+    return {"forecast_leader": True} if agent != "idm" and agent_meta(agent).get("forecast_leader") else {}
 
 
 STEP_KEYS = ("time_headway", "ttc", "jerk", "speed", "gap", "acceleration")
@@ -320,6 +329,8 @@ def main(argv: list[str] | None = None) -> int:
                                          "action_smoothing": config["action_smoothing"],
                                          "speed_cap": config["speed_cap"],
                                          "ttc_features": config["ttc_features"],
+                                         "forecast_leader": kind != "none"
+                                         and bool(trained_forecast_options(args.agent)),
                                          "trained_hard_starts": float(meta.get("hard_starts", 0.0)),
                                          "trained_reward": reward_overrides(meta.get("reward", {})),
                                          "trained_hard_start_mix": meta.get("hard_start_mix"),

@@ -26,7 +26,9 @@ too, but `agents.evaluate` scores every driver on the default reward.
 and reward) into the replay buffer before training: transitions in which hard
 braking saves the episode, which the agent's own exploration rarely finds.
 ``--demo-cloning`` also steps the actor toward those commands wherever the critic
-values them above the actor's own (`DemoCloningCallback`).
+values them above the actor's own (`DemoCloningCallback`). ``--forecast-leader``
+makes the forecast gap row from a forecast of the leader as well (the leader's
+own leader drives that forecast), instead of the leader at constant speed.
 """
 
 from __future__ import annotations
@@ -98,14 +100,19 @@ class SameTrafficEvalCallback(EvalCallback):
         return super()._on_step()
 
 
-def make_env(forecast: str, n_envs: int, seed: int, config: dict | None = None):
-    """A VecEnv of `n_envs` CrossfusorHighway envs with the chosen forecasts."""
+def make_env(forecast: str, n_envs: int, seed: int, config: dict | None = None,
+             forecast_leader: bool = False):
+    """A VecEnv of `n_envs` CrossfusorHighway envs with the chosen forecasts;
+    `forecast_leader`: the gap row from a forecast of the leader too (one env only)."""
     if forecast == "none":
         return make_vec_env(envs.CrossfusorHighwayEnv, n_envs=n_envs, seed=seed,
                             env_kwargs={"config": config})
     if n_envs == 1:
+        options = {"predictor": forecast, "seed": seed} | ({"forecast_leader": True} if forecast_leader else {})
         return make_vec_env("CrossfusorHighway-v0", n_envs=1, seed=seed,
-                            env_kwargs={"config": config, "forecast": {"predictor": forecast, "seed": seed}})
+                            env_kwargs={"config": config, "forecast": options})
+    if forecast_leader:
+        raise ValueError("forecast_leader runs in one env (the batched forecast wrapper does not forecast leaders)")
     venv = make_vec_env("CrossfusorHighway-v0", n_envs=n_envs, seed=seed, vec_env_cls=SubprocVecEnv,
                         env_kwargs={"config": config, "forecast": {"predictor": "defer", "seed": seed}})
     return BatchedForecastVecEnv(venv, predictor=forecast)
@@ -276,6 +283,11 @@ def main(argv: list[str] | None = None) -> int:
                         "-6 (env configs acceleration_range and max_brake), so that full braking lies "
                         "inside the action range rather than at its tanh-squashed end; evaluation and "
                         "the demo read it back")
+    p.add_argument("--forecast-leader", action="store_true",
+                   help="the forecast gap row from a forecast of the leader too (the leader as the study "
+                        "vehicle, its own leader and the ego around it) instead of the leader at constant "
+                        "speed: what the leader's leader, out of the ego's sight, is doing reaches the "
+                        "agent (needs --n-envs 1; evaluation and the demo read it back)")
     p.add_argument("--reward", type=reward_arg, action="append", default=[], metavar="KEY=VALUE",
                    help="an ACCReward field for training (repeatable), e.g. w_impact=5; the training-time "
                         "evaluation uses it too, agents.evaluate scores every driver on the default reward")
@@ -298,6 +310,9 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"--demos needs an off-policy algorithm (sac, td3) and N >= 0, got {args.demos} with {args.algo}")
     if args.brake_headroom < 0:
         p.error(f"--brake-headroom must be >= 0 m/s^2, got {args.brake_headroom}")
+    if args.forecast_leader and (args.forecast == "none" or args.n_envs != 1):
+        p.error(f"--forecast-leader needs a forecast and --n-envs 1, got --forecast {args.forecast} "
+                f"--n-envs {args.n_envs}")
     if args.demo_cloning and not args.demos:
         p.error("--demo-cloning clones the demonstrations: give --demos N too")
     net_arch = tuple(int(n) for n in args.net_arch.split(","))
@@ -309,13 +324,14 @@ def main(argv: list[str] | None = None) -> int:
     train_config, eval_config = env_configs(args.action_smoothing, args.hard_starts, args.speed_cap,
                                             args.ttc_features, args.reward, args.hard_start_mix,
                                             args.brake_headroom)
-    env = make_env(args.forecast, args.n_envs, args.seed, train_config)
-    eval_env = make_env(args.forecast, 1, args.seed + 10_000, eval_config)
+    env = make_env(args.forecast, args.n_envs, args.seed, train_config, args.forecast_leader)
+    eval_env = make_env(args.forecast, 1, args.seed + 10_000, eval_config, args.forecast_leader)
     tb = str(args.out / "tb") if importlib.util.find_spec("tensorboard") else None
     model = build(args.algo, args.forecast, env, args.seed, tensorboard_log=tb, net_arch=net_arch,
                   device=args.device)
     if args.demos:
-        demo_env = make_env(args.forecast, 1, args.seed + 20_000, {**train_config, **DEMO_CONFIG})
+        demo_env = make_env(args.forecast, 1, args.seed + 20_000, {**train_config, **DEMO_CONFIG},
+                            args.forecast_leader)
         counts = add_demonstrations(model, demo_env, args.demos, progress=not args.no_progress)
         demo_env.close()
         (args.out / "demos.json").write_text(json.dumps(counts, indent=2))

@@ -39,6 +39,8 @@ def main(paths: list[str]) -> int:
         key = "IDM ego" if r["agent"] == "idm" else f"SAC, forecast {r['forecast']}"
         if r.get("trained_forecast", r["forecast"]) != r["forecast"]:  # older files have no key: as trained
             key = f"SAC trained on {r['trained_forecast']} forecasts, driven with {r['forecast']}"
+        if r.get("forecast_leader"):
+            key += " (the leader forecast too)"
         if r.get("action_smoothing"):  # files from before the actuator lag have no key: no lag
             key += f", actuator lag {r['action_smoothing']:g}"
         if r.get("speed_cap"):

@@ -21,7 +21,9 @@
 # the IDM ego in emergency starts into the replay buffer first (train_acc --demos N) into ...-demosN; with
 # CLONE=1 the actor is also cloned toward them where the critic prefers them
 # (train_acc --demo-cloning) into ...-demosN-clone. HEADROOM=H maps the action onto
-# [-6 - H, 3] m/s^2, braking still limited at -6 (train_acc --brake-headroom H) into ...-headroomH. EVAL_EPISODES (default 3) is the training-time
+# [-6 - H, 3] m/s^2, braking still limited at -6 (train_acc --brake-headroom H) into ...-headroomH.
+# LEADER=1 makes the forecast agents' gap row from a forecast of the leader too
+# (train_acc --forecast-leader; section 11.9) into ...-leader (lane b only). EVAL_EPISODES (default 3) is the training-time
 # evaluation's episode count. SEEDS (default "0 1 2") and, for lane a, KINDS (default
 # "none cv") pick a part of a lane, so that a round can be spread over the cores in
 # another order. A step is skipped when its output exists.
@@ -37,6 +39,7 @@ MIX="${MIX:-}"
 DEMOS="${DEMOS:-}"
 CLONE="${CLONE:-}"
 HEADROOM="${HEADROOM:-}"
+LEADER="${LEADER:-}"
 EVAL_EPISODES="${EVAL_EPISODES:-3}"
 SEEDS="${SEEDS:-0 1 2}"
 KINDS="${KINDS:-none cv}"
@@ -50,16 +53,19 @@ if [ -n "$MIX" ]; then RUNS="$RUNS-mix${MIX//,/-}"; RES="$RES-mix${MIX//,/-}"; f
 if [ -n "$DEMOS" ]; then RUNS="$RUNS-demos$DEMOS"; RES="$RES-demos$DEMOS"; fi
 if [ -n "$CLONE" ]; then RUNS="$RUNS-clone"; RES="$RES-clone"; fi
 if [ -n "$HEADROOM" ]; then RUNS="$RUNS-headroom$HEADROOM"; RES="$RES-headroom$HEADROOM"; fi
+if [ -n "$LEADER" ]; then RUNS="$RUNS-leader"; RES="$RES-leader"; fi
 T="python -m agents.train_acc --algo sac --timesteps $STEPS --eval-every 5000 --action-smoothing $LAG --hard-starts $HARD ${CAP:+--speed-cap $CAP} ${TTC:+--ttc-features} ${IMPACT:+--reward w_impact=$IMPACT} ${MIX:+--hard-start-mix $MIX} ${DEMOS:+--demos $DEMOS} ${CLONE:+--demo-cloning} ${HEADROOM:+--brake-headroom $HEADROOM} --no-progress"
+if [ -n "$LEADER" ] && [ "${LANE:-a}" != b ]; then echo "LEADER=1 is for lane b (forecast agents)" >&2; exit 2; fi
+TB="$T ${LEADER:+--forecast-leader}"
 E="python -m agents.evaluate --episodes 10 --seed 100 --no-progress"
 run() {
   local out="$RUNS/$1-s$2"
-  [ -f "$out/done" ] || { $T --forecast "$1" --seed "$2" --eval-episodes "$EVAL_EPISODES" --out "$out" > "$out.log" 2>&1; touch "$out/done"; }
+  [ -f "$out/done" ] || { ${3:-$T} --forecast "$1" --seed "$2" --eval-episodes "$EVAL_EPISODES" --out "$out" > "$out.log" 2>&1; touch "$out/done"; }
   [ -f "$RES/$1-s$2.json" ] || $E --agent "$out/best_model.zip" --json "$RES/$1-s$2.json" > "$out-eval.log" 2>&1
 }
 mkdir -p "$RUNS" "$RES"
 case "${LANE:-a}" in
   a) for s in $SEEDS; do for k in $KINDS; do run "$k" "$s"; done; done ;;
-  b) for s in $SEEDS; do run "$FORECAST" "$s"; done ;;
+  b) for s in $SEEDS; do run "$FORECAST" "$s" "$TB"; done ;;
   idm) $E --agent idm --action-smoothing "$LAG" ${CAP:+--speed-cap "$CAP"} --json "$RES/idm.json" ;;
 esac

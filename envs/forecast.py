@@ -189,41 +189,47 @@ class Forecaster:
                               "forecast_facts": {k: facts[k] for k in ("leader_speed", "gap", "has_leader")},
                               "forecast_seed": seed}
             return np.repeat(FORECAST_LOW, h)
-        samples = self._stale(facts)
+        lead_now = facts["s_now"] + facts["gap"]  # the leader's rear bumper on the ego's lane [m]
+        samples, lead_disp = self._stale(facts, lead_now)
         if samples is None:
             samples = self.predictor.predict(hist, num_samples=self.num_samples, seed=seed)[0]
+            lead_disp = (self._leader_forecast(facts, seed)
+                         if self.forecast_leader and facts["has_leader"] else None)
             self._cache = {"samples": samples, "s": facts["s_now"], "time": facts["time"],
-                           "key": facts["key"]}
-        out = self.rows(samples, facts, seed)
+                           "key": facts["key"], "lead": lead_disp, "lead_s": lead_now}
+        out = self.rows(samples, facts, seed, lead_disp)
         self.last_info = {"forecast_valid": True, "history_filled": facts["history_filled"],
                            "has_leader": facts["has_leader"], "has_follower": facts["has_follower"],
                            "forecast_samples": samples}
         return out
 
-    def _stale(self, facts: dict[str, Any]) -> np.ndarray | None:
-        """The last forecast re-based on the ego's current position, while it is
+    def _stale(self, facts: dict[str, Any], lead_now: float) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The last forecast (the ego's samples, and the leader's mean displacement
+        when it was forecast) re-based on the current positions, while it is
         younger than `refresh_every` steps and the lane and leader are unchanged;
-        else None. Frames beyond the old forecast's 5 s extend it at its final speed."""
+        else (None, None)."""
         c = self._cache
         if self.refresh_every == 1 or c is None or c["key"] != facts["key"]:
-            return None
+            return None, None
         j = int(round((facts["time"] - c["time"]) / FRAME_DT))
         if j <= 0 or j >= self.refresh_every:
-            return None
-        old = c["samples"]  # [S, 50] from the old position
-        v_end = (old[:, -1] - old[:, -2]) / FRAME_DT
-        ext = old[:, -1:] + v_end[:, None] * FRAME_DT * np.arange(1, j + 1)
-        full = np.concatenate([old, ext], axis=1)  # [S, 50 + j]
-        return full[:, j:j + 50] - (facts["s_now"] - c["s"])
+            return None, None
+        samples = _rebase(c["samples"], j, facts["s_now"] - c["s"])
+        lead = None if c["lead"] is None else _rebase(c["lead"][None], j, lead_now - c["lead_s"])[0]
+        return samples, lead
 
-    def rows(self, samples: np.ndarray, facts: dict[str, Any], seed: int) -> np.ndarray:
-        """samples [S, 50] (m) -> the 4 forecast rows at the horizons, flattened [4 * H]."""
+    def rows(self, samples: np.ndarray, facts: dict[str, Any], seed: int,
+             lead_disp: np.ndarray | None = None) -> np.ndarray:
+        """samples [S, 50] (m) -> the 4 forecast rows at the horizons, flattened [4 * H].
+        `lead_disp` [50]: the leader's displacement for row 2 (None: constant speed,
+        or, with ``forecast_leader``, its forecast made now)."""
         mean = samples.mean(axis=0)
         speed = np.diff(np.concatenate([[0.0], mean])) / FRAME_DT
         t = np.arange(1, 51) * FRAME_DT
-        lead_disp = facts["leader_speed"] * t
-        if self.forecast_leader and facts["has_leader"]:
-            lead_disp = self._leader_forecast(facts, seed)
+        if lead_disp is None:
+            lead_disp = facts["leader_speed"] * t
+            if self.forecast_leader and facts["has_leader"]:
+                lead_disp = self._leader_forecast(facts, seed)
         gap = facts["gap"] + lead_disp - mean
         spread = samples.std(axis=0)
         i = self.horizon_index
@@ -237,6 +243,14 @@ class Forecaster:
         front, _ = base.road.neighbour_vehicles(lead, lead.lane_index)
         hist, _, _ = self._window(lead, front, base.vehicle, lane)
         return self.predictor.predict(hist, num_samples=self.num_samples, seed=seed + 1)[0].mean(0)
+
+
+def _rebase(old: np.ndarray, j: int, moved: float) -> np.ndarray:
+    """[S, 50] displacements forecast `j` frames ago -> from now, the vehicle having
+    moved `moved` m since; frames beyond the old 5 s extend it at its final speed."""
+    v_end = (old[:, -1] - old[:, -2]) / FRAME_DT
+    ext = old[:, -1:] + v_end[:, None] * FRAME_DT * np.arange(1, j + 1)
+    return np.concatenate([old, ext], axis=1)[:, j:j + 50] - moved
 
 
 class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):

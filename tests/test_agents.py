@@ -217,6 +217,35 @@ def test_ttc_features_an_agent_trained_with_come_back_at_evaluation(tmp_path, ca
         evaluate.load_driver(agent, evaluate.make_eval_env({"predictor": "cv"}, FAST))
 
 
+def test_a_leader_forecast_an_agent_trained_with_comes_back_at_evaluation(tmp_path, capsys, monkeypatch):
+    import json
+
+    from agents import evaluate, train_acc
+
+    out = tmp_path / "agent"
+    assert train_acc.main(["--forecast", "cv", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
+                           "--forecast-leader", "--no-progress", "--out", str(out)]) == 0
+    agent = str(out / "final_model.zip")
+    assert evaluate.trained_forecast_options(agent) == {"forecast_leader": True}
+    env = evaluate.make_agent_env(agent, {"predictor": "cv"})
+    assert env.unwrapped.forecaster.forecast_leader is True
+    env.close()
+    js = tmp_path / "eval.json"
+    assert evaluate.main(["--agent", agent, "--episodes", "1", "--duration", "2", "--no-progress",
+                          "--json", str(js)]) == 0
+    assert json.loads(js.read_text())["forecast_leader"] is True
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import acc_table
+
+    acc_table.main([str(js)])
+    assert "**SAC, forecast cv (the leader forecast too)** (all)" in capsys.readouterr().out
+    assert evaluate.trained_forecast_options("pretrained") == {}  # the shipped agent: the leader at constant speed
+    for bad in (["--forecast", "none"], ["--forecast", "cv", "--n-envs", "2"]):
+        with pytest.raises(SystemExit):
+            train_acc.main([*bad, "--forecast-leader", "--out", str(tmp_path / "bad")])
+    assert "--forecast-leader needs a forecast and --n-envs 1" in capsys.readouterr().err
+
+
 def test_brake_headroom_an_agent_trained_with_comes_back_in_evaluation_and_the_probes(tmp_path, capsys, monkeypatch):
     import json
 

@@ -309,8 +309,10 @@ def test_demo_runs_on_shipped_defaults(tmp_path, capsys):
     assert (tmp_path / "episode.png").stat().st_size > 10_000
 
 
-def test_forecast_leader_agrees_with_constant_speed_under_cv():
-    a, b = make(), make(forecast_leader=True)
+def test_forecast_leader_agrees_with_constant_speed_under_cv_and_is_rebased_between_refreshes():
+    from crossfusor.registry import make_predictor
+
+    a, b = make(refresh_every=1), make(forecast_leader=True, refresh_every=1)
     oa, _ = a.reset(seed=2)
     ob, _ = b.reset(seed=2)
     for _ in range(35):
@@ -318,6 +320,23 @@ def test_forecast_leader_agrees_with_constant_speed_under_cv():
         ob, _, _, _, info = b.step(np.array([0.3], dtype=np.float32))
     assert info["has_leader"]
     np.testing.assert_allclose(oa["forecast"], ob["forecast"], atol=1e-3)
+
+    class Counting(type(make_predictor("cv", None, "cpu"))):
+        calls = 0
+
+        def predict(self, history, num_samples=1, seed=0):
+            Counting.calls += 1
+            return super().predict(history, num_samples, seed)
+
+    stale = make(Counting(), forecast_leader=True, refresh_every=3)
+    stale.reset(seed=2)
+    Counting.calls = 0
+    gaps = []
+    for _ in range(30):
+        obs, _, _, _, info = stale.step(np.array([0.3], dtype=np.float32))
+        gaps.append(stale.unwrapped.forecaster.unflatten(obs["forecast"])[2])
+    assert info["has_leader"] and Counting.calls <= 2 * 11  # the leader only when the ego is forecast
+    assert np.all(np.isfinite(gaps)) and np.abs(np.diff(np.array(gaps)[:, 0])).max() < 2.0  # re-based, no jumps
 
 
 def test_refresh_every_rebases_the_last_forecast():
