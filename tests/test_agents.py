@@ -759,3 +759,21 @@ def test_a_forecast_swapped_at_evaluation_is_labelled_apart_from_agents_trained_
     assert "**SAC trained on crossfusor forecasts, driven with cv, actuator lag 0.6" in out
     assert "SAC, forecast cv" not in out
     assert "trained on reward w_impact=10, 5000 IDM" in out  # the shipped JSON's whole reward, as overrides
+
+
+def test_gap_forecast_scores_the_gap_row_against_the_gap_then_had(tmp_path, capsys, monkeypatch):
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import gap_forecast
+
+    js = tmp_path / "g.json"
+    assert gap_forecast.main(["--episodes", "1", "--duration", "8", "--seed", "200", "--no-progress",
+                              "--json", str(js)]) == 0
+    res = json.loads(js.read_text())
+    cv, cf, lead = (res["kinds"][k] for k in ("cv", "crossfusor", "crossfusor-leader"))
+    assert cv["n"] == cf["n"] == lead["n"] and cv["n"][0] > cv["n"][-1] > 0  # the same steps; fewer reach 5 s
+    assert cf["lead"]["rmse_m"] == pytest.approx(cv["lead"]["rmse_m"], rel=1e-3, abs=1e-4)  # both: constant speed
+    assert lead["lead"]["rmse_m"] != pytest.approx(cv["lead"]["rmse_m"], rel=0.05)  # the leader's own forecast
+    assert all(r >= 0 for k in res["kinds"].values() for r in k["gap"]["rmse_m"])
+    assert "| crossfusor-leader |" in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="pick from"):
+        gap_forecast.main(["--kinds", "oracle"])
