@@ -777,3 +777,26 @@ def test_gap_forecast_scores_the_gap_row_against_the_gap_then_had(tmp_path, caps
     assert "| crossfusor-leader |" in capsys.readouterr().out
     with pytest.raises(SystemExit, match="pick from"):
         gap_forecast.main(["--kinds", "oracle"])
+
+
+def test_check_results_reruns_a_table_command_and_catches_a_retyped_figure(tmp_path, capsys, monkeypatch):
+    import subprocess
+    import sys
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import check_results
+
+    a = _evaluation_json(tmp_path / "a.json", [1.0, 2.0, 3.0], [False, False, False])
+    b = _evaluation_json(tmp_path / "b.json", [1.5, 2.5, 3.5], [False, True, False])
+    cmd = f"python benchmarks/acc_paired.py --a {a} --b {b} --resamples 200 --seed 0"
+    md = tmp_path / "R.md"
+    md.write_text(f"`{cmd}`:\n\n| wrong | table |\n|---|---|\n")
+    assert check_results.main(["--results", str(md), "--only", "acc_paired"]) == 1
+    assert "DIFFERS from table row 0" in capsys.readouterr().out
+    printed = subprocess.run([sys.executable, *cmd.split()[1:]], cwd=Path(check_results.ROOT),
+                             capture_output=True, text=True).stdout
+    table = "\n".join(line for line in printed.splitlines() if line.startswith("|"))
+    wrapped = cmd.replace(" --b", "\n--b")  # a command wrapped over two lines
+    md.write_text(f"Wrapped over\nlines: `{wrapped}`:\n\n{table}\n\nThen prose.\n")
+    assert check_results.main(["--results", str(md), "--only", "acc_paired"]) == 0
+    assert "R.md:2: ok" in capsys.readouterr().out
