@@ -266,8 +266,7 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
             default, 1, forecasts as accurately as 200 ancestral steps on NGSIM
             (RMSE at 5 s within 0.3%, benchmarks/RESULTS.md) at 1/200 of the cost.
         forecast_leader: forecast the leader too, for row 2 (a second predictor
-            call, made and re-based with the ego's; about 1.5x the env's step time
-            with the default Crossfusor; RESULTS.md section 11.9).
+            call, made and re-based with the ego's; RESULTS.md section 11.9).
         virtual_gap: distance of virtual leader / follower [m].
         device: where the predictor runs ("cpu", "cuda", "auto").
         seed: seeds the forecast samples; ``reset(seed=s)`` reseeds from s.
