@@ -188,9 +188,22 @@ def test_a_set_speed_trained_with_holds_in_training_and_comes_back_at_evaluation
         assert json.loads(js.read_text())["speed_cap"] == expect
 
 
-def test_ttc_features_an_agent_trained_with_come_back_at_evaluation(tmp_path, capsys, monkeypatch):
-    import json
+def _evaluated_and_tabled(agent: str, tmp_path, capsys, monkeypatch) -> tuple[dict, str]:
+    """`agents.evaluate --json` of `agent` on one 2 s episode, and what acc_table prints of it."""
+    from agents import evaluate
 
+    js = tmp_path / "eval.json"
+    assert evaluate.main(["--agent", agent, "--episodes", "1", "--duration", "2", "--no-progress",
+                          "--json", str(js)]) == 0
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import acc_table
+
+    capsys.readouterr()
+    acc_table.main([str(js)])
+    return json.loads(js.read_text()), capsys.readouterr().out
+
+
+def test_ttc_features_an_agent_trained_with_come_back_at_evaluation(tmp_path, capsys, monkeypatch):
     from agents import evaluate, train_acc
 
     train, evaluation = train_acc.env_configs(0.6, 0.3, None, True)
@@ -204,22 +217,14 @@ def test_ttc_features_an_agent_trained_with_come_back_at_evaluation(tmp_path, ca
     assert env.observation_space["base"].shape == (8,)
     assert evaluate.load_agent_for(agent, env).observation_space == env.observation_space
     env.close()
-    js = tmp_path / "eval.json"
-    assert evaluate.main(["--agent", agent, "--episodes", "1", "--duration", "2", "--no-progress",
-                          "--json", str(js)]) == 0
-    assert json.loads(js.read_text())["ttc_features"] is True
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    import acc_table
-
-    acc_table.main([str(js)])
-    assert "**SAC, forecast cv, TTC features** (all)" in capsys.readouterr().out
+    record, table = _evaluated_and_tabled(agent, tmp_path, capsys, monkeypatch)
+    assert record["ttc_features"] is True
+    assert "**SAC, forecast cv, TTC features** (all)" in table
     with pytest.raises(SystemExit, match="trained on observations"):  # the 6-entry env refuses it
         evaluate.load_driver(agent, evaluate.make_eval_env({"predictor": "cv"}, FAST))
 
 
 def test_a_leader_forecast_an_agent_trained_with_comes_back_at_evaluation(tmp_path, capsys, monkeypatch):
-    import json
-
     from agents import evaluate, train_acc
 
     out = tmp_path / "agent"
@@ -230,15 +235,9 @@ def test_a_leader_forecast_an_agent_trained_with_comes_back_at_evaluation(tmp_pa
     env = evaluate.make_agent_env(agent, {"predictor": "cv"})
     assert env.unwrapped.forecaster.forecast_leader is True
     env.close()
-    js = tmp_path / "eval.json"
-    assert evaluate.main(["--agent", agent, "--episodes", "1", "--duration", "2", "--no-progress",
-                          "--json", str(js)]) == 0
-    assert json.loads(js.read_text())["forecast_leader"] is True
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    import acc_table
-
-    acc_table.main([str(js)])
-    assert "**SAC, forecast cv (the leader forecast too)** (all)" in capsys.readouterr().out
+    record, table = _evaluated_and_tabled(agent, tmp_path, capsys, monkeypatch)
+    assert record["forecast_leader"] is True
+    assert "**SAC, forecast cv (the leader forecast too)** (all)" in table
     assert evaluate.trained_forecast_options("pretrained") == {}  # the shipped agent: the leader at constant speed
     for bad in (["--forecast", "none"], ["--forecast", "cv", "--n-envs", "2"]):
         with pytest.raises(SystemExit):
