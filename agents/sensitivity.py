@@ -83,7 +83,7 @@ def acceleration(model, obs, action_map: dict) -> np.ndarray:
     commands below an agent's brake limit count as the same command."""
     n = len(obs["base"]) if isinstance(obs, dict) else len(obs)
     a = np.asarray(model.predict(obs, deterministic=True)[0]).reshape(n, -1)[:, 0]
-    return np.atleast_1d(commanded_acceleration(a, action_map["acceleration_range"], action_map["max_brake"]))
+    return commanded_acceleration(a, action_map["acceleration_range"], action_map["max_brake"])
 
 
 def importance(model, obs, rows: np.ndarray, names: dict, action_map, repeats: int,

@@ -70,4 +70,4 @@ class BatchedForecastVecEnv(VecEnvWrapper):
         seed = int(jobs[0][2]["forecast_seed"])
         samples = self.forecaster.predictor.predict(History(x, v, gap), self.forecaster.num_samples, seed)
         for (target, row, info), s in zip(jobs, samples):
-            target[row] = self.forecaster.rows(s, info["forecast_facts"], seed)
+            target[row] = self.forecaster.rows(s, info["forecast_facts"])

@@ -197,7 +197,7 @@ class Forecaster:
                          if self.forecast_leader and facts["has_leader"] else None)
             self._cache = {"samples": samples, "s": facts["s_now"], "time": facts["time"],
                            "key": facts["key"], "lead": lead_disp, "lead_s": lead_now}
-        out = self.rows(samples, facts, seed, lead_disp)
+        out = self.rows(samples, facts, lead_disp)
         self.last_info = {"forecast_valid": True, "history_filled": facts["history_filled"],
                            "has_leader": facts["has_leader"], "has_follower": facts["has_follower"],
                            "forecast_samples": samples}
@@ -218,18 +218,14 @@ class Forecaster:
         lead = None if c["lead"] is None else _rebase(c["lead"][None], j, lead_now - c["lead_s"])[0]
         return samples, lead
 
-    def rows(self, samples: np.ndarray, facts: dict[str, Any], seed: int,
+    def rows(self, samples: np.ndarray, facts: dict[str, Any],
              lead_disp: np.ndarray | None = None) -> np.ndarray:
         """samples [S, 50] (m) -> the 4 forecast rows at the horizons, flattened [4 * H].
-        `lead_disp` [50]: the leader's displacement for row 2 (None: constant speed,
-        or, with ``forecast_leader``, its forecast made now)."""
+        `lead_disp` [50]: the leader's displacement for row 2 (None: constant speed)."""
         mean = samples.mean(axis=0)
         speed = np.diff(np.concatenate([[0.0], mean])) / FRAME_DT
-        t = np.arange(1, 51) * FRAME_DT
         if lead_disp is None:
-            lead_disp = facts["leader_speed"] * t
-            if self.forecast_leader and facts["has_leader"]:
-                lead_disp = self._leader_forecast(facts, seed)
+            lead_disp = facts["leader_speed"] * np.arange(1, 51) * FRAME_DT
         gap = facts["gap"] + lead_disp - mean
         spread = samples.std(axis=0)
         i = self.horizon_index
