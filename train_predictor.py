@@ -68,6 +68,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--ema", type=float, default=0.0,
                    help="keep an exponential moving average of the weights with this decay per step "
                         "(e.g. 0.999) and validate/save it; 0 = off")
+    p.add_argument("--lr-schedule", choices=("constant", "cosine"), default="constant",
+                   help="cosine: the learning rate falls to 0 along half a cosine over --epochs")
     p.add_argument("--resume", type=Path, default=None, help="start from this checkpoint's weights")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--no-progress", action="store_true")
@@ -98,7 +100,8 @@ def main(argv: list[str] | None = None) -> int:
     meta = {"data": [str(d) for d in args.data], "split": args.split, "seed": args.seed,
             "n_train_windows": len(train), "n_val_windows": len(val),
             "n_platoons": len(platoons), "smooth": args.smooth, "stride": args.stride,
-            "epochs": args.epochs, "batch_size": args.batch_size, "lr": args.lr, "ema": args.ema}
+            "epochs": args.epochs, "batch_size": args.batch_size, "lr": args.lr, "ema": args.ema,
+            "lr_schedule": args.lr_schedule}
     print(f"training {args.model} on {len(train)} windows, validating on {len(val)} "
           f"({len(platoons)} platoons; split {args.split}, seed {args.seed})")
     t0 = time.perf_counter()
@@ -122,7 +125,8 @@ def main(argv: list[str] | None = None) -> int:
         model.fit(train, val, seed=args.seed, progress=not args.no_progress, epochs=args.epochs,
                   batch_size=args.batch_size, lr=args.lr, patience=args.patience, log_csv=log_csv,
                   checkpoint=args.out, meta=meta, warm_start=args.resume is not None,
-                  val_windows=args.val_windows, val_samples=args.val_samples, ema=args.ema)
+                  val_windows=args.val_windows, val_samples=args.val_samples, ema=args.ema,
+                  lr_schedule=args.lr_schedule)
         if model.stochastic and not args.no_calibration:
             from crossfusor.calibration import calibrate
 

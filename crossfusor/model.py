@@ -124,7 +124,7 @@ class Crossfusor(Predictor):
             patience: int | None = 4, log_csv: str | Path | None = None,
             val_windows: int = 1000, val_samples: int = 4, checkpoint: str | Path | None = None,
             meta: dict[str, Any] | None = None, warm_start: bool = False,
-            verbose: bool = True, ema: float = 0.0) -> Crossfusor:
+            verbose: bool = True, ema: float = 0.0, lr_schedule: str = "constant") -> Crossfusor:
         """Train on `train`; keep the epoch with the lowest validation RMSE at 5 s.
 
         Args:
@@ -135,6 +135,7 @@ class Crossfusor(Predictor):
                 loaded checkpoint) instead of a fresh network.
             ema: decay of an exponential moving average of the weights (0: off);
                 validation and the kept weights then use the average.
+            lr_schedule: "constant" or "cosine" (to 0 over `epochs`).
         """
         seed_everything(seed)
         if not (warm_start and self.stats is not None):
@@ -165,7 +166,8 @@ class Crossfusor(Predictor):
         self.log = train_loop(self.net, loss_fn, (stu, lea, fol, y), validate, epochs=epochs,
                               batch_size=batch_size, lr=lr, seed=seed, patience=patience,
                               progress=progress, desc=self.config.mode, log_csv=log_csv,
-                              on_epoch=on_epoch, verbose=verbose, ema=ema)
+                              on_epoch=on_epoch, verbose=verbose, ema=ema,
+                              lr_schedule=lr_schedule)
         self.meta.update(val_rmse_5s_m=self.log.best_score, best_epoch=self.log.best_epoch + 1)
         return self
 

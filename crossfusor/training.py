@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import csv
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -29,6 +30,9 @@ def resolve_device(device: str = "auto") -> torch.device:
 def seed_everything(seed: int) -> None:
     np.random.seed(seed)
     torch.manual_seed(seed)
+
+
+LR_SCHEDULES = ("constant", "cosine")
 
 
 @dataclass
@@ -69,6 +73,7 @@ def train_loop(
     log: TrainLog | None = None,
     verbose: bool = True,
     ema: float = 0.0,
+    lr_schedule: str = "constant",
 ) -> TrainLog:
     """Minimise `loss_fn` over mini-batches of `data`; keep the weights that score best.
 
@@ -86,9 +91,14 @@ def train_loop(
             validation, `on_epoch` (so a checkpoint saved there) and the
             returned module then use the averaged weights, the optimiser goes
             on with the raw ones.
+        lr_schedule: "constant", or "cosine": the learning rate falls from `lr`
+            to 0 along half a cosine over the run's `epochs` (per optimiser
+            step, so a resumed run picks it up where it left off).
     """
     if not 0.0 <= ema < 1.0:
         raise ValueError(f"ema decay must be in [0, 1), got {ema}")
+    if lr_schedule not in LR_SCHEDULES:
+        raise ValueError(f"lr_schedule must be one of {LR_SCHEDULES}, got {lr_schedule!r}")
     gen = torch.Generator(device=data[0].device).manual_seed(seed)
     cpu_gen = torch.Generator().manual_seed(seed)
     opt = optimizer or torch.optim.AdamW(module.parameters(), lr=lr, weight_decay=weight_decay)
@@ -98,13 +108,21 @@ def train_loop(
         if ema > 0 else None)
     best_state = copy.deepcopy(module.state_dict())
     n = data[0].shape[0]
+    per_epoch = math.ceil(n / batch_size)
+    base_lrs = [g.get("initial_lr", g["lr"]) for g in opt.param_groups]
+    for g, base in zip(opt.param_groups, base_lrs):
+        g["initial_lr"] = base
     for epoch in range(start_epoch, epochs):
         module.train()
         perm = torch.randperm(n, generator=cpu_gen).to(data[0].device)
         total, count, t0 = 0.0, 0, time.perf_counter()
         bar = tqdm(range(0, n, batch_size), desc=f"{desc} epoch {epoch + 1}/{epochs}",
                    disable=not progress, leave=False)
-        for i in bar:
+        for j, i in enumerate(bar):
+            if lr_schedule == "cosine":
+                frac = (epoch * per_epoch + j) / (epochs * per_epoch)
+                for g, base in zip(opt.param_groups, base_lrs):
+                    g["lr"] = base * 0.5 * (1.0 + math.cos(math.pi * frac))
             batch = tuple(t[perm[i:i + batch_size]] for t in data)
             loss = loss_fn(batch, gen)
             opt.zero_grad(set_to_none=True)
@@ -130,7 +148,7 @@ def train_loop(
             log.best_score, log.best_epoch = score, epoch
             best_state = copy.deepcopy(module.state_dict())
         log.rows.append({"epoch": epoch + 1, "train_loss": total / max(count, 1),
-                         "val_score": score, "samples_per_s": count / max(train_time, 1e-9),
+                         "val_score": score, "lr": opt.param_groups[0]["lr"], "samples_per_s": count / max(train_time, 1e-9),
                          "epoch_s": time.perf_counter() - t0})
         if verbose:
             tqdm.write(f"{desc} epoch {epoch + 1}: loss {total / max(count, 1):.4f}  "

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 import torch
 
@@ -52,3 +54,28 @@ def test_without_ema_validation_sees_the_raw_weights():
 def test_bad_ema_decay():
     with pytest.raises(ValueError, match="ema decay"):
         _run(1.0)
+
+
+def test_cosine_schedule_falls_from_lr_to_zero_per_step():
+    """Plain SGD on a constant gradient moves the weight by lr each step, so the
+    steps taken are the schedule itself."""
+    module = torch.nn.Linear(1, 1, bias=False)
+    torch.nn.init.zeros_(module.weight)
+    steps = []
+
+    def loss_fn(batch, gen):
+        steps.append(module.weight.item())
+        return module.weight.sum() + 0 * batch[0].sum()
+
+    opt = torch.optim.SGD(module.parameters(), lr=0.4)
+    train_loop(module, loss_fn, (torch.zeros(8, 1),), lambda: 0.0, epochs=2, batch_size=2,
+               lr=0.4, progress=False, verbose=False, optimizer=opt, lr_schedule="cosine")
+    taken = -torch.diff(torch.tensor(steps)).numpy()  # 7 of the 8 steps
+    expect = [0.4 * 0.5 * (1 + math.cos(math.pi * k / 8)) for k in range(7)]
+    assert taken == pytest.approx(expect, abs=1e-6)
+
+
+def test_bad_lr_schedule():
+    with pytest.raises(ValueError, match="lr_schedule"):
+        train_loop(torch.nn.Linear(1, 1), lambda b, g: 0, (torch.zeros(2, 1),), lambda: 0.0,
+                   epochs=1, batch_size=2, lr=0.1, progress=False, lr_schedule="step")
