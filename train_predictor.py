@@ -40,6 +40,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--patience", type=int, default=4, help="epochs without improvement before stopping")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--split-seed", type=int, default=None,
+                   help="seed of the platoon split (default: --seed). Give the same split seed to "
+                        "runs that differ in --seed only, and to the benchmark that scores them: "
+                        "another split seed puts other platoons in the test part")
     p.add_argument("--device", default="auto")
     p.add_argument("--threads", type=int, default=1,
                    help="CPU threads for torch (1 is fastest for these small sequential "
@@ -79,7 +83,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def load_split(args: argparse.Namespace):
     sets = [load_platoons(d, smooth=args.smooth, progress=not args.no_progress) for d in args.data]
     platoons = PlatoonSet.concat(sets)
-    parts = split_windows(make_windows(platoons, args.stride), platoons, args.split, args.seed)
+    parts = split_windows(make_windows(platoons, args.stride), platoons, args.split, args.split_seed)
     train = parts["train"]
     if args.max_train_windows and len(train) > args.max_train_windows:
         rng = np.random.default_rng(args.seed)
@@ -89,6 +93,8 @@ def load_split(args: argparse.Namespace):
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    if args.split_seed is None:
+        args.split_seed = args.seed
     if resolve_device(args.device).type == "cpu":
         torch.set_num_threads(args.threads)
     try:
@@ -98,12 +104,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     args.out.parent.mkdir(parents=True, exist_ok=True)
     meta = {"data": [str(d) for d in args.data], "split": args.split, "seed": args.seed,
+            "split_seed": args.split_seed,
             "n_train_windows": len(train), "n_val_windows": len(val),
             "n_platoons": len(platoons), "smooth": args.smooth, "stride": args.stride,
             "epochs": args.epochs, "batch_size": args.batch_size, "lr": args.lr, "ema": args.ema,
             "lr_schedule": args.lr_schedule}
     print(f"training {args.model} on {len(train)} windows, validating on {len(val)} "
-          f"({len(platoons)} platoons; split {args.split}, seed {args.seed})")
+          f"({len(platoons)} platoons; split {args.split}, split seed {args.split_seed}, seed {args.seed})")
     t0 = time.perf_counter()
     log_csv = args.out.with_suffix(".csv")
     if args.model == "lstm":

@@ -47,6 +47,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="load a learned model instead of fitting it (repeatable)")
     p.add_argument("--samples", type=int, default=20, help="samples per window for sampling models")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--split-seed", type=int, default=None,
+                   help="seed of the platoon split (default: --seed); a checkpoint trained on "
+                        "another split seed saw some of this split's test platoons, and is flagged")
     p.add_argument("--stride", type=int, default=1, help="frames between window starts")
     p.add_argument("--smooth", type=int, default=0,
                    help="centred moving-average window [frames] on raw values (0: raw)")
@@ -89,7 +92,8 @@ def run(args: argparse.Namespace) -> dict:
             for d in tqdm(args.data, desc="loading", disable=not progress, leave=False)]
     platoons = PlatoonSet.concat(sets)
     windows = make_windows(platoons, stride=args.stride)
-    parts = split_windows(windows, platoons, args.split, seed=args.seed)
+    split_seed = args.seed if args.split_seed is None else args.split_seed
+    parts = split_windows(windows, platoons, args.split, seed=split_seed)
     test = parts["test"]
     if args.max_test_windows and len(test) > args.max_test_windows:
         rng = np.random.default_rng(args.seed)
@@ -101,7 +105,8 @@ def run(args: argparse.Namespace) -> dict:
         "split_note": LEAK_NOTE if args.split == "paper" else
         ("platoon split 70/10/20 by platoon within each source, seeded"
          if args.split in ("test", "val") else "every window is test"),
-        "data": [str(d) for d in args.data], "seed": args.seed, "stride": args.stride,
+        "data": [str(d) for d in args.data], "seed": args.seed, "split_seed": split_seed,
+        "stride": args.stride,
         "smoothing": f"moving average {args.smooth} frames" if args.smooth > 1 else "none (raw values)",
         "n_platoons": int(len(np.unique(test.platoon))), "n_windows": int(len(test)),
         "n_platoons_total": len(platoons), "n_windows_train": int(len(parts["train"])),
@@ -115,6 +120,7 @@ def run(args: argparse.Namespace) -> dict:
         model = make_predictor(base, ckpts.get(base), args.device)
         if sampler:
             set_sampler(model, sampler)
+        leak = split_leak(getattr(model, "meta", None), args.split, split_seed)
         fit_s, fitted = 0.0, "checkpoint" if base in ckpts else "none"
         if base == "crossfusor" and base not in ckpts:
             fitted = "shipped checkpoint"
@@ -135,6 +141,9 @@ def run(args: argparse.Namespace) -> dict:
         metrics_m = sample_errors(samples, truth)
         entry = to_feet(metrics_m)
         entry.update(ms_per_window=ms, fit_s=fit_s, fitted_on=fitted, metres=metrics_m)
+        if leak:
+            entry["split_warning"] = leak
+            print(f"warning: {name}: {leak}", file=sys.stderr)
         if hasattr(model, "sampler") and model.stochastic:
             entry["sampler"] = f"{model.sampler}, {model.sampler_steps if model.sampler == 'ddim' else model.config.steps} steps"
         result["models"][name] = entry
@@ -149,6 +158,21 @@ def run(args: argparse.Namespace) -> dict:
 
         benchmark_figure(args.plot, test, forecasts, _title(result), seed=args.seed)
     return result
+
+
+def split_leak(meta: dict | None, split: str, split_seed: int) -> str | None:
+    """Why a checkpoint's scores on this split are not held-out ones, or None.
+
+    A checkpoint records the split and split seed it trained on (older ones:
+    the seed, which was the split seed); another seed of the same split puts
+    other platoons in the train part, some of them in this test part."""
+    if not meta or meta.get("split") != split or split not in ("test", "paper"):
+        return None
+    trained = meta.get("split_seed", meta.get("seed"))
+    if trained is None or int(trained) == split_seed:
+        return None
+    return (f"trained on split '{split}' with split seed {trained}, scored on split seed "
+            f"{split_seed}: some test windows were training windows (pass --split-seed {trained})")
 
 
 def set_sampler(model, spec: str) -> None:

@@ -80,15 +80,20 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--samplers", default="ddim10,ddim5,ddim2,ddim1,ddpm")
     p.add_argument("--samples", type=int, default=10)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--split-seed", type=int, default=None,
+                   help="seed of the platoon split whose val part calibrates (default: the "
+                        "checkpoint's own split seed, else --seed)")
     p.add_argument("--out", type=Path, default=None)
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     platoons = PlatoonSet.concat([load_platoons(d, progress=False) for d in args.data])
-    val = split_windows(make_windows(platoons), platoons, args.split, args.seed)["val"]
     model = Crossfusor.load(args.checkpoint, device="cpu")
+    split_seed = args.split_seed if args.split_seed is not None else int(
+        model.meta.get("split_seed", model.meta.get("seed", args.seed)))
+    val = split_windows(make_windows(platoons), platoons, args.split, split_seed)["val"]
     scales = calibrate(model, val, args.samplers.split(","), args.seed, args.samples)
     model.meta["calibration"] = {"split": args.split, "part": "val", "seed": args.seed,
-                                 "samples": args.samples, "band": BAND}
+                                 "split_seed": split_seed, "samples": args.samples, "band": BAND}
     model.save(args.out or args.checkpoint)
     for spec, s in scales.items():
         print(f"{spec}: spread x{np.mean(s):.2f} on average (1 s {s[9]:.2f}, 5 s {s[49]:.2f})")

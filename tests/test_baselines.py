@@ -2,13 +2,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 
 from crossfusor import CheckpointError, History, PlatoonSet, make_windows
 from crossfusor.baselines import (IDM, ConstantAcceleration, ConstantVelocity, KalmanCV,
                                   LSTMConfig, VanillaLSTM)
+from crossfusor.baselines.idm import DEFAULTS, _state, leader_future, simulate_idm
 from crossfusor.baselines.kinematic import stop_aware_ca
 from crossfusor.metrics import point_errors
 from crossfusor.platoon import Platoon
+from tests.synth import platoon_rows, write_release
 
 
 def cv_platoons(n=12, frames=120, seed=0):
@@ -82,3 +85,32 @@ def test_predict_rejects_bad_history():
         ConstantVelocity().predict(h)
     with pytest.raises(ValueError, match=r"History.v must be \(2, 3, 30\)"):
         History(np.zeros((2, 3, 30)), np.zeros((2, 3, 20)), np.zeros((2, 2, 30)))
+
+
+def test_idm_given_the_leaders_constant_speed_future_is_the_default_rollout():
+    w = make_windows(cv_platoons(n=3))
+    v, gap, vl = (torch.as_tensor(a, dtype=torch.float32) for a in _state(w.history()))
+    p = {k: torch.tensor(x) for k, x in DEFAULTS.items()}
+    disp, speed = leader_future(w)
+    np.testing.assert_allclose(disp.numpy(), w.v[:, 0, 30:] * np.arange(1, 51) * 0.1, atol=1e-3)
+    assert torch.allclose(simulate_idm(v, gap, vl, p, lead_future=(disp, speed)),
+                          simulate_idm(v, gap, vl, p), atol=1e-3)
+    # a leader that stops at once: the study covers less ground when IDM knows it
+    stop = (torch.zeros_like(disp), torch.zeros_like(speed))
+    stopped, free = simulate_idm(v, gap, vl, p, lead_future=stop), simulate_idm(v, gap, vl, p)
+    assert torch.all(stopped <= free + 1e-4) and float((free - stopped)[:, -1].mean()) > 5.0
+
+
+def test_leader_oracle_benchmark_on_a_synthetic_file(tmp_path):
+    from benchmarks.leader_oracle import run, table
+
+    rows = [platoon_rows(100, ids=(3 * i + 1, 3 * i + 2, 3 * i + 3), speeds_ft=(40.0 + i, 40.0 + i, 40.0 + i))
+            for i in range(10)]
+    path = write_release(tmp_path / "ten.txt", np.vstack(rows))
+    r = run([path], seed=0, progress=False)
+    assert r["n_windows"] > 0 and r["n_windows_train"] > 0
+    assert r["rows"]["cv"]["rmse"] == pytest.approx([0] * 5, abs=1e-2)
+    assert r["rows"]["leader at its last speed"]["rmse"] == pytest.approx([0] * 5, abs=1e-2)
+    # a leader at constant speed: knowing its future changes nothing (same fit, same rollout)
+    assert r["rows"]["idm, true leader"]["rmse"] == pytest.approx(r["rows"]["idm"]["rmse"], rel=1e-3)
+    assert "| idm, true leader |" in table(r)

@@ -51,3 +51,37 @@ def test_train_command_lstm(tmp_path):
     pred = VanillaLSTM.load(out, device="cpu").predict(
         __import__("crossfusor").make_windows(cv_platoons(n=2)).history())
     assert pred.shape[1:] == (1, 50) and np.all(np.isfinite(pred))
+
+
+def test_split_seed_keeps_the_split_and_the_benchmark_flags_another(tmp_path, capsys):
+    """--seed 1 --split-seed 0 trains on split seed 0's train part; a model from
+    split seed 1 scored on split seed 0 is flagged as not held out."""
+    from crossfusor.benchmark import main as bench
+
+    from dataclasses import replace
+
+    from crossfusor import PlatoonSet
+
+    ragged = PlatoonSet([replace(p, x=p.x[:, :80 + 3 * i], v=p.v[:, :80 + 3 * i], gap=p.gap[:, :80 + 3 * i])
+                         for i, p in enumerate(cv_platoons(n=30, frames=300))])
+    data = save_platoons(ragged, tmp_path / "p.npz")
+    base = ["--data", str(data), "--model", "regressor", "--epochs", "1", "--val-windows", "8",
+            "--no-progress"]
+    meta = {}
+    for name, seeds in (("a", ["--seed", "0"]), ("b", ["--seed", "1", "--split-seed", "0"]),
+                        ("c", ["--seed", "1"])):
+        assert main(base + seeds + ["--out", str(tmp_path / f"{name}.pt")]) == 0
+        meta[name] = Crossfusor.load(tmp_path / f"{name}.pt", device="cpu").meta
+    assert meta["b"]["split_seed"] == 0 and meta["b"]["seed"] == 1
+    assert meta["b"]["n_train_windows"] == meta["a"]["n_train_windows"]
+    assert meta["c"]["split_seed"] == 1 and meta["c"]["n_train_windows"] != meta["a"]["n_train_windows"]
+    capsys.readouterr()
+    out = tmp_path / "r.json"
+    assert bench(["--data", str(data), "--models", "cv,b,c", "--checkpoint", f"b={tmp_path / 'b.pt'}",
+                  "--checkpoint", f"c={tmp_path / 'c.pt'}", "--seed", "0", "--json", str(out),
+                  "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert "warning: c: trained on split 'test' with split seed 1" in err and "warning: b" not in err
+    r = json.loads(out.read_text())
+    assert "split_warning" in r["models"]["c"] and "split_warning" not in r["models"]["b"]
+    assert r["split_seed"] == 0

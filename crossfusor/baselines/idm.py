@@ -16,7 +16,7 @@ from tqdm.auto import tqdm
 
 from crossfusor.platoon import FRAME_DT
 from crossfusor.predictor import Predictor
-from crossfusor.windows import FUT, History, PlatoonWindows
+from crossfusor.windows import FUT, HIST, History, PlatoonWindows
 
 LEADER, STUDY = 0, 1
 PARAMS = ("v0", "T", "s0", "a", "b")
@@ -26,24 +26,32 @@ ACC_BOUNDS = (-9.0, 4.0)  # [m/s^2] physical limits on the simulated acceleratio
 
 
 def simulate_idm(v: torch.Tensor, gap: torch.Tensor, v_lead: torch.Tensor,
-                 params: dict[str, torch.Tensor], delta: float = 4.0) -> torch.Tensor:
+                 params: dict[str, torch.Tensor], delta: float = 4.0,
+                 lead_future: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
     """Roll IDM forward 50 frames.
 
     Args:
         v: [N] (m/s) study speed at the last observed frame.
         gap: [N] (m) bumper-to-bumper gap to the leader then.
-        v_lead: [N] (m/s) leader speed, held constant.
+        v_lead: [N] (m/s) leader speed then, held constant unless `lead_future`.
         params: v0, T, s0, a, b as 0-d tensors.
+        lead_future: the leader's actual future, ([N, 50] displacement (m) from
+            its last observed position, [N, 50] speed (m/s)), for an oracle
+            that knows what the leader will do; None: constant speed.
 
     Returns:
         [N, 50] (m) study positions relative to its last observed position.
     """
     x = torch.zeros_like(v)
-    xs = []
+    v_lead_now, xs = v_lead, []
     for k in range(1, FUT + 1):
-        s = torch.clamp(gap + v_lead * (k - 1) * FRAME_DT - x, min=MIN_GAP)
+        if lead_future is None or k == 1:
+            lead_disp = v_lead * (k - 1) * FRAME_DT
+        else:
+            lead_disp, v_lead_now = lead_future[0][:, k - 2], lead_future[1][:, k - 2]
+        s = torch.clamp(gap + lead_disp - x, min=MIN_GAP)
         s_star = params["s0"] + torch.clamp(
-            v * params["T"] + v * (v - v_lead) / (2 * torch.sqrt(params["a"] * params["b"])), min=0)
+            v * params["T"] + v * (v - v_lead_now) / (2 * torch.sqrt(params["a"] * params["b"])), min=0)
         acc = params["a"] * (1 - (torch.clamp(v, min=0) / params["v0"]) ** delta - (s_star / s) ** 2)
         acc = torch.clamp(acc, *ACC_BOUNDS)
         v_new = torch.clamp(v + acc * FRAME_DT, min=0)
@@ -64,20 +72,8 @@ class IDM(Predictor):
 
     def fit(self, train: PlatoonWindows, val: PlatoonWindows | None = None, seed: int = 0,
             progress: bool = True, steps: int = 200, batch: int = 2048) -> IDM:
-        gen = torch.Generator().manual_seed(seed)
-        hist = train.history()
-        v, gap, vl = (torch.as_tensor(a, dtype=torch.float32) for a in _state(hist))
-        truth = torch.as_tensor(train.future, dtype=torch.float32)
-        logp = torch.tensor([math.log(self.params[k]) for k in PARAMS], requires_grad=True)
-        opt = torch.optim.Adam([logp], lr=0.03)
-        for _ in tqdm(range(steps), desc="calibrating idm", disable=not progress, leave=False):
-            idx = torch.randint(0, len(truth), (min(batch, len(truth)),), generator=gen)
-            p = dict(zip(PARAMS, logp.exp()))
-            loss = ((simulate_idm(v[idx], gap[idx], vl[idx], p) - truth[idx]) ** 2).mean()
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-        self.params = {k: float(x) for k, x in zip(PARAMS, logp.detach().exp())}
+        self.params = fit_params(train, self.params, seed=seed, progress=progress, steps=steps,
+                                 batch=batch)
         return self
 
     def _predict(self, history: History, num_samples: int, seed: int) -> np.ndarray:
@@ -85,6 +81,38 @@ class IDM(Predictor):
         p = {k: torch.tensor(x) for k, x in self.params.items()}
         with torch.inference_mode():
             return simulate_idm(v, gap, vl, p).numpy()[:, None, :]
+
+
+def fit_params(train: PlatoonWindows, start: dict[str, float] | None = None, seed: int = 0,
+               progress: bool = True, steps: int = 200, batch: int = 2048,
+               true_leader: bool = False) -> dict[str, float]:
+    """IDM's five parameters fitted by Adam on the mean squared position error
+    over `train`; `true_leader` drives the simulation with the leader's actual
+    future (an oracle's calibration) instead of its last speed."""
+    gen = torch.Generator().manual_seed(seed)
+    v, gap, vl = (torch.as_tensor(a, dtype=torch.float32) for a in _state(train.history()))
+    truth = torch.as_tensor(train.future, dtype=torch.float32)
+    future = leader_future(train) if true_leader else None
+    start = dict(DEFAULTS if start is None else start)
+    logp = torch.tensor([math.log(start[k]) for k in PARAMS], requires_grad=True)
+    opt = torch.optim.Adam([logp], lr=0.03)
+    for _ in tqdm(range(steps), desc="calibrating idm", disable=not progress, leave=False):
+        idx = torch.randint(0, len(truth), (min(batch, len(truth)),), generator=gen)
+        p = dict(zip(PARAMS, logp.exp()))
+        lf = None if future is None else (future[0][idx], future[1][idx])
+        loss = ((simulate_idm(v[idx], gap[idx], vl[idx], p, lead_future=lf) - truth[idx]) ** 2).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    return {k: float(x) for k, x in zip(PARAMS, logp.detach().exp())}
+
+
+def leader_future(w: PlatoonWindows) -> tuple[torch.Tensor, torch.Tensor]:
+    """The leader's actual [N, 50] displacement (m) from its last observed
+    position, and its [N, 50] speed (m/s): what no forecast may see."""
+    disp = w.x[:, LEADER, HIST:] - w.x[:, LEADER, HIST - 1:HIST]
+    return (torch.as_tensor(disp, dtype=torch.float32),
+            torch.as_tensor(w.v[:, LEADER, HIST:], dtype=torch.float32))
 
 
 def _state(h: History) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

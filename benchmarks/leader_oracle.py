@@ -1,0 +1,126 @@
+"""How much of a forecast's error is the leader's unknown future?
+
+    python benchmarks/leader_oracle.py --seed 0 --json benchmarks/leader-oracle.json
+
+On the test part of the platoon split (the same windows as
+``python -m crossfusor.benchmark``), scores forecasts of the study vehicle's
+position at 1-5 s [ft]:
+
+- cv: the study vehicle at its last speed;
+- idm: IDM fitted on the train part, the leader at its last speed (the
+  benchmark's IDM baseline: what the history says);
+- idm, true leader: IDM fitted on the train part with the leader's actual
+  future, and driven by it at test time. No forecast may see that future; this
+  row says how good a car-following forecast becomes once the leader's
+  behaviour is known, so the gap between the two IDM rows is the part of the
+  error that comes from not knowing it.
+
+and, for scale, the leader's own displacement at constant speed against what
+the leader did (``leader at its last speed``): a three-vehicle history does not
+show what the leader reacts to (its own leader), so this is roughly how
+unpredictable the study vehicle's input is.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from crossfusor import PlatoonSet, load_platoons, make_windows, split_windows
+from crossfusor.baselines.idm import DEFAULTS, _state, fit_params, leader_future, simulate_idm
+from crossfusor.errors import DataError
+from crossfusor.metrics import point_errors
+from crossfusor.platoon import FEET
+from crossfusor.windows import HIST, HORIZONS_S, future_times
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ngsim"
+DEFAULT_DATA = [SHARED / "us101-0750am-0805am-first65535rows.txt", SHARED / "i80-pairs"]
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", action="append", type=Path, default=None, metavar="PATH",
+                   help="platoon sources (default: both shared NGSIM sources)")
+    p.add_argument("--seed", type=int, default=0, help="split and calibration seed")
+    p.add_argument("--json", type=Path, default=None, metavar="OUT")
+    p.add_argument("--no-progress", action="store_true")
+    return p.parse_args(argv)
+
+
+def run(data: list[Path], seed: int = 0, progress: bool = True) -> dict:
+    torch.manual_seed(seed)
+    t0 = time.perf_counter()
+    platoons = PlatoonSet.concat([load_platoons(d, progress=progress) for d in data])
+    parts = split_windows(make_windows(platoons), platoons, "test", seed=seed)
+    train, test = parts["train"], parts["test"]
+    truth = test.future
+    v, gap, vl = (torch.as_tensor(a, dtype=torch.float32) for a in _state(test.history()))
+    forecasts = {"cv": test.v[:, 1, HIST - 1:HIST] * future_times()[None]}
+    params = {}
+    for name, oracle in (("idm", False), ("idm, true leader", True)):
+        params[name] = fit_params(train, DEFAULTS, seed=seed, progress=progress, true_leader=oracle)
+        p = {k: torch.tensor(x) for k, x in params[name].items()}
+        with torch.inference_mode():
+            forecasts[name] = simulate_idm(v, gap, vl, p, lead_future=leader_future(test)
+                                           if oracle else None).numpy()
+    rows = {}
+    for name, pred in forecasts.items():
+        rows[name] = point_errors(pred, truth)
+    lead_disp = leader_future(test)[0].numpy()
+    rows["leader at its last speed"] = point_errors(
+        test.v[:, 0, HIST - 1:HIST] * future_times()[None], lead_disp)
+    cv = np.array(rows["cv"]["rmse"])
+    out = {"unit": "ft", "horizons_s": list(HORIZONS_S), "split": "test", "seed": seed,
+           "data": [str(d) for d in data], "n_windows": int(len(test)),
+           "n_platoons": int(len(np.unique(test.platoon))), "n_windows_train": int(len(train)),
+           "machine": f"{platform.machine()} {platform.system()}", "wall_s": time.perf_counter() - t0,
+           "idm_params": params, "rows": {}}
+    for name, r in rows.items():
+        out["rows"][name] = {"rmse": [x / FEET for x in r["rmse"]],
+                             "rmse_ratio_cv": [float(a / b) if b > 0 else None
+                                               for a, b in zip(r["rmse"], cv)],
+                             "rmse_m": r["rmse"]}
+    return out
+
+
+def table(r: dict) -> str:
+    hs = r["horizons_s"]
+    lines = ["| forecast | " + " | ".join(f"RMSE {h} s [ft]" for h in hs) + " | "
+             + " | ".join(f"/ study CV {h} s" for h in hs) + " |",
+             "|---|" + "---:|" * (2 * len(hs))]
+    for name, row in r["rows"].items():
+        lines.append(f"| {name} | " + " | ".join(f"{x:.2f}" for x in row["rmse"]) + " | "
+                     + " | ".join("n/a" if x is None else f"{x:.3f}" for x in row["rmse_ratio_cv"]) + " |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    data = args.data or DEFAULT_DATA
+    missing = [str(d) for d in data if not d.exists()]
+    if missing:
+        print(f"error: no such data: {', '.join(missing)}", file=sys.stderr)
+        return 2
+    try:
+        r = run(data, seed=args.seed, progress=not args.no_progress)
+    except DataError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"split test (platoon split, seed {r['seed']}): {r['n_windows']} test windows from "
+          f"{r['n_platoons']} platoons; IDM fitted on {r['n_windows_train']} train windows")
+    print(table(r))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(r, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
