@@ -120,7 +120,8 @@ def run(args: argparse.Namespace) -> dict:
         model = make_predictor(base, ckpts.get(base), args.device)
         if sampler:
             set_sampler(model, sampler)
-        leak = split_leak(getattr(model, "meta", None), args.split, split_seed)
+        leak = next(filter(None, (split_leak(getattr(m, "meta", None), args.split, split_seed)
+                                  for m in getattr(model, "members", [model]))), None)
         fit_s, fitted = 0.0, "checkpoint" if base in ckpts else "none"
         if base == "crossfusor" and base not in ckpts:
             fitted = "shipped checkpoint"

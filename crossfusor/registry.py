@@ -55,9 +55,16 @@ def make_predictor(name: str, checkpoint: str | None = None, device: str = "auto
 
 
 def load_any(checkpoint: str, device: str = "auto", label: str | None = None) -> Predictor:
-    """Load a Crossfusor or V-LSTM checkpoint by the kind written in it."""
+    """Load a Crossfusor or V-LSTM checkpoint by the kind written in it; paths
+    joined by "+" load an `Ensemble` of them."""
     from crossfusor.checkpoint import peek_kind
     from crossfusor.model import Crossfusor
+
+    if "+" in checkpoint:
+        from crossfusor.ensemble import Ensemble
+
+        members = [load_any(p, device) for p in checkpoint.split("+")]
+        return Ensemble(members, name=label or "ensemble")
 
     kind = peek_kind(checkpoint)
     model = Crossfusor.load(checkpoint, device) if kind == "crossfusor" else \

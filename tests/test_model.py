@@ -217,3 +217,31 @@ def test_the_shipped_checkpoints_default_and_ngsim_only():
     assert make_predictor("crossfusor-ngsim", device="cpu").name == "crossfusor-ngsim"
     with pytest.raises(ValueError, match="which must be one of"):
         crossfusor.load_pretrained("cpu", which="nope")
+
+
+def test_an_ensemble_pools_its_members_samples(tmp_path):
+    from crossfusor.ensemble import Ensemble
+    from crossfusor.registry import load_any
+
+    w = make_windows(cv_platoons(n=4))
+    h = w.history()
+    paths = []
+    for seed in (0, 1):
+        m = Crossfusor(tiny(), device="cpu")
+        m.fit(w, w, epochs=1, batch_size=64, progress=False, val_windows=10, val_samples=2,
+              seed=seed, verbose=False)
+        paths.append(str(m.save(tmp_path / f"m{seed}.pt")))
+    a, b = (Crossfusor.load(p, device="cpu") for p in paths)
+    ens = load_any("+".join(paths), device="cpu", label="ens")
+    assert isinstance(ens, Ensemble) and ens.name == "ens" and ens.stochastic
+    got = ens.predict(h, num_samples=5, seed=3)  # 3 from the first member, 2 from the second
+    np.testing.assert_allclose(got[:, :3], a.predict(h, 3, seed=3), atol=1e-5)
+    np.testing.assert_allclose(got[:, 3:], b.predict(h, 2, seed=4), atol=1e-5)
+    np.testing.assert_array_equal(got, ens.predict(h, num_samples=5, seed=3))
+    with pytest.raises(ValueError, match="cannot be shared among 2"):
+        ens.predict(h, num_samples=1)
+    reg = Crossfusor(tiny(mode="regressor"), device="cpu")
+    with pytest.raises(ValueError, match="all be stochastic or all deterministic"):
+        Ensemble([a, reg])
+    with pytest.raises(ValueError, match="at least 2 members"):
+        Ensemble([a])
