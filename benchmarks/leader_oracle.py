@@ -15,6 +15,12 @@ position at 1-5 s [ft]:
   behaviour is known, so the gap between the two IDM rows is the part of the
   error that comes from not knowing it.
 
+With ``--learned``, also the same learned network twice, trained alike on the
+train part (early stopping on the val part): a GRU regressor on the platoon's
+history (``gru, history``, a history-only forecaster like the benchmark's), and
+the same with a second GRU reading the leader's actual future
+(``gru, history + true leader``): the learned counterpart of the IDM oracle.
+
 and, for scale, the leader's own displacement at constant speed against what
 the leader did (``leader at its last speed``): a three-vehicle history does not
 show what the leader reacts to (its own leader), so this is roughly how
@@ -37,8 +43,10 @@ from crossfusor import PlatoonSet, load_platoons, make_windows, split_windows
 from crossfusor.baselines.idm import DEFAULTS, _state, fit_params, leader_future, simulate_idm
 from crossfusor.errors import DataError
 from crossfusor.metrics import point_errors
+from crossfusor.model import raw_features
 from crossfusor.platoon import FEET
-from crossfusor.windows import HIST, HORIZONS_S, future_times
+from crossfusor.training import seed_everything, train_loop
+from crossfusor.windows import FUT, HIST, HORIZONS_S, future_times
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ngsim"
 DEFAULT_DATA = [SHARED / "us101-0750am-0805am-first65535rows.txt", SHARED / "i80-pairs"]
@@ -49,27 +57,83 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--data", action="append", type=Path, default=None, metavar="PATH",
                    help="platoon sources (default: both shared NGSIM sources)")
     p.add_argument("--seed", type=int, default=0, help="split and calibration seed")
+    p.add_argument("--learned", action="store_true",
+                   help="also train the GRU regressor with and without the leader's future")
+    p.add_argument("--epochs", type=int, default=10, help="--learned: at most this many epochs")
     p.add_argument("--json", type=Path, default=None, metavar="OUT")
     p.add_argument("--no-progress", action="store_true")
     return p.parse_args(argv)
 
 
-def run(data: list[Path], seed: int = 0, progress: bool = True) -> dict:
+class OracleGRU(torch.nn.Module):
+    """History [B, 30, 8] (and, as the oracle, the leader's future [B, 50, 2])
+    -> standardised residuals over constant velocity [B, 50]."""
+
+    def __init__(self, oracle: bool, hidden: int = 64) -> None:
+        super().__init__()
+        self.oracle = oracle
+        self.hist = torch.nn.GRU(8, hidden, 2, batch_first=True)
+        self.lead = torch.nn.GRU(2, hidden, 1, batch_first=True) if oracle else None
+        self.head = torch.nn.Sequential(torch.nn.Linear(hidden * (2 if oracle else 1), 128),
+                                        torch.nn.SiLU(), torch.nn.Linear(128, FUT))
+
+    def forward(self, hist: torch.Tensor, lead: torch.Tensor) -> torch.Tensor:
+        z = self.hist(hist)[1][-1]
+        if self.oracle:
+            z = torch.cat([z, self.lead(lead)[1][-1]], dim=-1)
+        return self.head(z)
+
+
+def learned(train, val, test, oracle: bool, seed: int, epochs: int, progress: bool) -> np.ndarray:
+    """Fit `OracleGRU` on `train` (MSE, AdamW, best val RMSE at 5 s); [N, 50] test forecasts (m)."""
+    seed_everything(seed)
+    feats = [raw_features(w.history()) for w in (train, val, test)]
+    leads = [np.stack(leader_future(w), axis=-1).astype(np.float32) for w in (train, val, test)]
+    fm, fs = feats[0].reshape(-1, 8).mean(0), feats[0].reshape(-1, 8).std(0) + 1e-3
+    lm, ls = leads[0].reshape(-1, 2).mean(0), leads[0].reshape(-1, 2).std(0) + 1e-3
+
+    def cv(w):
+        return w.v[:, 1, HIST - 1:HIST] * future_times()[None]
+
+    rs = (train.future - cv(train)).std(0) + 1e-3
+    t = [(torch.as_tensor((f - fm) / fs, dtype=torch.float32),
+          torch.as_tensor((lf - lm) / ls, dtype=torch.float32)) for f, lf in zip(feats, leads)]
+    y = torch.as_tensor((train.future - cv(train)) / rs, dtype=torch.float32)
+    net = OracleGRU(oracle)
+
+    def predict(i: int, w) -> np.ndarray:
+        with torch.no_grad():
+            return cv(w) + net(*t[i]).numpy() * rs
+
+    train_loop(net, lambda b, g: torch.nn.functional.mse_loss(net(b[0], b[1]), b[2]),
+               (*t[0], y), lambda: point_errors(predict(1, val), val.future)["rmse"][-1],
+               epochs=epochs, batch_size=128, lr=1e-3, seed=seed, patience=2, progress=progress,
+               desc="gru" + (" + leader" if oracle else ""), verbose=progress)
+    net.eval()
+    return predict(2, test)
+
+
+def run(data: list[Path], seed: int = 0, progress: bool = True, learn: bool = False,
+        epochs: int = 10, idm_steps: int = 200) -> dict:
     torch.manual_seed(seed)
     t0 = time.perf_counter()
     platoons = PlatoonSet.concat([load_platoons(d, progress=progress) for d in data])
     parts = split_windows(make_windows(platoons), platoons, "test", seed=seed)
-    train, test = parts["train"], parts["test"]
+    train, val, test = parts["train"], parts["val"], parts["test"]
     truth = test.future
     v, gap, vl = (torch.as_tensor(a, dtype=torch.float32) for a in _state(test.history()))
     forecasts = {"cv": test.v[:, 1, HIST - 1:HIST] * future_times()[None]}
     params = {}
     for name, oracle in (("idm", False), ("idm, true leader", True)):
-        params[name] = fit_params(train, DEFAULTS, seed=seed, progress=progress, true_leader=oracle)
+        params[name] = fit_params(train, DEFAULTS, seed=seed, progress=progress, steps=idm_steps,
+                                  true_leader=oracle)
         p = {k: torch.tensor(x) for k, x in params[name].items()}
         with torch.inference_mode():
             forecasts[name] = simulate_idm(v, gap, vl, p, lead_future=leader_future(test)
                                            if oracle else None).numpy()
+    if learn:
+        for name, oracle in (("gru, history", False), ("gru, history + true leader", True)):
+            forecasts[name] = learned(train, val, test, oracle, seed, epochs, progress)
     rows = {}
     for name, pred in forecasts.items():
         rows[name] = point_errors(pred, truth)
@@ -79,7 +143,7 @@ def run(data: list[Path], seed: int = 0, progress: bool = True) -> dict:
     cv = np.array(rows["cv"]["rmse"])
     out = {"unit": "ft", "horizons_s": list(HORIZONS_S), "split": "test", "seed": seed,
            "data": [str(d) for d in data], "n_windows": int(len(test)),
-           "n_platoons": int(len(np.unique(test.platoon))), "n_windows_train": int(len(train)),
+           "n_platoons": int(len(np.unique(test.platoon))), "n_windows_train": int(len(train)), "learned_epochs_max": epochs if learn else None,
            "machine": f"{platform.machine()} {platform.system()}", "wall_s": time.perf_counter() - t0,
            "idm_params": params, "rows": {}}
     for name, r in rows.items():
@@ -109,7 +173,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: no such data: {', '.join(missing)}", file=sys.stderr)
         return 2
     try:
-        r = run(data, seed=args.seed, progress=not args.no_progress)
+        r = run(data, seed=args.seed, progress=not args.no_progress, learn=args.learned,
+                epochs=args.epochs)
     except DataError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -107,7 +107,9 @@ def test_leader_oracle_benchmark_on_a_synthetic_file(tmp_path):
     rows = [platoon_rows(100, ids=(3 * i + 1, 3 * i + 2, 3 * i + 3), speeds_ft=(40.0 + i, 40.0 + i, 40.0 + i))
             for i in range(10)]
     path = write_release(tmp_path / "ten.txt", np.vstack(rows))
-    r = run([path], seed=0, progress=False)
+    r = run([path], seed=0, progress=False, learn=True, epochs=1, idm_steps=20)
+    for name in ("gru, history", "gru, history + true leader"):
+        assert len(r["rows"][name]["rmse"]) == 5 and np.all(np.isfinite(r["rows"][name]["rmse"]))
     assert r["n_windows"] > 0 and r["n_windows_train"] > 0
     assert r["rows"]["cv"]["rmse"] == pytest.approx([0] * 5, abs=1e-2)
     assert r["rows"]["leader at its last speed"]["rmse"] == pytest.approx([0] * 5, abs=1e-2)
