@@ -159,6 +159,14 @@ class CrossfusorHighwayEnv(HighwayEnv):
         brake_rate: braking events per vehicle per second [1/s].
         brake_decel_speed: (lo, hi) share of its speed a braking vehicle slows to.
         brake_duration: (lo, hi) [s] how long it holds the lower speed.
+        brake_ramp: 0 (default) drops a braking vehicle's target speed at
+            once (IDM then brakes hard at once); T > 0 [s] lowers it along a
+            straight line over T s, so the braking builds up over seconds, and
+            the hold begins after the ramp. The ramp starts from the lower of
+            the vehicle's target speed and its speed, so braking begins at
+            once. It draws no random number of its own (at 0 the traffic of a
+            seed is what it was before the key existed); events last longer by
+            T, so later events of a seed fall otherwise.
         action_smoothing: s in [0, 1), the ego's actuator lag (see
             `ACCEgoVehicle`): 0 (default) applies each command at once; 0.6 at
             10 Hz is a time constant of 0.2 s. It applies to whatever drives
@@ -213,6 +221,7 @@ class CrossfusorHighwayEnv(HighwayEnv):
             "brake_rate": 0.02,  # [1/s] per vehicle
             "brake_decel_speed": (0.2, 0.6),
             "brake_duration": (2.0, 6.0),  # [s]
+            "brake_ramp": 0.0,  # [s]
             "action_smoothing": 0.0,
             "speed_cap": None,
             "max_brake": None,
@@ -248,6 +257,9 @@ class CrossfusorHighwayEnv(HighwayEnv):
         brake = self.config["max_brake"]
         if brake is not None and not brake > 0:
             raise ValueError(f"config['max_brake'] must be None or > 0 m/s^2, got {brake}")
+        ramp = self.config["brake_ramp"]
+        if not ramp >= 0:
+            raise ValueError(f"config['brake_ramp'] must be >= 0 s, got {ramp}")
         if not isinstance(self.config["ttc_features"], bool):
             raise ValueError(f"config['ttc_features'] must be True or False, got {self.config['ttc_features']!r}")
         r = self.config["hard_start_rate"]
@@ -292,7 +304,8 @@ class CrossfusorHighwayEnv(HighwayEnv):
 
     def _reset(self) -> None:
         super()._reset()
-        self._brakes: dict[int, tuple[float, float]] = {}  # id -> (end time, speed to restore)
+        # id -> (end time, speed to restore, ramp: (start time, from, to) or None)
+        self._brakes: dict[int, tuple[float, float, tuple[float, float, float] | None]] = {}
         self._last_acc = 0.0
         self._jerk = 0.0
         self._acc_cache = None
@@ -369,22 +382,37 @@ class CrossfusorHighwayEnv(HighwayEnv):
                 continue
             key = id(v)
             if key in self._brakes:
-                end, restore = self._brakes[key]
+                end, restore, ramp = self._brakes[key]
                 if self.time >= end:
                     v.target_speed = restore
                     del self._brakes[key]
+                elif ramp is not None:
+                    start, high, low = ramp
+                    frac = min(1.0, (self.time - start) / self.config["brake_ramp"])
+                    v.target_speed = float(high + (low - high) * frac)
             elif rng.random() < self.config["brake_rate"] * dt:
                 self._start_brake(v)
 
     def _start_brake(self, v: Any, share: float | None = None) -> None:
         """A braking event of `v`: its target speed drops to `share` of its
         speed (drawn from ``brake_decel_speed`` if None) for a duration drawn
-        from ``brake_duration``, then the old target comes back (`_disturb`)."""
+        from ``brake_duration``, then the old target comes back (`_disturb`).
+        With ``brake_ramp`` > 0 a drawn drop (`share` None) is reached along a
+        ramp of that many seconds, the hold after it; a given `share` (holding
+        a crawl) is set at once."""
         rng = self.np_random
-        self._brakes[id(v)] = (self.time + rng.uniform(*self.config["brake_duration"]), v.target_speed)
+        end, restore = self.time + rng.uniform(*self.config["brake_duration"]), v.target_speed
+        ramp_s = float(self.config["brake_ramp"])
+        ramped = share is None and ramp_s > 0
         if share is None:
             share = rng.uniform(*self.config["brake_decel_speed"])
-        v.target_speed = float(v.speed * share)
+        low = float(v.speed * share)
+        if ramped:
+            high = float(min(v.target_speed, v.speed))
+            self._brakes[id(v)] = (end + ramp_s, restore, (self.time, high, low))
+        else:
+            self._brakes[id(v)] = (end, restore, None)
+            v.target_speed = low
 
     # -- car-following state, reward, info -------------------------------------------------
 

@@ -381,3 +381,34 @@ def test_common_noise_draws_one_sample_seed_per_episode():
     fresh = seeds(3)
     assert len(set(fresh)) == 6  # the default: a new seed for every forecast
     assert fresh[0] == int(np.random.default_rng(3).integers(2**31 - 1))  # its sequence untouched by the option
+
+
+def test_brake_ramp_lowers_the_target_speed_along_a_line_then_holds_and_restores():
+    env = envs.CrossfusorHighwayEnv(config={**FAST, "brake_ramp": 2.0, "brake_rate": 0.0,
+                                            "brake_duration": (1.0, 1.0), "brake_decel_speed": (0.5, 0.5)})
+    env.reset(seed=0)
+    v = next(x for x in env.road.vehicles if x is not env.vehicle and hasattr(x, "target_speed"))
+    restore = v.target_speed
+    high, low, t0 = min(v.target_speed, v.speed), 0.5 * v.speed, env.time
+    env._start_brake(v)
+    seen = {}
+    for _ in range(40):  # 4 s: 2 s ramp, 1 s hold, then restored
+        env.step(np.array([0.0]))
+        seen[round(env.time - t0, 1)] = v.target_speed
+    assert seen[0.1] == pytest.approx(high + (low - high) * 0.05, abs=1e-6)
+    assert seen[1.0] == pytest.approx(high + (low - high) * 0.5, abs=1e-6)
+    assert seen[2.0] == pytest.approx(low) and seen[2.9] == pytest.approx(low)
+    assert seen[3.0] == pytest.approx(restore)
+    assert all(a >= b - 1e-9 for a, b in zip(list(seen.values())[:20], list(seen.values())[1:21]))
+    # a hold (a given share) is set at once, ramp or not
+    w = next(x for x in env.road.vehicles if x is not env.vehicle and x is not v and hasattr(x, "target_speed"))
+    env._start_brake(w, share=1.0)
+    assert w.target_speed == pytest.approx(w.speed)
+    plain, zero = envs.CrossfusorHighwayEnv(config=FAST), envs.CrossfusorHighwayEnv(config={**FAST, "brake_ramp": 0.0})
+    for e in (plain, zero):
+        e.reset(seed=3)
+        for _ in range(30):
+            e.step(np.array([0.0]))
+    assert [tuple(x.position) for x in plain.road.vehicles] == [tuple(x.position) for x in zero.road.vehicles]
+    with pytest.raises(ValueError, match="brake_ramp"):
+        envs.CrossfusorHighwayEnv(config={"brake_ramp": -1.0})
