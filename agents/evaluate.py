@@ -293,8 +293,13 @@ def main(argv: list[str] | None = None) -> int:
                    help="an ACC set speed [m/s] over whatever drives: the command is capped at "
                         "(V - speed) / 1 s (env config speed_cap; default: the agent's own set speed "
                         "from its train_acc.json, none for idm); off drives without one")
+    p.add_argument("--brake-ramp", type=float, default=0.0, metavar="T",
+                   help="the traffic: braking events that build up over T s (env config brake_ramp; "
+                        "default 0, at once, whatever the agent was trained on)")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
+    if args.brake_ramp < 0:
+        p.error(f"--brake-ramp must be >= 0 s, got {args.brake_ramp}")
     torch.set_num_threads(1)
     kind = args.forecast or trained_forecast(args.agent)
     forecast = None if kind == "none" else {"predictor": kind, "seed": args.seed}
@@ -304,6 +309,8 @@ def main(argv: list[str] | None = None) -> int:
     config.update(args.speed_cap)
     if args.duration:
         config["duration"] = args.duration
+    if args.brake_ramp:
+        config["brake_ramp"] = args.brake_ramp
     t0 = time.perf_counter()
     if args.shield is not None and args.aeb is not None:
         raise SystemExit("--shield and --aeb are two safety layers: pass one")
@@ -336,6 +343,8 @@ def main(argv: list[str] | None = None) -> int:
                                          "trained_hard_start_mix": meta.get("hard_start_mix"),
                                          "brake_headroom": float(meta.get("brake_headroom", 0.0)),
                                          "trained_demos": int(meta.get("demos", 0)),
+                                         "brake_ramp": args.brake_ramp,
+                                         "trained_brake_ramp": float(meta.get("brake_ramp", 0.0)),
                                          "trained_demo_cloning": bool(meta.get("demo_cloning", False)),
                                          "episodes": [asdict(e) for e in episodes],
                                          "summary": summary}, indent=2, default=float))

@@ -122,14 +122,17 @@ def env_configs(action_smoothing: float = 0.0, hard_starts: float = 0.0,
                 speed_cap: float | None = None, ttc_features: bool = False,
                 reward: dict | None = None,
                 hard_start_mix: tuple[float, float, float] | None = None,
-                brake_headroom: float = 0.0) -> tuple[dict, dict]:
+                brake_headroom: float = 0.0, brake_ramp: float = 0.0) -> tuple[dict, dict]:
     """(training, evaluation) env configs: both drive through the same actuator
     lag, set speed and action map (`headroom_config`), see the same observation
     and, with `reward` (`ACCReward` fields), earn the same reward; only training
     starts a share `hard_starts` of its episodes hard, with the odds
-    `hard_start_mix` (jam, open, close) when given."""
+    `hard_start_mix` (jam, open, close) when given. `brake_ramp` > 0 [s] is
+    the traffic of both: braking events that build up over that long."""
     evaluation = {"action_smoothing": action_smoothing, "speed_cap": speed_cap, "ttc_features": ttc_features,
                   **headroom_config(brake_headroom)}
+    if brake_ramp:
+        evaluation["brake_ramp"] = float(brake_ramp)
     if reward:
         evaluation["acc_reward"] = dict(reward)
     train = {**evaluation, "hard_start_rate": hard_starts}
@@ -288,6 +291,10 @@ def main(argv: list[str] | None = None) -> int:
                         "vehicle, its own leader and the ego around it) instead of the leader at constant "
                         "speed: what the leader's leader, out of the ego's sight, is doing reaches the "
                         "agent (needs --n-envs 1; evaluation and the demo read it back)")
+    p.add_argument("--brake-ramp", type=float, default=0.0, metavar="T",
+                   help="traffic whose braking events build up over T s (env config brake_ramp; "
+                        "default 0, at once), in training and the training-time evaluation; "
+                        "agents.evaluate picks its own traffic (--brake-ramp there)")
     p.add_argument("--reward", type=reward_arg, action="append", default=[], metavar="KEY=VALUE",
                    help="an ACCReward field for training (repeatable), e.g. w_impact=5; the training-time "
                         "evaluation uses it too, agents.evaluate scores every driver on the default reward")
@@ -310,6 +317,8 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"--demos needs an off-policy algorithm (sac, td3) and N >= 0, got {args.demos} with {args.algo}")
     if args.brake_headroom < 0:
         p.error(f"--brake-headroom must be >= 0 m/s^2, got {args.brake_headroom}")
+    if args.brake_ramp < 0:
+        p.error(f"--brake-ramp must be >= 0 s, got {args.brake_ramp}")
     if args.forecast_leader and (args.forecast == "none" or args.n_envs != 1):
         p.error(f"--forecast-leader needs a forecast and --n-envs 1, got --forecast {args.forecast} "
                 f"--n-envs {args.n_envs}")
@@ -323,7 +332,7 @@ def main(argv: list[str] | None = None) -> int:
         {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()}, indent=2))
     train_config, eval_config = env_configs(args.action_smoothing, args.hard_starts, args.speed_cap,
                                             args.ttc_features, args.reward, args.hard_start_mix,
-                                            args.brake_headroom)
+                                            args.brake_headroom, args.brake_ramp)
     env = make_env(args.forecast, args.n_envs, args.seed, train_config, args.forecast_leader)
     eval_env = make_env(args.forecast, 1, args.seed + 10_000, eval_config, args.forecast_leader)
     tb = str(args.out / "tb") if importlib.util.find_spec("tensorboard") else None

@@ -6,7 +6,7 @@ Groups the files by driver kind (the IDM ego; agents by their training
 forecast and, where evaluation swapped it, the one they drove with; by
 actuator lag, speed cap, TTC features, hard starts and reward in training;
 and by shield where used), pools each group's episodes over its training
-seeds, and prints one row per group (mean and 95% interval over the pooled
+seeds (and by the traffic, where it had ramped brakes), and prints one row per group (mean and 95% interval over the pooled
 episodes, Wilson for rates) and one row per file beneath it.
 """
 
@@ -60,8 +60,12 @@ def main(paths: list[str]) -> int:
             key += f", {r['trained_demos']} IDM demonstration steps"
             if r.get("trained_demo_cloning"):
                 key += " (cloned where the critic prefers them)"
+        if r.get("trained_brake_ramp"):
+            key += f", trained on brakes ramped over {r['trained_brake_ramp']:g} s"
         if r.get("shield"):
             key += ", " + shield_label(r["shield"])
+        if r.get("brake_ramp"):
+            key += f"; traffic: brakes ramped over {r['brake_ramp']:g} s"
         groups.setdefault(key, []).append(r)
     seeds = {(r["seed"], len(r["episodes"]), r.get("duration")) for g in groups.values() for r in g}
     print(f"evaluation episodes (seed of the first, count, duration): {sorted(seeds, key=str)}\n")

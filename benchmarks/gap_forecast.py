@@ -109,6 +109,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=200, help="the first episode's seed")
     ap.add_argument("--kinds", default=",".join(KINDS), help=f"comma-separated, of {', '.join(KINDS)}")
     ap.add_argument("--duration", type=float, help="episode length [s] (default: the env's)")
+    ap.add_argument("--brake-ramp", type=float, default=0.0, metavar="T",
+                    help="traffic whose braking events build up over T s (env config brake_ramp)")
     ap.add_argument("--json", type=Path)
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
@@ -117,13 +119,16 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"--kinds {args.kinds}: pick from {', '.join(KINDS)}")
     torch.set_num_threads(1)
     t0 = time.perf_counter()
-    res = drive(kinds, args.episodes, args.seed, {"duration": args.duration} if args.duration else None,
-                not args.no_progress)
-    res.update(seed=args.seed, episodes=args.episodes, duration=args.duration, wall_s=time.perf_counter() - t0)
+    config = ({"duration": args.duration} if args.duration else {}) | (
+        {"brake_ramp": args.brake_ramp} if args.brake_ramp else {})
+    res = drive(kinds, args.episodes, args.seed, config or None, not args.no_progress)
+    res.update(seed=args.seed, episodes=args.episodes, duration=args.duration, brake_ramp=args.brake_ramp,
+               wall_s=time.perf_counter() - t0)
     hs = res["horizons_s"]
     shown = [j for j, h in enumerate(hs) if h in (1.0, 2.0, 3.0, 4.0, 5.0)] or list(range(len(hs)))
-    print(f"IDM ego, episodes {args.seed}-{args.seed + args.episodes - 1}: the forecast gap row against "
-          "the gap then had to the same leader\n")
+    print(f"IDM ego, episodes {args.seed}-{args.seed + args.episodes - 1}"
+          + (f", brakes ramped over {args.brake_ramp:g} s" if args.brake_ramp else "")
+          + ": the forecast gap row against the gap then had to the same leader\n")
     head = " | ".join(f"{hs[j]:g} s" for j in shown)
     for name, what in (("gap", "gap row"), ("lead", "the leader's displacement")):
         print(f"| {what}: RMSE [m] (mean error) | {head} |\n|---|" + "---:|" * len(shown))

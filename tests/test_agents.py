@@ -799,3 +799,36 @@ def test_check_results_reruns_a_table_command_and_catches_a_retyped_figure(tmp_p
     md.write_text(f"Wrapped over\nlines: `{wrapped}`:\n\n{table}\n\nThen prose.\n")
     assert check_results.main(["--results", str(md), "--only", "acc_paired"]) == 0
     assert "R.md:2: ok" in capsys.readouterr().out
+
+
+def test_brake_ramp_is_traffic_for_training_and_a_choice_of_evaluation(tmp_path, capsys, monkeypatch):
+    import json
+
+    from agents import evaluate, train_acc
+
+    train, evaluation = train_acc.env_configs(0.6, 0.3, brake_ramp=3.0)
+    assert train["brake_ramp"] == evaluation["brake_ramp"] == 3.0  # the training-time evaluation too
+    assert "brake_ramp" not in train_acc.env_configs(0.6, 0.3)[1]  # the env's default, untouched
+    out = tmp_path / "agent"
+    assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
+                           "--brake-ramp", "3", "--no-progress", "--out", str(out)]) == 0
+    agent = str(out / "final_model.zip")
+    assert json.loads((out / "train_acc.json").read_text())["brake_ramp"] == 3.0
+    assert "brake_ramp" not in evaluate.trained_config(agent)  # the evaluator picks the traffic
+    files = {}
+    for ramp in ("0", "2"):
+        files[ramp] = tmp_path / f"eval{ramp}.json"
+        assert evaluate.main(["--agent", agent, "--episodes", "1", "--duration", "2", "--no-progress",
+                              "--brake-ramp", ramp, "--json", str(files[ramp])]) == 0
+        r = json.loads(files[ramp].read_text())
+        assert r["brake_ramp"] == float(ramp) and r["trained_brake_ramp"] == 3.0
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import acc_table
+
+    capsys.readouterr()
+    acc_table.main([str(files["0"]), str(files["2"])])
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| **")]
+    assert len(rows) == 2 and all("trained on brakes ramped over 3 s" in r for r in rows)
+    assert sum("traffic: brakes ramped over 2 s" in r for r in rows) == 1
+    with pytest.raises(SystemExit):
+        evaluate.main(["--agent", "idm", "--brake-ramp", "-1"])
