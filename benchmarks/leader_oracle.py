@@ -167,6 +167,7 @@ def table(r: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    torch.set_num_threads(1)  # these small sequential networks run fastest on one thread
     data = args.data or DEFAULT_DATA
     missing = [str(d) for d in data if not d.exists()]
     if missing:
