@@ -148,7 +148,8 @@ def train_loop(
             log.best_score, log.best_epoch = score, epoch
             best_state = copy.deepcopy(module.state_dict())
         log.rows.append({"epoch": epoch + 1, "train_loss": total / max(count, 1),
-                         "val_score": score, "lr": opt.param_groups[0]["lr"], "samples_per_s": count / max(train_time, 1e-9),
+                         "val_score": score, "lr": opt.param_groups[0]["lr"],
+                         "samples_per_s": count / max(train_time, 1e-9),
                          "epoch_s": time.perf_counter() - t0})
         if verbose:
             tqdm.write(f"{desc} epoch {epoch + 1}: loss {total / max(count, 1):.4f}  "
