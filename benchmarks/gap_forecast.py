@@ -16,7 +16,10 @@ the gap the ego then had to that same leader, at each horizon:
   does not see.
 
 Steps count where the forecast was valid with a full recorded history and, at
-t + h, the ego was in the same lane behind the same leader. Prints the RMSE [m]
+t + h, the ego was in the same lane behind the same leader. The same scores
+are also given over the steps with braking ahead alone (``braking``: the
+leader, still the ego's leader 3 s later, is then at least 3 m/s slower),
+the few steps that collisions and near-misses come from. Prints the RMSE [m]
 and the mean error (forecast minus outcome) per horizon, and how much of it the
 leader's part explains: the RMSE of the leader's forecast displacement alone
 (the leader's own future, whatever the ego does).
@@ -38,6 +41,7 @@ from tqdm.auto import tqdm
 import envs  # noqa: F401  (registers the env)
 from envs.collect_platoons import idm_action
 
+BRAKE_WITHIN, BRAKE_DROP = 30, 3.0  # "braking ahead": the leader >= 3 m/s slower 30 steps (3 s) later
 KINDS = {"cv": {"predictor": "cv"}, "crossfusor": {"predictor": "crossfusor"},
          "crossfusor-leader": {"predictor": "crossfusor", "forecast_leader": True}}
 
@@ -50,7 +54,7 @@ def drive(kinds: list[str], episodes: int, seed: int, config: dict | None = None
             for k in kinds}
     fc0 = made[kinds[0]].unwrapped.forecaster
     horizons = fc0.horizon_index + 1  # [frames]
-    pairs = {k: {"gap": [], "gap_true": [], "lead": [], "lead_true": []} for k in kinds}
+    pairs = {k: {"gap": [], "gap_true": [], "lead": [], "lead_true": [], "braking": []} for k in kinds}
     for i in tqdm(range(episodes), desc="episodes", disable=not progress):
         logs = {k: [] for k in kinds}
         obs = {k: e.reset(seed=seed + i)[0] for k, e in made.items()}
@@ -70,6 +74,7 @@ def drive(kinds: list[str], episodes: int, seed: int, config: dict | None = None
                 # the leader's displacement forecast: row 2 gap = gap + lead - ego displacement
                 logs[k].append(None if not ok else {
                     "key": facts["key"], "gap": facts["gap"], "lead_s": facts["s_now"] + facts["gap"],
+                    "lead_v": facts["leader_speed"],
                     "gap_row": row[2].copy(), "lead_row": row[2] - facts["gap"] + row[0]})
             stepped = {k: e.step(action) for k, e in made.items()}
             obs = {k: r[0] for k, r in stepped.items()}
@@ -79,6 +84,9 @@ def drive(kinds: list[str], episodes: int, seed: int, config: dict | None = None
             for t, now in enumerate(log):
                 if now is None:
                     continue
+                ahead = log[t + BRAKE_WITHIN] if t + BRAKE_WITHIN < len(log) else None
+                braking = bool(ahead is not None and ahead["key"] == now["key"]
+                               and now["lead_v"] - ahead["lead_v"] >= BRAKE_DROP)
                 for j, h in enumerate(horizons):
                     later = log[t + h] if t + h < len(log) else None
                     if later is None or later["key"] != now["key"]:
@@ -86,18 +94,24 @@ def drive(kinds: list[str], episodes: int, seed: int, config: dict | None = None
                     p = pairs[k]
                     p["gap"].append((j, now["gap_row"][j])); p["gap_true"].append(later["gap"])
                     p["lead"].append((j, now["lead_row"][j])); p["lead_true"].append(later["lead_s"] - now["lead_s"])
+                    p["braking"].append(braking)
     for e in made.values():
         e.close()
     horizons_s = [float(h) for h in fc0.horizons_s]
     out = {}
     for k, p in pairs.items():
         idx = np.array([j for j, _ in p["gap"]], dtype=int)
+        brake = np.array(p["braking"], dtype=bool)
         rows = {}
         for name in ("gap", "lead"):
             err = np.array([v for _, v in p[name]]) - np.array(p[name + "_true"])
-            rows[name] = {"rmse_m": [float(np.sqrt(np.mean(err[idx == j] ** 2))) for j in range(len(horizons_s))],
-                          "bias_m": [float(np.mean(err[idx == j])) for j in range(len(horizons_s))]}
+            for suffix, keep in (("", np.ones_like(brake)), ("_braking", brake)):
+                sel = [keep & (idx == j) for j in range(len(horizons_s))]
+                rows[name + suffix] = {"rmse_m": [float(np.sqrt(np.mean(err[m] ** 2))) if m.any() else None
+                                                  for m in sel],
+                                       "bias_m": [float(np.mean(err[m])) if m.any() else None for m in sel]}
         rows["n"] = [int(np.sum(idx == j)) for j in range(len(horizons_s))]
+        rows["n_braking"] = [int(np.sum(brake & (idx == j))) for j in range(len(horizons_s))]
         out[k] = rows
     return {"horizons_s": horizons_s, "kinds": out}
 
@@ -130,14 +144,20 @@ def main(argv: list[str] | None = None) -> int:
           + (f", brakes ramped over {args.brake_ramp:g} s" if args.brake_ramp else "")
           + ": the forecast gap row against the gap then had to the same leader\n")
     head = " | ".join(f"{hs[j]:g} s" for j in shown)
-    for name, what in (("gap", "gap row"), ("lead", "the leader's displacement")):
+    def fmt(r: dict, j: int) -> str:
+        return "-" if r["rmse_m"][j] is None else f"{r['rmse_m'][j]:.2f} ({r['bias_m'][j]:+.2f})"
+
+    for name, what in (("gap", "gap row"), ("lead", "the leader's displacement"),
+                       ("gap_braking", "gap row, braking ahead"),
+                       ("lead_braking", "the leader's displacement, braking ahead")):
         print(f"| {what}: RMSE [m] (mean error) | {head} |\n|---|" + "---:|" * len(shown))
         for k, r in res["kinds"].items():
-            print(f"| {k} | " + " | ".join(f"{r[name]['rmse_m'][j]:.2f} ({r[name]['bias_m'][j]:+.2f})"
-                                           for j in shown) + " |")
+            print(f"| {k} | " + " | ".join(fmt(r[name], j) for j in shown) + " |")
         print()
     print("steps scored per horizon: " + ", ".join(f"{k} {r['n'][shown[0]]}-{r['n'][shown[-1]]}"
-                                                    for k, r in res["kinds"].items()))
+                                                    for k, r in res["kinds"].items())
+          + "; with braking ahead: " + ", ".join(f"{k} {r['n_braking'][shown[0]]}-{r['n_braking'][shown[-1]]}"
+                                                  for k, r in res["kinds"].items()))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(res, indent=1))

@@ -773,6 +773,7 @@ def test_gap_forecast_scores_the_gap_row_against_the_gap_then_had(tmp_path, caps
     assert cf["lead"]["rmse_m"] == pytest.approx(cv["lead"]["rmse_m"], rel=1e-3, abs=1e-4)  # both: constant speed
     assert lead["lead"]["rmse_m"] != pytest.approx(cv["lead"]["rmse_m"], rel=0.05)  # the leader's own forecast
     assert all(r >= 0 for k in res["kinds"].values() for r in k["gap"]["rmse_m"])
+    assert all(b <= n for b, n in zip(cv["n_braking"], cv["n"])) and cv["n_braking"] == lead["n_braking"]
     assert "| crossfusor-leader |" in capsys.readouterr().out
     with pytest.raises(SystemExit, match="pick from"):
         gap_forecast.main(["--kinds", "oracle"])
