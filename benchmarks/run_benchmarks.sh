@@ -29,3 +29,12 @@ $B --split test --models cv,idm,crossfusor,crossfusor_mixed --samples 10 \
 python -m crossfusor.benchmark --data runs/rollouts-heldout.npz --split all --seed 0 --no-progress \
    --models cv,ca,crossfusor,crossfusor_mixed --checkpoint crossfusor_mixed=runs/crossfusor-mixed.pt \
    --samples 10 --max-test-windows 3000 --json benchmarks/mixed-rollouts-heldout.json
+# 8. session 11 (RESULTS.md sections 14-15): the leader's future as an oracle; the seeds
+python benchmarks/leader_oracle.py --seed 0 --learned --epochs 10 --no-progress --json benchmarks/leader-oracle.json
+$B --split test --models cv,crossfusor-ngsim,cos-ema-s0,cos-ema-s1,cos-ema-ens --samples 10 --max-test-windows 3000 \
+   --checkpoint cos-ema-s0=runs/cos-ema-s0.pt --checkpoint cos-ema-s1=runs/cos-ema-s1.pt \
+   --checkpoint cos-ema-ens=runs/cos-ema-s0.pt+runs/cos-ema-s1.pt --json benchmarks/cos-ema-test3000.json
+$B --split test --models cv,regressor-cos-ema --checkpoint regressor-cos-ema=runs/regressor-cos-ema.pt \
+   --samples 10 --max-test-windows 3000 --json benchmarks/regressor-cos-ema-test3000.json
+$B --split test --models cv,shipped-recipe-s1 --checkpoint shipped-recipe-s1=runs/shipped-recipe-s1.pt \
+   --samples 10 --max-test-windows 3000 --json benchmarks/shipped-recipe-s1-test3000.json

@@ -20,3 +20,12 @@ python -m envs.collect_platoons --episodes 10 --seed 1000 --out runs/rollouts-he
 python train_predictor.py $D --data runs/rollouts-train.npz $S --epochs 2 --max-train-windows 30000 --lr 5e-4 \
   --resume crossfusor/pretrained/crossfusor-ngsim.pt --out runs/crossfusor-mixed.pt
 cp runs/crossfusor-mixed.pt crossfusor/pretrained/crossfusor-mixed.pt
+# Session 11 (RESULTS.md section 15): EMA + cosine, two network seeds on one split, the
+# regressor by the same recipe, and the shipped recipe's second seed
+for s in 0 1; do
+  python train_predictor.py $D --seed $s --split-seed 0 --epochs 14 --patience 14 --ema 0.998 \
+    --lr-schedule cosine --no-progress --out runs/cos-ema-s$s.pt
+done
+python train_predictor.py $D --model regressor --seed 0 --epochs 14 --patience 14 --ema 0.998 \
+  --lr-schedule cosine --no-progress --out runs/regressor-cos-ema.pt
+python train_predictor.py $D --seed 1 --split-seed 0 --epochs 10 --no-progress --out runs/shipped-recipe-s1.pt
