@@ -85,3 +85,17 @@ def test_split_seed_keeps_the_split_and_the_benchmark_flags_another(tmp_path, ca
     r = json.loads(out.read_text())
     assert "split_warning" in r["models"]["c"] and "split_warning" not in r["models"]["b"]
     assert r["split_seed"] == 0
+
+
+def test_calibration_uses_the_checkpoints_own_split_seed(tmp_path):
+    from crossfusor.calibration import main as calibrate_main
+
+    data = save_platoons(cv_platoons(n=30, frames=100), tmp_path / "p.npz")
+    out = tmp_path / "cf.pt"
+    assert main(["--data", str(data), "--epochs", "1", "--max-train-windows", "32", "--val-windows", "8",
+                 "--val-samples", "2", "--seed", "1", "--split-seed", "0", "--no-calibration",
+                 "--out", str(out), "--no-progress"]) == 0
+    for extra, expect in (([], 0), (["--split-seed", "2"], 2)):
+        assert calibrate_main(["--checkpoint", str(out), "--data", str(data), "--samplers", "ddim1",
+                               "--samples", "2", "--seed", "5", *extra]) == 0
+        assert Crossfusor.load(out, device="cpu").meta["calibration"]["split_seed"] == expect
