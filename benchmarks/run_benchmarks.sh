@@ -38,3 +38,9 @@ $B --split test --models cv,regressor-cos-ema --checkpoint regressor-cos-ema=run
    --samples 10 --max-test-windows 3000 --json benchmarks/regressor-cos-ema-test3000.json
 $B --split test --models cv,shipped-recipe-s1 --checkpoint shipped-recipe-s1=runs/shipped-recipe-s1.pt \
    --samples 10 --max-test-windows 3000 --json benchmarks/shipped-recipe-s1-test3000.json
+$B --split test --models cv,shipped-recipe-s2,shipped-recipe-s3 --checkpoint shipped-recipe-s2=runs/shipped-recipe-s2.pt \
+   --checkpoint shipped-recipe-s3=runs/shipped-recipe-s3.pt --samples 10 --max-test-windows 3000 \
+   --json benchmarks/shipped-recipe-s23-test3000.json
+$B --split test --models cv,shipped-recipe-ens4 --samples 10 --max-test-windows 3000 \
+   --checkpoint shipped-recipe-ens4=crossfusor/pretrained/crossfusor-ngsim.pt+runs/shipped-recipe-s1.pt+runs/shipped-recipe-s2.pt+runs/shipped-recipe-s3.pt \
+   --json benchmarks/shipped-recipe-ens4-test3000.json

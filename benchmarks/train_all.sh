@@ -28,4 +28,6 @@ for s in 0 1; do
 done
 python train_predictor.py $D --model regressor --seed 0 --epochs 14 --patience 14 --ema 0.998 \
   --lr-schedule cosine --no-progress --out runs/regressor-cos-ema.pt
-python train_predictor.py $D --seed 1 --split-seed 0 --epochs 10 --no-progress --out runs/shipped-recipe-s1.pt
+for s in 1 2 3; do
+  python train_predictor.py $D --seed $s --split-seed 0 --epochs 10 --no-progress --out runs/shipped-recipe-s$s.pt
+done
