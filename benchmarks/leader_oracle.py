@@ -56,13 +56,18 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", action="append", type=Path, default=None, metavar="PATH",
                    help="platoon sources (default: both shared NGSIM sources)")
-    p.add_argument("--seed", type=int, default=0, help="split and calibration seed")
+    p.add_argument("--seed", type=int, default=0, help="split, IDM calibration and GRU training seed")
     p.add_argument("--learned", action="store_true",
                    help="also train the GRU regressor with and without the leader's future")
     p.add_argument("--epochs", type=int, default=10, help="--learned: at most this many epochs")
     p.add_argument("--json", type=Path, default=None, metavar="OUT")
     p.add_argument("--no-progress", action="store_true")
     return p.parse_args(argv)
+
+
+def constant_speed(w, vehicle: int = 1) -> np.ndarray:
+    """[N, 50] (m) displacement of `vehicle` (0 leader, 1 study) at its last observed speed."""
+    return w.v[:, vehicle, HIST - 1:HIST] * future_times()[None]
 
 
 class OracleGRU(torch.nn.Module):
@@ -92,18 +97,15 @@ def learned(train, val, test, oracle: bool, seed: int, epochs: int, progress: bo
     fm, fs = feats[0].reshape(-1, 8).mean(0), feats[0].reshape(-1, 8).std(0) + 1e-3
     lm, ls = leads[0].reshape(-1, 2).mean(0), leads[0].reshape(-1, 2).std(0) + 1e-3
 
-    def cv(w):
-        return w.v[:, 1, HIST - 1:HIST] * future_times()[None]
-
-    rs = (train.future - cv(train)).std(0) + 1e-3
+    rs = (train.future - constant_speed(train)).std(0) + 1e-3
     t = [(torch.as_tensor((f - fm) / fs, dtype=torch.float32),
           torch.as_tensor((lf - lm) / ls, dtype=torch.float32)) for f, lf in zip(feats, leads)]
-    y = torch.as_tensor((train.future - cv(train)) / rs, dtype=torch.float32)
+    y = torch.as_tensor((train.future - constant_speed(train)) / rs, dtype=torch.float32)
     net = OracleGRU(oracle)
 
     def predict(i: int, w) -> np.ndarray:
         with torch.no_grad():
-            return cv(w) + net(*t[i]).numpy() * rs
+            return constant_speed(w) + net(*t[i]).numpy() * rs
 
     train_loop(net, lambda b, g: torch.nn.functional.mse_loss(net(b[0], b[1]), b[2]),
                (*t[0], y), lambda: point_errors(predict(1, val), val.future)["rmse"][-1],
@@ -122,28 +124,26 @@ def run(data: list[Path], seed: int = 0, progress: bool = True, learn: bool = Fa
     train, val, test = parts["train"], parts["val"], parts["test"]
     truth = test.future
     v, gap, vl = (torch.as_tensor(a, dtype=torch.float32) for a in _state(test.history()))
-    forecasts = {"cv": test.v[:, 1, HIST - 1:HIST] * future_times()[None]}
+    lead_future = leader_future(test)
+    forecasts = {"cv": constant_speed(test)}
     params = {}
     for name, oracle in (("idm", False), ("idm, true leader", True)):
         params[name] = fit_params(train, DEFAULTS, seed=seed, progress=progress, steps=idm_steps,
                                   true_leader=oracle)
         p = {k: torch.tensor(x) for k, x in params[name].items()}
         with torch.inference_mode():
-            forecasts[name] = simulate_idm(v, gap, vl, p, lead_future=leader_future(test)
-                                           if oracle else None).numpy()
+            forecasts[name] = simulate_idm(v, gap, vl, p,
+                                           lead_future=lead_future if oracle else None).numpy()
     if learn:
         for name, oracle in (("gru, history", False), ("gru, history + true leader", True)):
             forecasts[name] = learned(train, val, test, oracle, seed, epochs, progress)
-    rows = {}
-    for name, pred in forecasts.items():
-        rows[name] = point_errors(pred, truth)
-    lead_disp = leader_future(test)[0].numpy()
-    rows["leader at its last speed"] = point_errors(
-        test.v[:, 0, HIST - 1:HIST] * future_times()[None], lead_disp)
+    rows = {name: point_errors(pred, truth) for name, pred in forecasts.items()}
+    rows["leader at its last speed"] = point_errors(constant_speed(test, 0), lead_future[0].numpy())
     cv = np.array(rows["cv"]["rmse"])
     out = {"unit": "ft", "horizons_s": list(HORIZONS_S), "split": "test", "seed": seed,
            "data": [str(d) for d in data], "n_windows": int(len(test)),
-           "n_platoons": int(len(np.unique(test.platoon))), "n_windows_train": int(len(train)), "learned_epochs_max": epochs if learn else None,
+           "n_platoons": int(len(np.unique(test.platoon))), "n_windows_train": int(len(train)),
+           "learned_epochs_max": epochs if learn else None,
            "machine": f"{platform.machine()} {platform.system()}", "wall_s": time.perf_counter() - t0,
            "idm_params": params, "rows": {}}
     for name, r in rows.items():
