@@ -123,7 +123,7 @@ def run(args: argparse.Namespace) -> dict:
         leak = next(filter(None, (split_leak(getattr(m, "meta", None), args.split, split_seed)
                                   for m in getattr(model, "members", [model]))), None)
         fit_s, fitted = 0.0, "checkpoint" if base in ckpts else "none"
-        if base in ("crossfusor", "crossfusor-ngsim") and base not in ckpts:
+        if base in ("crossfusor", "crossfusor-ngsim", "crossfusor-ngsim-s0") and base not in ckpts:
             fitted = "shipped checkpoint"
         if model.needs_fit and base not in ckpts:
             if len(parts["train"]) == 0:

@@ -8,6 +8,9 @@ members one more), seeded ``seed + k``, so the ensemble costs the same number of
 denoising passes as one member (plus M encoder passes). The point forecast, the
 mean of the samples, is then the members' sample means averaged. Deterministic
 members (regressors) give one forecast each, and the ensemble their mean.
+
+The shipped NGSIM-only forecaster (``crossfusor.load_pretrained(which="ngsim")``)
+is one: four training seeds of the default recipe, each calibrated on the val part.
 """
 
 from __future__ import annotations
@@ -31,6 +34,42 @@ class Ensemble(Predictor):
                                          for m in members))
         self.members, self.name = list(members), name
         self.stochastic = kinds.pop()
+
+    # -- the sampler, set on every member (the env and the benchmark set it by name) --------
+
+    def set_sampler(self, sampler: str, steps: int = 10) -> Ensemble:
+        """Set every member's sampler (see `Crossfusor.set_sampler`)."""
+        if not all(hasattr(m, "set_sampler") for m in self.members):
+            raise ValueError(f"{self.name}: not every member has a sampler to set")
+        for m in self.members:
+            m.set_sampler(sampler, steps)
+        return self
+
+    def _shared(self, attr: str):
+        values = {repr(getattr(m, attr, None)) for m in self.members}
+        if len(values) != 1:
+            raise AttributeError(f"{self.name}: members differ in {attr} ({', '.join(sorted(values))})")
+        return getattr(self.members[0], attr)
+
+    @property
+    def sampler(self) -> str:
+        return self._shared("sampler")
+
+    @property
+    def sampler_steps(self) -> int:
+        return self._shared("sampler_steps")
+
+    @property
+    def config(self):
+        return self._shared("config")
+
+    @property
+    def meta(self) -> dict:
+        """What trained the members: the first member's record, with every member's seed."""
+        if not all(isinstance(getattr(m, "meta", None), dict) for m in self.members):
+            raise AttributeError(f"{self.name}: not every member records how it was trained")
+        return {**self.members[0].meta, "seed": [m.meta.get("seed") for m in self.members],
+                "members": len(self.members)}
 
     def _predict(self, history: History, num_samples: int, seed: int) -> np.ndarray:
         if not self.stochastic:

@@ -32,10 +32,17 @@ from crossfusor.training import TrainLog, resolve_device, seed_everything, train
 from crossfusor.windows import FUT, History, PlatoonWindows, future_times
 
 PRETRAINED_DIR = Path(__file__).parent / "pretrained"
-#: The shipped checkpoints: "mixed" (the default) trained on the NGSIM train split plus
-#: highway-env rollout platoons, "ngsim" on the NGSIM train split alone.
-SHIPPED = {"mixed": PRETRAINED_DIR / "crossfusor-mixed.pt", "ngsim": PRETRAINED_DIR / "crossfusor-ngsim.pt"}
-PRETRAINED = SHIPPED["mixed"]
+#: The shipped forecasters, each a tuple of checkpoint files (more than one: an `Ensemble`):
+#: "mixed" (the default) trained on the NGSIM train split plus highway-env rollout
+#: platoons, fine-tuned from "ngsim-s0"; "ngsim" four training seeds (0-3) of the default
+#: recipe on the NGSIM train split alone, their samples pooled; "ngsim-s0" its seed 0 alone
+#: (the NGSIM-only default until session 12).
+SHIPPED = {
+    "mixed": (PRETRAINED_DIR / "crossfusor-mixed.pt",),
+    "ngsim": tuple(PRETRAINED_DIR / f"crossfusor-ngsim{s}.pt" for s in ("", "-s1", "-s2", "-s3")),
+    "ngsim-s0": (PRETRAINED_DIR / "crossfusor-ngsim.pt",),
+}
+PRETRAINED = SHIPPED["mixed"][0]
 SAMPLERS = ("ddim", "ddpm")
 ROLE_SERIES = ((1, (("x", 1), ("v", 1))),  # study: position, speed
                (0, (("x", 0), ("v", 0), ("gap", 0))),  # leader: position, speed, gap to study
@@ -241,12 +248,20 @@ class Crossfusor(Predictor):
         return model
 
 
-def load_pretrained(device: str = "auto", which: str = "mixed", **kwargs: Any) -> Crossfusor:
-    """A checkpoint shipped with the package: ``"mixed"`` (default; NGSIM train split
-    plus env rollouts, fine-tuned from ``"ngsim"``) or ``"ngsim"`` (NGSIM train split only)."""
+def load_pretrained(device: str = "auto", which: str = "mixed", **kwargs: Any) -> Predictor:
+    """A forecaster shipped with the package (see `SHIPPED`): ``"mixed"`` (default; NGSIM
+    train split plus env rollouts), ``"ngsim"`` (NGSIM train split only: an `Ensemble`
+    of four training seeds) or ``"ngsim-s0"`` (that ensemble's seed-0 member alone).
+    Keyword arguments go to every member's `Crossfusor.load`."""
     if which not in SHIPPED:
         raise ValueError(f"which must be one of {sorted(SHIPPED)}, got {which!r}")
-    path = SHIPPED[which]
-    if not path.is_file():
-        raise CheckpointError(f"{path}: the shipped checkpoint is missing from this install")
-    return Crossfusor.load(path, device=device, **kwargs)
+    paths = SHIPPED[which]
+    for path in paths:
+        if not path.is_file():
+            raise CheckpointError(f"{path}: the shipped checkpoint is missing from this install")
+    members = [Crossfusor.load(path, device=device, **kwargs) for path in paths]
+    if len(members) == 1:
+        return members[0]
+    from crossfusor.ensemble import Ensemble
+
+    return Ensemble(members, name=f"crossfusor-{which}")

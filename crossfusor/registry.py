@@ -13,15 +13,15 @@ def _lstm(checkpoint: str | None, device: str) -> Predictor:
 
 
 def _crossfusor(checkpoint: str | None, device: str, which: str = "mixed") -> Predictor:
-    """`checkpoint` if given, else the shipped checkpoint `which` ("mixed" or "ngsim")."""
+    """`checkpoint` if given, else the shipped forecaster `which` (see `crossfusor.model.SHIPPED`)."""
     from crossfusor.model import Crossfusor, load_pretrained
 
     return Crossfusor.load(checkpoint, device) if checkpoint else load_pretrained(device, which=which)
 
 
-def _crossfusor_ngsim(checkpoint: str | None, device: str) -> Predictor:
-    model = _crossfusor(checkpoint, device, which="ngsim")
-    model.name = "crossfusor-ngsim"
+def _crossfusor_ngsim(checkpoint: str | None, device: str, which: str = "ngsim") -> Predictor:
+    model = _crossfusor(checkpoint, device, which=which)
+    model.name = f"crossfusor-{which}"
     return model
 
 
@@ -32,7 +32,8 @@ FACTORIES: dict[str, Callable[[str | None, str], Predictor]] = {
     "idm": lambda ckpt, dev: IDM(),
     "lstm": _lstm,
     "crossfusor": _crossfusor,  # the shipped default: NGSIM + rollouts
-    "crossfusor-ngsim": _crossfusor_ngsim,  # the shipped NGSIM-only checkpoint
+    "crossfusor-ngsim": _crossfusor_ngsim,  # the shipped NGSIM-only ensemble (4 seeds)
+    "crossfusor-ngsim-s0": lambda ckpt, dev: _crossfusor_ngsim(ckpt, dev, "ngsim-s0"),  # its seed 0
 }
 
 

@@ -211,10 +211,22 @@ def test_the_shipped_checkpoints_default_and_ngsim_only():
     import crossfusor
     from crossfusor.registry import make_predictor
 
+    from crossfusor.ensemble import Ensemble
+
     default, ngsim = crossfusor.load_pretrained("cpu"), crossfusor.load_pretrained("cpu", which="ngsim")
-    assert any("rollouts" in d for d in default.meta["data"])  # NGSIM + env rollouts
-    assert not any("rollouts" in d for d in ngsim.meta["data"])
-    assert make_predictor("crossfusor-ngsim", device="cpu").name == "crossfusor-ngsim"
+    assert isinstance(default, Crossfusor) and any("rollouts" in d for d in default.meta["data"])
+    # NGSIM only: four training seeds of one recipe on one platoon split, each calibrated
+    assert isinstance(ngsim, Ensemble) and ngsim.meta["seed"] == [0, 1, 2, 3]
+    for m in ngsim.members:
+        assert not any("rollouts" in d for d in m.meta["data"])
+        assert m.meta.get("split_seed", m.meta["seed"]) == 0 and m.meta["split"] == "test"
+        assert "ddim10" in m.spread_scale and m.config == ngsim.members[0].config
+    s0 = make_predictor("crossfusor-ngsim-s0", device="cpu")
+    assert isinstance(s0, Crossfusor) and s0.name == "crossfusor-ngsim-s0"
+    h = make_windows(cv_platoons(n=2)).history()
+    np.testing.assert_array_equal(s0.predict(h, 3, seed=2), ngsim.members[0].predict(h, 3, seed=2))
+    ens = make_predictor("crossfusor-ngsim", device="cpu")
+    assert ens.name == "crossfusor-ngsim" and (ens.sampler, ens.sampler_steps) == ("ddim", 10)
     with pytest.raises(ValueError, match="which must be one of"):
         crossfusor.load_pretrained("cpu", which="nope")
 
@@ -245,3 +257,10 @@ def test_an_ensemble_pools_its_members_samples(tmp_path):
         Ensemble([a, reg])
     with pytest.raises(ValueError, match="at least 2 members"):
         Ensemble([a])
+    # the sampler is set on every member, and read back only while they agree
+    assert ens.set_sampler("ddim", 3) is ens and (ens.sampler, ens.sampler_steps) == ("ddim", 3)
+    assert all(m.sampler_steps == 3 for m in ens.members)
+    ens.members[1].set_sampler("ddim", 4)
+    with pytest.raises(AttributeError, match="members differ in sampler_steps"):
+        ens.sampler_steps
+    assert len(ens.meta["seed"]) == 2 and ens.meta["members"] == 2
