@@ -47,11 +47,15 @@ KINDS = {"cv": {"predictor": "cv"}, "crossfusor": {"predictor": "crossfusor"},
 
 
 def drive(kinds: list[str], episodes: int, seed: int, config: dict | None = None,
-          progress: bool = True) -> dict:
+          progress: bool = True, predictor: str = "crossfusor") -> dict:
     """Per kind, per horizon: forecast and outcome of the gap [m] and of the
-    leader's displacement [m], over the steps that count."""
-    made = {k: gym.make("CrossfusorHighway-v0", config=config, forecast={**KINDS[k], "seed": seed})
-            for k in kinds}
+    leader's displacement [m], over the steps that count. `predictor` (a registry
+    name or a checkpoint) is the one the crossfusor kinds forecast with."""
+    def forecast(k: str) -> dict:
+        f = {**KINDS[k], "seed": seed}
+        return f | {"predictor": predictor} if f["predictor"] == "crossfusor" else f
+
+    made = {k: gym.make("CrossfusorHighway-v0", config=config, forecast=forecast(k)) for k in kinds}
     fc0 = made[kinds[0]].unwrapped.forecaster
     horizons = fc0.horizon_index + 1  # [frames]
     pairs = {k: {"gap": [], "gap_true": [], "lead": [], "lead_true": [], "braking": []} for k in kinds}
@@ -125,6 +129,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, help="episode length [s] (default: the env's)")
     ap.add_argument("--brake-ramp", type=float, default=0.0, metavar="T",
                     help="traffic whose braking events build up over T s (env config brake_ramp)")
+    ap.add_argument("--predictor", default="crossfusor",
+                    help="what the crossfusor kinds forecast with: a model name or a checkpoint "
+                         "(default: the shipped default checkpoint)")
     ap.add_argument("--json", type=Path)
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
@@ -135,13 +142,14 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     config = ({"duration": args.duration} if args.duration else {}) | (
         {"brake_ramp": args.brake_ramp} if args.brake_ramp else {})
-    res = drive(kinds, args.episodes, args.seed, config or None, not args.no_progress)
-    res.update(seed=args.seed, episodes=args.episodes, duration=args.duration, brake_ramp=args.brake_ramp,
+    res = drive(kinds, args.episodes, args.seed, config or None, not args.no_progress, args.predictor)
+    res.update(predictor=args.predictor, seed=args.seed, episodes=args.episodes, duration=args.duration, brake_ramp=args.brake_ramp,
                wall_s=time.perf_counter() - t0)
     hs = res["horizons_s"]
     shown = [j for j, h in enumerate(hs) if h in (1.0, 2.0, 3.0, 4.0, 5.0)] or list(range(len(hs)))
     print(f"IDM ego, episodes {args.seed}-{args.seed + args.episodes - 1}"
           + (f", brakes ramped over {args.brake_ramp:g} s" if args.brake_ramp else "")
+          + (f", crossfusor kinds forecast with {args.predictor}" if args.predictor != "crossfusor" else "")
           + ": the forecast gap row against the gap then had to the same leader\n")
     head = " | ".join(f"{hs[j]:g} s" for j in shown)
     def fmt(r: dict, j: int) -> str:

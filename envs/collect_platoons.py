@@ -1,6 +1,7 @@
 """Record every three-vehicle platoon in ``CrossfusorHighway`` traffic.
 
     python -m envs.collect_platoons --episodes 20 --seed 0 --out runs/rollouts.npz
+    python -m envs.collect_platoons --episodes 20 --seed 2000 --brake-rate 0.06 --out runs/rollouts-brake.npz
 
 Every vehicle on the road, not only the ego, is recorded at 10 Hz (lane,
 position, speed, leader and follower in its lane); platoons are then cut
@@ -83,10 +84,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--vehicles", type=int, default=None, help="vehicles_count (default: the env's)")
     p.add_argument("--duration", type=int, default=None, help="episode length [s]")
+    p.add_argument("--brake-rate", type=float, default=None, metavar="R",
+                   help="braking events per vehicle per second (env config brake_rate; default the env's 0.02)")
+    p.add_argument("--brake-ramp", type=float, default=None, metavar="T",
+                   help="braking that builds up over T s (env config brake_ramp; default 0, sudden)")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
-    config = {k: v for k, v in (("vehicles_count", args.vehicles), ("duration", args.duration))
+    if args.brake_rate is not None and args.brake_rate < 0:
+        raise SystemExit(f"--brake-rate must be >= 0, got {args.brake_rate}")
+    if args.brake_ramp is not None and args.brake_ramp < 0:
+        raise SystemExit(f"--brake-ramp must be >= 0, got {args.brake_ramp}")
+    config = {k: v for k, v in (("vehicles_count", args.vehicles), ("duration", args.duration),
+                                ("brake_rate", args.brake_rate), ("brake_ramp", args.brake_ramp))
               if v is not None}
     t0 = time.perf_counter()
     platoons = collect(args.episodes, args.seed, config, progress=not args.no_progress)

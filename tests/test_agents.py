@@ -779,6 +779,21 @@ def test_gap_forecast_scores_the_gap_row_against_the_gap_then_had(tmp_path, caps
         gap_forecast.main(["--kinds", "oracle"])
 
 
+def test_gap_forecast_forecasts_the_crossfusor_kinds_with_the_predictor_given(tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import gap_forecast
+
+    js = tmp_path / "g.json"
+    assert gap_forecast.main(["--episodes", "1", "--duration", "6", "--seed", "201", "--no-progress",
+                              "--kinds", "cv,crossfusor", "--predictor", "cv", "--json", str(js)]) == 0
+    res = json.loads(js.read_text())
+    cv, cf = res["kinds"]["cv"], res["kinds"]["crossfusor"]
+    assert res["predictor"] == "cv" and cv["n"][0] > 0
+    # the ego by CV and the leader at constant speed: the cv kind's row, step for step
+    assert cf["gap"]["rmse_m"] == pytest.approx(cv["gap"]["rmse_m"], abs=1e-4)
+    assert cf["gap"]["bias_m"] == pytest.approx(cv["gap"]["bias_m"], abs=1e-4)
+
+
 def test_check_results_reruns_a_table_command_and_catches_a_retyped_figure(tmp_path, capsys, monkeypatch):
     import subprocess
     import sys

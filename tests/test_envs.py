@@ -275,6 +275,26 @@ def test_collect_platoons_writes_a_platoon_file(tmp_path, capsys):
     assert len(make_windows(ps)) > 0
 
 
+def test_collect_platoons_passes_the_braking_traffic_to_the_env(tmp_path, monkeypatch):
+    import envs.collect_platoons as cp
+    from crossfusor.platoon import PlatoonSet
+
+    seen, real = {}, cp.collect
+
+    def fake_collect(episodes, seed, config, progress=True):
+        seen.update(config)
+        return real(1, seed, {**config, "duration": 10, "vehicles_count": 8}, progress=False)
+
+    monkeypatch.setattr(cp, "collect", fake_collect)
+    out = tmp_path / "b.npz"
+    assert cp.main(["--episodes", "1", "--brake-rate", "0.2", "--brake-ramp", "3", "--out", str(out),
+                    "--no-progress"]) == 0
+    assert seen == {"brake_rate": 0.2, "brake_ramp": 3.0} and out.is_file()
+    assert isinstance(fake_collect(1, 0, {"brake_rate": 0.0}), PlatoonSet)
+    with pytest.raises(SystemExit, match="--brake-rate must be >= 0"):
+        cp.main(["--brake-rate", "-1", "--out", str(out)])
+
+
 def test_batched_vec_env_matches_per_env_forecasts():
     from stable_baselines3.common.env_util import make_vec_env
 
