@@ -56,9 +56,10 @@ from envs.highway import headroom_config, valid_hard_start_mix
 from envs.reward import ACCReward
 
 ALGOS = {"sac": SAC, "ppo": PPO, "td3": TD3}
-#: Forecast kinds: none, a baseline, or a shipped Crossfusor checkpoint (crossfusor =
-#: NGSIM + rollouts, the default; crossfusor-ngsim = NGSIM only).
-FORECASTS = ("crossfusor", "crossfusor-ngsim", "cv", "none")
+#: Forecast kinds: none, a baseline, or a shipped Crossfusor forecaster (crossfusor =
+#: NGSIM + rollouts, the default; crossfusor-ngsim = NGSIM only, four seeds pooled since
+#: session 12; crossfusor-ngsim-s0 = its seed 0 alone, what crossfusor-ngsim was before).
+FORECASTS = ("crossfusor", "crossfusor-ngsim", "crossfusor-ngsim-s0", "cv", "none")
 
 
 class ProgressCallback(BaseCallback):
