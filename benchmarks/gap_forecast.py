@@ -19,7 +19,11 @@ Steps count where the forecast was valid with a full recorded history and, at
 t + h, the ego was in the same lane behind the same leader. The same scores
 are also given over the steps with braking ahead alone (``braking``: the
 leader, still the ego's leader 3 s later, is then at least 3 m/s slower),
-the few steps that collisions and near-misses come from. Prints the RMSE [m]
+the few steps that collisions and near-misses come from, and over those split
+by whether a braking event of the env's traffic was already under way at the
+forecast (``under_way``: the leader or the leader's own leader was braking;
+what a forecast could have seen) or was still to come (``to_come``: braking
+events start at random, so no history foretells them). Prints the RMSE [m]
 and the mean error (forecast minus outcome) per horizon, and how much of it the
 leader's part explains: the RMSE of the leader's forecast displacement alone
 (the leader's own future, whatever the ego does).
@@ -46,6 +50,18 @@ KINDS = {"cv": {"predictor": "cv"}, "crossfusor": {"predictor": "crossfusor"},
          "crossfusor-leader": {"predictor": "crossfusor", "forecast_leader": True}}
 
 
+def brake_under_way(env) -> bool:
+    """Whether the ego's leader, or that leader's own leader, is in a braking event now."""
+    road, braking = env.road, env._brakes
+    lead = road.neighbour_vehicles(env.vehicle, env.vehicle.lane_index)[0]
+    if lead is None:
+        return False
+    if id(lead) in braking:
+        return True
+    ahead = road.neighbour_vehicles(lead, lead.lane_index)[0] if lead.lane_index else None
+    return ahead is not None and id(ahead) in braking
+
+
 def drive(kinds: list[str], episodes: int, seed: int, config: dict | None = None,
           progress: bool = True, predictor: str = "crossfusor") -> dict:
     """Per kind, per horizon: forecast and outcome of the gap [m] and of the
@@ -58,14 +74,17 @@ def drive(kinds: list[str], episodes: int, seed: int, config: dict | None = None
     made = {k: gym.make("CrossfusorHighway-v0", config=config, forecast=forecast(k)) for k in kinds}
     fc0 = made[kinds[0]].unwrapped.forecaster
     horizons = fc0.horizon_index + 1  # [frames]
-    pairs = {k: {"gap": [], "gap_true": [], "lead": [], "lead_true": [], "braking": []} for k in kinds}
+    pairs = {k: {"gap": [], "gap_true": [], "lead": [], "lead_true": [], "braking": [], "under_way": []}
+             for k in kinds}
     for i in tqdm(range(episodes), desc="episodes", disable=not progress):
         logs = {k: [] for k in kinds}
+        under_way: list[bool] = []  # a brake under way at the ego's leader or its leader, per step
         obs = {k: e.reset(seed=seed + i)[0] for k, e in made.items()}
         done = False
         while not done:
             ref = made[kinds[0]].unwrapped
             action = idm_action(ref)
+            under_way.append(brake_under_way(ref))
             for k, e in made.items():
                 base = e.unwrapped
                 if not np.allclose(base.vehicle.position, ref.vehicle.position):
@@ -99,6 +118,7 @@ def drive(kinds: list[str], episodes: int, seed: int, config: dict | None = None
                     p["gap"].append((j, now["gap_row"][j])); p["gap_true"].append(later["gap"])
                     p["lead"].append((j, now["lead_row"][j])); p["lead_true"].append(later["lead_s"] - now["lead_s"])
                     p["braking"].append(braking)
+                    p["under_way"].append(under_way[t])
     for e in made.values():
         e.close()
     horizons_s = [float(h) for h in fc0.horizons_s]
@@ -106,16 +126,20 @@ def drive(kinds: list[str], episodes: int, seed: int, config: dict | None = None
     for k, p in pairs.items():
         idx = np.array([j for j, _ in p["gap"]], dtype=int)
         brake = np.array(p["braking"], dtype=bool)
+        seen = np.array(p["under_way"], dtype=bool)
+        parts = {"": np.ones_like(brake), "_braking": brake, "_braking_under_way": brake & seen,
+                 "_braking_to_come": brake & ~seen}
         rows = {}
         for name in ("gap", "lead"):
             err = np.array([v for _, v in p[name]]) - np.array(p[name + "_true"])
-            for suffix, keep in (("", np.ones_like(brake)), ("_braking", brake)):
+            for suffix, keep in parts.items():
                 sel = [keep & (idx == j) for j in range(len(horizons_s))]
                 rows[name + suffix] = {"rmse_m": [float(np.sqrt(np.mean(err[m] ** 2))) if m.any() else None
                                                   for m in sel],
                                        "bias_m": [float(np.mean(err[m])) if m.any() else None for m in sel]}
         rows["n"] = [int(np.sum(idx == j)) for j in range(len(horizons_s))]
-        rows["n_braking"] = [int(np.sum(brake & (idx == j))) for j in range(len(horizons_s))]
+        for suffix in ("_braking", "_braking_under_way", "_braking_to_come"):
+            rows["n" + suffix] = [int(np.sum(parts[suffix] & (idx == j))) for j in range(len(horizons_s))]
         out[k] = rows
     return {"horizons_s": horizons_s, "kinds": out}
 
@@ -162,10 +186,19 @@ def main(argv: list[str] | None = None) -> int:
         for k, r in res["kinds"].items():
             print(f"| {k} | " + " | ".join(fmt(r[name], j) for j in shown) + " |")
         print()
+    j5 = shown[-1]
+    print(f"| braking ahead at {hs[j5]:g} s: RMSE [m] (mean error) | gap row, brake under way | "
+          f"gap row, brake to come | leader, brake under way | leader, brake to come |\n|---|---:|---:|---:|---:|")
+    for k, r in res["kinds"].items():
+        print(f"| {k} | " + " | ".join(fmt(r[f"{n}_braking_{w}"], j5) for n in ("gap", "lead")
+                                      for w in ("under_way", "to_come")) + " |")
+    print()
     print("steps scored per horizon: " + ", ".join(f"{k} {r['n'][shown[0]]}-{r['n'][shown[-1]]}"
                                                     for k, r in res["kinds"].items())
           + "; with braking ahead: " + ", ".join(f"{k} {r['n_braking'][shown[0]]}-{r['n_braking'][shown[-1]]}"
-                                                  for k, r in res["kinds"].items()))
+                                                  for k, r in res["kinds"].items())
+          + f"; of those at {hs[shown[-1]]:g} s, a brake under way ahead at the forecast: "
+          + ", ".join(f"{k} {r['n_braking_under_way'][shown[-1]]}" for k, r in res["kinds"].items()))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(res, indent=1))

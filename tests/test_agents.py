@@ -774,9 +774,35 @@ def test_gap_forecast_scores_the_gap_row_against_the_gap_then_had(tmp_path, caps
     assert lead["lead"]["rmse_m"] != pytest.approx(cv["lead"]["rmse_m"], rel=0.05)  # the leader's own forecast
     assert all(r >= 0 for k in res["kinds"].values() for r in k["gap"]["rmse_m"])
     assert all(b <= n for b, n in zip(cv["n_braking"], cv["n"])) and cv["n_braking"] == lead["n_braking"]
+    assert [a + b for a, b in zip(cv["n_braking_under_way"], cv["n_braking_to_come"])] == cv["n_braking"]
     assert "| crossfusor-leader |" in capsys.readouterr().out
     with pytest.raises(SystemExit, match="pick from"):
         gap_forecast.main(["--kinds", "oracle"])
+
+
+def test_a_brake_under_way_ahead_is_the_leaders_or_its_leaders(monkeypatch):
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import gymnasium as gym
+    from gap_forecast import brake_under_way
+
+    env = gym.make("CrossfusorHighway-v0", config={"vehicles_count": 12, "duration": 5, "brake_rate": 0.0})
+    env.reset(seed=3)
+    base = env.unwrapped
+    road, ego = base.road, base.vehicle
+    lead = road.neighbour_vehicles(ego, ego.lane_index)[0]
+    ahead = road.neighbour_vehicles(lead, lead.lane_index)[0]
+    assert lead is not None and ahead is not None and not base._brakes
+    assert not brake_under_way(base)
+    base._start_brake(ahead)  # the leader's leader brakes: the leader's forecast could see it
+    assert brake_under_way(base)
+    base._brakes.clear()
+    base._start_brake(lead)
+    assert brake_under_way(base)
+    base._brakes.clear()
+    behind = road.neighbour_vehicles(ego, ego.lane_index)[1]
+    if behind is not None:
+        base._start_brake(behind)  # a brake behind the ego is not ahead
+        assert not brake_under_way(base)
 
 
 def test_gap_forecast_forecasts_the_crossfusor_kinds_with_the_predictor_given(tmp_path, monkeypatch):
