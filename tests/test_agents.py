@@ -874,3 +874,22 @@ def test_brake_ramp_is_traffic_for_training_and_a_choice_of_evaluation(tmp_path,
     assert sum("traffic: brakes ramped over 2 s" in r for r in rows) == 1
     with pytest.raises(SystemExit):
         evaluate.main(["--agent", "idm", "--brake-ramp", "-1"])
+
+
+def test_braking_share_counts_the_windows_whose_leader_or_study_vehicle_slows(tmp_path, capsys,
+                                                                              monkeypatch):
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from braking_share import braking_share, main
+
+    from crossfusor.windows import PlatoonWindows
+
+    n = 4
+    v = np.full((n, 3, 80), 20.0)
+    v[1, 0, 50:] = 16.5  # window 1: the leader 3.5 m/s slower during the forecast
+    v[2, 1, 79] = 14.0  # window 2: the study vehicle 6 m/s slower at the last frame only
+    v[3, 0, :30] = 25.0  # window 3: the leader 5 m/s slower from the forecast's first frame on
+    w = PlatoonWindows(np.zeros((n, 3, 80)), v, np.full((n, 2, 80), 30.0), np.arange(n), np.zeros(n, int))
+    assert braking_share(w, "leader", 3.0) == 0.5 and braking_share(w, "leader", 5.0) == 0.25
+    assert braking_share(w, "study", 3.0) == 0.25 and braking_share(w, "study", 6.5) == 0.0
+    with pytest.raises(SystemExit, match="no such file"):
+        main([str(tmp_path / "missing.npz")])
