@@ -31,3 +31,19 @@ python train_predictor.py $D --model regressor --seed 0 --epochs 14 --patience 1
 for s in 1 2 3; do
   python train_predictor.py $D --seed $s --split-seed 0 --epochs 10 --no-progress --out runs/shipped-recipe-s$s.pt
 done
+# Session 12 (RESULTS.md 2, 11.11, 16): the regressor by the headline recipe and three more
+# seeds of it on the same split; rollout platoons (the default traffic twice, and three times
+# the braking rate) and two fine-tunes of the default's recipe on them
+python train_predictor.py $D $S --epochs 10 --model regressor --out runs/regressor.pt  # as above
+for s in 1 2 3; do
+  python train_predictor.py $D --model regressor --seed $s --split-seed 0 --epochs 10 --no-progress --out runs/regressor-s$s.pt
+done
+for s in 1 2 3; do cp runs/shipped-recipe-s$s.pt crossfusor/pretrained/crossfusor-ngsim-s$s.pt; done  # the shipped ensemble
+python -m envs.collect_platoons --episodes 20 --seed 2000 --brake-rate 0.06 --out runs/rollouts-brake.npz --no-progress
+python -m envs.collect_platoons --episodes 20 --seed 3000 --out runs/rollouts-more.npz --no-progress
+python -m envs.collect_platoons --episodes 10 --seed 4000 --brake-rate 0.06 --out runs/rollouts-heldout-brake.npz --no-progress
+for k in brake more; do
+  python train_predictor.py $D --data runs/rollouts-train.npz --data runs/rollouts-$k.npz --seed 0 --epochs 2 \
+    --max-train-windows 30000 --lr 5e-4 --resume crossfusor/pretrained/crossfusor-ngsim.pt --no-progress \
+    --out runs/crossfusor-mixed-$k.pt
+done
