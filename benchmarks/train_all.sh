@@ -31,10 +31,9 @@ python train_predictor.py $D --model regressor --seed 0 --epochs 14 --patience 1
 for s in 1 2 3; do
   python train_predictor.py $D --seed $s --split-seed 0 --epochs 10 --no-progress --out runs/shipped-recipe-s$s.pt
 done
-# Session 12 (RESULTS.md 2, 11.11, 16): the regressor by the headline recipe and three more
-# seeds of it on the same split; rollout platoons (the default traffic twice, and three times
+# Session 12 (RESULTS.md 2, 11.11, 16): three more seeds of the regressor (runs/regressor.pt above,
+# retrained by its line) on the same split; rollout platoons (the default traffic twice, and three times
 # the braking rate) and two fine-tunes of the default's recipe on them
-python train_predictor.py $D $S --epochs 10 --model regressor --out runs/regressor.pt  # as above
 for s in 1 2 3; do
   python train_predictor.py $D --model regressor --seed $s --split-seed 0 --epochs 10 --no-progress --out runs/regressor-s$s.pt
 done
