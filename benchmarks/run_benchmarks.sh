@@ -3,10 +3,15 @@
 set -euo pipefail
 D="--data ../shared/data/ngsim/us101-0750am-0805am-first65535rows.txt --data ../shared/data/ngsim/i80-pairs"
 B="python -m crossfusor.benchmark $D --seed 0 --no-progress"
-# 1. honest protocol: every model, platoon split, full test set
-$B --split test --models cv,kf,ca,idm,lstm,regressor,crossfusor --samples 10 \
+# 1. honest protocol: every model, platoon split, full test set. Since session 12 the
+#    NGSIM-only forecaster is the four-seed ensemble (crossfusor-ngsim); its seed 0 alone,
+#    crossfusor-ngsim-s0, is what session 2 ran as "crossfusor" into benchmarks/test.json.
+$B --split test --models cv,kf,ca,idm,lstm,regressor,regressor-ens4,crossfusor-ngsim-s0,crossfusor-ngsim --samples 10 \
    --checkpoint regressor=runs/regressor.pt \
-   --json benchmarks/test.json --plot benchmarks/test.png
+   --checkpoint regressor-ens4=runs/regressor.pt+runs/regressor-s1.pt+runs/regressor-s2.pt+runs/regressor-s3.pt \
+   --json benchmarks/test-ens4.json --plot benchmarks/test-ens4.png
+# Steps 2-3 ran when `crossfusor` was the NGSIM-only seed-0 checkpoint; to rerun them as
+# recorded, add --checkpoint crossfusor=crossfusor/pretrained/crossfusor-ngsim.pt
 # 2. samplers on the same weights (subset: 200-step sampling is slow on CPU); run once
 #    before the spread calibration (samplers-uncalibrated.json) and once after (samplers.json)
 $B --split test --models cv,idm,crossfusor:ddpm,crossfusor:ddim10,crossfusor:ddim5,crossfusor:ddim2,crossfusor:ddim1 \
