@@ -49,3 +49,22 @@ $B --split test --models cv,shipped-recipe-s2,shipped-recipe-s3 --checkpoint shi
 $B --split test --models cv,shipped-recipe-ens4 --samples 10 --max-test-windows 3000 \
    --checkpoint shipped-recipe-ens4=crossfusor/pretrained/crossfusor-ngsim.pt+runs/shipped-recipe-s1.pt+runs/shipped-recipe-s2.pt+runs/shipped-recipe-s3.pt \
    --json benchmarks/shipped-recipe-ens4-test3000.json
+# 9. session 12 (RESULTS.md 2, 11.11, 16): the rollout mixes on NGSIM and on held-out rollouts,
+#    what the agent sees with each, and how much braking each source holds
+$B --split test --models cv,crossfusor,mixed-more,mixed-brake --samples 10 --max-test-windows 3000 \
+   --checkpoint mixed-more=runs/crossfusor-mixed-more.pt --checkpoint mixed-brake=runs/crossfusor-mixed-brake.pt \
+   --json benchmarks/mixed-rollout-mix-test3000.json
+for h in heldout heldout-brake; do
+  python -m crossfusor.benchmark --data runs/rollouts-$h.npz --split all --seed 0 --no-progress \
+    --models cv,ca,crossfusor,mixed-more,mixed-brake --checkpoint mixed-more=runs/crossfusor-mixed-more.pt \
+    --checkpoint mixed-brake=runs/crossfusor-mixed-brake.pt --samples 10 --max-test-windows 3000 \
+    --json benchmarks/mixed-rollout-mix-$h.json
+done
+python benchmarks/gap_forecast.py --episodes 10 --seed 200 --no-progress --json benchmarks/acc-shipped/gap-forecast.json
+for k in more brake; do
+  python benchmarks/gap_forecast.py --episodes 10 --seed 200 --kinds crossfusor,crossfusor-leader \
+    --predictor runs/crossfusor-mixed-$k.pt --no-progress --json benchmarks/acc-shipped/gap-forecast-mixed-$k.json
+done
+python benchmarks/braking_share.py ../shared/data/ngsim/us101-0750am-0805am-first65535rows.txt \
+  ../shared/data/ngsim/i80-pairs runs/rollouts-train.npz runs/rollouts-more.npz runs/rollouts-brake.npz \
+  runs/rollouts-heldout.npz runs/rollouts-heldout-brake.npz --json benchmarks/braking-share.json
