@@ -68,3 +68,14 @@ done
 python benchmarks/braking_share.py ../shared/data/ngsim/us101-0750am-0805am-first65535rows.txt \
   ../shared/data/ngsim/i80-pairs runs/rollouts-train.npz runs/rollouts-more.npz runs/rollouts-brake.npz \
   runs/rollouts-heldout.npz runs/rollouts-heldout-brake.npz --json benchmarks/braking-share.json
+# 10. session 12 (RESULTS.md 16): ensembles of the first k seeds of the shipped recipe
+P=crossfusor/pretrained
+$B --split test --models cv,ens2,ens3,crossfusor-ngsim --samples 10 --max-test-windows 3000 \
+   --checkpoint ens2=$P/crossfusor-ngsim.pt+$P/crossfusor-ngsim-s1.pt \
+   --checkpoint ens3=$P/crossfusor-ngsim.pt+$P/crossfusor-ngsim-s1.pt+$P/crossfusor-ngsim-s2.pt \
+   --json benchmarks/ensemble-size-a-test3000.json
+$B --split test --models cv,shipped-recipe-s4,shipped-recipe-s5,ens5,ens6 --samples 10 --max-test-windows 3000 \
+   --checkpoint shipped-recipe-s4=runs/shipped-recipe-s4.pt --checkpoint shipped-recipe-s5=runs/shipped-recipe-s5.pt \
+   --checkpoint ens5=$P/crossfusor-ngsim.pt+$P/crossfusor-ngsim-s1.pt+$P/crossfusor-ngsim-s2.pt+$P/crossfusor-ngsim-s3.pt+runs/shipped-recipe-s4.pt \
+   --checkpoint ens6=$P/crossfusor-ngsim.pt+$P/crossfusor-ngsim-s1.pt+$P/crossfusor-ngsim-s2.pt+$P/crossfusor-ngsim-s3.pt+runs/shipped-recipe-s4.pt+runs/shipped-recipe-s5.pt \
+   --json benchmarks/ensemble-size-b-test3000.json

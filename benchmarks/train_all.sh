@@ -46,3 +46,6 @@ for k in brake more; do
     --max-train-windows 30000 --lr 5e-4 --resume crossfusor/pretrained/crossfusor-ngsim.pt --no-progress \
     --out runs/crossfusor-mixed-$k.pt
 done
+for s in 4 5; do  # RESULTS.md 16: how many members
+  python train_predictor.py $D --seed $s --split-seed 0 --epochs 10 --no-progress --out runs/shipped-recipe-s$s.pt
+done
