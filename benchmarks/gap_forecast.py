@@ -52,14 +52,14 @@ KINDS = {"cv": {"predictor": "cv"}, "crossfusor": {"predictor": "crossfusor"},
 
 def brake_under_way(env) -> bool:
     """Whether the ego's leader, or that leader's own leader, is in a braking event now."""
-    road, braking = env.road, env._brakes
+    road = env.road
     lead = road.neighbour_vehicles(env.vehicle, env.vehicle.lane_index)[0]
     if lead is None:
         return False
-    if id(lead) in braking:
+    if env.is_braking(lead):
         return True
     ahead = road.neighbour_vehicles(lead, lead.lane_index)[0] if lead.lane_index else None
-    return ahead is not None and id(ahead) in braking
+    return ahead is not None and env.is_braking(ahead)
 
 
 def drive(kinds: list[str], episodes: int, seed: int, config: dict | None = None,

@@ -393,6 +393,10 @@ class CrossfusorHighwayEnv(HighwayEnv):
             elif rng.random() < self.config["brake_rate"] * dt:
                 self._start_brake(v)
 
+    def is_braking(self, v: Any) -> bool:
+        """Whether vehicle `v` is in one of the traffic's braking events now."""
+        return id(v) in self._brakes
+
     def _start_brake(self, v: Any, share: float | None = None) -> None:
         """A braking event of `v`: its target speed drops to `share` of its
         speed (drawn from ``brake_decel_speed`` if None) for a duration drawn
