@@ -115,8 +115,10 @@ def drive(kinds: list[str], episodes: int, seed: int, config: dict | None = None
                     if later is None or later["key"] != now["key"]:
                         continue
                     p = pairs[k]
-                    p["gap"].append((j, now["gap_row"][j])); p["gap_true"].append(later["gap"])
-                    p["lead"].append((j, now["lead_row"][j])); p["lead_true"].append(later["lead_s"] - now["lead_s"])
+                    p["gap"].append((j, now["gap_row"][j]))
+                    p["gap_true"].append(later["gap"])
+                    p["lead"].append((j, now["lead_row"][j]))
+                    p["lead_true"].append(later["lead_s"] - now["lead_s"])
                     p["braking"].append(braking)
                     p["under_way"].append(under_way[t])
     for e in made.values():
@@ -134,12 +136,11 @@ def drive(kinds: list[str], episodes: int, seed: int, config: dict | None = None
             err = np.array([v for _, v in p[name]]) - np.array(p[name + "_true"])
             for suffix, keep in parts.items():
                 sel = [keep & (idx == j) for j in range(len(horizons_s))]
-                rows[name + suffix] = {"rmse_m": [float(np.sqrt(np.mean(err[m] ** 2))) if m.any() else None
-                                                  for m in sel],
-                                       "bias_m": [float(np.mean(err[m])) if m.any() else None for m in sel]}
-        rows["n"] = [int(np.sum(idx == j)) for j in range(len(horizons_s))]
-        for suffix in ("_braking", "_braking_under_way", "_braking_to_come"):
-            rows["n" + suffix] = [int(np.sum(parts[suffix] & (idx == j))) for j in range(len(horizons_s))]
+                rows[name + suffix] = {
+                    "rmse_m": [float(np.sqrt(np.mean(err[m] ** 2))) if m.any() else None for m in sel],
+                    "bias_m": [float(np.mean(err[m])) if m.any() else None for m in sel]}
+        for suffix, keep in parts.items():  # steps scored: n, n_braking, ...
+            rows["n" + suffix] = [int(np.sum(keep & (idx == j))) for j in range(len(horizons_s))]
         out[k] = rows
     return {"horizons_s": horizons_s, "kinds": out}
 
@@ -167,8 +168,8 @@ def main(argv: list[str] | None = None) -> int:
     config = ({"duration": args.duration} if args.duration else {}) | (
         {"brake_ramp": args.brake_ramp} if args.brake_ramp else {})
     res = drive(kinds, args.episodes, args.seed, config or None, not args.no_progress, args.predictor)
-    res.update(predictor=args.predictor, seed=args.seed, episodes=args.episodes, duration=args.duration, brake_ramp=args.brake_ramp,
-               wall_s=time.perf_counter() - t0)
+    res.update(predictor=args.predictor, seed=args.seed, episodes=args.episodes, duration=args.duration,
+               brake_ramp=args.brake_ramp, wall_s=time.perf_counter() - t0)
     hs = res["horizons_s"]
     shown = [j for j, h in enumerate(hs) if h in (1.0, 2.0, 3.0, 4.0, 5.0)] or list(range(len(hs)))
     print(f"IDM ego, episodes {args.seed}-{args.seed + args.episodes - 1}"
@@ -188,7 +189,8 @@ def main(argv: list[str] | None = None) -> int:
         print()
     j5 = shown[-1]
     print(f"| braking ahead at {hs[j5]:g} s: RMSE [m] (mean error) | gap row, brake under way | "
-          f"gap row, brake to come | leader, brake under way | leader, brake to come |\n|---|---:|---:|---:|---:|")
+          "gap row, brake to come | leader, brake under way | leader, brake to come |\n"
+          "|---|---:|---:|---:|---:|")
     for k, r in res["kinds"].items():
         print(f"| {k} | " + " | ".join(fmt(r[f"{n}_braking_{w}"], j5) for n in ("gap", "lead")
                                       for w in ("under_way", "to_come")) + " |")

@@ -85,7 +85,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--vehicles", type=int, default=None, help="vehicles_count (default: the env's)")
     p.add_argument("--duration", type=int, default=None, help="episode length [s]")
     p.add_argument("--brake-rate", type=float, default=None, metavar="R",
-                   help="braking events per vehicle per second (env config brake_rate; default the env's 0.02)")
+                   help="braking events per vehicle per second "
+                        "(env config brake_rate; default the env's 0.02)")
     p.add_argument("--brake-ramp", type=float, default=None, metavar="T",
                    help="braking that builds up over T s (env config brake_ramp; default 0, sudden)")
     p.add_argument("--out", type=Path, required=True)
