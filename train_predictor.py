@@ -20,11 +20,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from crossfusor import PlatoonSet, load_platoons, make_windows, split_windows
+from crossfusor import PlatoonSet, PlatoonWindows, load_platoons, make_windows, split_windows
 from crossfusor.baselines import LSTMConfig, VanillaLSTM
 from crossfusor.config import CrossfusorConfig
 from crossfusor.errors import DataError
 from crossfusor.model import Crossfusor
+from crossfusor.pairs import read_leader_study_runs
 from crossfusor.training import resolve_device
 
 
@@ -48,6 +49,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--threads", type=int, default=1,
                    help="CPU threads for torch (1 is fastest for these small sequential "
                         "networks on 2 cores, see benchmarks/RESULTS.md)")
+    p.add_argument("--pair-data", action="append", default=[], metavar="FOLDER",
+                   help="a folder of leader-follower pair CSVs whose pairs join the train part as "
+                        "platoons with a virtual follower (crossfusor.pairs.read_leader_study_runs); "
+                        "pairs with a vehicle of a val or test platoon are left out. --split test only")
     p.add_argument("--stride", type=int, default=1)
     p.add_argument("--smooth", type=int, default=0)
     p.add_argument("--max-train-windows", type=int, default=None,
@@ -85,10 +90,34 @@ def load_split(args: argparse.Namespace):
     platoons = PlatoonSet.concat(sets)
     parts = split_windows(make_windows(platoons, args.stride), platoons, args.split, args.split_seed)
     train = parts["train"]
+    if args.pair_data:
+        extra = pair_windows(args, platoons, [parts["val"], parts["test"]])
+        train = PlatoonWindows.concat([train, extra])
     if args.max_train_windows and len(train) > args.max_train_windows:
         rng = np.random.default_rng(args.seed)
         train = train.subset(np.sort(rng.choice(len(train), args.max_train_windows, replace=False)))
     return platoons, train, parts["val"]
+
+
+def pair_windows(args: argparse.Namespace, platoons: PlatoonSet,
+                 held_out: list[PlatoonWindows]) -> PlatoonWindows:
+    """Windows of the `--pair-data` pairs that share no vehicle with a held-out platoon.
+
+    Their `platoon` indices count on from the last of `platoons`.
+    """
+    if args.split != "test":
+        raise DataError("--pair-data needs --split test: under the paper's window split every "
+                        "vehicle is in the test part")
+    exclude = {(platoons[i].location, vid) for part in held_out for i in np.unique(part.platoon)
+               for vid in platoons[i].vehicle_ids if vid > 0}
+    sets = [read_leader_study_runs(d, exclude=exclude, progress=not args.no_progress)
+            for d in args.pair_data]
+    extra = PlatoonSet.concat(sets)
+    windows = make_windows(extra, args.stride)
+    print(f"pair data: {len(extra)} leader-study runs, {len(windows)} windows "
+          f"(left out: {extra.dropped})")
+    return PlatoonWindows(windows.x, windows.v, windows.gap, windows.platoon + len(platoons),
+                          windows.start)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -103,7 +132,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    meta = {"data": [str(d) for d in args.data], "split": args.split, "seed": args.seed,
+    meta = {"data": [str(d) for d in args.data], "pair_data": [str(d) for d in args.pair_data],
+            "split": args.split, "seed": args.seed,
             "split_seed": args.split_seed,
             "n_train_windows": len(train), "n_val_windows": len(val),
             "n_platoons": len(platoons), "smooth": args.smooth, "stride": args.stride,

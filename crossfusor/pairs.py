@@ -1,5 +1,6 @@
 """Folders of leader-follower pair CSVs (like the reconstructed I-80 pairs),
-joined on time into three-vehicle platoons.
+joined on time into three-vehicle platoons (`read_pair_folder`), or each taken
+alone with a virtual follower as extra training data (`read_leader_study_runs`).
 
 File names: ``<period>_f<follower id>_l<leader id>.csv``; columns ``t`` [s],
 ``x_follower``, ``v_follower``, ``a_follower``, ``x_leader``, ``v_leader``,
@@ -17,7 +18,7 @@ from tqdm.auto import tqdm
 
 from crossfusor.errors import DataError
 from crossfusor.ngsim import MIN_PLATOON_FRAMES
-from crossfusor.platoon import FEET, Platoon, PlatoonSet
+from crossfusor.platoon import FEET, VIRTUAL_GAP, Platoon, PlatoonSet
 from crossfusor.textfile import load_numeric
 
 PAIR_COLUMNS = ["t", "x_follower", "v_follower", "a_follower", "x_leader", "v_leader",
@@ -80,13 +81,7 @@ def read_pair_folder(folder: str | Path, min_frames: int = MIN_PLATOON_FRAMES,
         DataError: if the folder holds no pair file, or a pair file is malformed.
     """
     folder = Path(folder)
-    if not folder.is_dir():
-        raise DataError(f"{folder}: not a folder")
-    files = sorted(p for p in folder.iterdir() if PAIR_NAME.match(p.name))
-    if not files:
-        raise DataError(f"{folder}: no pair files (<period>_f<follower>_l<leader>.csv) in the folder")
-    pairs = [read_pair(p) for p in tqdm(files, desc=f"pairs {folder.name}", disable=not progress,
-                                        leave=False)]
+    pairs = _read_folder(folder, progress)
     by_leader: dict[tuple[str, int], list[Pair]] = {}
     for p in pairs:
         by_leader.setdefault((p.period, p.leader), []).append(p)
@@ -115,6 +110,62 @@ def read_pair_folder(folder: str | Path, min_frames: int = MIN_PLATOON_FRAMES,
         f"joined runs shorter than {min_frames} frames": n_short,
     }
     return PlatoonSet(platoons, dropped)
+
+
+def read_leader_study_runs(folder: str | Path, min_frames: int = MIN_PLATOON_FRAMES,
+                           exclude: set[tuple[str, int]] | frozenset = frozenset(),
+                           progress: bool = True) -> PlatoonSet:
+    """Every pair file as a platoon with a virtual follower: leader, study (the
+    pair's follower), and a follower `VIRTUAL_GAP` m behind the study at its
+    speed, the way `envs.ForecastObservation` fills a missing follower.
+
+    Pairs hold far more car-following than the platoons joined from them (the
+    I-80 folder: 140,000 windows against 16,000), so they are extra training
+    data. A pair with either vehicle in `exclude` ((period, vehicle id), e.g. the
+    vehicles of the val and test platoons) is left out and counted in `dropped`.
+    The virtual follower's id is 0; the study's length (for its position) is its
+    `leader_length` in the pair it leads, else the folder's median.
+
+    Raises:
+        DataError: if the folder holds no pair file, or a pair file is malformed.
+    """
+    folder = Path(folder)
+    pairs = _read_folder(folder, progress)
+    length = {(p.period, p.leader): float(np.median(p.leader_length)) for p in pairs}
+    typical = float(np.median(list(length.values())))
+    platoons, n_short, n_excluded = [], 0, 0
+    for p in pairs:
+        if (p.period, p.leader) in exclude or (p.period, p.follower) in exclude:
+            n_excluded += 1
+            continue
+        back = VIRTUAL_GAP + length.get((p.period, p.follower), typical)
+        for a, b in _runs(p.frame):
+            if b - a < min_frames:
+                n_short += 1
+                continue
+            x_s, v_s = p.x_follower[a:b], p.v_follower[a:b]
+            platoons.append(Platoon(
+                x=np.stack([p.x_leader[a:b], x_s, x_s - back]),
+                v=np.stack([p.v_leader[a:b], v_s, v_s]),
+                gap=np.stack([p.spacing[a:b], np.full(b - a, VIRTUAL_GAP)]),
+                vehicle_ids=(p.leader, p.follower, 0), lane=0, first_frame=int(p.frame[a]),
+                source=str(folder), location=p.period,
+            ))
+    dropped = {
+        "pair files with a vehicle of a held-out platoon": n_excluded,
+        f"pair runs shorter than {min_frames} frames": n_short,
+    }
+    return PlatoonSet(platoons, dropped)
+
+
+def _read_folder(folder: Path, progress: bool) -> list[Pair]:
+    if not folder.is_dir():
+        raise DataError(f"{folder}: not a folder")
+    files = sorted(p for p in folder.iterdir() if PAIR_NAME.match(p.name))
+    if not files:
+        raise DataError(f"{folder}: no pair files (<period>_f<follower>_l<leader>.csv) in the folder")
+    return [read_pair(p) for p in tqdm(files, desc=f"pairs {folder.name}", disable=not progress,
+                                       leave=False)]
 
 
 def _runs(frame: np.ndarray) -> list[tuple[int, int]]:

@@ -41,6 +41,7 @@ PLATOON_FORMAT = "crossfusor-platoons"
 PLATOON_FORMAT_VERSION = 1
 FRAME_DT = 0.1  # [s] NGSIM and the env both run at 10 Hz
 FEET = 0.3048  # [m] per foot
+VIRTUAL_GAP = 100.0  # [m] bumper to bumper: where a missing leader / follower is put, at the study's speed
 
 
 @dataclass(frozen=True)

@@ -40,7 +40,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from crossfusor.platoon import FRAME_DT
+from crossfusor.platoon import FRAME_DT, VIRTUAL_GAP
 from crossfusor.predictor import Predictor
 from crossfusor.registry import make_predictor
 from crossfusor.windows import History
@@ -49,7 +49,7 @@ from envs.history import RoadRecorder
 FORECAST_LOW = np.array([-10.0, 0.0, -50.0, 0.0], dtype=np.float32)
 FORECAST_HIGH = np.array([250.0, 60.0, 300.0, 100.0], dtype=np.float32)
 DEFAULT_HORIZONS = tuple(round(0.5 * i, 1) for i in range(1, 11))  # [s]
-DEFAULT_VIRTUAL_GAP = 100.0  # [m] where the virtual leader / follower drives when there is none
+DEFAULT_VIRTUAL_GAP = VIRTUAL_GAP  # [m] where the virtual leader / follower drives when there is none
 
 
 def resolve_predictor(predictor: str | Path | Predictor, device: str = "cpu") -> Predictor:

@@ -98,6 +98,35 @@ def test_pair_folder_join(tmp_path):
     np.testing.assert_allclose(ps[0].gap[:, 0], [45 * FT, 35 * FT], atol=1e-4)
 
 
+def test_leader_study_runs_add_a_virtual_follower_and_leave_out_held_vehicles(tmp_path):
+    from crossfusor.pairs import read_leader_study_runs
+    from crossfusor.platoon import VIRTUAL_GAP
+
+    t = np.round(np.arange(100, 112, 0.1), 1)  # 120 frames
+    x_s = 100 + 30 * (t - t[0])
+    write_pair(tmp_path, "p1", follower=2, leader=1, t=t, x_f=x_s, v_f=30, x_l=x_s + 60, v_l=31)
+    write_pair(tmp_path, "p1", follower=3, leader=2, t=t, x_f=x_s - 50, v_f=29, x_l=x_s, v_l=30,
+               length=14.0)
+    gapped = np.concatenate([t[:85], t[90:]])  # a missing frame: runs of 85 and 30 frames
+    write_pair(tmp_path, "p2", follower=5, leader=4, t=gapped, x_f=gapped * 30, v_f=30,
+               x_l=gapped * 30 + 60, v_l=30)
+    ps = read_leader_study_runs(tmp_path, progress=False)
+    assert sorted(p.vehicle_ids for p in ps) == [(1, 2, 0), (2, 3, 0), (4, 5, 0)]
+    assert ps.dropped["pair runs shorter than 80 frames"] == 1
+    lead = next(p for p in ps if p.vehicle_ids == (1, 2, 0))
+    assert len(lead) == 120 and lead.location == "p1"
+    np.testing.assert_allclose(lead.x[1], x_s * FT, atol=1e-4)
+    np.testing.assert_allclose(lead.v[0], 31 * FT, atol=1e-4)  # the leader's own speed
+    np.testing.assert_allclose(lead.v[2], lead.v[1])  # the follower drives at the study's speed
+    np.testing.assert_allclose(lead.gap[1], VIRTUAL_GAP)
+    # the study's length (14 ft) comes from the pair it leads
+    np.testing.assert_allclose(lead.x[1] - lead.x[2], VIRTUAL_GAP + 14 * FT, atol=1e-4)
+    held = read_leader_study_runs(tmp_path, exclude={("p1", 3)}, progress=False)
+    assert sorted(p.vehicle_ids for p in held) == [(1, 2, 0), (4, 5, 0)]
+    assert held.dropped["pair files with a vehicle of a held-out platoon"] == 1
+    assert np.isfinite(make_windows(held).x).all()
+
+
 def test_platoon_file_round_trip_and_detection(tmp_path):
     ps = load_platoons(write_release(tmp_path / "s.txt", platoon_rows(90)), cache=False,
                        progress=False)

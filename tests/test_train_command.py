@@ -99,3 +99,35 @@ def test_calibration_uses_the_checkpoints_own_split_seed(tmp_path):
         assert calibrate_main(["--checkpoint", str(out), "--data", str(data), "--samplers", "ddim1",
                                "--samples", "2", "--seed", "5", *extra]) == 0
         assert Crossfusor.load(out, device="cpu").meta["calibration"]["split_seed"] == expect
+
+
+def test_pair_data_joins_the_train_part_without_held_out_vehicles(tmp_path, capsys):
+    """--pair-data adds each pair as a platoon with a virtual follower, but no
+    pair that shares a vehicle with a val or test platoon."""
+    from crossfusor import load_platoons, make_windows, split_windows
+    from tests.synth import write_pair
+
+    t = np.round(np.arange(100, 110, 0.1), 1)  # 100 frames: 21 windows a run
+    for k in range(12):  # one platoon (1, 2, 3) per period, from two pairs
+        x_s = 100 + 30 * (t - t[0]) + k
+        write_pair(tmp_path / "pairs", f"p{k:02d}", follower=2, leader=1, t=t, x_f=x_s, v_f=30,
+                   x_l=x_s + 60, v_l=30)
+        write_pair(tmp_path / "pairs", f"p{k:02d}", follower=3, leader=2, t=t, x_f=x_s - 50,
+                   v_f=30, x_l=x_s, v_l=30)
+    folder = str(tmp_path / "pairs")
+    platoons = load_platoons(folder, cache=False, progress=False)
+    parts = split_windows(make_windows(platoons), platoons, "test", 0)
+    n_train = len(np.unique(parts["train"].platoon))
+    assert 0 < n_train < len(platoons)
+    out = tmp_path / "r.pt"
+    base = ["--data", folder, "--model", "regressor", "--epochs", "1", "--val-windows", "8",
+            "--seed", "0", "--no-progress"]
+    assert main(base + ["--pair-data", folder, "--out", str(out)]) == 0
+    meta = Crossfusor.load(out, device="cpu").meta
+    # the train platoons' windows, plus both pairs of every train platoon's period
+    assert meta["n_train_windows"] == 21 * n_train + 2 * 21 * n_train
+    assert meta["pair_data"] == [folder]
+    printed = capsys.readouterr().out
+    assert f"'pair files with a vehicle of a held-out platoon': {2 * (len(platoons) - n_train)}" in printed
+    assert main(base + ["--pair-data", folder, "--split", "paper", "--out", str(out)]) == 2
+    assert "--pair-data needs --split test" in capsys.readouterr().err
