@@ -260,6 +260,9 @@ class CrossfusorHighwayEnv(HighwayEnv):
         ramp = self.config["brake_ramp"]
         if not ramp >= 0:
             raise ValueError(f"config['brake_ramp'] must be >= 0 s, got {ramp}")
+        rate = self.config["brake_rate"]
+        if not rate >= 0:  # a negative rate would silently mean no braking events
+            raise ValueError(f"config['brake_rate'] must be >= 0 per vehicle per s, got {rate}")
         if not isinstance(self.config["ttc_features"], bool):
             raise ValueError(f"config['ttc_features'] must be True or False, got {self.config['ttc_features']!r}")
         r = self.config["hard_start_rate"]

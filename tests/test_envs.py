@@ -432,3 +432,6 @@ def test_brake_ramp_lowers_the_target_speed_along_a_line_then_holds_and_restores
     assert [tuple(x.position) for x in plain.road.vehicles] == [tuple(x.position) for x in zero.road.vehicles]
     with pytest.raises(ValueError, match="brake_ramp"):
         envs.CrossfusorHighwayEnv(config={"brake_ramp": -1.0})
+    for bad in (-0.01, float("nan")):
+        with pytest.raises(ValueError, match="brake_rate"):
+            envs.CrossfusorHighwayEnv(config={"brake_rate": bad})
