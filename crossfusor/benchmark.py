@@ -23,7 +23,7 @@ from tqdm.auto import tqdm
 
 from crossfusor.errors import DataError
 from crossfusor.loading import load_platoons
-from crossfusor.metrics import sample_errors, to_feet
+from crossfusor.metrics import point_errors, sample_errors, to_feet
 from crossfusor.platoon import PlatoonSet
 from crossfusor.registry import available, make_predictor
 from crossfusor.windows import HORIZONS_S, SPLITS, make_windows, split_windows
@@ -115,6 +115,7 @@ def run(args: argparse.Namespace) -> dict:
     }
     forecasts = {}
     history, truth = test.history(), test.future
+    source = np.array([platoons[i].source for i in test.platoon])
     for name in tqdm(models, desc="models", disable=not progress, leave=False):
         base, _, sampler = name.partition(":")
         model = make_predictor(base, ckpts.get(base), args.device)
@@ -142,6 +143,12 @@ def run(args: argparse.Namespace) -> dict:
         metrics_m = sample_errors(samples, truth)
         entry = to_feet(metrics_m)
         entry.update(ms_per_window=ms, fit_s=fit_s, fitted_on=fitted, metres=metrics_m)
+        if len(set(source)) > 1:  # the point RMSE [ft] of each source's test windows
+            entry["by_source"] = {
+                src: {"n_windows": int((source == src).sum()),
+                      "rmse": to_feet(point_errors(samples[source == src].mean(axis=1),
+                                                   truth[source == src]))["rmse"]}
+                for src in sorted(set(source))}
         if leak:
             entry["split_warning"] = leak
             print(f"warning: {name}: {leak}", file=sys.stderr)
@@ -152,13 +159,18 @@ def run(args: argparse.Namespace) -> dict:
     if "cv" in result["models"]:
         cv = np.array(result["models"]["cv"]["rmse"])
         for entry in result["models"].values():
-            entry["rmse_ratio_cv"] = [float(a / b) if b > 0 else None
-                                      for a, b in zip(entry["rmse"], cv)]
+            entry["rmse_ratio_cv"] = ratio(entry["rmse"], cv)
+            for src, part in entry.get("by_source", {}).items():
+                part["rmse_ratio_cv"] = ratio(part["rmse"], result["models"]["cv"]["by_source"][src]["rmse"])
     if args.plot:
         from crossfusor.plots import benchmark_figure
 
         benchmark_figure(args.plot, test, forecasts, _title(result), seed=args.seed)
     return result
+
+
+def ratio(rmse: list[float], cv: list[float]) -> list[float | None]:
+    return [float(a / b) if b > 0 else None for a, b in zip(rmse, cv)]
 
 
 def split_leak(meta: dict | None, split: str, split_seed: int) -> str | None:
@@ -215,6 +227,14 @@ def markdown_table(r: dict) -> str:
         for name, m in r["models"].items():
             lines.append(f"| {name} | " + " | ".join(
                 "n/a" if x is None else f"{x:.3f}" for x in m["rmse_ratio_cv"]) + " |")
+        by_source = [(n, src, part) for n, m in r["models"].items()
+                     for src, part in m.get("by_source", {}).items() if "rmse_ratio_cv" in part]
+        if by_source:
+            lines += ["", f"| RMSE / CV, by source | windows | {hs} |",
+                      "|---|---:|" + "---:|" * len(r["horizons_s"])]
+            for name, src, part in sorted(by_source, key=lambda t: t[1]):
+                lines.append(f"| {name}, {Path(src).name} | {part['n_windows']} | " + " | ".join(
+                    "n/a" if x is None else f"{x:.3f}" for x in part["rmse_ratio_cv"]) + " |")
     sampled = {n: m for n, m in r["models"].items() if m.get("min_ade") is not None}
     if sampled:
         at = " / ".join(f"{h:g}" for h in r["horizons_s"])

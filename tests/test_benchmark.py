@@ -37,3 +37,30 @@ def test_benchmark_labels_the_leaky_paper_split(tmp_path, capsys):
 def test_benchmark_reports_data_errors(tmp_path, capsys):
     assert main(["--data", str(tmp_path / "missing.txt"), "--models", "cv", "--no-progress"]) == 2
     assert "missing.txt: no such file" in capsys.readouterr().err
+
+
+def test_benchmark_breaks_rmse_down_by_source(tmp_path, capsys):
+    """With two sources, each model's RMSE per source: CV is exact on the
+    constant-speed source only, and the sources' squared errors add up to the whole."""
+    from dataclasses import replace
+
+    from crossfusor import PlatoonSet
+
+    t = np.arange(120) * 0.1
+    accel = PlatoonSet([replace(p, x=p.x + np.array([[0.0], [0.5], [0.0]]) * t**2, source="accel")
+                        for p in cv_platoons(n=30, seed=1)])
+    a = save_platoons(cv_platoons(n=30), tmp_path / "a.npz")
+    b = save_platoons(accel, tmp_path / "b.npz")
+    out = tmp_path / "r.json"
+    assert main(["--data", str(a), "--data", str(b), "--models", "cv,kf", "--seed", "0",
+                 "--json", str(out), "--no-progress"]) == 0
+    assert "| cv, synthetic |" in capsys.readouterr().out
+    r = json.loads(out.read_text())
+    parts = r["models"]["cv"]["by_source"]
+    assert set(parts) == {"synthetic", "accel"}
+    assert sum(p["n_windows"] for p in parts.values()) == r["n_windows"]
+    assert np.allclose(parts["synthetic"]["rmse"], 0, atol=1e-2)
+    assert parts["accel"]["rmse"][-1] > 10  # 0.5 m/s^2 over 5 s: 12.5 m off, in feet
+    whole = sum(p["n_windows"] * np.square(p["rmse"]) for p in parts.values()) / r["n_windows"]
+    np.testing.assert_allclose(np.sqrt(whole), r["models"]["cv"]["rmse"], rtol=1e-5)
+    assert parts["accel"]["rmse_ratio_cv"] == [1.0] * 5
