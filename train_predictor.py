@@ -53,6 +53,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="a folder of leader-follower pair CSVs whose pairs join the train part as "
                         "platoons with a virtual follower (crossfusor.pairs.read_leader_study_runs); "
                         "pairs with a vehicle of a val or test platoon are left out. --split test only")
+    p.add_argument("--pair-stride", type=int, default=None, metavar="N",
+                   help="frames between the --pair-data windows' starts (default: --stride); "
+                        "N > 1 thins the pairs' many overlapping windows")
     p.add_argument("--stride", type=int, default=1)
     p.add_argument("--smooth", type=int, default=0)
     p.add_argument("--max-train-windows", type=int, default=None,
@@ -113,7 +116,7 @@ def pair_windows(args: argparse.Namespace, platoons: PlatoonSet,
     sets = [read_leader_study_runs(d, exclude=exclude, progress=not args.no_progress)
             for d in args.pair_data]
     extra = PlatoonSet.concat(sets)
-    windows = make_windows(extra, args.stride)
+    windows = make_windows(extra, args.pair_stride or args.stride)
     print(f"pair data: {len(extra)} leader-study runs, {len(windows)} windows "
           f"(left out: {extra.dropped})")
     return PlatoonWindows(windows.x, windows.v, windows.gap, windows.platoon + len(platoons),
@@ -133,6 +136,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     args.out.parent.mkdir(parents=True, exist_ok=True)
     meta = {"data": [str(d) for d in args.data], "pair_data": [str(d) for d in args.pair_data],
+            "pair_stride": args.pair_stride or args.stride,
             "split": args.split, "seed": args.seed,
             "split_seed": args.split_seed,
             "n_train_windows": len(train), "n_val_windows": len(val),

@@ -129,5 +129,8 @@ def test_pair_data_joins_the_train_part_without_held_out_vehicles(tmp_path, caps
     assert meta["pair_data"] == [folder]
     printed = capsys.readouterr().out
     assert f"'pair files with a vehicle of a held-out platoon': {2 * (len(platoons) - n_train)}" in printed
+    assert main(base + ["--pair-data", folder, "--pair-stride", "4", "--out", str(out)]) == 0
+    meta = Crossfusor.load(out, device="cpu").meta
+    assert meta["n_train_windows"] == 21 * n_train + 2 * 6 * n_train and meta["pair_stride"] == 4
     assert main(base + ["--pair-data", folder, "--split", "paper", "--out", str(out)]) == 2
     assert "--pair-data needs --split test" in capsys.readouterr().err
