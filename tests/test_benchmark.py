@@ -64,3 +64,7 @@ def test_benchmark_breaks_rmse_down_by_source(tmp_path, capsys):
     whole = sum(p["n_windows"] * np.square(p["rmse"]) for p in parts.values()) / r["n_windows"]
     np.testing.assert_allclose(np.sqrt(whole), r["models"]["cv"]["rmse"], rtol=1e-5)
     assert parts["accel"]["rmse_ratio_cv"] == [1.0] * 5
+    from benchmarks.tables import table
+
+    printed = table(out)
+    assert "| kf, accel | " in printed and "| cv, synthetic | " in printed
