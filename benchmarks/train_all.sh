@@ -49,3 +49,12 @@ done
 for s in 4 5; do  # RESULTS.md 16: how many members
   python train_predictor.py $D --seed $s --split-seed 0 --epochs 10 --no-progress --out runs/shipped-recipe-s$s.pt
 done
+# Session 13 (RESULTS.md 17): every I-80 pair as extra training data (a virtual follower; pairs
+# sharing a vehicle with a val or test platoon left out), four network seeds of each model
+P="--pair-data ../shared/data/ngsim/i80-pairs --split-seed 0 --no-progress"
+python train_predictor.py $D $P --model regressor --epochs 4 --seed 0 --out runs/regressor-pairs.pt
+python train_predictor.py $D $P --epochs 3 --seed 0 --out runs/crossfusor-pairs.pt
+for s in 1 2 3; do
+  python train_predictor.py $D $P --epochs 3 --seed $s --out runs/crossfusor-pairs-s$s.pt
+  python train_predictor.py $D $P --model regressor --epochs 4 --seed $s --out runs/regressor-pairs-s$s.pt
+done
