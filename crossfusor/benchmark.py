@@ -38,7 +38,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--data", action="append", required=True, metavar="PATH",
                    help="NGSIM file, pair folder or platoon file (repeatable)")
     p.add_argument("--split", choices=SPLITS, default="test",
-                   help="test/val: platoon split 70/10/20; all: every window is test; "
+                   help="test: the test part of the platoon split 70/10/20; val: its val part "
+                        "(for choosing models without touching test); all: every window is test; "
                         "paper: random 90/10 window split (leaky)")
     p.add_argument("--models", default="cv,kf,ca,idm,lstm",
                    help=f"comma-separated, from: {', '.join(available())}; a diffusion model "
@@ -94,7 +95,7 @@ def run(args: argparse.Namespace) -> dict:
     windows = make_windows(platoons, stride=args.stride)
     split_seed = args.seed if args.split_seed is None else args.split_seed
     parts = split_windows(windows, platoons, args.split, seed=split_seed)
-    test = parts["test"]
+    test = parts["val" if args.split == "val" else "test"]  # the windows scored
     if args.max_test_windows and len(test) > args.max_test_windows:
         rng = np.random.default_rng(args.seed)
         test = test.subset(np.sort(rng.choice(len(test), args.max_test_windows, replace=False)))

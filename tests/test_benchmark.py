@@ -68,3 +68,20 @@ def test_benchmark_breaks_rmse_down_by_source(tmp_path, capsys):
 
     printed = table(out)
     assert "| kf, accel | " in printed and "| cv, synthetic | " in printed
+
+
+def test_benchmark_val_split_scores_the_val_part(tmp_path):
+    """--split val scores the val windows of the platoon split, not the test ones."""
+    from crossfusor import make_windows, split_windows
+
+    platoons = cv_platoons(n=30, frames=100)
+    data = save_platoons(platoons, tmp_path / "p.npz")
+    parts = split_windows(make_windows(platoons), platoons, "test", 0)
+    assert len(parts["val"]) != len(parts["test"])
+    for split in ("val", "test"):
+        out = tmp_path / f"{split}.json"
+        assert main(["--data", str(data), "--models", "cv", "--split", split, "--seed", "0",
+                     "--json", str(out), "--no-progress"]) == 0
+        r = json.loads(out.read_text())
+        assert r["n_windows"] == len(parts[split]) and r["split"] == split
+        assert r["n_platoons"] == len(np.unique(parts[split].platoon))
