@@ -79,3 +79,23 @@ $B --split test --models cv,shipped-recipe-s4,shipped-recipe-s5,ens5,ens6 --samp
    --checkpoint ens5=$P/crossfusor-ngsim.pt+$P/crossfusor-ngsim-s1.pt+$P/crossfusor-ngsim-s2.pt+$P/crossfusor-ngsim-s3.pt+runs/shipped-recipe-s4.pt \
    --checkpoint ens6=$P/crossfusor-ngsim.pt+$P/crossfusor-ngsim-s1.pt+$P/crossfusor-ngsim-s2.pt+$P/crossfusor-ngsim-s3.pt+runs/shipped-recipe-s4.pt+runs/shipped-recipe-s5.pt \
    --json benchmarks/ensemble-size-b-test3000.json
+# 11. session 13 (RESULTS.md 17): the I-80 pairs as training data (train_all.sh's session-13 lines).
+#     The ensembles are scored on the val part first (the shipping rule) and then on test.
+#     OLD is the NGSIM-platoon ensemble that was `crossfusor-ngsim` when these ran (session 12's).
+$B --split test --models cv,regressor,regressor-s1,regressor-s2,regressor-s3,regressor-pairs,crossfusor-ngsim-s0,crossfusor-pairs \
+   --samples 10 --checkpoint regressor=runs/regressor.pt --checkpoint regressor-s1=runs/regressor-s1.pt \
+   --checkpoint regressor-s2=runs/regressor-s2.pt --checkpoint regressor-s3=runs/regressor-s3.pt \
+   --checkpoint regressor-pairs=runs/regressor-pairs.pt --checkpoint crossfusor-pairs=runs/crossfusor-pairs.pt \
+   --json benchmarks/pairs-test.json
+E=runs/crossfusor-pairs.pt+runs/crossfusor-pairs-s1.pt+runs/crossfusor-pairs-s2.pt+runs/crossfusor-pairs-s3.pt
+OLD=crossfusor/pretrained/crossfusor-ngsim.pt+runs/shipped-recipe-s1.pt+runs/shipped-recipe-s2.pt+runs/shipped-recipe-s3.pt
+for split in val test; do
+  $B --split $split --models cv,crossfusor-ngsim,crossfusor-pairs-ens4 --samples 10 \
+     --checkpoint crossfusor-ngsim=$OLD --checkpoint crossfusor-pairs-ens4=$E --json benchmarks/pairs-ens-$split.json
+done
+$B --split test --models cv,regressor-ens2,regressor-pairs-s1,regressor-pairs-ens2 \
+   --checkpoint regressor-ens2=runs/regressor.pt+runs/regressor-s1.pt --checkpoint regressor-pairs-s1=runs/regressor-pairs-s1.pt \
+   --checkpoint regressor-pairs-ens2=runs/regressor-pairs.pt+runs/regressor-pairs-s1.pt --json benchmarks/pairs-regressor-test.json
+python -m crossfusor.benchmark --data runs/rollouts-heldout.npz --split all --seed 0 --no-progress \
+   --models cv,crossfusor-ngsim-s0,crossfusor-pairs-ens4,crossfusor --checkpoint crossfusor-pairs-ens4=$E \
+   --samples 10 --max-test-windows 3000 --json benchmarks/pairs-rollouts-heldout.json
