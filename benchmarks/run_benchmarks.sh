@@ -3,11 +3,14 @@
 set -euo pipefail
 D="--data ../shared/data/ngsim/us101-0750am-0805am-first65535rows.txt --data ../shared/data/ngsim/i80-pairs"
 B="python -m crossfusor.benchmark $D --seed 0 --no-progress"
+# The NGSIM-platoon ensemble that was `crossfusor-ngsim` in sessions 12-13 (section 2); since
+# session 13 that name is the pair-trained ensemble (section 17), so the steps below name it.
+OLD=crossfusor/pretrained/crossfusor-ngsim.pt+runs/shipped-recipe-s1.pt+runs/shipped-recipe-s2.pt+runs/shipped-recipe-s3.pt
 # 1. honest protocol: every model, platoon split, full test set. Since session 12 the
 #    NGSIM-only forecaster is the four-seed ensemble (crossfusor-ngsim); its seed 0 alone,
 #    crossfusor-ngsim-s0, is what session 2 ran as "crossfusor" into benchmarks/test.json.
 $B --split test --models cv,kf,ca,idm,lstm,regressor,regressor-ens4,crossfusor-ngsim-s0,crossfusor-ngsim --samples 10 \
-   --checkpoint regressor=runs/regressor.pt \
+   --checkpoint regressor=runs/regressor.pt --checkpoint crossfusor-ngsim=$OLD \
    --checkpoint regressor-ens4=runs/regressor.pt+runs/regressor-s1.pt+runs/regressor-s2.pt+runs/regressor-s3.pt \
    --json benchmarks/test-ens4.json --plot benchmarks/test-ens4.png
 # Steps 2-3 ran when `crossfusor` was the NGSIM-only seed-0 checkpoint; to rerun them as
@@ -37,6 +40,7 @@ python -m crossfusor.benchmark --data runs/rollouts-heldout.npz --split all --se
 # 8. session 11 (RESULTS.md sections 14-15): the leader's future as an oracle; the seeds
 python benchmarks/leader_oracle.py --seed 0 --learned --epochs 10 --no-progress --json benchmarks/leader-oracle.json
 $B --split test --models cv,crossfusor-ngsim,cos-ema-s0,cos-ema-s1,cos-ema-ens --samples 10 --max-test-windows 3000 \
+   --checkpoint crossfusor-ngsim=crossfusor/pretrained/crossfusor-ngsim.pt \
    --checkpoint cos-ema-s0=runs/cos-ema-s0.pt --checkpoint cos-ema-s1=runs/cos-ema-s1.pt \
    --checkpoint cos-ema-ens=runs/cos-ema-s0.pt+runs/cos-ema-s1.pt --json benchmarks/cos-ema-test3000.json
 $B --split test --models cv,regressor-cos-ema --checkpoint regressor-cos-ema=runs/regressor-cos-ema.pt \
@@ -71,24 +75,23 @@ python benchmarks/braking_share.py ../shared/data/ngsim/us101-0750am-0805am-firs
 # 10. session 12 (RESULTS.md 16): ensembles of the first k seeds of the shipped recipe
 P=crossfusor/pretrained
 $B --split test --models cv,ens2,ens3,crossfusor-ngsim --samples 10 --max-test-windows 3000 \
-   --checkpoint ens2=$P/crossfusor-ngsim.pt+$P/crossfusor-ngsim-s1.pt \
-   --checkpoint ens3=$P/crossfusor-ngsim.pt+$P/crossfusor-ngsim-s1.pt+$P/crossfusor-ngsim-s2.pt \
+   --checkpoint crossfusor-ngsim=$OLD \
+   --checkpoint ens2=$P/crossfusor-ngsim.pt+runs/shipped-recipe-s1.pt \
+   --checkpoint ens3=$P/crossfusor-ngsim.pt+runs/shipped-recipe-s1.pt+runs/shipped-recipe-s2.pt \
    --json benchmarks/ensemble-size-a-test3000.json
 $B --split test --models cv,shipped-recipe-s4,shipped-recipe-s5,ens5,ens6 --samples 10 --max-test-windows 3000 \
    --checkpoint shipped-recipe-s4=runs/shipped-recipe-s4.pt --checkpoint shipped-recipe-s5=runs/shipped-recipe-s5.pt \
-   --checkpoint ens5=$P/crossfusor-ngsim.pt+$P/crossfusor-ngsim-s1.pt+$P/crossfusor-ngsim-s2.pt+$P/crossfusor-ngsim-s3.pt+runs/shipped-recipe-s4.pt \
-   --checkpoint ens6=$P/crossfusor-ngsim.pt+$P/crossfusor-ngsim-s1.pt+$P/crossfusor-ngsim-s2.pt+$P/crossfusor-ngsim-s3.pt+runs/shipped-recipe-s4.pt+runs/shipped-recipe-s5.pt \
+   --checkpoint ens5=$P/crossfusor-ngsim.pt+runs/shipped-recipe-s1.pt+runs/shipped-recipe-s2.pt+runs/shipped-recipe-s3.pt+runs/shipped-recipe-s4.pt \
+   --checkpoint ens6=$P/crossfusor-ngsim.pt+runs/shipped-recipe-s1.pt+runs/shipped-recipe-s2.pt+runs/shipped-recipe-s3.pt+runs/shipped-recipe-s4.pt+runs/shipped-recipe-s5.pt \
    --json benchmarks/ensemble-size-b-test3000.json
 # 11. session 13 (RESULTS.md 17): the I-80 pairs as training data (train_all.sh's session-13 lines).
 #     The ensembles are scored on the val part first (the shipping rule) and then on test.
-#     OLD is the NGSIM-platoon ensemble that was `crossfusor-ngsim` when these ran (session 12's).
 $B --split test --models cv,regressor,regressor-s1,regressor-s2,regressor-s3,regressor-pairs,crossfusor-ngsim-s0,crossfusor-pairs \
    --samples 10 --checkpoint regressor=runs/regressor.pt --checkpoint regressor-s1=runs/regressor-s1.pt \
    --checkpoint regressor-s2=runs/regressor-s2.pt --checkpoint regressor-s3=runs/regressor-s3.pt \
    --checkpoint regressor-pairs=runs/regressor-pairs.pt --checkpoint crossfusor-pairs=runs/crossfusor-pairs.pt \
    --json benchmarks/pairs-test.json
 E=runs/crossfusor-pairs.pt+runs/crossfusor-pairs-s1.pt+runs/crossfusor-pairs-s2.pt+runs/crossfusor-pairs-s3.pt
-OLD=crossfusor/pretrained/crossfusor-ngsim.pt+runs/shipped-recipe-s1.pt+runs/shipped-recipe-s2.pt+runs/shipped-recipe-s3.pt
 for split in val test; do
   $B --split $split --models cv,crossfusor-ngsim,crossfusor-pairs-ens4 --samples 10 \
      --checkpoint crossfusor-ngsim=$OLD --checkpoint crossfusor-pairs-ens4=$E --json benchmarks/pairs-ens-$split.json

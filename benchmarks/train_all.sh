@@ -37,7 +37,7 @@ done
 for s in 1 2 3; do
   python train_predictor.py $D --model regressor --seed $s --split-seed 0 --epochs 10 --no-progress --out runs/regressor-s$s.pt
 done
-for s in 1 2 3; do cp runs/shipped-recipe-s$s.pt crossfusor/pretrained/crossfusor-ngsim-s$s.pt; done  # the shipped ensemble
+# (session 12 shipped shipped-recipe-s1..s3 as crossfusor-ngsim-s1..s3.pt; session 13 replaced them)
 python -m envs.collect_platoons --episodes 20 --seed 2000 --brake-rate 0.06 --out runs/rollouts-brake.npz --no-progress
 python -m envs.collect_platoons --episodes 20 --seed 3000 --out runs/rollouts-more.npz --no-progress
 python -m envs.collect_platoons --episodes 10 --seed 4000 --brake-rate 0.06 --out runs/rollouts-heldout-brake.npz --no-progress
@@ -58,3 +58,5 @@ for s in 1 2 3; do
   python train_predictor.py $D $P --epochs 3 --seed $s --out runs/crossfusor-pairs-s$s.pt
   python train_predictor.py $D $P --model regressor --epochs 4 --seed $s --out runs/regressor-pairs-s$s.pt
 done
+cp runs/crossfusor-pairs.pt crossfusor/pretrained/crossfusor-ngsim-pairs-s0.pt  # the shipped crossfusor-ngsim
+for s in 1 2 3; do cp runs/crossfusor-pairs-s$s.pt crossfusor/pretrained/crossfusor-ngsim-pairs-s$s.pt; done

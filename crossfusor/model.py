@@ -39,7 +39,9 @@ PRETRAINED_DIR = Path(__file__).parent / "pretrained"
 #: (the NGSIM-only default until session 12).
 SHIPPED = {
     "mixed": (PRETRAINED_DIR / "crossfusor-mixed.pt",),
-    "ngsim": tuple(PRETRAINED_DIR / f"crossfusor-ngsim{s}.pt" for s in ("", "-s1", "-s2", "-s3")),
+    # NGSIM only, four seeds trained with every I-80 pair too (--pair-data; RESULTS.md 17)
+    "ngsim": tuple(PRETRAINED_DIR / f"crossfusor-ngsim-pairs-s{s}.pt" for s in range(4)),
+    # the platoon-only seed 0 (no pairs): the default's parent, shipped as "ngsim" until session 12
     "ngsim-s0": (PRETRAINED_DIR / "crossfusor-ngsim.pt",),
 }
 PRETRAINED = SHIPPED["mixed"][0]
@@ -250,8 +252,10 @@ class Crossfusor(Predictor):
 
 def load_pretrained(device: str = "auto", which: str = "mixed", **kwargs: Any) -> Predictor:
     """A forecaster shipped with the package (see `SHIPPED`): ``"mixed"`` (default; NGSIM
-    train split plus env rollouts), ``"ngsim"`` (NGSIM train split only: an `Ensemble`
-    of four training seeds) or ``"ngsim-s0"`` (that ensemble's seed-0 member alone).
+    train split plus env rollouts), ``"ngsim"`` (NGSIM only: an `Ensemble` of four training
+    seeds, trained on the platoons' train part plus every I-80 pair that shares no vehicle
+    with a val or test platoon) or ``"ngsim-s0"`` (one seed on the platoons alone, the
+    checkpoint the default was fine-tuned from).
     Keyword arguments go to every member's `Crossfusor.load`."""
     if which not in SHIPPED:
         raise ValueError(f"which must be one of {sorted(SHIPPED)}, got {which!r}")

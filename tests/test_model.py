@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -215,16 +217,19 @@ def test_the_shipped_checkpoints_default_and_ngsim_only():
 
     default, ngsim = crossfusor.load_pretrained("cpu"), crossfusor.load_pretrained("cpu", which="ngsim")
     assert isinstance(default, Crossfusor) and any("rollouts" in d for d in default.meta["data"])
-    # NGSIM only: four training seeds of one recipe on one platoon split, each calibrated
+    # NGSIM only: four training seeds of one recipe on one platoon split, each calibrated,
+    # trained with the I-80 pairs as extra data
     assert isinstance(ngsim, Ensemble) and ngsim.meta["seed"] == [0, 1, 2, 3]
     for m in ngsim.members:
         assert not any("rollouts" in d for d in m.meta["data"])
+        assert [Path(d).name for d in m.meta["pair_data"]] == ["i80-pairs"]
         assert m.meta.get("split_seed", m.meta["seed"]) == 0 and m.meta["split"] == "test"
         assert "ddim10" in m.spread_scale and m.config == ngsim.members[0].config
     s0 = make_predictor("crossfusor-ngsim-s0", device="cpu")
     assert isinstance(s0, Crossfusor) and s0.name == "crossfusor-ngsim-s0"
+    assert s0.meta["seed"] == 0 and not s0.meta.get("pair_data")  # the platoons alone
     h = make_windows(cv_platoons(n=2)).history()
-    np.testing.assert_array_equal(s0.predict(h, 3, seed=2), ngsim.members[0].predict(h, 3, seed=2))
+    assert not np.array_equal(s0.predict(h, 3, seed=2), ngsim.members[0].predict(h, 3, seed=2))
     ens = make_predictor("crossfusor-ngsim", device="cpu")
     assert ens.name == "crossfusor-ngsim" and (ens.sampler, ens.sampler_steps) == ("ddim", 10)
     with pytest.raises(ValueError, match="which must be one of"):
