@@ -102,3 +102,8 @@ $B --split test --models cv,regressor-ens2,regressor-pairs-s1,regressor-pairs-en
 python -m crossfusor.benchmark --data runs/rollouts-heldout.npz --split all --seed 0 --no-progress \
    --models cv,crossfusor-ngsim-s0,crossfusor-pairs-ens4,crossfusor --checkpoint crossfusor-pairs-ens4=$E \
    --samples 10 --max-test-windows 3000 --json benchmarks/pairs-rollouts-heldout.json
+$B --split test --models cv,regressor-ens4,regressor-pairs-s2,regressor-pairs-s3,regressor-pairs-ens4 \
+   --checkpoint regressor-ens4=runs/regressor.pt+runs/regressor-s1.pt+runs/regressor-s2.pt+runs/regressor-s3.pt \
+   --checkpoint regressor-pairs-s2=runs/regressor-pairs-s2.pt --checkpoint regressor-pairs-s3=runs/regressor-pairs-s3.pt \
+   --checkpoint regressor-pairs-ens4=runs/regressor-pairs.pt+runs/regressor-pairs-s1.pt+runs/regressor-pairs-s2.pt+runs/regressor-pairs-s3.pt \
+   --json benchmarks/pairs-regressor4-test.json
