@@ -9,6 +9,8 @@ import json
 import sys
 from pathlib import Path
 
+from crossfusor.benchmark import by_source_table
+
 
 def table(path: Path) -> str:
     r = json.loads(path.read_text())
@@ -28,15 +30,7 @@ def table(path: Path) -> str:
         for name, m in r["models"].items():
             out.append(f"| {name} | " + " | ".join("n/a" if x is None else f"{x:.3f}"
                                                     for x in m["rmse_ratio_cv"]) + " |")
-        parts = sorted(((Path(src).name, name, part) for name, m in r["models"].items()
-                        for src, part in m.get("by_source", {}).items() if "rmse_ratio_cv" in part),
-                       key=lambda t: t[0])
-        if parts:
-            out += ["", "| RMSE / CV, by source | windows | " + " | ".join(f"{h} s" for h in hs) + " |",
-                    "|---|---:|" + "---:|" * len(hs)]
-            for src, name, part in parts:
-                out.append(f"| {name}, {src} | {part['n_windows']} | " + " | ".join(
-                    "n/a" if x is None else f"{x:.3f}" for x in part["rmse_ratio_cv"]) + " |")
+        out += by_source_table(r)
     sampled = {n: m for n, m in r["models"].items() if m.get("min_ade") is not None}
     if sampled:
         out += ["", "| model | samples | single-sample RMSE 5 s | minADE | minFDE | "

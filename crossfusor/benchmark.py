@@ -117,6 +117,7 @@ def run(args: argparse.Namespace) -> dict:
     forecasts = {}
     history, truth = test.history(), test.future
     source = np.array([platoons[i].source for i in test.platoon])
+    in_source = {src: source == src for src in sorted(set(source))} if len(set(source)) > 1 else {}
     for name in tqdm(models, desc="models", disable=not progress, leave=False):
         base, _, sampler = name.partition(":")
         model = make_predictor(base, ckpts.get(base), args.device)
@@ -144,12 +145,11 @@ def run(args: argparse.Namespace) -> dict:
         metrics_m = sample_errors(samples, truth)
         entry = to_feet(metrics_m)
         entry.update(ms_per_window=ms, fit_s=fit_s, fitted_on=fitted, metres=metrics_m)
-        if len(set(source)) > 1:  # the point RMSE [ft] of each source's test windows
+        if in_source:  # the point RMSE [ft] of each source's test windows
             entry["by_source"] = {
-                src: {"n_windows": int((source == src).sum()),
-                      "rmse": to_feet(point_errors(samples[source == src].mean(axis=1),
-                                                   truth[source == src]))["rmse"]}
-                for src in sorted(set(source))}
+                src: {"n_windows": int(mask.sum()),
+                      "rmse": to_feet(point_errors(samples[mask].mean(axis=1), truth[mask]))["rmse"]}
+                for src, mask in in_source.items()}
         if leak:
             entry["split_warning"] = leak
             print(f"warning: {name}: {leak}", file=sys.stderr)
@@ -228,14 +228,7 @@ def markdown_table(r: dict) -> str:
         for name, m in r["models"].items():
             lines.append(f"| {name} | " + " | ".join(
                 "n/a" if x is None else f"{x:.3f}" for x in m["rmse_ratio_cv"]) + " |")
-        by_source = [(n, src, part) for n, m in r["models"].items()
-                     for src, part in m.get("by_source", {}).items() if "rmse_ratio_cv" in part]
-        if by_source:
-            lines += ["", f"| RMSE / CV, by source | windows | {hs} |",
-                      "|---|---:|" + "---:|" * len(r["horizons_s"])]
-            for name, src, part in sorted(by_source, key=lambda t: t[1]):
-                lines.append(f"| {name}, {Path(src).name} | {part['n_windows']} | " + " | ".join(
-                    "n/a" if x is None else f"{x:.3f}" for x in part["rmse_ratio_cv"]) + " |")
+        lines += by_source_table(r)
     sampled = {n: m for n, m in r["models"].items() if m.get("min_ade") is not None}
     if sampled:
         at = " / ".join(f"{h:g}" for h in r["horizons_s"])
@@ -245,6 +238,23 @@ def markdown_table(r: dict) -> str:
             cov = " / ".join(f"{c:.2f}" for c in m["coverage90"])
             lines.append(f"| {name} | {m['samples']} | {m['min_ade']:.2f} | {m['min_fde']:.2f} | {cov} |")
     return "\n".join(lines)
+
+
+def by_source_table(r: dict) -> list[str]:
+    """The lines of the RMSE / CV table per source (after a blank line), grouped by
+    source in model order; none when the result has no `by_source` ratios."""
+    rows = sorted(((Path(src).name, name, part) for name, m in r["models"].items()
+                   for src, part in m.get("by_source", {}).items() if "rmse_ratio_cv" in part),
+                  key=lambda t: t[0])
+    if not rows:
+        return []
+    hs = " | ".join(f"{h} s" for h in r["horizons_s"])
+    lines = ["", f"| RMSE / CV, by source | windows | {hs} |",
+             "|---|---:|" + "---:|" * len(r["horizons_s"])]
+    for src, name, part in rows:
+        lines.append(f"| {name}, {src} | {part['n_windows']} | " + " | ".join(
+            "n/a" if x is None else f"{x:.3f}" for x in part["rmse_ratio_cv"]) + " |")
+    return lines
 
 
 def report(r: dict) -> str:
