@@ -21,11 +21,11 @@ import numpy as np
 import torch
 
 from crossfusor import PlatoonSet, PlatoonWindows, load_platoons, make_windows, split_windows
+from crossfusor.loading import load_leader_study_runs, smooth_platoons
 from crossfusor.baselines import LSTMConfig, VanillaLSTM
 from crossfusor.config import CrossfusorConfig
 from crossfusor.errors import DataError
 from crossfusor.model import Crossfusor
-from crossfusor.pairs import read_leader_study_runs
 from crossfusor.training import resolve_device
 
 
@@ -49,10 +49,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--threads", type=int, default=1,
                    help="CPU threads for torch (1 is fastest for these small sequential "
                         "networks on 2 cores, see benchmarks/RESULTS.md)")
-    p.add_argument("--pair-data", action="append", default=[], metavar="FOLDER",
-                   help="a folder of leader-follower pair CSVs whose pairs join the train part as "
-                        "platoons with a virtual follower (crossfusor.pairs.read_leader_study_runs); "
-                        "pairs with a vehicle of a val or test platoon are left out. --split test only")
+    p.add_argument("--pair-data", action="append", default=[], metavar="PATH",
+                   help="a folder of leader-follower pair CSVs or an NGSIM file whose every "
+                        "leader-study run joins the train part as a platoon with a virtual follower "
+                        "(crossfusor.loading.load_leader_study_runs); runs with a vehicle of a val "
+                        "or test platoon are left out. --split test only")
     p.add_argument("--pair-stride", type=int, default=None, metavar="N",
                    help="frames between the --pair-data windows' starts (default: --stride); "
                         "N > 1 thins the pairs' many overlapping windows")
@@ -103,18 +104,25 @@ def load_split(args: argparse.Namespace):
 
 
 def pair_windows(args: argparse.Namespace, platoons: PlatoonSet,
-                 held_out: list[PlatoonWindows]) -> PlatoonWindows:
-    """Windows of the `--pair-data` pairs that share no vehicle with a held-out platoon.
+                 held_out_parts: list[PlatoonWindows]) -> PlatoonWindows:
+    """Windows of the `--pair-data` runs, kept clear of the held-out platoons' vehicles
+    (whole pair files, or the frames of an NGSIM file: `load_leader_study_runs`).
 
     Their `platoon` indices count on from the last of `platoons`.
     """
     if args.split != "test":
         raise DataError("--pair-data needs --split test: under the paper's window split every "
                         "vehicle is in the test part")
-    exclude = {(platoons[i].location, vid) for part in held_out for i in np.unique(part.platoon)
-               for vid in platoons[i].vehicle_ids if vid > 0}
-    sets = [read_leader_study_runs(d, exclude=exclude, progress=not args.no_progress)
-            for d in args.pair_data]
+    held_out: dict[tuple[str, int], list[tuple[int, int]]] = {}
+    for part in held_out_parts:
+        for i in np.unique(part.platoon):
+            p = platoons[int(i)]
+            for vid in p.vehicle_ids:
+                if vid > 0:
+                    held_out.setdefault((p.location, vid), []).append(
+                        (p.first_frame, p.first_frame + p.x.shape[1]))
+    sets = [smooth_platoons(load_leader_study_runs(d, held_out=held_out, progress=not args.no_progress),
+                            args.smooth) for d in args.pair_data]
     extra = PlatoonSet.concat(sets)
     windows = make_windows(extra, args.pair_stride or args.stride)
     print(f"pair data: {len(extra)} leader-study runs, {len(windows)} windows "

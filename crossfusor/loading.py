@@ -7,6 +7,9 @@ The reader is chosen by content, not by name:
 3. a text file whose first line has letters and commas: the NGSIM CSV export;
 4. a text file of 18 whitespace-separated numbers a line: an NGSIM release file.
 
+`load_leader_study_runs(path)` reads the same sources (not platoon files) for
+every leader-study run, with a virtual follower: extra training data.
+
 Parsed platoons are cached under ``$CROSSFUSOR_CACHE`` (default
 ``~/.cache/crossfusor``), keyed by the bytes of every input file and the
 settings, so a second load skips parsing. ``cache=False`` turns it off.
@@ -21,8 +24,9 @@ from pathlib import Path
 import numpy as np
 
 from crossfusor.errors import DataError
-from crossfusor.ngsim import MIN_PLATOON_FRAMES, extract_platoons, read_csv_export, read_release_file
-from crossfusor.pairs import PAIR_NAME, is_pair_folder, read_pair_folder
+from crossfusor.ngsim import (MIN_PLATOON_FRAMES, extract_leader_study_runs, extract_platoons,
+                              read_csv_export, read_release_file)
+from crossfusor.pairs import PAIR_NAME, is_pair_folder, read_leader_study_runs, read_pair_folder
 from crossfusor.platoon import (Platoon, PlatoonSet, is_platoon_file, load_platoon_file,
                                 save_platoons)
 
@@ -104,6 +108,47 @@ def load_platoons(
         except OSError:
             tmp.unlink(missing_ok=True)  # a read-only cache must not stop the load
     return smooth_platoons(platoons, smooth)
+
+
+def load_leader_study_runs(
+    path: str | Path,
+    *,
+    held_out: dict[tuple[str, int], list[tuple[int, int]]] | None = None,
+    location: str | None = None,
+    min_frames: int = MIN_PLATOON_FRAMES,
+    progress: bool = True,
+) -> PlatoonSet:
+    """Every leader-study run of a pair folder or an NGSIM file, each as a platoon with a
+    virtual follower: extra training data.
+
+    `held_out` maps (location, vehicle id) to the [first, end) frames in which the
+    vehicle belongs to a held-out platoon (`location` as in `load_platoons`' platoons
+    of the same source). The two kinds of source keep them out differently:
+
+    * a pair folder (`crossfusor.pairs.read_leader_study_runs`) leaves out every pair
+      file with a held-out vehicle, whatever the frames: one file is one pair's whole
+      trip, and most I-80 vehicles belong to no platoon at all;
+    * an NGSIM file (`crossfusor.ngsim.extract_leader_study_runs`) drops the frames in
+      which either vehicle of a run is in a held-out platoon. In the raw rows platoons
+      chain (a study vehicle is another platoon's leader or follower), so leaving out
+      whole vehicles would leave almost nothing: on the shared US-101 file, 26 of 213
+      runs under the default split.
+
+    Raises:
+        DataError: for a platoon file (it holds platoons, not the rows behind them),
+            or a malformed source.
+    """
+    path = Path(path)
+    kind = detect_kind(path)
+    held_out = held_out or {}
+    if kind == "pairs":
+        return read_leader_study_runs(path, min_frames=min_frames, exclude=set(held_out),
+                                      progress=progress)
+    if kind == "platoons":
+        raise DataError(f"{path}: a platoon file has no leader-study runs beyond its platoons; "
+                        "give the pair folder or NGSIM file it came from")
+    rows = read_csv_export(path, location) if kind == "csv-export" else read_release_file(path)
+    return extract_leader_study_runs(rows, min_frames, held_out)
 
 
 def _cache_key(path: Path, kind: str, location: str | None, min_frames: int) -> str:

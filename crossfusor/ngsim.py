@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from crossfusor.errors import DataError
-from crossfusor.platoon import FEET, Platoon, PlatoonSet
+from crossfusor.platoon import FEET, VIRTUAL_GAP, Platoon, PlatoonSet
 from crossfusor.textfile import load_numeric
 
 RELEASE_COLUMNS = [
@@ -154,15 +154,7 @@ def extract_platoons(rows: VehicleRows, min_frames: int = MIN_PLATOON_FRAMES) ->
     are both present at that frame, F.Preceding = S, and L, S, F share a lane.
     A run ends where the triple or the lane changes or a frame is missing.
     """
-    keys = _row_keys(rows.group, rows.vehicle, rows.frame)
-    order = np.argsort(keys, kind="stable")
-    skeys = keys[order]
-
-    def lookup(vehicle: np.ndarray, idx: np.ndarray) -> np.ndarray:
-        k = _row_keys(rows.group[idx], vehicle, rows.frame[idx])
-        pos = np.minimum(np.searchsorted(skeys, k), len(skeys) - 1)
-        return np.where((skeys[pos] == k) & (vehicle > 0), order[pos], -1)
-
+    order, lookup = _row_index(rows)
     s = order[(rows.preceding[order] > 0) & (rows.following[order] > 0)]  # sorted by key
     lead, foll = lookup(rows.preceding[s], s), lookup(rows.following[s], s)
     ok = (lead >= 0) & (foll >= 0)
@@ -173,12 +165,7 @@ def extract_platoons(rows: VehicleRows, min_frames: int = MIN_PLATOON_FRAMES) ->
 
     ident = np.stack([rows.group[s], rows.vehicle[s], rows.vehicle[lead], rows.vehicle[foll],
                       rows.lane[s]], axis=1)
-    brk = np.ones(len(s), dtype=bool)
-    if len(s) > 1:
-        brk[1:] = np.any(ident[1:] != ident[:-1], axis=1) | (np.diff(rows.frame[s]) != 1)
-    starts = np.flatnonzero(brk)
-    ends = np.append(starts[1:], len(s))
-    long = (ends - starts) >= min_frames
+    starts, ends, long = _unbroken_runs(ident, rows.frame[s], min_frames)
 
     platoons = []
     for a, b in zip(starts[long], ends[long]):
@@ -192,9 +179,95 @@ def extract_platoons(rows: VehicleRows, min_frames: int = MIN_PLATOON_FRAMES) ->
             lane=int(rows.lane[si[0]]), first_frame=int(rows.frame[si[0]]),
             source=rows.source, location=rows.group_names[int(rows.group[si[0]])],
         ))
+    return PlatoonSet(platoons, _short_runs(starts, ends, long, min_frames))
+
+
+def extract_leader_study_runs(rows: VehicleRows, min_frames: int = MIN_PLATOON_FRAMES,
+                              held_out: dict[tuple[str, int], list[tuple[int, int]]] | None = None,
+                              ) -> PlatoonSet:
+    """Every unbroken leader-study run, each as a platoon with a virtual follower.
+
+    A frame of a study vehicle S counts when S.Preceding = L is present at that
+    frame in S's lane; S's follower, if any, is ignored. The follower is put
+    `VIRTUAL_GAP` m behind S at S's speed, the way `envs.ForecastObservation`
+    fills a missing follower, and has id 0. These runs hold more car-following
+    than the three-vehicle platoons (every platoon's front pair is one, and so
+    is every pair with no follower), so they are extra training data, like
+    `crossfusor.pairs.read_leader_study_runs` for pair folders.
+
+    `held_out` maps (group name, vehicle id) to [first, end) frame ranges in
+    which that vehicle belongs to a held-out (val or test) platoon. A run loses
+    every frame where S or L is held out, and what is left is split into
+    unbroken runs; frames lost and runs left too short are counted in `dropped`.
+    """
+    held_out = held_out or {}
+    order, lookup = _row_index(rows)
+    s = order[rows.preceding[order] > 0]  # sorted by key
+    lead = lookup(rows.preceding[s], s)
+    ok = lead >= 0
+    s, lead = s[ok], lead[ok]
+    ok = rows.lane[lead] == rows.lane[s]
+    s, lead = s[ok], lead[ok]
+    held = np.zeros(len(s), dtype=bool)
+    for (location, vid), ranges in held_out.items():
+        if location not in rows.group_names:
+            continue
+        g = rows.group_names.index(location)
+        mine = (rows.group[s] == g) & ((rows.vehicle[s] == vid) | (rows.vehicle[lead] == vid))
+        for a, b in ranges:
+            held |= mine & (rows.frame[s] >= a) & (rows.frame[s] < b)
+    n_held = int(held.sum())
+    s, lead = s[~held], lead[~held]
+
+    ident = np.stack([rows.group[s], rows.vehicle[s], rows.vehicle[lead], rows.lane[s]], axis=1)
+    starts, ends, long = _unbroken_runs(ident, rows.frame[s], min_frames)
+    platoons = []
+    for a, b in zip(starts[long], ends[long]):
+        si, li = s[a:b], lead[a:b]
+        x_s, v_s = rows.y[si], rows.v[si]
+        platoons.append(Platoon(
+            x=np.stack([rows.y[li], x_s, x_s - rows.length[si] - VIRTUAL_GAP]),
+            v=np.stack([rows.v[li], v_s, v_s]),
+            gap=np.stack([rows.y[li] - rows.length[li] - x_s, np.full(b - a, VIRTUAL_GAP)]),
+            vehicle_ids=(int(rows.vehicle[li[0]]), int(rows.vehicle[si[0]]), 0),
+            lane=int(rows.lane[si[0]]), first_frame=int(rows.frame[si[0]]),
+            source=rows.source, location=rows.group_names[int(rows.group[si[0]])],
+        ))
+    dropped = {"frames with a vehicle of a held-out platoon": n_held,
+               **_short_runs(starts, ends, long, min_frames)}
+    return PlatoonSet(platoons, dropped)
+
+
+def _row_index(rows: VehicleRows):
+    """The rows' order by (group, vehicle, frame), and `lookup(vehicle, idx)`: the row
+    of `vehicle` [N] at the group and frame of rows `idx` [N], or -1 where there is none."""
+    keys = _row_keys(rows.group, rows.vehicle, rows.frame)
+    order = np.argsort(keys, kind="stable")
+    skeys = keys[order]
+
+    def lookup(vehicle: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        k = _row_keys(rows.group[idx], vehicle, rows.frame[idx])
+        pos = np.minimum(np.searchsorted(skeys, k), len(skeys) - 1)
+        return np.where((skeys[pos] == k) & (vehicle > 0), order[pos], -1)
+
+    return order, lookup
+
+
+def _unbroken_runs(ident: np.ndarray, frame: np.ndarray, min_frames: int):
+    """Rows sorted by (group, vehicle, frame), `ident` [N, k] what must stay equal:
+    [start, end) of each run of equal `ident` on consecutive frames, and whether
+    it is at least `min_frames` long."""
+    brk = np.ones(len(frame), dtype=bool)
+    if len(frame) > 1:
+        brk[1:] = np.any(ident[1:] != ident[:-1], axis=1) | (np.diff(frame) != 1)
+    starts = np.flatnonzero(brk)
+    ends = np.append(starts[1:], len(frame)).astype(np.int64)
+    return starts, ends, (ends - starts) >= min_frames
+
+
+def _short_runs(starts: np.ndarray, ends: np.ndarray, long: np.ndarray, min_frames: int) -> dict:
     short = ~long
-    dropped = {
+    return {
         f"runs shorter than {min_frames} frames": int(short.sum()),
         f"frames in runs shorter than {min_frames} frames": int((ends - starts)[short].sum()),
     }
-    return PlatoonSet(platoons, dropped)

@@ -127,6 +127,41 @@ def test_leader_study_runs_add_a_virtual_follower_and_leave_out_held_vehicles(tm
     assert np.isfinite(make_windows(held).x).all()
 
 
+def test_ngsim_leader_study_runs_drop_the_held_out_frames_only(tmp_path):
+    from crossfusor.loading import load_leader_study_runs
+    from crossfusor.platoon import VIRTUAL_GAP
+
+    rows = platoon_rows(n_frames=200, speeds_ft=(41.0, 40.0, 39.0), y0_ft=(300.0, 200.0, 100.0))
+    lone = platoon_rows(n_frames=90, ids=(7, 8, 9), lane=3)
+    lone = lone[lone[:, 0] != 9]  # 8 follows 7 with no follower: a pair, not a platoon
+    lone[lone[:, 0] == 8, 15] = 0
+    path = write_release(tmp_path / "rows.txt", np.concatenate([rows, lone]))
+    (platoon,) = load_platoons(path, cache=False, progress=False)
+    ps = load_leader_study_runs(path, progress=False)
+    assert sorted((p.vehicle_ids, len(p)) for p in ps) == [((1, 2, 0), 200), ((2, 3, 0), 200),
+                                                          ((7, 8, 0), 90)]
+    front = next(p for p in ps if p.vehicle_ids == (1, 2, 0))
+    np.testing.assert_allclose(front.x[:2], platoon.x[:2])
+    np.testing.assert_allclose(front.gap[0], platoon.gap[0])
+    np.testing.assert_allclose(front.v[2], front.v[1])  # the virtual follower keeps the study's speed
+    np.testing.assert_allclose(front.gap[1], VIRTUAL_GAP)
+    np.testing.assert_allclose(front.x[1] - front.x[2], VIRTUAL_GAP + 15 * FT, atol=1e-4)
+    # vehicle 2 held out in frames 91-120: both runs it is in lose those 30 frames, and split
+    held = {(platoon.location, 2): [(91, 121)]}
+    ps = load_leader_study_runs(path, held_out=held, progress=False)
+    assert sorted((p.vehicle_ids, p.first_frame, len(p)) for p in ps) == [
+        ((1, 2, 0), 1, 90), ((1, 2, 0), 121, 80), ((2, 3, 0), 1, 90), ((2, 3, 0), 121, 80),
+        ((7, 8, 0), 1, 90)]
+    assert ps.dropped["frames with a vehicle of a held-out platoon"] == 60
+    ps = load_leader_study_runs(path, held_out={(platoon.location, 3): [(51, 201)]}, progress=False)
+    assert sorted((p.vehicle_ids, len(p)) for p in ps) == [((1, 2, 0), 200), ((7, 8, 0), 90)]
+    assert ps.dropped["runs shorter than 80 frames"] == 1  # (2, 3) keeps 50 frames
+    assert np.isfinite(make_windows(ps).x).all()
+    save_platoons(ps, tmp_path / "runs.npz")
+    with pytest.raises(DataError, match="runs.npz: a platoon file has no leader-study runs"):
+        load_leader_study_runs(tmp_path / "runs.npz", progress=False)
+
+
 def test_platoon_file_round_trip_and_detection(tmp_path):
     ps = load_platoons(write_release(tmp_path / "s.txt", platoon_rows(90)), cache=False,
                        progress=False)

@@ -134,3 +134,25 @@ def test_pair_data_joins_the_train_part_without_held_out_vehicles(tmp_path, caps
     assert meta["n_train_windows"] == 21 * n_train + 2 * 6 * n_train and meta["pair_stride"] == 4
     assert main(base + ["--pair-data", folder, "--split", "paper", "--out", str(out)]) == 2
     assert "--pair-data needs --split test" in capsys.readouterr().err
+
+
+def test_pair_data_takes_an_ngsim_file_and_drops_its_held_out_frames(tmp_path, capsys):
+    """An NGSIM file as --pair-data: every leader-study run joins the train part,
+    less the frames in which either vehicle is in a val or test platoon."""
+    from crossfusor import load_platoons, make_windows, split_windows
+    from tests.synth import platoon_rows, write_release
+
+    rows = [platoon_rows(n_frames=100, first_frame=1 + 150 * k, ids=(3 * k + 1, 3 * k + 2, 3 * k + 3))
+            for k in range(12)]
+    path = str(write_release(tmp_path / "rows.txt", np.concatenate(rows)))
+    platoons = load_platoons(path, cache=False, progress=False)
+    parts = split_windows(make_windows(platoons), platoons, "test", 0)
+    n_train = len(np.unique(parts["train"].platoon))
+    assert len(platoons) == 12 and 0 < n_train < 12
+    out = tmp_path / "r.pt"
+    assert main(["--data", path, "--pair-data", path, "--model", "regressor", "--epochs", "1",
+                 "--val-windows", "8", "--seed", "0", "--no-progress", "--out", str(out)]) == 0
+    # each platoon gives 21 windows, and its two leader-study runs 21 more each
+    assert Crossfusor.load(out, device="cpu").meta["n_train_windows"] == 3 * 21 * n_train
+    held_frames = 2 * 100 * (12 - n_train)
+    assert f"'frames with a vehicle of a held-out platoon': {held_frames}" in capsys.readouterr().out
