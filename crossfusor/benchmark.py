@@ -212,7 +212,13 @@ def machine(device: str) -> str:
 
 def _title(r: dict) -> str:
     split = f"split {r['split']}" + (" (LEAKY window split)" if r["split"] == "paper" else "")
-    return f"{split}, {r['n_windows']} test windows from {r['n_platoons']} platoons, seed {r['seed']}"
+    return (f"{split}, {r['n_windows']} {scored_part(r)} windows from {r['n_platoons']} platoons, "
+            f"seed {r['seed']}")
+
+
+def scored_part(r: dict) -> str:
+    """Which part of the split a result scored: 'val' or 'test'."""
+    return "val" if r["split"] == "val" else "test"
 
 
 def markdown_table(r: dict) -> str:
@@ -261,11 +267,11 @@ def report(r: dict) -> str:
     head = [
         f"data: {', '.join(r['data'])}",
         f"split: {r['split']} ({r['split_note']}), seed {r['seed']}, stride {r['stride']} frames",
-        f"test: {r['n_windows']} windows from {r['n_platoons']} platoons "
+        f"{scored_part(r)}: {r['n_windows']} windows from {r['n_platoons']} platoons "
         f"({r['n_platoons_total']} platoons in all, {r['n_windows_train']} train windows); "
         f"smoothing: {r['smoothing']}",
         f"machine: {r['machine']}",
-        "RMSE per horizon over test windows, ADE/FDE over 5 s, all in feet",
+        f"RMSE per horizon over {scored_part(r)} windows, ADE/FDE over 5 s, all in feet",
         "",
     ]
     return "\n".join(head) + markdown_table(r)
