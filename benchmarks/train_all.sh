@@ -60,3 +60,11 @@ for s in 1 2 3; do
 done
 cp runs/crossfusor-pairs.pt crossfusor/pretrained/crossfusor-ngsim-pairs-s0.pt  # the shipped crossfusor-ngsim
 for s in 1 2 3; do cp runs/crossfusor-pairs-s$s.pt crossfusor/pretrained/crossfusor-ngsim-pairs-s$s.pt; done
+# Session 14 (RESULTS.md 18): the US-101 file's leader-study runs as extra training data too
+# (a virtual follower; the frames in which either vehicle is in a val or test platoon dropped)
+P="$P --pair-data ../shared/data/ngsim/us101-0750am-0805am-first65535rows.txt"
+python train_predictor.py $D $P --epochs 3 --seed 0 --out runs/crossfusor-pairs-us.pt
+python train_predictor.py $D $P --model regressor --epochs 4 --seed 0 --out runs/regressor-pairs-us.pt
+for s in 1 2 3; do
+  python train_predictor.py $D $P --epochs 3 --seed $s --out runs/crossfusor-pairs-us-s$s.pt
+done
