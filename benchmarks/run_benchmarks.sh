@@ -107,3 +107,20 @@ $B --split test --models cv,regressor-ens4,regressor-pairs-s2,regressor-pairs-s3
    --checkpoint regressor-pairs-s2=runs/regressor-pairs-s2.pt --checkpoint regressor-pairs-s3=runs/regressor-pairs-s3.pt \
    --checkpoint regressor-pairs-ens4=runs/regressor-pairs.pt+runs/regressor-pairs-s1.pt+runs/regressor-pairs-s2.pt+runs/regressor-pairs-s3.pt \
    --json benchmarks/pairs-regressor4-test.json
+# 12. session 14 (RESULTS.md 18): the US-101 leader-study runs as training data too
+#     (train_all.sh's session-14 lines). `crossfusor-ngsim` was section 17's ensemble ($E)
+#     until this section, so it is named here; the new one ships since.
+$B --split val --samples 10 --models cv,regressor-pairs,regressor-pairs-us,crossfusor-pairs,crossfusor-pairs-us \
+   --checkpoint regressor-pairs=runs/regressor-pairs.pt --checkpoint regressor-pairs-us=runs/regressor-pairs-us.pt \
+   --checkpoint crossfusor-pairs=runs/crossfusor-pairs.pt --checkpoint crossfusor-pairs-us=runs/crossfusor-pairs-us.pt \
+   --json benchmarks/pairs-us-s0-val.json
+E14=runs/crossfusor-pairs-us.pt+runs/crossfusor-pairs-us-s1.pt+runs/crossfusor-pairs-us-s2.pt+runs/crossfusor-pairs-us-s3.pt
+for split in val test; do
+  $B --split $split --models cv,crossfusor-ngsim,crossfusor-pairs-us-ens4 --samples 10 \
+     --checkpoint crossfusor-ngsim=$E --checkpoint crossfusor-pairs-us-ens4=$E14 --json benchmarks/pairs-us-ens-$split.json
+done
+R0=runs/regressor.pt+runs/regressor-s1.pt+runs/regressor-s2.pt+runs/regressor-s3.pt
+R=runs/regressor-pairs.pt+runs/regressor-pairs-s1.pt+runs/regressor-pairs-s2.pt+runs/regressor-pairs-s3.pt
+python benchmarks/vehicle_overlap.py --models cv,ca,idm,regressor-ens4,regressor-pairs-ens4,crossfusor-ngsim \
+   --checkpoint regressor-ens4=$R0 --checkpoint regressor-pairs-ens4=$R --checkpoint crossfusor-ngsim=$E \
+   --seed 0 --json benchmarks/vehicle-overlap.json
