@@ -21,10 +21,10 @@ import numpy as np
 import torch
 
 from crossfusor import PlatoonSet, PlatoonWindows, load_platoons, make_windows, split_windows
-from crossfusor.loading import load_leader_study_runs, smooth_platoons
 from crossfusor.baselines import LSTMConfig, VanillaLSTM
 from crossfusor.config import CrossfusorConfig
 from crossfusor.errors import DataError
+from crossfusor.loading import load_leader_study_runs, smooth_platoons
 from crossfusor.model import Crossfusor
 from crossfusor.training import resolve_device
 
