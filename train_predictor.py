@@ -113,14 +113,7 @@ def pair_windows(args: argparse.Namespace, platoons: PlatoonSet,
     if args.split != "test":
         raise DataError("--pair-data needs --split test: under the paper's window split every "
                         "vehicle is in the test part")
-    held_out: dict[tuple[str, int], list[tuple[int, int]]] = {}
-    for part in held_out_parts:
-        for i in np.unique(part.platoon):
-            p = platoons[int(i)]
-            for vid in p.vehicle_ids:
-                if vid > 0:
-                    held_out.setdefault((p.location, vid), []).append(
-                        (p.first_frame, p.first_frame + p.x.shape[1]))
+    held_out = platoons.vehicle_frames(np.unique(np.concatenate([w.platoon for w in held_out_parts])))
     sets = [smooth_platoons(load_leader_study_runs(d, held_out=held_out, progress=not args.no_progress),
                             args.smooth) for d in args.pair_data]
     extra = PlatoonSet.concat(sets)

@@ -15,7 +15,8 @@ from crossfusor.benchmark import by_source_table, scored_part
 def table(path: Path) -> str:
     r = json.loads(path.read_text())
     hs = r["horizons_s"]
-    out = [f"`{path.name}`: split **{r['split']}** ({r['split_note']}); {r['n_windows']} {scored_part(r)} windows "
+    part = scored_part(r["split"])
+    out = [f"`{path.name}`: split **{r['split']}** ({r['split_note']}); {r['n_windows']} {part} windows "
            f"from {r['n_platoons']} platoons; seed {r['seed']}; smoothing {r['smoothing']}; "
            f"machine: {r['machine']}", "",
            "| model | " + " | ".join(f"RMSE {h} s" for h in hs) + " | ADE | FDE | ms/window | sampler |",

@@ -58,8 +58,7 @@ for s in 1 2 3; do
   python train_predictor.py $D $P --epochs 3 --seed $s --out runs/crossfusor-pairs-s$s.pt
   python train_predictor.py $D $P --model regressor --epochs 4 --seed $s --out runs/regressor-pairs-s$s.pt
 done
-cp runs/crossfusor-pairs.pt crossfusor/pretrained/crossfusor-ngsim-pairs-s0.pt  # the shipped crossfusor-ngsim
-for s in 1 2 3; do cp runs/crossfusor-pairs-s$s.pt crossfusor/pretrained/crossfusor-ngsim-pairs-s$s.pt; done
+# (session 13 shipped these four as crossfusor-ngsim-pairs-s0..s3.pt; session 14 replaced them)
 # Session 14 (RESULTS.md 18): the US-101 file's leader-study runs as extra training data too
 # (a virtual follower; the frames in which either vehicle is in a val or test platoon dropped)
 P="$P --pair-data ../shared/data/ngsim/us101-0750am-0805am-first65535rows.txt"
@@ -68,3 +67,5 @@ python train_predictor.py $D $P --model regressor --epochs 4 --seed 0 --out runs
 for s in 1 2 3; do
   python train_predictor.py $D $P --epochs 3 --seed $s --out runs/crossfusor-pairs-us-s$s.pt
 done
+cp runs/crossfusor-pairs-us.pt crossfusor/pretrained/crossfusor-ngsim-pairs-us-s0.pt  # the shipped crossfusor-ngsim
+for s in 1 2 3; do cp runs/crossfusor-pairs-us-s$s.pt crossfusor/pretrained/crossfusor-ngsim-pairs-us-s$s.pt; done

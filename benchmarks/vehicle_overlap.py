@@ -41,12 +41,7 @@ DATA = [SHARED / "us101-0750am-0805am-first65535rows.txt", SHARED / "i80-pairs"]
 
 def touched_windows(platoons: PlatoonSet, windows, train_platoons: np.ndarray) -> np.ndarray:
     """[N] bool: a vehicle of the window is in a train platoon at one of its frames."""
-    busy: dict[tuple[str, int], list[tuple[int, int]]] = {}
-    for i in train_platoons:
-        p = platoons[int(i)]
-        for vid in p.vehicle_ids:
-            if vid > 0:
-                busy.setdefault((p.location, vid), []).append((p.first_frame, p.first_frame + len(p)))
+    busy = platoons.vehicle_frames(train_platoons)
     out = np.zeros(len(windows), dtype=bool)
     for k, (i, s) in enumerate(zip(windows.platoon, windows.start)):
         p = platoons[int(i)]

@@ -95,7 +95,7 @@ def run(args: argparse.Namespace) -> dict:
     windows = make_windows(platoons, stride=args.stride)
     split_seed = args.seed if args.split_seed is None else args.split_seed
     parts = split_windows(windows, platoons, args.split, seed=split_seed)
-    test = parts["val" if args.split == "val" else "test"]  # the windows scored
+    test = parts[scored_part(args.split)]  # the windows scored
     if args.max_test_windows and len(test) > args.max_test_windows:
         rng = np.random.default_rng(args.seed)
         test = test.subset(np.sort(rng.choice(len(test), args.max_test_windows, replace=False)))
@@ -212,13 +212,13 @@ def machine(device: str) -> str:
 
 def _title(r: dict) -> str:
     split = f"split {r['split']}" + (" (LEAKY window split)" if r["split"] == "paper" else "")
-    return (f"{split}, {r['n_windows']} {scored_part(r)} windows from {r['n_platoons']} platoons, "
-            f"seed {r['seed']}")
+    return (f"{split}, {r['n_windows']} {scored_part(r['split'])} windows from "
+            f"{r['n_platoons']} platoons, seed {r['seed']}")
 
 
-def scored_part(r: dict) -> str:
-    """Which part of the split a result scored: 'val' or 'test'."""
-    return "val" if r["split"] == "val" else "test"
+def scored_part(split: str) -> str:
+    """Which part of the windows a split scores: 'val' for --split val, else 'test'."""
+    return "val" if split == "val" else "test"
 
 
 def markdown_table(r: dict) -> str:
@@ -267,11 +267,11 @@ def report(r: dict) -> str:
     head = [
         f"data: {', '.join(r['data'])}",
         f"split: {r['split']} ({r['split_note']}), seed {r['seed']}, stride {r['stride']} frames",
-        f"{scored_part(r)}: {r['n_windows']} windows from {r['n_platoons']} platoons "
+        f"{scored_part(r['split'])}: {r['n_windows']} windows from {r['n_platoons']} platoons "
         f"({r['n_platoons_total']} platoons in all, {r['n_windows_train']} train windows); "
         f"smoothing: {r['smoothing']}",
         f"machine: {r['machine']}",
-        f"RMSE per horizon over {scored_part(r)} windows, ADE/FDE over 5 s, all in feet",
+        f"RMSE per horizon over {scored_part(r['split'])} windows, ADE/FDE over 5 s, all in feet",
         "",
     ]
     return "\n".join(head) + markdown_table(r)

@@ -34,9 +34,9 @@ from crossfusor.windows import FUT, History, PlatoonWindows, future_times
 PRETRAINED_DIR = Path(__file__).parent / "pretrained"
 #: The shipped forecasters, each a tuple of checkpoint files (more than one: an `Ensemble`):
 #: "mixed" (the default) trained on the NGSIM train split plus highway-env rollout
-#: platoons, fine-tuned from "ngsim-s0"; "ngsim" four training seeds (0-3) of the default
-#: recipe on the NGSIM train split alone, their samples pooled; "ngsim-s0" its seed 0 alone
-#: (the NGSIM-only default until session 12).
+#: platoons, fine-tuned from "ngsim-s0"; "ngsim" four training seeds (0-3) on NGSIM alone
+#: (the platoons' train part plus the extra leader-study runs), their samples pooled;
+#: "ngsim-s0" one seed on the platoons alone (the NGSIM-only default until session 12).
 SHIPPED = {
     "mixed": (PRETRAINED_DIR / "crossfusor-mixed.pt",),
     # NGSIM only, four seeds trained with every I-80 pair and every US-101 leader-study run
@@ -255,7 +255,8 @@ def load_pretrained(device: str = "auto", which: str = "mixed", **kwargs: Any) -
     """A forecaster shipped with the package (see `SHIPPED`): ``"mixed"`` (default; NGSIM
     train split plus env rollouts), ``"ngsim"`` (NGSIM only: an `Ensemble` of four training
     seeds, trained on the platoons' train part plus every I-80 pair that shares no vehicle
-    with a val or test platoon) or ``"ngsim-s0"`` (one seed on the platoons alone, the
+    with a val or test platoon and every US-101 leader-study run outside the val and test
+    platoons' frames) or ``"ngsim-s0"`` (one seed on the platoons alone, the
     checkpoint the default was fine-tuned from).
     Keyword arguments go to every member's `Crossfusor.load`."""
     if which not in SHIPPED:

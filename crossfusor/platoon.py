@@ -100,6 +100,17 @@ class PlatoonSet:
     def n_frames(self) -> int:
         return sum(len(p) for p in self.platoons)
 
+    def vehicle_frames(self, indices) -> dict[tuple[str, int], list[tuple[int, int]]]:
+        """(location, vehicle id) -> the [first, end) frames of each platoon among
+        `indices` that the vehicle is in; virtual vehicles (id 0) are left out."""
+        out: dict[tuple[str, int], list[tuple[int, int]]] = {}
+        for i in indices:
+            p = self.platoons[int(i)]
+            for vid in p.vehicle_ids:
+                if vid > 0:
+                    out.setdefault((p.location, vid), []).append((p.first_frame, p.first_frame + len(p)))
+        return out
+
     @staticmethod
     def concat(sets: list[PlatoonSet]) -> PlatoonSet:
         dropped: dict[str, int] = {}
