@@ -164,6 +164,14 @@ def main(argv: list[str] | None = None) -> int:
             prior_mean=not args.no_prior_mean)
         model = Crossfusor.load(args.resume, args.device) if args.resume else \
             Crossfusor(config, device=args.device)
+        if args.resume:
+            if model.config != config:
+                print(f"note: resuming from {args.resume}: its own config is used "
+                      f"(mode {model.config.mode}); the model flags given here are ignored")
+            prior = model.meta
+            meta["resumed_from"] = {"path": str(args.resume), **{
+                k: prior[k] for k in ("seed", "epochs", "lr", "lr_schedule", "best_epoch",
+                                      "val_rmse_5s_m", "resumed_from") if k in prior}}
         model.fit(train, val, seed=args.seed, progress=not args.no_progress, epochs=args.epochs,
                   batch_size=args.batch_size, lr=args.lr, patience=args.patience, log_csv=log_csv,
                   checkpoint=args.out, meta=meta, warm_start=args.resume is not None,

@@ -142,7 +142,8 @@ class Crossfusor(Predictor):
             checkpoint: written each time validation improves.
             meta: provenance stored in the checkpoint (data, split, seed...).
             warm_start: continue from the current weights and statistics (a
-                loaded checkpoint) instead of a fresh network.
+                loaded checkpoint) instead of a fresh network. The starting weights
+                are validated first and kept unless an epoch scores better.
             ema: decay of an exponential moving average of the weights (0: off);
                 validation and the kept weights then use the average.
             lr_schedule: "constant" or "cosine" (to 0 over `epochs`).
@@ -173,11 +174,14 @@ class Crossfusor(Predictor):
                 self.meta["best_epoch"] = epoch + 1
                 self.save(checkpoint)
 
+        # A warm start is scored first, so that epochs which make it worse are not kept
+        # (best_epoch 0 in the meta then means the starting weights).
+        start_log = TrainLog(best_score=validate(), best_epoch=-1) if warm_start else None
         self.log = train_loop(self.net, loss_fn, (stu, lea, fol, y), validate, epochs=epochs,
                               batch_size=batch_size, lr=lr, seed=seed, patience=patience,
                               progress=progress, desc=self.config.mode, log_csv=log_csv,
                               on_epoch=on_epoch, verbose=verbose, ema=ema,
-                              lr_schedule=lr_schedule)
+                              lr_schedule=lr_schedule, log=start_log)
         self.meta.update(val_rmse_5s_m=self.log.best_score, best_epoch=self.log.best_epoch + 1)
         return self
 

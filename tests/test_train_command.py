@@ -4,6 +4,7 @@ import csv
 import json
 
 import numpy as np
+import torch
 
 from crossfusor import save_platoons
 from crossfusor.model import Crossfusor
@@ -28,7 +29,32 @@ def test_train_command_writes_checkpoint_log_and_resumes(tmp_path, capsys):
     assert model.meta["best_epoch"] in (1, 2)
     resumed = tmp_path / "cf2.pt"
     assert main(args[:-3] + ["--out", str(resumed), "--resume", str(out), "--no-progress"]) == 0
-    assert Crossfusor.load(resumed, device="cpu").config == model.config
+    again = Crossfusor.load(resumed, device="cpu")
+    assert again.config == model.config
+    assert again.meta["resumed_from"]["path"] == str(out)
+    assert again.meta["resumed_from"]["best_epoch"] == model.meta["best_epoch"]
+
+
+def test_resume_keeps_the_starting_weights_when_no_epoch_beats_them(tmp_path, capsys):
+    """A warm start is validated first: epochs that score worse (here a learning rate
+    that wrecks the weights) do not replace it, and the meta says best epoch 0."""
+    data = save_platoons(cv_platoons(n=30, frames=100), tmp_path / "p.npz")
+    out = tmp_path / "cf.pt"
+    args = ["--data", str(data), "--epochs", "2", "--max-train-windows", "64", "--val-windows", "16",
+            "--val-samples", "2", "--seed", "0", "--no-progress", "--no-calibration"]
+    assert main(args + ["--out", str(out)]) == 0
+    start = Crossfusor.load(out, device="cpu")
+    wrecked = tmp_path / "wrecked.pt"
+    assert main(args + ["--out", str(wrecked), "--resume", str(out), "--lr", "1",
+                        "--epochs", "1"]) == 0
+    printed = capsys.readouterr().out
+    assert "(best)" not in printed.split("training crossfusor")[-1]
+    rows = list(csv.DictReader(open(wrecked.with_suffix(".csv"))))
+    kept = Crossfusor.load(wrecked, device="cpu")
+    assert float(rows[0]["val_score"]) > kept.meta["val_rmse_5s_m"]
+    assert kept.meta["best_epoch"] == 0
+    for name, tensor in start.net.state_dict().items():
+        assert torch.equal(tensor, kept.net.state_dict()[name]), name
 
 
 def test_train_command_ablation_flags_reach_the_config(tmp_path):
