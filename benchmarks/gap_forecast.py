@@ -90,7 +90,7 @@ def drive(kinds: list[str], episodes: int, seed: int, config: dict | None = None
                 if not np.allclose(base.vehicle.position, ref.vehicle.position):
                     raise RuntimeError(f"episode {seed + i}: the {k} env's traffic parted from the "
                                        f"{kinds[0]} env's; the comparison needs the same traffic")
-                got = base.forecaster.platoon_history()
+                got = base.forecaster.last_platoon  # what obs[k]'s forecast was made from
                 facts = None if got is None else got[1]
                 row = base.forecaster.unflatten(obs[k]["forecast"])
                 ok = facts is not None and facts["has_leader"] and facts["history_filled"] >= 1.0

@@ -104,6 +104,8 @@ class Forecaster:
         self._recorder: RoadRecorder | None = None
         self.base: Any = None
         self.last_info: dict[str, Any] = {}
+        # what the last forecast_now forecast from: (history, facts), or None (no platoon yet)
+        self.last_platoon: tuple[History, dict[str, Any]] | None = None
         h = len(idx)
         # Flat [4 * H], quantity-major (all displacements, then speeds, ...): SB3
         # wants 1-D vectors; `unflatten` gives back [4, H].
@@ -177,6 +179,7 @@ class Forecaster:
         """[4 * H] the forecast rows, flattened (see module docstring), clipped to the space."""
         h = len(self.horizon_index)
         got = self.platoon_history() if self._recorder is not None else None
+        self.last_platoon = got
         if got is None:
             self.last_info = {"forecast_valid": False}
             return np.repeat(FORECAST_LOW, h)

@@ -74,6 +74,10 @@ def test_warm_up_is_filled_not_garbage_and_cv_forecast_is_consistent():
     np.testing.assert_allclose(fc[0], speed * np.arange(0.5, 5.01, 0.5), rtol=1e-3)  # CV displacement
     np.testing.assert_allclose(fc[1], speed, rtol=1e-3)
     assert np.all(fc[3] == 0)  # a deterministic predictor has no spread
+    hist, facts = env.unwrapped.forecaster.last_platoon  # what this forecast was made from
+    again, now = env.unwrapped.forecaster.platoon_history()
+    np.testing.assert_array_equal(hist.x, again.x)
+    assert facts["gap"] == now["gap"] and facts["s_now"] == now["s_now"]
 
 
 def test_wrapper_works_on_highway_fast_and_without_neighbours():
