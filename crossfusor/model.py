@@ -177,6 +177,8 @@ class Crossfusor(Predictor):
         # A warm start is scored first, so that epochs which make it worse are not kept
         # (best_epoch 0 in the meta then means the starting weights).
         start_log = TrainLog(best_score=validate(), best_epoch=-1) if warm_start else None
+        if start_log is not None and verbose:
+            print(f"{self.config.mode} starting weights: val {start_log.best_score:.4f}", flush=True)
         self.log = train_loop(self.net, loss_fn, (stu, lea, fol, y), validate, epochs=epochs,
                               batch_size=batch_size, lr=lr, seed=seed, patience=patience,
                               progress=progress, desc=self.config.mode, log_csv=log_csv,

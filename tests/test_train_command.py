@@ -48,9 +48,11 @@ def test_resume_keeps_the_starting_weights_when_no_epoch_beats_them(tmp_path, ca
     assert main(args + ["--out", str(wrecked), "--resume", str(out), "--lr", "1",
                         "--epochs", "1"]) == 0
     printed = capsys.readouterr().out
-    assert "(best)" not in printed.split("training crossfusor")[-1]
-    rows = list(csv.DictReader(open(wrecked.with_suffix(".csv"))))
     kept = Crossfusor.load(wrecked, device="cpu")
+    after = printed.split("training crossfusor")[-1]
+    assert "(best)" not in after
+    assert f"starting weights: val {kept.meta['val_rmse_5s_m']:.4f}" in after
+    rows = list(csv.DictReader(open(wrecked.with_suffix(".csv"))))
     assert float(rows[0]["val_score"]) > kept.meta["val_rmse_5s_m"]
     assert kept.meta["best_epoch"] == 0
     for name, tensor in start.net.state_dict().items():
