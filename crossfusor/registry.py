@@ -47,8 +47,8 @@ def make_predictor(name: str, checkpoint: str | None = None, device: str = "auto
     Raises:
         ValueError: for an unknown name.
     """
-    if name not in FACTORIES:
-        if checkpoint:  # any label for a checkpoint of a known kind (ablations, variants)
+    if name not in FACTORIES or (checkpoint and "+" in checkpoint):
+        if checkpoint:  # any label for a checkpoint of a known kind (ablations, variants, ensembles)
             return load_any(checkpoint, device, label=name)
         raise ValueError(f"unknown model '{name}'; known: {', '.join(available())} "
                          f"(or any name with --checkpoint NAME=PATH)")

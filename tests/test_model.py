@@ -252,6 +252,10 @@ def test_an_ensemble_pools_its_members_samples(tmp_path):
     a, b = (Crossfusor.load(p, device="cpu") for p in paths)
     ens = load_any("+".join(paths), device="cpu", label="ens")
     assert isinstance(ens, Ensemble) and ens.name == "ens" and ens.stochastic
+    from crossfusor.registry import make_predictor  # a shipped name given members instead
+    named = make_predictor("crossfusor-ngsim", "+".join(paths), device="cpu")
+    assert isinstance(named, Ensemble) and named.name == "crossfusor-ngsim"
+    np.testing.assert_array_equal(named.predict(h, num_samples=5, seed=3), ens.predict(h, 5, seed=3))
     got = ens.predict(h, num_samples=5, seed=3)  # 3 from the first member, 2 from the second
     np.testing.assert_allclose(got[:, :3], a.predict(h, 3, seed=3), atol=1e-5)
     np.testing.assert_allclose(got[:, 3:], b.predict(h, 2, seed=4), atol=1e-5)
