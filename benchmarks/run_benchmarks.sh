@@ -124,3 +124,11 @@ R=runs/regressor-pairs.pt+runs/regressor-pairs-s1.pt+runs/regressor-pairs-s2.pt+
 python benchmarks/vehicle_overlap.py --models cv,ca,idm,regressor-ens4,regressor-pairs-ens4,crossfusor-ngsim \
    --checkpoint regressor-ens4=$R0 --checkpoint regressor-pairs-ens4=$R --checkpoint crossfusor-ngsim=$E \
    --seed 0 --json benchmarks/vehicle-overlap.json
+# 13. session 15 (RESULTS.md 19): the four session-14 members continued for 2 annealed epochs
+#     (train_all.sh's session-15 lines); they ship as crossfusor-ngsim since, so the
+#     session-14 members are named here ($E14)
+E15=runs/crossfusor-pairs-us-ft.pt+runs/crossfusor-pairs-us-ft-s1.pt+runs/crossfusor-pairs-us-ft-s2.pt+runs/crossfusor-pairs-us-ft-s3.pt
+for split in val test; do
+  $B --split $split --models cv,crossfusor-ngsim,crossfusor-ft-ens4 --samples 10 \
+     --checkpoint crossfusor-ngsim=$E14 --checkpoint crossfusor-ft-ens4=$E15 --json benchmarks/ft-ens-$split.json
+done

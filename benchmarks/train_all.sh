@@ -67,8 +67,7 @@ python train_predictor.py $D $P --model regressor --epochs 4 --seed 0 --out runs
 for s in 1 2 3; do
   python train_predictor.py $D $P --epochs 3 --seed $s --out runs/crossfusor-pairs-us-s$s.pt
 done
-cp runs/crossfusor-pairs-us.pt crossfusor/pretrained/crossfusor-ngsim-pairs-us-s0.pt  # the shipped crossfusor-ngsim
-for s in 1 2 3; do cp runs/crossfusor-pairs-us-s$s.pt crossfusor/pretrained/crossfusor-ngsim-pairs-us-s$s.pt; done
+# (session 14 shipped these four as crossfusor-ngsim-pairs-us-s0..s3.pt; session 15 replaced them)
 # Session 15 (RESULTS.md 19): the four session-14 members continued for 2 epochs, lr 3e-4 annealed
 # to 0 along a cosine (--resume keeps the starting weights unless an epoch beats them)
 F="--epochs 2 --lr 3e-4 --lr-schedule cosine"
@@ -76,3 +75,5 @@ python train_predictor.py $D $P $F --seed 0 --resume runs/crossfusor-pairs-us.pt
 for s in 1 2 3; do
   python train_predictor.py $D $P $F --seed $s --resume runs/crossfusor-pairs-us-s$s.pt --out runs/crossfusor-pairs-us-ft-s$s.pt
 done
+cp runs/crossfusor-pairs-us-ft.pt crossfusor/pretrained/crossfusor-ngsim-pairs-us-ft-s0.pt  # the shipped crossfusor-ngsim
+for s in 1 2 3; do cp runs/crossfusor-pairs-us-ft-s$s.pt crossfusor/pretrained/crossfusor-ngsim-pairs-us-ft-s$s.pt; done

@@ -40,8 +40,9 @@ PRETRAINED_DIR = Path(__file__).parent / "pretrained"
 SHIPPED = {
     "mixed": (PRETRAINED_DIR / "crossfusor-mixed.pt",),
     # NGSIM only, four seeds trained with every I-80 pair and every US-101 leader-study run
-    # too (--pair-data; RESULTS.md 17-18)
-    "ngsim": tuple(PRETRAINED_DIR / f"crossfusor-ngsim-pairs-us-s{s}.pt" for s in range(4)),
+    # too (--pair-data; RESULTS.md 17-18), then 2 more epochs with the learning rate
+    # annealed (RESULTS.md 19)
+    "ngsim": tuple(PRETRAINED_DIR / f"crossfusor-ngsim-pairs-us-ft-s{s}.pt" for s in range(4)),
     # the platoon-only seed 0 (no pairs): the default's parent, shipped as "ngsim" until session 12
     "ngsim-s0": (PRETRAINED_DIR / "crossfusor-ngsim.pt",),
 }

@@ -218,9 +218,11 @@ def test_the_shipped_checkpoints_default_and_ngsim_only():
     default, ngsim = crossfusor.load_pretrained("cpu"), crossfusor.load_pretrained("cpu", which="ngsim")
     assert isinstance(default, Crossfusor) and any("rollouts" in d for d in default.meta["data"])
     # NGSIM only: four training seeds of one recipe on one platoon split, each calibrated,
-    # trained with the I-80 pairs and the US-101 leader-study runs as extra data
+    # trained with the I-80 pairs and the US-101 leader-study runs as extra data, then
+    # continued with an annealed learning rate (RESULTS.md 19)
     assert isinstance(ngsim, Ensemble) and ngsim.meta["seed"] == [0, 1, 2, 3]
     for m in ngsim.members:
+        assert m.meta["lr_schedule"] == "cosine" and m.meta["resumed_from"]["epochs"] == 3
         assert not any("rollouts" in d for d in m.meta["data"])
         assert [Path(d).name for d in m.meta["pair_data"]] == [
             "i80-pairs", "us101-0750am-0805am-first65535rows.txt"]
