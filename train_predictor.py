@@ -83,7 +83,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         "(e.g. 0.999) and validate/save it; 0 = off")
     p.add_argument("--lr-schedule", choices=("constant", "cosine"), default="constant",
                    help="cosine: the learning rate falls to 0 along half a cosine over --epochs")
-    p.add_argument("--resume", type=Path, default=None, help="start from this checkpoint's weights")
+    p.add_argument("--resume", type=Path, default=None,
+                   help="continue this Crossfusor or regressor checkpoint (its own config); its "
+                        "weights are validated first and kept unless an epoch beats them")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--no-progress", action="store_true")
     return p.parse_args(argv)
@@ -128,6 +130,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     if args.split_seed is None:
         args.split_seed = args.seed
+    if args.resume and args.model == "lstm":
+        print("error: --resume continues Crossfusor or regressor checkpoints, not --model lstm",
+              file=sys.stderr)
+        return 2
     if resolve_device(args.device).type == "cpu":
         torch.set_num_threads(args.threads)
     try:

@@ -55,6 +55,9 @@ def test_resume_keeps_the_starting_weights_when_no_epoch_beats_them(tmp_path, ca
     rows = list(csv.DictReader(open(wrecked.with_suffix(".csv"))))
     assert float(rows[0]["val_score"]) > kept.meta["val_rmse_5s_m"]
     assert kept.meta["best_epoch"] == 0
+    assert main(["--data", str(data), "--model", "lstm", "--resume", str(out), "--out",
+                 str(tmp_path / "l.pt")]) == 2
+    assert "not --model lstm" in capsys.readouterr().err
     for name, tensor in start.net.state_dict().items():
         assert torch.equal(tensor, kept.net.state_dict()[name]), name
 
