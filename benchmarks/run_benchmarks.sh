@@ -132,3 +132,12 @@ for split in val test; do
   $B --split $split --models cv,crossfusor-ngsim,crossfusor-ft-ens4 --samples 10 \
      --checkpoint crossfusor-ngsim=$E14 --checkpoint crossfusor-ft-ens4=$E15 --json benchmarks/ft-ens-$split.json
 done
+for split in val test; do
+  $B --split $split --samples 10 --models cv,regressor-pairs-us,regressor-pairs-us-ft,crossfusor-pairs-us,crossfusor-pairs-us-ft \
+     --checkpoint regressor-pairs-us=runs/regressor-pairs-us.pt --checkpoint regressor-pairs-us-ft=runs/regressor-pairs-us-ft.pt \
+     --checkpoint crossfusor-pairs-us=runs/crossfusor-pairs-us.pt --checkpoint crossfusor-pairs-us-ft=runs/crossfusor-pairs-us-ft.pt \
+     --json benchmarks/ft-s0-$split.json
+done
+$B --split val --samples 10 --models cv,crossfusor-pairs-us-ft,crossfusor-pairs-us-ft4 \
+   --checkpoint crossfusor-pairs-us-ft=runs/crossfusor-pairs-us-ft.pt --checkpoint crossfusor-pairs-us-ft4=runs/crossfusor-pairs-us-ft4.pt \
+   --json benchmarks/ft4-s0-val.json

@@ -77,3 +77,7 @@ for s in 1 2 3; do
 done
 cp runs/crossfusor-pairs-us-ft.pt crossfusor/pretrained/crossfusor-ngsim-pairs-us-ft-s0.pt  # the shipped crossfusor-ngsim
 for s in 1 2 3; do cp runs/crossfusor-pairs-us-ft-s$s.pt crossfusor/pretrained/crossfusor-ngsim-pairs-us-ft-s$s.pt; done
+# the regressor's seed 0, continued the same way (RESULTS.md 19, for comparison)
+python train_predictor.py $D $P $F --model regressor --seed 0 --resume runs/regressor-pairs-us.pt --out runs/regressor-pairs-us-ft.pt
+# probe (RESULTS.md 19, not shipped): seed 0 annealed over 4 epochs instead of 2
+python train_predictor.py $D $P --epochs 4 --lr 3e-4 --lr-schedule cosine --seed 0 --resume runs/crossfusor-pairs-us.pt --out runs/crossfusor-pairs-us-ft4.pt
