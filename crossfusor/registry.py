@@ -47,9 +47,11 @@ def make_predictor(name: str, checkpoint: str | None = None, device: str = "auto
     Raises:
         ValueError: for an unknown name.
     """
-    if name not in FACTORIES or (checkpoint and "+" in checkpoint):
-        if checkpoint:  # any label for a checkpoint of a known kind (ablations, variants, ensembles)
-            return load_any(checkpoint, device, label=name)
+    if checkpoint and (name not in FACTORIES or "+" in checkpoint):
+        # any label for a checkpoint of a known kind (ablations, variants), or members joined
+        # by "+" for an ensemble under any name, a shipped one included
+        return load_any(checkpoint, device, label=name)
+    if name not in FACTORIES:
         raise ValueError(f"unknown model '{name}'; known: {', '.join(available())} "
                          f"(or any name with --checkpoint NAME=PATH)")
     return FACTORIES[name](checkpoint, device)
