@@ -59,7 +59,8 @@ ALGOS = {"sac": SAC, "ppo": PPO, "td3": TD3}
 #: Forecast kinds: none, a baseline, or a shipped Crossfusor forecaster (crossfusor =
 #: NGSIM + rollouts, the default; crossfusor-ngsim = NGSIM only, four seeds pooled since
 #: session 12, trained with the I-80 pairs since session 13 and the US-101 leader-study runs
-#: since session 14, with 2 annealed epochs more since session 15; crossfusor-ngsim-s0 = one
+#: since session 14, with 2 annealed epochs more since session 15, its samples centred on the
+#: prior mean since session 16; crossfusor-ngsim-s0 = one
 #: seed on the platoons alone, what crossfusor-ngsim was until session 12).
 FORECASTS = ("crossfusor", "crossfusor-ngsim", "crossfusor-ngsim-s0", "cv", "none")
 

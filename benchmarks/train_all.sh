@@ -81,3 +81,15 @@ for s in 1 2 3; do cp runs/crossfusor-pairs-us-ft-s$s.pt crossfusor/pretrained/c
 python train_predictor.py $D $P $F --model regressor --seed 0 --resume runs/regressor-pairs-us.pt --out runs/regressor-pairs-us-ft.pt
 # probe (RESULTS.md 19, not shipped): seed 0 annealed over 4 epochs instead of 2
 python train_predictor.py $D $P --epochs 4 --lr 3e-4 --lr-schedule cosine --seed 0 --resume runs/crossfusor-pairs-us.pt --out runs/crossfusor-pairs-us-ft4.pt
+# Session 16 (RESULTS.md 20): the regressor's seeds 1-3 by the session-14 recipe, each continued
+# like the Crossfusor members (seed 0's lines are above), for a like-for-like comparison
+for s in 1 2 3; do
+  python train_predictor.py $D $P --model regressor --epochs 4 --seed $s --out runs/regressor-pairs-us-s$s.pt
+  python train_predictor.py $D $P $F --model regressor --seed $s --resume runs/regressor-pairs-us-s$s.pt --out runs/regressor-pairs-us-ft-s$s.pt
+done
+# the shipped crossfusor-ngsim members: spread calibrated for samples centred on the prior mean,
+# which becomes their default centre (the runs/ copies keep the plain samples)
+for s in 0 1 2 3; do
+  python -m crossfusor.calibration --checkpoint crossfusor/pretrained/crossfusor-ngsim-pairs-us-ft-s$s.pt $D \
+    --samplers ddim10+mu,ddim5+mu,ddim2+mu,ddim1+mu,ddpm+mu --centre prior-mean --seed 0
+done

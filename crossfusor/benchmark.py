@@ -43,7 +43,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         "paper: random 90/10 window split (leaky)")
     p.add_argument("--models", default="cv,kf,ca,idm,lstm",
                    help=f"comma-separated, from: {', '.join(available())}; a diffusion model "
-                        f"takes a sampler after a colon: crossfusor:ddpm, crossfusor:ddim5")
+                        f"takes a sampler after a colon: crossfusor:ddpm, crossfusor:ddim5, "
+                        f"crossfusor:ddim10+mu (samples centred on the prior mean), "
+                        f"crossfusor:ddim10+samples (on their own mean)")
     p.add_argument("--checkpoint", action="append", default=[], metavar="NAME=PATH",
                    help="load a learned model instead of fitting it (repeatable)")
     p.add_argument("--samples", type=int, default=20, help="samples per window for sampling models")
@@ -154,7 +156,8 @@ def run(args: argparse.Namespace) -> dict:
             entry["split_warning"] = leak
             print(f"warning: {name}: {leak}", file=sys.stderr)
         if hasattr(model, "sampler") and model.stochastic:
-            entry["sampler"] = f"{model.sampler}, {model.sampler_steps if model.sampler == 'ddim' else model.config.steps} steps"
+            entry["sampler"] = (f"{model.sampler}, {model.sampler_steps if model.sampler == 'ddim' else model.config.steps} steps"
+                                + (", centred on mu" if getattr(model, "centre", "samples") == "prior-mean" else ""))
         result["models"][name] = entry
         forecasts[name] = samples
     if "cv" in result["models"]:
@@ -190,15 +193,19 @@ def split_leak(meta: dict | None, split: str, split_seed: int) -> str | None:
 
 
 def set_sampler(model, spec: str) -> None:
-    """'ddpm' or 'ddimN' (N steps) on a diffusion model."""
+    """'ddpm' or 'ddimN' (N steps) on a diffusion model, optionally '+mu' (samples centred
+    on the prior mean) or '+samples' (on their own mean); without either, the checkpoint's."""
+    from crossfusor.calibration import parse_spec
+
     if not hasattr(model, "set_sampler"):
         raise SystemExit(f"{model.name} has no sampler to set (got ':{spec}')")
-    if spec == "ddpm":
-        model.set_sampler("ddpm", model.config.steps)
-    elif spec.startswith("ddim") and spec[4:].isdigit():
-        model.set_sampler("ddim", int(spec[4:]))
-    else:
-        raise SystemExit(f"sampler spec must be ddpm or ddimN, got {spec!r}")
+    try:
+        sampler, steps, centre = parse_spec(spec, model.config.steps)
+    except ValueError as exc:
+        raise SystemExit(str(exc)) from exc
+    model.set_sampler(sampler, steps)
+    if centre:
+        model.set_centre(centre)
 
 
 def machine(device: str) -> str:

@@ -5,9 +5,11 @@ raw samples covers the truth about half the time; benchmarks/RESULTS.md).
 Calibration widens (or narrows) the samples around their mean, per future
 frame: x' = mean + s_t (x - mean), with s_t the smallest factor that makes the
 central 90% band cover 90% of the validation windows. It changes no point
-forecast (the mean), only the spread. The factors depend on the sampler, so one
-set is fitted per sampler spec ("ddim10", "ddpm", ...) and stored in the
-checkpoint; a sampler without factors is left as it samples.
+forecast (the mean), only the spread. The factors depend on the sampler and on
+where the samples are centred, so one set is fitted per sampler spec ("ddim10",
+"ddpm", "ddim10+mu" for samples centred on the prior mean, ...) and stored in the
+checkpoint; a sampler without factors is left as it samples. `--centre` also
+stores the centre the checkpoint samples with by default.
 
     python -m crossfusor.calibration --checkpoint runs/crossfusor.pt --seed 0 \\
         --data ../shared/data/ngsim/us101-0750am-0805am-first65535rows.txt \\
@@ -45,26 +47,35 @@ def calibrate(model, val: PlatoonWindows, specs: list[str], seed: int = 0, num_s
               max_windows: int = 1000, ddpm_windows: int = 300) -> dict[str, list[float]]:
     """Fit factors for each sampler spec on (a seeded subset of) `val`; store them in `model`."""
     rng = np.random.default_rng(seed)
-    saved = (model.sampler, model.sampler_steps)
+    saved = (model.sampler, model.sampler_steps, model.centre)
     out = {}
     for spec in specs:
         n = min(len(val), ddpm_windows if spec == "ddpm" else max_windows)
         sub = val.subset(np.sort(rng.choice(len(val), n, replace=False)))
-        model.set_sampler(*parse_spec(spec, model.config.steps))
-        model.spread_scale.pop(spec, None)
+        sampler, steps, centre = parse_spec(spec, model.config.steps)
+        model.set_sampler(sampler, steps)
+        model.set_centre(centre or "samples")
+        model.spread_scale.pop(model.sampler_spec, None)
         raw = model.predict(sub.history(), num_samples, seed)
-        out[spec] = fit_spread_scale(raw, sub.future).tolist()
-    model.set_sampler(*saved)
+        out[model.sampler_spec] = fit_spread_scale(raw, sub.future).tolist()
+    model.set_sampler(*saved[:2])
+    model.set_centre(saved[2])
     model.spread_scale.update(out)
     return out
 
 
-def parse_spec(spec: str, k_steps: int) -> tuple[str, int]:
-    if spec == "ddpm":
-        return "ddpm", k_steps
-    if spec.startswith("ddim") and spec[4:].isdigit():
-        return "ddim", int(spec[4:])
-    raise ValueError(f"sampler spec must be ddpm or ddimN, got {spec!r}")
+def parse_spec(spec: str, k_steps: int) -> tuple[str, int, str | None]:
+    """"ddpm" or "ddimN", optionally "+mu" (centred on the prior mean) or "+samples" ->
+    (sampler, steps, centre); centre is None when the spec names none."""
+    base, plus, suffix = spec.partition("+")
+    centre = {"mu": "prior-mean", "samples": "samples"}.get(suffix) if plus else None
+    if plus and centre is None:
+        raise ValueError(f"sampler spec suffix must be +mu or +samples, got {spec!r}")
+    if base == "ddpm":
+        return "ddpm", k_steps, centre
+    if base.startswith("ddim") and base[4:].isdigit():
+        return "ddim", int(base[4:]), centre
+    raise ValueError(f"sampler spec must be ddpm or ddimN (optionally +mu or +samples), got {spec!r}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -77,7 +88,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--checkpoint", type=Path, required=True, help="rewritten in place (or --out)")
     p.add_argument("--data", action="append", required=True)
     p.add_argument("--split", choices=("test", "paper"), default="test")
-    p.add_argument("--samplers", default="ddim10,ddim5,ddim2,ddim1,ddpm")
+    p.add_argument("--samplers", default="ddim10,ddim5,ddim2,ddim1,ddpm",
+                   help="sampler specs to calibrate: ddpm, ddimN, optionally +mu (centred on "
+                        "the prior mean)")
+    p.add_argument("--centre", choices=("samples", "prior-mean"), default=None,
+                   help="store this as the checkpoint's default centre (default: keep its own)")
     p.add_argument("--samples", type=int, default=10)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--split-seed", type=int, default=None,
@@ -92,6 +107,8 @@ def main(argv: list[str] | None = None) -> int:
         model.meta.get("split_seed", model.meta.get("seed", args.seed)))
     val = split_windows(make_windows(platoons), platoons, args.split, split_seed)["val"]
     scales = calibrate(model, val, args.samplers.split(","), args.seed, args.samples)
+    if args.centre:
+        model.set_centre(args.centre)
     model.meta["calibration"] = {"split": args.split, "part": "val", "seed": args.seed,
                                  "split_seed": split_seed, "samples": args.samples, "band": BAND}
     model.save(args.out or args.checkpoint)

@@ -45,6 +45,14 @@ class Ensemble(Predictor):
             m.set_sampler(sampler, steps)
         return self
 
+    def set_centre(self, centre: str) -> Ensemble:
+        """Set every member's sample centre (see `Crossfusor.set_centre`)."""
+        if not all(hasattr(m, "set_centre") for m in self.members):
+            raise ValueError(f"{self.name}: not every member has a sample centre to set")
+        for m in self.members:
+            m.set_centre(centre)
+        return self
+
     def _shared(self, attr: str):
         values = {repr(getattr(m, attr, None)) for m in self.members}
         if len(values) != 1:
@@ -58,6 +66,10 @@ class Ensemble(Predictor):
     @property
     def sampler_steps(self) -> int:
         return self._shared("sampler_steps")
+
+    @property
+    def centre(self) -> str:
+        return self._shared("centre")
 
     @property
     def config(self):

@@ -10,6 +10,12 @@ y = (x_fut - v_last t) / s_t (s_t the train split's residual spread at t). The
 map is fixed and invertible given the history, so it changes nothing of what is
 predicted, only the scale the diffusion works at (positions grow to ~150 m in
 5 s; the residuals are a few metres).
+
+Where the samples are centred (`set_centre`, stored in the checkpoint): "samples" leaves
+them as drawn, so the point forecast (their mean) carries the Monte-Carlo noise of a few
+samples; "prior-mean" shifts each window's samples so that their mean is the network's
+prior mean mu, the mean they converge to as their number grows (RESULTS.md 20). Either
+way the spread is the samples' own, calibrated per sampler and centre.
 """
 
 from __future__ import annotations
@@ -48,6 +54,7 @@ SHIPPED = {
 }
 PRETRAINED = SHIPPED["mixed"][0]
 SAMPLERS = ("ddim", "ddpm")
+CENTRES = ("samples", "prior-mean")
 ROLE_SERIES = ((1, (("x", 1), ("v", 1))),  # study: position, speed
                (0, (("x", 0), ("v", 0), ("gap", 0))),  # leader: position, speed, gap to study
                (2, (("x", 2), ("v", 2), ("gap", 1))))  # follower: position, speed, gap to study
@@ -80,6 +87,7 @@ class Crossfusor(Predictor):
         self.schedule = DiffusionSchedule(self.config.steps, self.config.beta_start,
                                           self.config.beta_end)
         self.set_sampler(sampler, sampler_steps)
+        self.centre = "samples"
         self.stats: dict[str, list[float]] | None = None
         self.meta: dict[str, Any] = {}
         self.spread_scale: dict[str, list[float]] = {}  # sampler spec -> [50] (calibration)
@@ -101,9 +109,19 @@ class Crossfusor(Predictor):
         self.sampler, self.sampler_steps = sampler, steps
         return self
 
+    def set_centre(self, centre: str) -> Crossfusor:
+        """Centre each window's samples on their own mean ("samples") or on the prior mean
+        mu ("prior-mean"); see the module's docstring."""
+        if centre not in CENTRES:
+            raise ValueError(f"centre must be one of {CENTRES}, got {centre!r}")
+        self.centre = centre
+        return self
+
     @property
     def sampler_spec(self) -> str:
-        return "ddpm" if self.sampler == "ddpm" else f"ddim{self.sampler_steps}"
+        """The calibration key: "ddpm" or "ddimN", with "+mu" when centred on the prior mean."""
+        base = "ddpm" if self.sampler == "ddpm" else f"ddim{self.sampler_steps}"
+        return base + ("+mu" if self.centre == "prior-mean" else "")
 
     # -- features ---------------------------------------------------------------------------
 
@@ -216,8 +234,10 @@ class Crossfusor(Predictor):
             u0 = ddpm_sample(eps_fn, self.schedule, shape, gen, self.device)
         else:
             u0 = ddim_sample(eps_fn, self.schedule, shape, gen, self.device, self.sampler_steps)
-        y = self.net.prior_mean(c).repeat_interleave(s, dim=0) + u0 * sigma.repeat_interleave(s, dim=0)
-        y = y.view(n, s, FUT).cpu().numpy()
+        u0 = u0.view(n, s, FUT)
+        if self.centre == "prior-mean":
+            u0 = u0 - u0.mean(dim=1, keepdim=True)
+        y = (self.net.prior_mean(c)[:, None] + u0 * sigma[:, None]).cpu().numpy()
         scale = self.spread_scale.get(self.sampler_spec)
         if scale is not None and s > 1:  # calibrated spread around the unchanged mean
             mean = y.mean(axis=1, keepdims=True)
@@ -234,7 +254,8 @@ class Crossfusor(Predictor):
 
     def save(self, path: str | Path) -> Path:
         return save_checkpoint(path, "crossfusor", self.config.to_dict(), self.net.state_dict(),
-                               stats=self.stats, meta=self.meta, spread_scale=self.spread_scale)
+                               stats=self.stats, meta=self.meta, spread_scale=self.spread_scale,
+                               centre=self.centre)
 
     @classmethod
     def load(cls, path: str | Path, device: str = "auto", **kwargs: Any) -> Crossfusor:
@@ -255,7 +276,10 @@ class Crossfusor(Predictor):
                               for k, v in (payload.get("spread_scale") or {}).items()}
         if any(len(v) != FUT for v in model.spread_scale.values()):
             raise CheckpointError(f"{path}: malformed spread calibration")
-        return model
+        centre = payload.get("centre", "samples")  # checkpoints before session 16 have none
+        if centre not in CENTRES:
+            raise CheckpointError(f"{path}: unknown sample centre {centre!r} (expected one of {CENTRES})")
+        return model.set_centre(centre)
 
 
 def load_pretrained(device: str = "auto", which: str = "mixed", **kwargs: Any) -> Predictor:

@@ -85,3 +85,24 @@ def test_benchmark_val_split_scores_the_val_part(tmp_path):
         r = json.loads(out.read_text())
         assert r["n_windows"] == len(parts[split]) and r["split"] == split
         assert r["n_platoons"] == len(np.unique(parts[split].platoon))
+
+
+def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):
+    """`NAME:ddimN+mu` centres the samples on the prior mean, and the output says so."""
+    import pytest
+
+    from tests.test_model import _fitted
+
+    model, _ = _fitted()
+    ckpt = model.save(tmp_path / "m.pt")
+    data = save_platoons(cv_platoons(n=30), tmp_path / "p.npz")
+    out = tmp_path / "r.json"
+    assert main(["--data", str(data), "--models", "m:ddim2+mu,m:ddim2", "--checkpoint", f"m={ckpt}",
+                 "--samples", "3", "--json", str(out), "--no-progress"]) == 0
+    r = json.loads(out.read_text())["models"]
+    assert r["m:ddim2+mu"]["sampler"] == "ddim, 2 steps, centred on mu"
+    assert r["m:ddim2"]["sampler"] == "ddim, 2 steps"
+    assert r["m:ddim2+mu"]["rmse"] != r["m:ddim2"]["rmse"]
+    with pytest.raises(SystemExit, match=r"\+mu or \+samples"):
+        main(["--data", str(data), "--models", "m:ddim2+mean", "--checkpoint", f"m={ckpt}",
+              "--no-progress"])

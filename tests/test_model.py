@@ -209,6 +209,49 @@ def test_spread_calibration_fits_coverage_and_keeps_the_mean(tmp_path):
     np.testing.assert_array_equal(again.predict(h, 6, seed=1), after)
 
 
+def test_samples_centred_on_the_prior_mean(tmp_path):
+    from crossfusor.calibration import calibrate, parse_spec
+    from crossfusor.ensemble import Ensemble
+
+    model, w = _fitted()
+    h = w.history()
+    with torch.inference_mode():
+        c, _ = model.net.encode(*model._inputs(h))
+        mu = model._positions(model.net.prior_mean(c).numpy()[:, None], h)[:, 0]
+    plain = model.predict(h, 6, seed=1)
+    assert model.centre == "samples" and np.abs(plain.mean(1) - mu).max() > 1e-3
+    assert model.set_centre("prior-mean") is model and model.sampler_spec == "ddim10+mu"
+    for n, seed in ((6, 1), (3, 7), (1, 0)):  # any count, any seed: the mean is mu
+        np.testing.assert_allclose(model.predict(h, n, seed=seed).mean(1), mu, atol=1e-4)
+    centred = model.predict(h, 6, seed=1)  # the same draws, shifted (uncalibrated here)
+    np.testing.assert_allclose(centred - centred.mean(1, keepdims=True),
+                               plain - plain.mean(1, keepdims=True), atol=1e-4)
+    # calibrated apart from the plain sampler, under its own key; the centre is saved
+    model.set_centre("samples")
+    calibrate(model, w, ["ddim10", "ddim10+mu"], seed=0, num_samples=6, max_windows=50)
+    assert set(model.spread_scale) == {"ddim10", "ddim10+mu"} and model.centre == "samples"
+    again = Crossfusor.load(model.set_centre("prior-mean").save(tmp_path / "c.pt"), device="cpu")
+    assert again.centre == "prior-mean"
+    np.testing.assert_array_equal(again.predict(h, 6, seed=1), model.predict(h, 6, seed=1))
+    with pytest.raises(ValueError, match="centre must be one of"):
+        model.set_centre("median")
+    assert parse_spec("ddim5+mu", 200) == ("ddim", 5, "prior-mean")
+    assert parse_spec("ddpm", 200) == ("ddpm", 200, None)
+    with pytest.raises(ValueError, match=r"\+mu or \+samples"):
+        parse_spec("ddim10+median", 200)
+    ens = Ensemble([Crossfusor.load(tmp_path / "c.pt", device="cpu"), again])
+    assert ens.centre == "prior-mean" and ens.set_centre("samples").centre == "samples"
+    # checkpoints written before the centre existed load as "samples"
+    payload = torch.load(tmp_path / "c.pt", weights_only=True)
+    del payload["centre"]
+    torch.save(payload, tmp_path / "old.pt")
+    assert Crossfusor.load(tmp_path / "old.pt", device="cpu").centre == "samples"
+    payload["centre"] = "mode"
+    torch.save(payload, tmp_path / "bad.pt")
+    with pytest.raises(CheckpointError, match="unknown sample centre"):
+        Crossfusor.load(tmp_path / "bad.pt", device="cpu")
+
+
 def test_the_shipped_checkpoints_default_and_ngsim_only():
     import crossfusor
     from crossfusor.registry import make_predictor
