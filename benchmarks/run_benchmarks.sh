@@ -141,3 +141,22 @@ done
 $B --split val --samples 10 --models cv,crossfusor-pairs-us-ft,crossfusor-pairs-us-ft4 \
    --checkpoint crossfusor-pairs-us-ft=runs/crossfusor-pairs-us-ft.pt --checkpoint crossfusor-pairs-us-ft4=runs/crossfusor-pairs-us-ft4.pt \
    --json benchmarks/ft4-s0-val.json
+# 14. session 16 (RESULTS.md 20): the regressor's four seeds by the session-14 recipe, before and
+#     after the same 2 annealed epochs (train_all.sh's session-16 lines), beside every baseline;
+#     then the shipped crossfusor-ngsim with its samples centred on the prior mean (its default
+#     since) against the same samples on their own mean (+samples), and 40 samples on their own mean
+RP=runs/regressor-pairs.pt+runs/regressor-pairs-s1.pt+runs/regressor-pairs-s2.pt+runs/regressor-pairs-s3.pt
+RU=runs/regressor-pairs-us.pt+runs/regressor-pairs-us-s1.pt+runs/regressor-pairs-us-s2.pt+runs/regressor-pairs-us-s3.pt
+RF=runs/regressor-pairs-us-ft.pt+runs/regressor-pairs-us-ft-s1.pt+runs/regressor-pairs-us-ft-s2.pt+runs/regressor-pairs-us-ft-s3.pt
+$B --split val --models cv,regressor-pairs-ens4,regressor-pairs-us-ens4,regressor-pairs-us-ft-ens4,crossfusor-ngsim --samples 10 \
+   --checkpoint regressor-pairs-ens4=$RP --checkpoint regressor-pairs-us-ens4=$RU --checkpoint regressor-pairs-us-ft-ens4=$RF \
+   --checkpoint crossfusor-ngsim=$E15 --json benchmarks/reg-ft-val.json
+$B --split test --models cv,kf,ca,idm,lstm,regressor-pairs-ens4,regressor-pairs-us-ens4,regressor-pairs-us-ft-ens4,crossfusor-ngsim \
+   --samples 10 --checkpoint regressor-pairs-ens4=$RP --checkpoint regressor-pairs-us-ens4=$RU \
+   --checkpoint regressor-pairs-us-ft-ens4=$RF --checkpoint crossfusor-ngsim=$E15 \
+   --json benchmarks/headline-test.json --plot benchmarks/headline-test.png
+$B --split val --models cv,regressor-pairs-us-ft-ens4,crossfusor-ngsim:ddim10+samples,crossfusor-ngsim --samples 10 \
+   --checkpoint regressor-pairs-us-ft-ens4=$RF --json benchmarks/mu-val.json
+$B --split test --models cv,kf,ca,idm,lstm,regressor-pairs-us-ft-ens4,crossfusor-ngsim:ddim10+samples,crossfusor-ngsim \
+   --samples 10 --checkpoint regressor-pairs-us-ft-ens4=$RF --json benchmarks/mu-test.json --plot benchmarks/mu-test.png
+$B --split val --models cv,crossfusor-ngsim:ddim10+samples --samples 40 --json benchmarks/s40-val.json
