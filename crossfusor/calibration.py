@@ -50,9 +50,9 @@ def calibrate(model, val: PlatoonWindows, specs: list[str], seed: int = 0, num_s
     saved = (model.sampler, model.sampler_steps, model.centre)
     out = {}
     for spec in specs:
-        n = min(len(val), ddpm_windows if spec == "ddpm" else max_windows)
-        sub = val.subset(np.sort(rng.choice(len(val), n, replace=False)))
         sampler, steps, centre = parse_spec(spec, model.config.steps)
+        n = min(len(val), ddpm_windows if sampler == "ddpm" else max_windows)
+        sub = val.subset(np.sort(rng.choice(len(val), n, replace=False)))
         model.set_sampler(sampler, steps)
         model.set_centre(centre or "samples")
         model.spread_scale.pop(model.sampler_spec, None)

@@ -230,6 +230,11 @@ def test_samples_centred_on_the_prior_mean(tmp_path):
     model.set_centre("samples")
     calibrate(model, w, ["ddim10", "ddim10+mu"], seed=0, num_samples=6, max_windows=50)
     assert set(model.spread_scale) == {"ddim10", "ddim10+mu"} and model.centre == "samples"
+    seen, predict = [], model.predict  # ddpm, centred or not, on its own smaller subset
+    model.predict = lambda hist, n, seed: seen.append(len(hist)) or predict(hist, n, seed)
+    calibrate(model, w, ["ddpm+mu", "ddim2"], seed=0, num_samples=2, max_windows=40, ddpm_windows=7)
+    del model.predict
+    assert seen == [7, 40] and {"ddpm+mu", "ddim2"} <= set(model.spread_scale)
     again = Crossfusor.load(model.set_centre("prior-mean").save(tmp_path / "c.pt"), device="cpu")
     assert again.centre == "prior-mean"
     np.testing.assert_array_equal(again.predict(h, 6, seed=1), model.predict(h, 6, seed=1))
