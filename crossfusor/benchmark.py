@@ -21,7 +21,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from crossfusor.errors import DataError
+from crossfusor.errors import CheckpointError, DataError
 from crossfusor.loading import load_platoons
 from crossfusor.metrics import point_errors, sample_errors, to_feet
 from crossfusor.platoon import PlatoonSet
@@ -288,7 +288,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     try:
         result = run(args)
-    except DataError as exc:
+    except (DataError, CheckpointError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(report(result))

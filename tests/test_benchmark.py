@@ -37,6 +37,10 @@ def test_benchmark_labels_the_leaky_paper_split(tmp_path, capsys):
 def test_benchmark_reports_data_errors(tmp_path, capsys):
     assert main(["--data", str(tmp_path / "missing.txt"), "--models", "cv", "--no-progress"]) == 2
     assert "missing.txt: no such file" in capsys.readouterr().err
+    data = save_platoons(cv_platoons(n=30), tmp_path / "p.npz")
+    assert main(["--data", str(data), "--models", "cv,m", "--checkpoint", f"m={tmp_path / 'gone.pt'}",
+                 "--no-progress"]) == 2
+    assert "gone.pt: no such checkpoint file" in capsys.readouterr().err
 
 
 def test_benchmark_breaks_rmse_down_by_source(tmp_path, capsys):
