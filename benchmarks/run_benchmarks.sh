@@ -160,3 +160,5 @@ $B --split val --models cv,regressor-pairs-us-ft-ens4,crossfusor-ngsim:ddim10+sa
 $B --split test --models cv,kf,ca,idm,lstm,regressor-pairs-us-ft-ens4,crossfusor-ngsim:ddim10+samples,crossfusor-ngsim \
    --samples 10 --checkpoint regressor-pairs-us-ft-ens4=$RF --json benchmarks/mu-test.json --plot benchmarks/mu-test.png
 $B --split val --models cv,crossfusor-ngsim:ddim10+samples --samples 40 --json benchmarks/s40-val.json
+$B --split paper --models cv,kf,ca,idm,lstm,crossfusor-cos,crossfusor-cos:ddim10+mu --samples 10 \
+   --checkpoint crossfusor-cos=runs/crossfusor-paper-cos.pt --json benchmarks/paper-cos.json

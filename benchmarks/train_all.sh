@@ -93,3 +93,6 @@ for s in 0 1 2 3; do
   python -m crossfusor.calibration --checkpoint crossfusor/pretrained/crossfusor-ngsim-pairs-us-ft-s$s.pt $D \
     --samplers ddim10+mu,ddim5+mu,ddim2+mu,ddim1+mu,ddpm+mu --centre prior-mean --seed 0
 done
+# the paper's (leaky) split with a newer recipe (RESULTS.md 20.4)
+python train_predictor.py $D $S --epochs 8 --patience 8 --lr-schedule cosine --split paper \
+  --calibrate-samplers ddim10,ddim10+mu --out runs/crossfusor-paper-cos.pt
