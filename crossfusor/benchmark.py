@@ -21,6 +21,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from crossfusor.calibration import parse_spec
 from crossfusor.errors import CheckpointError, DataError
 from crossfusor.loading import load_platoons
 from crossfusor.metrics import point_errors, sample_errors, to_feet
@@ -195,8 +196,6 @@ def split_leak(meta: dict | None, split: str, split_seed: int) -> str | None:
 def set_sampler(model, spec: str) -> None:
     """'ddpm' or 'ddimN' (N steps) on a diffusion model, optionally '+mu' (samples centred
     on the prior mean) or '+samples' (on their own mean); without either, the checkpoint's."""
-    from crossfusor.calibration import parse_spec
-
     if not hasattr(model, "set_sampler"):
         raise SystemExit(f"{model.name} has no sampler to set (got ':{spec}')")
     try:

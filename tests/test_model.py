@@ -276,6 +276,9 @@ def test_the_shipped_checkpoints_default_and_ngsim_only():
             "i80-pairs", "us101-0750am-0805am-first65535rows.txt"]
         assert m.meta.get("split_seed", m.meta["seed"]) == 0 and m.meta["split"] == "test"
         assert "ddim10" in m.spread_scale and m.config == ngsim.members[0].config
+        # centred on the prior mean by default, with its own calibration (RESULTS.md 20.2)
+        assert m.centre == "prior-mean" and {"ddim10+mu", "ddim1+mu"} <= set(m.spread_scale)
+    assert default.centre == "samples"  # the env's default, as the shipped agent was trained
     s0 = make_predictor("crossfusor-ngsim-s0", device="cpu")
     assert isinstance(s0, Crossfusor) and s0.name == "crossfusor-ngsim-s0"
     assert s0.meta["seed"] == 0 and not s0.meta.get("pair_data")  # the platoons alone
