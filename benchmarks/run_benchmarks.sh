@@ -145,14 +145,13 @@ $B --split val --samples 10 --models cv,crossfusor-pairs-us-ft,crossfusor-pairs-
 #     after the same 2 annealed epochs (train_all.sh's session-16 lines), beside every baseline;
 #     then the shipped crossfusor-ngsim with its samples centred on the prior mean (its default
 #     since) against the same samples on their own mean (+samples), and 40 samples on their own mean
-RP=runs/regressor-pairs.pt+runs/regressor-pairs-s1.pt+runs/regressor-pairs-s2.pt+runs/regressor-pairs-s3.pt
 RU=runs/regressor-pairs-us.pt+runs/regressor-pairs-us-s1.pt+runs/regressor-pairs-us-s2.pt+runs/regressor-pairs-us-s3.pt
 RF=runs/regressor-pairs-us-ft.pt+runs/regressor-pairs-us-ft-s1.pt+runs/regressor-pairs-us-ft-s2.pt+runs/regressor-pairs-us-ft-s3.pt
 $B --split val --models cv,regressor-pairs-ens4,regressor-pairs-us-ens4,regressor-pairs-us-ft-ens4,crossfusor-ngsim --samples 10 \
-   --checkpoint regressor-pairs-ens4=$RP --checkpoint regressor-pairs-us-ens4=$RU --checkpoint regressor-pairs-us-ft-ens4=$RF \
+   --checkpoint regressor-pairs-ens4=$R --checkpoint regressor-pairs-us-ens4=$RU --checkpoint regressor-pairs-us-ft-ens4=$RF \
    --checkpoint crossfusor-ngsim=$E15 --json benchmarks/reg-ft-val.json
 $B --split test --models cv,kf,ca,idm,lstm,regressor-pairs-ens4,regressor-pairs-us-ens4,regressor-pairs-us-ft-ens4,crossfusor-ngsim \
-   --samples 10 --checkpoint regressor-pairs-ens4=$RP --checkpoint regressor-pairs-us-ens4=$RU \
+   --samples 10 --checkpoint regressor-pairs-ens4=$R --checkpoint regressor-pairs-us-ens4=$RU \
    --checkpoint regressor-pairs-us-ft-ens4=$RF --checkpoint crossfusor-ngsim=$E15 \
    --json benchmarks/headline-test.json --plot benchmarks/headline-test.png
 $B --split val --models cv,regressor-pairs-us-ft-ens4,crossfusor-ngsim:ddim10+samples,crossfusor-ngsim --samples 10 \

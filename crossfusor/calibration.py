@@ -82,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     import torch
 
     from crossfusor import PlatoonSet, load_platoons, make_windows, split_windows
-    from crossfusor.model import Crossfusor
+    from crossfusor.model import CENTRES, Crossfusor
 
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--checkpoint", type=Path, required=True, help="rewritten in place (or --out)")
@@ -91,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--samplers", default="ddim10,ddim5,ddim2,ddim1,ddpm",
                    help="sampler specs to calibrate: ddpm, ddimN, optionally +mu (centred on "
                         "the prior mean)")
-    p.add_argument("--centre", choices=("samples", "prior-mean"), default=None,
+    p.add_argument("--centre", choices=CENTRES, default=None,
                    help="store this as the checkpoint's default centre (default: keep its own)")
     p.add_argument("--samples", type=int, default=10)
     p.add_argument("--seed", type=int, default=0)
