@@ -1,10 +1,27 @@
 """Evaluate an ACC driver on ``CrossfusorHighway-v0``: a trained SB3 agent or the IDM ego.
 
-    python -m agents.evaluate --agent idm --episodes 20 --seed 100 --json out.json
-    python -m agents.evaluate --agent runs/acc/best_model.zip --episodes 20 --seed 100
+    python -m agents.evaluate --agent pretrained --episodes 500 --seed 5000 --json acc/agent-fresh.json
+    python -m agents.evaluate --agent idm-lagged --episodes 500 --seed 5000 --json acc/idm-lagged-fresh.json
+    python -m agents.evaluate --agent idm --episodes 500 --seed 5000 --json acc/idm-fresh.json
+
+Drivers (``--agent``):
+    pretrained: the shipped agent (``agents/pretrained/acc-sac-crossfusor.zip``),
+        on the car it was trained with (its JSON: actuator lag, set speed,
+        brake limit).
+    an SB3 zip: likewise, from the ``train_acc.json`` beside it.
+    idm: the IDM ego on the env's default car (no actuator lag, no set speed).
+    idm-lagged: the same IDM ego on the shipped agent's car: its actuator lag
+        (``action_smoothing``), set speed (``speed_cap``) and brake limit, read
+        from the agent's JSON (`idm_lagged_config`), so that IDM and the agent
+        are compared through one actuator.
 
 Every driver meets the same traffic: episode i is ``reset(seed=seed + i)``.
-Prints per-metric means with 95% confidence intervals (Wilson for rates).
+The seeds are labelled (`episode_range`): 100-299 is the development range
+(replayed to design the safety margins and the shipping rule, so its figures
+are not fresh), 5000-5999 the fresh evaluation range, anything else "other".
+Prints per-metric values with 95% intervals (Student t for means, Wilson for
+rates, an episode bootstrap for the pooled-step p5 headway; see
+`agents.metrics`).
 """
 
 from __future__ import annotations
@@ -13,7 +30,6 @@ import argparse
 import json
 import sys
 import time
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any, Callable
 
@@ -23,7 +39,8 @@ import torch
 from tqdm.auto import tqdm
 
 import envs  # noqa: F401  (registers the env)
-from agents.metrics import EpisodeMetrics, episode_metrics, summarise
+from agents.metrics import HEADWAY_DEFINITION, INTERVALS, STANDSTILL_HEADWAY_S, EpisodeMetrics, counts, \
+    episode_metrics, summarise
 from agents.train_acc import FORECASTS
 from envs.collect_platoons import idm_action
 from envs.highway import headroom_config
@@ -31,6 +48,33 @@ from envs.reward import ACCReward, time_to_collision
 
 
 PRETRAINED = Path(__file__).resolve().parent / "pretrained" / "acc-sac-crossfusor.zip"  # + .json: how it was made
+IDM = "idm"  # the IDM ego on the env's default car
+IDM_LAGGED = "idm-lagged"  # the IDM ego on the car of IDM_LAGGED_CAR_OF
+IDM_LAGGED_CAR_OF = "pretrained"  # the agent whose car (actuator lag, set speed, brake limit) idm-lagged drives
+SCRIPTED = (IDM, IDM_LAGGED)  # drivers that are not a trained agent
+#: Episode seeds replayed to design the safety margins and the shipping rule: not fresh.
+DEVELOPMENT_SEEDS = range(100, 300)
+#: Episode seeds kept for evaluation only.
+FRESH_SEEDS = range(5000, 6000)
+
+
+def episode_range(first: int, last: int) -> str:
+    """The label of the episode seeds `first`..`last` (inclusive).
+
+    Returns:
+        "development" when any of them is in `DEVELOPMENT_SEEDS` (the figures
+        are then not fresh), "fresh" when all are in `FRESH_SEEDS`, else "other".
+
+    Raises:
+        ValueError: when `last` < `first`.
+    """
+    if last < first:
+        raise ValueError(f"an episode range needs first <= last, got {first}..{last}")
+    if first <= DEVELOPMENT_SEEDS[-1] and last >= DEVELOPMENT_SEEDS[0]:
+        return "development"
+    if first >= FRESH_SEEDS[0] and last <= FRESH_SEEDS[-1]:
+        return "fresh"
+    return "other"
 
 
 def load_agent(path: str | Path):
@@ -59,8 +103,9 @@ def load_agent_for(agent: str, env: gym.Env):
 
 
 def load_driver(agent: str, env: gym.Env) -> Callable[[Any], np.ndarray]:
-    """'idm', 'pretrained' (the shipped agent) or an SB3 zip."""
-    if agent == "idm":
+    """'idm' or 'idm-lagged' (the IDM ego; the car is the env's), 'pretrained'
+    (the shipped agent) or an SB3 zip."""
+    if agent in SCRIPTED:
         return lambda obs: idm_action(env.unwrapped)
     model = load_agent_for(agent, env)
     return lambda obs: model.predict(obs, deterministic=True)[0]
@@ -152,7 +197,7 @@ def make_agent_env(agent: str, forecast: dict | None, config: dict | None = None
 def trained_forecast_options(agent: str) -> dict:
     """The `Forecaster` options an agent was trained with beyond the predictor:
     ``{"forecast_leader": True}`` for ``train_acc --forecast-leader``, else {}."""
-    return {"forecast_leader": True} if agent != "idm" and agent_meta(agent).get("forecast_leader") else {}
+    return {"forecast_leader": True} if agent not in SCRIPTED and agent_meta(agent).get("forecast_leader") else {}
 
 
 STEP_KEYS = ("time_headway", "ttc", "jerk", "speed", "gap", "acceleration")
@@ -195,8 +240,9 @@ def metrics_of(log: dict[str, Any]) -> EpisodeMetrics:
 
 def agent_meta(agent: str) -> dict:
     """How an agent zip was trained: the ``train_acc.json`` beside it (written by
-    `agents.train_acc`) or the shipped agent's JSON; {} for idm."""
-    if agent == "idm":
+    `agents.train_acc`) or the shipped agent's JSON; {} for idm and idm-lagged
+    (neither was trained)."""
+    if agent in SCRIPTED:
         return {}
     path = PRETRAINED if agent == "pretrained" else Path(agent)
     for meta in (path.with_suffix(".json"), path.parent / "train_acc.json"):
@@ -215,8 +261,8 @@ def reward_overrides(reward: dict) -> dict:
 
 
 def trained_forecast(agent: str) -> str:
-    """The forecast an agent was trained with ('none' for idm)."""
-    return "none" if agent == "idm" else agent_meta(agent)["forecast"]
+    """The forecast an agent was trained with ('none' for idm and idm-lagged)."""
+    return "none" if agent in SCRIPTED else agent_meta(agent)["forecast"]
 
 
 def trained_config(agent: str) -> dict:
@@ -224,13 +270,25 @@ def trained_config(agent: str) -> dict:
     actuator lag (``action_smoothing``, 0 for agents from before it existed and
     for idm), its set speed (``speed_cap``, None when it had none) and whether it
     observed time headway and inverse TTC (``ttc_features``), and, for an agent
-    trained with brake headroom, its action map (``action``, ``max_brake``)."""
+    trained with brake headroom, its action map (``action``, ``max_brake``).
+    For idm-lagged, `idm_lagged_config`."""
+    if agent == IDM_LAGGED:
+        return idm_lagged_config()
     meta = agent_meta(agent)
     cap = meta.get("speed_cap")
     return {"action_smoothing": float(meta.get("action_smoothing", 0.0)),
             "speed_cap": None if cap is None else float(cap),
             "ttc_features": bool(meta.get("ttc_features", False)),
             **headroom_config(float(meta.get("brake_headroom", 0.0)))}
+
+
+def idm_lagged_config() -> dict:
+    """The env config of idm-lagged: `trained_config` of `IDM_LAGGED_CAR_OF`
+    (its actuator lag, set speed, and brake limit with its action map, which
+    IDM's command goes through unchanged: `idm_action` maps an acceleration
+    onto whatever range the action has), without TTC features (IDM reads the
+    car's state, not the observation)."""
+    return trained_config(IDM_LAGGED_CAR_OF) | {"ttc_features": False}
 
 
 def run(agent: str, episodes: int, seed: int, forecast: dict | None, config: dict | None = None,
@@ -270,11 +328,20 @@ def shield_label(shield: dict) -> str:
     return f"{trigger}; took over {shield['interventions']} of {shield['steps']} steps)"
 
 
-def main(argv: list[str] | None = None) -> int:
+AGENT_HELP = ("idm (the IDM ego, the env's default car: no actuator lag, no set speed), idm-lagged (the IDM "
+              "ego on the shipped agent's car: its actuator lag, set speed and brake limit, from its JSON), "
+              "pretrained (the shipped agent) or an SB3 .zip")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of `main`."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--agent", required=True, help="idm, pretrained (the shipped agent) or an SB3 .zip")
-    p.add_argument("--episodes", type=int, default=20)
-    p.add_argument("--seed", type=int, default=100)
+    p.add_argument("--agent", required=True, help=AGENT_HELP)
+    p.add_argument("--episodes", type=int, default=20, help="episodes, at least 1 (default 20)")
+    p.add_argument("--seed", type=int, default=100,
+                   help=f"seed of the first episode (default 100); seeds {DEVELOPMENT_SEEDS[0]}-"
+                        f"{DEVELOPMENT_SEEDS[-1]} are the development range, {FRESH_SEEDS[0]}-{FRESH_SEEDS[-1]} "
+                        "the fresh one")
     p.add_argument("--forecast", choices=FORECASTS, default=None,
                    help="the forecasts the agent was trained with (default: read from its train_acc.json)")
     p.add_argument("--no-progress", action="store_true")
@@ -288,21 +355,22 @@ def main(argv: list[str] | None = None) -> int:
                         "driver, forecasts or not")
     p.add_argument("--action-smoothing", type=float, default=None, metavar="S",
                    help="the ego's actuator lag (env config action_smoothing; default: the agent's "
-                        "own, 0 for idm); e.g. run idm with an agent's value to compare on one actuator")
+                        "own, 0 for idm, the shipped agent's for idm-lagged)")
     p.add_argument("--speed-cap", type=speed_cap_arg, default={}, metavar="V|off",
                    help="an ACC set speed [m/s] over whatever drives: the command is capped at "
                         "(V - speed) / 1 s (env config speed_cap; default: the agent's own set speed "
-                        "from its train_acc.json, none for idm); off drives without one")
+                        "from its train_acc.json, none for idm, the shipped agent's for idm-lagged); "
+                        "off drives without one")
     p.add_argument("--brake-ramp", type=float, default=0.0, metavar="T",
                    help="the traffic: braking events that build up over T s (env config brake_ramp; "
                         "default 0, at once, whatever the agent was trained on)")
     p.add_argument("--json", type=Path, default=None)
-    args = p.parse_args(argv)
-    if args.brake_ramp < 0:
-        p.error(f"--brake-ramp must be >= 0 s, got {args.brake_ramp}")
-    torch.set_num_threads(1)
-    kind = args.forecast or trained_forecast(args.agent)
-    forecast = None if kind == "none" else {"predictor": kind, "seed": args.seed}
+    return p
+
+
+def env_config(args: argparse.Namespace) -> dict:
+    """The env config of a run: the driver's (`trained_config`) under the
+    command line's overrides."""
     config = trained_config(args.agent)
     if args.action_smoothing is not None:
         config["action_smoothing"] = args.action_smoothing
@@ -311,43 +379,76 @@ def main(argv: list[str] | None = None) -> int:
         config["duration"] = args.duration
     if args.brake_ramp:
         config["brake_ramp"] = args.brake_ramp
-    t0 = time.perf_counter()
+    return config
+
+
+def print_report(args: argparse.Namespace, kind: str, config: dict, shield: dict | None, wall: float,
+                 summary: dict[str, list[float]], tally: dict[str, int]) -> None:
+    """The text report: what drove where, then each metric with its interval."""
+    last = args.seed + args.episodes - 1
+    print(f"{args.agent} (forecast {kind}, action smoothing {config['action_smoothing']}, "
+          f"speed cap {config['speed_cap']}): {args.episodes} episodes, seeds {args.seed}-{last} "
+          f"({episode_range(args.seed, last)} range), in {wall:.0f} s")
+    if shield is not None:
+        print(f"  {shield_label(shield)}")
+    for name, (m, lo, hi) in summary.items():
+        print(f"  {name:36s} {m:8.3f}  [{lo:.3f}, {hi:.3f}]")
+    print(f"  episodes with a per-episode p5 headway below 1 s: {tally['episodes_p5_headway_below_1s']} of "
+          f"{tally['episodes_with_leader']} with a leader ({tally['episodes']} in all)")
+    print(f"  headway: steps without a leader left out; at standstill {STANDSTILL_HEADWAY_S:g} s (kept)")
+
+
+def json_record(args: argparse.Namespace, kind: str, config: dict, shield: dict | None, wall: float,
+                episodes: list[EpisodeMetrics], summary: dict[str, list[float]]) -> dict:
+    """What ``--json`` writes: the run, how its driver was made, each episode's
+    scalars, the summary and the definitions behind it."""
+    meta = agent_meta(args.agent)  # how it was trained, for the tables
+    last = args.seed + args.episodes - 1
+    return {"agent": args.agent, "forecast": kind, "trained_forecast": meta.get("forecast", "none"),
+            "seed": args.seed, "seed_range": [args.seed, last], "episode_range": episode_range(args.seed, last),
+            "car_of": IDM_LAGGED_CAR_OF if args.agent == IDM_LAGGED else None,
+            "duration": args.duration, "wall_s": wall, "shield": shield,
+            "action_smoothing": config["action_smoothing"], "speed_cap": config["speed_cap"],
+            "max_brake": config.get("max_brake"), "ttc_features": config["ttc_features"],
+            "forecast_leader": kind != "none" and bool(trained_forecast_options(args.agent)),
+            "trained_hard_starts": float(meta.get("hard_starts", 0.0)),
+            "trained_reward": reward_overrides(meta.get("reward", {})),
+            "trained_hard_start_mix": meta.get("hard_start_mix"),
+            "brake_headroom": float(meta.get("brake_headroom", 0.0)),
+            "trained_demos": int(meta.get("demos", 0)),
+            "brake_ramp": args.brake_ramp, "trained_brake_ramp": float(meta.get("brake_ramp", 0.0)),
+            "trained_demo_cloning": bool(meta.get("demo_cloning", False)),
+            "headway_definition": HEADWAY_DEFINITION, "standstill_headway_s": STANDSTILL_HEADWAY_S,
+            "intervals": INTERVALS, "counts": counts(episodes),
+            "episodes": [e.record() for e in episodes], "summary": summary}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = build_parser()
+    args = p.parse_args(argv)
+    if args.episodes < 1:
+        print(f"agents.evaluate: --episodes must be at least 1, got {args.episodes}", file=sys.stderr)
+        return 2
+    if args.brake_ramp < 0:
+        p.error(f"--brake-ramp must be >= 0 s, got {args.brake_ramp}")
     if args.shield is not None and args.aeb is not None:
         raise SystemExit("--shield and --aeb are two safety layers: pass one")
+    torch.set_num_threads(1)
+    kind = args.forecast or trained_forecast(args.agent)
+    forecast = None if kind == "none" else {"predictor": kind, "seed": args.seed}
+    config = env_config(args)
     shield = ({"min_gap": args.shield, "horizon_s": 1.0} if args.shield is not None
               else {"ttc": args.aeb} if args.aeb is not None else None)
+    t0 = time.perf_counter()
     episodes = run(args.agent, args.episodes, args.seed, forecast, config, progress=not args.no_progress,
                    shield=shield)
     wall = time.perf_counter() - t0
     summary = summarise(episodes)
-    print(f"{args.agent} (forecast {kind}, action smoothing {config['action_smoothing']}, "
-          f"speed cap {config['speed_cap']}): "
-          f"{args.episodes} episodes from seed {args.seed} in {wall:.0f} s")
-    if shield is not None:
-        print(f"  {shield_label(shield)}")
-    for name, (m, lo, hi) in summary.items():
-        print(f"  {name:32s} {m:8.3f}  [{lo:.3f}, {hi:.3f}]")
+    print_report(args, kind, config, shield, wall, summary, counts(episodes))
     if args.json:
-        meta = agent_meta(args.agent)  # how it was trained, for the tables
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"agent": args.agent, "forecast": kind,
-                                         "trained_forecast": meta.get("forecast", "none"), "seed": args.seed,
-                                         "duration": args.duration, "wall_s": wall, "shield": shield,
-                                         "action_smoothing": config["action_smoothing"],
-                                         "speed_cap": config["speed_cap"],
-                                         "ttc_features": config["ttc_features"],
-                                         "forecast_leader": kind != "none"
-                                         and bool(trained_forecast_options(args.agent)),
-                                         "trained_hard_starts": float(meta.get("hard_starts", 0.0)),
-                                         "trained_reward": reward_overrides(meta.get("reward", {})),
-                                         "trained_hard_start_mix": meta.get("hard_start_mix"),
-                                         "brake_headroom": float(meta.get("brake_headroom", 0.0)),
-                                         "trained_demos": int(meta.get("demos", 0)),
-                                         "brake_ramp": args.brake_ramp,
-                                         "trained_brake_ramp": float(meta.get("brake_ramp", 0.0)),
-                                         "trained_demo_cloning": bool(meta.get("demo_cloning", False)),
-                                         "episodes": [asdict(e) for e in episodes],
-                                         "summary": summary}, indent=2, default=float))
+        args.json.write_text(json.dumps(json_record(args, kind, config, shield, wall, episodes, summary),
+                                        indent=2, default=float))
     return 0
 
 
