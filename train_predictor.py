@@ -4,7 +4,8 @@
         --data ../shared/data/ngsim/i80-pairs --epochs 10 --batch-size 64 --lr 1e-3 --seed 0 \
         --out runs/crossfusor.pt
 
-Trains on the train part of the platoon split (70/10/20 by platoon, seeded),
+Trains on the train part of the time-block split (per recording, the earliest
+windows train, then val, then test: no vehicle in two parts at the same frames),
 validates on its val part each epoch (RMSE at 5 s), keeps the best epoch, and
 writes a CSV of the curves beside the checkpoint. Ablations are flags.
 """
@@ -26,7 +27,9 @@ from crossfusor.config import CrossfusorConfig
 from crossfusor.errors import DataError
 from crossfusor.loading import load_leader_study_runs, smooth_platoons
 from crossfusor.model import Crossfusor
+from crossfusor.ngsim import SPEEDS
 from crossfusor.training import resolve_device
+from crossfusor.windows import SPLIT_SCHEME, extra_train_windows, time_blocks
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -35,16 +38,19 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--model", choices=("crossfusor", "regressor", "lstm"), default="crossfusor",
                    help="regressor: Crossfusor's encoders with a deterministic head (no diffusion)")
     p.add_argument("--split", choices=("test", "paper"), default="test",
-                   help="test: platoon split (honest); paper: random window split (leaky)")
+                   help="test: time blocks per recording, 70/10/20, no vehicle in two parts at "
+                        "the same frames; paper: random window split (leaky)")
+    p.add_argument("--speed", choices=SPEEDS, default="causal",
+                   help="NGSIM speeds: causal (v_Vel two frames earlier, known at its frame) or "
+                        "published (v_Vel as released, which looks two frames ahead)")
     p.add_argument("--epochs", type=int, default=10)
     p.add_argument("--batch-size", type=int, default=64)
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--patience", type=int, default=4, help="epochs without improvement before stopping")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--split-seed", type=int, default=None,
-                   help="seed of the platoon split (default: --seed). Give the same split seed to "
-                        "runs that differ in --seed only, and to the benchmark that scores them: "
-                        "another split seed puts other platoons in the test part")
+                   help="seed of the paper's random window split (default: --seed); the time-block "
+                        "split of --split test uses no seed")
     p.add_argument("--device", default="auto")
     p.add_argument("--threads", type=int, default=1,
                    help="CPU threads for torch (1 is fastest for these small sequential "
@@ -52,8 +58,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--pair-data", action="append", default=[], metavar="PATH",
                    help="a folder of leader-follower pair CSVs or an NGSIM file whose every "
                         "leader-study run joins the train part as a platoon with a virtual follower "
-                        "(crossfusor.loading.load_leader_study_runs); runs with a vehicle of a val "
-                        "or test platoon are left out. --split test only")
+                        "(crossfusor.loading.load_leader_study_runs); only windows inside their "
+                        "recording's train block are kept. --split test only")
     p.add_argument("--pair-stride", type=int, default=None, metavar="N",
                    help="frames between the --pair-data windows' starts (default: --stride); "
                         "N > 1 thins the pairs' many overlapping windows")
@@ -92,12 +98,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 
 def load_split(args: argparse.Namespace):
-    sets = [load_platoons(d, smooth=args.smooth, progress=not args.no_progress) for d in args.data]
+    sets = [load_platoons(d, smooth=args.smooth, speed=args.speed, progress=not args.no_progress)
+            for d in args.data]
     platoons = PlatoonSet.concat(sets)
     parts = split_windows(make_windows(platoons, args.stride), platoons, args.split, args.split_seed)
     train = parts["train"]
     if args.pair_data:
-        extra = pair_windows(args, platoons, [parts["val"], parts["test"]])
+        extra = pair_windows(args, platoons)
         train = PlatoonWindows.concat([train, extra])
     if args.max_train_windows and len(train) > args.max_train_windows:
         rng = np.random.default_rng(args.seed)
@@ -105,23 +112,20 @@ def load_split(args: argparse.Namespace):
     return platoons, train, parts["val"]
 
 
-def pair_windows(args: argparse.Namespace, platoons: PlatoonSet,
-                 held_out_parts: list[PlatoonWindows]) -> PlatoonWindows:
-    """Windows of the `--pair-data` runs, kept clear of the held-out platoons' vehicles
-    (whole pair files, or the frames of an NGSIM file: `load_leader_study_runs`).
-
-    Their `platoon` indices count on from the last of `platoons`.
+def pair_windows(args: argparse.Namespace, platoons: PlatoonSet) -> PlatoonWindows:
+    """Windows of the `--pair-data` runs that lie in their recording's train block
+    (`crossfusor.windows.extra_train_windows`), so they share no vehicle-frame with val
+    or test. Their `platoon` indices count on from the last of `platoons`.
     """
     if args.split != "test":
         raise DataError("--pair-data needs --split test: under the paper's window split every "
                         "vehicle is in the test part")
-    held_out = platoons.vehicle_frames(np.unique(np.concatenate([w.platoon for w in held_out_parts])))
-    sets = [smooth_platoons(load_leader_study_runs(d, held_out=held_out, progress=not args.no_progress),
-                            args.smooth) for d in args.pair_data]
-    extra = PlatoonSet.concat(sets)
-    windows = make_windows(extra, args.pair_stride or args.stride)
-    print(f"pair data: {len(extra)} leader-study runs, {len(windows)} windows "
-          f"(left out: {extra.dropped})")
+    extra = PlatoonSet.concat([
+        smooth_platoons(load_leader_study_runs(d, speed=args.speed, progress=not args.no_progress),
+                        args.smooth) for d in args.pair_data])
+    windows, left_out = extra_train_windows(extra, time_blocks(platoons), args.pair_stride or args.stride)
+    print(f"pair data: {len(extra)} leader-study runs, {len(windows)} train-block windows "
+          f"(left out: {extra.dropped | left_out})")
     return PlatoonWindows(windows.x, windows.v, windows.gap, windows.platoon + len(platoons),
                           windows.start)
 
@@ -144,7 +148,8 @@ def main(argv: list[str] | None = None) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     meta = {"data": [str(d) for d in args.data], "pair_data": [str(d) for d in args.pair_data],
             "pair_stride": args.pair_stride or args.stride,
-            "split": args.split, "seed": args.seed,
+            "split": args.split, "split_scheme": SPLIT_SCHEME if args.split == "test" else "paper",
+            "speed": args.speed, "seed": args.seed,
             "split_seed": args.split_seed,
             "n_train_windows": len(train), "n_val_windows": len(val),
             "n_platoons": len(platoons), "smooth": args.smooth, "stride": args.stride,

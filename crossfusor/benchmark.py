@@ -4,8 +4,12 @@
         --data ../shared/data/ngsim/i80-pairs --split test --models cv,kf,ca,idm,lstm \\
         --seed 0 --json out.json --plot out.png
 
-Prints a markdown table (RMSE at 1-5 s, ADE, FDE in feet, the paper's unit;
-ms per window) and, with --json, the full metrics in feet and metres.
+Prints one section per source, raw NGSIM rows first (RMSE at 1-5 s, ADE, FDE in feet,
+the paper's unit; RMSE / CV; the 90% band's coverage), then the pooled figure as a
+secondary one; with --json, the full metrics in feet and metres. Learned baselines
+(KF, IDM, V-LSTM) are fitted on the same train windows as the models they meet:
+give `--pair-data` as the model's training had it, or `--fit-data` for another
+data set's train block (cross-dataset scoring with `--split all`).
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ import json
 import platform
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -22,15 +27,20 @@ import torch
 from tqdm.auto import tqdm
 
 from crossfusor.calibration import parse_spec
-from crossfusor.errors import CheckpointError, DataError
-from crossfusor.loading import load_platoons
-from crossfusor.metrics import point_errors, sample_errors, to_feet
+from crossfusor.errors import CheckpointError, ConfigError, DataError
+from crossfusor.filters import filter_history, parse_filter
+from crossfusor.loading import describe_source, load_leader_study_runs, load_platoons
+from crossfusor.metrics import sample_errors, to_feet
+from crossfusor.ngsim import SPEEDS
 from crossfusor.platoon import PlatoonSet
 from crossfusor.registry import available, make_predictor
-from crossfusor.windows import HORIZONS_S, SPLITS, make_windows, split_windows
+from crossfusor.windows import (HORIZONS_S, SPLIT_NOTES, SPLIT_SCHEME, SPLITS, PlatoonWindows,
+                                extra_train_windows, make_windows, shared_vehicle_frames,
+                                split_windows, time_blocks)
 
-LEAK_NOTE = ("LEAKY: the paper's protocol splits overlapping windows at random, so test "
-             "windows share up to 79 of 80 frames with training windows")
+
+SHIPPED = ("crossfusor", "crossfusor-ngsim", "crossfusor-ngsim-s0")
+PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -39,9 +49,17 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--data", action="append", required=True, metavar="PATH",
                    help="NGSIM file, pair folder or platoon file (repeatable)")
     p.add_argument("--split", choices=SPLITS, default="test",
-                   help="test: the test part of the platoon split 70/10/20; val: its val part "
-                        "(for choosing models without touching test); all: every window is test; "
-                        "paper: random 90/10 window split (leaky)")
+                   help="test: the last time block of each recording (70/10/20, no vehicle in two "
+                        "parts at the same frames); val: its val block (for choosing models "
+                        "without touching test); all: every window is test; paper: random 90/10 "
+                        "window split (leaky)")
+    p.add_argument("--speed", choices=SPEEDS, default="causal",
+                   help="NGSIM speeds: causal (v_Vel two frames earlier, known at its frame) or "
+                        "published (v_Vel as released, which looks two frames ahead)")
+    p.add_argument("--input-filter", default="none", metavar="none|causal:N|centred:N",
+                   help="filter each window's history (the future stays raw): causal:N fits a line "
+                        "through the last N frames; centred:N is an N-frame centred average, "
+                        "which looks N//2 frames ahead (crossfusor.filters)")
     p.add_argument("--models", default="cv,kf,ca,idm,lstm",
                    help=f"comma-separated, from: {', '.join(available())}; a diffusion model "
                         f"takes a sampler after a colon: crossfusor:ddpm, crossfusor:ddim5, "
@@ -49,14 +67,23 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         f"crossfusor:ddim10+samples (on their own mean)")
     p.add_argument("--checkpoint", action="append", default=[], metavar="NAME=PATH",
                    help="load a learned model instead of fitting it (repeatable)")
+    p.add_argument("--pair-data", action="append", default=[], metavar="PATH",
+                   help="extra training runs for the learned baselines, as train_predictor.py "
+                        "takes them: every leader-study run, windows in their train block only")
+    p.add_argument("--pair-stride", type=int, default=None, metavar="N",
+                   help="frames between the --pair-data windows' starts (default: --stride)")
+    p.add_argument("--fit-data", action="append", default=[], metavar="PATH",
+                   help="fit the learned baselines on the train block of these files instead of "
+                        "--data's (cross-dataset scoring: pair with --split all)")
     p.add_argument("--samples", type=int, default=20, help="samples per window for sampling models")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--split-seed", type=int, default=None,
-                   help="seed of the platoon split (default: --seed); a checkpoint trained on "
-                        "another split seed saw some of this split's test platoons, and is flagged")
+                   help="seed of the paper's random window split (default: --seed); the time "
+                        "blocks of --split test and val use none")
     p.add_argument("--stride", type=int, default=1, help="frames between window starts")
     p.add_argument("--smooth", type=int, default=0,
-                   help="centred moving-average window [frames] on raw values (0: raw)")
+                   help="centred moving-average window [frames] on whole records, future "
+                        "included (0: raw); --input-filter filters the history alone")
     p.add_argument("--location", default=None, help="for the NGSIM CSV export: one Location")
     p.add_argument("--max-test-windows", type=int, default=None,
                    help="score a seeded random subset of the test windows")
@@ -69,139 +96,253 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
+def validate(args: argparse.Namespace) -> None:
+    """Every flag within its range, before anything is loaded or written.
+
+    Raises:
+        ConfigError: naming the flag, the value and what is allowed.
+    """
+    for flag, value, least in (("--stride", args.stride, 1), ("--samples", args.samples, 1),
+                               ("--smooth", args.smooth, 0), ("--threads", args.threads, 1),
+                               ("--pair-stride", args.pair_stride, 1),
+                               ("--max-test-windows", args.max_test_windows, 1)):
+        if value is not None and value < least:
+            raise ConfigError(f"{flag} must be >= {least}, got {value}")
+    try:
+        parse_filter(args.input_filter)
+    except ValueError as exc:
+        raise ConfigError(f"--input-filter: {exc}") from exc
+    if args.plot and args.plot.suffix.lower() not in PLOT_SUFFIXES:
+        raise ConfigError(f"--plot {args.plot}: the file must end in one of {', '.join(PLOT_SUFFIXES)}")
+    if args.pair_data and args.split == "paper":
+        raise ConfigError("--pair-data needs a time-block split (--split test, val or all): under "
+                          "the paper's window split every vehicle is in the test part")
+    for m in _model_names(args):
+        base, _, spec = m.partition(":")
+        if base not in available() and base not in parse_checkpoints(args.checkpoint):
+            raise ConfigError(f"--models: unknown model '{base}'; known: {', '.join(available())} "
+                              f"(or any name given --checkpoint NAME=PATH)")
+        if spec:
+            try:
+                parse_spec(spec, 200)
+            except ValueError as exc:
+                raise ConfigError(f"--models {m}: {exc}") from exc
+
+
+def _model_names(args: argparse.Namespace) -> list[str]:
+    return [m.strip() for m in args.models.split(",") if m.strip()]
+
+
 def parse_checkpoints(items: list[str]) -> dict[str, str]:
     out = {}
     for item in items:
         name, sep, path = item.partition("=")
         if not sep or not name or not path:
-            raise SystemExit(f"--checkpoint takes NAME=PATH, got {item!r}")
+            raise ConfigError(f"--checkpoint takes NAME=PATH, got {item!r}")
         out[name] = path
     return out
 
 
-def run(args: argparse.Namespace) -> dict:
-    progress = not args.no_progress
-    torch.manual_seed(args.seed)
-    torch.set_num_threads(args.threads)
-    models = [m.strip() for m in args.models.split(",") if m.strip()]
-    ckpts = parse_checkpoints(args.checkpoint)
-    for m in models:
-        m = m.split(":")[0]
-        if m not in available() and m not in ckpts:
-            raise SystemExit(f"unknown model '{m}'; known: {', '.join(available())} "
-                             f"(or any name given --checkpoint NAME=PATH)")
+@dataclass
+class Scoring:
+    """What the models are scored on, and what learned baselines are fitted on."""
 
-    t0 = time.perf_counter()
-    sets = [load_platoons(d, location=args.location, smooth=args.smooth, progress=progress)
-            for d in tqdm(args.data, desc="loading", disable=not progress, leave=False)]
-    platoons = PlatoonSet.concat(sets)
-    windows = make_windows(platoons, stride=args.stride)
+    platoons: PlatoonSet
+    parts: dict[str, PlatoonWindows]
+    test: PlatoonWindows
+    source: np.ndarray  # [N] the source of each scored window (its platoons' `source`)
+    sources: dict[str, dict]  # source -> `describe_source` of the --data path it came from
+    fit_train: PlatoonWindows
+    fit_val: PlatoonWindows
+    fit_note: str
+    shared: dict[str, int]  # vehicle-frames shared between fit windows and scored ones
+
+
+def load_scoring(args: argparse.Namespace, progress: bool) -> Scoring:
+    """The scored windows (`--data`, split, filter, subset) and the fit windows."""
+    platoons, sources = _load_all(args.data, args, progress)
     split_seed = args.seed if args.split_seed is None else args.split_seed
-    parts = split_windows(windows, platoons, args.split, seed=split_seed)
-    test = parts[scored_part(args.split)]  # the windows scored
+    parts = split_windows(make_windows(platoons, stride=args.stride), platoons, args.split,
+                          seed=split_seed)
+    test = parts[scored_part(args.split)]
     if args.max_test_windows and len(test) > args.max_test_windows:
         rng = np.random.default_rng(args.seed)
         test = test.subset(np.sort(rng.choice(len(test), args.max_test_windows, replace=False)))
-    load_s = time.perf_counter() - t0
-
-    result = {
-        "unit": "ft", "horizons_s": list(HORIZONS_S), "split": args.split,
-        "split_note": LEAK_NOTE if args.split == "paper" else
-        ("platoon split 70/10/20 by platoon within each source, seeded"
-         if args.split in ("test", "val") else "every window is test"),
-        "data": [str(d) for d in args.data], "seed": args.seed, "split_seed": split_seed,
-        "stride": args.stride,
-        "smoothing": f"moving average {args.smooth} frames" if args.smooth > 1 else "none (raw values)",
-        "n_platoons": int(len(np.unique(test.platoon))), "n_windows": int(len(test)),
-        "n_platoons_total": len(platoons), "n_windows_train": int(len(parts["train"])),
-        "dropped": platoons.dropped, "load_s": load_s, "machine": machine(args.device),
-        "models": {},
-    }
-    forecasts = {}
-    history, truth = test.history(), test.future
+    test = filter_history(test, platoons, args.input_filter)
     source = np.array([platoons[i].source for i in test.platoon])
-    in_source = {src: source == src for src in sorted(set(source))} if len(set(source)) > 1 else {}
-    for name in tqdm(models, desc="models", disable=not progress, leave=False):
-        base, _, sampler = name.partition(":")
-        model = make_predictor(base, ckpts.get(base), args.device)
-        if sampler:
-            set_sampler(model, sampler)
-        leak = next(filter(None, (split_leak(getattr(m, "meta", None), args.split, split_seed)
-                                  for m in getattr(model, "members", [model]))), None)
-        fit_s, fitted = 0.0, "checkpoint" if base in ckpts else "none"
-        if base in ("crossfusor", "crossfusor-ngsim", "crossfusor-ngsim-s0") and base not in ckpts:
-            fitted = "shipped checkpoint"
-        if model.needs_fit and base not in ckpts:
-            if len(parts["train"]) == 0:
-                if name == "lstm":
-                    raise SystemExit(f"{name} needs training windows: give --checkpoint "
-                                     f"{name}=PATH or a split with a train part")
-                fitted = "defaults (no train split)"
-            else:
-                t = time.perf_counter()
-                model.fit(parts["train"], parts["val"], seed=args.seed, progress=progress)
-                fit_s, fitted = time.perf_counter() - t, "train split"
-        n_samples = args.samples if model.stochastic else 1
-        t = time.perf_counter()
-        samples = model.predict(history, num_samples=n_samples, seed=args.seed)
-        ms = (time.perf_counter() - t) * 1000 / max(len(test), 1)
-        metrics_m = sample_errors(samples, truth)
-        entry = to_feet(metrics_m)
-        entry.update(ms_per_window=ms, fit_s=fit_s, fitted_on=fitted, metres=metrics_m)
-        if in_source:  # the point RMSE [ft] of each source's test windows
-            entry["by_source"] = {
-                src: {"n_windows": int(mask.sum()),
-                      "rmse": to_feet(point_errors(samples[mask].mean(axis=1), truth[mask]))["rmse"]}
-                for src, mask in in_source.items()}
-        if leak:
-            entry["split_warning"] = leak
-            print(f"warning: {name}: {leak}", file=sys.stderr)
-        if hasattr(model, "sampler") and model.stochastic:
-            entry["sampler"] = (f"{model.sampler}, {model.sampler_steps if model.sampler == 'ddim' else model.config.steps} steps"
-                                + (", centred on mu" if getattr(model, "centre", "samples") == "prior-mean" else ""))
+    if args.fit_data:
+        fit_platoons, _ = _load_all(args.fit_data, args, progress)
+        fit_parts = split_windows(make_windows(fit_platoons, args.stride), fit_platoons, "test")
+        note = f"train block of --fit-data ({', '.join(map(str, args.fit_data))})"
+    else:
+        fit_platoons, fit_parts, note = platoons, parts, "train part of --data"
+    fit_train = [(fit_parts["train"], fit_platoons)]
+    if args.pair_data and args.split != "paper":
+        extra = PlatoonSet.concat([load_leader_study_runs(d, speed=args.speed, progress=progress)
+                                   for d in args.pair_data])
+        windows, _ = extra_train_windows(extra, time_blocks(fit_platoons),
+                                         args.pair_stride or args.stride)
+        fit_train.append((windows, extra))
+        note += f" + {len(windows)} --pair-data train-block windows"
+    shared = shared_vehicle_frames({"fit": fit_train, "scored": [(test, platoons)]}) \
+        if args.split != "paper" else {}
+    train = PlatoonWindows.concat([w for w, _ in fit_train]) if len(fit_train) > 1 else fit_train[0][0]
+    return Scoring(platoons, parts, test, source, {s: sources[s] for s in sorted(set(source))},
+                   train, fit_parts["val"], note, shared)
+
+
+def _load_all(paths: list, args: argparse.Namespace, progress: bool) -> tuple[PlatoonSet, dict]:
+    """The platoons of `paths`, and what processing each platoon source carries."""
+    sets, sources = [], {}
+    for d in tqdm(paths, desc="loading", disable=not progress, leave=False):
+        ps = load_platoons(d, location=args.location, smooth=args.smooth, speed=args.speed,
+                           progress=progress)
+        info = describe_source(d, args.speed)
+        if args.smooth > 1:
+            info = {**info, "raw": False, "processing": f"{info['processing']}, "
+                                                         f"centred {args.smooth}-frame average"}
+        sources.update({p.source: info for p in ps})
+        sets.append(ps)
+    return PlatoonSet.concat(sets), sources
+
+
+def run(args: argparse.Namespace) -> dict:
+    """Score every model of `args.models`; the result dict the JSON holds.
+
+    Raises:
+        ConfigError, DataError, CheckpointError: on a bad flag, file or checkpoint.
+    """
+    validate(args)
+    progress = not args.no_progress
+    torch.manual_seed(args.seed)
+    torch.set_num_threads(args.threads)
+    ckpts = parse_checkpoints(args.checkpoint)
+    t0 = time.perf_counter()
+    data = load_scoring(args, progress)
+    result = _header(args, data, time.perf_counter() - t0)
+    forecasts = {}
+    for name in tqdm(_model_names(args), desc="models", disable=not progress, leave=False):
+        entry, samples = score_model(name, args, ckpts, data, progress)
         result["models"][name] = entry
         forecasts[name] = samples
-    if "cv" in result["models"]:
-        cv = np.array(result["models"]["cv"]["rmse"])
-        for entry in result["models"].values():
-            entry["rmse_ratio_cv"] = ratio(entry["rmse"], cv)
-            for src, part in entry.get("by_source", {}).items():
-                part["rmse_ratio_cv"] = ratio(part["rmse"], result["models"]["cv"]["by_source"][src]["rmse"])
+    _add_ratios(result)
     if args.plot:
         from crossfusor.plots import benchmark_figure
 
-        benchmark_figure(args.plot, test, forecasts, _title(result), seed=args.seed)
+        benchmark_figure(args.plot, data.test, forecasts, _title(result), seed=args.seed)
     return result
+
+
+def _header(args: argparse.Namespace, data: Scoring, load_s: float) -> dict:
+    split_seed = args.seed if args.split_seed is None else args.split_seed
+    return {
+        "unit": "ft", "horizons_s": list(HORIZONS_S), "split": args.split,
+        "split_note": SPLIT_NOTES[args.split], "split_scheme": SPLIT_SCHEME,
+        "data": [str(d) for d in args.data], "seed": args.seed, "split_seed": split_seed,
+        "stride": args.stride, "speed": args.speed, "input_filter": args.input_filter,
+        "smoothing": f"moving average {args.smooth} frames" if args.smooth > 1 else "none (raw values)",
+        "sources": data.sources,
+        "n_platoons": int(len(np.unique(data.test.platoon))), "n_windows": int(len(data.test)),
+        "n_platoons_total": len(data.platoons), "n_windows_train": int(len(data.fit_train)),
+        "fitted_on": data.fit_note, "shared_vehicle_frames": data.shared,
+        "dropped": data.platoons.dropped, "load_s": load_s, "machine": machine(args.device),
+        "models": {},
+    }
+
+
+def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data: Scoring,
+                progress: bool) -> tuple[dict, np.ndarray]:
+    """One model's metrics [ft, and m] on the scored windows, pooled and per source."""
+    base, _, sampler = name.partition(":")
+    model = make_predictor(base, ckpts.get(base), args.device)
+    if sampler:
+        set_sampler(model, sampler)
+    members = getattr(model, "members", [model])
+    warnings = [w for m in members for w in checkpoint_warnings(getattr(m, "meta", None), args)]
+    fit_s, fitted = 0.0, "checkpoint" if base in ckpts else "none"
+    if base in SHIPPED and base not in ckpts:
+        fitted = "shipped checkpoint"
+    if model.needs_fit and base not in ckpts:
+        if len(data.fit_train) == 0:
+            if base == "lstm":
+                raise ConfigError(f"{name} needs training windows: give --checkpoint "
+                                  f"{name}=PATH, --fit-data, or a split with a train part")
+            fitted = "defaults (no train split)"
+        else:
+            t = time.perf_counter()
+            model.fit(data.fit_train, data.fit_val, seed=args.seed, progress=progress)
+            fit_s, fitted = time.perf_counter() - t, data.fit_note
+    n_samples = args.samples if model.stochastic else 1
+    history, truth = data.test.history(), data.test.future
+    t = time.perf_counter()
+    samples = model.predict(history, num_samples=n_samples, seed=args.seed)
+    ms = (time.perf_counter() - t) * 1000 / max(len(data.test), 1)
+    metrics_m = sample_errors(samples, truth)
+    entry = to_feet(metrics_m)
+    entry.update(ms_per_window=ms, fit_s=fit_s, fitted_on=fitted, metres=metrics_m)
+    entry["by_source"] = {
+        src: {"n_windows": int(mask.sum()), **to_feet(sample_errors(samples[mask], truth[mask]))}
+        for src in sorted(set(data.source)) for mask in [data.source == src]}
+    for w in dict.fromkeys(warnings):
+        entry.setdefault("split_warning", []).append(w)
+        print(f"warning: {name}: {w}", file=sys.stderr)
+    if hasattr(model, "sampler") and model.stochastic:
+        entry["sampler"] = (f"{model.sampler}, {model.sampler_steps if model.sampler == 'ddim' else model.config.steps} steps"
+                            + (", centred on mu" if getattr(model, "centre", "samples") == "prior-mean" else ""))
+    return entry, samples
+
+
+def _add_ratios(result: dict) -> None:
+    if "cv" not in result["models"]:
+        return
+    cv = result["models"]["cv"]
+    for entry in result["models"].values():
+        entry["rmse_ratio_cv"] = ratio(entry["rmse"], cv["rmse"])
+        for src, part in entry["by_source"].items():
+            part["rmse_ratio_cv"] = ratio(part["rmse"], cv["by_source"][src]["rmse"])
 
 
 def ratio(rmse: list[float], cv: list[float]) -> list[float | None]:
     return [float(a / b) if b > 0 else None for a, b in zip(rmse, cv)]
 
 
-def split_leak(meta: dict | None, split: str, split_seed: int) -> str | None:
-    """Why a checkpoint's scores on this split are not held-out ones, or None.
+def checkpoint_warnings(meta: dict | None, args: argparse.Namespace) -> list[str]:
+    """Why a checkpoint's scores here are not held-out ones, or not like for like.
 
-    A checkpoint records the split and split seed it trained on (older ones:
-    the seed, which was the split seed); another seed of the same split puts
-    other platoons in the train part, some of them in this test part."""
-    if not meta or meta.get("split") != split or split not in ("test", "paper"):
-        return None
-    trained = meta.get("split_seed", meta.get("seed"))
-    if trained is None or int(trained) == split_seed:
-        return None
-    return (f"trained on split '{split}' with split seed {trained}, scored on split seed "
-            f"{split_seed}: some test windows were training windows (pass --split-seed {trained})")
+    * Trained on the time-block split and scored on its val or test part: fine.
+    * Trained on a by-platoon split (any checkpoint without ``split_scheme``): its
+      train part holds vehicles of this test part at the same frames.
+    * Trained on the paper's window split with another seed: other windows were train.
+    * Trained on other NGSIM speeds (causal or published) than those scored.
+    """
+    if not meta:
+        return []
+    out = []
+    split, scheme = meta.get("split"), meta.get("split_scheme")
+    if args.split in ("test", "val") and split == "test" and scheme != SPLIT_SCHEME:
+        out.append("trained on a by-platoon split, whose train part holds vehicles of this "
+                   f"{scored_part(args.split)} part at the same frames: its scores here are not held out")
+    split_seed = args.seed if args.split_seed is None else args.split_seed
+    if args.split == "paper" and split == "paper":
+        trained = meta.get("split_seed", meta.get("seed"))
+        if trained is not None and int(trained) != split_seed:
+            out.append(f"trained on split 'paper' with split seed {trained}, scored on split seed "
+                       f"{split_seed}: some test windows were training windows (pass --split-seed {trained})")
+    trained_speed = meta.get("speed", "published")
+    if trained_speed != args.speed:
+        out.append(f"trained on {trained_speed} NGSIM speeds, scored on {args.speed} ones")
+    return out
 
 
 def set_sampler(model, spec: str) -> None:
     """'ddpm' or 'ddimN' (N steps) on a diffusion model, optionally '+mu' (samples centred
     on the prior mean) or '+samples' (on their own mean); without either, the checkpoint's."""
     if not hasattr(model, "set_sampler"):
-        raise SystemExit(f"{model.name} has no sampler to set (got ':{spec}')")
+        raise ConfigError(f"{model.name} has no sampler to set (got ':{spec}')")
     try:
         sampler, steps, centre = parse_spec(spec, model.config.steps)
     except ValueError as exc:
-        raise SystemExit(str(exc)) from exc
+        raise ConfigError(f"--models {model.name}:{spec}: {exc}") from exc
     model.set_sampler(sampler, steps)
     if centre:
         model.set_centre(centre)
@@ -217,7 +358,8 @@ def machine(device: str) -> str:
 
 
 def _title(r: dict) -> str:
-    split = f"split {r['split']}" + (" (LEAKY window split)" if r["split"] == "paper" else "")
+    split = f"split {r['split']}" + (" (LEAKY window split)" if r["split"] == "paper" else
+                                     " (time blocks)" if r["split"] in ("test", "val") else "")
     return (f"{split}, {r['n_windows']} {scored_part(r['split'])} windows from "
             f"{r['n_platoons']} platoons, seed {r['seed']}")
 
@@ -227,67 +369,69 @@ def scored_part(split: str) -> str:
     return "val" if split == "val" else "test"
 
 
-def markdown_table(r: dict) -> str:
-    hs = " | ".join(f"{h} s" for h in r["horizons_s"])
-    lines = [f"| model | {hs} | ADE | FDE | ms/window |",
-             "|---|" + "---:|" * (len(r["horizons_s"]) + 3)]
-    for name, m in r["models"].items():
+def markdown_table(models: dict[str, dict], horizons: list, timing: bool = True) -> list[str]:
+    """RMSE [ft] per horizon, ADE, FDE (and ms/window); then RMSE / CV and the 90% band's
+    coverage where the models have them."""
+    hs = " | ".join(f"{h} s" for h in horizons)
+    lines = [f"| model | {hs} | ADE | FDE |" + (" ms/window |" if timing else ""),
+             "|---|" + "---:|" * (len(horizons) + 2 + timing)]
+    for name, m in models.items():
         cells = " | ".join(f"{x:.2f}" for x in m["rmse"])
-        lines.append(f"| {name} | {cells} | {m['ade']:.2f} | {m['fde']:.2f} | "
-                     f"{m['ms_per_window']:.3f} |")
-    if any("rmse_ratio_cv" in m for m in r["models"].values()):
-        lines += ["", f"| RMSE / CV | {hs} |", "|---|" + "---:|" * len(r["horizons_s"])]
-        for name, m in r["models"].items():
-            lines.append(f"| {name} | " + " | ".join(
-                "n/a" if x is None else f"{x:.3f}" for x in m["rmse_ratio_cv"]) + " |")
-        lines += by_source_table(r)
-    sampled = {n: m for n, m in r["models"].items() if m.get("min_ade") is not None}
+        lines.append(f"| {name} | {cells} | {m['ade']:.2f} | {m['fde']:.2f} |"
+                     + (f" {m['ms_per_window']:.3f} |" if timing else ""))
+    if any("rmse_ratio_cv" in m for m in models.values()):
+        lines += ["", f"| RMSE / CV | {hs} |", "|---|" + "---:|" * len(horizons)]
+        lines += [f"| {name} | " + " | ".join("n/a" if x is None else f"{x:.3f}"
+                                              for x in m.get("rmse_ratio_cv", [None] * len(horizons))) + " |"
+                  for name, m in models.items()]
+    sampled = {n: m for n, m in models.items() if m.get("min_ade") is not None}
     if sampled:
-        at = " / ".join(f"{h:g}" for h in r["horizons_s"])
-        lines += ["", f"| sampling model | samples | minADE | minFDE | coverage90 at {at} s |",
-                  "|---|---:|---:|---:|---|"]
-        for name, m in sampled.items():
-            cov = " / ".join(f"{c:.2f}" for c in m["coverage90"])
-            lines.append(f"| {name} | {m['samples']} | {m['min_ade']:.2f} | {m['min_fde']:.2f} | {cov} |")
-    return "\n".join(lines)
-
-
-def by_source_table(r: dict) -> list[str]:
-    """The lines of the RMSE / CV table per source (after a blank line), grouped by
-    source in model order; none when the result has no `by_source` ratios."""
-    rows = sorted(((Path(src).name, name, part) for name, m in r["models"].items()
-                   for src, part in m.get("by_source", {}).items() if "rmse_ratio_cv" in part),
-                  key=lambda t: t[0])
-    if not rows:
-        return []
-    hs = " | ".join(f"{h} s" for h in r["horizons_s"])
-    lines = ["", f"| RMSE / CV, by source | windows | {hs} |",
-             "|---|---:|" + "---:|" * len(r["horizons_s"])]
-    for src, name, part in rows:
-        lines.append(f"| {name}, {src} | {part['n_windows']} | " + " | ".join(
-            "n/a" if x is None else f"{x:.3f}" for x in part["rmse_ratio_cv"]) + " |")
+        lines += ["", f"| sampling model | samples | minADE | minFDE | 90% band covers at {hs} |",
+                  "|---|---:|---:|---:|" + "---:|" * len(horizons)]
+        lines += [f"| {name} | {m['samples']} | {m['min_ade']:.2f} | {m['min_fde']:.2f} | "
+                  + " | ".join(f"{c:.2f}" for c in m["coverage90"]) + " |" for name, m in sampled.items()]
     return lines
 
 
+def source_order(r: dict) -> list[str]:
+    """The scored sources, raw NGSIM rows first."""
+    return sorted(r["sources"], key=lambda s: (not r["sources"][s]["raw"], Path(s).name))
+
+
 def report(r: dict) -> str:
-    head = [
+    """The printed report: one section per source, raw rows first; the pooled figure
+    after them, as a secondary one, when there are several sources."""
+    part = scored_part(r["split"])
+    lines = [
         f"data: {', '.join(r['data'])}",
         f"split: {r['split']} ({r['split_note']}), seed {r['seed']}, stride {r['stride']} frames",
-        f"{scored_part(r['split'])}: {r['n_windows']} windows from {r['n_platoons']} platoons "
-        f"({r['n_platoons_total']} platoons in all, {r['n_windows_train']} train windows); "
-        f"smoothing: {r['smoothing']}",
+        f"{part}: {r['n_windows']} windows from {r['n_platoons']} platoons "
+        f"({r['n_platoons_total']} platoons in all); speeds: {r['speed']}; input filter: "
+        f"{r['input_filter']}; smoothing: {r['smoothing']}",
+        f"learned baselines fitted on: {r['fitted_on']} ({r['n_windows_train']} windows); "
+        f"vehicle-frames shared with the {part} windows: "
+        + (", ".join(f"{v}" for v in r["shared_vehicle_frames"].values()) or "not checked (leaky split)"),
         f"machine: {r['machine']}",
-        f"RMSE per horizon over {scored_part(r['split'])} windows, ADE/FDE over 5 s, all in feet",
-        "",
+        f"RMSE per horizon over {part} windows, ADE/FDE over 5 s, all in feet",
     ]
-    return "\n".join(head) + markdown_table(r)
+    single = len(r["sources"]) == 1
+    for src in source_order(r):
+        info = r["sources"][src]
+        models = r["models"] if single else {n: m["by_source"][src] for n, m in r["models"].items()}
+        n = r["models"][next(iter(r["models"]))]["by_source"][src]["n_windows"] if r["models"] else 0
+        lines += ["", f"### {Path(src).name}: {info['processing']}, {n} windows", ""]
+        lines += markdown_table(models, r["horizons_s"], timing=single)
+    if not single:
+        lines += ["", "### pooled over all sources (secondary: the sources differ in processing)", ""]
+        lines += markdown_table(r["models"], r["horizons_s"])
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     try:
         result = run(args)
-    except (DataError, CheckpointError) as exc:
+    except (ConfigError, DataError, CheckpointError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(report(result))

@@ -96,13 +96,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--samples", type=int, default=10)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--split-seed", type=int, default=None,
-                   help="seed of the platoon split whose val part calibrates (default: the "
-                        "checkpoint's own split seed, else --seed)")
+                   help="seed of the paper's window split whose val part calibrates (default: "
+                        "the checkpoint's own, else --seed); the time-block split uses none")
     p.add_argument("--out", type=Path, default=None)
     args = p.parse_args(argv)
     torch.set_num_threads(1)
-    platoons = PlatoonSet.concat([load_platoons(d, progress=False) for d in args.data])
     model = Crossfusor.load(args.checkpoint, device="cpu")
+    speed = model.meta.get("speed", "published")  # the NGSIM speeds it was trained on
+    platoons = PlatoonSet.concat([load_platoons(d, speed=speed, progress=False) for d in args.data])
     split_seed = args.split_seed if args.split_seed is not None else int(
         model.meta.get("split_seed", model.meta.get("seed", args.seed)))
     val = split_windows(make_windows(platoons), platoons, args.split, split_seed)["val"]

@@ -9,3 +9,7 @@ class DataError(ValueError):
 
 class CheckpointError(ValueError):
     """A checkpoint file that is corrupt, of another kind, or built for another config."""
+
+
+class ConfigError(ValueError):
+    """A setting or flag outside what it allows: the message names it and the allowed values."""

@@ -24,13 +24,13 @@ from pathlib import Path
 import numpy as np
 
 from crossfusor.errors import DataError
-from crossfusor.ngsim import (MIN_PLATOON_FRAMES, extract_leader_study_runs, extract_platoons,
-                              read_csv_export, read_release_file)
+from crossfusor.ngsim import (MIN_PLATOON_FRAMES, SPEEDS, extract_leader_study_runs,
+                              extract_platoons, read_csv_export, read_release_file)
 from crossfusor.pairs import PAIR_NAME, is_pair_folder, read_leader_study_runs, read_pair_folder
 from crossfusor.platoon import (Platoon, PlatoonSet, is_platoon_file, load_platoon_file,
                                 save_platoons)
 
-CACHE_VERSION = "1"
+CACHE_VERSION = "2"
 
 
 def cache_dir() -> Path:
@@ -67,6 +67,7 @@ def load_platoons(
     *,
     location: str | None = None,
     smooth: int = 0,
+    speed: str = "causal",
     min_frames: int = MIN_PLATOON_FRAMES,
     cache: bool = True,
     progress: bool = True,
@@ -79,15 +80,21 @@ def load_platoons(
         smooth: centred moving-average window [frames] applied to each
             platoon's positions and speeds, spacings recomputed from them; 0 or
             1 leaves the values as recorded (the default: raw NGSIM values).
+        speed: for NGSIM rows, "causal" (the default: v_Vel two frames earlier, so every
+            speed is known at its frame) or "published" (v_Vel as released, which looks
+            two frames ahead); see `crossfusor.ngsim.SPEEDS`. Pair folders and platoon
+            files keep the speeds they hold (the I-80 pairs' are a smoothed reconstruction).
         min_frames: the shortest platoon kept.
         cache: read and write the parsed-platoon cache.
         progress: show progress bars.
     """
     path = Path(path)
+    if speed not in SPEEDS:
+        raise ValueError(f"speed must be one of {SPEEDS}, got {speed!r}")
     kind = detect_kind(path)
     if kind == "platoons":
         return smooth_platoons(load_platoon_file(path), smooth)
-    key = _cache_key(path, kind, location, min_frames)
+    key = _cache_key(path, kind, location, min_frames, speed)
     cached = cache_dir() / f"platoons-{key}.npz"
     if cache and cached.exists():
         try:
@@ -97,9 +104,9 @@ def load_platoons(
     if kind == "pairs":
         platoons = read_pair_folder(path, min_frames=min_frames, progress=progress)
     elif kind == "csv-export":
-        platoons = extract_platoons(read_csv_export(path, location), min_frames)
+        platoons = extract_platoons(read_csv_export(path, location, speed), min_frames)
     else:
-        platoons = extract_platoons(read_release_file(path), min_frames)
+        platoons = extract_platoons(read_release_file(path, speed), min_frames)
     if cache:
         tmp = cached.with_suffix(f".{os.getpid()}.tmp")
         try:
@@ -115,6 +122,7 @@ def load_leader_study_runs(
     *,
     held_out: dict[tuple[str, int], list[tuple[int, int]]] | None = None,
     location: str | None = None,
+    speed: str = "causal",
     min_frames: int = MIN_PLATOON_FRAMES,
     progress: bool = True,
 ) -> PlatoonSet:
@@ -147,12 +155,14 @@ def load_leader_study_runs(
     if kind == "platoons":
         raise DataError(f"{path}: a platoon file has no leader-study runs beyond its platoons; "
                         "give the pair folder or NGSIM file it came from")
-    rows = read_csv_export(path, location) if kind == "csv-export" else read_release_file(path)
+    rows = read_csv_export(path, location, speed) if kind == "csv-export" else \
+        read_release_file(path, speed)
     return extract_leader_study_runs(rows, min_frames, held_out)
 
 
-def _cache_key(path: Path, kind: str, location: str | None, min_frames: int) -> str:
-    h = hashlib.sha256(f"{CACHE_VERSION}|{kind}|{location}|{min_frames}".encode())
+def _cache_key(path: Path, kind: str, location: str | None, min_frames: int, speed: str) -> str:
+    speed = speed if kind in ("release", "csv-export") else "as-recorded"
+    h = hashlib.sha256(f"{CACHE_VERSION}|{kind}|{location}|{min_frames}|{speed}".encode())
     files = sorted(p for p in path.iterdir() if PAIR_NAME.match(p.name)) if path.is_dir() else [path]
     for f in files:
         h.update(f.name.encode())
@@ -171,7 +181,7 @@ def smooth_platoons(platoons: PlatoonSet, window: int) -> PlatoonSet:
         return platoons
     out = []
     for p in platoons:
-        x, v = _moving_average(p.x, window), _moving_average(p.v, window)
+        x, v = moving_average(p.x, window), moving_average(p.v, window)
         # Keep vehicle lengths as recorded: the gap moves with the positions.
         lengths = np.stack([p.x[0] - p.gap[0] - p.x[1], p.x[1] - p.gap[1] - p.x[2]])
         gap = np.stack([x[0] - x[1], x[1] - x[2]]) - lengths
@@ -180,10 +190,27 @@ def smooth_platoons(platoons: PlatoonSet, window: int) -> PlatoonSet:
     return PlatoonSet(out, dict(platoons.dropped))
 
 
-def _moving_average(a: np.ndarray, window: int) -> np.ndarray:
+def moving_average(a: np.ndarray, window: int) -> np.ndarray:
     """a: [C, T] -> [C, T], centred, shrinking at the edges."""
     half = window // 2
     c = np.concatenate([np.zeros((a.shape[0], 1)), np.cumsum(a, axis=1)], axis=1)
     idx = np.arange(a.shape[1])
     lo, hi = np.maximum(idx - half, 0), np.minimum(idx + half + 1, a.shape[1])
     return (c[:, hi] - c[:, lo]) / (hi - lo)
+
+
+def describe_source(path: str | Path, speed: str = "causal") -> dict[str, str | bool]:
+    """What processing a source's values carry, for reports: ``{"kind", "raw", "processing"}``.
+
+    Raw NGSIM rows are reported first and apart from smoothed reconstructions, whose
+    centred smoothing can put a little of the future into the last observed frames.
+    """
+    kind = detect_kind(Path(path))
+    if kind in ("release", "csv-export"):
+        how = ("causal speeds (v_Vel two frames earlier)" if speed == "causal" else
+               "published v_Vel (looks two frames ahead)")
+        return {"kind": kind, "raw": True, "processing": f"raw NGSIM rows, {how}"}
+    if kind == "pairs":
+        return {"kind": kind, "raw": False,
+                "processing": "smoothed reconstruction (pair files; speeds as reconstructed)"}
+    return {"kind": kind, "raw": False, "processing": "platoon file (as saved)"}

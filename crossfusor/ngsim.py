@@ -6,6 +6,7 @@ Feet are converted to metres here, on the way in, and nowhere else.
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as dt
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,6 +26,11 @@ RELEASE_COLUMNS = [
 NEEDED = ["Vehicle_ID", "Frame_ID", "Global_Time", "Local_Y", "v_Length", "v_Vel",
           "Lane_ID", "Preceding", "Following"]
 MIN_PLATOON_FRAMES = 80  # 3 s history + 5 s future at 10 Hz
+# NGSIM's v_Vel at frame t matches (Local_Y[t+2] - Local_Y[t-2]) / 0.4 s: it looks two
+# frames ahead. "causal" reads v_Vel two frames earlier, (Local_Y[t] - Local_Y[t-4]) / 0.4 s,
+# which a forecaster could have known at frame t; "published" keeps the column as released.
+SPEEDS = ("causal", "published")
+SPEED_LOOKAHEAD = 2  # [frames]
 
 
 @dataclass(frozen=True)
@@ -56,22 +62,27 @@ class VehicleRows:
     source: str
 
 
-def read_release_file(path: str | Path) -> VehicleRows:
-    """Read an original NGSIM release file (18 whitespace-separated columns, no header)."""
+def read_release_file(path: str | Path, speed: str = "causal") -> VehicleRows:
+    """Read an original NGSIM release file (18 whitespace-separated columns, no header).
+
+    `speed`: one of `SPEEDS` (see there).
+    """
     path = Path(path)
     table = load_numeric(path, delimiter=None, skiprows=0, ncols=18, colnames=RELEASE_COLUMNS)
     cols = [RELEASE_COLUMNS.index(n) for n in NEEDED]
     lines = np.arange(1, table.shape[0] + 1)  # no header, no blank lines expected
-    return _rows_from_table(path, table[:, cols], lines, np.full(len(table), path.stem))
+    return _rows_from_table(path, table[:, cols], lines, np.full(len(table), path.stem), speed)
 
 
-def read_csv_export(path: str | Path, location: str | None = None) -> VehicleRows:
+def read_csv_export(path: str | Path, location: str | None = None,
+                    speed: str = "causal") -> VehicleRows:
     """Read the later single-CSV NGSIM export (header line, Location and other extra columns).
 
     Args:
         path: the CSV file.
         location: keep only rows whose Location equals this (case-insensitive,
             e.g. ``"us-101"``); None keeps every location.
+        speed: one of `SPEEDS` (see there).
     """
     path = Path(path)
     with open(path, encoding="utf-8", errors="replace") as fh:
@@ -98,11 +109,14 @@ def read_csv_export(path: str | Path, location: str | None = None) -> VehicleRow
                 f"{', '.join(sorted(set(names.tolist())))}"
             )
         table, lines, names = table[keep], lines[keep], names[keep]
-    return _rows_from_table(path, table, lines, names)
+    return _rows_from_table(path, table, lines, names, speed)
 
 
-def _rows_from_table(path: Path, t: np.ndarray, lines: np.ndarray, place: np.ndarray) -> VehicleRows:
+def _rows_from_table(path: Path, t: np.ndarray, lines: np.ndarray, place: np.ndarray,
+                     speed: str) -> VehicleRows:
     """`t`: [R, len(NEEDED)] in NGSIM units; periods told apart by Global_Time."""
+    if speed not in SPEEDS:
+        raise ValueError(f"speed must be one of {SPEEDS}, got {speed!r}")
     vid, frame, gtime = t[:, 0], t[:, 1], t[:, 2]
     ints = t[:, [0, 1, 6, 7, 8]]
     if np.any(ints != np.round(ints)) or np.any(ints < 0):
@@ -123,7 +137,19 @@ def _rows_from_table(path: Path, t: np.ndarray, lines: np.ndarray, place: np.nda
         line=lines.astype(np.int64), group_names=names, source=str(path),
     )
     _check_unique(rows)
+    if speed == "causal":
+        rows = _causal_speed(rows)
     return rows
+
+
+def _causal_speed(rows: VehicleRows) -> VehicleRows:
+    """v at frame t := the published v at frame t - 2 of the same vehicle; NaN where the
+    vehicle has no row two frames earlier (its first frames), which platoons leave out."""
+    _, lookup = _row_index(rows)
+    idx = np.arange(len(rows.frame))
+    earlier = lookup(rows.vehicle, idx, frame_offset=-SPEED_LOOKAHEAD)
+    v = np.where(earlier >= 0, rows.v[np.maximum(earlier, 0)], np.nan)
+    return dataclasses.replace(rows, v=v)
 
 
 def _utc_minute(minutes: int) -> str:
@@ -162,6 +188,9 @@ def extract_platoons(rows: VehicleRows, min_frames: int = MIN_PLATOON_FRAMES) ->
     ok = (rows.preceding[foll] == rows.vehicle[s]) & (rows.lane[lead] == rows.lane[s]) \
         & (rows.lane[foll] == rows.lane[s])
     s, lead, foll = s[ok], lead[ok], foll[ok]
+    known = np.isfinite(rows.v[s]) & np.isfinite(rows.v[lead]) & np.isfinite(rows.v[foll])
+    n_unknown = int((~known).sum())
+    s, lead, foll = s[known], lead[known], foll[known]
 
     ident = np.stack([rows.group[s], rows.vehicle[s], rows.vehicle[lead], rows.vehicle[foll],
                       rows.lane[s]], axis=1)
@@ -179,7 +208,8 @@ def extract_platoons(rows: VehicleRows, min_frames: int = MIN_PLATOON_FRAMES) ->
             lane=int(rows.lane[si[0]]), first_frame=int(rows.frame[si[0]]),
             source=rows.source, location=rows.group_names[int(rows.group[si[0]])],
         ))
-    return PlatoonSet(platoons, _short_runs(starts, ends, long, min_frames))
+    return PlatoonSet(platoons, {**_short_runs(starts, ends, long, min_frames),
+                                 **_unknown_speed(n_unknown)})
 
 
 def extract_leader_study_runs(rows: VehicleRows, min_frames: int = MIN_PLATOON_FRAMES,
@@ -208,6 +238,9 @@ def extract_leader_study_runs(rows: VehicleRows, min_frames: int = MIN_PLATOON_F
     s, lead = s[ok], lead[ok]
     ok = rows.lane[lead] == rows.lane[s]
     s, lead = s[ok], lead[ok]
+    known = np.isfinite(rows.v[s]) & np.isfinite(rows.v[lead])
+    n_unknown = int((~known).sum())
+    s, lead = s[known], lead[known]
     held = np.zeros(len(s), dtype=bool)
     for (location, vid), ranges in held_out.items():
         if location not in rows.group_names:
@@ -234,19 +267,20 @@ def extract_leader_study_runs(rows: VehicleRows, min_frames: int = MIN_PLATOON_F
             source=rows.source, location=rows.group_names[int(rows.group[si[0]])],
         ))
     dropped = {"frames with a vehicle of a held-out platoon": n_held,
-               **_short_runs(starts, ends, long, min_frames)}
+               **_short_runs(starts, ends, long, min_frames), **_unknown_speed(n_unknown)}
     return PlatoonSet(platoons, dropped)
 
 
 def _row_index(rows: VehicleRows):
     """The rows' order by (group, vehicle, frame), and `lookup(vehicle, idx)`: the row
-    of `vehicle` [N] at the group and frame of rows `idx` [N], or -1 where there is none."""
+    of `vehicle` [N] at the group and frame (+ `frame_offset`) of rows `idx` [N], or -1
+    where there is none."""
     keys = _row_keys(rows.group, rows.vehicle, rows.frame)
     order = np.argsort(keys, kind="stable")
     skeys = keys[order]
 
-    def lookup(vehicle: np.ndarray, idx: np.ndarray) -> np.ndarray:
-        k = _row_keys(rows.group[idx], vehicle, rows.frame[idx])
+    def lookup(vehicle: np.ndarray, idx: np.ndarray, frame_offset: int = 0) -> np.ndarray:
+        k = _row_keys(rows.group[idx], vehicle, rows.frame[idx] + frame_offset)
         pos = np.minimum(np.searchsorted(skeys, k), len(skeys) - 1)
         return np.where((skeys[pos] == k) & (vehicle > 0), order[pos], -1)
 
@@ -271,3 +305,7 @@ def _short_runs(starts: np.ndarray, ends: np.ndarray, long: np.ndarray, min_fram
         f"runs shorter than {min_frames} frames": int(short.sum()),
         f"frames in runs shorter than {min_frames} frames": int((ends - starts)[short].sum()),
     }
+
+
+def _unknown_speed(n: int) -> dict:
+    return {"frames without a causal speed (a vehicle's first 2 frames)": n} if n else {}

@@ -103,6 +103,6 @@ def test_pair_file_bad_header_and_time(tmp_path):
 def test_split_that_ends_up_empty(tmp_path):
     ps = _load(write_release(tmp_path / "s.txt", platoon_rows(90)))
     w = make_windows(ps)
-    with pytest.raises(DataError, match="leaves 'train' empty|leaves 'val' empty"):
+    with pytest.raises(DataError, match="too short for a train/val/test time split"):
         split_windows(w, ps, "test", seed=0)
     assert len(split_windows(w, ps, "all")["test"]) == len(w)

@@ -23,7 +23,7 @@ def cv_platoons(n=12, frames=120, seed=0):
         x = np.stack([60 + v[0] * t, 30 + v[1] * t, v[2] * t])
         out.append(Platoon(x=x, v=np.repeat(v[:, None], frames, 1),
                            gap=np.stack([x[0] - x[1] - 4.5, x[1] - x[2] - 4.5]),
-                           vehicle_ids=(3 * i, 3 * i + 1, 3 * i + 2), lane=1, first_frame=0,
+                           vehicle_ids=(3 * i, 3 * i + 1, 3 * i + 2), lane=1, first_frame=i * (frames // 4),
                            source="synthetic", location="test"))
     return PlatoonSet(out)
 
@@ -104,8 +104,8 @@ def test_idm_given_the_leaders_constant_speed_future_is_the_default_rollout():
 def test_leader_oracle_benchmark_on_a_synthetic_file(tmp_path):
     from benchmarks.leader_oracle import run, table
 
-    rows = [platoon_rows(100, ids=(3 * i + 1, 3 * i + 2, 3 * i + 3), speeds_ft=(40.0 + i, 40.0 + i, 40.0 + i))
-            for i in range(10)]
+    rows = [platoon_rows(100, first_frame=1 + 25 * i, ids=(3 * i + 1, 3 * i + 2, 3 * i + 3),
+                         speeds_ft=(40.0 + i, 40.0 + i, 40.0 + i)) for i in range(10)]
     path = write_release(tmp_path / "ten.txt", np.vstack(rows))
     r = run([path], seed=0, progress=False, learn=True, epochs=1, idm_steps=20)
     for name in ("gru, history", "gru, history + true leader"):

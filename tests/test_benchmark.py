@@ -58,7 +58,9 @@ def test_benchmark_breaks_rmse_down_by_source(tmp_path, capsys):
     out = tmp_path / "r.json"
     assert main(["--data", str(a), "--data", str(b), "--models", "cv,kf", "--seed", "0",
                  "--json", str(out), "--no-progress"]) == 0
-    assert "| cv, synthetic |" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "### synthetic: platoon file (as saved)" in printed and "### accel:" in printed
+    assert printed.index("### synthetic") < printed.index("### pooled over all sources")
     r = json.loads(out.read_text())
     parts = r["models"]["cv"]["by_source"]
     assert set(parts) == {"synthetic", "accel"}
@@ -70,8 +72,8 @@ def test_benchmark_breaks_rmse_down_by_source(tmp_path, capsys):
     assert parts["accel"]["rmse_ratio_cv"] == [1.0] * 5
     from benchmarks.tables import table
 
-    printed = table(out)
-    assert "| kf, accel | " in printed and "| cv, synthetic | " in printed
+    remade = table(out)
+    assert "### accel" in remade and "| kf | " in remade
 
 
 def test_benchmark_val_split_scores_the_val_part(tmp_path):
@@ -107,6 +109,6 @@ def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):
     assert r["m:ddim2+mu"]["sampler"] == "ddim, 2 steps, centred on mu"
     assert r["m:ddim2"]["sampler"] == "ddim, 2 steps"
     assert r["m:ddim2+mu"]["rmse"] != r["m:ddim2"]["rmse"]
-    with pytest.raises(SystemExit, match=r"\+mu or \+samples"):
-        main(["--data", str(data), "--models", "m:ddim2+mean", "--checkpoint", f"m={ckpt}",
-              "--no-progress"])
+    assert main(["--data", str(data), "--models", "m:ddim2+mean", "--checkpoint", f"m={ckpt}",
+                 "--no-progress"]) == 2
+    assert "+mu or +samples" in capsys.readouterr().err

@@ -37,7 +37,7 @@ def test_i80_pair_folder_platoon_counts():
 def test_constructed_platoon_gives_exact_windows(tmp_path):
     rows = platoon_rows(n_frames=100, speeds_ft=(40.0, 40.0, 40.0), y0_ft=(200.0, 150.0, 100.0))
     path = write_release(tmp_path / "synth.txt", rows)
-    ps = load_platoons(path, cache=False, progress=False)
+    ps = load_platoons(path, speed="published", cache=False, progress=False)
     assert len(ps) == 1 and len(ps[0]) == 100
     assert ps[0].vehicle_ids == (1, 2, 3) and ps[0].lane == 2 and ps[0].first_frame == 1
     w = make_windows(ps, stride=1)
@@ -55,10 +55,12 @@ def test_constructed_platoon_gives_exact_windows(tmp_path):
 def test_broken_run_splits_and_short_runs_are_counted(tmp_path):
     rows = platoon_rows(n_frames=200)
     rows = rows[rows[:, 1] != 120]  # frame 120 missing for every vehicle
-    ps = load_platoons(write_release(tmp_path / "gap.txt", rows), cache=False, progress=False)
+    ps = load_platoons(write_release(tmp_path / "gap.txt", rows), speed="published", cache=False,
+                       progress=False)
     assert [len(p) for p in ps] == [119, 80]  # frames 1..119 and 121..200
     assert [p.first_frame for p in ps] == [1, 121]
-    ps = load_platoons(tmp_path / "gap.txt", cache=False, progress=False, min_frames=100)
+    ps = load_platoons(tmp_path / "gap.txt", speed="published", cache=False, progress=False,
+                       min_frames=100)
     assert [len(p) for p in ps] == [119]
     assert ps.dropped["runs shorter than 100 frames"] == 1
 
@@ -68,8 +70,9 @@ def test_csv_export_reader_filters_location(tmp_path):
     b = platoon_rows(n_frames=120, ids=(11, 12, 13))
     path = write_export(tmp_path / "export.csv", [(a, "us-101"), (b, "i-80")])
     assert detect_kind(path) == "csv-export"
-    assert sorted(len(p) for p in load_platoons(path, cache=False, progress=False)) == [90, 120]
-    only = load_platoons(path, location="I-80", cache=False, progress=False)
+    assert sorted(len(p) for p in load_platoons(path, speed="published", cache=False,
+                                                progress=False)) == [90, 120]
+    only = load_platoons(path, location="I-80", speed="published", cache=False, progress=False)
     assert [len(p) for p in only] == [120] and only[0].location.startswith("i-80")
     with pytest.raises(DataError, match="no rows with Location 'peachtree'"):
         load_platoons(path, location="peachtree", cache=False, progress=False)
@@ -136,8 +139,8 @@ def test_ngsim_leader_study_runs_drop_the_held_out_frames_only(tmp_path):
     lone = lone[lone[:, 0] != 9]  # 8 follows 7 with no follower: a pair, not a platoon
     lone[lone[:, 0] == 8, 15] = 0
     path = write_release(tmp_path / "rows.txt", np.concatenate([rows, lone]))
-    (platoon,) = load_platoons(path, cache=False, progress=False)
-    ps = load_leader_study_runs(path, progress=False)
+    (platoon,) = load_platoons(path, speed="published", cache=False, progress=False)
+    ps = load_leader_study_runs(path, speed="published", progress=False)
     assert sorted((p.vehicle_ids, len(p)) for p in ps) == [((1, 2, 0), 200), ((2, 3, 0), 200),
                                                           ((7, 8, 0), 90)]
     front = next(p for p in ps if p.vehicle_ids == (1, 2, 0))
@@ -148,12 +151,13 @@ def test_ngsim_leader_study_runs_drop_the_held_out_frames_only(tmp_path):
     np.testing.assert_allclose(front.x[1] - front.x[2], VIRTUAL_GAP + 15 * FT, atol=1e-4)
     # vehicle 2 held out in frames 91-120: both runs it is in lose those 30 frames, and split
     held = {(platoon.location, 2): [(91, 121)]}
-    ps = load_leader_study_runs(path, held_out=held, progress=False)
+    ps = load_leader_study_runs(path, held_out=held, speed="published", progress=False)
     assert sorted((p.vehicle_ids, p.first_frame, len(p)) for p in ps) == [
         ((1, 2, 0), 1, 90), ((1, 2, 0), 121, 80), ((2, 3, 0), 1, 90), ((2, 3, 0), 121, 80),
         ((7, 8, 0), 1, 90)]
     assert ps.dropped["frames with a vehicle of a held-out platoon"] == 60
-    ps = load_leader_study_runs(path, held_out={(platoon.location, 3): [(51, 201)]}, progress=False)
+    ps = load_leader_study_runs(path, held_out={(platoon.location, 3): [(51, 201)]},
+                                speed="published", progress=False)
     assert sorted((p.vehicle_ids, len(p)) for p in ps) == [((1, 2, 0), 200), ((7, 8, 0), 90)]
     assert ps.dropped["runs shorter than 80 frames"] == 1  # (2, 3) keeps 50 frames
     assert np.isfinite(make_windows(ps).x).all()
@@ -189,3 +193,20 @@ def test_smoothing_keeps_length_and_constant_speed(tmp_path):
     np.testing.assert_allclose(sm[0].v, raw[0].v, atol=1e-9)
     np.testing.assert_allclose(sm[0].x[:, 2:-2], raw[0].x[:, 2:-2], atol=1e-9)
     np.testing.assert_allclose(sm[0].gap[:, 2:-2], raw[0].gap[:, 2:-2], atol=1e-9)
+
+
+def test_causal_speeds_are_the_published_ones_two_frames_earlier(tmp_path):
+    """v_Vel looks two frames ahead; the default reads it two frames late, and a
+    vehicle's first two frames, with no causal speed, are left out and counted."""
+    rows = platoon_rows(n_frames=120)
+    rows[:, 11] = 40.0 + 0.1 * (rows[:, 1] - 1)  # v_Vel [ft/s] grows by 0.1 a frame
+    path = write_release(tmp_path / "v.txt", rows)
+    (pub,) = load_platoons(path, speed="published", cache=False, progress=False)
+    causal = load_platoons(path, cache=False, progress=False)
+    (cau,) = causal
+    assert cau.first_frame == pub.first_frame + 2 and len(cau) == len(pub) - 2
+    np.testing.assert_allclose(cau.v, pub.v[:, :-2], atol=1e-9)  # frame f holds v_Vel of f - 2
+    np.testing.assert_allclose(cau.x, pub.x[:, 2:])  # positions as recorded
+    assert causal.dropped["frames without a causal speed (a vehicle's first 2 frames)"] == 2
+    with pytest.raises(ValueError, match="speed must be one of"):
+        load_platoons(path, speed="smoothed", cache=False, progress=False)

@@ -84,38 +84,31 @@ def test_train_command_lstm(tmp_path):
     assert pred.shape[1:] == (1, 50) and np.all(np.isfinite(pred))
 
 
-def test_split_seed_keeps_the_split_and_the_benchmark_flags_another(tmp_path, capsys):
-    """--seed 1 --split-seed 0 trains on split seed 0's train part; a model from
-    split seed 1 scored on split seed 0 is flagged as not held out."""
+def test_the_benchmark_flags_checkpoints_whose_training_overlaps_the_scored_part(tmp_path, capsys):
+    """A checkpoint of the time-block split scored on its test part is held out; one that
+    records no split scheme (a by-platoon split) or other NGSIM speeds is flagged."""
     from crossfusor.benchmark import main as bench
 
-    from dataclasses import replace
-
-    from crossfusor import PlatoonSet
-
-    ragged = PlatoonSet([replace(p, x=p.x[:, :80 + 3 * i], v=p.v[:, :80 + 3 * i], gap=p.gap[:, :80 + 3 * i])
-                         for i, p in enumerate(cv_platoons(n=30, frames=300))])
-    data = save_platoons(ragged, tmp_path / "p.npz")
-    base = ["--data", str(data), "--model", "regressor", "--epochs", "1", "--val-windows", "8",
-            "--no-progress"]
-    meta = {}
-    for name, seeds in (("a", ["--seed", "0"]), ("b", ["--seed", "1", "--split-seed", "0"]),
-                        ("c", ["--seed", "1"])):
-        assert main(base + seeds + ["--out", str(tmp_path / f"{name}.pt")]) == 0
-        meta[name] = Crossfusor.load(tmp_path / f"{name}.pt", device="cpu").meta
-    assert meta["b"]["split_seed"] == 0 and meta["b"]["seed"] == 1
-    assert meta["b"]["n_train_windows"] == meta["a"]["n_train_windows"]
-    assert meta["c"]["split_seed"] == 1 and meta["c"]["n_train_windows"] != meta["a"]["n_train_windows"]
+    data = save_platoons(cv_platoons(n=30, frames=120), tmp_path / "p.npz")
+    ckpt = tmp_path / "m.pt"
+    assert main(["--data", str(data), "--model", "regressor", "--epochs", "1", "--val-windows", "8",
+                 "--seed", "1", "--no-progress", "--out", str(ckpt)]) == 0
+    model = Crossfusor.load(ckpt, device="cpu")
+    assert model.meta["split_scheme"] == "time-blocks" and model.meta["speed"] == "causal"
+    old = tmp_path / "old.pt"
+    model.meta = {k: v for k, v in model.meta.items() if k not in ("split_scheme", "speed")}
+    model.save(old)
     capsys.readouterr()
     out = tmp_path / "r.json"
-    assert bench(["--data", str(data), "--models", "cv,b,c", "--checkpoint", f"b={tmp_path / 'b.pt'}",
-                  "--checkpoint", f"c={tmp_path / 'c.pt'}", "--seed", "0", "--json", str(out),
+    assert bench(["--data", str(data), "--models", "cv,m,old", "--checkpoint", f"m={ckpt}",
+                  "--checkpoint", f"old={old}", "--seed", "0", "--json", str(out),
                   "--no-progress"]) == 0
     err = capsys.readouterr().err
-    assert "warning: c: trained on split 'test' with split seed 1" in err and "warning: b" not in err
+    assert "warning: m:" not in err
+    assert "warning: old: trained on a by-platoon split" in err
+    assert "warning: old: trained on published NGSIM speeds, scored on causal ones" in err
     r = json.loads(out.read_text())
-    assert "split_warning" in r["models"]["c"] and "split_warning" not in r["models"]["b"]
-    assert r["split_seed"] == 0
+    assert "split_warning" in r["models"]["old"] and "split_warning" not in r["models"]["m"]
 
 
 def test_calibration_uses_the_checkpoints_own_split_seed(tmp_path):
@@ -123,67 +116,70 @@ def test_calibration_uses_the_checkpoints_own_split_seed(tmp_path):
 
     data = save_platoons(cv_platoons(n=30, frames=100), tmp_path / "p.npz")
     out = tmp_path / "cf.pt"
-    assert main(["--data", str(data), "--epochs", "1", "--max-train-windows", "32", "--val-windows", "8",
-                 "--val-samples", "2", "--seed", "1", "--split-seed", "0", "--no-calibration",
-                 "--out", str(out), "--no-progress"]) == 0
+    assert main(["--data", str(data), "--split", "paper", "--epochs", "1", "--max-train-windows",
+                 "32", "--val-windows", "8", "--val-samples", "2", "--seed", "1", "--split-seed", "0",
+                 "--no-calibration", "--out", str(out), "--no-progress"]) == 0
     for extra, expect in (([], 0), (["--split-seed", "2"], 2)):
-        assert calibrate_main(["--checkpoint", str(out), "--data", str(data), "--samplers", "ddim1",
-                               "--samples", "2", "--seed", "5", *extra]) == 0
+        assert calibrate_main(["--checkpoint", str(out), "--data", str(data), "--split", "paper",
+                               "--samplers", "ddim1", "--samples", "2", "--seed", "5", *extra]) == 0
         assert Crossfusor.load(out, device="cpu").meta["calibration"]["split_seed"] == expect
 
 
-def test_pair_data_joins_the_train_part_without_held_out_vehicles(tmp_path, capsys):
-    """--pair-data adds each pair as a platoon with a virtual follower, but no
-    pair that shares a vehicle with a val or test platoon."""
+def _expected_train_windows(data: str, pair_data: str, stride: int = 1) -> tuple[int, int]:
+    """(platoon train windows, pair-data windows in the train block), from the library."""
     from crossfusor import load_platoons, make_windows, split_windows
+    from crossfusor.loading import load_leader_study_runs
+    from crossfusor.windows import extra_train_windows, time_blocks
+
+    platoons = load_platoons(data, cache=False, progress=False)
+    parts = split_windows(make_windows(platoons), platoons, "test")
+    extra, _ = extra_train_windows(load_leader_study_runs(pair_data, progress=False),
+                                   time_blocks(platoons), stride)
+    return len(parts["train"]), len(extra)
+
+
+def test_pair_data_joins_the_train_part_in_the_train_block_only(tmp_path, capsys):
+    """--pair-data adds each pair as a platoon with a virtual follower, only the windows
+    that lie in their recording's train block."""
     from tests.synth import write_pair
 
-    t = np.round(np.arange(100, 110, 0.1), 1)  # 100 frames: 21 windows a run
-    for k in range(12):  # one platoon (1, 2, 3) per period, from two pairs
+    for k in range(12):  # platoon (3k+1, 3k+2, 3k+3) from two pairs, 5 s after the last
+        t = np.round(np.arange(5 * k, 5 * k + 10, 0.1), 1)  # 100 frames: 21 windows a run
         x_s = 100 + 30 * (t - t[0]) + k
-        write_pair(tmp_path / "pairs", f"p{k:02d}", follower=2, leader=1, t=t, x_f=x_s, v_f=30,
-                   x_l=x_s + 60, v_l=30)
-        write_pair(tmp_path / "pairs", f"p{k:02d}", follower=3, leader=2, t=t, x_f=x_s - 50,
-                   v_f=30, x_l=x_s, v_l=30)
+        write_pair(tmp_path / "pairs", "p", follower=3 * k + 2, leader=3 * k + 1, t=t, x_f=x_s,
+                   v_f=30, x_l=x_s + 60, v_l=30)
+        write_pair(tmp_path / "pairs", "p", follower=3 * k + 3, leader=3 * k + 2, t=t,
+                   x_f=x_s - 50, v_f=30, x_l=x_s, v_l=30)
     folder = str(tmp_path / "pairs")
-    platoons = load_platoons(folder, cache=False, progress=False)
-    parts = split_windows(make_windows(platoons), platoons, "test", 0)
-    n_train = len(np.unique(parts["train"].platoon))
-    assert 0 < n_train < len(platoons)
+    n_platoon, n_extra = _expected_train_windows(folder, folder)
+    assert 0 < n_extra < 2 * 21 * 12
     out = tmp_path / "r.pt"
     base = ["--data", folder, "--model", "regressor", "--epochs", "1", "--val-windows", "8",
             "--seed", "0", "--no-progress"]
     assert main(base + ["--pair-data", folder, "--out", str(out)]) == 0
     meta = Crossfusor.load(out, device="cpu").meta
-    # the train platoons' windows, plus both pairs of every train platoon's period
-    assert meta["n_train_windows"] == 21 * n_train + 2 * 21 * n_train
+    assert meta["n_train_windows"] == n_platoon + n_extra
     assert meta["pair_data"] == [folder]
-    printed = capsys.readouterr().out
-    assert f"'pair files with a vehicle of a held-out platoon': {2 * (len(platoons) - n_train)}" in printed
+    assert "'extra windows in the val or test block': " in capsys.readouterr().out
     assert main(base + ["--pair-data", folder, "--pair-stride", "4", "--out", str(out)]) == 0
     meta = Crossfusor.load(out, device="cpu").meta
-    assert meta["n_train_windows"] == 21 * n_train + 2 * 6 * n_train and meta["pair_stride"] == 4
+    assert meta["n_train_windows"] == n_platoon + _expected_train_windows(folder, folder, 4)[1]
+    assert meta["pair_stride"] == 4
     assert main(base + ["--pair-data", folder, "--split", "paper", "--out", str(out)]) == 2
     assert "--pair-data needs --split test" in capsys.readouterr().err
 
 
-def test_pair_data_takes_an_ngsim_file_and_drops_its_held_out_frames(tmp_path, capsys):
-    """An NGSIM file as --pair-data: every leader-study run joins the train part,
-    less the frames in which either vehicle is in a val or test platoon."""
-    from crossfusor import load_platoons, make_windows, split_windows
+def test_pair_data_takes_an_ngsim_file(tmp_path, capsys):
+    """An NGSIM file as --pair-data: its leader-study runs join the train part, in the
+    train block only."""
     from tests.synth import platoon_rows, write_release
 
-    rows = [platoon_rows(n_frames=100, first_frame=1 + 150 * k, ids=(3 * k + 1, 3 * k + 2, 3 * k + 3))
+    rows = [platoon_rows(n_frames=100, first_frame=1 + 40 * k, ids=(3 * k + 1, 3 * k + 2, 3 * k + 3))
             for k in range(12)]
     path = str(write_release(tmp_path / "rows.txt", np.concatenate(rows)))
-    platoons = load_platoons(path, cache=False, progress=False)
-    parts = split_windows(make_windows(platoons), platoons, "test", 0)
-    n_train = len(np.unique(parts["train"].platoon))
-    assert len(platoons) == 12 and 0 < n_train < 12
+    n_platoon, n_extra = _expected_train_windows(path, path)
+    assert n_platoon > 0 and n_extra > n_platoon  # each platoon is two leader-study runs
     out = tmp_path / "r.pt"
     assert main(["--data", path, "--pair-data", path, "--model", "regressor", "--epochs", "1",
                  "--val-windows", "8", "--seed", "0", "--no-progress", "--out", str(out)]) == 0
-    # each platoon gives 21 windows, and its two leader-study runs 21 more each
-    assert Crossfusor.load(out, device="cpu").meta["n_train_windows"] == 3 * 21 * n_train
-    held_frames = 2 * 100 * (12 - n_train)
-    assert f"'frames with a vehicle of a held-out platoon': {held_frames}" in capsys.readouterr().out
+    assert Crossfusor.load(out, device="cpu").meta["n_train_windows"] == n_platoon + n_extra
