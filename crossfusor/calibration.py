@@ -85,7 +85,9 @@ def main(argv: list[str] | None = None) -> int:
     from crossfusor.model import CENTRES, Crossfusor
 
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--checkpoint", type=Path, required=True, help="rewritten in place (or --out)")
+    p.add_argument("--checkpoint", required=True,
+                   help="rewritten in place (or --out); members joined by '+' are calibrated as "
+                        "one ensemble, its factors stored in every member")
     p.add_argument("--data", action="append", required=True)
     p.add_argument("--split", choices=("test", "paper"), default="test")
     p.add_argument("--samplers", default="ddim10,ddim5,ddim2,ddim1,ddpm",
@@ -101,18 +103,33 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=None)
     args = p.parse_args(argv)
     torch.set_num_threads(1)
-    model = Crossfusor.load(args.checkpoint, device="cpu")
-    speed = model.meta.get("speed", "published")  # the NGSIM speeds it was trained on
+    paths = args.checkpoint.split("+")
+    if len(paths) > 1 and args.out:
+        print("error: --out takes one checkpoint; an ensemble's factors go into its members",
+              file=sys.stderr)
+        return 2
+    if len(paths) > 1:
+        from crossfusor.ensemble import Ensemble
+
+        model = Ensemble.from_files([Crossfusor.load(p, device="cpu") for p in paths], paths)
+    else:
+        model = Crossfusor.load(args.checkpoint, device="cpu")
+    meta = model.members[0].meta if len(paths) > 1 else model.meta  # how it was trained
+    speed = meta.get("speed", "published")  # the NGSIM speeds it was trained on
     platoons = PlatoonSet.concat([load_platoons(d, speed=speed, progress=False) for d in args.data])
     split_seed = args.split_seed if args.split_seed is not None else int(
-        model.meta.get("split_seed", model.meta.get("seed", args.seed)))
+        meta.get("split_seed", meta.get("seed", args.seed)))
     val = split_windows(make_windows(platoons), platoons, args.split, split_seed)["val"]
     scales = calibrate(model, val, args.samplers.split(","), args.seed, args.samples)
     if args.centre:
         model.set_centre(args.centre)
-    model.meta["calibration"] = {"split": args.split, "part": "val", "seed": args.seed,
-                                 "split_seed": split_seed, "samples": args.samples, "band": BAND}
-    model.save(args.out or args.checkpoint)
+    record = {"split": args.split, "part": "val", "seed": args.seed, "split_seed": split_seed,
+              "samples": args.samples, "band": BAND}
+    if len(paths) > 1:
+        model.save_calibration(paths)
+    else:
+        model.meta["calibration"] = record
+        model.save(args.out or args.checkpoint)
     for spec, s in scales.items():
         print(f"{spec}: spread x{np.mean(s):.2f} on average (1 s {s[9]:.2f}, 5 s {s[49]:.2f})")
     return 0

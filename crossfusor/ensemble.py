@@ -9,16 +9,29 @@ denoising passes as one member (plus M encoder passes). The point forecast, the
 mean of the samples, is then the members' sample means averaged. Deterministic
 members (regressors) give one forecast each, and the ensemble their mean.
 
-The shipped NGSIM-only forecaster (``crossfusor.load_pretrained(which="ngsim")``)
-is one: four training seeds of the default recipe, each calibrated on the val part.
+An ensemble is calibrated as one predictor, at the sample count it is scored
+with: ``python -m crossfusor.calibration --checkpoint a.pt+b.pt --samples 20 ...``
+fits factors on the pooled samples (on top of each member's own) and stores them
+in every member's checkpoint under the member set's key (`member_key`), so the same
+members joined again load them, and any other set of members does not.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from pathlib import Path
+
 from crossfusor.predictor import Predictor
 from crossfusor.windows import History
+
+#: Where a member's checkpoint meta keeps the factors of the ensembles it belongs to.
+ENSEMBLE_CALIBRATION = "ensemble_calibration"
+
+
+def member_key(paths: list[str | Path]) -> str:
+    """The calibration key of an ensemble: its members' file names, sorted, joined by '+'."""
+    return "+".join(sorted(Path(p).name for p in paths))
 
 
 class Ensemble(Predictor):
@@ -34,6 +47,27 @@ class Ensemble(Predictor):
                                          for m in members))
         self.members, self.name = list(members), name
         self.stochastic = kinds.pop()
+        self.spread_scale: dict[str, list[float]] = {}  # sampler spec -> [50], the pooled band
+
+    @classmethod
+    def from_files(cls, members: list[Predictor], paths: list[str | Path],
+                   name: str = "ensemble") -> Ensemble:
+        """An ensemble of members loaded from `paths`, with the pooled-band factors that
+        calibration stored for exactly this set of members (none if it never ran)."""
+        ens = cls(members, name=name)
+        key = member_key(paths)
+        found = [(getattr(m, "meta", None) or {}).get(ENSEMBLE_CALIBRATION, {}).get(key)
+                 for m in members]
+        if found[0] and all(f == found[0] for f in found):
+            ens.spread_scale = {k: [float(x) for x in v] for k, v in found[0].items()}
+        return ens
+
+    def save_calibration(self, paths: list[str | Path]) -> None:
+        """Store `spread_scale` in every member's checkpoint (rewritten in place)."""
+        key = member_key(paths)
+        for m, path in zip(self.members, paths, strict=True):
+            m.meta.setdefault(ENSEMBLE_CALIBRATION, {})[key] = dict(self.spread_scale)
+            m.save(path)
 
     # -- the sampler, set on every member (the env and the benchmark set it by name) --------
 
@@ -58,6 +92,10 @@ class Ensemble(Predictor):
         if len(values) != 1:
             raise AttributeError(f"{self.name}: members differ in {attr} ({', '.join(sorted(values))})")
         return getattr(self.members[0], attr)
+
+    @property
+    def sampler_spec(self) -> str:
+        return self._shared("sampler_spec")
 
     @property
     def sampler(self) -> str:
@@ -92,5 +130,10 @@ class Ensemble(Predictor):
             raise ValueError(f"{self.name}: {num_samples} samples cannot be shared among {m} "
                              f"members; ask for at least {m}")
         counts = [num_samples // m + (k < num_samples % m) for k in range(m)]
-        return np.concatenate([member.predict(history, n, seed + k) for k, (member, n)
-                               in enumerate(zip(self.members, counts))], axis=1)
+        pooled = np.concatenate([member.predict(history, n, seed + k) for k, (member, n)
+                                 in enumerate(zip(self.members, counts))], axis=1)
+        scale = self.spread_scale.get(self.sampler_spec)
+        if scale is not None and num_samples > 1:  # the pooled band, around the unchanged mean
+            mean = pooled.mean(axis=1, keepdims=True)
+            pooled = mean + np.asarray(scale, dtype=pooled.dtype) * (pooled - mean)
+        return pooled

@@ -301,4 +301,4 @@ def load_pretrained(device: str = "auto", which: str = "mixed", **kwargs: Any) -
         return members[0]
     from crossfusor.ensemble import Ensemble
 
-    return Ensemble(members, name=f"crossfusor-{which}")
+    return Ensemble.from_files(members, list(paths), name=f"crossfusor-{which}")

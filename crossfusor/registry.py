@@ -66,8 +66,9 @@ def load_any(checkpoint: str, device: str = "auto", label: str | None = None) ->
     if "+" in checkpoint:
         from crossfusor.ensemble import Ensemble
 
-        members = [load_any(p, device) for p in checkpoint.split("+")]
-        return Ensemble(members, name=label or "ensemble")
+        paths = checkpoint.split("+")
+        return Ensemble.from_files([load_any(p, device) for p in paths], paths,
+                                   name=label or "ensemble")
 
     kind = peek_kind(checkpoint)
     model = Crossfusor.load(checkpoint, device) if kind == "crossfusor" else \

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from crossfusor import CheckpointError, History, make_windows
+from crossfusor import CheckpointError, History, make_windows, save_platoons, split_windows
 from crossfusor.checkpoint import load_checkpoint
 from crossfusor.config import CrossfusorConfig
 from crossfusor.model import Crossfusor
@@ -327,3 +327,33 @@ def test_an_ensemble_pools_its_members_samples(tmp_path):
     with pytest.raises(AttributeError, match="members differ in sampler_steps"):
         ens.sampler_steps
     assert len(ens.meta["seed"]) == 2 and ens.meta["members"] == 2
+
+
+def test_an_ensemble_is_calibrated_as_one_predictor_and_keeps_it(tmp_path):
+    """calibration on '+'-joined members fits the pooled band at the scored sample count,
+    stores it in every member, and only the same set of members reads it back."""
+    from crossfusor.calibration import main as calibrate_main
+    from crossfusor.metrics import sample_errors
+    from crossfusor.registry import load_any
+
+    platoons = cv_platoons(n=30, frames=100)
+    w = make_windows(platoons)
+    data = save_platoons(platoons, tmp_path / "p.npz")
+    paths = []
+    for seed in (0, 1, 2):
+        m = Crossfusor(tiny(), device="cpu")
+        m.fit(w, w, epochs=1, batch_size=64, progress=False, val_windows=10, val_samples=2,
+              seed=seed, verbose=False)
+        paths.append(str(m.save(tmp_path / f"m{seed}.pt")))
+    joined = "+".join(paths)
+    val = split_windows(w, platoons, "test")["val"]
+    before = sample_errors(load_any(joined, "cpu").predict(val.history(), 6, seed=5), val.future)
+    assert calibrate_main(["--checkpoint", joined, "--data", str(data), "--samplers", "ddim10",
+                           "--samples", "6", "--seed", "5"]) == 0
+    ens = load_any(joined, "cpu")
+    assert set(ens.spread_scale) == {"ddim10"} and len(ens.spread_scale["ddim10"]) == 50
+    after = sample_errors(ens.predict(val.history(), 6, seed=5), val.future)
+    assert min(after["coverage90"]) >= 0.85 and before["coverage90"] != after["coverage90"]
+    np.testing.assert_allclose(after["rmse"], before["rmse"], atol=1e-6)  # the mean is kept
+    assert load_any("+".join(paths[:2]), "cpu").spread_scale == {}  # another member set
+    assert Crossfusor.load(paths[0], "cpu").spread_scale == load_any(paths[0], "cpu").spread_scale
