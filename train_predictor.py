@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from crossfusor import PlatoonSet, PlatoonWindows, load_platoons, make_windows, split_windows
-from crossfusor.baselines import LSTMConfig, VanillaLSTM
+from crossfusor.baselines import GRUConfig, LSTMConfig, PlainGRU, VanillaLSTM
 from crossfusor.config import CrossfusorConfig
 from crossfusor.errors import DataError
 from crossfusor.loading import load_leader_study_runs, smooth_platoons
@@ -35,8 +35,9 @@ from crossfusor.windows import SPLIT_SCHEME, extra_train_windows, time_blocks
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", action="append", required=True, metavar="PATH")
-    p.add_argument("--model", choices=("crossfusor", "regressor", "lstm"), default="crossfusor",
-                   help="regressor: Crossfusor's encoders with a deterministic head (no diffusion)")
+    p.add_argument("--model", choices=("crossfusor", "regressor", "lstm", "gru"), default="crossfusor",
+                   help="regressor: Crossfusor's encoders with a deterministic head (no diffusion); "
+                        "lstm: V-LSTM; gru: the plain GRU reference (crossfusor.baselines.gru)")
     p.add_argument("--split", choices=("test", "paper"), default="test",
                    help="test: time blocks per recording, 70/10/20, no vehicle in two parts at "
                         "the same frames; paper: random window split (leaky)")
@@ -134,8 +135,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     if args.split_seed is None:
         args.split_seed = args.seed
-    if args.resume and args.model == "lstm":
-        print("error: --resume continues Crossfusor or regressor checkpoints, not --model lstm",
+    if args.resume and args.model in ("lstm", "gru"):
+        print(f"error: --resume continues Crossfusor or regressor checkpoints, not --model {args.model}",
               file=sys.stderr)
         return 2
     if resolve_device(args.device).type == "cpu":
@@ -159,9 +160,10 @@ def main(argv: list[str] | None = None) -> int:
           f"({len(platoons)} platoons; split {args.split}, split seed {args.split_seed}, seed {args.seed})")
     t0 = time.perf_counter()
     log_csv = args.out.with_suffix(".csv")
-    if args.model == "lstm":
-        model = VanillaLSTM(LSTMConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
-                                       patience=args.patience), device=args.device)
+    if args.model in ("lstm", "gru"):
+        kind, config = (VanillaLSTM, LSTMConfig) if args.model == "lstm" else (PlainGRU, GRUConfig)
+        model = kind(config(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
+                            patience=args.patience), device=args.device)
         model.fit(train, val, seed=args.seed, progress=not args.no_progress)
         model.log.write_csv(log_csv)
         model.save(args.out, meta=meta)

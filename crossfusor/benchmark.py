@@ -1,7 +1,7 @@
 """Benchmark forecasters on NGSIM (or rollout) platoon windows.
 
     python -m crossfusor.benchmark --data ../shared/data/ngsim/us101-0750am-0805am-first65535rows.txt \\
-        --data ../shared/data/ngsim/i80-pairs --split test --models cv,kf,ca,idm,lstm \\
+        --data ../shared/data/ngsim/i80-pairs --split test --models cv,kf,ca,idm,lstm,gru \\
         --seed 0 --json out.json --plot out.png
 
 Prints one section per source, raw NGSIM rows first (RMSE at 1-5 s, ADE, FDE in feet,
@@ -26,6 +26,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from crossfusor.baselines.learned import LearnedBaseline
 from crossfusor.calibration import parse_spec
 from crossfusor.errors import CheckpointError, ConfigError, DataError
 from crossfusor.filters import filter_history, parse_filter
@@ -60,7 +61,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="filter each window's history (the future stays raw): causal:N fits a line "
                         "through the last N frames; centred:N is an N-frame centred average, "
                         "which looks N//2 frames ahead (crossfusor.filters)")
-    p.add_argument("--models", default="cv,kf,ca,idm,lstm",
+    p.add_argument("--models", default="cv,kf,ca,idm,lstm,gru",
                    help=f"comma-separated, from: {', '.join(available())}; a diffusion model "
                         f"takes a sampler after a colon: crossfusor:ddpm, crossfusor:ddim5, "
                         f"crossfusor:ddim10+mu (samples centred on the prior mean), "
@@ -264,7 +265,7 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
         fitted = "shipped checkpoint"
     if model.needs_fit and base not in ckpts:
         if len(data.fit_train) == 0:
-            if base == "lstm":
+            if isinstance(model, LearnedBaseline):
                 raise ConfigError(f"{name} needs training windows: give --checkpoint "
                                   f"{name}=PATH, --fit-data, or a split with a train part")
             fitted = "defaults (no train split)"

@@ -4,12 +4,18 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from crossfusor.baselines import IDM, ConstantAcceleration, ConstantVelocity, KalmanCV, VanillaLSTM
+from crossfusor.baselines import (IDM, ConstantAcceleration, ConstantVelocity, KalmanCV, PlainGRU,
+                                  VanillaLSTM)
+from crossfusor.errors import CheckpointError
 from crossfusor.predictor import Predictor
 
 
 def _lstm(checkpoint: str | None, device: str) -> Predictor:
     return VanillaLSTM.load(checkpoint, device) if checkpoint else VanillaLSTM(device=device)
+
+
+def _gru(checkpoint: str | None, device: str) -> Predictor:
+    return PlainGRU.load(checkpoint, device) if checkpoint else PlainGRU(device=device)
 
 
 def _crossfusor(checkpoint: str | None, device: str, which: str = "mixed") -> Predictor:
@@ -31,6 +37,7 @@ FACTORIES: dict[str, Callable[[str | None, str], Predictor]] = {
     "ca": lambda ckpt, dev: ConstantAcceleration(),
     "idm": lambda ckpt, dev: IDM(),
     "lstm": _lstm,
+    "gru": _gru,  # the plain GRU reference (crossfusor.baselines.gru)
     "crossfusor": _crossfusor,  # the shipped default: NGSIM + rollouts
     "crossfusor-ngsim": _crossfusor_ngsim,  # the shipped NGSIM-only ensemble (4 seeds)
     "crossfusor-ngsim-s0": lambda ckpt, dev: _crossfusor_ngsim(ckpt, dev, "ngsim-s0"),  # its seed 0
@@ -58,7 +65,7 @@ def make_predictor(name: str, checkpoint: str | None = None, device: str = "auto
 
 
 def load_any(checkpoint: str, device: str = "auto", label: str | None = None) -> Predictor:
-    """Load a Crossfusor or V-LSTM checkpoint by the kind written in it; paths
+    """Load a Crossfusor, V-LSTM or plain-GRU checkpoint by the kind written in it; paths
     joined by "+" load an `Ensemble` of them."""
     from crossfusor.checkpoint import peek_kind
     from crossfusor.model import Crossfusor
@@ -71,8 +78,11 @@ def load_any(checkpoint: str, device: str = "auto", label: str | None = None) ->
                                    name=label or "ensemble")
 
     kind = peek_kind(checkpoint)
-    model = Crossfusor.load(checkpoint, device) if kind == "crossfusor" else \
-        VanillaLSTM.load(checkpoint, device)
+    loaders = {"crossfusor": Crossfusor.load, VanillaLSTM.kind: VanillaLSTM.load,
+               PlainGRU.kind: PlainGRU.load}
+    if kind not in loaders:
+        raise CheckpointError(f"{checkpoint}: a '{kind}' checkpoint; known kinds: {', '.join(loaders)}")
+    model = loaders[kind](checkpoint, device)
     if label:
         model.name = label
     return model

@@ -69,6 +69,27 @@ def test_lstm_learns_and_round_trips(tmp_path):
     assert model.log.rows[-1]["train_loss"] < model.log.rows[0]["train_loss"]
 
 
+def test_plain_gru_regresses_the_residual_over_cv_and_round_trips(tmp_path):
+    """On constant-speed platoons the residual over CV is 0, so the GRU is exact from the
+    start of its training (its target is the residual, not the positions), and it loads
+    back by the kind written in its checkpoint."""
+    from crossfusor.baselines import GRUConfig, PlainGRU
+    from crossfusor.registry import load_any
+
+    w = make_windows(cv_platoons(n=8))
+    model = PlainGRU(GRUConfig(hidden=8, epochs=1, batch_size=64), device="cpu").fit(w, w, progress=False)
+    np.testing.assert_allclose(PlainGRU.target(w), 0, atol=1e-3)
+    pred = model.predict(w.history())
+    assert pred.shape == (len(w), 1, 50)
+    assert point_errors(pred[:, 0], w.future)["rmse"] == pytest.approx([0] * 5, abs=0.05)
+    path = model.save(tmp_path / "gru.pt")
+    again = load_any(str(path), "cpu")
+    assert isinstance(again, PlainGRU)
+    np.testing.assert_array_equal(again.predict(w.history()), pred)
+    with pytest.raises(CheckpointError, match="a 'gru' checkpoint, expected 'vlstm'"):
+        VanillaLSTM.load(path)
+
+
 def test_corrupt_and_wrong_checkpoints(tmp_path):
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"not a checkpoint")

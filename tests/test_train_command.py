@@ -72,16 +72,17 @@ def test_train_command_ablation_flags_reach_the_config(tmp_path):
     assert not cfg.noise_scaling and not cfg.cross_attention and cfg.history_encoding
 
 
-def test_train_command_lstm(tmp_path):
-    from crossfusor.baselines import VanillaLSTM
+def test_train_command_lstm_and_gru(tmp_path):
+    from crossfusor.baselines import PlainGRU, VanillaLSTM
 
     data = save_platoons(cv_platoons(n=30, frames=100), tmp_path / "p.npz")
-    out = tmp_path / "lstm.pt"
-    assert main(["--data", str(data), "--model", "lstm", "--epochs", "1", "--max-train-windows",
-                 "64", "--out", str(out), "--no-progress"]) == 0
-    pred = VanillaLSTM.load(out, device="cpu").predict(
-        __import__("crossfusor").make_windows(cv_platoons(n=2)).history())
-    assert pred.shape[1:] == (1, 50) and np.all(np.isfinite(pred))
+    for name, kind in (("lstm", VanillaLSTM), ("gru", PlainGRU)):
+        out = tmp_path / f"{name}.pt"
+        assert main(["--data", str(data), "--model", name, "--epochs", "1", "--max-train-windows",
+                     "64", "--out", str(out), "--no-progress"]) == 0
+        pred = kind.load(out, device="cpu").predict(
+            __import__("crossfusor").make_windows(cv_platoons(n=2)).history())
+        assert pred.shape[1:] == (1, 50) and np.all(np.isfinite(pred))
 
 
 def test_the_benchmark_flags_checkpoints_whose_training_overlaps_the_scored_part(tmp_path, capsys):
