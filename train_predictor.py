@@ -23,7 +23,7 @@ import torch
 
 from crossfusor import PlatoonSet, PlatoonWindows, load_platoons, make_windows, split_windows
 from crossfusor.baselines import GRUConfig, LSTMConfig, PlainGRU, VanillaLSTM
-from crossfusor.config import CrossfusorConfig
+from crossfusor.config import ANCHORS, CrossfusorConfig
 from crossfusor.errors import DataError
 from crossfusor.loading import load_leader_study_runs, smooth_platoons
 from crossfusor.model import Crossfusor
@@ -79,6 +79,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--no-prior-mean", action="store_true",
                    help="the paper's zero-mean prior (no learned prior mean)")
     p.add_argument("--noise-draws", type=int, default=1, help="noise levels per window per step")
+    p.add_argument("--anchor", choices=ANCHORS, default="cv",
+                   help="the physical forecast the model learns a residual over: cv (constant "
+                        "velocity) or idm (IDM fitted on the train part, leader at its last speed)")
     p.add_argument("--val-windows", type=int, default=1000,
                    help="validation subset (seeded) scored each epoch")
     p.add_argument("--val-samples", type=int, default=4, help="samples per validation window")
@@ -174,7 +177,7 @@ def main(argv: list[str] | None = None) -> int:
             noise_scaling=not args.no_noise_scaling, history_encoding=not args.no_history_encoding,
             cross_attention=not args.no_cross_attention, kv_source=args.kv_source,
             noise_draws=args.noise_draws, prediction=args.prediction,
-            prior_mean=not args.no_prior_mean)
+            prior_mean=not args.no_prior_mean, anchor=args.anchor)
         model = Crossfusor.load(args.resume, args.device) if args.resume else \
             Crossfusor(config, device=args.device)
         if args.resume:

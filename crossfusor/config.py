@@ -9,6 +9,7 @@ from typing import Any
 MODES = ("diffusion", "regressor")
 PREDICTIONS = ("eps", "u0")
 KV_SOURCES = ("paper", "joint")
+ANCHORS = ("cv", "idm")
 
 
 @dataclass(frozen=True)
@@ -42,6 +43,10 @@ class CrossfusorConfig:
             target under the prior N(0, sigma^2)).
         noise_draws: noise levels drawn per window per step (the encoders run
             once for all of them).
+        anchor: the physical forecast the model learns a residual over: "cv"
+            (constant velocity) or "idm" (an IDM rollout with the leader at its
+            last speed, IDM's five parameters fitted on the train part and kept
+            in the checkpoint). The network then learns what the anchor misses.
     """
 
     gru_hidden: int = 50
@@ -62,6 +67,7 @@ class CrossfusorConfig:
     prior_mean: bool = True
     sigma_weight: float = 0.1
     noise_draws: int = 1
+    anchor: str = "cv"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "unet_channels", tuple(int(c) for c in self.unet_channels))
@@ -69,6 +75,8 @@ class CrossfusorConfig:
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
         if self.prediction not in PREDICTIONS:
             raise ValueError(f"prediction must be one of {PREDICTIONS}, got {self.prediction!r}")
+        if self.anchor not in ANCHORS:
+            raise ValueError(f"anchor must be one of {ANCHORS}, got {self.anchor!r}")
         if self.kv_source not in KV_SOURCES:
             raise ValueError(f"kv_source must be one of {KV_SOURCES}, got {self.kv_source!r}")
         if self.embed % self.heads:

@@ -27,6 +27,7 @@ import numpy as np
 import torch
 
 from crossfusor.checkpoint import load_checkpoint, load_state, save_checkpoint
+from crossfusor.baselines.idm import PARAMS as IDM_PARAMS
 from crossfusor.config import CrossfusorConfig
 from crossfusor.errors import CheckpointError
 from crossfusor.metrics import point_errors
@@ -125,11 +126,24 @@ class Crossfusor(Predictor):
 
     # -- features ---------------------------------------------------------------------------
 
-    def _fit_stats(self, train: PlatoonWindows) -> None:
-        f = raw_features(train.history()).reshape(-1, 8).astype(np.float64)
-        resid = train.future - train.v[:, 1, 29:30] * future_times()[None]
-        self.stats = {"feat_mean": f.mean(0).tolist(), "feat_std": (f.std(0) + 1e-3).tolist(),
-                      "resid_std": (resid.std(0) + 1e-3).tolist()}
+    def _fit_stats(self, train: PlatoonWindows, progress: bool = False) -> None:
+        h = train.history()
+        f = raw_features(h).reshape(-1, 8).astype(np.float64)
+        self.stats = {"feat_mean": f.mean(0).tolist(), "feat_std": (f.std(0) + 1e-3).tolist()}
+        if self.config.anchor == "idm":
+            from crossfusor.baselines.idm import fit_params
+
+            self.stats["idm_params"] = fit_params(train, progress=progress)
+        resid = train.future - self._anchor(h)
+        self.stats["resid_std"] = (resid.std(0) + 1e-3).tolist()
+
+    def _anchor(self, h: History) -> np.ndarray:
+        """[N, 50] (m) the physical forecast the residual is taken over (`config.anchor`)."""
+        if self.config.anchor == "cv":
+            return h.v[:, 1, -1][:, None] * future_times()[None]
+        from crossfusor.baselines.idm import IDM
+
+        return IDM(self.stats["idm_params"]).predict(h)[:, 0]
 
     def _inputs(self, h: History) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         f = (raw_features(h) - np.array(self.stats["feat_mean"])) / np.array(self.stats["feat_std"])
@@ -137,14 +151,13 @@ class Crossfusor(Predictor):
         return t[..., :2], t[..., 2:5], t[..., 5:8]
 
     def _targets(self, w: PlatoonWindows) -> torch.Tensor:
-        resid = w.future - w.v[:, 1, 29:30] * future_times()[None]
+        resid = w.future - self._anchor(w.history())
         y = resid / np.array(self.stats["resid_std"])
         return torch.as_tensor(y, dtype=torch.float32, device=self.device)
 
     def _positions(self, y: np.ndarray, h: History) -> np.ndarray:
         """y [N, S, 50] standardised residuals -> positions (m)."""
-        cv = h.v[:, 1, -1][:, None, None] * future_times()[None, None]
-        return cv + y * np.array(self.stats["resid_std"])
+        return self._anchor(h)[:, None] + y * np.array(self.stats["resid_std"])
 
     # -- training ---------------------------------------------------------------------------
 
@@ -271,12 +284,14 @@ class Crossfusor(Predictor):
         if not stats or any(len(stats.get(k, [])) != n for k, n in
                             (("feat_mean", 8), ("feat_std", 8), ("resid_std", FUT))):
             raise CheckpointError(f"{path}: missing or malformed normalisation statistics")
+        if config.anchor == "idm" and sorted(stats.get("idm_params") or {}) != sorted(IDM_PARAMS):
+            raise CheckpointError(f"{path}: an IDM-anchored model without its IDM parameters")
         model.stats, model.meta = stats, dict(payload.get("meta") or {})
         model.spread_scale = {str(k): [float(x) for x in v]
                               for k, v in (payload.get("spread_scale") or {}).items()}
         if any(len(v) != FUT for v in model.spread_scale.values()):
             raise CheckpointError(f"{path}: malformed spread calibration")
-        centre = payload.get("centre", "samples")  # checkpoints before session 16 have none
+        centre = payload.get("centre", "samples")  # a checkpoint without one samples on its own mean
         if centre not in CENTRES:
             raise CheckpointError(f"{path}: unknown sample centre {centre!r} (expected one of {CENTRES})")
         return model.set_centre(centre)

@@ -357,3 +357,34 @@ def test_an_ensemble_is_calibrated_as_one_predictor_and_keeps_it(tmp_path):
     np.testing.assert_allclose(after["rmse"], before["rmse"], atol=1e-6)  # the mean is kept
     assert load_any("+".join(paths[:2]), "cpu").spread_scale == {}  # another member set
     assert Crossfusor.load(paths[0], "cpu").spread_scale == load_any(paths[0], "cpu").spread_scale
+
+
+def test_an_idm_anchored_model_learns_the_residual_over_a_fitted_idm(tmp_path):
+    """anchor="idm": the target is the future less an IDM rollout whose parameters are
+    fitted on the train part and saved, so the forecast is that rollout plus what the
+    network adds; a checkpoint without the parameters is refused."""
+    from crossfusor.baselines import IDM
+    from crossfusor.checkpoint import save_checkpoint
+
+    w = make_windows(cv_platoons(n=6))
+    model = Crossfusor(tiny(anchor="idm"), device="cpu")
+    model.fit(w, w, epochs=1, batch_size=64, progress=False, val_windows=20, val_samples=2,
+              verbose=False)
+    params = model.stats["idm_params"]
+    assert sorted(params) == ["T", "a", "b", "s0", "v0"]
+    idm = IDM(params).predict(w.history())[:, 0]
+    np.testing.assert_allclose(model._anchor(w.history()), idm)
+    resid = model._targets(w).numpy() * np.array(model.stats["resid_std"])
+    np.testing.assert_allclose(resid, w.future - idm, atol=1e-3)
+    path = model.save(tmp_path / "idm.pt")
+    again = Crossfusor.load(path, device="cpu")
+    assert again.config.anchor == "idm"
+    np.testing.assert_array_equal(again.predict(w.history(), 2, seed=1), model.predict(w.history(), 2, seed=1))
+    payload = load_checkpoint(path, "crossfusor")
+    del payload["stats"]["idm_params"]
+    save_checkpoint(tmp_path / "bad.pt", "crossfusor", payload["config"], payload["state_dict"],
+                    stats=payload["stats"])
+    with pytest.raises(CheckpointError, match="without its IDM parameters"):
+        Crossfusor.load(tmp_path / "bad.pt", device="cpu")
+    with pytest.raises(ValueError, match="anchor must be one of"):
+        tiny(anchor="ca")
