@@ -187,9 +187,11 @@ def load_scoring(args: argparse.Namespace, progress: bool) -> Scoring:
         note += f" + {len(windows)} --pair-data train-block windows"
     shared = shared_vehicle_frames({"fit": fit_train, "scored": [(test, platoons)]}) \
         if args.split != "paper" else {}
-    train = PlatoonWindows.concat([w for w, _ in fit_train]) if len(fit_train) > 1 else fit_train[0][0]
+    # the learned baselines read histories filtered as the scored ones are
+    train = PlatoonWindows.concat([filter_history(w, ps, args.input_filter) for w, ps in fit_train])
+    val = filter_history(fit_parts["val"], fit_platoons, args.input_filter)
     return Scoring(platoons, parts, test, source, {s: sources[s] for s in sorted(set(source))},
-                   train, fit_parts["val"], note, shared)
+                   train, val, note, shared)
 
 
 def _load_all(paths: list, args: argparse.Namespace, progress: bool) -> tuple[PlatoonSet, dict]:
