@@ -19,7 +19,10 @@ from pathlib import Path
 from agents.evaluate import shield_label
 from agents.metrics import EpisodeMetrics, summarise
 
-COLUMNS = [("collision_rate", "collisions", "{:.2f}"), ("p5_headway_s", "p5 headway [s]", "{:.2f}"),
+COLUMNS = [("collision_rate", "collisions", "{:.3f}"),
+           ("p5_headway_pooled_s", "p5 headway, pooled steps [s]", "{:.2f}"),
+           ("p5_headway_s", "p5 headway, mean of episodes [s]", "{:.2f}"),
+           ("share_episodes_p5_headway_below_1s", "episodes p5 < 1 s", "{:.2f}"),
            ("mean_headway_s", "mean headway [s]", "{:.2f}"), ("share_headway_below_1s", "time < 1 s headway", "{:.3f}"),
            ("share_episodes_min_ttc_below_3s", "episodes min TTC < 3 s", "{:.2f}"),
            ("rms_jerk", "RMS jerk [m/s^3]", "{:.2f}"), ("mean_speed", "speed [m/s]", "{:.2f}"),
@@ -27,6 +30,8 @@ COLUMNS = [("collision_rate", "collisions", "{:.2f}"), ("p5_headway_s", "p5 head
 
 
 def cell(v: list[float], fmt: str) -> str:
+    if v is None:
+        return "-"
     m, lo, hi = v
     return fmt.format(m) if lo != lo else f"{fmt.format(m)} [{fmt.format(lo)}, {fmt.format(hi)}]"
 
@@ -36,7 +41,8 @@ def main(paths: list[str]) -> int:
     for p in paths:
         r = json.loads(Path(p).read_text())
         r["file"] = Path(p).name
-        key = "IDM ego" if r["agent"] == "idm" else f"SAC, forecast {r['forecast']}"
+        key = {"idm": "IDM ego", "idm-lagged": "IDM ego on the agent's car"}.get(
+            r["agent"], f"SAC, forecast {r['forecast']}")
         if r.get("trained_forecast", r["forecast"]) != r["forecast"]:  # older files have no key: as trained
             key = f"SAC trained on {r['trained_forecast']} forecasts, driven with {r['forecast']}"
         if r.get("forecast_leader"):
@@ -73,12 +79,13 @@ def main(paths: list[str]) -> int:
     print("|---|---:|" + "---:|" * len(COLUMNS))
     for key, runs in groups.items():
         pooled = [EpisodeMetrics(**e) for r in runs for e in r["episodes"]]
-        s = summarise(pooled)
-        print(f"| **{key}** (all) | {len(pooled)} | " + " | ".join(cell(s[c], f) for c, _, f in COLUMNS) + " |")
+        # one file: its own summary, which has the pooled-step p5 (per-step headways are not saved)
+        s = runs[0]["summary"] if len(runs) == 1 else summarise(pooled)
+        print(f"| **{key}** (all) | {len(pooled)} | " + " | ".join(cell(s.get(c), f) for c, _, f in COLUMNS) + " |")
         if len(runs) > 1:
             for r in runs:
                 print(f"| {r['file']} | {len(r['episodes'])} | "
-                      + " | ".join(cell(r["summary"][c], f) for c, _, f in COLUMNS) + " |")
+                      + " | ".join(cell(r["summary"].get(c), f) for c, _, f in COLUMNS) + " |")
     return 0
 
 
