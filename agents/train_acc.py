@@ -56,13 +56,9 @@ from envs.highway import headroom_config, valid_hard_start_mix
 from envs.reward import ACCReward
 
 ALGOS = {"sac": SAC, "ppo": PPO, "td3": TD3}
-#: Forecast kinds: none, a baseline, or a shipped Crossfusor forecaster (crossfusor =
-#: NGSIM + rollouts, the default; crossfusor-ngsim = NGSIM only, four seeds pooled since
-#: session 12, trained with the I-80 pairs since session 13 and the US-101 leader-study runs
-#: since session 14, with 2 annealed epochs more since session 15, its samples centred on the
-#: prior mean since session 16; crossfusor-ngsim-s0 = one
-#: seed on the platoons alone, what crossfusor-ngsim was until session 12).
-FORECASTS = ("crossfusor", "crossfusor-ngsim", "crossfusor-ngsim-s0", "cv", "none")
+#: The forecasts an agent can be trained with: a shipped forecaster (crossfusor = NGSIM plus
+#: rollouts, the default; crossfusor-ngsim = NGSIM only), constant velocity, or none.
+FORECASTS = ("crossfusor", "crossfusor-ngsim", "cv", "none")
 
 
 class ProgressCallback(BaseCallback):

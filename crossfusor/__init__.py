@@ -16,9 +16,9 @@ __version__ = "0.1.0"
 
 
 def load_pretrained(device: str = "auto", which: str = "mixed", **kwargs):
-    """A shipped forecaster: "mixed" (default), "ngsim" (a four-seed ensemble trained with the
-    I-80 pairs and the US-101 leader-study runs too) or "ngsim-s0" (one seed, platoons only);
-    see `crossfusor.model.load_pretrained`."""
+    """A shipped forecaster: "mixed" (default, the env's), "ngsim" (NGSIM only, time-block
+    split, causal speeds) or "regressor-ngsim" (its deterministic regressor); see
+    `crossfusor.model.load_pretrained`."""
     from crossfusor.model import load_pretrained as _load
 
     return _load(device=device, which=which, **kwargs)

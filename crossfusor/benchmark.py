@@ -40,7 +40,7 @@ from crossfusor.windows import (HORIZONS_S, SPLIT_NOTES, SPLIT_SCHEME, SPLITS, P
                                 split_windows, time_blocks)
 
 
-SHIPPED = ("crossfusor", "crossfusor-ngsim", "crossfusor-ngsim-s0")
+SHIPPED = ("crossfusor", "crossfusor-ngsim", "regressor-ngsim")
 PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
 
 

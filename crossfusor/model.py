@@ -39,19 +39,17 @@ from crossfusor.training import TrainLog, resolve_device, seed_everything, train
 from crossfusor.windows import FUT, History, PlatoonWindows, future_times
 
 PRETRAINED_DIR = Path(__file__).parent / "pretrained"
-#: The shipped forecasters, each a tuple of checkpoint files (more than one: an `Ensemble`):
-#: "mixed" (the default) trained on the NGSIM train split plus highway-env rollout
-#: platoons, fine-tuned from "ngsim-s0"; "ngsim" four training seeds (0-3) on NGSIM alone
-#: (the platoons' train part plus the extra leader-study runs), their samples pooled;
-#: "ngsim-s0" one seed on the platoons alone (the NGSIM-only default until session 12).
+#: The shipped forecasters, each a tuple of checkpoint files (more than one: an `Ensemble`).
+#: "mixed" (the default, the env's, which the shipped agent was trained with): NGSIM plus
+#: highway-env rollout platoons, trained on a by-platoon split of NGSIM, so its NGSIM scores
+#: on the time-block test part are not held out (the benchmark says so). "ngsim": NGSIM
+#: alone, on the time-block split with causal speeds, the platoons' train part plus every
+#: leader-study run of both shared sources in the train block (RESULTS.md, "Predictor
+#: accuracy"). "regressor-ngsim": the deterministic regressor of the same data and recipe.
 SHIPPED = {
     "mixed": (PRETRAINED_DIR / "crossfusor-mixed.pt",),
-    # NGSIM only, four seeds trained with every I-80 pair and every US-101 leader-study run
-    # too (--pair-data; RESULTS.md 17-18), then 2 more epochs with the learning rate
-    # annealed (RESULTS.md 19)
-    "ngsim": tuple(PRETRAINED_DIR / f"crossfusor-ngsim-pairs-us-ft-s{s}.pt" for s in range(4)),
-    # the platoon-only seed 0 (no pairs): the default's parent, shipped as "ngsim" until session 12
-    "ngsim-s0": (PRETRAINED_DIR / "crossfusor-ngsim.pt",),
+    "ngsim": (PRETRAINED_DIR / "crossfusor-ngsim.pt",),
+    "regressor-ngsim": (PRETRAINED_DIR / "regressor-ngsim.pt",),
 }
 PRETRAINED = SHIPPED["mixed"][0]
 SAMPLERS = ("ddim", "ddpm")
@@ -299,12 +297,9 @@ class Crossfusor(Predictor):
 
 def load_pretrained(device: str = "auto", which: str = "mixed", **kwargs: Any) -> Predictor:
     """A forecaster shipped with the package (see `SHIPPED`): ``"mixed"`` (default; NGSIM
-    train split plus env rollouts), ``"ngsim"`` (NGSIM only: an `Ensemble` of four training
-    seeds, trained on the platoons' train part plus every I-80 pair that shares no vehicle
-    with a val or test platoon and every US-101 leader-study run outside the val and test
-    platoons' frames) or ``"ngsim-s0"`` (one seed on the platoons alone, the
-    checkpoint the default was fine-tuned from).
-    Keyword arguments go to every member's `Crossfusor.load`."""
+    plus env rollouts), ``"ngsim"`` (NGSIM only, time-block split, causal speeds) or
+    ``"regressor-ngsim"`` (its deterministic regressor). Keyword arguments go to every
+    member's `Crossfusor.load`."""
     if which not in SHIPPED:
         raise ValueError(f"which must be one of {sorted(SHIPPED)}, got {which!r}")
     paths = SHIPPED[which]

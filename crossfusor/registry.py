@@ -26,8 +26,12 @@ def _crossfusor(checkpoint: str | None, device: str, which: str = "mixed") -> Pr
 
 
 def _crossfusor_ngsim(checkpoint: str | None, device: str, which: str = "ngsim") -> Predictor:
+    return _shipped_as(checkpoint, device, which, name=f"crossfusor-{which}")
+
+
+def _shipped_as(checkpoint: str | None, device: str, which: str, name: str | None = None) -> Predictor:
     model = _crossfusor(checkpoint, device, which=which)
-    model.name = f"crossfusor-{which}"
+    model.name = name or which
     return model
 
 
@@ -39,8 +43,8 @@ FACTORIES: dict[str, Callable[[str | None, str], Predictor]] = {
     "lstm": _lstm,
     "gru": _gru,  # the plain GRU reference (crossfusor.baselines.gru)
     "crossfusor": _crossfusor,  # the shipped default: NGSIM + rollouts
-    "crossfusor-ngsim": _crossfusor_ngsim,  # the shipped NGSIM-only ensemble (4 seeds)
-    "crossfusor-ngsim-s0": lambda ckpt, dev: _crossfusor_ngsim(ckpt, dev, "ngsim-s0"),  # its seed 0
+    "crossfusor-ngsim": _crossfusor_ngsim,  # the shipped NGSIM-only forecaster
+    "regressor-ngsim": lambda ckpt, dev: _shipped_as(ckpt, dev, "regressor-ngsim"),  # its regressor
 }
 
 

@@ -257,35 +257,29 @@ def test_samples_centred_on_the_prior_mean(tmp_path):
         Crossfusor.load(tmp_path / "bad.pt", device="cpu")
 
 
-def test_the_shipped_checkpoints_default_and_ngsim_only():
+def test_the_shipped_checkpoints_default_ngsim_only_and_its_regressor():
     import crossfusor
     from crossfusor.registry import make_predictor
+    from crossfusor.windows import SPLIT_SCHEME
 
-    from crossfusor.ensemble import Ensemble
-
-    default, ngsim = crossfusor.load_pretrained("cpu"), crossfusor.load_pretrained("cpu", which="ngsim")
+    default = crossfusor.load_pretrained("cpu")
     assert isinstance(default, Crossfusor) and any("rollouts" in d for d in default.meta["data"])
-    # NGSIM only: four training seeds of one recipe on one platoon split, each calibrated,
-    # trained with the I-80 pairs and the US-101 leader-study runs as extra data, then
-    # continued with an annealed learning rate (RESULTS.md 19)
-    assert isinstance(ngsim, Ensemble) and ngsim.meta["seed"] == [0, 1, 2, 3]
-    for m in ngsim.members:
-        assert m.meta["lr_schedule"] == "cosine" and m.meta["resumed_from"]["epochs"] == 3
-        assert not any("rollouts" in d for d in m.meta["data"])
-        assert [Path(d).name for d in m.meta["pair_data"]] == [
-            "i80-pairs", "us101-0750am-0805am-first65535rows.txt"]
-        assert m.meta.get("split_seed", m.meta["seed"]) == 0 and m.meta["split"] == "test"
-        assert "ddim10" in m.spread_scale and m.config == ngsim.members[0].config
-        # centred on the prior mean by default, with its own calibration (RESULTS.md 20.2)
-        assert m.centre == "prior-mean" and {"ddim10+mu", "ddim1+mu"} <= set(m.spread_scale)
     assert default.centre == "samples"  # the env's default, as the shipped agent was trained
-    s0 = make_predictor("crossfusor-ngsim-s0", device="cpu")
-    assert isinstance(s0, Crossfusor) and s0.name == "crossfusor-ngsim-s0"
-    assert s0.meta["seed"] == 0 and not s0.meta.get("pair_data")  # the platoons alone
+    ngsim = make_predictor("crossfusor-ngsim", device="cpu")
+    reg = make_predictor("regressor-ngsim", device="cpu")
+    assert ngsim.name == "crossfusor-ngsim" and reg.name == "regressor-ngsim"
+    assert ngsim.config.mode == "diffusion" and reg.config.mode == "regressor"
+    for m in (ngsim, reg):
+        # NGSIM alone, time blocks, causal speeds, the leader-study runs of both sources
+        assert m.meta["split"] == "test" and m.meta["split_scheme"] == SPLIT_SCHEME
+        assert m.meta["speed"] == "causal" and not any("rollouts" in d for d in m.meta["data"])
+        assert sorted(Path(d).name for d in m.meta["pair_data"]) == [
+            "i80-pairs", "us101-0750am-0805am-first65535rows.txt"]
+        assert m.meta["lr_schedule"] == "cosine" and m.meta["resumed_from"]["lr"] == 1e-3
+    assert {"ddim10", "ddim10+mu"} <= set(ngsim.spread_scale)
+    assert (ngsim.sampler, ngsim.sampler_steps) == ("ddim", 10)
     h = make_windows(cv_platoons(n=2)).history()
-    assert not np.array_equal(s0.predict(h, 3, seed=2), ngsim.members[0].predict(h, 3, seed=2))
-    ens = make_predictor("crossfusor-ngsim", device="cpu")
-    assert ens.name == "crossfusor-ngsim" and (ens.sampler, ens.sampler_steps) == ("ddim", 10)
+    assert not np.array_equal(ngsim.predict(h, 3, seed=2), default.predict(h, 3, seed=2))
     with pytest.raises(ValueError, match="which must be one of"):
         crossfusor.load_pretrained("cpu", which="nope")
 
