@@ -31,16 +31,16 @@ class BatchedForecastVecEnv(VecEnvWrapper):
     Args:
         venv: sub-envs made with ``forecast={"predictor": "defer", ...}`` and
             the same horizons as given here.
-        predictor, horizons_s, num_samples, sampler_steps, device: as for
+        predictor, horizons_s, num_samples, sampler_steps, device, threads: as for
             `ForecastObservation`.
     """
 
     def __init__(self, venv: VecEnv, predictor: str | Path | Predictor = "crossfusor",
                  horizons_s: tuple[float, ...] = DEFAULT_HORIZONS, num_samples: int = 8,
-                 sampler_steps: int | None = 1, device: str = "cpu") -> None:
+                 sampler_steps: int | None = 1, device: str = "cpu", threads: int | None = 1) -> None:
         super().__init__(venv)
         self.forecaster = Forecaster(predictor, horizons_s, num_samples, sampler_steps,
-                                     device=device)
+                                     device=device, threads=threads)
         if self.observation_space["forecast"].shape != self.forecaster.space.shape:
             raise ValueError("sub-envs' forecast horizons differ from the wrapper's")
 
@@ -68,6 +68,6 @@ class BatchedForecastVecEnv(VecEnvWrapper):
             return
         x, v, gap = (np.stack([j[2]["platoon_window"][k] for j in jobs]) for k in range(3))
         seed = int(jobs[0][2]["forecast_seed"])
-        samples = self.forecaster.predictor.predict(History(x, v, gap), self.forecaster.num_samples, seed)
+        samples = self.forecaster.predict(History(x, v, gap), seed)
         for (target, row, info), s in zip(jobs, samples):
             target[row] = self.forecaster.rows(s, info["forecast_facts"])

@@ -29,27 +29,53 @@ to bumper, driving at the ego's speed throughout the history. Right after
 reset (less than 3 s recorded), the missing frames are filled by constant-speed
 back-extrapolation of each vehicle's first recorded state; ``info["history_filled"]``
 says which share of the window was recorded.
+
+Threads: ``threads`` (default 1) is torch's CPU thread count while the
+predictor runs (and loads); it is set for each call and put back after it
+(`torch_threads`), so the caller's own ``torch.set_num_threads`` stays as it
+was. These networks are small and run one window at a time, so one thread is
+the fastest on CPU; more threads only contend, much more so on a busy machine.
+``threads=None`` runs under torch's global setting instead (choose it with
+``torch.set_num_threads``). In the env config: ``{"forecast": {"threads": 1}}``.
 """
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import gymnasium as gym
 import numpy as np
+import torch
 from gymnasium import spaces
 
-from crossfusor.platoon import FRAME_DT, VIRTUAL_GAP
+from crossfusor.platoon import FRAME_DT
 from crossfusor.predictor import Predictor
 from crossfusor.registry import make_predictor
 from crossfusor.windows import History
 from envs.history import RoadRecorder
+from envs.settings import DEFAULT_HORIZONS, DEFAULT_VIRTUAL_GAP, ForecastSettings
 
 FORECAST_LOW = np.array([-10.0, 0.0, -50.0, 0.0], dtype=np.float32)
 FORECAST_HIGH = np.array([250.0, 60.0, 300.0, 100.0], dtype=np.float32)
-DEFAULT_HORIZONS = tuple(round(0.5 * i, 1) for i in range(1, 11))  # [s]
-DEFAULT_VIRTUAL_GAP = VIRTUAL_GAP  # [m] where the virtual leader / follower drives when there is none
+__all__ = ["DEFAULT_HORIZONS", "DEFAULT_VIRTUAL_GAP", "FORECAST_HIGH", "FORECAST_LOW", "ForecastObservation",
+           "ForecastSettings", "Forecaster", "resolve_predictor", "torch_threads"]
+
+
+@contextmanager
+def torch_threads(threads: int | None) -> Iterator[None]:
+    """Run the block with torch's intra-op CPU thread count at `threads`, then
+    put back what it was (None: leave torch's own setting alone)."""
+    before = torch.get_num_threads()
+    if threads is None or threads == before:
+        yield
+        return
+    torch.set_num_threads(threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 def resolve_predictor(predictor: str | Path | Predictor, device: str = "cpu") -> Predictor:
@@ -76,29 +102,26 @@ class Forecaster:
     def __init__(self, predictor: str | Path | Predictor = "crossfusor",
                  horizons_s: tuple[float, ...] = DEFAULT_HORIZONS, num_samples: int = 8,
                  sampler_steps: int | None = 1, forecast_leader: bool = False,
-                 virtual_gap: float = DEFAULT_VIRTUAL_GAP, device: str = "cpu", seed: int = 0,
-                 refresh_every: int = 3, common_noise: bool = False) -> None:
-        if refresh_every < 1:
-            raise ValueError(f"refresh_every must be >= 1, got {refresh_every}")
+                 virtual_gap: float = DEFAULT_VIRTUAL_GAP, device: str = "cpu", seed: int | None = None,
+                 refresh_every: int = 3, common_noise: bool = False, threads: int | None = 1) -> None:
+        self.settings = ForecastSettings(predictor, horizons_s, num_samples, sampler_steps, forecast_leader,
+                                         virtual_gap, device, seed, refresh_every, common_noise, threads)
         self.refresh_every = refresh_every
+        self.threads = threads
         self._cache: dict[str, Any] | None = None
-        idx = np.round(np.asarray(horizons_s, dtype=float) / FRAME_DT).astype(int) - 1
-        if np.any(idx < 0) or np.any(idx >= 50) or not np.allclose((idx + 1) * FRAME_DT, horizons_s):
-            raise ValueError(f"horizons_s must be multiples of 0.1 s in (0, 5], got {horizons_s}")
-        if num_samples < 1 or virtual_gap <= 0:
-            raise ValueError("num_samples must be >= 1 and virtual_gap > 0")
+        idx = self.settings.horizon_index
         self.horizon_index = idx  # frame indices into the 50-frame forecast
         self.horizons_s = np.round((idx + 1) * FRAME_DT, 1)  # [s] the same horizons
-        self.deferred = str(predictor) == "defer"
-        if self.deferred and forecast_leader:
-            raise ValueError("forecast_leader is not available with predictor='defer' (batched)")
-        self.predictor = None if self.deferred else resolve_predictor(predictor, device)
+        self.deferred = self.settings.deferred
+        with torch_threads(threads):
+            self.predictor = None if self.deferred else resolve_predictor(predictor, device)
         if sampler_steps is not None and hasattr(self.predictor, "set_sampler"):
             self.predictor.set_sampler("ddim", sampler_steps)
         self.num_samples = num_samples
         self.forecast_leader = forecast_leader
         self.virtual_gap = float(virtual_gap)
-        self._rng = np.random.default_rng(seed)
+        # None until seeded: by `seed`, by reset(seed=...), or else at the first attach() from the env's np_random
+        self._rng = None if seed is None else np.random.default_rng(seed)
         self.common_noise = bool(common_noise)
         self._episode_seed = 0  # drawn at each attach() when common_noise
         self._recorder: RoadRecorder | None = None
@@ -112,6 +135,11 @@ class Forecaster:
         self.space = spaces.Box(np.repeat(FORECAST_LOW, h), np.repeat(FORECAST_HIGH, h),
                                 dtype=np.float32)
 
+    def predict(self, hist: History, seed: int) -> np.ndarray:
+        """The predictor's samples [N, S, 50] (m) for `hist`, under this forecaster's `threads`."""
+        with torch_threads(self.threads):
+            return self.predictor.predict(hist, num_samples=self.num_samples, seed=seed)
+
     def unflatten(self, forecast: np.ndarray) -> np.ndarray:
         """[..., 4 * H] -> [..., 4, H]."""
         return forecast.reshape(*forecast.shape[:-1], 4, len(self.horizon_index))
@@ -121,14 +149,25 @@ class Forecaster:
             self._rng = np.random.default_rng(seed)
 
     def attach(self, base_env: Any) -> None:
-        """Start recording the (new) road of `base_env` (call after each reset)."""
-        if self._recorder is not None:
-            self._recorder.detach()
+        """Start recording the (new) road of `base_env` (call after each reset).
+
+        A forecaster not seeded yet (no `seed`, no ``reset(seed=...)``) takes its
+        generator from the env's ``np_random`` here (numpy's ``Generator.spawn``,
+        which leaves the env's own stream as it was)."""
+        self.detach()
+        if self._rng is None:
+            self._rng = base_env.np_random.spawn(1)[0]
         self.base = base_env
         self._recorder = RoadRecorder(base_env.road)
         self._cache = None
         if self.common_noise:  # only then: the default's seed sequence stays as it was
             self._episode_seed = int(self._rng.integers(2**31 - 1))
+
+    def detach(self) -> None:
+        """Stop recording the road it records (a new one is attached at the next reset)."""
+        if self._recorder is not None:
+            self._recorder.detach()
+            self._recorder = None
 
     def _window(self, study: Any, leader: Any, follower: Any, lane: Any
                 ) -> tuple[History, np.ndarray, float]:
@@ -195,7 +234,7 @@ class Forecaster:
         lead_now = facts["s_now"] + facts["gap"]  # the leader's rear bumper on the ego's lane [m]
         samples, lead_disp = self._stale(facts, lead_now)
         if samples is None:
-            samples = self.predictor.predict(hist, num_samples=self.num_samples, seed=seed)[0]
+            samples = self.predict(hist, seed)[0]
             lead_disp = (self._leader_forecast(facts, seed)
                          if self.forecast_leader and facts["has_leader"] else None)
             self._cache = {"samples": samples, "s": facts["s_now"], "time": facts["time"],
@@ -241,7 +280,7 @@ class Forecaster:
         lane = base.road.network.get_lane(base.vehicle.lane_index)
         front, _ = base.road.neighbour_vehicles(lead, lead.lane_index)
         hist, _, _ = self._window(lead, front, base.vehicle, lane)
-        return self.predictor.predict(hist, num_samples=self.num_samples, seed=seed + 1)[0].mean(0)
+        return self.predict(hist, seed + 1)[0].mean(0)
 
 
 def _rebase(old: np.ndarray, j: int, moved: float) -> np.ndarray:
@@ -268,7 +307,10 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
             call, made and re-based with the ego's; RESULTS.md section 11.9).
         virtual_gap: distance of virtual leader / follower [m].
         device: where the predictor runs ("cpu", "cuda", "auto").
-        seed: seeds the forecast samples; ``reset(seed=s)`` reseeds from s.
+        seed: seeds the forecast samples; ``reset(seed=s)`` reseeds from s. None
+            (default): until a reset with a seed, the generator is a child of the
+            env's ``np_random`` (taken at the first reset), so unseeded runs draw
+            other noise, as they meet other traffic.
         refresh_every: run the predictor every this many steps; in between, the
             last forecast is re-based on the ego's current position (stale by
             up to refresh_every - 1 steps); a lane or leader change refreshes.
@@ -281,21 +323,23 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
             movement nor changed its jerk (RESULTS.md section 11.8). Under
             `BatchedForecastVecEnv` all sub-envs share one seeded call, so the
             noise stays common only while the batch does not change.
+        threads: torch's CPU threads while the predictor runs (module
+            docstring); None leaves torch's own setting alone.
     """
 
     def __init__(self, env: gym.Env, predictor: str | Path | Predictor = "crossfusor",
                  horizons_s: tuple[float, ...] = DEFAULT_HORIZONS, num_samples: int = 8,
                  sampler_steps: int | None = 1, forecast_leader: bool = False,
-                 virtual_gap: float = DEFAULT_VIRTUAL_GAP, device: str = "cpu", seed: int = 0,
-                 refresh_every: int = 3, common_noise: bool = False) -> None:
+                 virtual_gap: float = DEFAULT_VIRTUAL_GAP, device: str = "cpu", seed: int | None = None,
+                 refresh_every: int = 3, common_noise: bool = False, threads: int | None = 1) -> None:
         gym.utils.RecordConstructorArgs.__init__(
             self, predictor=str(predictor) if not isinstance(predictor, Predictor) else predictor.name,
             horizons_s=horizons_s, num_samples=num_samples, sampler_steps=sampler_steps,
             forecast_leader=forecast_leader, virtual_gap=virtual_gap, device=device, seed=seed,
-            refresh_every=refresh_every, common_noise=common_noise)
+            refresh_every=refresh_every, common_noise=common_noise, threads=threads)
         gym.ObservationWrapper.__init__(self, env)
-        self.forecaster = Forecaster(predictor, horizons_s, num_samples, sampler_steps,
-                                     forecast_leader, virtual_gap, device, seed, refresh_every, common_noise)
+        self.forecaster = Forecaster(predictor, horizons_s, num_samples, sampler_steps, forecast_leader,
+                                     virtual_gap, device, seed, refresh_every, common_noise, threads)
         self.observation_space = spaces.Dict({"base": env.observation_space,
                                               "forecast": self.forecaster.space})
 

@@ -10,7 +10,6 @@ randomness comes from the env's ``np_random``.
 
 from __future__ import annotations
 
-import copy
 from typing import Any
 
 import numpy as np
@@ -19,14 +18,11 @@ from highway_env.envs.common.observation import ObservationType
 from highway_env.envs.highway_env import HighwayEnv
 from highway_env.vehicle.kinematics import Vehicle
 
+from envs.errors import ActionError, EnvConfigError
 from envs.reward import ACCReward, time_headway, time_to_collision
+from envs.settings import check_env_config, valid_hard_start_mix  # noqa: F401  (valid_hard_start_mix: re-exported)
 
 FREE_GAP = 200.0  # [m] gap reported when no leader is in the lane ahead
-
-
-def valid_hard_start_mix(mix: Any) -> bool:
-    """Whether `mix` is a ``hard_start_mix``: three weights >= 0 with a positive sum."""
-    return len(mix) == 3 and min(mix) >= 0 and sum(mix) > 0
 
 
 def commanded_acceleration(action, acceleration_range=(-6.0, 3.0), max_brake: float | None = None):
@@ -154,7 +150,9 @@ class CrossfusorHighwayEnv(HighwayEnv):
     """IDM highway traffic for adaptive cruise control (see module docstring).
 
     Config keys beyond highway-env's (all in ``config``; nested dicts are
-    merged key by key, never replaced whole):
+    merged key by key, never replaced whole). An unknown key, or a value
+    outside what its key allows, is an `EnvConfigError` (`envs.settings`), and
+    an action of another shape than the action space's an `ActionError`:
         acc_reward: dict of `ACCReward` fields.
         brake_rate: braking events per vehicle per second [1/s].
         brake_decel_speed: (lo, hi) share of its speed a braking vehicle slows to.
@@ -181,8 +179,11 @@ class CrossfusorHighwayEnv(HighwayEnv):
         ttc_features: False (default) or True for two more observation
             entries, time headway and inverse TTC (see `ACCObservation`).
         forecast: None for the plain ACC observation, or a dict of `Forecaster`
-            arguments (predictor, num_samples, ...) for the Dict observation
-            with forecasts, built in (what ``CrossfusorHighway-v0`` uses).
+            arguments (predictor, num_samples, threads, ...; `ForecastSettings`)
+            for the Dict observation with forecasts, built in (what
+            ``CrossfusorHighway-v0`` uses). A change by ``configure`` takes
+            effect at the next reset.
+        duration: the episode length [s]; the env truncates its episodes there.
         hard_start_rate: share of episodes (0 by default) that start in one of
             three states the spawn of highway-env almost never gives, drawn
             with the odds ``hard_start_mix`` (jam, open, close; equal by
@@ -236,45 +237,35 @@ class CrossfusorHighwayEnv(HighwayEnv):
         })
         return config
 
+    def __init__(self, config: dict | None = None, render_mode: str | None = None) -> None:
+        modes = self.metadata["render_modes"]
+        if render_mode is not None and render_mode not in modes:
+            raise EnvConfigError(f"render_mode must be None or one of {', '.join(map(repr, modes))}, "
+                                 f"got {render_mode!r}")
+        super().__init__(config, render_mode)
+
     def configure(self, config: dict | None) -> None:
-        """Merge nested dicts key by key (highway-env's shallow update would drop keys)."""
+        """Merge nested dicts key by key (highway-env's shallow update would drop keys),
+        then check the whole config.
+
+        A change of ``forecast`` takes effect at the next ``reset()``, which
+        builds the new `Forecaster` (None turns the forecasts off).
+
+        Raises:
+            EnvConfigError: on an unknown key (naming the nearest known one) or a
+                value outside what its key allows; the config is then left as it was.
+        """
         if not config:
             return
+        merged = dict(self.config)
         for key, value in config.items():
-            if isinstance(value, dict) and isinstance(self.config.get(key), dict):
-                merged = copy.deepcopy(self.config[key])
-                merged.update(value)
-                self.config[key] = merged
+            if isinstance(value, dict) and isinstance(merged.get(key), dict):
+                merged[key] = {**merged[key], **value}
             else:
-                self.config[key] = value
-        ACCReward.from_dict(self.config["acc_reward"])  # unknown keys fail here, early
-        s = self.config["action_smoothing"]
-        if not 0 <= s < 1:
-            raise ValueError(f"config['action_smoothing'] must be in [0, 1), got {s}")
-        cap = self.config["speed_cap"]
-        if cap is not None and not cap > 0:
-            raise ValueError(f"config['speed_cap'] must be None or > 0 m/s, got {cap}")
-        brake = self.config["max_brake"]
-        if brake is not None and not brake > 0:
-            raise ValueError(f"config['max_brake'] must be None or > 0 m/s^2, got {brake}")
-        ramp = self.config["brake_ramp"]
-        if not ramp >= 0:
-            raise ValueError(f"config['brake_ramp'] must be >= 0 s, got {ramp}")
-        rate = self.config["brake_rate"]
-        if not rate >= 0:  # a negative rate would silently mean no braking events
-            raise ValueError(f"config['brake_rate'] must be >= 0 per vehicle per s, got {rate}")
-        if not isinstance(self.config["ttc_features"], bool):
-            raise ValueError(f"config['ttc_features'] must be True or False, got {self.config['ttc_features']!r}")
-        r = self.config["hard_start_rate"]
-        if not 0 <= r <= 1:
-            raise ValueError(f"config['hard_start_rate'] must be in [0, 1], got {r}")
-        if not valid_hard_start_mix(self.config["hard_start_mix"]):
-            raise ValueError(f"config['hard_start_mix'] must be three weights >= 0 (jam, open, close) "
-                             f"with a positive sum, got {self.config['hard_start_mix']}")
-        for key in ("hard_start_jam_speed", "hard_start_headway", "hard_start_leader_speed"):
-            lo, hi = self.config[key]
-            if not 0 <= lo <= hi:
-                raise ValueError(f"config['{key}'] must be (lo, hi) with 0 <= lo <= hi, got {self.config[key]}")
+                merged[key] = value
+        check_env_config(merged, self.default_config())
+        ACCReward.from_dict(merged["acc_reward"])  # unknown keys fail here, early
+        self.config = merged
 
     def define_spaces(self) -> None:
         super().define_spaces()
@@ -285,16 +276,39 @@ class CrossfusorHighwayEnv(HighwayEnv):
 
     @property
     def forecaster(self):
-        """The built-in `Forecaster` (None without config["forecast"]); made once."""
-        if self.config.get("forecast") is None:
-            return None
-        if getattr(self, "_forecaster", None) is None:
-            from envs.forecast import Forecaster
-
-            self._forecaster = Forecaster(**self.config["forecast"])
+        """The built-in `Forecaster` (None without config["forecast"]), as of the
+        last reset: `sync_forecaster` makes it again there when config["forecast"]
+        has changed."""
+        if not hasattr(self, "_forecaster"):
+            self.sync_forecaster()
         return self._forecaster
 
+    def sync_forecaster(self) -> None:
+        """Make the `Forecaster` of config["forecast"] unless the one made last
+        has the same settings (``reset`` calls it first)."""
+        settings = self.config.get("forecast")
+        built = getattr(self, "_forecaster", None)
+        if built is not None and settings == self._forecaster_settings:
+            return
+        if built is not None:
+            built.detach()
+        from envs.forecast import Forecaster
+
+        self._forecaster = None if settings is None else Forecaster(**settings)
+        self._forecaster_settings = None if settings is None else dict(settings)
+
+    def step(self, action):
+        """highway-env's step, after checking that the action fits the action space.
+
+        Raises:
+            ActionError: for None, or an array of another shape than the action
+                space's, or one with a value that is not finite.
+        """
+        check_action(self.action_space, action)
+        return super().step(action)
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        self.sync_forecaster()
         if self.forecaster is not None:
             self.forecaster.reseed(seed)
         return super().reset(seed=seed, options=options)
@@ -481,6 +495,29 @@ class CrossfusorHighwayEnv(HighwayEnv):
         if self.forecaster is not None:
             info.update(self.forecaster.last_info)
         return info
+
+
+def check_action(space: spaces.Space, action: Any) -> None:
+    """Refuse an action `space` does not hold; for a Box, only its shape and
+    finiteness are checked (values beyond its bounds are clipped, as highway-env does).
+
+    Raises:
+        ActionError: naming what was given and what the space wants.
+    """
+    if not isinstance(space, spaces.Box):
+        if not space.contains(action):
+            raise ActionError(f"the action must be an element of {space}, got {action!r}")
+        return
+    wanted = f"an array of shape {space.shape} (values in [{space.low.min():g}, {space.high.max():g}])"
+    try:
+        array = None if action is None else np.asarray(action, dtype=float)
+    except (TypeError, ValueError):
+        array = None
+    if array is None:
+        raise ActionError(f"the action must be {wanted}, got {action!r}")
+    if array.shape != space.shape or not np.all(np.isfinite(array)):
+        raise ActionError(f"the action must be {wanted} with finite values, got shape {array.shape}: "
+                          f"{np.array2string(array.reshape(-1)[:8], precision=3)}")
 
 
 def headroom_config(brake_headroom: float) -> dict:

@@ -1,4 +1,13 @@
-"""``CrossfusorHighway-v0``: the ACC highway scenario with Crossfusor's forecasts."""
+"""``CrossfusorHighway-v0``: the ACC highway scenario with Crossfusor's forecasts.
+
+    >>> import gymnasium as gym, envs
+    >>> env = gym.make("CrossfusorHighway-v0", forecast={"predictor": "cv"})   # the predictor
+    >>> env = gym.make("CrossfusorHighway-v0", forecast=None)                  # no forecasts
+    >>> env = gym.make("CrossfusorHighway-v0", config={"duration": 60})        # 60 s episodes
+
+The episode ends at the config's ``duration`` [s] (the env truncates itself;
+the registration sets no step limit of its own, so any duration holds).
+"""
 
 from __future__ import annotations
 
@@ -9,11 +18,20 @@ import gymnasium as gym
 from envs.highway import CrossfusorHighwayEnv
 
 ENV_ID = "CrossfusorHighway-v0"
-POLICY_HZ = 10
+
+
+class _Shipped:
+    """The default of `make_crossfusor_highway`'s ``forecast``: the config's own, else the shipped Crossfusor."""
+
+    def __repr__(self) -> str:
+        return "SHIPPED"
+
+
+SHIPPED: Any = _Shipped()
 
 
 def make_crossfusor_highway(config: dict | None = None, render_mode: str | None = None,
-                            forecast: dict[str, Any] | None = None) -> gym.Env:
+                            forecast: dict[str, Any] | None = SHIPPED) -> gym.Env:
     """The scenario with forecasts built into its observation.
 
     The same `Forecaster` that `ForecastObservation` wraps around any highway-env
@@ -21,17 +39,24 @@ def make_crossfusor_highway(config: dict | None = None, render_mode: str | None 
     Gymnasium's and SB3's env checkers see the whole thing.
 
     Args:
-        config: `CrossfusorHighwayEnv` config overrides (merged key by key).
-        forecast: `Forecaster` keyword arguments (predictor, num_samples, ...);
-            default: the shipped Crossfusor checkpoint.
+        config: `CrossfusorHighwayEnv` config overrides (merged key by key);
+            its ``forecast`` key is used when `forecast` is not given.
+        forecast: `Forecaster` settings (predictor, num_samples, threads, ...),
+            merged over those of ``config["forecast"]``; None for the plain ACC
+            observation without forecasts. Default: ``config["forecast"]`` when
+            given, else the shipped Crossfusor checkpoint.
     """
-    return CrossfusorHighwayEnv(config={**(config or {}), "forecast": dict(forecast or {})},
-                                render_mode=render_mode)
+    config = dict(config or {})
+    given = config.get("forecast", {})
+    if forecast is not SHIPPED:
+        given = None if forecast is None else {**(given or {}), **forecast}
+    config["forecast"] = None if given is None else dict(given)
+    return CrossfusorHighwayEnv(config=config, render_mode=render_mode)
 
 
 def register() -> None:
+    """Register ``CrossfusorHighway-v0`` (once). No ``max_episode_steps``: the env
+    ends its episodes itself at its config's ``duration``."""
     if ENV_ID in gym.registry:
         return
-    duration_s = CrossfusorHighwayEnv.default_config()["duration"]
-    gym.register(id=ENV_ID, entry_point="envs.registration:make_crossfusor_highway",
-                 max_episode_steps=duration_s * POLICY_HZ)
+    gym.register(id=ENV_ID, entry_point="envs.registration:make_crossfusor_highway")

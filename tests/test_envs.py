@@ -18,7 +18,7 @@ def make(predictor="cv", **forecast):
 
 
 def test_registered_once_both_ways():
-    assert gym.spec("CrossfusorHighway-v0").max_episode_steps == 400
+    assert gym.spec("CrossfusorHighway-v0").max_episode_steps is None  # the env ends at its own duration
     env = gym.make("envs:CrossfusorHighway-v0", config=FAST, forecast={"predictor": "cv"})
     assert isinstance(env.unwrapped, envs.CrossfusorHighwayEnv)
     envs.register()  # idempotent
@@ -439,3 +439,143 @@ def test_brake_ramp_lowers_the_target_speed_along_a_line_then_holds_and_restores
     for bad in (-0.01, float("nan")):
         with pytest.raises(ValueError, match="brake_rate"):
             envs.CrossfusorHighwayEnv(config={"brake_rate": bad})
+
+
+QUICK = {"vehicles_count": 2, "duration": 2}
+
+
+def test_the_config_forecast_dict_chooses_the_predictor_and_the_forecast_argument_is_merged_over_it():
+    env = gym.make("CrossfusorHighway-v0", config={**QUICK, "forecast": {"predictor": "cv"}})
+    assert env.unwrapped.config["forecast"] == {"predictor": "cv"}
+    assert env.unwrapped.forecaster.predictor.name == "cv"
+    both = gym.make("CrossfusorHighway-v0", config={**QUICK, "forecast": {"predictor": "cv", "num_samples": 2}},
+                    forecast={"predictor": "idm"})
+    assert both.unwrapped.config["forecast"] == {"predictor": "idm", "num_samples": 2}
+    assert both.unwrapped.forecaster.predictor.name == "idm"
+
+
+def test_forecast_none_turns_the_forecasts_off_from_either_place():
+    for env in (gym.make("CrossfusorHighway-v0", config=QUICK, forecast=None),
+                gym.make("CrossfusorHighway-v0", config={**QUICK, "forecast": None})):
+        assert env.unwrapped.forecaster is None
+        assert env.observation_space == envs.ACCObservation(env.unwrapped).space()
+        obs, _ = env.reset(seed=0)
+        assert obs.shape == (6,)
+
+
+def test_a_forecast_configured_after_making_takes_effect_at_the_next_reset():
+    env = gym.make("CrossfusorHighway-v0", config=QUICK, forecast={"predictor": "cv"})
+    env.reset(seed=0)
+    env.unwrapped.configure({"forecast": {"predictor": "idm"}})
+    env.reset(seed=0)
+    assert env.unwrapped.forecaster.predictor.name == "idm"
+    env.unwrapped.configure({"forecast": None})
+    obs, _ = env.reset(seed=0)
+    assert env.unwrapped.forecaster is None and obs.shape == (6,)
+    env.unwrapped.configure({"forecast": {"predictor": "cv"}})
+    obs, _ = env.reset(seed=0)
+    assert set(obs) == {"base", "forecast"} and env.observation_space.contains(obs)
+    running = env.unwrapped.forecaster
+    env.unwrapped.configure({"forecast": {"predictor": "defer"}})
+    env.step(np.array([0.3], dtype=np.float32))
+    assert env.unwrapped.forecaster is running  # not within an episode
+    _, info = env.reset(seed=3)
+    assert env.unwrapped.forecaster.deferred  # the new one, seeded by the reset
+    assert info["forecast_seed"] == int(np.random.default_rng(3).integers(2**31 - 1))
+
+
+def test_an_episode_lasts_the_configured_duration_beyond_the_default_40_s():
+    env = gym.make("CrossfusorHighway-v0", config={"vehicles_count": 0, "duration": 41}, forecast=None)
+    env.reset(seed=0)
+    ends = [any(env.step(np.array([0.33], dtype=np.float32))[2:4]) for _ in range(410)]
+    assert not any(ends[:409]) and ends[409]  # 41 s at 10 Hz, not cut at 400 steps
+    short = gym.make("CrossfusorHighway-v0", config={"vehicles_count": 0, "duration": 2}, forecast=None)
+    short.reset(seed=0)
+    assert [short.step(np.array([0.33], dtype=np.float32))[3] for _ in range(20)][-2:] == [False, True]
+
+
+@pytest.mark.parametrize("config, fragment", [
+    ({"vehicle_count": 5}, "config['vehicle_count'] is not a setting; did you mean 'vehicles_count'?"),
+    ({"vehicles_count": -5}, "config['vehicles_count'] must be an integer >= 0, got -5"),
+    ({"duration": -1}, "config['duration'] must be a number of seconds > 0, got -1"),
+    ({"lanes_count": 0}, "config['lanes_count'] must be an integer >= 1, got 0"),
+    ({"initial_lane_id": 3}, "config['initial_lane_id'] must be None or a lane 0-2"),
+    ({"forecast": {"predictor": "cv", "num_sample": 2}}, "config['forecast']['num_sample'] is not a setting; "
+                                                         "did you mean 'num_samples'?"),
+    ({"forecast": {"predictor": "cv", "threads": 0}}, "threads must be None (torch's own setting) or an integer >= 1"),
+    ({"forecast": "cv"}, "config['forecast'] must be None (no forecasts) or a dict"),
+])
+def test_an_unknown_key_or_a_bad_value_is_an_error_naming_it(config, fragment):
+    from envs.errors import EnvConfigError
+
+    with pytest.raises(EnvConfigError) as made:
+        envs.CrossfusorHighwayEnv(config={**QUICK, **config})
+    assert fragment in str(made.value)
+    env = envs.CrossfusorHighwayEnv(config=QUICK)
+    with pytest.raises(EnvConfigError):
+        env.configure(config)
+    assert env.config["vehicles_count"] == 2 and env.config["forecast"] is None  # left as it was
+
+
+def test_a_bad_render_mode_is_an_error_naming_the_modes():
+    from envs.errors import EnvConfigError
+
+    for make_it in (lambda: gym.make("CrossfusorHighway-v0", render_mode="bogus", forecast=None),
+                    lambda: envs.CrossfusorHighwayEnv(render_mode="bogus")):
+        with pytest.raises(EnvConfigError, match="render_mode must be None or one of 'human', 'rgb_array', "
+                                                 "got 'bogus'"):
+            make_it()
+
+
+def test_step_refuses_an_action_of_another_shape_or_none():
+    from envs.errors import ActionError
+
+    env = gym.make("CrossfusorHighway-v0", config=QUICK, forecast=None)
+    env.reset(seed=0)
+    for bad, fragment in ((np.zeros(3), "got shape (3,)"), (None, "got None"), (np.array([np.nan]), "finite"),
+                          ("fast", "got 'fast'")):
+        with pytest.raises(ActionError, match=r"must be an array of shape \(1,\)") as refused:
+            env.step(bad)
+        assert fragment in str(refused.value)
+    env.step([0.2])  # a list of the right shape is an action
+
+
+def test_unseeded_resets_draw_forecast_noise_from_the_envs_generator():
+    def first_seed(reset_seed=None, **forecast):
+        env = gym.make("CrossfusorHighway-v0", config=QUICK, forecast={"predictor": "defer", **forecast})
+        return env.reset(seed=reset_seed)[1]["forecast_seed"]
+
+    assert first_seed() != first_seed()  # unseeded runs: other noise, as they meet other traffic
+    assert first_seed(3) == first_seed(3) == int(np.random.default_rng(3).integers(2**31 - 1))
+    assert first_seed(seed=7) == first_seed(seed=7)  # a seed in the settings holds too
+
+
+def test_the_forecaster_runs_torch_under_its_thread_setting_and_puts_the_global_one_back():
+    import torch
+
+    from crossfusor.registry import make_predictor
+
+    class ThreadLog(type(make_predictor("cv", None, "cpu"))):
+        seen: list[int] = []
+
+        def predict(self, history, num_samples=1, seed=0):
+            ThreadLog.seen.append(torch.get_num_threads())
+            return super().predict(history, num_samples, seed)
+
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        for threads, inside in ((1, 1), (None, 2), (2, 2)):
+            ThreadLog.seen = []
+            env = gym.make("CrossfusorHighway-v0", config=QUICK,
+                           forecast={"predictor": ThreadLog(), "threads": threads, "refresh_every": 1})
+            env.reset(seed=0)
+            env.step(np.array([0.3], dtype=np.float32))
+            assert ThreadLog.seen and set(ThreadLog.seen) == {inside}
+            assert torch.get_num_threads() == 2  # the caller's own setting, untouched
+        wrapped = ForecastObservation(gym.make("highway-fast-v0", config={"vehicles_count": 2}), ThreadLog())
+        ThreadLog.seen = []
+        wrapped.reset(seed=0)
+        assert ThreadLog.seen == [1] and torch.get_num_threads() == 2  # the wrapper's default: one thread
+    finally:
+        torch.set_num_threads(before)
