@@ -342,9 +342,9 @@ def set_sampler(model, spec: str) -> None:
         raise ConfigError(f"{model.name} has no sampler to set (got ':{spec}')")
     try:
         sampler, steps, centre = parse_spec(spec, model.config.steps)
+        model.set_sampler(sampler, steps)  # more steps than the model was trained with are refused here
     except ValueError as exc:
         raise ConfigError(f"--models {model.name}:{spec}: {exc}") from exc
-    model.set_sampler(sampler, steps)
     if centre:
         model.set_centre(centre)
 

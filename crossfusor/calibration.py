@@ -74,6 +74,8 @@ def parse_spec(spec: str, k_steps: int) -> tuple[str, int, str | None]:
     if base == "ddpm":
         return "ddpm", k_steps, centre
     if base.startswith("ddim") and base[4:].isdigit():
+        if int(base[4:]) < 1:
+            raise ValueError(f"sampler spec ddimN needs N >= 1 steps, got {spec!r}")
         return "ddim", int(base[4:]), centre
     raise ValueError(f"sampler spec must be ddpm or ddimN (optionally +mu or +samples), got {spec!r}")
 

@@ -9,6 +9,8 @@ dicts/lists/strings/numbers.
 from __future__ import annotations
 
 import json
+import pickle
+import re
 from pathlib import Path
 from typing import Any
 
@@ -57,7 +59,9 @@ def load_checkpoint(path: str | Path, kind: str | None) -> dict[str, Any]:
         raise CheckpointError(f"{path}: no such checkpoint file")
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # corrupt zip, truncated file, or a pickled object
+    except pickle.UnpicklingError as exc:  # torch's weights_only guard, or not a pickle at all
+        raise CheckpointError(refusal(path, exc)) from None
+    except Exception as exc:  # corrupt zip, truncated file
         raise CheckpointError(f"{path}: not a readable checkpoint ({type(exc).__name__}: "
                               f"{str(exc).splitlines()[0][:200]})") from exc
     if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
@@ -68,6 +72,20 @@ def load_checkpoint(path: str | Path, kind: str | None) -> dict[str, Any]:
     if kind is not None and payload.get("kind") != kind:
         raise CheckpointError(f"{path}: a '{payload.get('kind')}' checkpoint, expected '{kind}'")
     return payload
+
+
+def refusal(path: str | Path, exc: pickle.UnpicklingError) -> str:
+    """The message for a file that ``torch.load(weights_only=True)`` would not read:
+    what it holds and that it was refused, naming the object's type when torch
+    does (torch's own advice, to load it without the guard, is the unsafe step)."""
+    text = str(exc)
+    if not text.startswith("Weights only load failed"):
+        return f"{path}: not a readable checkpoint (UnpicklingError: {text.splitlines()[0][:200]})"
+    found = re.search(r"Unsupported global: GLOBAL (\S+)", text)
+    held = (f"it holds non-tensor objects (one is {found.group(1)})" if found
+            else "it is not a file of tensors and plain data (it may hold non-tensor objects)")
+    return (f"{path}: not a readable checkpoint: {held} and was refused (a checkpoint holds tensors "
+            "and plain data only; loading other objects could run code)")
 
 
 def load_state(module: torch.nn.Module, state: dict[str, torch.Tensor], path: str | Path) -> None:

@@ -3,6 +3,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 from crossfusor import save_platoons
 from crossfusor.benchmark import main
@@ -112,3 +113,22 @@ def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):
     assert main(["--data", str(data), "--models", "m:ddim2+mean", "--checkpoint", f"m={ckpt}",
                  "--no-progress"]) == 2
     assert "+mu or +samples" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("flags, fragment", [
+    (["--stride", "0"], "--stride must be >= 1, got 0"),
+    (["--samples", "0"], "--samples must be >= 1, got 0"),
+    (["--models", "crossfusor:ddim0"], "--models crossfusor:ddim0: sampler spec ddimN needs N >= 1 steps"),
+    (["--models", "crossfusor:ddim500"], "--models crossfusor:ddim500: sampler_steps must be in 1..200, got 500"),
+    (["--plot", "{out}/r.jpgx"], "--plot {out}/r.jpgx: the file must end in one of .png, .pdf, .svg, .jpg"),
+    (["--max-test-windows", "0"], "--max-test-windows must be >= 1, got 0"),
+    (["--smooth", "-3"], "--smooth must be >= 0, got -3"),
+])
+def test_a_bad_flag_is_one_line_with_exit_code_2_and_nothing_written(tmp_path, capsys, flags, fragment):
+    data = save_platoons(cv_platoons(n=5), tmp_path / "p.npz")
+    out = tmp_path / "out"
+    flags = [f.format(out=out) for f in flags]
+    assert main(["--data", str(data), *flags, "--json", str(out / "r.json"), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert fragment.format(out=out) in err and len(err.strip().splitlines()) == 1, err
+    assert not out.exists()

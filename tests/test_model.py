@@ -177,6 +177,25 @@ def test_checkpoint_never_unpickles_objects(tmp_path):
         Crossfusor.load(tmp_path / "evil.pt")
 
 
+def test_a_checkpoint_holding_objects_is_refused_without_advice_to_load_it_unguarded(tmp_path):
+    made = tmp_path / "made-by-the-payload"
+
+    class Payload:
+        def __reduce__(self):
+            return (open, (str(made), "w"))
+
+    for name, payload in (("dict.pt", {"format": "crossfusor-checkpoint", "x": Payload()}),
+                          ("bare.pt", Payload())):
+        torch.save(payload, tmp_path / name)
+        with pytest.raises(CheckpointError) as refused:
+            Crossfusor.load(tmp_path / name)
+        text = str(refused.value)
+        assert f"{name}: not a readable checkpoint: it holds non-tensor objects (one is io.open) " \
+               "and was refused" in text
+        assert "weights_only" not in text and "trust" not in text and len(text.splitlines()) == 1
+    assert not made.exists()
+
+
 def test_predict_rejects_bad_input():
     model, w = _fitted(mode="regressor")
     h = w.history()
