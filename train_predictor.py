@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -23,8 +24,9 @@ import torch
 
 from crossfusor import PlatoonSet, PlatoonWindows, load_platoons, make_windows, split_windows
 from crossfusor.baselines import GRUConfig, LSTMConfig, PlainGRU, VanillaLSTM
+from crossfusor.calibration import calibrate, parse_spec
 from crossfusor.config import ANCHORS, CrossfusorConfig
-from crossfusor.errors import DataError
+from crossfusor.errors import CheckpointError, ConfigError, DataError
 from crossfusor.loading import load_leader_study_runs, smooth_platoons
 from crossfusor.model import Crossfusor
 from crossfusor.ngsim import SPEEDS
@@ -101,6 +103,51 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
+#: (flag, attribute, least value) of the counting flags; None (where allowed) means "not given".
+AT_LEAST = (("--epochs", "epochs", 1), ("--batch-size", "batch_size", 1), ("--patience", "patience", 1),
+            ("--threads", "threads", 1), ("--stride", "stride", 1), ("--pair-stride", "pair_stride", 1),
+            ("--smooth", "smooth", 0), ("--max-train-windows", "max_train_windows", 1),
+            ("--noise-draws", "noise_draws", 1), ("--val-windows", "val_windows", 1),
+            ("--val-samples", "val_samples", 1))
+
+
+def validate(args: argparse.Namespace) -> None:
+    """Every flag within its range, before anything is loaded or written.
+
+    Raises:
+        ConfigError: naming the flag, the value and what is allowed.
+    """
+    for flag, name, least in AT_LEAST:
+        value = getattr(args, name)
+        if value is not None and value < least:
+            raise ConfigError(f"{flag} must be >= {least}, got {value}")
+    if not (math.isfinite(args.lr) and args.lr > 0):
+        raise ConfigError(f"--lr must be a finite number > 0, got {args.lr}")
+    if not 0 <= args.ema < 1:
+        raise ConfigError(f"--ema must be in [0, 1) (0 = off), got {args.ema}")
+    for spec in args.calibrate_samplers.split(","):
+        try:
+            parse_spec(spec, 1)
+        except ValueError as exc:
+            raise ConfigError(f"--calibrate-samplers: {exc}") from None
+    if args.resume and args.model in ("lstm", "gru"):
+        raise ConfigError(f"--resume continues Crossfusor or regressor checkpoints, not --model {args.model}")
+
+
+def load_resumed(args: argparse.Namespace) -> Crossfusor | None:
+    """The model that ``--resume`` continues (None without it).
+
+    Raises:
+        CheckpointError: naming the flag, for a missing, corrupt or foreign file.
+    """
+    if args.resume is None:
+        return None
+    try:
+        return Crossfusor.load(args.resume, args.device)
+    except CheckpointError as exc:
+        raise CheckpointError(f"--resume {exc}") from None
+
+
 def load_split(args: argparse.Namespace):
     sets = [load_platoons(d, smooth=args.smooth, speed=args.speed, progress=not args.no_progress)
             for d in args.data]
@@ -134,23 +181,10 @@ def pair_windows(args: argparse.Namespace, platoons: PlatoonSet) -> PlatoonWindo
                           windows.start)
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = parse_args(argv)
-    if args.split_seed is None:
-        args.split_seed = args.seed
-    if args.resume and args.model in ("lstm", "gru"):
-        print(f"error: --resume continues Crossfusor or regressor checkpoints, not --model {args.model}",
-              file=sys.stderr)
-        return 2
-    if resolve_device(args.device).type == "cpu":
-        torch.set_num_threads(args.threads)
-    try:
-        platoons, train, val = load_split(args)
-    except DataError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    meta = {"data": [str(d) for d in args.data], "pair_data": [str(d) for d in args.pair_data],
+def run_meta(args: argparse.Namespace, platoons: PlatoonSet, train: PlatoonWindows,
+             val: PlatoonWindows) -> dict:
+    """What the checkpoint records of its training run (plain data)."""
+    return {"data": [str(d) for d in args.data], "pair_data": [str(d) for d in args.pair_data],
             "pair_stride": args.pair_stride or args.stride,
             "split": args.split, "split_scheme": SPLIT_SCHEME if args.split == "test" else "paper",
             "speed": args.speed, "seed": args.seed,
@@ -159,47 +193,71 @@ def main(argv: list[str] | None = None) -> int:
             "n_platoons": len(platoons), "smooth": args.smooth, "stride": args.stride,
             "epochs": args.epochs, "batch_size": args.batch_size, "lr": args.lr, "ema": args.ema,
             "lr_schedule": args.lr_schedule}
+
+
+def train_baseline(args: argparse.Namespace, train: PlatoonWindows, val: PlatoonWindows, meta: dict):
+    """Fit and save a V-LSTM or plain GRU (``--model lstm|gru``); returns its training log."""
+    kind, config = (VanillaLSTM, LSTMConfig) if args.model == "lstm" else (PlainGRU, GRUConfig)
+    model = kind(config(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
+                        patience=args.patience), device=args.device)
+    model.fit(train, val, seed=args.seed, progress=not args.no_progress)
+    model.log.write_csv(args.out.with_suffix(".csv"))
+    model.save(args.out, meta=meta)
+    return model.log
+
+
+def train_crossfusor(args: argparse.Namespace, resumed: Crossfusor | None, train: PlatoonWindows,
+                     val: PlatoonWindows, meta: dict):
+    """Fit (or continue `resumed`), calibrate and save a Crossfusor or regressor; returns its log."""
+    config = CrossfusorConfig(
+        mode="regressor" if args.model == "regressor" else "diffusion",
+        noise_scaling=not args.no_noise_scaling, history_encoding=not args.no_history_encoding,
+        cross_attention=not args.no_cross_attention, kv_source=args.kv_source,
+        noise_draws=args.noise_draws, prediction=args.prediction,
+        prior_mean=not args.no_prior_mean, anchor=args.anchor)
+    model = resumed if resumed is not None else Crossfusor(config, device=args.device)
+    if args.resume:
+        if model.config != config:
+            print(f"note: resuming from {args.resume}: its own config is used "
+                  f"(mode {model.config.mode}); the model flags given here are ignored")
+        prior = model.meta
+        meta["resumed_from"] = {"path": str(args.resume), **{
+            k: prior[k] for k in ("seed", "epochs", "lr", "lr_schedule", "best_epoch",
+                                  "val_rmse_5s_m", "resumed_from") if k in prior}}
+    model.fit(train, val, seed=args.seed, progress=not args.no_progress, epochs=args.epochs,
+              batch_size=args.batch_size, lr=args.lr, patience=args.patience,
+              log_csv=args.out.with_suffix(".csv"), checkpoint=args.out, meta=meta,
+              warm_start=args.resume is not None, val_windows=args.val_windows,
+              val_samples=args.val_samples, ema=args.ema, lr_schedule=args.lr_schedule)
+    if model.stochastic and not args.no_calibration:
+        calibrate(model, val, args.calibrate_samplers.split(","), args.seed)
+        model.meta["calibration"] = {"split": args.split, "part": "val", "seed": args.seed}
+    model.save(args.out)
+    return model.log
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    if args.split_seed is None:
+        args.split_seed = args.seed
+    try:
+        validate(args)
+        if resolve_device(args.device).type == "cpu":
+            torch.set_num_threads(args.threads)
+        resumed = load_resumed(args)
+        platoons, train, val = load_split(args)
+    except (ConfigError, DataError, CheckpointError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    meta = run_meta(args, platoons, train, val)
     print(f"training {args.model} on {len(train)} windows, validating on {len(val)} "
           f"({len(platoons)} platoons; split {args.split}, split seed {args.split_seed}, seed {args.seed})")
     t0 = time.perf_counter()
-    log_csv = args.out.with_suffix(".csv")
     if args.model in ("lstm", "gru"):
-        kind, config = (VanillaLSTM, LSTMConfig) if args.model == "lstm" else (PlainGRU, GRUConfig)
-        model = kind(config(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
-                            patience=args.patience), device=args.device)
-        model.fit(train, val, seed=args.seed, progress=not args.no_progress)
-        model.log.write_csv(log_csv)
-        model.save(args.out, meta=meta)
-        log = model.log
+        log = train_baseline(args, train, val, meta)
     else:
-        config = CrossfusorConfig(
-            mode="regressor" if args.model == "regressor" else "diffusion",
-            noise_scaling=not args.no_noise_scaling, history_encoding=not args.no_history_encoding,
-            cross_attention=not args.no_cross_attention, kv_source=args.kv_source,
-            noise_draws=args.noise_draws, prediction=args.prediction,
-            prior_mean=not args.no_prior_mean, anchor=args.anchor)
-        model = Crossfusor.load(args.resume, args.device) if args.resume else \
-            Crossfusor(config, device=args.device)
-        if args.resume:
-            if model.config != config:
-                print(f"note: resuming from {args.resume}: its own config is used "
-                      f"(mode {model.config.mode}); the model flags given here are ignored")
-            prior = model.meta
-            meta["resumed_from"] = {"path": str(args.resume), **{
-                k: prior[k] for k in ("seed", "epochs", "lr", "lr_schedule", "best_epoch",
-                                      "val_rmse_5s_m", "resumed_from") if k in prior}}
-        model.fit(train, val, seed=args.seed, progress=not args.no_progress, epochs=args.epochs,
-                  batch_size=args.batch_size, lr=args.lr, patience=args.patience, log_csv=log_csv,
-                  checkpoint=args.out, meta=meta, warm_start=args.resume is not None,
-                  val_windows=args.val_windows, val_samples=args.val_samples, ema=args.ema,
-                  lr_schedule=args.lr_schedule)
-        if model.stochastic and not args.no_calibration:
-            from crossfusor.calibration import calibrate
-
-            calibrate(model, val, args.calibrate_samplers.split(","), args.seed)
-            model.meta["calibration"] = {"split": args.split, "part": "val", "seed": args.seed}
-        model.save(args.out)
-        log = model.log
+        log = train_crossfusor(args, resumed, train, val, meta)
     wall = time.perf_counter() - t0
     rows = log.rows
     summary = {"out": str(args.out), "wall_s": round(wall, 1), "epochs_run": len(rows),

@@ -4,6 +4,7 @@ import csv
 import json
 
 import numpy as np
+import pytest
 import torch
 
 from crossfusor import save_platoons
@@ -184,3 +185,32 @@ def test_pair_data_takes_an_ngsim_file(tmp_path, capsys):
     assert main(["--data", path, "--pair-data", path, "--model", "regressor", "--epochs", "1",
                  "--val-windows", "8", "--seed", "0", "--no-progress", "--out", str(out)]) == 0
     assert Crossfusor.load(out, device="cpu").meta["n_train_windows"] == n_platoon + n_extra
+
+
+@pytest.mark.parametrize("flags, fragment", [
+    (["--resume", "{tmp}/missing.pt"], "--resume {tmp}/missing.pt: no such checkpoint file"),
+    (["--resume", "{tmp}/corrupt.pt"], "--resume {tmp}/corrupt.pt: not a readable checkpoint"),
+    (["--batch-size", "0"], "--batch-size must be >= 1, got 0"),
+    (["--lr", "-1"], "--lr must be a finite number > 0, got -1.0"),
+    (["--lr", "nan"], "--lr must be a finite number > 0, got nan"),
+    (["--epochs", "0"], "--epochs must be >= 1, got 0"),
+    (["--patience", "0"], "--patience must be >= 1, got 0"),
+    (["--stride", "0"], "--stride must be >= 1, got 0"),
+    (["--smooth", "-3"], "--smooth must be >= 0, got -3"),
+    (["--val-samples", "0"], "--val-samples must be >= 1, got 0"),
+    (["--ema", "1"], "--ema must be in [0, 1) (0 = off), got 1.0"),
+    (["--calibrate-samplers", "ddim0x"], "--calibrate-samplers: sampler spec must be ddpm or ddimN"),
+    (["--model", "gru", "--resume", "{tmp}/missing.pt"], "--resume continues Crossfusor or regressor "
+                                                         "checkpoints, not --model gru"),
+])
+def test_a_bad_flag_is_one_line_with_exit_code_2_and_nothing_written(tmp_path, capsys, flags, fragment):
+    data = save_platoons(cv_platoons(n=30, frames=100), tmp_path / "p.npz")
+    (tmp_path / "corrupt.pt").write_bytes(b"PK not a checkpoint")
+    out = tmp_path / "out" / "cf.pt"
+    flags = [f.format(tmp=tmp_path) for f in flags]
+    short = ["--epochs", "1", "--max-train-windows", "16", "--val-windows", "8", "--val-samples", "1",
+             "--no-calibration"]  # a short run, were it to start
+    assert main(["--data", str(data), *short, *flags, "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert fragment.format(tmp=tmp_path) in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "out").exists()
