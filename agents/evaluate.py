@@ -8,7 +8,9 @@ Drivers (``--agent``):
     pretrained: the shipped agent (``agents/pretrained/acc-sac-crossfusor.zip``),
         on the car it was trained with (its JSON: actuator lag, set speed,
         brake limit).
-    an SB3 zip: likewise, from the ``train_acc.json`` beside it.
+    an SB3 zip: likewise, from the ``train_acc.json`` beside it, which also
+        names its algorithm; nothing pickled in the zip is unpickled
+        (`agents.loading`), so a zip carrying code is refused, not run.
     idm: the IDM ego on the env's default car (no actuator lag, no set speed).
     idm-lagged: the same IDM ego on the shipped agent's car: its actuator lag
         (``action_smoothing``), set speed (``speed_cap``) and brake limit, read
@@ -28,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -39,9 +42,11 @@ import torch
 from tqdm.auto import tqdm
 
 import envs  # noqa: F401  (registers the env)
+from agents.loading import load_agent_zip
 from agents.metrics import HEADWAY_DEFINITION, INTERVALS, STANDSTILL_HEADWAY_S, EpisodeMetrics, counts, \
     episode_metrics, summarise
 from agents.train_acc import FORECASTS
+from crossfusor.errors import CheckpointError, ConfigError
 from envs.collect_platoons import idm_action
 from envs.highway import headroom_config
 from envs.reward import ACCReward, time_to_collision
@@ -78,19 +83,30 @@ def episode_range(first: int, last: int) -> str:
 
 
 def load_agent(path: str | Path):
-    """An SB3 SAC, TD3 or PPO model from its zip (the algorithm read from the file)."""
-    from stable_baselines3 import PPO, SAC, TD3
+    """An SB3 SAC, TD3 or PPO model from its zip, by the algorithm recorded in the
+    JSON beside it, on the spaces of the env it was trained on; nothing in the
+    zip is unpickled (`agents.loading`).
 
-    path = PRETRAINED if str(path) == "pretrained" else Path(path)
-    if not path.is_file():
-        raise SystemExit(f"{path}: no such agent file")
-    errors = []
-    for algo in (SAC, TD3, PPO):
-        try:
-            return algo.load(path, device="cpu")
-        except Exception as e:  # noqa: BLE001 - try the next algorithm's loader
-            errors.append(f"{algo.__name__}: {e}")
-    raise SystemExit(f"{path}: not a SAC, TD3 or PPO zip ({'; '.join(errors)})")
+    Raises:
+        CheckpointError: for a missing or refused file (the message says why).
+    """
+    agent = "pretrained" if str(path) == "pretrained" else str(path)
+    file = PRETRAINED if agent == "pretrained" else Path(agent)
+    if not file.is_file():
+        raise CheckpointError(f"{file}: no such agent file")
+    observation_space, action_space = trained_spaces(agent)
+    return load_agent_zip(file, agent_meta(agent), observation_space, action_space)
+
+
+def trained_spaces(agent: str) -> tuple[gym.Space, gym.Space]:
+    """The observation and action spaces of the env `agent` was trained on: its
+    recorded observation (`trained_config`) with or without forecasts."""
+    forecast = None if trained_forecast(agent) == "none" else {"predictor": "defer"}
+    env = envs.CrossfusorHighwayEnv(config={**trained_config(agent), "vehicles_count": 0, "forecast": forecast})
+    try:
+        return env.observation_space, env.action_space
+    finally:
+        env.close()
 
 
 def load_agent_for(agent: str, env: gym.Env):
@@ -375,7 +391,7 @@ def env_config(args: argparse.Namespace) -> dict:
     if args.action_smoothing is not None:
         config["action_smoothing"] = args.action_smoothing
     config.update(args.speed_cap)
-    if args.duration:
+    if args.duration is not None:
         config["duration"] = args.duration
     if args.brake_ramp:
         config["brake_ramp"] = args.brake_ramp
@@ -423,25 +439,47 @@ def json_record(args: argparse.Namespace, kind: str, config: dict, shield: dict 
             "episodes": [e.record() for e in episodes], "summary": summary}
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = build_parser()
-    args = p.parse_args(argv)
+def validate(args: argparse.Namespace) -> None:
+    """Every flag within its range, before any env is made or anything written.
+
+    Raises:
+        ConfigError: naming the flag, the value and what is allowed.
+    """
     if args.episodes < 1:
-        print(f"agents.evaluate: --episodes must be at least 1, got {args.episodes}", file=sys.stderr)
-        return 2
-    if args.brake_ramp < 0:
-        p.error(f"--brake-ramp must be >= 0 s, got {args.brake_ramp}")
+        raise ConfigError(f"--episodes must be at least 1, got {args.episodes}")
+    cap = args.speed_cap.get("speed_cap")
+    if cap is not None and not (math.isfinite(cap) and cap > 0):
+        raise ConfigError(f"--speed-cap must be a set speed > 0 m/s or off, got {cap:g}")
+    if args.duration is not None and args.duration < 1:
+        raise ConfigError(f"--duration must be at least 1 s, got {args.duration}")
+    if args.action_smoothing is not None and not 0 <= args.action_smoothing < 1:
+        raise ConfigError(f"--action-smoothing must be in [0, 1), got {args.action_smoothing:g}")
+    if not args.brake_ramp >= 0:
+        raise ConfigError(f"--brake-ramp must be >= 0 s, got {args.brake_ramp:g}")
+    if args.aeb is not None and not args.aeb > 0:
+        raise ConfigError(f"--aeb needs a time to collision > 0 s, got {args.aeb:g}")
+    if args.shield is not None and not math.isfinite(args.shield):
+        raise ConfigError(f"--shield needs a finite gap in metres, got {args.shield:g}")
     if args.shield is not None and args.aeb is not None:
-        raise SystemExit("--shield and --aeb are two safety layers: pass one")
-    torch.set_num_threads(1)
-    kind = args.forecast or trained_forecast(args.agent)
-    forecast = None if kind == "none" else {"predictor": kind, "seed": args.seed}
-    config = env_config(args)
-    shield = ({"min_gap": args.shield, "horizon_s": 1.0} if args.shield is not None
-              else {"ttc": args.aeb} if args.aeb is not None else None)
-    t0 = time.perf_counter()
-    episodes = run(args.agent, args.episodes, args.seed, forecast, config, progress=not args.no_progress,
-                   shield=shield)
+        raise ConfigError("--shield and --aeb are two safety layers: pass one")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        validate(args)
+        torch.set_num_threads(1)
+        kind = args.forecast or trained_forecast(args.agent)
+        forecast = None if kind == "none" else {"predictor": kind, "seed": args.seed}
+        config = env_config(args)
+        shield = ({"min_gap": args.shield, "horizon_s": 1.0} if args.shield is not None
+                  else {"ttc": args.aeb} if args.aeb is not None else None)
+        t0 = time.perf_counter()
+        episodes = run(args.agent, args.episodes, args.seed, forecast, config, progress=not args.no_progress,
+                       shield=shield)
+    except (ConfigError, CheckpointError) as exc:
+        print(f"agents.evaluate: {exc}", file=sys.stderr)
+        return 2
     wall = time.perf_counter() - t0
     summary = summarise(episodes)
     print_report(args, kind, config, shield, wall, summary, counts(episodes))

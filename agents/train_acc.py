@@ -7,7 +7,8 @@
 ``crossfusor`` add the forecast (MultiInputPolicy with `ForecastExtractor`).
 With ``--n-envs`` > 1 the sub-envs run in subprocesses and one
 `BatchedForecastVecEnv` call forecasts for all of them. An evaluation callback
-keeps the best model (``OUT/best_model.zip``); TensorBoard logs go to OUT/tb
+keeps the best model (``OUT/best_model.zip``; a run shorter than ``--eval-every``
+evaluates nothing and makes none, and says so); TensorBoard logs go to OUT/tb
 when tensorboard is installed. ``--hard-starts P`` makes a share P of the
 training episodes start in a jam, a jam with the lane empty ahead, or close
 behind a braking leader (states the env's spawn almost never gives);
@@ -36,6 +37,7 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -50,6 +52,7 @@ from tqdm.auto import tqdm
 
 import envs  # noqa: F401  (registers the env)
 from agents.extractor import ForecastExtractor, StateExtractor
+from crossfusor.errors import ConfigError
 from envs.batched import BatchedForecastVecEnv
 from envs.collect_platoons import idm_action
 from envs.highway import headroom_config, valid_hard_start_mix
@@ -254,7 +257,8 @@ def build(algo: str, forecast: str, env, seed: int, tensorboard_log: str | None 
                        tensorboard_log=tensorboard_log, device=device, **algo_kwargs)
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of `main`."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--algo", choices=sorted(ALGOS), default="sac")
     p.add_argument("--forecast", choices=FORECASTS, default="crossfusor")
@@ -311,29 +315,82 @@ def main(argv: list[str] | None = None) -> int:
                         "it destabilised training in RESULTS.md 11.7)")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--no-progress", action="store_true", help="print evaluations as lines instead of a bar")
-    args = p.parse_args(argv)
-    args.reward = dict(kv for kv in args.reward)
+    return p
+
+
+#: (flag, attribute, check, what is allowed) of the numeric flags.
+NUMERIC_FLAGS = (
+    ("--timesteps", "timesteps", lambda v: v >= 1, "at least 1"),
+    ("--n-envs", "n_envs", lambda v: v >= 1, "at least 1"),
+    ("--eval-every", "eval_every", lambda v: v >= 1, "at least 1 timestep"),
+    ("--eval-episodes", "eval_episodes", lambda v: v >= 1, "at least 1"),
+    ("--action-smoothing", "action_smoothing", lambda v: 0 <= v < 1, "in [0, 1) (0.6 at 10 Hz: a 0.2 s lag)"),
+    ("--hard-starts", "hard_starts", lambda v: 0 <= v <= 1, "a share in [0, 1]"),
+    ("--speed-cap", "speed_cap", lambda v: v is None or (math.isfinite(v) and v > 0), "a set speed > 0 m/s"),
+    ("--brake-headroom", "brake_headroom", lambda v: v >= 0, ">= 0 m/s^2"),
+    ("--brake-ramp", "brake_ramp", lambda v: v >= 0, ">= 0 s"),
+)
+
+
+def parse_net_arch(value: str) -> tuple[int, ...]:
+    """``--net-arch 64,64`` -> (64, 64).
+
+    Raises:
+        ConfigError: unless it is a comma-separated list of integers >= 1.
+    """
+    try:
+        sizes = tuple(int(n) for n in value.split(","))
+    except ValueError:
+        sizes = ()
+    if not sizes or min(sizes) < 1:
+        raise ConfigError(f"--net-arch must be hidden layer sizes >= 1, comma-separated (e.g. 64,64), "
+                          f"got {value!r}")
+    return sizes
+
+
+def validate(args: argparse.Namespace) -> tuple[int, ...]:
+    """Every flag within its range, before anything is written; returns ``--net-arch``'s sizes.
+
+    Raises:
+        ConfigError: naming the flag, the value and what is allowed.
+    """
+    for flag, name, ok, allowed in NUMERIC_FLAGS:
+        if not ok(getattr(args, name)):
+            raise ConfigError(f"{flag} must be {allowed}, got {getattr(args, name)}")
     try:  # an unknown field or a bad value fails before any training
         ACCReward.from_dict(args.reward)
     except ValueError as e:
-        p.error(f"--reward: {e}")
+        raise ConfigError(f"--reward: {e}") from None
     if args.demos < 0 or (args.demos and args.algo == "ppo"):
-        p.error(f"--demos needs an off-policy algorithm (sac, td3) and N >= 0, got {args.demos} with {args.algo}")
-    if args.brake_headroom < 0:
-        p.error(f"--brake-headroom must be >= 0 m/s^2, got {args.brake_headroom}")
-    if args.brake_ramp < 0:
-        p.error(f"--brake-ramp must be >= 0 s, got {args.brake_ramp}")
+        raise ConfigError(f"--demos needs an off-policy algorithm (sac, td3) and N >= 0, got {args.demos} "
+                          f"with {args.algo}")
     if args.forecast_leader and (args.forecast == "none" or args.n_envs != 1):
-        p.error(f"--forecast-leader needs a forecast and --n-envs 1, got --forecast {args.forecast} "
-                f"--n-envs {args.n_envs}")
+        raise ConfigError(f"--forecast-leader needs a forecast and --n-envs 1, got --forecast {args.forecast} "
+                          f"--n-envs {args.n_envs}")
     if args.demo_cloning and not args.demos:
-        p.error("--demo-cloning clones the demonstrations: give --demos N too")
-    net_arch = tuple(int(n) for n in args.net_arch.split(","))
+        raise ConfigError("--demo-cloning clones the demonstrations: give --demos N too")
+    return parse_net_arch(args.net_arch)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    args.reward = dict(kv for kv in args.reward)
+    try:
+        net_arch = validate(args)
+    except ConfigError as exc:
+        print(f"agents.train_acc: {exc}", file=sys.stderr)
+        return 2
     torch.set_num_threads(1)
     set_random_seed(args.seed)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "train_acc.json").write_text(json.dumps(
         {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()}, indent=2))
+    train(args, net_arch)
+    return 0
+
+
+def train(args: argparse.Namespace, net_arch: tuple[int, ...]) -> None:
+    """Train as the (checked) command line says and save into ``args.out``."""
     train_config, eval_config = env_configs(args.action_smoothing, args.hard_starts, args.speed_cap,
                                             args.ttc_features, args.reward, args.hard_start_mix,
                                             args.brake_headroom, args.brake_ramp)
@@ -364,8 +421,18 @@ def main(argv: list[str] | None = None) -> int:
         print(f"demonstration cloning: {cloning.steps} actor steps; the Q filter kept {cloning.kept:.1%} "
               "of the demonstration samples")
     model.save(args.out / "final_model")
-    print(f"saved {args.out / 'final_model.zip'} and the best evaluated model in {args.out}")
-    return 0
+    print(saved_note(args, evaluated=bool(evaluation.evaluations_timesteps)))
+
+
+def saved_note(args: argparse.Namespace, evaluated: bool) -> str:
+    """What the run saved: the final model, and the best evaluated one when an
+    evaluation fell within the run (else it says plainly that there is none)."""
+    final, best = args.out / "final_model.zip", args.out / "best_model.zip"
+    if evaluated:
+        return f"saved {final} and the best evaluated model, {best}"
+    stale = f" ({best} is from an earlier run)" if best.is_file() else ""
+    return (f"saved {final}; no evaluation fell within --timesteps {args.timesteps} (one every --eval-every "
+            f"{args.eval_every}), so this run made no best_model.zip{stale}: evaluate {final}")
 
 
 if __name__ == "__main__":

@@ -12,6 +12,14 @@ from agents.metrics import episode_metrics, rate_ci, summarise
 FAST = {"vehicles_count": 8, "duration": 5}
 
 
+def exit_code(main, argv: list[str]) -> int:
+    """A command's exit code, whether it returns it or argparse exits with it."""
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return exc.code
+
+
 @pytest.mark.parametrize("algo", ["sac", "td3", "ppo"])
 def test_learn_128_with_the_forecast_extractor(algo, tmp_path):
     from agents.train_acc import build, make_env
@@ -91,7 +99,7 @@ def test_an_agent_meets_the_observations_it_was_trained_on(tmp_path):
     model.save(tmp_path / "agent")
     with pytest.raises(SystemExit, match="no train_acc.json"):
         trained_forecast(str(tmp_path / "agent.zip"))
-    (tmp_path / "train_acc.json").write_text('{"forecast": "cv"}')
+    (tmp_path / "train_acc.json").write_text('{"forecast": "cv", "algo": "sac"}')
     assert trained_forecast(str(tmp_path / "agent.zip")) == "cv"
     with pytest.raises(SystemExit, match="trained on observations"):
         load_driver(str(tmp_path / "agent.zip"), make_eval_env(None, FAST))
@@ -146,9 +154,9 @@ def test_hard_starts_train_only_and_are_recorded(tmp_path, capsys, monkeypatch):
     with pytest.raises(SystemExit):
         train_acc.main(["--forecast", "none", "--hard-start-mix", "1,1", "--out", str(tmp_path / "bad")])
     assert "three weights" in capsys.readouterr().err
-    with pytest.raises(ValueError, match="hard_start_rate"):
-        train_acc.main(["--forecast", "none", "--timesteps", "40", "--hard-starts", "2", "--no-progress",
-                        "--out", str(tmp_path / "bad")])
+    assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--hard-starts", "2", "--no-progress",
+                           "--out", str(tmp_path / "bad")]) == 2
+    assert "--hard-starts must be a share in [0, 1], got 2.0" in capsys.readouterr().err
 
 
 def test_every_training_evaluation_meets_the_same_traffic(tmp_path):
@@ -240,8 +248,7 @@ def test_a_leader_forecast_an_agent_trained_with_comes_back_at_evaluation(tmp_pa
     assert "**SAC, forecast cv (the leader forecast too)** (all)" in table
     assert evaluate.trained_forecast_options("pretrained") == {}  # the shipped agent: the leader at constant speed
     for bad in (["--forecast", "none"], ["--forecast", "cv", "--n-envs", "2"]):
-        with pytest.raises(SystemExit):
-            train_acc.main([*bad, "--forecast-leader", "--out", str(tmp_path / "bad")])
+        assert train_acc.main([*bad, "--forecast-leader", "--out", str(tmp_path / "bad")]) == 2
     assert "--forecast-leader needs a forecast and --n-envs 1" in capsys.readouterr().err
 
 
@@ -288,8 +295,7 @@ def test_brake_headroom_an_agent_trained_with_comes_back_in_evaluation_and_the_p
 
     assert policy_probe.command(Full(), None, evaluate.trained_config(agent)) == -6.0
     assert policy_probe.command(model, np.zeros(6, dtype=np.float32), evaluate.trained_config(agent)) >= -6.0
-    with pytest.raises(SystemExit):
-        train_acc.main(["--forecast", "none", "--brake-headroom", "-1", "--out", str(tmp_path / "bad")])
+    assert train_acc.main(["--forecast", "none", "--brake-headroom", "-1", "--out", str(tmp_path / "bad")]) == 2
     assert "--brake-headroom must be >= 0" in capsys.readouterr().err
 
 
@@ -322,8 +328,7 @@ def test_a_training_reward_is_used_in_training_recorded_and_checked(tmp_path, ca
     assert "trained on reward w_impact=5, impact_speed_scale=8** (all)" in capsys.readouterr().out
     for bad, says in (("w_fun=1", "unknown ACCReward key"), ("w_impact", "KEY=VALUE"),
                       ("w_impact=-1", "w_impact must be >= 0")):
-        with pytest.raises(SystemExit):
-            train_acc.main(["--forecast", "none", "--reward", bad, "--out", str(tmp_path / "bad")])
+        assert exit_code(train_acc.main, ["--forecast", "none", "--reward", bad, "--out", str(tmp_path / "bad")]) == 2
         assert says in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()  # refused before anything is written
 
@@ -418,11 +423,9 @@ def test_demonstrations_are_recorded_and_refused_for_ppo(tmp_path, capsys, monke
     assert "SAC, forecast none, 90 IDM demonstration steps (cloned where the critic prefers them)** (all)" \
         in capsys.readouterr().out
     for algo, n in (("ppo", "10"), ("sac", "-1")):
-        with pytest.raises(SystemExit):
-            train_acc.main(["--algo", algo, "--forecast", "none", "--demos", n, "--out", str(tmp_path / "bad")])
+        assert train_acc.main(["--algo", algo, "--forecast", "none", "--demos", n, "--out", str(tmp_path / "bad")]) == 2
         assert "--demos needs an off-policy algorithm" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        train_acc.main(["--forecast", "none", "--demo-cloning", "--out", str(tmp_path / "bad")])
+    assert train_acc.main(["--forecast", "none", "--demo-cloning", "--out", str(tmp_path / "bad")]) == 2
     assert "give --demos N too" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
 
@@ -528,8 +531,7 @@ def test_emergency_brake_acts_only_below_its_time_to_collision_for_any_driver(tm
     assert evaluate.shield_label(shield).startswith("emergency brake (TTC < 3 s; took over ")
     assert evaluate.shield_label({"min_gap": 2.0, "horizon_s": 1.0, "interventions": 1, "steps": 9}) == \
         "shield (gap at 1 s < 2 m; took over 1 of 9 steps)"
-    with pytest.raises(SystemExit, match="pass one"):
-        evaluate.main(["--agent", "idm", "--episodes", "1", "--shield", "2", "--aeb", "3"])
+    assert evaluate.main(["--agent", "idm", "--episodes", "1", "--shield", "2", "--aeb", "3"]) == 2
 
 
 def test_policy_probe_builds_the_observation_the_env_gives(monkeypatch):
@@ -872,8 +874,7 @@ def test_brake_ramp_is_traffic_for_training_and_a_choice_of_evaluation(tmp_path,
     rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| **")]
     assert len(rows) == 2 and all("trained on brakes ramped over 3 s" in r for r in rows)
     assert sum("traffic: brakes ramped over 2 s" in r for r in rows) == 1
-    with pytest.raises(SystemExit):
-        evaluate.main(["--agent", "idm", "--brake-ramp", "-1"])
+    assert evaluate.main(["--agent", "idm", "--brake-ramp", "-1"]) == 2
 
 
 def test_braking_share_counts_the_windows_whose_leader_or_study_vehicle_slows(tmp_path, capsys,
@@ -893,3 +894,164 @@ def test_braking_share_counts_the_windows_whose_leader_or_study_vehicle_slows(tm
     assert braking_share(w, "study", 3.0) == 0.25 and braking_share(w, "study", 6.5) == 0.0
     with pytest.raises(SystemExit, match="no such file"):
         main([str(tmp_path / "missing.npz")])
+
+
+@pytest.mark.parametrize("flags, fragment", [
+    (["--n-envs", "0"], "--n-envs must be at least 1, got 0"),
+    (["--net-arch", "64,x"], "--net-arch must be hidden layer sizes >= 1, comma-separated (e.g. 64,64), got '64,x'"),
+    (["--net-arch", "64,0"], "--net-arch must be hidden layer sizes >= 1"),
+    (["--action-smoothing", "1.5"], "--action-smoothing must be in [0, 1) (0.6 at 10 Hz: a 0.2 s lag), got 1.5"),
+    (["--hard-starts", "2"], "--hard-starts must be a share in [0, 1], got 2.0"),
+    (["--timesteps", "-5"], "--timesteps must be at least 1, got -5"),
+    (["--eval-every", "0"], "--eval-every must be at least 1 timestep, got 0"),
+    (["--eval-episodes", "0"], "--eval-episodes must be at least 1, got 0"),
+    (["--speed-cap", "-3"], "--speed-cap must be a set speed > 0 m/s, got -3.0"),
+    (["--brake-headroom", "-1"], "--brake-headroom must be >= 0 m/s^2, got -1.0"),
+    (["--brake-ramp", "nan"], "--brake-ramp must be >= 0 s, got nan"),
+    (["--algo", "ppo", "--demos", "10"], "--demos needs an off-policy algorithm (sac, td3)"),
+    (["--demo-cloning"], "--demo-cloning clones the demonstrations: give --demos N too"),
+    (["--forecast-leader", "--n-envs", "2"], "--forecast-leader needs a forecast and --n-envs 1"),
+    (["--reward", "w_fun=1"], "--reward: unknown ACCReward key"),
+])
+def test_train_acc_refuses_a_bad_flag_in_one_line_with_exit_code_2_before_writing(tmp_path, capsys, flags,
+                                                                                    fragment):
+    from agents import train_acc
+
+    out = tmp_path / "run"
+    short = ["--timesteps", "8", "--eval-every", "1000", "--eval-episodes", "1"]  # a short run, were it to start
+    assert train_acc.main(["--forecast", "cv", *short, *flags, "--no-progress", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert fragment in err and len(err.strip().splitlines()) == 1, err
+    assert not out.exists()  # train_acc.json included
+
+
+@pytest.mark.parametrize("flags, fragment", [
+    (["--episodes", "0"], "--episodes must be at least 1, got 0"),
+    (["--speed-cap", "-3"], "--speed-cap must be a set speed > 0 m/s or off, got -3"),
+    (["--speed-cap", "nan"], "--speed-cap must be a set speed > 0 m/s or off, got nan"),
+    (["--duration", "0"], "--duration must be at least 1 s, got 0"),
+    (["--action-smoothing", "1.5"], "--action-smoothing must be in [0, 1), got 1.5"),
+    (["--brake-ramp", "-1"], "--brake-ramp must be >= 0 s, got -1"),
+    (["--aeb", "0"], "--aeb needs a time to collision > 0 s, got 0"),
+    (["--shield", "2", "--aeb", "3"], "--shield and --aeb are two safety layers: pass one"),
+    (["--agent", "{tmp}/gone.zip", "--forecast", "none"], "gone.zip: no such agent file"),
+])
+def test_evaluate_refuses_a_bad_flag_in_one_line_with_exit_code_2_before_writing(tmp_path, capsys, flags,
+                                                                                   fragment):
+    from agents import evaluate
+
+    (tmp_path / "train_acc.json").write_text('{"forecast": "none", "algo": "sac"}')
+    out = tmp_path / "out" / "eval.json"
+    flags = [f.format(tmp=tmp_path) for f in flags]
+    assert evaluate.main(["--agent", "idm", "--episodes", "1", "--duration", "1", *flags, "--no-progress",
+                          "--json", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert fragment in err and len(err.strip().splitlines()) == 1, err
+    assert not out.parent.exists()
+
+
+def test_a_run_shorter_than_the_evaluation_interval_says_it_made_no_best_model(tmp_path, capsys):
+    from agents import train_acc
+
+    out = tmp_path / "agent"
+    assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
+                           "--no-progress", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert (out / "final_model.zip").is_file() and not (out / "best_model.zip").exists()
+    assert "and the best evaluated model" not in printed
+    assert (f"no evaluation fell within --timesteps 40 (one every --eval-every 1000), so this run made no "
+            f"best_model.zip: evaluate {out / 'final_model.zip'}") in printed
+
+
+def _doctored_agent(tmp_path: Path, name: str, data: dict | None = None,
+                    members: dict[str, bytes] | None = None) -> Path:
+    """A copy of the shipped agent (and its JSON) with `data` entries set in its
+    data JSON and zip `members` replaced."""
+    import shutil
+    import zipfile
+
+    from agents.evaluate import PRETRAINED
+
+    made = tmp_path / f"{name}.zip"
+    with zipfile.ZipFile(PRETRAINED) as src, zipfile.ZipFile(made, "w") as dst:
+        for item in src.namelist():
+            body = src.read(item)
+            if item == "data" and data:
+                body = json.dumps({**json.loads(body), **data}).encode()
+            dst.writestr(item, (members or {}).get(item, body))
+    shutil.copy(PRETRAINED.with_suffix(".json"), made.with_suffix(".json"))
+    return made
+
+
+def _payload(target: Path) -> dict:
+    """An SB3 ``:serialized:`` entry whose unpickling creates `target`."""
+    import base64
+    import pickle
+
+    class Payload:
+        def __reduce__(self):
+            return (open, (str(target), "w"))
+
+    return {":type:": "<class 'int'>", ":serialized:": base64.b64encode(pickle.dumps(Payload())).decode()}
+
+
+def test_an_agent_zip_with_a_pickled_payload_is_refused_naming_the_entry_and_runs_nothing(tmp_path, capsys):
+    from agents import evaluate
+
+    made = tmp_path / "made-by-the-payload"
+    evil = _doctored_agent(tmp_path, "evil", data={"evil_entry": _payload(made)})
+    js = tmp_path / "eval.json"
+    assert evaluate.main(["--agent", str(evil), "--episodes", "1", "--duration", "1", "--no-progress",
+                          "--json", str(js)]) == 2
+    err = capsys.readouterr().err
+    assert "evil.zip: refused: its data holds pickled entries that could run code and that this project " \
+           "does not replace: 'evil_entry'" in err and len(err.strip().splitlines()) == 1
+    assert not made.exists() and not js.exists()
+
+
+def test_an_agent_loads_by_its_recorded_algorithm_without_unpickling_its_entries(tmp_path):
+    import torch
+    from stable_baselines3 import SAC
+
+    from agents.evaluate import PRETRAINED, load_agent
+    from crossfusor.errors import CheckpointError
+
+    made = tmp_path / "made-by-the-payload"
+    # the entries SB3 would unpickle, each replaced here by what the driving needs
+    doctored = _doctored_agent(tmp_path, "doctored", data={k: _payload(made) for k in (
+        "policy_class", "policy_kwargs", "observation_space", "action_space", "lr_schedule",
+        "replay_buffer_class", "train_freq", "_last_obs")})
+    model, shipped = load_agent(doctored), SAC.load(PRETRAINED, device="cpu")
+    assert not made.exists()
+    assert type(model) is SAC and model.observation_space == shipped.observation_space
+    for name, tensor in shipped.policy.state_dict().items():
+        assert torch.equal(tensor, model.policy.state_dict()[name]), name
+    meta = json.loads(doctored.with_suffix(".json").read_text())
+    doctored.with_suffix(".json").write_text(json.dumps({**meta, "algo": "td3"}))
+    with pytest.raises(CheckpointError, match="not a TD3 agent"):  # the algorithm comes from the JSON only
+        load_agent(doctored)
+    doctored.with_suffix(".json").write_text(json.dumps({k: v for k, v in meta.items() if k != "algo"}))
+    with pytest.raises(CheckpointError, match="must record its algorithm as \"algo\""):
+        load_agent(doctored)
+
+
+def test_agent_weights_holding_objects_are_refused_unread(tmp_path):
+    import io
+
+    import torch
+
+    from agents.evaluate import load_agent
+    from crossfusor.errors import CheckpointError
+
+    made = tmp_path / "made-by-the-payload"
+
+    class Payload:
+        def __reduce__(self):
+            return (open, (str(made), "w"))
+
+    buffer = io.BytesIO()
+    torch.save({"weights": Payload()}, buffer)
+    evil = _doctored_agent(tmp_path, "weights", members={"policy.pth": buffer.getvalue()})
+    with pytest.raises(CheckpointError, match="weights.zip: not a readable checkpoint: it holds non-tensor objects"):
+        load_agent(evil)
+    assert not made.exists()
