@@ -27,7 +27,7 @@ from agents.evaluate import PRETRAINED, run
 from envs.reward import ACCReward
 
 
-VAL_SEED, VAL_EPISODES = 50, 10  # 5 (seeds 50-54) before session 4
+VAL_SEED, VAL_EPISODES = 50, 10  # validation episodes: seeds 50-59
 
 
 def candidate(arg: str) -> Path:
