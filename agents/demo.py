@@ -31,6 +31,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from crossfusor.errors import CheckpointError, ConfigError
 from agents.evaluate import (drive_episode, load_driver, make_agent_env, make_shield, metrics_of, shield_label,
                              trained_config, trained_forecast)
 from agents.metrics import summarise
@@ -106,7 +107,7 @@ def figure(path: Path, agent_log: dict, idm_log: dict, seed: int, agent_name: st
     plt.close(fig)
 
 
-def main(argv: list[str] | None = None) -> int:
+def _main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--agent", default="pretrained", help="pretrained (the shipped agent) or an SB3 zip")
     p.add_argument("--episodes", type=int, default=3)
@@ -160,6 +161,15 @@ def main(argv: list[str] | None = None) -> int:
         args.json.write_text(json.dumps({"agent": args.agent, "forecast": kind, "seed": args.seed,
                                          "episodes": args.episodes, "shield": shield, "summary": rows}, indent=2, default=float))
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`_main`, with a missing or refused agent file or a bad setting as one line, exit code 2."""
+    try:
+        return _main(argv)
+    except (ConfigError, CheckpointError) as exc:
+        print(f"agents.demo: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

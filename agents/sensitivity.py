@@ -31,6 +31,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from crossfusor.errors import CheckpointError, ConfigError
 from agents.evaluate import load_agent_for, make_agent_env, trained_forecast
 from agents.train_acc import FORECASTS
 from envs.highway import ACCObservation, commanded_acceleration
@@ -126,7 +127,7 @@ def plot(result: dict, horizons_s: list[float], path: Path) -> None:
     plt.close(fig)
 
 
-def main(argv: list[str] | None = None) -> int:
+def _main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--agent", required=True, help="pretrained (the shipped agent) or an SB3 .zip")
     p.add_argument("--forecast", choices=FORECASTS, default=None,
@@ -177,6 +178,15 @@ def main(argv: list[str] | None = None) -> int:
         plot(result, horizons_s, args.out / "sensitivity.png")
         print(f"wrote {args.out / 'sensitivity.json'} and {args.out / 'sensitivity.png'}")
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`_main`, with a missing or refused agent file or a bad setting as one line, exit code 2."""
+    try:
+        return _main(argv)
+    except (ConfigError, CheckpointError) as exc:
+        print(f"agents.sensitivity: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

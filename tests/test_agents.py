@@ -1055,3 +1055,16 @@ def test_agent_weights_holding_objects_are_refused_unread(tmp_path):
     with pytest.raises(CheckpointError, match="weights.zip: not a readable checkpoint: it holds non-tensor objects"):
         load_agent(evil)
     assert not made.exists()
+
+
+@pytest.mark.parametrize("module", ["agents.demo", "agents.sensitivity"])
+def test_a_missing_agent_file_is_one_line_with_exit_code_2(module, tmp_path, capsys):
+    import importlib
+
+    main = importlib.import_module(module).main
+    (tmp_path / "train_acc.json").write_text('{"forecast": "none", "algo": "sac"}')
+    argv = ["--agent", str(tmp_path / "gone.zip"), "--episodes", "1", "--no-progress",
+            "--out", str(tmp_path / "out")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"{module}: ") and "gone.zip" in err[0]
