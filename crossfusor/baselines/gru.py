@@ -17,22 +17,17 @@ import numpy as np
 import torch
 from torch import nn
 
-from crossfusor.baselines.learned import LearnedBaseline
+from crossfusor.baselines.learned import BaselineConfig, LearnedBaseline
 from crossfusor.windows import FUT, HIST, History, PlatoonWindows, future_times
 
 
 @dataclass(frozen=True)
-class GRUConfig:
-    hidden: int = 64
+class GRUConfig(BaselineConfig):
+    """The plain GRU's size and budget: two layers of 64, two epochs."""
+
     layers: int = 2
     epochs: int = 2
-    batch_size: int = 128
-    lr: float = 1e-3
     patience: int = 2
-
-    def __post_init__(self) -> None:
-        if self.hidden < 1 or self.layers < 1 or self.epochs < 1 or self.batch_size < 1:
-            raise ValueError(f"GRUConfig values must be positive: {self}")
 
 
 class GRURegressor(nn.Module):

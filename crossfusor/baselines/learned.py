@@ -11,7 +11,7 @@ and which network maps one to the other (`build_net`).
 from __future__ import annotations
 
 from abc import abstractmethod
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -24,6 +24,23 @@ from crossfusor.metrics import point_errors
 from crossfusor.predictor import Predictor
 from crossfusor.training import TrainLog, resolve_device, seed_everything, train_loop
 from crossfusor.windows import History, PlatoonWindows
+
+
+@dataclass(frozen=True)
+class BaselineConfig:
+    """The network size and training budget of a learned baseline (early stopping on val
+    RMSE at 5 s after `patience` epochs without a gain)."""
+
+    hidden: int = 64
+    layers: int = 1
+    epochs: int = 8
+    batch_size: int = 128
+    lr: float = 1e-3
+    patience: int = 3
+
+    def __post_init__(self) -> None:
+        if self.hidden < 1 or self.layers < 1 or self.epochs < 1 or self.batch_size < 1:
+            raise ValueError(f"{type(self).__name__} values must be positive: {self}")
 
 
 class LearnedBaseline(Predictor):

@@ -11,24 +11,15 @@ import numpy as np
 import torch
 from torch import nn
 
-from crossfusor.baselines.learned import LearnedBaseline
+from crossfusor.baselines.learned import BaselineConfig, LearnedBaseline
 from crossfusor.windows import FUT, History, PlatoonWindows
 
 STUDY = 1
 
 
 @dataclass(frozen=True)
-class LSTMConfig:
-    hidden: int = 64
-    layers: int = 1
-    epochs: int = 8
-    batch_size: int = 128
-    lr: float = 1e-3
-    patience: int = 3
-
-    def __post_init__(self) -> None:
-        if self.hidden < 1 or self.layers < 1 or self.epochs < 1 or self.batch_size < 1:
-            raise ValueError(f"LSTMConfig values must be positive: {self}")
+class LSTMConfig(BaselineConfig):
+    """V-LSTM's size and budget: one layer of 64, up to 8 epochs."""
 
 
 class Seq2SeqLSTM(nn.Module):
