@@ -134,9 +134,9 @@ def windows_at(platoons: PlatoonSet, platoon: np.ndarray, start: np.ndarray) -> 
 
 
 SPLIT_NOTES = {
-    "test": "time blocks per recording: the earliest 70% of each recording's platoon frames "
-            "train, the next 10% val, the last 20% test; a window is kept only inside one block, "
-            "so no vehicle is in two parts at the same frames",
+    "test": "time blocks per recording: its earliest windows train, the next val, the last "
+            "test (70/10/20 of the kept windows); a window is kept only inside one block, so no "
+            "vehicle is in two parts at the same frames",
     "val": "the val block of the time-block split (for choices; test untouched)",
     "all": "every window is test (data no model has seen)",
     "paper": "LEAKY: the paper's protocol splits overlapping windows at random, so test windows "
