@@ -13,6 +13,10 @@ for sp in causal published; do $B $D --split test --models cv,ca --speed $sp --j
 for f in none causal:5 causal:9 centred:5 centred:9; do
   $B --data $U --split val --models cv,ca,kf,idm,gru --input-filter $f --json $R/filter-val-${f/:/}.json
 done
+for f in none causal:5 centred:5; do
+  $B --data $U --split val --models cv,crossfusor-ngsim --samples 10 --input-filter $f \
+    --json $R/filter-model-val-${f/:/}.json
+done
 # The centre of crossfusor-ngsim's samples, chosen on val
 $B $D --split val --models cv,new:ddim10+samples,new:ddim10+mu --checkpoint new=runs/crossfusor-ngsim.pt \
   --samples 20 --json $R/centre-val.json
