@@ -40,8 +40,7 @@ class StateExtractor(BaseFeaturesExtractor):
     """The no-forecast agent's extractor: `ForecastExtractor`'s base branch alone
     (Linear + Tanh on the ACC state), so an agent with and one without forecasts
     differ only in the forecast branch. (SB3's default for a Box, a plain
-    flatten into the ReLU nets, is a different network; RESULTS.md section 11
-    says what that changed.)"""
+    flatten into the ReLU nets, is a different network.)"""
 
     def __init__(self, observation_space: spaces.Box, hidden: int = 64) -> None:
         if not isinstance(observation_space, spaces.Box) or len(observation_space.shape) != 1:

@@ -308,7 +308,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--demo-cloning", action="store_true",
                    help="with --demos: after every env step one more actor step toward the "
                         "demonstrations' commands where the critic prefers them (DemoCloningCallback; "
-                        "it destabilised training in RESULTS.md 11.7)")
+                        "it destabilised training, benchmarks/RESULTS.md, 'Tried and dropped')")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--no-progress", action="store_true", help="print evaluations as lines instead of a bar")
     return p

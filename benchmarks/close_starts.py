@@ -8,7 +8,7 @@ that start close behind a braking leader (env config ``hard_start_rate`` 1,
 ``hard_start_mix`` 0:0:1, 8 s long). ``--evaluation-episodes`` drives the named
 evaluation episodes instead (the plain start `agents.evaluate` gives
 ``reset(seed=S)``; the first 8 s). Both go through the 0.6 actuator lag and set
-speed 25 m/s of RESULTS.md 11.6's rounds, with scripted drivers: the IDM ego and a
+speed 25 m/s of the shipped agent's car, with scripted drivers: the IDM ego and a
 constant brake from the first step for each of ``--brakes`` (m/s^2; default -6,
 full braking). Prints how many episodes each survives and the smallest gaps.
 (A hard start whose ego has no leader to move starts normally and is skipped.)

@@ -8,7 +8,7 @@ RUN/final_model.zip) on the same 10 validation episodes (seeds
 seed, nor the held-out episodes 100-299 of RESULTS.md), ships the one with the
 fewest collisions there and, among those, the highest mean reward per step, and
 writes ``acc-sac-crossfusor.zip`` and ``.json``. ``--val-episodes 50`` scores on
-seeds 50-99 instead: ten episodes seldom hold a collision (RESULTS.md 11.7).
+seeds 50-99 instead: ten episodes seldom hold a collision.
 ``--score-only`` prints the scores and the best without shipping anything (to
 pick the best of another forecast kind, e.g. no-forecast runs, by the same rule).
 """

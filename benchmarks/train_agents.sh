@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The ACC agents behind RESULTS.md section 11: SAC (64-64 nets), STEPS steps (default
-# 30,000; section 11's first table used 10,000), 3 training seeds for each forecast kind,
+# ACC agents by the recipes tried for the shipped one: SAC (64-64 nets), STEPS steps (default
+# 30,000), 3 training seeds for each forecast kind,
 # evaluated every 5,000 steps on the same 3 episodes (SameTrafficEvalCallback, seeds
 # from 10,000 + training seed), the best kept as best_model.zip and scored on 10
 # held-out episodes (seeds 100-109, the same traffic for every driver) into
@@ -8,14 +8,14 @@
 # Two lanes, one per core: LANE=a (no forecast, cv) and LANE=b (crossfusor, the
 # default NGSIM + rollouts checkpoint; FORECAST=crossfusor-ngsim for the NGSIM-only
 # one); LANE=idm scores the IDM ego. LAG=S trains and scores every driver with the
-# actuator lag S (train_acc --action-smoothing S; RESULTS.md section 11.3) into
+# actuator lag S (train_acc --action-smoothing S) into
 # runs/acc-STEPS-lagS and benchmarks/acc-STEPS-lagS. HARD=P starts a share P of the
 # training episodes in a jam, a jam with the lane empty ahead, or close behind a braking
-# leader (train_acc --hard-starts P; section 11.4) into ...-hardP. CAP=V gives every driver
-# the ACC set speed V m/s, in training and scoring (train_acc --speed-cap V; section 11.5)
+# leader (train_acc --hard-starts P) into ...-hardP. CAP=V gives every driver
+# the ACC set speed V m/s, in training and scoring (train_acc --speed-cap V)
 # into ...-capV. TTC=1 adds time headway and inverse TTC to every agent's observation
-# (train_acc --ttc-features; section 11.6) into ...-ttc. IMPACT=W trains with a crash
-# costing W more per 10 m/s of closing speed (train_acc --reward w_impact=W; section 11.6)
+# (train_acc --ttc-features) into ...-ttc. IMPACT=W trains with a crash
+# costing W more per 10 m/s of closing speed (train_acc --reward w_impact=W)
 # into ...-impactW. MIX=J,O,C sets the odds of the jam, open and close hard starts
 # (train_acc --hard-start-mix; default equal) into ...-mixJ-O-C. DEMOS=N puts N steps of
 # the IDM ego in emergency starts into the replay buffer first (train_acc --demos N) into ...-demosN; with
@@ -23,7 +23,7 @@
 # (train_acc --demo-cloning) into ...-demosN-clone. HEADROOM=H maps the action onto
 # [-6 - H, 3] m/s^2, braking still limited at -6 (train_acc --brake-headroom H) into ...-headroomH.
 # LEADER=1 makes the forecast agents' gap row from a forecast of the leader too
-# (train_acc --forecast-leader; section 11.9) into ...-leader (lane b only). EVAL_EPISODES (default 3) is the training-time
+# (train_acc --forecast-leader) into ...-leader (lane b only). EVAL_EPISODES (default 3) is the training-time
 # evaluation's episode count. SEEDS (default "0 1 2") and, for lane a, KINDS (default
 # "none cv") pick a part of a lane, so that a round can be spread over the cores in
 # another order. A step is skipped when its output exists.

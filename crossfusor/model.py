@@ -14,7 +14,7 @@ predicted, only the scale the diffusion works at (positions grow to ~150 m in
 Where the samples are centred (`set_centre`, stored in the checkpoint): "samples" leaves
 them as drawn, so the point forecast (their mean) carries the Monte-Carlo noise of a few
 samples; "prior-mean" shifts each window's samples so that their mean is the network's
-prior mean mu, the mean they converge to as their number grows (RESULTS.md 20). Either
+prior mean mu, the mean they converge to as their number grows. Either
 way the spread is the samples' own, calibrated per sampler and centre.
 """
 

@@ -304,7 +304,7 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
             default, 1, forecasts as accurately as 200 ancestral steps on NGSIM
             (RMSE at 5 s within 0.3%, benchmarks/RESULTS.md) at 1/200 of the cost.
         forecast_leader: forecast the leader too, for row 2 (a second predictor
-            call, made and re-based with the ego's; RESULTS.md section 11.9).
+            call, made and re-based with the ego's).
         virtual_gap: distance of virtual leader / follower [m].
         device: where the predictor runs ("cpu", "cuda", "auto").
         seed: seeds the forecast samples; ``reset(seed=s)`` reseeds from s. None
@@ -320,7 +320,7 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
             of for every forecast, so that the forecast moves only as the history
             does (common random numbers). Off by default, as every agent was
             trained; on the shipped agent it neither calmed the rows' step-to-step
-            movement nor changed its jerk (RESULTS.md section 11.8). Under
+            movement nor changed its jerk. Under
             `BatchedForecastVecEnv` all sub-envs share one seeded call, so the
             noise stays common only while the batch does not change.
         threads: torch's CPU threads while the predictor runs (module

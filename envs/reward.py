@@ -22,8 +22,7 @@ class ACCReward:
             does not pay); queued behind a stopped leader, +1 for a gap in
             `standstill_gap`, else -0.5.
         ttc: 0 when not closing in or TTC >= ttc_threshold; else -(1 - TTC / threshold).
-        jerk: -(jerk / jerk_scale)^2, clipped to [-jerk_cap, 0]. (Tuned, see
-            benchmarks/RESULTS.md section 11: with scale 10 m/s^3, weight 0.1 and
+        jerk: -(jerk / jerk_scale)^2, clipped to [-jerk_cap, 0]. (Tuned: with scale 10 m/s^3, weight 0.1 and
             a floor of -1, SAC agents drove with 2.2x the IDM ego's RMS jerk, and
             with the floor at -1 any jerk above the scale costs the same, so
             agents trained longer learnt bang-bang control at 11-12 m/s^3.)
@@ -33,7 +32,7 @@ class ACCReward:
             the collision term alone, a crash costs the same however fast it
             is, so an agent that sees one coming has no reason left to brake
             (and the jerk term a reason not to): benchmarks/critic_probe.py
-            shows a critic doing exactly that (RESULTS.md section 11.6).
+            shows a critic doing exactly that.
     """
 
     desired_speed: float = 25.0  # [m/s]

@@ -666,7 +666,7 @@ def test_close_starts_drives_emergency_starts_with_both_scripted_drivers(capsys,
         survived, close = (int(x) for x in line.split(": ")[1].split(" close starts")[0].split(" of "))
         assert 0 <= survived <= close <= 2
     assert close_starts.main(["--evaluation-episodes", "216", "--brakes", "-6", "-5.3"]) == 0
-    lines = capsys.readouterr().out.splitlines()  # 216 needs full braking from the first step (RESULTS 11.7)
+    lines = capsys.readouterr().out.splitlines()  # 216 needs full braking from the first step
     assert [line.split(" survived")[0] for line in lines] == [
         "IDM ego: 1 of 1 evaluation episodes", "full brake: 1 of 1 evaluation episodes",
         "constant -5.3 m/s^2: 0 of 1 evaluation episodes"]
