@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The shipped NGSIM forecasters (benchmarks/RESULTS.md, "Predictor accuracy"): the
 # time-block split, causal speeds, seed 0, one torch thread each. On the 2-core machine
-# the two trainings run side by side in about 70 minutes.
+# each of the first two (Crossfusor, regressor) took 35-70 minutes with another job beside it.
 set -euo pipefail
 U=../shared/data/ngsim/us101-0750am-0805am-first65535rows.txt
 I=../shared/data/ngsim/i80-pairs
