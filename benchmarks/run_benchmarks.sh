@@ -37,4 +37,13 @@ $B --data $U --fit-data $I --split all --stride 5 --models cv,ca,kf,idm,gru \
 for a in idm-lagged pretrained idm; do
   python -m agents.evaluate --agent $a --episodes 500 --seed 5000 --no-progress --json $R/acc-fresh-$a.json
 done
+# the controls: the shipped agent's recipe (agents/pretrained/acc-sac-crossfusor.json) without
+# forecasts and with CV forecasts, seed 0, scored by their best_model.zip
+for k in none cv; do
+  python -m agents.train_acc --algo sac --forecast $k --timesteps 30000 --eval-every 5000 --eval-episodes 3 \
+    --action-smoothing 0.6 --hard-starts 0.3 --speed-cap 25.0 --ttc-features --brake-headroom 1.5 \
+    --reward w_impact=10 --demos 5000 --seed 0 --no-progress --out runs/acc-$k-s0
+  python -m agents.evaluate --agent runs/acc-$k-s0/best_model.zip --episodes 500 --seed 5000 --no-progress \
+    --json $R/acc-fresh-sac-$k.json
+done
 python benchmarks/acc_table.py $R/acc-fresh-*.json
