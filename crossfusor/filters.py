@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from crossfusor.loading import moving_average
-from crossfusor.platoon import Platoon, PlatoonSet
+from crossfusor.platoon import PlatoonSet
 from crossfusor.windows import HIST, PlatoonWindows, windows_at
 
 KINDS = ("none", "causal", "centred")
@@ -66,15 +66,8 @@ def filter_platoons(platoons: PlatoonSet, kind: str, n: int) -> PlatoonSet:
     """Every platoon's x and v filtered (`kind` of `KINDS`), spacings following x."""
     if kind == "none":
         return platoons
-    f = (lambda a: causal_line(a, n)) if kind == "causal" else (lambda a: moving_average(a, n))
-    out = []
-    for p in platoons:
-        lengths = np.stack([p.x[0] - p.gap[0] - p.x[1], p.x[1] - p.gap[1] - p.x[2]])
-        x = f(p.x)
-        out.append(Platoon(x=x, v=f(p.v), gap=np.stack([x[0] - x[1], x[1] - x[2]]) - lengths,
-                           vehicle_ids=p.vehicle_ids, lane=p.lane, first_frame=p.first_frame,
-                           source=p.source, location=p.location))
-    return PlatoonSet(out, dict(platoons.dropped))
+    return platoons.with_filtered_motion(
+        (lambda a: causal_line(a, n)) if kind == "causal" else (lambda a: moving_average(a, n)))
 
 
 def filter_history(windows: PlatoonWindows, platoons: PlatoonSet, spec: str) -> PlatoonWindows:

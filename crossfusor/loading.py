@@ -27,7 +27,7 @@ from crossfusor.errors import DataError
 from crossfusor.ngsim import (MIN_PLATOON_FRAMES, SPEEDS, extract_leader_study_runs,
                               extract_platoons, read_csv_export, read_release_file)
 from crossfusor.pairs import PAIR_NAME, is_pair_folder, read_leader_study_runs, read_pair_folder
-from crossfusor.platoon import (Platoon, PlatoonSet, is_platoon_file, load_platoon_file,
+from crossfusor.platoon import (PlatoonSet, is_platoon_file, load_platoon_file,
                                 save_platoons)
 
 CACHE_VERSION = "2"
@@ -179,15 +179,7 @@ def smooth_platoons(platoons: PlatoonSet, window: int) -> PlatoonSet:
     """
     if window <= 1:
         return platoons
-    out = []
-    for p in platoons:
-        x, v = moving_average(p.x, window), moving_average(p.v, window)
-        # Keep vehicle lengths as recorded: the gap moves with the positions.
-        lengths = np.stack([p.x[0] - p.gap[0] - p.x[1], p.x[1] - p.gap[1] - p.x[2]])
-        gap = np.stack([x[0] - x[1], x[1] - x[2]]) - lengths
-        out.append(Platoon(x=x, v=v, gap=gap, vehicle_ids=p.vehicle_ids, lane=p.lane,
-                           first_frame=p.first_frame, source=p.source, location=p.location))
-    return PlatoonSet(out, dict(platoons.dropped))
+    return platoons.with_filtered_motion(lambda a: moving_average(a, window))
 
 
 def moving_average(a: np.ndarray, window: int) -> np.ndarray:

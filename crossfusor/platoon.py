@@ -111,6 +111,18 @@ class PlatoonSet:
                     out.setdefault((p.location, vid), []).append((p.first_frame, p.first_frame + len(p)))
         return out
 
+    def with_filtered_motion(self, f) -> PlatoonSet:
+        """Every platoon with `f` ([C, T] -> [C, T]) applied to its x and v; the spacings
+        follow the positions, with the vehicle lengths as recorded."""
+        out = []
+        for p in self.platoons:
+            lengths = np.stack([p.x[0] - p.gap[0] - p.x[1], p.x[1] - p.gap[1] - p.x[2]])
+            x = f(p.x)
+            out.append(Platoon(x=x, v=f(p.v), gap=np.stack([x[0] - x[1], x[1] - x[2]]) - lengths,
+                               vehicle_ids=p.vehicle_ids, lane=p.lane, first_frame=p.first_frame,
+                               source=p.source, location=p.location))
+        return PlatoonSet(out, dict(self.dropped))
+
     @staticmethod
     def concat(sets: list[PlatoonSet]) -> PlatoonSet:
         dropped: dict[str, int] = {}
