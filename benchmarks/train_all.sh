@@ -25,7 +25,21 @@ cp runs/regressor-ngsim.pt crossfusor/pretrained/regressor-ngsim.pt
 # residual over constant velocity or over a fitted IDM
 python train_predictor.py $D $S --epochs 10 --anchor cv --out runs/platoons-cv.pt
 python train_predictor.py $D $S --epochs 10 --anchor idm --out runs/platoons-idm.pt
-# The default `crossfusor` (the env's, crossfusor/pretrained/crossfusor-mixed.pt) was made by an
-# earlier version of this script on a by-platoon split with published speeds: NGSIM plus 20
-# episodes of rollout platoons (python -m envs.collect_platoons --episodes 20 --seed 0), 2 epochs
-# at lr 5e-4 from a platoon-only model. It stays because the shipped agent was trained with it.
+# The default `crossfusor` (the env's, crossfusor/pretrained/crossfusor-mixed.pt): crossfusor-ngsim
+# warm-started on NGSIM plus 20 episodes of rollout platoons, 2 annealed epochs; calibrated for
+# the env's sampler (DDIM-1, 8 samples, centred on the prior mean) and the benchmark's (DDIM-10, 20).
+# Shipping rule, fixed before the fresh range is scored: the retrained file replaces the one the
+# shipped agent was trained with if, driving the shipped agent on development episodes 100-199,
+# it has no more collisions and a pooled p5 headway at most 0.05 s lower; then the fresh range
+# (5000-5499) is scored once with it.
+python -m envs.collect_platoons --episodes 20 --seed 0 --out runs/rollouts-train.npz --no-progress
+R="--data runs/rollouts-train.npz"
+python train_predictor.py $D $R $P $S $F --resume crossfusor/pretrained/crossfusor-ngsim.pt --no-calibration \
+  --out runs/crossfusor-mixed.pt
+python -m crossfusor.calibration --checkpoint runs/crossfusor-mixed.pt $D $R --samplers ddim1+mu \
+  --centre prior-mean --samples 8 --seed 0
+python -m crossfusor.calibration --checkpoint runs/crossfusor-mixed.pt $D $R --samplers ddim10+mu \
+  --centre prior-mean --samples 20 --seed 0
+python -m agents.evaluate --agent pretrained --episodes 100 --seed 100 --json runs/dev-old.json
+cp runs/crossfusor-mixed.pt crossfusor/pretrained/crossfusor-mixed.pt
+python -m agents.evaluate --agent pretrained --episodes 100 --seed 100 --json runs/dev-new.json
