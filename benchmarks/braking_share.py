@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from crossfusor import load_platoons, make_windows
-from crossfusor.windows import HIST, PlatoonWindows
+from crossfusor.data.windows import HIST, PlatoonWindows
 
 ROLES = {"leader": 0, "study": 1}
 DROPS = (3.0, 5.0)  # [m/s]

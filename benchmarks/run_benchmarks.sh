@@ -6,7 +6,7 @@ U=../shared/data/ngsim/us101-0750am-0805am-first65535rows.txt
 I=../shared/data/ngsim/i80-pairs
 D="--data $U --data $I"
 R=benchmarks/results
-B="python -m crossfusor.benchmark --seed 0 --no-progress"
+B="python -m crossfusor.evaluation.benchmark --seed 0 --no-progress"
 # Data: constant velocity on causal and on published speeds (test part, no model involved)
 for sp in causal published; do $B $D --split test --models cv,ca --speed $sp --json $R/cv-speeds-$sp-test.json; done
 # Smoothing and look-ahead: history filters on the raw US-101 rows (val)

@@ -10,7 +10,7 @@ import json
 import sys
 from pathlib import Path
 
-from crossfusor.benchmark import report
+from crossfusor.evaluation.benchmark import report
 
 
 def table(path: Path) -> str:

@@ -13,7 +13,7 @@ S="--seed 0 --no-progress"
 # the prior mean (lower val RMSE at 5 of 5 horizons, benchmarks/results/centre-val.json)
 python train_predictor.py $D $P $S --epochs 3 --out runs/crossfusor-ngsim-3.pt
 python train_predictor.py $D $P $S $F --resume runs/crossfusor-ngsim-3.pt --out runs/crossfusor-ngsim.pt
-python -m crossfusor.calibration --checkpoint runs/crossfusor-ngsim.pt $D --samplers ddim10+mu,ddim1+mu \
+python -m crossfusor.diffusion.calibration --checkpoint runs/crossfusor-ngsim.pt $D --samplers ddim10+mu,ddim1+mu \
   --centre prior-mean --seed 0
 cp runs/crossfusor-ngsim.pt crossfusor/pretrained/crossfusor-ngsim.pt
 # regressor-ngsim: the same encoders, data and recipe, 4 + 2 epochs
@@ -36,9 +36,9 @@ python -m envs.collect_platoons --episodes 20 --seed 0 --out runs/rollouts-train
 R="--data runs/rollouts-train.npz"
 python train_predictor.py $D $R $P $S $F --resume crossfusor/pretrained/crossfusor-ngsim.pt --no-calibration \
   --out runs/crossfusor-mixed.pt
-python -m crossfusor.calibration --checkpoint runs/crossfusor-mixed.pt $D $R --samplers ddim1+mu \
+python -m crossfusor.diffusion.calibration --checkpoint runs/crossfusor-mixed.pt $D $R --samplers ddim1+mu \
   --centre prior-mean --samples 8 --seed 0
-python -m crossfusor.calibration --checkpoint runs/crossfusor-mixed.pt $D $R --samplers ddim10+mu \
+python -m crossfusor.diffusion.calibration --checkpoint runs/crossfusor-mixed.pt $D $R --samplers ddim10+mu \
   --centre prior-mean --samples 20 --seed 0
 python -m agents.evaluate --agent pretrained --episodes 100 --seed 100 --json runs/dev-old.json
 cp runs/crossfusor-mixed.pt crossfusor/pretrained/crossfusor-mixed.pt

@@ -14,10 +14,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from crossfusor.windows import FUT, History
+from crossfusor.data.windows import FUT, History
 
 if TYPE_CHECKING:
-    from crossfusor.windows import PlatoonWindows
+    from crossfusor.data.windows import PlatoonWindows
 
 
 class Predictor(ABC):

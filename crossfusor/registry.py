@@ -1,13 +1,78 @@
-"""Predictors by name, as the benchmark and the env wrapper ask for them."""
+"""Predictors by name, as the benchmark and the env wrapper ask for them, and the one list
+of the forecasters shipped with the package (`SHIPPED`)."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 from crossfusor.baselines import (IDM, ConstantAcceleration, ConstantVelocity, KalmanCV, PlainGRU,
                                   VanillaLSTM)
 from crossfusor.errors import CheckpointError
 from crossfusor.predictor import Predictor
+
+
+PRETRAINED_DIR = Path(__file__).parent / "pretrained"
+
+
+@dataclass(frozen=True)
+class ShippedModel:
+    """A forecaster shipped in `PRETRAINED_DIR`: its registry name, its checkpoint files (more
+    than one: an `Ensemble`), whether the env can drive with it, and what it was trained on."""
+
+    name: str
+    files: tuple[str, ...]
+    env: bool
+    about: str
+
+    @property
+    def paths(self) -> tuple[Path, ...]:
+        return tuple(PRETRAINED_DIR / f for f in self.files)
+
+
+#: The shipped forecasters by `load_pretrained` key (RESULTS.md, "Predictor accuracy").
+SHIPPED = {
+    "mixed": ShippedModel("crossfusor", ("crossfusor-mixed.pt",), env=True, about=(
+        "the default and the env's: NGSIM (both shared sources, with their leader-study runs) "
+        "plus highway-env rollout platoons; the shipped agent drives with it")),
+    "ngsim": ShippedModel("crossfusor-ngsim", ("crossfusor-ngsim.pt",), env=True, about=(
+        "NGSIM alone, on the time-block split with causal speeds: the platoons' train part plus "
+        "every leader-study run of both shared sources in the train block")),
+    "regressor-ngsim": ShippedModel("regressor-ngsim", ("regressor-ngsim.pt",), env=False, about=(
+        "the deterministic regressor of the same data and recipe as crossfusor-ngsim")),
+}
+#: Registry names of the shipped forecasters, and of those the env can drive with.
+SHIPPED_NAMES = tuple(m.name for m in SHIPPED.values())
+ENV_FORECASTERS = tuple(m.name for m in SHIPPED.values() if m.env)
+
+
+def load_pretrained(device: str = "auto", which: str = "mixed", **kwargs: Any) -> Predictor:
+    """A forecaster shipped with the package, by its `SHIPPED` key: ``"mixed"`` (default),
+    ``"ngsim"`` or ``"regressor-ngsim"``. Keyword arguments go to every member's
+    `Crossfusor.load`.
+
+    Raises:
+        ValueError: an unknown key; CheckpointError: a file missing from this install.
+    """
+    from crossfusor.diffusion.model import Crossfusor
+
+    if which not in SHIPPED:
+        raise ValueError(f"which must be one of {sorted(SHIPPED)}, got {which!r}")
+    shipped = SHIPPED[which]
+    for path in shipped.paths:
+        if not path.is_file():
+            raise CheckpointError(f"{path}: the shipped checkpoint is missing from this install")
+    members = [Crossfusor.load(path, device=device, **kwargs) for path in shipped.paths]
+    if len(members) == 1:
+        model = members[0]
+    else:
+        from crossfusor.diffusion.ensemble import Ensemble
+
+        model = Ensemble.from_files(members, [str(p) for p in shipped.paths], name=shipped.name)
+    model.name = shipped.name
+    return model
 
 
 def _lstm(checkpoint: str | None, device: str) -> Predictor:
@@ -18,21 +83,20 @@ def _gru(checkpoint: str | None, device: str) -> Predictor:
     return PlainGRU.load(checkpoint, device) if checkpoint else PlainGRU(device=device)
 
 
-def _crossfusor(checkpoint: str | None, device: str, which: str = "mixed") -> Predictor:
-    """`checkpoint` if given, else the shipped forecaster `which` (see `crossfusor.model.SHIPPED`)."""
-    from crossfusor.model import Crossfusor, load_pretrained
+def _shipped(which: str) -> Callable[[str | None, str], Predictor]:
+    """The factory of a shipped forecaster: `checkpoint` instead of its files when given."""
+    name = SHIPPED[which].name
 
-    return Crossfusor.load(checkpoint, device) if checkpoint else load_pretrained(device, which=which)
+    def make(checkpoint: str | None, device: str) -> Predictor:
+        if not checkpoint:
+            return load_pretrained(device, which=which)
+        from crossfusor.diffusion.model import Crossfusor
 
+        model = Crossfusor.load(checkpoint, device)
+        model.name = name
+        return model
 
-def _crossfusor_ngsim(checkpoint: str | None, device: str, which: str = "ngsim") -> Predictor:
-    return _shipped_as(checkpoint, device, which, name=f"crossfusor-{which}")
-
-
-def _shipped_as(checkpoint: str | None, device: str, which: str, name: str | None = None) -> Predictor:
-    model = _crossfusor(checkpoint, device, which=which)
-    model.name = name or which
-    return model
+    return make
 
 
 FACTORIES: dict[str, Callable[[str | None, str], Predictor]] = {
@@ -42,9 +106,7 @@ FACTORIES: dict[str, Callable[[str | None, str], Predictor]] = {
     "idm": lambda ckpt, dev: IDM(),
     "lstm": _lstm,
     "gru": _gru,  # the plain GRU reference (crossfusor.baselines.gru)
-    "crossfusor": _crossfusor,  # the shipped default: NGSIM + rollouts
-    "crossfusor-ngsim": _crossfusor_ngsim,  # the shipped NGSIM-only forecaster
-    "regressor-ngsim": lambda ckpt, dev: _shipped_as(ckpt, dev, "regressor-ngsim"),  # its regressor
+    **{m.name: _shipped(which) for which, m in SHIPPED.items()},
 }
 
 
@@ -72,10 +134,10 @@ def load_any(checkpoint: str, device: str = "auto", label: str | None = None) ->
     """Load a Crossfusor, V-LSTM or plain-GRU checkpoint by the kind written in it; paths
     joined by "+" load an `Ensemble` of them."""
     from crossfusor.checkpoint import peek_kind
-    from crossfusor.model import Crossfusor
+    from crossfusor.diffusion.model import Crossfusor
 
     if "+" in checkpoint:
-        from crossfusor.ensemble import Ensemble
+        from crossfusor.diffusion.ensemble import Ensemble
 
         paths = checkpoint.split("+")
         return Ensemble.from_files([load_any(p, device) for p in paths], paths,

@@ -21,7 +21,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from crossfusor.predictor import Predictor
-from crossfusor.windows import History
+from crossfusor.data.windows import History
 from envs.forecast import DEFAULT_HORIZONS, Forecaster
 
 

@@ -5,7 +5,7 @@
 
 Every vehicle on the road, not only the ego, is recorded at 10 Hz (lane,
 position, speed, leader and follower in its lane); platoons are then cut
-exactly as from NGSIM rows (`crossfusor.ngsim.extract_platoons`): a leader, a
+exactly as from NGSIM rows (`crossfusor.data.ngsim.extract_platoons`): a leader, a
 study vehicle and a follower in one lane for at least 80 unbroken frames. The
 ego drives by IDM, mapped onto its continuous action. The output is the
 project's platoon file.
@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from crossfusor.ngsim import VehicleRows, extract_platoons
-from crossfusor.platoon import PlatoonSet, save_platoons
+from crossfusor.data.ngsim import VehicleRows, extract_platoons
+from crossfusor.data.platoon import PlatoonSet, save_platoons
 from envs.highway import CrossfusorHighwayEnv, action_for
 
 

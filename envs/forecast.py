@@ -50,10 +50,10 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
-from crossfusor.platoon import FRAME_DT
+from crossfusor.data.platoon import FRAME_DT
 from crossfusor.predictor import Predictor
 from crossfusor.registry import make_predictor
-from crossfusor.windows import History
+from crossfusor.data.windows import History
 from envs.history import RoadRecorder
 from envs.settings import DEFAULT_HORIZONS, DEFAULT_VIRTUAL_GAP, ForecastSettings
 

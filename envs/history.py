@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from crossfusor.platoon import FRAME_DT
-from crossfusor.windows import HIST
+from crossfusor.data.platoon import FRAME_DT
+from crossfusor.data.windows import HIST
 
 HISTORY_S = HIST * FRAME_DT  # [s] 3 s of history
 

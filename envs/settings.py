@@ -13,7 +13,7 @@ from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 
-from crossfusor.platoon import FRAME_DT, VIRTUAL_GAP
+from crossfusor.data.platoon import FRAME_DT, VIRTUAL_GAP
 from envs.errors import EnvConfigError
 
 DEFAULT_HORIZONS = tuple(round(0.5 * i, 1) for i in range(1, 11))  # [s]

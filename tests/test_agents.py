@@ -882,7 +882,7 @@ def test_braking_share_counts_the_windows_whose_leader_or_study_vehicle_slows(tm
     monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
     from braking_share import braking_share, main
 
-    from crossfusor.windows import PlatoonWindows
+    from crossfusor.data.windows import PlatoonWindows
 
     n = 4
     v = np.full((n, 3, 80), 20.0)

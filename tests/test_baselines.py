@@ -9,9 +9,8 @@ from crossfusor.baselines import (IDM, ConstantAcceleration, ConstantVelocity, K
                                   LSTMConfig, VanillaLSTM)
 from crossfusor.baselines.idm import DEFAULTS, _state, leader_future, simulate_idm
 from crossfusor.baselines.kinematic import stop_aware_ca
-from crossfusor.metrics import point_errors
-from crossfusor.platoon import Platoon
-from tests.synth import platoon_rows, write_release
+from crossfusor.evaluation.metrics import point_errors
+from crossfusor.data.platoon import Platoon
 
 
 def cv_platoons(n=12, frames=120, seed=0):
@@ -120,20 +119,3 @@ def test_idm_given_the_leaders_constant_speed_future_is_the_default_rollout():
     stop = (torch.zeros_like(disp), torch.zeros_like(speed))
     stopped, free = simulate_idm(v, gap, vl, p, lead_future=stop), simulate_idm(v, gap, vl, p)
     assert torch.all(stopped <= free + 1e-4) and float((free - stopped)[:, -1].mean()) > 5.0
-
-
-def test_leader_oracle_benchmark_on_a_synthetic_file(tmp_path):
-    from benchmarks.leader_oracle import run, table
-
-    rows = [platoon_rows(100, first_frame=1 + 25 * i, ids=(3 * i + 1, 3 * i + 2, 3 * i + 3),
-                         speeds_ft=(40.0 + i, 40.0 + i, 40.0 + i)) for i in range(10)]
-    path = write_release(tmp_path / "ten.txt", np.vstack(rows))
-    r = run([path], seed=0, progress=False, learn=True, epochs=1, idm_steps=20)
-    for name in ("gru, history", "gru, history + true leader"):
-        assert len(r["rows"][name]["rmse"]) == 5 and np.all(np.isfinite(r["rows"][name]["rmse"]))
-    assert r["n_windows"] > 0 and r["n_windows_train"] > 0
-    assert r["rows"]["cv"]["rmse"] == pytest.approx([0] * 5, abs=1e-2)
-    assert r["rows"]["leader at its last speed"]["rmse"] == pytest.approx([0] * 5, abs=1e-2)
-    # a leader at constant speed: knowing its future changes nothing (same fit, same rollout)
-    assert r["rows"]["idm, true leader"]["rmse"] == pytest.approx(r["rows"]["idm"]["rmse"], rel=1e-3)
-    assert "| idm, true leader |" in table(r)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from crossfusor import save_platoons
-from crossfusor.benchmark import main
+from crossfusor.evaluation.benchmark import main
 from tests.test_baselines import cv_platoons
 
 

@@ -281,7 +281,7 @@ def test_collect_platoons_writes_a_platoon_file(tmp_path, capsys):
 
 def test_collect_platoons_passes_the_braking_traffic_to_the_env(tmp_path, monkeypatch):
     import envs.collect_platoons as cp
-    from crossfusor.platoon import PlatoonSet
+    from crossfusor.data.platoon import PlatoonSet
 
     seen, real = {}, cp.collect
 

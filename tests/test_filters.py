@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from crossfusor import make_windows
-from crossfusor.filters import causal_line, filter_history, parse_filter
-from crossfusor.windows import HIST
+from crossfusor.data.filters import causal_line, filter_history, parse_filter
+from crossfusor.data.windows import HIST
 from tests.test_baselines import cv_platoons
 
 

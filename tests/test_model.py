@@ -8,9 +8,10 @@ import torch
 
 from crossfusor import CheckpointError, History, make_windows, save_platoons, split_windows
 from crossfusor.checkpoint import load_checkpoint
-from crossfusor.config import CrossfusorConfig
-from crossfusor.model import Crossfusor
-from crossfusor.network import CrossfusorNet, diffusion_loss, regression_loss
+from crossfusor.diffusion.config import CrossfusorConfig
+from crossfusor.diffusion.model import Crossfusor
+from crossfusor.diffusion.network import CrossfusorNet, diffusion_loss, regression_loss
+from crossfusor.training import TrainConfig
 from tests.test_baselines import cv_platoons
 
 TINY = dict(gru_hidden=8, gru_layers=1, embed=10, heads=2, ff=16, unet_channels=(8, 16), steps=20)
@@ -37,9 +38,8 @@ def test_paper_defaults_and_unknown_keys():
         CrossfusorConfig(embed=50, heads=3)
 
 
-@pytest.mark.parametrize("switch", [{}, {"prediction": "u0"}, {"prior_mean": False},
-                                    {"noise_scaling": False}, {"history_encoding": False},
-                                    {"cross_attention": False}, {"kv_source": "joint"},
+@pytest.mark.parametrize("switch", [{}, {"prior_mean": False}, {"noise_scaling": False},
+                                    {"history_encoding": False}, {"cross_attention": False},
                                     {"mode": "regressor"}])
 def test_shapes_for_every_variant(switch):
     net = CrossfusorNet(tiny(**switch))
@@ -55,7 +55,7 @@ def test_shapes_for_every_variant(switch):
 def test_noise_loss_does_not_reach_the_scale_and_the_scale_fits_the_data():
     torch.manual_seed(0)
     net = CrossfusorNet(tiny(prior_mean=False))  # sigma alone must carry the spread
-    from crossfusor.schedule import DiffusionSchedule
+    from crossfusor.diffusion.schedule import DiffusionSchedule
 
     sched = DiffusionSchedule(20, 1e-4, 0.2)
     stu, lea, fol, _ = _batch(64)
@@ -93,20 +93,20 @@ def test_regressor_overfits_one_batch():
 
 
 def test_diffusion_overfits_one_batch_and_samples_approach_target():
-    from crossfusor.sampling import ddim_sample, ddpm_sample
-    from crossfusor.schedule import DiffusionSchedule
+    from crossfusor.diffusion.sampling import ddim_sample, ddpm_sample
+    from crossfusor.diffusion.schedule import DiffusionSchedule
 
     torch.manual_seed(0)
-    net = CrossfusorNet(tiny(noise_draws=16, sigma_weight=0.0, noise_scaling=False,
-                             prior_mean=False))
+    net = CrossfusorNet(tiny(sigma_weight=0.0, noise_scaling=False, prior_mean=False))
     sched = DiffusionSchedule(20, 1e-4, 0.2)
     stu, lea, fol, y = _batch(2)
     y = torch.sin(torch.linspace(0, 3, 50))[None] * torch.tensor([[1.5], [-1.0]])  # known targets
+    batch = [t.repeat(16, *[1] * (t.dim() - 1)) for t in (stu, lea, fol, y)]  # 16 noise draws each
     opt = torch.optim.Adam(net.parameters(), lr=3e-3)
     g = torch.Generator().manual_seed(0)
     losses = []
     for _ in range(500):
-        loss = diffusion_loss(net, sched, stu, lea, fol, y, generator=g)
+        loss = diffusion_loss(net, sched, *batch, generator=g)
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -114,7 +114,7 @@ def test_diffusion_overfits_one_batch_and_samples_approach_target():
     assert np.mean(losses[-50:]) < np.mean(losses[:10]) / 10
     with torch.inference_mode():
         c = net.encode(stu, lea, fol)[0].repeat_interleave(8, 0)
-        eps_fn = lambda u, k: net.eps(u, k, c, sched)  # noqa: E731
+        eps_fn = lambda u, k: net.denoise(u, k, c)  # noqa: E731
         for sample in (ddpm_sample, ddim_sample):
             u = sample(eps_fn, sched, (16, 50), torch.Generator().manual_seed(0), torch.device("cpu"))
             err = (u.view(2, 8, 50).mean(1) - y).pow(2).mean().sqrt()
@@ -124,8 +124,8 @@ def test_diffusion_overfits_one_batch_and_samples_approach_target():
 def _fitted(tmp_path=None, **kw):
     w = make_windows(cv_platoons(n=6))
     model = Crossfusor(tiny(**kw), device="cpu")
-    model.fit(w, w, epochs=1, batch_size=64, progress=False, val_windows=20, val_samples=2,
-              verbose=False)
+    model.fit(w, w, TrainConfig(epochs=1, batch_size=64, val_windows=20, val_samples=2),
+              progress=False, verbose=False)
     return model, w
 
 
@@ -140,6 +140,9 @@ def test_same_seed_same_samples_and_checkpoint_round_trip(tmp_path):
     assert path.stat().st_size < 10_000_000
     again = Crossfusor.load(path, device="cpu")
     np.testing.assert_array_equal(again.predict(h, 4, seed=3), a)
+    # the run's TrainConfig comes back from the checkpoint as it was given
+    assert TrainConfig.from_dict(again.meta["train"]) == TrainConfig(
+        epochs=1, batch_size=64, val_windows=20, val_samples=2)
     model.set_sampler("ddpm")
     assert model.predict(h, 2, seed=0).shape == (len(w), 2, 50)
 
@@ -209,7 +212,7 @@ def test_predict_rejects_bad_input():
 
 
 def test_spread_calibration_fits_coverage_and_keeps_the_mean(tmp_path):
-    from crossfusor.calibration import calibrate, fit_spread_scale
+    from crossfusor.diffusion.calibration import calibrate, fit_spread_scale
 
     rng = np.random.default_rng(0)
     truth = rng.normal(size=(4000, 50))
@@ -229,8 +232,8 @@ def test_spread_calibration_fits_coverage_and_keeps_the_mean(tmp_path):
 
 
 def test_samples_centred_on_the_prior_mean(tmp_path):
-    from crossfusor.calibration import calibrate, parse_spec
-    from crossfusor.ensemble import Ensemble
+    from crossfusor.diffusion.calibration import calibrate, parse_spec
+    from crossfusor.diffusion.ensemble import Ensemble
 
     model, w = _fitted()
     h = w.history()
@@ -279,7 +282,7 @@ def test_samples_centred_on_the_prior_mean(tmp_path):
 def test_the_shipped_checkpoints_default_ngsim_only_and_its_regressor():
     import crossfusor
     from crossfusor.registry import make_predictor
-    from crossfusor.windows import SPLIT_SCHEME
+    from crossfusor.data.windows import SPLIT_SCHEME
 
     default = crossfusor.load_pretrained("cpu")
     assert isinstance(default, Crossfusor) and any("rollouts" in d for d in default.meta["data"])
@@ -304,7 +307,7 @@ def test_the_shipped_checkpoints_default_ngsim_only_and_its_regressor():
 
 
 def test_an_ensemble_pools_its_members_samples(tmp_path):
-    from crossfusor.ensemble import Ensemble
+    from crossfusor.diffusion.ensemble import Ensemble
     from crossfusor.registry import load_any
 
     w = make_windows(cv_platoons(n=4))
@@ -312,8 +315,8 @@ def test_an_ensemble_pools_its_members_samples(tmp_path):
     paths = []
     for seed in (0, 1):
         m = Crossfusor(tiny(), device="cpu")
-        m.fit(w, w, epochs=1, batch_size=64, progress=False, val_windows=10, val_samples=2,
-              seed=seed, verbose=False)
+        m.fit(w, w, TrainConfig(epochs=1, batch_size=64, val_windows=10, val_samples=2, seed=seed),
+              progress=False, verbose=False)
         paths.append(str(m.save(tmp_path / f"m{seed}.pt")))
     a, b = (Crossfusor.load(p, device="cpu") for p in paths)
     ens = load_any("+".join(paths), device="cpu", label="ens")
@@ -345,8 +348,8 @@ def test_an_ensemble_pools_its_members_samples(tmp_path):
 def test_an_ensemble_is_calibrated_as_one_predictor_and_keeps_it(tmp_path):
     """calibration on '+'-joined members fits the pooled band at the scored sample count,
     stores it in every member, and only the same set of members reads it back."""
-    from crossfusor.calibration import main as calibrate_main
-    from crossfusor.metrics import sample_errors
+    from crossfusor.diffusion.calibration import main as calibrate_main
+    from crossfusor.evaluation.metrics import sample_errors
     from crossfusor.registry import load_any
 
     platoons = cv_platoons(n=30, frames=100)
@@ -355,8 +358,8 @@ def test_an_ensemble_is_calibrated_as_one_predictor_and_keeps_it(tmp_path):
     paths = []
     for seed in (0, 1, 2):
         m = Crossfusor(tiny(), device="cpu")
-        m.fit(w, w, epochs=1, batch_size=64, progress=False, val_windows=10, val_samples=2,
-              seed=seed, verbose=False)
+        m.fit(w, w, TrainConfig(epochs=1, batch_size=64, val_windows=10, val_samples=2, seed=seed),
+              progress=False, verbose=False)
         paths.append(str(m.save(tmp_path / f"m{seed}.pt")))
     joined = "+".join(paths)
     val = split_windows(w, platoons, "test")["val"]
@@ -381,8 +384,8 @@ def test_an_idm_anchored_model_learns_the_residual_over_a_fitted_idm(tmp_path):
 
     w = make_windows(cv_platoons(n=6))
     model = Crossfusor(tiny(anchor="idm"), device="cpu")
-    model.fit(w, w, epochs=1, batch_size=64, progress=False, val_windows=20, val_samples=2,
-              verbose=False)
+    model.fit(w, w, TrainConfig(epochs=1, batch_size=64, val_windows=20, val_samples=2),
+              progress=False, verbose=False)
     params = model.stats["idm_params"]
     assert sorted(params) == ["T", "a", "b", "s0", "v0"]
     idm = IDM(params).predict(w.history())[:, 0]

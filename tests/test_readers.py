@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from crossfusor import DataError, PlatoonSet, load_platoon_file, load_platoons, save_platoons
-from crossfusor.loading import detect_kind
-from crossfusor.windows import make_windows
+from crossfusor.data.loading import detect_kind
+from crossfusor.data.windows import make_windows
 from tests.conftest import I80, US101, needs_ngsim
 from tests.synth import FT, platoon_rows, write_export, write_pair, write_release
 
@@ -102,8 +102,8 @@ def test_pair_folder_join(tmp_path):
 
 
 def test_leader_study_runs_add_a_virtual_follower_and_leave_out_held_vehicles(tmp_path):
-    from crossfusor.pairs import read_leader_study_runs
-    from crossfusor.platoon import VIRTUAL_GAP
+    from crossfusor.data.pairs import read_leader_study_runs
+    from crossfusor.data.platoon import VIRTUAL_GAP
 
     t = np.round(np.arange(100, 112, 0.1), 1)  # 120 frames
     x_s = 100 + 30 * (t - t[0])
@@ -131,8 +131,8 @@ def test_leader_study_runs_add_a_virtual_follower_and_leave_out_held_vehicles(tm
 
 
 def test_ngsim_leader_study_runs_drop_the_held_out_frames_only(tmp_path):
-    from crossfusor.loading import load_leader_study_runs
-    from crossfusor.platoon import VIRTUAL_GAP
+    from crossfusor.data.loading import load_leader_study_runs
+    from crossfusor.data.platoon import VIRTUAL_GAP
 
     rows = platoon_rows(n_frames=200, speeds_ft=(41.0, 40.0, 39.0), y0_ft=(300.0, 200.0, 100.0))
     lone = platoon_rows(n_frames=90, ids=(7, 8, 9), lane=3)

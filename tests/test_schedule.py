@@ -3,8 +3,8 @@ from __future__ import annotations
 import pytest
 import torch
 
-from crossfusor.schedule import DiffusionSchedule
-from crossfusor.unet import UNet1D
+from crossfusor.diffusion.schedule import DiffusionSchedule
+from crossfusor.diffusion.unet import UNet1D
 
 
 def test_q_sample_with_zero_noise_is_scaled_signal():

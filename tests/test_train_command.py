@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from crossfusor import save_platoons
-from crossfusor.model import Crossfusor
+from crossfusor.diffusion.model import Crossfusor
 from tests.test_baselines import cv_platoons
 from train_predictor import main
 
@@ -89,7 +89,7 @@ def test_train_command_lstm_and_gru(tmp_path):
 def test_the_benchmark_flags_checkpoints_whose_training_overlaps_the_scored_part(tmp_path, capsys):
     """A checkpoint of the time-block split scored on its test part is held out; one that
     records no split scheme (a by-platoon split) or other NGSIM speeds is flagged."""
-    from crossfusor.benchmark import main as bench
+    from crossfusor.evaluation.benchmark import main as bench
 
     data = save_platoons(cv_platoons(n=30, frames=120), tmp_path / "p.npz")
     ckpt = tmp_path / "m.pt"
@@ -114,7 +114,7 @@ def test_the_benchmark_flags_checkpoints_whose_training_overlaps_the_scored_part
 
 
 def test_calibration_uses_the_checkpoints_own_split_seed(tmp_path):
-    from crossfusor.calibration import main as calibrate_main
+    from crossfusor.diffusion.calibration import main as calibrate_main
 
     data = save_platoons(cv_platoons(n=30, frames=100), tmp_path / "p.npz")
     out = tmp_path / "cf.pt"
@@ -130,8 +130,8 @@ def test_calibration_uses_the_checkpoints_own_split_seed(tmp_path):
 def _expected_train_windows(data: str, pair_data: str, stride: int = 1) -> tuple[int, int]:
     """(platoon train windows, pair-data windows in the train block), from the library."""
     from crossfusor import load_platoons, make_windows, split_windows
-    from crossfusor.loading import load_leader_study_runs
-    from crossfusor.windows import extra_train_windows, time_blocks
+    from crossfusor.data.loading import load_leader_study_runs
+    from crossfusor.data.windows import extra_train_windows, time_blocks
 
     platoons = load_platoons(data, cache=False, progress=False)
     parts = split_windows(make_windows(platoons), platoons, "test")
@@ -190,15 +190,15 @@ def test_pair_data_takes_an_ngsim_file(tmp_path, capsys):
 @pytest.mark.parametrize("flags, fragment", [
     (["--resume", "{tmp}/missing.pt"], "--resume {tmp}/missing.pt: no such checkpoint file"),
     (["--resume", "{tmp}/corrupt.pt"], "--resume {tmp}/corrupt.pt: not a readable checkpoint"),
-    (["--batch-size", "0"], "--batch-size must be >= 1, got 0"),
+    (["--batch-size", "0"], "--batch-size must be an integer >= 1, got 0"),
     (["--lr", "-1"], "--lr must be a finite number > 0, got -1.0"),
     (["--lr", "nan"], "--lr must be a finite number > 0, got nan"),
-    (["--epochs", "0"], "--epochs must be >= 1, got 0"),
-    (["--patience", "0"], "--patience must be >= 1, got 0"),
+    (["--epochs", "0"], "--epochs must be an integer >= 1, got 0"),
+    (["--patience", "0"], "--patience must be an integer >= 1, got 0"),
     (["--stride", "0"], "--stride must be >= 1, got 0"),
     (["--smooth", "-3"], "--smooth must be >= 0, got -3"),
-    (["--val-samples", "0"], "--val-samples must be >= 1, got 0"),
-    (["--ema", "1"], "--ema must be in [0, 1) (0 = off), got 1.0"),
+    (["--val-samples", "0"], "--val-samples must be an integer >= 1, got 0"),
+    (["--ema", "1"], "--ema must be a decay in [0, 1) (0 = off), got 1.0"),
     (["--calibrate-samplers", "ddim0x"], "--calibrate-samplers: sampler spec must be ddpm or ddimN"),
     (["--model", "gru", "--resume", "{tmp}/missing.pt"], "--resume continues Crossfusor or regressor "
                                                          "checkpoints, not --model gru"),

@@ -7,7 +7,8 @@ import math
 import pytest
 import torch
 
-from crossfusor.training import train_loop
+from crossfusor.errors import ConfigError, flag_error
+from crossfusor.training import TrainConfig, train_loop
 
 
 def _run(ema: float, epochs: int = 2):
@@ -26,8 +27,8 @@ def _run(ema: float, epochs: int = 2):
         return -len(validated)  # every epoch "improves": the last one is kept
 
     data = (torch.zeros(8, 1),)
-    train_loop(module, loss_fn, data, validate, epochs=epochs, batch_size=2, lr=0.1,
-               weight_decay=0.0, progress=False, verbose=False, ema=ema)
+    config = TrainConfig(epochs=epochs, batch_size=2, lr=0.1, weight_decay=0.0, ema=ema)
+    train_loop(module, loss_fn, data, validate, config, progress=False, verbose=False)
     return module, seen, validated
 
 
@@ -52,7 +53,7 @@ def test_without_ema_validation_sees_the_raw_weights():
 
 
 def test_bad_ema_decay():
-    with pytest.raises(ValueError, match="ema decay"):
+    with pytest.raises(ConfigError, match="ema must be a decay"):
         _run(1.0)
 
 
@@ -68,14 +69,33 @@ def test_cosine_schedule_falls_from_lr_to_zero_per_step():
         return module.weight.sum() + 0 * batch[0].sum()
 
     opt = torch.optim.SGD(module.parameters(), lr=0.4)
-    train_loop(module, loss_fn, (torch.zeros(8, 1),), lambda: 0.0, epochs=2, batch_size=2,
-               lr=0.4, progress=False, verbose=False, optimizer=opt, lr_schedule="cosine")
+    train_loop(module, loss_fn, (torch.zeros(8, 1),), lambda: 0.0,
+               TrainConfig(epochs=2, batch_size=2, lr=0.4, lr_schedule="cosine"),
+               progress=False, verbose=False, optimizer=opt)
     taken = -torch.diff(torch.tensor(steps)).numpy()  # 7 of the 8 steps
     expect = [0.4 * 0.5 * (1 + math.cos(math.pi * k / 8)) for k in range(7)]
     assert taken == pytest.approx(expect, abs=1e-6)
 
 
 def test_bad_lr_schedule():
-    with pytest.raises(ValueError, match="lr_schedule"):
-        train_loop(torch.nn.Linear(1, 1), lambda b, g: 0, (torch.zeros(2, 1),), lambda: 0.0,
-                   epochs=1, batch_size=2, lr=0.1, progress=False, lr_schedule="step")
+    with pytest.raises(ConfigError, match="lr_schedule"):
+        TrainConfig(lr_schedule="step")
+
+
+@pytest.mark.parametrize("field, value", [("epochs", 0), ("batch_size", 2.5), ("patience", 0),
+                                          ("lr", float("nan")), ("lr", -1e-3), ("val_samples", 0),
+                                          ("weight_decay", -0.1)])
+def test_bad_train_config_names_its_field_and_the_cli_flag(field, value):
+    with pytest.raises(ConfigError) as info:
+        TrainConfig(**{field: value})
+    assert info.value.field == field and field in str(info.value)
+    flag = "--" + field.replace("_", "-")
+    assert str(flag_error(info.value)).startswith(flag + " must be ")
+    assert str(flag_error(info.value, {field: "-x"})).startswith("-x must be ")
+
+
+def test_train_config_round_trips_through_a_dict():
+    config = TrainConfig(epochs=3, lr=3e-4, lr_schedule="cosine", ema=0.99, patience=None, seed=7)
+    assert TrainConfig.from_dict(config.to_dict()) == config
+    with pytest.raises(ConfigError, match="dropout"):
+        TrainConfig.from_dict({**config.to_dict(), "dropout": 0.1})

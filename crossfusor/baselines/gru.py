@@ -18,7 +18,7 @@ import torch
 from torch import nn
 
 from crossfusor.baselines.learned import BaselineConfig, LearnedBaseline
-from crossfusor.windows import FUT, HIST, History, PlatoonWindows, future_times
+from crossfusor.data.windows import FUT, HIST, History, PlatoonWindows, future_times
 
 
 @dataclass(frozen=True)

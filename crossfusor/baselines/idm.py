@@ -14,9 +14,9 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from crossfusor.platoon import FRAME_DT
+from crossfusor.data.platoon import FRAME_DT
 from crossfusor.predictor import Predictor
-from crossfusor.windows import FUT, HIST, History, PlatoonWindows
+from crossfusor.data.windows import FUT, HIST, History, PlatoonWindows
 
 LEADER, STUDY = 0, 1
 PARAMS = ("v0", "T", "s0", "a", "b")

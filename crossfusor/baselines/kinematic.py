@@ -8,9 +8,9 @@ import itertools
 
 import numpy as np
 
-from crossfusor.platoon import FRAME_DT
+from crossfusor.data.platoon import FRAME_DT
 from crossfusor.predictor import Predictor
-from crossfusor.windows import History, PlatoonWindows, future_times
+from crossfusor.data.windows import History, PlatoonWindows, future_times
 
 STUDY = 1
 

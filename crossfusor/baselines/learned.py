@@ -20,10 +20,10 @@ import torch
 from torch import nn
 
 from crossfusor.checkpoint import load_checkpoint, load_state, save_checkpoint
-from crossfusor.metrics import point_errors
+from crossfusor.evaluation.metrics import point_errors
 from crossfusor.predictor import Predictor
-from crossfusor.training import TrainLog, resolve_device, seed_everything, train_loop
-from crossfusor.windows import History, PlatoonWindows
+from crossfusor.training import TrainConfig, TrainLog, resolve_device, seed_everything, train_loop
+from crossfusor.data.windows import History, PlatoonWindows
 
 
 @dataclass(frozen=True)
@@ -105,9 +105,10 @@ class LearnedBaseline(Predictor):
             return point_errors(self._predict(vh, 1, seed)[:, 0], vf)["rmse"][-1]
 
         c = self.config
-        self.log = train_loop(self.net, loss_fn, (x, y), validate, epochs=c.epochs,
-                              batch_size=c.batch_size, lr=c.lr, seed=seed, patience=c.patience,
-                              progress=progress, desc=self.name, verbose=progress)
+        run = TrainConfig(epochs=c.epochs, batch_size=c.batch_size, lr=c.lr, patience=c.patience,
+                          seed=seed)
+        self.log = train_loop(self.net, loss_fn, (x, y), validate, run, progress=progress,
+                              desc=self.name, verbose=progress)
         return self
 
     def _predict(self, history: History, num_samples: int, seed: int) -> np.ndarray:

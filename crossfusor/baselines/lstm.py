@@ -12,7 +12,7 @@ import torch
 from torch import nn
 
 from crossfusor.baselines.learned import BaselineConfig, LearnedBaseline
-from crossfusor.windows import FUT, History, PlatoonWindows
+from crossfusor.data.windows import FUT, History, PlatoonWindows
 
 STUDY = 1
 

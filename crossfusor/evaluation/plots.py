@@ -10,8 +10,8 @@ matplotlib.use("Agg")  # files only; no screen needed
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from crossfusor.platoon import FEET, FRAME_DT  # noqa: E402
-from crossfusor.windows import HIST, PlatoonWindows, future_times  # noqa: E402
+from crossfusor.data.platoon import FEET, FRAME_DT  # noqa: E402
+from crossfusor.data.windows import HIST, PlatoonWindows, future_times  # noqa: E402
 
 
 def benchmark_figure(path: str | Path, windows: PlatoonWindows, forecasts: dict[str, np.ndarray],

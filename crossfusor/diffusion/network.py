@@ -1,7 +1,7 @@
 """CrossfusorNet: encoders, the history-derived noise scale, and the U-Net
 noise predictor (or, in regressor mode, a deterministic head), with the losses.
 
-Targets are standardised residuals y [B, 50] (see `crossfusor.model`); the
+Targets are standardised residuals y [B, 50] (see `crossfusor.diffusion.model`); the
 diffusion runs on u = (y - mu) / sigma, mu the learned prior mean (zero when
 `prior_mean` is off, as in the paper) and sigma the noise scale.
 
@@ -21,11 +21,11 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from crossfusor.config import CrossfusorConfig
-from crossfusor.encoders import HistoryEncoder, InteractionEncoder
-from crossfusor.schedule import DiffusionSchedule
-from crossfusor.unet import UNet1D
-from crossfusor.windows import FUT
+from crossfusor.diffusion.config import CrossfusorConfig
+from crossfusor.diffusion.encoders import HistoryEncoder, InteractionEncoder
+from crossfusor.diffusion.schedule import DiffusionSchedule
+from crossfusor.diffusion.unet import UNet1D
+from crossfusor.data.windows import FUT
 
 SIGMA_FLOOR = 1e-2  # keeps 1/sigma finite
 
@@ -60,14 +60,8 @@ class CrossfusorNet(nn.Module):
         return c, sigma
 
     def denoise(self, u_k: torch.Tensor, k: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
-        """The U-Net's output for u_k [B, 50] at steps k [B]: eps or u0 (cfg.prediction)."""
+        """The U-Net's noise estimate for u_k [B, 50] at steps k [B]."""
         return self.unet(u_k.unsqueeze(1), k, c).squeeze(1)
-
-    def eps(self, u_k: torch.Tensor, k: torch.Tensor, c: torch.Tensor,
-            schedule: DiffusionSchedule) -> torch.Tensor:
-        """Noise estimate for u_k [B, 50] at steps k [B] -> [B, 50]."""
-        out = self.denoise(u_k, k, c)
-        return out if self.cfg.prediction == "eps" else schedule.eps_from_u0(u_k, k, out)
 
     def regress(self, c: torch.Tensor) -> torch.Tensor:
         """The deterministic forecast (regressor mode) or the prior mean mu [B, 50]."""
@@ -85,23 +79,17 @@ def sigma_nll(y: torch.Tensor, sigma: torch.Tensor) -> torch.Tensor:
 
 def diffusion_loss(net: CrossfusorNet, schedule: DiffusionSchedule, stu, lea, fol, y,
                    generator: torch.Generator | None = None) -> torch.Tensor:
-    """Denoising MSE on u = y / sigma (sigma detached) + the sigma fit.
-
-    The MSE is on the noise (prediction "eps") or on u_0 (prediction "u0").
-    """
+    """Denoising MSE on the noise of u = y / sigma (sigma detached) + the sigma fit."""
     cfg = net.cfg
     c, sigma = net.encode(stu, lea, fol)
     mu = net.prior_mean(c)
     resid = y - mu.detach()
-    draws = cfg.noise_draws
-    u0 = (resid / sigma.detach()).repeat(draws, 1)
-    c_rep = c.repeat(draws, 1)
+    u0 = resid / sigma.detach()
     k = torch.randint(1, schedule.steps + 1, (u0.shape[0],), generator=generator,
                       device=y.device)
     noise = torch.randn(u0.shape, generator=generator, device=y.device, dtype=y.dtype)
     u_k = schedule.q_sample(u0, k, noise)
-    target = noise if cfg.prediction == "eps" else u0
-    loss = F.mse_loss(net.denoise(u_k, k, c_rep), target)
+    loss = F.mse_loss(net.denoise(u_k, k, c), noise)
     if cfg.prior_mean:
         loss = loss + F.mse_loss(mu, y)
     if cfg.noise_scaling:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from crossfusor.errors import DataError
-from crossfusor.platoon import FRAME_DT, PlatoonSet
+from crossfusor.data.platoon import FRAME_DT, PlatoonSet
 
 HIST = 30  # frames of history (3 s)
 FUT = 50  # frames of future (5 s)
@@ -315,7 +315,7 @@ def shared_vehicle_frames(parts: dict[str, list[tuple[PlatoonWindows, PlatoonSet
 
 def extra_train_windows(extra: PlatoonSet, blocks: TimeBlocks, stride: int = 1
                         ) -> tuple[PlatoonWindows, dict[str, int]]:
-    """The windows of extra training runs (`crossfusor.loading.load_leader_study_runs`)
+    """The windows of extra training runs (`crossfusor.data.loading.load_leader_study_runs`)
     that lie wholly in their recording's train block; a recording with no blocks
     (not among the split's sources) is wholly train.
 

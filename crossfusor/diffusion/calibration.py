@@ -11,7 +11,7 @@ where the samples are centred, so one set is fitted per sampler spec ("ddim10",
 checkpoint; a sampler without factors is left as it samples. `--centre` also
 stores the centre the checkpoint samples with by default.
 
-    python -m crossfusor.calibration --checkpoint runs/crossfusor.pt --seed 0 \\
+    python -m crossfusor.diffusion.calibration --checkpoint runs/crossfusor.pt --seed 0 \\
         --data ../shared/data/ngsim/us101-0750am-0805am-first65535rows.txt \\
         --data ../shared/data/ngsim/i80-pairs
 """
@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from crossfusor.windows import PlatoonWindows
+from crossfusor.data.windows import PlatoonWindows
 
 BAND = 0.9
 
@@ -84,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
     import torch
 
     from crossfusor import PlatoonSet, load_platoons, make_windows, split_windows
-    from crossfusor.model import CENTRES, Crossfusor
+    from crossfusor.diffusion.model import CENTRES, Crossfusor
 
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--checkpoint", required=True,
@@ -111,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 2
     if len(paths) > 1:
-        from crossfusor.ensemble import Ensemble
+        from crossfusor.diffusion.ensemble import Ensemble
 
         model = Ensemble.from_files([Crossfusor.load(p, device="cpu") for p in paths], paths)
     else:

@@ -17,9 +17,9 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from crossfusor.errors import DataError
-from crossfusor.ngsim import MIN_PLATOON_FRAMES
-from crossfusor.platoon import FEET, VIRTUAL_GAP, Platoon, PlatoonSet
-from crossfusor.textfile import load_numeric
+from crossfusor.data.ngsim import MIN_PLATOON_FRAMES
+from crossfusor.data.platoon import FEET, VIRTUAL_GAP, Platoon, PlatoonSet
+from crossfusor.data.textfile import load_numeric
 
 PAIR_COLUMNS = ["t", "x_follower", "v_follower", "a_follower", "x_leader", "v_leader",
                 "a_leader", "leader_length", "spacing", "dv"]

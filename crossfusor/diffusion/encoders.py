@@ -8,8 +8,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from crossfusor.config import CrossfusorConfig
-from crossfusor.windows import HIST
+from crossfusor.diffusion.config import CrossfusorConfig
+from crossfusor.data.windows import HIST
 
 N_FREQ = HIST // 2 + 1  # rfft bins of a 30-frame sequence
 
@@ -110,8 +110,6 @@ class InteractionEncoder(nn.Module):
         k, v = self.leader(leader), self.follower(follower)
         if not self.cfg.cross_attention:
             return self.linear(torch.cat([z_stu.mean(1), k.mean(1), v.mean(1)], dim=-1))
-        if self.cfg.kv_source == "joint":
-            k = v = torch.cat([k, v], dim=1)
         h = self.norm1(z_stu + self.attn(z_stu, k, v, need_weights=False)[0])
         h = self.norm2(h + self.ff(h))
         return h.mean(dim=1)

@@ -7,8 +7,6 @@ from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 MODES = ("diffusion", "regressor")
-PREDICTIONS = ("eps", "u0")
-KV_SOURCES = ("paper", "joint")
 ANCHORS = ("cv", "idm")
 
 
@@ -27,22 +25,13 @@ class CrossfusorConfig:
             location attention and FFT" ablation, a per-frame linear embedding).
         cross_attention: the transformer block (off: the "w/o cross-attention"
             ablation, a linear layer over the pooled encodings).
-        kv_source: "paper" takes keys from the leader and values from the
-            follower, as the paper writes; "joint" takes both from the tokens of
-            leader and follower together.
         mode: "diffusion", or "regressor" (same encoders, one deterministic
             forecast, trained on MSE; the strong ablation).
-        prediction: what the U-Net outputs: "eps", the noise (the paper's
-            L_simple), or "u0", the clean whitened target (an MSE on the
-            trajectory at every noise level); samplers convert either to a
-            noise estimate, so both use the same samplers.
         prior_mean: also learn a history-derived prior mean mu (an MSE head on
             the context), so the diffusion runs on (y - mu) / sigma and starts
             from N(mu, sigma^2); off is the paper's zero-mean prior.
         sigma_weight: weight of the noise-scale fit (Gaussian NLL of the
             target under the prior N(0, sigma^2)).
-        noise_draws: noise levels drawn per window per step (the encoders run
-            once for all of them).
         anchor: the physical forecast the model learns a residual over: "cv"
             (constant velocity) or "idm" (an IDM rollout with the leader at its
             last speed, IDM's five parameters fitted on the train part and kept
@@ -61,29 +50,22 @@ class CrossfusorConfig:
     noise_scaling: bool = True
     history_encoding: bool = True
     cross_attention: bool = True
-    kv_source: str = "paper"
     mode: str = "diffusion"
-    prediction: str = "eps"
     prior_mean: bool = True
     sigma_weight: float = 0.1
-    noise_draws: int = 1
     anchor: str = "cv"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "unet_channels", tuple(int(c) for c in self.unet_channels))
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
-        if self.prediction not in PREDICTIONS:
-            raise ValueError(f"prediction must be one of {PREDICTIONS}, got {self.prediction!r}")
         if self.anchor not in ANCHORS:
             raise ValueError(f"anchor must be one of {ANCHORS}, got {self.anchor!r}")
-        if self.kv_source not in KV_SOURCES:
-            raise ValueError(f"kv_source must be one of {KV_SOURCES}, got {self.kv_source!r}")
         if self.embed % self.heads:
             raise ValueError(f"embed ({self.embed}) must be a multiple of heads ({self.heads})")
         if not 0 < self.beta_start < self.beta_end < 1:
             raise ValueError(f"need 0 < beta_start < beta_end < 1, got {self.beta_start}, {self.beta_end}")
-        positive = ("gru_hidden", "gru_layers", "embed", "heads", "ff", "steps", "noise_draws")
+        positive = ("gru_hidden", "gru_layers", "embed", "heads", "ff", "steps")
         for name in positive:
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")

@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from crossfusor.platoon import FEET, FRAME_DT
-from crossfusor.windows import FUT, HORIZONS_S
+from crossfusor.data.platoon import FEET, FRAME_DT
+from crossfusor.data.windows import FUT, HORIZONS_S
 
 HORIZON_INDEX = [int(round(h / FRAME_DT)) - 1 for h in HORIZONS_S]  # 9, 19, 29, 39, 49
 

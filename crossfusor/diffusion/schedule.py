@@ -49,11 +49,6 @@ class DiffusionSchedule:
         return (uk - self._at((1 - self.alpha_bar).sqrt(), k, uk) * eps) / \
             self._at(self.alpha_bar.sqrt(), k, uk)
 
-    def eps_from_u0(self, uk: torch.Tensor, k: torch.Tensor, u0: torch.Tensor) -> torch.Tensor:
-        """The noise that takes u_0 to u_k at step k."""
-        return (uk - self._at(self.alpha_bar.sqrt(), k, uk) * u0) / \
-            self._at((1 - self.alpha_bar).sqrt(), k, uk)
-
     def posterior(self, u0: torch.Tensor, uk: torch.Tensor, k: torch.Tensor
                   ) -> tuple[torch.Tensor, torch.Tensor]:
         """Mean and variance of q(u_{k-1} | u_k, u_0)."""

@@ -1,6 +1,6 @@
 """Benchmark forecasters on NGSIM (or rollout) platoon windows.
 
-    python -m crossfusor.benchmark --data ../shared/data/ngsim/us101-0750am-0805am-first65535rows.txt \\
+    python -m crossfusor.evaluation.benchmark --data ../shared/data/ngsim/us101-0750am-0805am-first65535rows.txt \\
         --data ../shared/data/ngsim/i80-pairs --split test --models cv,kf,ca,idm,lstm,gru \\
         --seed 0 --json out.json --plot out.png
 
@@ -27,25 +27,24 @@ import torch
 from tqdm.auto import tqdm
 
 from crossfusor.baselines.learned import LearnedBaseline
-from crossfusor.calibration import parse_spec
+from crossfusor.diffusion.calibration import parse_spec
 from crossfusor.errors import CheckpointError, ConfigError, DataError
-from crossfusor.filters import filter_history, parse_filter
-from crossfusor.loading import describe_source, load_leader_study_runs, load_platoons
-from crossfusor.metrics import sample_errors, to_feet
-from crossfusor.ngsim import SPEEDS
-from crossfusor.platoon import PlatoonSet
-from crossfusor.registry import available, make_predictor
-from crossfusor.windows import (HORIZONS_S, SPLIT_NOTES, SPLIT_SCHEME, SPLITS, PlatoonWindows,
+from crossfusor.data.filters import filter_history, parse_filter
+from crossfusor.data.loading import describe_source, load_leader_study_runs, load_platoons
+from crossfusor.evaluation.metrics import sample_errors, to_feet
+from crossfusor.data.ngsim import SPEEDS
+from crossfusor.data.platoon import PlatoonSet
+from crossfusor.registry import SHIPPED_NAMES, available, make_predictor
+from crossfusor.data.windows import (HORIZONS_S, SPLIT_NOTES, SPLIT_SCHEME, SPLITS, PlatoonWindows,
                                 extra_train_windows, make_windows, shared_vehicle_frames,
                                 split_windows, time_blocks)
 
 
-SHIPPED = ("crossfusor", "crossfusor-ngsim", "regressor-ngsim")
 PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="python -m crossfusor.benchmark", description=__doc__,
+    p = argparse.ArgumentParser(prog="python -m crossfusor.evaluation.benchmark", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", action="append", required=True, metavar="PATH",
                    help="NGSIM file, pair folder or platoon file (repeatable)")
@@ -60,7 +59,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--input-filter", default="none", metavar="none|causal:N|centred:N",
                    help="filter each window's history (the future stays raw): causal:N fits a line "
                         "through the last N frames; centred:N is an N-frame centred average, "
-                        "which looks N//2 frames ahead (crossfusor.filters)")
+                        "which looks N//2 frames ahead (crossfusor.data.filters)")
     p.add_argument("--models", default="cv,kf,ca,idm,lstm,gru",
                    help=f"comma-separated, from: {', '.join(available())}; a diffusion model "
                         f"takes a sampler after a colon: crossfusor:ddpm, crossfusor:ddim5, "
@@ -230,7 +229,7 @@ def run(args: argparse.Namespace) -> dict:
         forecasts[name] = samples
     _add_ratios(result)
     if args.plot:
-        from crossfusor.plots import benchmark_figure
+        from crossfusor.evaluation.plots import benchmark_figure
 
         benchmark_figure(args.plot, data.test, forecasts, _title(result), seed=args.seed)
     return result
@@ -263,7 +262,7 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
     members = getattr(model, "members", [model])
     warnings = [w for m in members for w in checkpoint_warnings(getattr(m, "meta", None), args)]
     fit_s, fitted = 0.0, "checkpoint" if base in ckpts else "none"
-    if base in SHIPPED and base not in ckpts:
+    if base in SHIPPED_NAMES and base not in ckpts:
         fitted = "shipped checkpoint"
     if model.needs_fit and base not in ckpts:
         if len(data.fit_train) == 0:

@@ -24,10 +24,10 @@ from pathlib import Path
 import numpy as np
 
 from crossfusor.errors import DataError
-from crossfusor.ngsim import (MIN_PLATOON_FRAMES, SPEEDS, extract_leader_study_runs,
+from crossfusor.data.ngsim import (MIN_PLATOON_FRAMES, SPEEDS, extract_leader_study_runs,
                               extract_platoons, read_csv_export, read_release_file)
-from crossfusor.pairs import PAIR_NAME, is_pair_folder, read_leader_study_runs, read_pair_folder
-from crossfusor.platoon import (PlatoonSet, is_platoon_file, load_platoon_file,
+from crossfusor.data.pairs import PAIR_NAME, is_pair_folder, read_leader_study_runs, read_pair_folder
+from crossfusor.data.platoon import (PlatoonSet, is_platoon_file, load_platoon_file,
                                 save_platoons)
 
 CACHE_VERSION = "2"
@@ -82,7 +82,7 @@ def load_platoons(
             1 leaves the values as recorded (the default: raw NGSIM values).
         speed: for NGSIM rows, "causal" (the default: v_Vel two frames earlier, so every
             speed is known at its frame) or "published" (v_Vel as released, which looks
-            two frames ahead); see `crossfusor.ngsim.SPEEDS`. Pair folders and platoon
+            two frames ahead); see `crossfusor.data.ngsim.SPEEDS`. Pair folders and platoon
             files keep the speeds they hold (the I-80 pairs' are a smoothed reconstruction).
         min_frames: the shortest platoon kept.
         cache: read and write the parsed-platoon cache.
@@ -133,10 +133,10 @@ def load_leader_study_runs(
     vehicle belongs to a held-out platoon (`location` as in `load_platoons`' platoons
     of the same source). The two kinds of source keep them out differently:
 
-    * a pair folder (`crossfusor.pairs.read_leader_study_runs`) leaves out every pair
+    * a pair folder (`crossfusor.data.pairs.read_leader_study_runs`) leaves out every pair
       file with a held-out vehicle, whatever the frames: one file is one pair's whole
       trip, and most I-80 vehicles belong to no platoon at all;
-    * an NGSIM file (`crossfusor.ngsim.extract_leader_study_runs`) drops the frames in
+    * an NGSIM file (`crossfusor.data.ngsim.extract_leader_study_runs`) drops the frames in
       which either vehicle of a run is in a held-out platoon. In the raw rows platoons
       chain (a study vehicle is another platoon's leader or follower), so leaving out
       whole vehicles would leave almost nothing: on the shared US-101 file, 26 of 213

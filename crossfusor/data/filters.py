@@ -20,9 +20,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from crossfusor.loading import moving_average
-from crossfusor.platoon import PlatoonSet
-from crossfusor.windows import HIST, PlatoonWindows, windows_at
+from crossfusor.data.loading import moving_average
+from crossfusor.data.platoon import PlatoonSet
+from crossfusor.data.windows import HIST, PlatoonWindows, windows_at
 
 KINDS = ("none", "causal", "centred")
 

@@ -11,7 +11,7 @@ from collections.abc import Callable
 
 import torch
 
-from crossfusor.schedule import DiffusionSchedule
+from crossfusor.diffusion.schedule import DiffusionSchedule
 
 EpsFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]  # (u_k [B, D], k [B]) -> eps [B, D]
 

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from crossfusor.errors import DataError
-from crossfusor.platoon import FEET, VIRTUAL_GAP, Platoon, PlatoonSet
-from crossfusor.textfile import load_numeric
+from crossfusor.data.platoon import FEET, VIRTUAL_GAP, Platoon, PlatoonSet
+from crossfusor.data.textfile import load_numeric
 
 RELEASE_COLUMNS = [
     "Vehicle_ID", "Frame_ID", "Total_Frames", "Global_Time", "Local_X", "Local_Y",
@@ -223,7 +223,7 @@ def extract_leader_study_runs(rows: VehicleRows, min_frames: int = MIN_PLATOON_F
     fills a missing follower, and has id 0. These runs hold more car-following
     than the three-vehicle platoons (every platoon's front pair is one, and so
     is every pair with no follower), so they are extra training data, like
-    `crossfusor.pairs.read_leader_study_runs` for pair folders.
+    `crossfusor.data.pairs.read_leader_study_runs` for pair folders.
 
     `held_out` maps (group name, vehicle id) to [first, end) frame ranges in
     which that vehicle belongs to a held-out (val or test) platoon. A run loses

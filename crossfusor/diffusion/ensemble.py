@@ -1,6 +1,6 @@
 """An ensemble of forecasters: their samples pooled into one mixture.
 
-    python -m crossfusor.benchmark ... --models crossfusor-ens \
+    python -m crossfusor.evaluation.benchmark ... --models crossfusor-ens \
         --checkpoint crossfusor-ens=runs/a.pt+runs/b.pt
 
 For S samples from M members, member k draws S // M of them (the first S % M
@@ -10,7 +10,7 @@ mean of the samples, is then the members' sample means averaged. Deterministic
 members (regressors) give one forecast each, and the ensemble their mean.
 
 An ensemble is calibrated as one predictor, at the sample count it is scored
-with: ``python -m crossfusor.calibration --checkpoint a.pt+b.pt --samples 20 ...``
+with: ``python -m crossfusor.diffusion.calibration --checkpoint a.pt+b.pt --samples 20 ...``
 fits factors on the pooled samples (on top of each member's own) and stores them
 in every member's checkpoint under the member set's key (`member_key`), so the same
 members joined again load them, and any other set of members does not.
@@ -23,7 +23,7 @@ import numpy as np
 from pathlib import Path
 
 from crossfusor.predictor import Predictor
-from crossfusor.windows import History
+from crossfusor.data.windows import History
 
 #: Where a member's checkpoint meta keeps the factors of the ensembles it belongs to.
 ENSEMBLE_CALIBRATION = "ensemble_calibration"

@@ -1,5 +1,5 @@
-"""Crossfusor as a `Predictor`: features and standardisation, training, sampling,
-checkpoints, and the shipped pretrained model.
+"""Crossfusor as a `Predictor`: features and standardisation, training, sampling and
+checkpoints (the shipped checkpoints are listed in `crossfusor.registry`).
 
     >>> model = crossfusor.load_pretrained()
     >>> samples = model.predict(windows.history(), num_samples=20, seed=0)  # [N, 20, 50] (m)
@@ -28,30 +28,16 @@ import torch
 
 from crossfusor.checkpoint import load_checkpoint, load_state, save_checkpoint
 from crossfusor.baselines.idm import PARAMS as IDM_PARAMS
-from crossfusor.config import CrossfusorConfig
+from crossfusor.diffusion.config import CrossfusorConfig
 from crossfusor.errors import CheckpointError
-from crossfusor.metrics import point_errors
-from crossfusor.network import CrossfusorNet, diffusion_loss, regression_loss
+from crossfusor.evaluation.metrics import point_errors
+from crossfusor.diffusion.network import CrossfusorNet, diffusion_loss, regression_loss
 from crossfusor.predictor import Predictor
-from crossfusor.sampling import ddim_sample, ddpm_sample
-from crossfusor.schedule import DiffusionSchedule
-from crossfusor.training import TrainLog, resolve_device, seed_everything, train_loop
-from crossfusor.windows import FUT, History, PlatoonWindows, future_times
+from crossfusor.diffusion.sampling import ddim_sample, ddpm_sample
+from crossfusor.diffusion.schedule import DiffusionSchedule
+from crossfusor.training import TrainConfig, TrainLog, resolve_device, seed_everything, train_loop
+from crossfusor.data.windows import FUT, History, PlatoonWindows, future_times
 
-PRETRAINED_DIR = Path(__file__).parent / "pretrained"
-#: The shipped forecasters, each a tuple of checkpoint files (more than one: an `Ensemble`).
-#: "mixed" (the default, the env's, which the shipped agent was trained with): NGSIM plus
-#: highway-env rollout platoons, trained on a by-platoon split of NGSIM, so its NGSIM scores
-#: on the time-block test part are not held out (the benchmark says so). "ngsim": NGSIM
-#: alone, on the time-block split with causal speeds, the platoons' train part plus every
-#: leader-study run of both shared sources in the train block (RESULTS.md, "Predictor
-#: accuracy"). "regressor-ngsim": the deterministic regressor of the same data and recipe.
-SHIPPED = {
-    "mixed": (PRETRAINED_DIR / "crossfusor-mixed.pt",),
-    "ngsim": (PRETRAINED_DIR / "crossfusor-ngsim.pt",),
-    "regressor-ngsim": (PRETRAINED_DIR / "regressor-ngsim.pt",),
-}
-PRETRAINED = SHIPPED["mixed"][0]
 SAMPLERS = ("ddim", "ddpm")
 CENTRES = ("samples", "prior-mean")
 ROLE_SERIES = ((1, (("x", 1), ("v", 1))),  # study: position, speed
@@ -159,25 +145,24 @@ class Crossfusor(Predictor):
 
     # -- training ---------------------------------------------------------------------------
 
-    def fit(self, train: PlatoonWindows, val: PlatoonWindows | None = None, seed: int = 0,
-            progress: bool = True, epochs: int = 10, batch_size: int = 64, lr: float = 1e-3,
-            patience: int | None = 4, log_csv: str | Path | None = None,
-            val_windows: int = 1000, val_samples: int = 4, checkpoint: str | Path | None = None,
+    def fit(self, train: PlatoonWindows, val: PlatoonWindows | None = None,
+            config: TrainConfig | None = None, *, progress: bool = True,
+            log_csv: str | Path | None = None, checkpoint: str | Path | None = None,
             meta: dict[str, Any] | None = None, warm_start: bool = False,
-            verbose: bool = True, ema: float = 0.0, lr_schedule: str = "constant") -> Crossfusor:
+            verbose: bool = True) -> Crossfusor:
         """Train on `train`; keep the epoch with the lowest validation RMSE at 5 s.
 
         Args:
-            val_windows, val_samples: the validation subset (seeded) and samples per window.
+            config: the run's settings (`TrainConfig`), kept in the checkpoint's meta
+                as "train".
             checkpoint: written each time validation improves.
-            meta: provenance stored in the checkpoint (data, split, seed...).
+            meta: provenance stored in the checkpoint (data, split...).
             warm_start: continue from the current weights and statistics (a
                 loaded checkpoint) instead of a fresh network. The starting weights
                 are validated first and kept unless an epoch scores better.
-            ema: decay of an exponential moving average of the weights (0: off);
-                validation and the kept weights then use the average.
-            lr_schedule: "constant" or "cosine" (to 0 over `epochs`).
         """
+        config = config or TrainConfig()
+        seed = config.seed
         seed_everything(seed)
         if not (warm_start and self.stats is not None):
             self.net = CrossfusorNet(self.config).to(self.device)
@@ -186,9 +171,9 @@ class Crossfusor(Predictor):
         y = self._targets(train)
         val = val if val is not None and len(val) else train
         rng = np.random.default_rng(seed)
-        vsub = val.subset(np.sort(rng.choice(len(val), min(val_windows, len(val)), replace=False)))
+        vsub = val.subset(np.sort(rng.choice(len(val), min(config.val_windows, len(val)), replace=False)))
         vh, vf = vsub.history(), vsub.future
-        self.meta = dict(meta or {})
+        self.meta = {**(meta or {}), "train": config.to_dict()}
 
         def loss_fn(batch, gen):
             if self.config.mode == "regressor":
@@ -196,7 +181,7 @@ class Crossfusor(Predictor):
             return diffusion_loss(self.net, self.schedule, *batch, generator=gen)
 
         def validate() -> float:
-            return point_errors(self._predict(vh, val_samples, seed).mean(axis=1), vf)["rmse"][-1]
+            return point_errors(self._predict(vh, config.val_samples, seed).mean(axis=1), vf)["rmse"][-1]
 
         def on_epoch(epoch: int, log: TrainLog, improved: bool) -> None:
             if improved and checkpoint is not None:
@@ -209,11 +194,9 @@ class Crossfusor(Predictor):
         start_log = TrainLog(best_score=validate(), best_epoch=-1) if warm_start else None
         if start_log is not None and verbose:
             print(f"{self.config.mode} starting weights: val {start_log.best_score:.4f}", flush=True)
-        self.log = train_loop(self.net, loss_fn, (stu, lea, fol, y), validate, epochs=epochs,
-                              batch_size=batch_size, lr=lr, seed=seed, patience=patience,
+        self.log = train_loop(self.net, loss_fn, (stu, lea, fol, y), validate, config,
                               progress=progress, desc=self.config.mode, log_csv=log_csv,
-                              on_epoch=on_epoch, verbose=verbose, ema=ema,
-                              lr_schedule=lr_schedule, log=start_log)
+                              on_epoch=on_epoch, verbose=verbose, log=start_log)
         self.meta.update(val_rmse_5s_m=self.log.best_score, best_epoch=self.log.best_epoch + 1)
         return self
 
@@ -239,7 +222,7 @@ class Crossfusor(Predictor):
         if self.config.mode == "regressor":
             return self.net.regress(c).cpu().numpy()[:, None]
         c_rep = c.repeat_interleave(s, dim=0)
-        eps_fn = lambda u, k: self.net.eps(u, k, c_rep, self.schedule)  # noqa: E731
+        eps_fn = lambda u, k: self.net.denoise(u, k, c_rep)  # noqa: E731
         shape = (n * s, FUT)
         if self.sampler == "ddpm":
             u0 = ddpm_sample(eps_fn, self.schedule, shape, gen, self.device)
@@ -294,21 +277,3 @@ class Crossfusor(Predictor):
             raise CheckpointError(f"{path}: unknown sample centre {centre!r} (expected one of {CENTRES})")
         return model.set_centre(centre)
 
-
-def load_pretrained(device: str = "auto", which: str = "mixed", **kwargs: Any) -> Predictor:
-    """A forecaster shipped with the package (see `SHIPPED`): ``"mixed"`` (default; NGSIM
-    plus env rollouts), ``"ngsim"`` (NGSIM only, time-block split, causal speeds) or
-    ``"regressor-ngsim"`` (its deterministic regressor). Keyword arguments go to every
-    member's `Crossfusor.load`."""
-    if which not in SHIPPED:
-        raise ValueError(f"which must be one of {sorted(SHIPPED)}, got {which!r}")
-    paths = SHIPPED[which]
-    for path in paths:
-        if not path.is_file():
-            raise CheckpointError(f"{path}: the shipped checkpoint is missing from this install")
-    members = [Crossfusor.load(path, device=device, **kwargs) for path in paths]
-    if len(members) == 1:
-        return members[0]
-    from crossfusor.ensemble import Ensemble
-
-    return Ensemble.from_files(members, list(paths), name=f"crossfusor-{which}")

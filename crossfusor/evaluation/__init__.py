@@ -1,0 +1,1 @@
+"""Evaluation: forecast metrics, the benchmark command and its figures."""

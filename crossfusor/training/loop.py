@@ -1,0 +1,235 @@
+"""A training loop shared by the learned predictors (V-LSTM, the GRU, Crossfusor, the
+regressor), and `TrainConfig`, the settings of one training run.
+
+The model's loss is passed in, as is the validation score, so this file knows
+nothing of any one network: it shuffles, steps AdamW, validates each epoch,
+keeps the best weights, logs a CSV of the curves and shows progress.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from crossfusor.errors import ConfigError
+
+
+def resolve_device(device: str = "auto") -> torch.device:
+    """'auto' takes CUDA when present, else the CPU."""
+    if device == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(device)
+
+
+def seed_everything(seed: int) -> None:
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+LR_SCHEDULES = ("constant", "cosine")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """The settings of one training run; a Crossfusor checkpoint keeps them (meta "train").
+
+    Attributes:
+        epochs: passes over the train windows (a resumed run counts its own).
+        batch_size: windows per optimiser step.
+        lr: AdamW's learning rate; weight_decay: its decoupled weight decay.
+        patience: stop after this many epochs without a better val score (None: never).
+        ema: decay per optimiser step of an exponential moving average of the weights
+            (torch's `AveragedModel`); 0 is off. When on, validation, checkpoints and the
+            returned weights use the average, the optimiser goes on with the raw ones.
+        lr_schedule: "constant", or "cosine": the learning rate falls from `lr` to 0 along
+            half a cosine over `epochs` (per optimiser step).
+        seed: the shuffling, the noise draws and the validation subset.
+        val_windows, val_samples: the seeded validation subset scored each epoch (RMSE at
+            5 s) and the samples drawn per window there.
+    """
+
+    epochs: int = 10
+    batch_size: int = 64
+    lr: float = 1e-3
+    weight_decay: float = 1e-2
+    patience: int | None = 4
+    ema: float = 0.0
+    lr_schedule: str = "constant"
+    seed: int = 0
+    val_windows: int = 1000
+    val_samples: int = 4
+
+    def __post_init__(self) -> None:
+        for name in ("epochs", "batch_size", "val_windows", "val_samples"):
+            _at_least(name, getattr(self, name), 1)
+        if self.patience is not None:
+            _at_least("patience", self.patience, 1)
+        if not (isinstance(self.lr, (int, float)) and math.isfinite(self.lr) and self.lr > 0):
+            raise ConfigError(f"lr must be a finite number > 0, got {self.lr}", field="lr")
+        if not (isinstance(self.weight_decay, (int, float)) and self.weight_decay >= 0):
+            raise ConfigError(f"weight_decay must be >= 0, got {self.weight_decay}", field="weight_decay")
+        if not 0.0 <= self.ema < 1.0:
+            raise ConfigError(f"ema must be a decay in [0, 1) (0 = off), got {self.ema}", field="ema")
+        if self.lr_schedule not in LR_SCHEDULES:
+            raise ConfigError(f"lr_schedule must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}",
+                              field="lr_schedule")
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
+        """Raises ConfigError for a key this build does not know."""
+        unknown = set(d) - {f.name for f in fields(cls)}
+        if unknown:
+            raise ConfigError(f"unknown TrainConfig key(s): {', '.join(sorted(unknown))}")
+        return cls(**d)
+
+
+def _at_least(name: str, value: Any, least: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < least:
+        raise ConfigError(f"{name} must be an integer >= {least}, got {value!r}", field=name)
+
+
+@dataclass
+class TrainLog:
+    """Per-epoch curves and the best epoch."""
+
+    rows: list[dict[str, float]] = field(default_factory=list)
+    best_epoch: int = -1
+    best_score: float = float("inf")
+
+    def write_csv(self, path: str | Path) -> None:
+        if not self.rows:
+            return
+        with open(path, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(self.rows[0]))
+            w.writeheader()
+            w.writerows(self.rows)
+
+
+Loss = Callable[[tuple[torch.Tensor, ...], torch.Generator], torch.Tensor]
+
+
+class _Run:
+    """One call of `train_loop`: the optimiser, the weight average and the schedule."""
+
+    def __init__(self, module: torch.nn.Module, config: TrainConfig, n: int,
+                 optimizer: torch.optim.Optimizer | None) -> None:
+        self.module, self.config = module, config
+        self.opt = optimizer or torch.optim.AdamW(module.parameters(), lr=config.lr,
+                                                  weight_decay=config.weight_decay)
+        self.averaged = (torch.optim.swa_utils.AveragedModel(
+            module, multi_avg_fn=torch.optim.swa_utils.get_ema_multi_avg_fn(config.ema),
+            use_buffers=True) if config.ema > 0 else None)
+        self.per_epoch = math.ceil(n / config.batch_size)
+        self.base_lrs = [g.get("initial_lr", g["lr"]) for g in self.opt.param_groups]
+        for g, base in zip(self.opt.param_groups, self.base_lrs):
+            g["initial_lr"] = base
+
+    def set_lr(self, epoch: int, step: int) -> None:
+        if self.config.lr_schedule != "cosine":
+            return
+        frac = (epoch * self.per_epoch + step) / (self.config.epochs * self.per_epoch)
+        for g, base in zip(self.opt.param_groups, self.base_lrs):
+            g["lr"] = base * 0.5 * (1.0 + math.cos(math.pi * frac))
+
+    def step(self, loss: torch.Tensor) -> None:
+        self.opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(self.module.parameters(), 1.0)
+        self.opt.step()
+        if self.averaged is not None:
+            self.averaged.update_parameters(self.module)
+
+    def swap_in_average(self) -> dict[str, torch.Tensor] | None:
+        """Load the averaged weights (for validation); returns the raw ones to put back."""
+        if self.averaged is None:
+            return None
+        raw = copy.deepcopy(self.module.state_dict())
+        self.module.load_state_dict(self.averaged.module.state_dict())
+        return raw
+
+
+def _epoch(run: _Run, loss_fn: Loss, data: tuple[torch.Tensor, ...], epoch: int,
+           perm: torch.Tensor, gen: torch.Generator, bar_desc: str, progress: bool) -> tuple[float, int]:
+    """One pass in `perm` order; returns (summed loss, windows seen)."""
+    run.module.train()
+    total, count, t0 = 0.0, 0, time.perf_counter()
+    bs = run.config.batch_size
+    bar = tqdm(range(0, len(perm), bs), desc=bar_desc, disable=not progress, leave=False)
+    for j, i in enumerate(bar):
+        run.set_lr(epoch, j)
+        batch = tuple(t[perm[i:i + bs]] for t in data)
+        loss = loss_fn(batch, gen)
+        run.step(loss)
+        total += float(loss.detach()) * len(batch[0])
+        count += len(batch[0])
+        bar.set_postfix(loss=f"{total / count:.4f}", samples_s=f"{count / (time.perf_counter() - t0):.0f}")
+    return total, count
+
+
+def train_loop(module: torch.nn.Module, loss_fn: Loss, data: tuple[torch.Tensor, ...],
+               validate: Callable[[], float], config: TrainConfig, *, progress: bool = True,
+               desc: str = "train", log_csv: str | Path | None = None,
+               on_epoch: Callable[[int, TrainLog, bool], None] | None = None,
+               optimizer: torch.optim.Optimizer | None = None, start_epoch: int = 0,
+               log: TrainLog | None = None, verbose: bool = True) -> TrainLog:
+    """Minimise `loss_fn` over mini-batches of `data`; keep the weights that score best.
+
+    Args:
+        module: the network; left holding the best weights on return.
+        loss_fn: (batch tensors, generator) -> scalar loss.
+        data: tensors sharing their first dimension, already on the device.
+        validate: lower is better; called once per epoch in eval mode.
+        config: epochs, batch size, learning rate and schedule, patience, EMA, seed.
+        on_epoch: called (epoch, log, improved) after each epoch, e.g. to save.
+        verbose: print one line per epoch (even without progress bars).
+        optimizer, start_epoch, log: to resume a run.
+    """
+    gen = torch.Generator(device=data[0].device).manual_seed(config.seed)
+    cpu_gen = torch.Generator().manual_seed(config.seed)
+    n = data[0].shape[0]
+    run, log = _Run(module, config, n, optimizer), log or TrainLog()
+    best_state = copy.deepcopy(module.state_dict())
+    for epoch in range(start_epoch, config.epochs):
+        perm = torch.randperm(n, generator=cpu_gen).to(data[0].device)
+        t0 = time.perf_counter()
+        total, count = _epoch(run, loss_fn, data, epoch, perm, gen,
+                              f"{desc} epoch {epoch + 1}/{config.epochs}", progress)
+        train_time = time.perf_counter() - t0
+        raw_state = run.swap_in_average()
+        module.eval()
+        with torch.no_grad():
+            score = float(validate())
+        improved = score < log.best_score
+        if improved:
+            log.best_score, log.best_epoch = score, epoch
+            best_state = copy.deepcopy(module.state_dict())
+        log.rows.append({"epoch": epoch + 1, "train_loss": total / max(count, 1), "val_score": score,
+                         "lr": run.opt.param_groups[0]["lr"],
+                         "samples_per_s": count / max(train_time, 1e-9),
+                         "epoch_s": time.perf_counter() - t0})
+        if verbose:
+            tqdm.write(f"{desc} epoch {epoch + 1}: loss {total / max(count, 1):.4f}  val {score:.4f}"
+                       f"{'  (best)' if improved else ''}  {count / max(train_time, 1e-9):.0f} samples/s")
+        if log_csv is not None:
+            log.write_csv(log_csv)
+        if on_epoch is not None:
+            on_epoch(epoch, log, improved)
+        if raw_state is not None:
+            module.load_state_dict(raw_state)
+        if config.patience is not None and epoch - log.best_epoch >= config.patience:
+            break
+    module.load_state_dict(best_state)
+    return log
