@@ -28,6 +28,7 @@ import torch
 
 from crossfusor.checkpoint import load_checkpoint, load_state, save_checkpoint
 from crossfusor.baselines.idm import PARAMS as IDM_PARAMS
+from crossfusor.data.augment import Augmentation, perturb
 from crossfusor.diffusion.config import CrossfusorConfig
 from crossfusor.errors import CheckpointError
 from crossfusor.evaluation.metrics import point_errors
@@ -49,6 +50,13 @@ def raw_features(h: History) -> np.ndarray:
     """[N, 30, 8]: study x, v; leader x, v, gap; follower x, v, gap (m, m/s)."""
     cols = [getattr(h, name)[:, idx] for _, series in ROLE_SERIES for name, idx in series]
     return np.stack(cols, axis=-1)
+
+
+def _validation_subset(val: PlatoonWindows, config: TrainConfig) -> tuple[History, np.ndarray]:
+    """The seeded subset of `config.val_windows` windows scored each epoch: (history, future)."""
+    rng = np.random.default_rng(config.seed)
+    sub = val.subset(np.sort(rng.choice(len(val), min(config.val_windows, len(val)), replace=False)))
+    return sub.history(), sub.future
 
 
 class Crossfusor(Predictor):
@@ -129,10 +137,23 @@ class Crossfusor(Predictor):
 
         return IDM(self.stats["idm_params"]).predict(h)[:, 0]
 
+    def _history_tensors(self, h: History) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        return tuple(torch.as_tensor(a, dtype=torch.float32, device=self.device)
+                     for a in (h.x, h.v, h.gap))
+
+    def _standardise(self, x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor
+                     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Histories in `History`'s layout -> the standardised inputs of the study, leader
+        and follower encoders ([N, 30, 2], [N, 30, 3], [N, 30, 3]; `raw_features`' order)."""
+        series = {"x": x, "v": v, "gap": gap}
+        f = torch.stack([series[name][:, idx] for _, cols in ROLE_SERIES for name, idx in cols], dim=-1)
+        mean, std = (torch.tensor(self.stats[k], dtype=f.dtype, device=f.device)
+                     for k in ("feat_mean", "feat_std"))
+        f = (f - mean) / std
+        return f[..., :2], f[..., 2:5], f[..., 5:8]
+
     def _inputs(self, h: History) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        f = (raw_features(h) - np.array(self.stats["feat_mean"])) / np.array(self.stats["feat_std"])
-        t = torch.as_tensor(f, dtype=torch.float32, device=self.device)
-        return t[..., :2], t[..., 2:5], t[..., 5:8]
+        return self._standardise(*self._history_tensors(h))
 
     def _targets(self, w: PlatoonWindows) -> torch.Tensor:
         resid = w.future - self._anchor(w.history())
@@ -149,7 +170,7 @@ class Crossfusor(Predictor):
             config: TrainConfig | None = None, *, progress: bool = True,
             log_csv: str | Path | None = None, checkpoint: str | Path | None = None,
             meta: dict[str, Any] | None = None, warm_start: bool = False,
-            verbose: bool = True) -> Crossfusor:
+            augment: Augmentation | None = None, verbose: bool = True) -> Crossfusor:
         """Train on `train`; keep the epoch with the lowest validation RMSE at 5 s.
 
         Args:
@@ -160,25 +181,29 @@ class Crossfusor(Predictor):
             warm_start: continue from the current weights and statistics (a
                 loaded checkpoint) instead of a fresh network. The starting weights
                 are validated first and kept unless an epoch scores better.
+            augment: perturb every batch's histories (`crossfusor.data.augment`), kept in
+                the checkpoint's meta as "augment".
         """
         config = config or TrainConfig()
+        augment = augment if augment is not None and augment.active else None
         seed = config.seed
         seed_everything(seed)
         if not (warm_start and self.stats is not None):
             self.net = CrossfusorNet(self.config).to(self.device)
             self._fit_stats(train)
-        stu, lea, fol = self._inputs(train.history())
-        y = self._targets(train)
-        val = val if val is not None and len(val) else train
-        rng = np.random.default_rng(seed)
-        vsub = val.subset(np.sort(rng.choice(len(val), min(config.val_windows, len(val)), replace=False)))
-        vh, vf = vsub.history(), vsub.future
-        self.meta = {**(meta or {}), "train": config.to_dict()}
+        data = (*self._history_tensors(train.history()), self._targets(train))
+        vh, vf = _validation_subset(val if val is not None and len(val) else train, config)
+        self.meta = {**(meta or {}), "train": config.to_dict(),
+                     "augment": augment.to_dict() if augment else None}
 
         def loss_fn(batch, gen):
+            x, v, gap, y = batch
+            if augment is not None:
+                x, v, gap = perturb(x, v, gap, augment, gen)
+            stu, lea, fol = self._standardise(x, v, gap)
             if self.config.mode == "regressor":
-                return regression_loss(self.net, *batch)
-            return diffusion_loss(self.net, self.schedule, *batch, generator=gen)
+                return regression_loss(self.net, stu, lea, fol, y)
+            return diffusion_loss(self.net, self.schedule, stu, lea, fol, y, generator=gen)
 
         def validate() -> float:
             return point_errors(self._predict(vh, config.val_samples, seed).mean(axis=1), vf)["rmse"][-1]
@@ -194,7 +219,7 @@ class Crossfusor(Predictor):
         start_log = TrainLog(best_score=validate(), best_epoch=-1) if warm_start else None
         if start_log is not None and verbose:
             print(f"{self.config.mode} starting weights: val {start_log.best_score:.4f}", flush=True)
-        self.log = train_loop(self.net, loss_fn, (stu, lea, fol, y), validate, config,
+        self.log = train_loop(self.net, loss_fn, data, validate, config,
                               progress=progress, desc=self.config.mode, log_csv=log_csv,
                               on_epoch=on_epoch, verbose=verbose, log=start_log)
         self.meta.update(val_rmse_5s_m=self.log.best_score, best_epoch=self.log.best_epoch + 1)

@@ -29,6 +29,7 @@ from tqdm.auto import tqdm
 from crossfusor.baselines.learned import LearnedBaseline
 from crossfusor.diffusion.calibration import parse_spec
 from crossfusor.errors import CheckpointError, ConfigError, DataError
+from crossfusor.data.augment import Augmentation, perturb_windows
 from crossfusor.data.filters import filter_history, parse_filter
 from crossfusor.data.loading import describe_source, load_leader_study_runs, load_platoons
 from crossfusor.evaluation.metrics import sample_errors, to_feet
@@ -60,6 +61,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="filter each window's history (the future stays raw): causal:N fits a line "
                         "through the last N frames; centred:N is an N-frame centred average, "
                         "which looks N//2 frames ahead (crossfusor.data.filters)")
+    p.add_argument("--perturb", default="none", metavar="none|noise:M|length:M|no-follower",
+                   help="perturb each scored history once (seeded; the future stays as recorded, "
+                        "the fit windows as they are): position noise of M metres (the raw NGSIM "
+                        "rows' level is 0.12), errors of M metres in vehicle lengths, or a virtual "
+                        "follower; several joined by '+' (crossfusor.data.augment)")
     p.add_argument("--models", default="cv,kf,ca,idm,lstm,gru",
                    help=f"comma-separated, from: {', '.join(available())}; a diffusion model "
                         f"takes a sampler after a colon: crossfusor:ddpm, crossfusor:ddim5, "
@@ -112,6 +118,7 @@ def validate(args: argparse.Namespace) -> None:
         parse_filter(args.input_filter)
     except ValueError as exc:
         raise ConfigError(f"--input-filter: {exc}") from exc
+    perturbation(args.perturb)
     if args.plot and args.plot.suffix.lower() not in PLOT_SUFFIXES:
         raise ConfigError(f"--plot {args.plot}: the file must end in one of {', '.join(PLOT_SUFFIXES)}")
     if args.pair_data and args.split == "paper":
@@ -158,6 +165,14 @@ class Scoring:
     shared: dict[str, int]  # vehicle-frames shared between fit windows and scored ones
 
 
+def perturbation(spec: str) -> Augmentation:
+    """`--perturb`'s perturbation (`Augmentation.parse`; "none": none)."""
+    try:
+        return Augmentation() if spec == "none" else Augmentation.parse(spec)
+    except ConfigError as exc:
+        raise ConfigError(f"--perturb: {exc}") from None
+
+
 def load_scoring(args: argparse.Namespace, progress: bool) -> Scoring:
     """The scored windows (`--data`, split, filter, subset) and the fit windows."""
     platoons, sources = _load_all(args.data, args, progress)
@@ -168,7 +183,8 @@ def load_scoring(args: argparse.Namespace, progress: bool) -> Scoring:
     if args.max_test_windows and len(test) > args.max_test_windows:
         rng = np.random.default_rng(args.seed)
         test = test.subset(np.sort(rng.choice(len(test), args.max_test_windows, replace=False)))
-    test = filter_history(test, platoons, args.input_filter)
+    test = perturb_windows(filter_history(test, platoons, args.input_filter), perturbation(args.perturb),
+                           args.seed)
     source = np.array([platoons[i].source for i in test.platoon])
     if args.fit_data:
         fit_platoons, _ = _load_all(args.fit_data, args, progress)
@@ -242,6 +258,7 @@ def _header(args: argparse.Namespace, data: Scoring, load_s: float) -> dict:
         "split_note": SPLIT_NOTES[args.split], "split_scheme": SPLIT_SCHEME,
         "data": [str(d) for d in args.data], "seed": args.seed, "split_seed": split_seed,
         "stride": args.stride, "speed": args.speed, "input_filter": args.input_filter,
+        "perturb": args.perturb,
         "smoothing": f"moving average {args.smooth} frames" if args.smooth > 1 else "none (raw values)",
         "sources": data.sources,
         "n_platoons": int(len(np.unique(data.test.platoon))), "n_windows": int(len(data.test)),
@@ -409,7 +426,7 @@ def report(r: dict) -> str:
         f"split: {r['split']} ({r['split_note']}), seed {r['seed']}, stride {r['stride']} frames",
         f"{part}: {r['n_windows']} windows from {r['n_platoons']} platoons "
         f"({r['n_platoons_total']} platoons in all); speeds: {r['speed']}; input filter: "
-        f"{r['input_filter']}; smoothing: {r['smoothing']}",
+        f"{r['input_filter']}; perturbed: {r.get('perturb', 'none')}; smoothing: {r['smoothing']}",
         f"learned baselines fitted on: {r['fitted_on']} ({r['n_windows_train']} windows); "
         f"vehicle-frames shared with the {part} windows: "
         + (", ".join(f"{v}" for v in r["shared_vehicle_frames"].values()) or "not checked (leaky split)"),

@@ -30,6 +30,7 @@ from crossfusor.baselines import GRUConfig, LSTMConfig, PlainGRU, VanillaLSTM
 from crossfusor.diffusion.calibration import calibrate, parse_spec
 from crossfusor.diffusion.config import ANCHORS, CrossfusorConfig
 from crossfusor.errors import CheckpointError, ConfigError, DataError, flag_error
+from crossfusor.data.augment import RAW_NGSIM_NOISE_M, Augmentation
 from crossfusor.data.loading import load_leader_study_runs, smooth_platoons
 from crossfusor.diffusion.model import Crossfusor
 from crossfusor.data.ngsim import SPEEDS
@@ -83,6 +84,16 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--anchor", choices=ANCHORS, default="cv",
                    help="the physical forecast the model learns a residual over: cv (constant "
                         "velocity) or idm (IDM fitted on the train part, leader at its last speed)")
+    p.add_argument("--augment-noise", type=float, default=0.0, metavar="M",
+                   help="train on histories with position noise of M metres (the raw NGSIM rows' "
+                        f"level is {RAW_NGSIM_NOISE_M}; crossfusor.data.augment), speeds and spacings "
+                        "following; 0 = off")
+    p.add_argument("--augment-length", type=float, default=0.0, metavar="M",
+                   help="errors of M metres (standard deviation) in vehicle lengths, i.e. spacings")
+    p.add_argument("--augment-drop-follower", type=float, default=0.0, metavar="P",
+                   help="share of windows whose follower is replaced by a virtual one")
+    p.add_argument("--augment-share", type=float, default=0.5, metavar="P",
+                   help="share of windows given the noise and length errors, drawn per batch")
     p.add_argument("--val-windows", type=int, default=1000,
                    help="validation subset (seeded) scored each epoch")
     p.add_argument("--val-samples", type=int, default=4, help="samples per validation window")
@@ -118,6 +129,19 @@ def train_config(args: argparse.Namespace) -> TrainConfig:
         raise flag_error(exc) from None
 
 
+AUGMENT_FLAGS = {"noise_m": "--augment-noise", "length_m": "--augment-length",
+                 "drop_follower": "--augment-drop-follower", "share": "--augment-share"}
+
+
+def augmentation(args: argparse.Namespace) -> Augmentation:
+    """The training perturbations from their flags (ConfigError naming the flag)."""
+    try:
+        return Augmentation(noise_m=args.augment_noise, length_m=args.augment_length,
+                            drop_follower=args.augment_drop_follower, share=args.augment_share)
+    except ConfigError as exc:
+        raise flag_error(exc, AUGMENT_FLAGS) from None
+
+
 def model_config(args: argparse.Namespace) -> CrossfusorConfig:
     """The network's config from the model and ablation flags."""
     return CrossfusorConfig(
@@ -135,6 +159,9 @@ def validate(args: argparse.Namespace) -> TrainConfig:
         ConfigError: naming the flag, the value and what is allowed.
     """
     config = train_config(args)
+    augment = augmentation(args)
+    if augment.active and args.model in ("lstm", "gru"):
+        raise ConfigError(f"--augment-* flags train Crossfusor or the regressor, not --model {args.model}")
     for flag, name, least in AT_LEAST:
         value = getattr(args, name)
         if value is not None and value < least:
@@ -232,7 +259,8 @@ def train_crossfusor(args: argparse.Namespace, run: TrainConfig, resumed: Crossf
         meta["resumed_from"] = {"path": str(args.resume), **{
             k: prior[k] for k in ("train", "best_epoch", "val_rmse_5s_m", "resumed_from") if k in prior}}
     model.fit(train, val, run, progress=not args.no_progress, log_csv=args.out.with_suffix(".csv"),
-              checkpoint=args.out, meta=meta, warm_start=args.resume is not None)
+              checkpoint=args.out, meta=meta, warm_start=args.resume is not None,
+              augment=augmentation(args))
     if model.stochastic and not args.no_calibration:
         calibrate(model, val, args.calibrate_samplers.split(","), args.seed)
         model.meta["calibration"] = {"split": args.split, "part": "val", "seed": args.seed}

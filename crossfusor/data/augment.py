@@ -1,0 +1,174 @@
+"""Perturbations of a history that raw sources make: sensor noise on positions (and the
+speeds derived from them), errors in vehicle lengths, and a missing follower.
+
+Used two ways with one implementation:
+
+* in training (`Crossfusor.fit(..., augment=...)`, ``train_predictor.py --augment-*``): each
+  batch's histories are perturbed afresh, a random share of windows each time, so that a
+  model trained on smoothed reconstructions also meets raw-looking inputs;
+* in evaluation (``crossfusor-benchmark --perturb ...``): every scored history is
+  perturbed once (seeded), to measure how a model degrades under each perturbation.
+
+The futures are never touched: a forecast is scored against what happened.
+
+**The noise model.** On the raw US-101 rows a study vehicle's speed departs from its own
+11-frame moving average by 0.27 m/s (standard deviation), and the second difference of its
+positions is 2.3 m/s^2; on the smoothed I-80 pair files the same figures are 0.022 m/s and
+0.55 m/s^2. White position noise cannot give both (0.27 m/s of speed noise would come with
+about 15 m/s^2 of acceleration noise): raw NGSIM positions wander over a few frames. Noise
+drawn white and smoothed by a Gaussian kernel of 2 frames (standard deviation), scaled to
+0.12 m, gives 0.27 m/s and 2.4 m/s^2: `RAW_NGSIM_NOISE_M` with `noise_frames=2`. Speeds get
+the noise's causal 4-frame difference, (n[t] - n[t-4]) / 0.4 s, as the causal speeds are
+built (`crossfusor.data.ngsim`), and the spacings the difference of the two vehicles' noise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+import numpy as np
+import torch
+
+from crossfusor.data.platoon import VIRTUAL_GAP
+from crossfusor.data.windows import HIST, History, PlatoonWindows
+from crossfusor.errors import ConfigError
+
+#: Position noise [m] that makes smoothed histories look like the raw US-101 rows (see above).
+RAW_NGSIM_NOISE_M = 0.12
+#: Frames between a speed's two positions (the causal speed is a 4-frame difference).
+SPEED_LAG = 4
+DT = 0.1
+
+
+@dataclass(frozen=True)
+class Augmentation:
+    """What to perturb, and how much.
+
+    Attributes:
+        noise_m: standard deviation [m] of each vehicle's position noise (0: none);
+            `RAW_NGSIM_NOISE_M` is the raw rows' level.
+        noise_frames: the noise's correlation length, the Gaussian kernel's standard
+            deviation in frames.
+        length_m: standard deviation [m] of an error in each vehicle's length, one draw per
+            window and vehicle; it shifts the spacings (a leader taken as longer than it is
+            leaves a smaller gap).
+        drop_follower: share of windows whose follower is replaced by the virtual follower
+            the readers give a platoon without one (`VIRTUAL_GAP` behind, at the study
+            vehicle's speed).
+        share: share of windows that get the noise and the length errors (each window
+            drawn afresh every time).
+    """
+
+    noise_m: float = 0.0
+    noise_frames: float = 2.0
+    length_m: float = 0.0
+    drop_follower: float = 0.0
+    share: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("noise_m", "noise_frames", "length_m"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ConfigError(f"{name} must be a finite number >= 0, got {value!r}", field=name)
+        for name in ("drop_follower", "share"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and 0.0 <= value <= 1.0):
+                raise ConfigError(f"{name} must be a share in [0, 1], got {value!r}", field=name)
+
+    @property
+    def active(self) -> bool:
+        return (self.noise_m > 0 or self.length_m > 0) and self.share > 0 or self.drop_follower > 0
+
+    def to_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Augmentation:
+        unknown = set(d) - {f.name for f in fields(cls)}
+        if unknown:
+            raise ConfigError(f"unknown Augmentation key(s): {', '.join(sorted(unknown))}")
+        return cls(**d)
+
+    @classmethod
+    def parse(cls, spec: str) -> Augmentation:
+        """A command-line spec: "noise:0.12", "length:0.5", "no-follower", or several
+        joined by "+" ("noise:0.12+length:0.5"); every window is perturbed.
+
+        Raises:
+            ConfigError: naming the part that is not understood.
+        """
+        kw: dict[str, float] = {}
+        for part in spec.split("+"):
+            name, _, value = part.partition(":")
+            key = {"noise": "noise_m", "length": "length_m"}.get(name)
+            if part == "no-follower":
+                kw["drop_follower"] = 1.0
+            elif key is not None and value:
+                try:
+                    kw[key] = float(value)
+                except ValueError:
+                    raise ConfigError(f"perturbation {part!r}: {value!r} is not a number") from None
+            else:
+                raise ConfigError(f"perturbation {part!r}: expected noise:M, length:M or no-follower")
+        return cls(**kw)
+
+
+def _smooth_noise(shape: tuple[int, ...], aug: Augmentation, gen: torch.Generator,
+                  device: torch.device) -> torch.Tensor:
+    """[..., HIST + SPEED_LAG] noise of standard deviation `aug.noise_m`, smoothed over
+    `aug.noise_frames` frames."""
+    n = HIST + SPEED_LAG
+    half = int(math.ceil(3 * aug.noise_frames))
+    white = torch.randn((*shape, n + 2 * half), generator=gen, device=device)
+    if aug.noise_frames > 0:
+        t = torch.arange(-half, half + 1, device=device, dtype=white.dtype)
+        kernel = torch.exp(-0.5 * (t / aug.noise_frames) ** 2)
+        kernel = kernel / kernel.norm()  # unit variance out for unit variance in
+        white = torch.nn.functional.conv1d(white.reshape(-1, 1, white.shape[-1]),
+                                           kernel.view(1, 1, -1)).reshape(*shape, n)
+    return aug.noise_m * white
+
+
+def perturb(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentation,
+            gen: torch.Generator) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Perturbed copies of histories in `History`'s layout: x, v [B, 3, 30] (leader, study,
+    follower; m, m/s), gap [B, 2, 30] (m). Draws from `gen` only."""
+    b, device = x.shape[0], x.device
+    x, v, gap = x.clone(), v.clone(), gap.clone()
+    if aug.drop_follower > 0:
+        drop = torch.rand(b, generator=gen, device=device) < aug.drop_follower
+        study_length = (x[:, 1, -1] - x[:, 2, -1] - gap[:, 1, -1])[:, None]
+        x[drop, 2] = (x[:, 1] - study_length - VIRTUAL_GAP)[drop]
+        v[drop, 2] = v[drop, 1]
+        gap[drop, 1] = VIRTUAL_GAP
+    hit = (torch.rand(b, generator=gen, device=device) < aug.share).to(x.dtype)[:, None, None]
+    if aug.noise_m > 0:
+        n = _smooth_noise((b, 3), aug, gen, device) * hit
+        x = x + n[..., SPEED_LAG:]
+        v = v + (n[..., SPEED_LAG:] - n[..., :-SPEED_LAG]) / (SPEED_LAG * DT)
+        gap = gap + torch.stack([n[:, 0] - n[:, 1], n[:, 1] - n[:, 2]], dim=1)[..., SPEED_LAG:]
+    if aug.length_m > 0:
+        err = aug.length_m * torch.randn((b, 2, 1), generator=gen, device=device) * hit
+        gap = gap - err  # err[:, 0]: the leader's length, err[:, 1]: the study vehicle's
+    return x, v, gap
+
+
+def perturb_history(h: History, aug: Augmentation, seed: int) -> History:
+    """`h` perturbed once (seeded): the evaluation side of `perturb`."""
+    gen = torch.Generator().manual_seed(seed)
+    t = [torch.as_tensor(a, dtype=torch.float64) for a in (h.x, h.v, h.gap)]
+    x, v, gap = (a.numpy() for a in perturb(*t, aug, gen))
+    return History(np.ascontiguousarray(x), np.ascontiguousarray(v), np.ascontiguousarray(gap))
+
+
+def perturb_windows(windows: PlatoonWindows, aug: Augmentation, seed: int) -> PlatoonWindows:
+    """`windows` with perturbed histories (`perturb_history`) and their futures untouched."""
+    if len(windows) == 0 or not aug.active:
+        return windows
+    p = perturb_history(windows.history(), aug, seed)
+    dtype = windows.x.dtype
+    joined = [np.concatenate([new.astype(dtype), old[:, :, HIST:]], axis=2)
+              for new, old in ((p.x, windows.x), (p.v, windows.v), (p.gap, windows.gap))]
+    return PlatoonWindows(*joined, windows.platoon, windows.start)

@@ -1,0 +1,107 @@
+"""Perturbations of histories: the noise model, length errors, a missing follower, and
+their use in training and in the benchmark."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from crossfusor import make_windows, save_platoons
+from crossfusor.data.augment import RAW_NGSIM_NOISE_M, Augmentation, perturb, perturb_history
+from crossfusor.data.platoon import VIRTUAL_GAP
+from crossfusor.errors import ConfigError
+from tests.test_baselines import cv_platoons
+
+
+def _history(n=12):
+    return make_windows(cv_platoons(n=n, frames=120)).history()
+
+
+def test_the_noise_has_the_raw_rows_speed_and_acceleration_levels():
+    h = _history()
+    p = perturb_history(h, Augmentation(noise_m=RAW_NGSIM_NOISE_M), seed=0)
+    dx, dv = p.x - h.x, p.v - h.v
+    assert dx.std() == pytest.approx(RAW_NGSIM_NOISE_M, rel=0.1)
+    # speeds move by the noise's causal 4-frame difference where both frames are seen
+    np.testing.assert_allclose(dv[..., 4:], (dx[..., 4:] - dx[..., :-4]) / 0.4, atol=1e-9)
+    ma = np.apply_along_axis(lambda a: np.convolve(a, np.ones(11) / 11, mode="valid"), -1, dv)
+    assert (dv[..., 5:-5] - ma).std() == pytest.approx(0.27, rel=0.2)  # the raw US-101 level
+    assert (np.diff(dx, 2, axis=-1) / 0.01).std() == pytest.approx(2.4, rel=0.25)
+    # spacings move by the difference of the two vehicles' noise
+    np.testing.assert_allclose(p.gap[:, 0] - h.gap[:, 0], dx[:, 0] - dx[:, 1], atol=1e-9)
+    np.testing.assert_allclose(p.gap[:, 1] - h.gap[:, 1], dx[:, 1] - dx[:, 2], atol=1e-9)
+
+
+def test_length_errors_shift_each_windows_spacings_by_a_constant():
+    h = _history()
+    p = perturb_history(h, Augmentation(length_m=0.5), seed=1)
+    np.testing.assert_array_equal(p.x, h.x)
+    np.testing.assert_array_equal(p.v, h.v)
+    shift = p.gap - h.gap
+    np.testing.assert_allclose(shift, shift[..., :1].repeat(shift.shape[-1], -1), atol=1e-9)
+    assert 0.3 < shift[..., 0].std() < 0.7
+
+
+def test_a_dropped_follower_is_the_readers_virtual_follower():
+    h = _history()
+    p = perturb_history(h, Augmentation(drop_follower=1.0), seed=0)
+    np.testing.assert_array_equal(p.x[:, :2], h.x[:, :2])
+    np.testing.assert_allclose(p.gap[:, 1], VIRTUAL_GAP)
+    np.testing.assert_allclose(p.v[:, 2], h.v[:, 1])
+    study_length = h.x[:, 1, -1] - h.x[:, 2, -1] - h.gap[:, 1, -1]
+    np.testing.assert_allclose(p.x[:, 1] - p.x[:, 2] - p.gap[:, 1], study_length[:, None].repeat(30, 1),
+                               atol=1e-9)
+    assert not np.allclose(p.x[:, 2], h.x[:, 2])
+
+
+def test_share_and_seed():
+    h = _history()
+    untouched = perturb_history(h, Augmentation(noise_m=0.5, length_m=0.5, share=0.0), seed=0)
+    np.testing.assert_array_equal(untouched.gap, h.gap)
+    a, b = (perturb_history(h, Augmentation(noise_m=0.1, share=0.5), seed=3) for _ in range(2))
+    np.testing.assert_array_equal(a.x, b.x)
+    moved = np.abs(a.x - h.x).max(axis=(1, 2)) > 0
+    assert 0 < moved.mean() < 1
+    assert not np.array_equal(perturb_history(h, Augmentation(noise_m=0.1), seed=4).x, a.x)
+
+
+def test_specs_and_bad_values():
+    assert Augmentation.parse("noise:0.12+length:0.5") == Augmentation(noise_m=0.12, length_m=0.5)
+    assert Augmentation.parse("no-follower") == Augmentation(drop_follower=1.0)
+    for bad in ("noise", "noise:x", "blur:3", ""):
+        with pytest.raises(ConfigError, match="perturbation"):
+            Augmentation.parse(bad)
+    with pytest.raises(ConfigError, match="share must be"):
+        Augmentation(share=1.5)
+    with pytest.raises(ConfigError, match="noise_m must be"):
+        Augmentation(noise_m=-0.1)
+    assert not Augmentation().active and Augmentation(drop_follower=0.1).active
+    assert Augmentation.from_dict(Augmentation(noise_m=0.1).to_dict()) == Augmentation(noise_m=0.1)
+
+
+def test_perturb_runs_on_float32_batches_in_place_of_the_inputs():
+    h = _history(3)
+    x, v, gap = (torch.as_tensor(a, dtype=torch.float32) for a in (h.x, h.v, h.gap))
+    keep = x.clone()
+    out = perturb(x, v, gap, Augmentation(noise_m=0.1, length_m=0.2, drop_follower=0.5),
+                  torch.Generator().manual_seed(0))
+    assert all(t.dtype == torch.float32 and t.shape == s.shape for t, s in zip(out, (x, v, gap)))
+    torch.testing.assert_close(x, keep)  # the batch itself is not changed
+
+
+def test_training_with_augmentation_records_it_and_the_command_takes_its_flags(tmp_path):
+    from crossfusor.diffusion.model import Crossfusor
+    from train_predictor import main
+
+    data = save_platoons(cv_platoons(n=30, frames=100), tmp_path / "p.npz")
+    out = tmp_path / "cf.pt"
+    assert main(["--data", str(data), "--epochs", "1", "--max-train-windows", "64", "--val-windows", "8",
+                 "--val-samples", "1", "--no-calibration", "--augment-noise", "0.12",
+                 "--augment-length", "0.3", "--augment-drop-follower", "0.1", "--seed", "0",
+                 "--no-progress", "--out", str(out)]) == 0
+    meta = Crossfusor.load(out, device="cpu").meta
+    assert Augmentation.from_dict(meta["augment"]) == Augmentation(noise_m=0.12, length_m=0.3,
+                                                                   drop_follower=0.1, share=0.5)
+    assert main(["--data", str(data), "--augment-share", "2", "--out", str(tmp_path / "x.pt")]) == 2
+    assert not (tmp_path / "x.pt").exists()
