@@ -42,14 +42,13 @@ import torch
 from tqdm.auto import tqdm
 
 import envs  # noqa: F401  (registers the env)
+from agents.config import FORECASTS, UNTRAINED, AgentConfig
 from agents.loading import load_agent_zip
 from agents.metrics import HEADWAY_DEFINITION, INTERVALS, STANDSTILL_HEADWAY_S, EpisodeMetrics, counts, \
     episode_metrics, summarise
-from agents.train_acc import FORECASTS
 from crossfusor.errors import CheckpointError, ConfigError
 from envs.collect_platoons import idm_action
-from envs.highway import headroom_config
-from envs.reward import ACCReward, time_to_collision
+from envs.reward import time_to_collision
 
 
 PRETRAINED = Path(__file__).resolve().parent / "pretrained" / "acc-sac-crossfusor.zip"  # + .json: how it was made
@@ -95,7 +94,7 @@ def load_agent(path: str | Path):
     if not file.is_file():
         raise CheckpointError(f"{file}: no such agent file")
     observation_space, action_space = trained_spaces(agent)
-    return load_agent_zip(file, agent_meta(agent), observation_space, action_space)
+    return load_agent_zip(file, agent_config(agent), observation_space, action_space)
 
 
 def trained_spaces(agent: str) -> tuple[gym.Space, gym.Space]:
@@ -211,9 +210,9 @@ def make_agent_env(agent: str, forecast: dict | None, config: dict | None = None
 
 
 def trained_forecast_options(agent: str) -> dict:
-    """The `Forecaster` options an agent was trained with beyond the predictor:
-    ``{"forecast_leader": True}`` for ``train_acc --forecast-leader``, else {}."""
-    return {"forecast_leader": True} if agent not in SCRIPTED and agent_meta(agent).get("forecast_leader") else {}
+    """The `Forecaster` options an agent was trained with beyond the predictor
+    (`AgentConfig.forecast_options`); {} for idm and idm-lagged."""
+    return agent_config(agent).forecast_options()
 
 
 STEP_KEYS = ("time_headway", "ttc", "jerk", "speed", "gap", "acceleration")
@@ -254,48 +253,30 @@ def metrics_of(log: dict[str, Any]) -> EpisodeMetrics:
                            log["crashed"])
 
 
-def agent_meta(agent: str) -> dict:
-    """How an agent zip was trained: the ``train_acc.json`` beside it (written by
-    `agents.train_acc`) or the shipped agent's JSON; {} for idm and idm-lagged
-    (neither was trained)."""
+def agent_config(agent: str) -> AgentConfig:
+    """How `agent` was trained (`AgentConfig.for_agent`: the shipped agent's JSON,
+    or the one beside an agent zip); `UNTRAINED` for idm and idm-lagged.
+
+    Raises:
+        ConfigError: when an agent zip has no valid config beside it.
+    """
     if agent in SCRIPTED:
-        return {}
-    path = PRETRAINED if agent == "pretrained" else Path(agent)
-    for meta in (path.with_suffix(".json"), path.parent / "train_acc.json"):
-        if meta.is_file():
-            return json.loads(meta.read_text())
-    raise SystemExit(f"{agent}: no train_acc.json beside it to say which forecast it was trained with; "
-                     "pass --forecast")
-
-
-def reward_overrides(reward: dict) -> dict:
-    """The `ACCReward` fields that differ from the defaults: train_acc.json keeps
-    only those, the shipped agent's JSON the whole reward."""
-    default = ACCReward().to_dict()
-    return {k: v for k, v in reward.items()
-            if k not in default or np.atleast_1d(v).tolist() != np.atleast_1d(default[k]).tolist()}
+        return UNTRAINED
+    return AgentConfig.for_agent(PRETRAINED if agent == "pretrained" else Path(agent))
 
 
 def trained_forecast(agent: str) -> str:
     """The forecast an agent was trained with ('none' for idm and idm-lagged)."""
-    return "none" if agent in SCRIPTED else agent_meta(agent)["forecast"]
+    return agent_config(agent).forecast
 
 
 def trained_config(agent: str) -> dict:
-    """The env config an agent was trained under that the driving depends on: its
-    actuator lag (``action_smoothing``, 0 for agents from before it existed and
-    for idm), its set speed (``speed_cap``, None when it had none) and whether it
-    observed time headway and inverse TTC (``ttc_features``), and, for an agent
-    trained with brake headroom, its action map (``action``, ``max_brake``).
-    For idm-lagged, `idm_lagged_config`."""
+    """The env config of the car an agent drives with (`AgentConfig.car_config`:
+    actuator lag, set speed, TTC features and action map); for idm the env's
+    default car, for idm-lagged `idm_lagged_config`."""
     if agent == IDM_LAGGED:
         return idm_lagged_config()
-    meta = agent_meta(agent)
-    cap = meta.get("speed_cap")
-    return {"action_smoothing": float(meta.get("action_smoothing", 0.0)),
-            "speed_cap": None if cap is None else float(cap),
-            "ttc_features": bool(meta.get("ttc_features", False)),
-            **headroom_config(float(meta.get("brake_headroom", 0.0)))}
+    return agent_config(agent).car_config()
 
 
 def idm_lagged_config() -> dict:
@@ -418,25 +399,27 @@ def json_record(args: argparse.Namespace, kind: str, config: dict, shield: dict 
                 episodes: list[EpisodeMetrics], summary: dict[str, list[float]]) -> dict:
     """What ``--json`` writes: the run, how its driver was made, each episode's
     scalars, the summary and the definitions behind it."""
-    meta = agent_meta(args.agent)  # how it was trained, for the tables
+    trained = agent_config(args.agent)  # how it was trained, for the tables
     last = args.seed + args.episodes - 1
-    return {"agent": args.agent, "forecast": kind, "trained_forecast": meta.get("forecast", "none"),
+    return {"agent": args.agent, "forecast": kind, "trained_forecast": trained.forecast,
             "seed": args.seed, "seed_range": [args.seed, last], "episode_range": episode_range(args.seed, last),
             "car_of": IDM_LAGGED_CAR_OF if args.agent == IDM_LAGGED else None,
             "duration": args.duration, "wall_s": wall, "shield": shield,
             "action_smoothing": config["action_smoothing"], "speed_cap": config["speed_cap"],
             "max_brake": config.get("max_brake"), "ttc_features": config["ttc_features"],
             "forecast_leader": kind != "none" and bool(trained_forecast_options(args.agent)),
-            "trained_hard_starts": float(meta.get("hard_starts", 0.0)),
-            "trained_reward": reward_overrides(meta.get("reward", {})),
-            "trained_hard_start_mix": meta.get("hard_start_mix"),
-            "brake_headroom": float(meta.get("brake_headroom", 0.0)),
-            "trained_demos": int(meta.get("demos", 0)),
-            "brake_ramp": args.brake_ramp, "trained_brake_ramp": float(meta.get("brake_ramp", 0.0)),
-            "trained_demo_cloning": bool(meta.get("demo_cloning", False)),
+            **trained_record(trained), "brake_ramp": args.brake_ramp,
             "headway_definition": HEADWAY_DEFINITION, "standstill_headway_s": STANDSTILL_HEADWAY_S,
             "intervals": INTERVALS, "counts": counts(episodes),
             "episodes": [e.record() for e in episodes], "summary": summary}
+
+
+def trained_record(trained: AgentConfig) -> dict:
+    """The ``trained_*`` keys of the ``--json`` record (and ``brake_headroom``)."""
+    return {"trained_hard_starts": float(trained.hard_starts), "trained_reward": trained.reward_overrides(),
+            "trained_hard_start_mix": None if trained.hard_start_mix is None else list(trained.hard_start_mix),
+            "brake_headroom": float(trained.brake_headroom), "trained_demos": int(trained.demos),
+            "trained_brake_ramp": float(trained.brake_ramp), "trained_demo_cloning": trained.demo_cloning}
 
 
 def validate(args: argparse.Namespace) -> None:

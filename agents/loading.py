@@ -3,8 +3,8 @@
 An SB3 zip keeps its settings in a ``data`` JSON; what JSON cannot hold (the
 policy class, the spaces, schedules, buffers) it stores as ``:serialized:``
 cloudpickle entries, which SB3's own ``load`` unpickles, running whatever code
-they carry. Here the algorithm is the one recorded beside the zip (its JSON,
-``"algo"``), every ``:serialized:`` entry is replaced through SB3's
+they carry. Here the algorithm is the one recorded beside the zip (its
+`AgentConfig`'s ``algo``), every ``:serialized:`` entry is replaced through SB3's
 ``custom_objects`` by an object made here (`replacements`), and a zip holding
 any other such entry is refused, naming it, before anything in it is unpickled.
 The weights are then read by SB3 with ``torch.load(weights_only=True)``.
@@ -31,6 +31,7 @@ try:  # SB3 >= 2.6 has schedule classes (its older functions warn there)
 except ImportError:  # pragma: no cover - older SB3
     from stable_baselines3.common.utils import constant_fn as constant_schedule
 
+from agents.config import AgentConfig
 from agents.extractor import ForecastExtractor, StateExtractor
 from agents.train_acc import ALGOS
 from crossfusor.checkpoint import refusal
@@ -61,24 +62,18 @@ def serialized_keys(data: dict[str, Any]) -> list[str]:
     return [k for k, v in data.items() if isinstance(v, dict) and SERIALIZED in v]
 
 
-def parse_net_arch(value: Any) -> list[int]:
-    """``train_acc --net-arch`` as recorded ("64,64" or [64, 64]) -> [64, 64]."""
-    parts = value.split(",") if isinstance(value, str) else list(value)
-    return [int(p) for p in parts]
-
-
-def replacements(algo: str, meta: dict[str, Any], data: dict[str, Any],
+def replacements(config: AgentConfig, data: dict[str, Any],
                  observation_space: spaces.Space, action_space: spaces.Space) -> dict[str, Any]:
     """The objects put in place of a zip's pickled entries (SB3's ``custom_objects``):
     the policy `agents.train_acc.build` makes for the recorded forecast and
     ``net_arch``, the given spaces, a constant learning-rate schedule at the
     recorded rate, and no training state."""
-    plain = meta.get("forecast", "none") == "none"
-    policy = ALGOS[algo].policy_aliases["MlpPolicy" if plain else "MultiInputPolicy"]
+    plain = config.forecast == "none"
+    policy = ALGOS[config.algo].policy_aliases["MlpPolicy" if plain else "MultiInputPolicy"]
     rate = data.get("learning_rate")
     return {
         "policy_class": policy,
-        "policy_kwargs": {"net_arch": parse_net_arch(meta.get("net_arch", "64,64")),
+        "policy_kwargs": {"net_arch": list(config.net_arch),
                           "features_extractor_class": StateExtractor if plain else ForecastExtractor},
         "observation_space": observation_space, "action_space": action_space,
         "lr_schedule": constant_schedule(float(rate) if isinstance(rate, (int, float)) else 0.0),
@@ -90,37 +85,24 @@ def replacements(algo: str, meta: dict[str, Any], data: dict[str, Any],
     }
 
 
-def recorded_algo(path: Path, meta: dict[str, Any]) -> str:
-    """The algorithm recorded beside the zip ("sac", "ppo" or "td3").
-
-    Raises:
-        CheckpointError: when it records none, or another.
-    """
-    algo = meta.get("algo")
-    if algo not in ALGOS:
-        raise CheckpointError(f"{path}: the JSON beside it must record its algorithm as \"algo\" "
-                              f"({', '.join(sorted(ALGOS))}), got {algo!r}")
-    return str(algo)
-
-
-def load_agent_zip(path: str | Path, meta: dict[str, Any], observation_space: spaces.Space,
+def load_agent_zip(path: str | Path, config: AgentConfig, observation_space: spaces.Space,
                    action_space: spaces.Space, device: str = "cpu"):
     """An SB3 agent from its zip, its pickled entries replaced (module docstring).
 
     Args:
         path: the zip.
-        meta: how it was trained (its JSON: "algo", "forecast", "net_arch").
+        config: how it was trained (its algorithm, forecast and ``net_arch`` are read).
         observation_space, action_space: those of the env it was trained on.
 
     Raises:
-        CheckpointError: for a file that is not an agent zip, records no
-            algorithm, holds a pickled entry not replaced here (naming it),
-            weights that are not plain tensors, or weights that do not fit.
+        CheckpointError: for a file that is not an agent zip, holds a pickled
+            entry not replaced here (naming it), weights that are not plain
+            tensors, or weights that do not fit.
     """
     path = Path(path)
-    algo = recorded_algo(path, meta)
+    algo = config.algo
     data = read_data(path)
-    replaced = replacements(algo, meta, data, observation_space, action_space)
+    replaced = replacements(config, data, observation_space, action_space)
     foreign = [k for k in serialized_keys(data) if k not in replaced]
     if foreign:
         raise CheckpointError(f"{path}: refused: its data holds pickled entries that could run code and "

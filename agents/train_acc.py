@@ -35,9 +35,9 @@ own leader drives that forecast), instead of the leader at constant speed.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib.util
 import json
-import math
 import sys
 from pathlib import Path
 
@@ -51,17 +51,13 @@ from stable_baselines3.common.vec_env import SubprocVecEnv
 from tqdm.auto import tqdm
 
 import envs  # noqa: F401  (registers the env)
+from agents.config import CONFIG_FILE, FORECASTS, AgentConfig, AgentConfigError
 from agents.extractor import ForecastExtractor, StateExtractor
 from crossfusor.errors import ConfigError
 from envs.batched import BatchedForecastVecEnv
 from envs.collect_platoons import idm_action
-from envs.highway import headroom_config, valid_hard_start_mix
-from envs.reward import ACCReward
 
 ALGOS = {"sac": SAC, "ppo": PPO, "td3": TD3}
-#: The forecasts an agent can be trained with: a shipped forecaster (crossfusor = NGSIM plus
-#: rollouts, the default; crossfusor-ngsim = NGSIM only), constant velocity, or none.
-FORECASTS = ("crossfusor", "crossfusor-ngsim", "cv", "none")
 
 
 class ProgressCallback(BaseCallback):
@@ -121,29 +117,6 @@ def make_env(forecast: str, n_envs: int, seed: int, config: dict | None = None,
     return BatchedForecastVecEnv(venv, predictor=forecast)
 
 
-def env_configs(action_smoothing: float = 0.0, hard_starts: float = 0.0,
-                speed_cap: float | None = None, ttc_features: bool = False,
-                reward: dict | None = None,
-                hard_start_mix: tuple[float, float, float] | None = None,
-                brake_headroom: float = 0.0, brake_ramp: float = 0.0) -> tuple[dict, dict]:
-    """(training, evaluation) env configs: both drive through the same actuator
-    lag, set speed and action map (`headroom_config`), see the same observation
-    and, with `reward` (`ACCReward` fields), earn the same reward; only training
-    starts a share `hard_starts` of its episodes hard, with the odds
-    `hard_start_mix` (jam, open, close) when given. `brake_ramp` > 0 [s] is
-    the traffic of both: braking events that build up over that long."""
-    evaluation = {"action_smoothing": action_smoothing, "speed_cap": speed_cap, "ttc_features": ttc_features,
-                  **headroom_config(brake_headroom)}
-    if brake_ramp:
-        evaluation["brake_ramp"] = float(brake_ramp)
-    if reward:
-        evaluation["acc_reward"] = dict(reward)
-    train = {**evaluation, "hard_start_rate": hard_starts}
-    if hard_start_mix is not None:
-        train["hard_start_mix"] = tuple(hard_start_mix)
-    return train, evaluation
-
-
 def reward_arg(value: str) -> tuple[str, float]:
     """``--reward KEY=VALUE``: one `ACCReward` field and its number."""
     key, sep, number = value.partition("=")
@@ -155,15 +128,12 @@ def reward_arg(value: str) -> tuple[str, float]:
         raise argparse.ArgumentTypeError(f"KEY=VALUE with a number, e.g. w_impact=5, got {value!r}") from None
 
 
-def mix_arg(value: str) -> tuple[float, float, float]:
-    """``--hard-start-mix JAM,OPEN,CLOSE``: three weights."""
+def mix_arg(value: str) -> tuple[float, ...]:
+    """``--hard-start-mix JAM,OPEN,CLOSE``: the weights (`AgentConfig` checks them)."""
     try:
-        mix = tuple(float(x) for x in value.split(","))
-        if not valid_hard_start_mix(mix):  # the env's own check, before anything is written
-            raise ValueError
+        return tuple(float(x) for x in value.split(","))
     except ValueError:
         raise argparse.ArgumentTypeError(f"three weights >= 0 with a positive sum, e.g. 1,1,4, got {value!r}") from None
-    return mix
 
 
 #: The demonstrations' episodes: every one an emergency start, 8 s long (as in
@@ -254,38 +224,39 @@ def build(algo: str, forecast: str, env, seed: int, tensorboard_log: str | None 
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The command line of `main`."""
+    """The command line of `main`; the defaults are `AgentConfig`'s."""
+    d = AgentConfig()
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--algo", choices=sorted(ALGOS), default="sac")
-    p.add_argument("--forecast", choices=FORECASTS, default="crossfusor")
-    p.add_argument("--timesteps", type=int, default=50_000)
-    p.add_argument("--n-envs", type=int, default=1)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--eval-every", type=int, default=5_000, help="timesteps between evaluations")
-    p.add_argument("--eval-episodes", type=int, default=5)
-    p.add_argument("--net-arch", default="64,64", help="hidden layer sizes, comma-separated")
+    p.add_argument("--algo", choices=sorted(ALGOS), default=d.algo)
+    p.add_argument("--forecast", choices=FORECASTS, default=d.forecast)
+    p.add_argument("--timesteps", type=int, default=d.timesteps)
+    p.add_argument("--n-envs", type=int, default=d.n_envs)
+    p.add_argument("--seed", type=int, default=d.seed)
+    p.add_argument("--eval-every", type=int, default=d.eval_every, help="timesteps between evaluations")
+    p.add_argument("--eval-episodes", type=int, default=d.eval_episodes)
+    p.add_argument("--net-arch", default=",".join(map(str, d.net_arch)), help="hidden layer sizes, comma-separated")
     p.add_argument("--device", default="cpu",
                    help="torch device for the networks: cpu (default: SB3 advises it for MLP policies; "
                         "the env and forecasts run on the CPU anyway), cuda or auto")
-    p.add_argument("--action-smoothing", type=float, default=0.0, metavar="S",
+    p.add_argument("--action-smoothing", type=float, default=d.action_smoothing, metavar="S",
                    help="the ego's actuator lag, a = S a_prev + (1 - S) a_command per step (env config "
                         "action_smoothing; 0.6 at 10 Hz is a 0.2 s time constant); evaluation and the "
                         "demo read it back from OUT/train_acc.json")
-    p.add_argument("--hard-starts", type=float, default=0.0, metavar="P",
+    p.add_argument("--hard-starts", type=float, default=d.hard_starts, metavar="P",
                    help="share of training episodes that start in a jam, a jam with the lane empty ahead, "
                         "or close behind a braking leader (env config hard_start_rate); the "
                         "evaluation env never does")
-    p.add_argument("--hard-start-mix", type=mix_arg, default=None, metavar="JAM,OPEN,CLOSE",
+    p.add_argument("--hard-start-mix", type=mix_arg, default=d.hard_start_mix, metavar="JAM,OPEN,CLOSE",
                    help="the odds of the three hard starts (env config hard_start_mix; default 1,1,1), "
                         "e.g. 1,1,4 for more emergency starts close behind a braking leader")
-    p.add_argument("--speed-cap", type=float, default=None, metavar="V",
+    p.add_argument("--speed-cap", type=float, default=d.speed_cap, metavar="V",
                    help="an ACC set speed [m/s]: the ego's command is capped at (V - speed) / 1 s, in "
                         "training and evaluation (env config speed_cap; the reward's desired speed is "
                         "25); evaluation and the demo read it back from OUT/train_acc.json")
     p.add_argument("--ttc-features", action="store_true",
                    help="two more observation entries, time headway and inverse TTC (env config "
                         "ttc_features; see envs.ACCObservation); evaluation and the demo read it back")
-    p.add_argument("--brake-headroom", type=float, default=0.0, metavar="H",
+    p.add_argument("--brake-headroom", type=float, default=d.brake_headroom, metavar="H",
                    help="map the action onto [-6 - H, 3] m/s^2 with the car's braking still limited at "
                         "-6 (env configs acceleration_range and max_brake), so that full braking lies "
                         "inside the action range rather than at its tanh-squashed end; evaluation and "
@@ -295,14 +266,14 @@ def build_parser() -> argparse.ArgumentParser:
                         "vehicle, its own leader and the ego around it) instead of the leader at constant "
                         "speed: what the leader's leader, out of the ego's sight, is doing reaches the "
                         "agent (needs --n-envs 1; evaluation and the demo read it back)")
-    p.add_argument("--brake-ramp", type=float, default=0.0, metavar="T",
+    p.add_argument("--brake-ramp", type=float, default=d.brake_ramp, metavar="T",
                    help="traffic whose braking events build up over T s (env config brake_ramp; "
                         "default 0, at once), in training and the training-time evaluation; "
                         "agents.evaluate picks its own traffic (--brake-ramp there)")
     p.add_argument("--reward", type=reward_arg, action="append", default=[], metavar="KEY=VALUE",
                    help="an ACCReward field for training (repeatable), e.g. w_impact=5; the training-time "
                         "evaluation uses it too, agents.evaluate scores every driver on the default reward")
-    p.add_argument("--demos", type=int, default=0, metavar="N",
+    p.add_argument("--demos", type=int, default=d.demos, metavar="N",
                    help="SAC/TD3: N replay-buffer steps of the IDM ego driving emergency starts, added "
                         "before training (default 0, none)")
     p.add_argument("--demo-cloning", action="store_true",
@@ -312,20 +283,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--no-progress", action="store_true", help="print evaluations as lines instead of a bar")
     return p
-
-
-#: (flag, attribute, check, what is allowed) of the numeric flags.
-NUMERIC_FLAGS = (
-    ("--timesteps", "timesteps", lambda v: v >= 1, "at least 1"),
-    ("--n-envs", "n_envs", lambda v: v >= 1, "at least 1"),
-    ("--eval-every", "eval_every", lambda v: v >= 1, "at least 1 timestep"),
-    ("--eval-episodes", "eval_episodes", lambda v: v >= 1, "at least 1"),
-    ("--action-smoothing", "action_smoothing", lambda v: 0 <= v < 1, "in [0, 1) (0.6 at 10 Hz: a 0.2 s lag)"),
-    ("--hard-starts", "hard_starts", lambda v: 0 <= v <= 1, "a share in [0, 1]"),
-    ("--speed-cap", "speed_cap", lambda v: v is None or (math.isfinite(v) and v > 0), "a set speed > 0 m/s"),
-    ("--brake-headroom", "brake_headroom", lambda v: v >= 0, ">= 0 m/s^2"),
-    ("--brake-ramp", "brake_ramp", lambda v: v >= 0, ">= 0 s"),
-)
 
 
 def parse_net_arch(value: str) -> tuple[int, ...]:
@@ -344,91 +301,82 @@ def parse_net_arch(value: str) -> tuple[int, ...]:
     return sizes
 
 
-def validate(args: argparse.Namespace) -> tuple[int, ...]:
-    """Every flag within its range, before anything is written; returns ``--net-arch``'s sizes.
+def config_of(args: argparse.Namespace) -> AgentConfig:
+    """The `AgentConfig` the command line asks for.
 
     Raises:
         ConfigError: naming the flag, the value and what is allowed.
     """
-    for flag, name, ok, allowed in NUMERIC_FLAGS:
-        if not ok(getattr(args, name)):
-            raise ConfigError(f"{flag} must be {allowed}, got {getattr(args, name)}")
-    try:  # an unknown field or a bad value fails before any training
-        ACCReward.from_dict(args.reward)
-    except ValueError as e:
-        raise ConfigError(f"--reward: {e}") from None
-    if args.demos < 0 or (args.demos and args.algo == "ppo"):
-        raise ConfigError(f"--demos needs an off-policy algorithm (sac, td3) and N >= 0, got {args.demos} "
-                          f"with {args.algo}")
-    if args.forecast_leader and (args.forecast == "none" or args.n_envs != 1):
-        raise ConfigError(f"--forecast-leader needs a forecast and --n-envs 1, got --forecast {args.forecast} "
-                          f"--n-envs {args.n_envs}")
-    if args.demo_cloning and not args.demos:
-        raise ConfigError("--demo-cloning clones the demonstrations: give --demos N too")
-    return parse_net_arch(args.net_arch)
+    settings = {f.name: getattr(args, f.name) for f in dataclasses.fields(AgentConfig)
+                if f.name not in ("net_arch", "reward")}
+    try:
+        return AgentConfig(**settings, net_arch=parse_net_arch(args.net_arch), reward=dict(args.reward))
+    except AgentConfigError as exc:
+        raise ConfigError(exc.as_flag()) from None
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    args.reward = dict(kv for kv in args.reward)
     try:
-        net_arch = validate(args)
+        config = config_of(args)
     except ConfigError as exc:
         print(f"agents.train_acc: {exc}", file=sys.stderr)
         return 2
     torch.set_num_threads(1)
-    set_random_seed(args.seed)
+    set_random_seed(config.seed)
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "train_acc.json").write_text(json.dumps(
-        {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()}, indent=2))
-    train(args, net_arch)
+    config.save(args.out / CONFIG_FILE)
+    train(config, args.out, device=args.device, progress=not args.no_progress)
     return 0
 
 
-def train(args: argparse.Namespace, net_arch: tuple[int, ...]) -> None:
-    """Train as the (checked) command line says and save into ``args.out``."""
-    train_config, eval_config = env_configs(args.action_smoothing, args.hard_starts, args.speed_cap,
-                                            args.ttc_features, args.reward, args.hard_start_mix,
-                                            args.brake_headroom, args.brake_ramp)
-    env = make_env(args.forecast, args.n_envs, args.seed, train_config, args.forecast_leader)
-    eval_env = make_env(args.forecast, 1, args.seed + 10_000, eval_config, args.forecast_leader)
-    tb = str(args.out / "tb") if importlib.util.find_spec("tensorboard") else None
-    model = build(args.algo, args.forecast, env, args.seed, tensorboard_log=tb, net_arch=net_arch,
-                  device=args.device)
-    if args.demos:
-        demo_env = make_env(args.forecast, 1, args.seed + 20_000, {**train_config, **DEMO_CONFIG},
-                            args.forecast_leader)
-        counts = add_demonstrations(model, demo_env, args.demos, progress=not args.no_progress)
-        demo_env.close()
-        (args.out / "demos.json").write_text(json.dumps(counts, indent=2))
-        print(f"IDM demonstrations: {counts['steps']} steps, {counts['episodes']} episodes finished "
-              f"({counts['close_starts']} emergency starts), {counts['crashed']} crashed")
-    evaluation = SameTrafficEvalCallback(eval_env, eval_seed=args.seed + 10_000,
-                                          best_model_save_path=str(args.out),
-                                          log_path=str(args.out / "eval"),
-                                          eval_freq=max(args.eval_every // args.n_envs, 1),
-                                          n_eval_episodes=args.eval_episodes, deterministic=True,
-                                          verbose=1 if args.no_progress else 0)
-    callbacks = [evaluation, ProgressCallback(args.timesteps, evaluation, args.no_progress)]
-    cloning = DemoCloningCallback(args.demos, args.seed) if args.demo_cloning else None
-    model.learn(total_timesteps=args.timesteps, callback=CallbackList(callbacks + [cloning] * bool(cloning)))
+def demonstrate(model, config: AgentConfig, out: Path, progress: bool) -> None:
+    """`add_demonstrations` of ``config.demos`` steps in an env like the training
+    env's but for `DEMO_CONFIG`; their counts go to OUT/demos.json and a line."""
+    demo_env = make_env(config.forecast, 1, config.seed + 20_000,
+                        {**config.env_config(training=True), **DEMO_CONFIG}, config.forecast_leader)
+    counts = add_demonstrations(model, demo_env, config.demos, progress=progress)
+    demo_env.close()
+    (out / "demos.json").write_text(json.dumps(counts, indent=2))
+    print(f"IDM demonstrations: {counts['steps']} steps, {counts['episodes']} episodes finished "
+          f"({counts['close_starts']} emergency starts), {counts['crashed']} crashed")
+
+
+def train(config: AgentConfig, out: Path, device: str = "cpu", progress: bool = True) -> None:
+    """Train the (checked) `config` and save the models into `out`."""
+    env = make_env(config.forecast, config.n_envs, config.seed, config.env_config(training=True),
+                   config.forecast_leader)
+    eval_env = make_env(config.forecast, 1, config.seed + 10_000, config.env_config(), config.forecast_leader)
+    tb = str(out / "tb") if importlib.util.find_spec("tensorboard") else None
+    model = build(config.algo, config.forecast, env, config.seed, tensorboard_log=tb, net_arch=config.net_arch,
+                  device=device)
+    if config.demos:
+        demonstrate(model, config, out, progress)
+    evaluation = SameTrafficEvalCallback(eval_env, eval_seed=config.seed + 10_000,
+                                          best_model_save_path=str(out), log_path=str(out / "eval"),
+                                          eval_freq=max(config.eval_every // config.n_envs, 1),
+                                          n_eval_episodes=config.eval_episodes, deterministic=True,
+                                          verbose=0 if progress else 1)
+    callbacks = [evaluation, ProgressCallback(config.timesteps, evaluation, not progress)]
+    cloning = DemoCloningCallback(config.demos, config.seed) if config.demo_cloning else None
+    model.learn(total_timesteps=config.timesteps, callback=CallbackList(callbacks + [cloning] * bool(cloning)))
     if cloning is not None:
-        (args.out / "demo_cloning.json").write_text(json.dumps({"steps": cloning.steps, "kept": cloning.kept}))
+        (out / "demo_cloning.json").write_text(json.dumps({"steps": cloning.steps, "kept": cloning.kept}))
         print(f"demonstration cloning: {cloning.steps} actor steps; the Q filter kept {cloning.kept:.1%} "
               "of the demonstration samples")
-    model.save(args.out / "final_model")
-    print(saved_note(args, evaluated=bool(evaluation.evaluations_timesteps)))
+    model.save(out / "final_model")
+    print(saved_note(out, config, evaluated=bool(evaluation.evaluations_timesteps)))
 
 
-def saved_note(args: argparse.Namespace, evaluated: bool) -> str:
+def saved_note(out: Path, config: AgentConfig, evaluated: bool) -> str:
     """What the run saved: the final model, and the best evaluated one when an
     evaluation fell within the run (else it says plainly that there is none)."""
-    final, best = args.out / "final_model.zip", args.out / "best_model.zip"
+    final, best = out / "final_model.zip", out / "best_model.zip"
     if evaluated:
         return f"saved {final} and the best evaluated model, {best}"
     stale = f" ({best} is from an earlier run)" if best.is_file() else ""
-    return (f"saved {final}; no evaluation fell within --timesteps {args.timesteps} (one every --eval-every "
-            f"{args.eval_every}), so this run made no best_model.zip{stale}: evaluate {final}")
+    return (f"saved {final}; no evaluation fell within --timesteps {config.timesteps} (one every --eval-every "
+            f"{config.eval_every}), so this run made no best_model.zip{stale}: evaluate {final}")
 
 
 if __name__ == "__main__":

@@ -16,15 +16,14 @@ pick the best of another forecast kind, e.g. no-forecast runs, by the same rule)
 from __future__ import annotations
 
 import argparse
-import json
 import shutil
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from agents.config import CONFIG_FILE, AgentConfig
 from agents.evaluate import PRETRAINED, run
-from envs.reward import ACCReward
 
 
 VAL_SEED, VAL_EPISODES = 50, 10  # validation episodes: seeds 50-59
@@ -35,7 +34,7 @@ def candidate(arg: str) -> Path:
     evaluations); a zip inside a run folder (final_model.zip) means itself."""
     path = Path(arg)
     zipped = path if path.suffix == ".zip" else path / "best_model.zip"
-    if not zipped.is_file() or not (zipped.parent / "train_acc.json").is_file():
+    if not zipped.is_file() or not (zipped.parent / CONFIG_FILE).is_file():
         raise SystemExit(f"{arg}: not a train_acc run folder or a model zip inside one")
     return zipped
 
@@ -57,7 +56,7 @@ def main(runs: list[str], score_only: bool = False, val_episodes: int | None = N
         raise SystemExit(f"--val-episodes must be 1-{100 - VAL_SEED} (seeds {VAL_SEED}-99), got {n}")
     scored = []  # (collisions, mean reward per step, zip)
     for zipped in map(candidate, runs):
-        kind = json.loads((zipped.parent / "train_acc.json").read_text())["forecast"]
+        kind = AgentConfig.for_agent(zipped.parent).forecast
         forecast = None if kind == "none" else {"predictor": kind, "seed": VAL_SEED}
         episodes = run(str(zipped), n, VAL_SEED, forecast, progress=False)
         scored.append((sum(e.collision for e in episodes), float(np.mean([e.mean_reward for e in episodes])), zipped))
@@ -69,41 +68,18 @@ def main(runs: list[str], score_only: bool = False, val_episodes: int | None = N
               "nothing shipped (--score-only)")
         return 0
     best = chosen.parent
-    meta = json.loads((best / "train_acc.json").read_text())
+    config = AgentConfig.for_agent(best)
     PRETRAINED.parent.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(chosen, PRETRAINED)
-    PRETRAINED.with_suffix(".json").write_text(json.dumps({
-        "forecast": meta["forecast"], "algo": meta["algo"], "seed": meta["seed"],
-        "timesteps": meta["timesteps"], "net_arch": meta["net_arch"],
-        "action_smoothing": meta.get("action_smoothing", 0.0),
-        "hard_starts": meta.get("hard_starts", 0.0),
-        "hard_start_mix": meta.get("hard_start_mix"),
-        "speed_cap": meta.get("speed_cap"),
-        "ttc_features": meta.get("ttc_features", False),
-        "brake_headroom": meta.get("brake_headroom", 0.0),
-        "demos": meta.get("demos", 0),
-        "demo_cloning": meta.get("demo_cloning", False),
+    config.save(PRETRAINED.with_suffix(".json"), provenance={
         "predictor_checkpoint": "the shipped checkpoint that `forecast` names in crossfusor.registry",
         "model": describe(chosen),
-        "reward": ACCReward.from_dict(meta.get("reward", {})).to_dict(),
-        "command": f"python -m agents.train_acc --algo {meta['algo']} --forecast {meta['forecast']} "
-                   f"--timesteps {meta['timesteps']} --eval-every {meta['eval_every']} "
-                   f"--eval-episodes {meta['eval_episodes']} --action-smoothing {meta.get('action_smoothing', 0.0)} "
-                   f"--hard-starts {meta.get('hard_starts', 0.0)} "
-                   + (f"--speed-cap {meta['speed_cap']} " if meta.get("speed_cap") else "")
-                   + ("--ttc-features " if meta.get("ttc_features") else "")
-                   + (f"--brake-headroom {meta['brake_headroom']:g} " if meta.get("brake_headroom") else "")
-                   + (f"--hard-start-mix {','.join(f'{w:g}' for w in meta['hard_start_mix'])} "
-                      if meta.get("hard_start_mix") else "")
-                   + "".join(f"--reward {k}={v:g} " for k, v in meta.get("reward", {}).items())
-                   + (f"--demos {meta['demos']} " if meta.get("demos") else "")
-                   + ("--demo-cloning " if meta.get("demo_cloning") else "")
-                   + f"--seed {meta['seed']} --out {best}",
+        "command": config.command(best),
         "selected_by": f"fewest collisions, then highest mean reward per step, on validation episodes "
                        f"{VAL_SEED}-{VAL_SEED + n - 1} among "
                        + ", ".join(f"{z.parent.parent.name}/{z.parent.name}/{z.name} ({s:.4f}, {c} collisions)"
                                    for c, s, z in scored),
-    }, indent=2, default=list))
+    })
     print(f"shipped {chosen} (validation reward {best_score:.4f}) -> {PRETRAINED}")
     return 0
 

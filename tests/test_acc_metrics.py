@@ -129,7 +129,7 @@ def test_idm_lagged_drives_through_the_shipped_agents_actuator(tmp_path, capsys,
 
     make = evaluate.make_agent_env
     monkeypatch.setattr(evaluate, "make_agent_env", spy)
-    shipped = evaluate.agent_meta("pretrained")
+    shipped = evaluate.agent_config("pretrained").car_config()
     records = {}
     for who in ("idm-lagged", "idm"):
         js = tmp_path / f"{who}.json"

@@ -7,7 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from agents.config import AgentConfig, AgentConfigError
 from agents.metrics import episode_metrics, rate_ci, summarise
+from crossfusor.errors import ConfigError
 
 FAST = {"vehicles_count": 8, "duration": 5}
 
@@ -97,66 +99,114 @@ def test_an_agent_meets_the_observations_it_was_trained_on(tmp_path):
 
     model = build("sac", "cv", make_env("cv", 1, seed=0, config=FAST), seed=0)
     model.save(tmp_path / "agent")
-    with pytest.raises(SystemExit, match="no train_acc.json"):
+    with pytest.raises(ConfigError, match="no train_acc.json"):
         trained_forecast(str(tmp_path / "agent.zip"))
-    (tmp_path / "train_acc.json").write_text('{"forecast": "cv", "algo": "sac"}')
+    AgentConfig(forecast="cv").save(tmp_path / "train_acc.json")
     assert trained_forecast(str(tmp_path / "agent.zip")) == "cv"
     with pytest.raises(SystemExit, match="trained on observations"):
         load_driver(str(tmp_path / "agent.zip"), make_eval_env(None, FAST))
 
 
-def test_the_actuator_lag_an_agent_trained_with_comes_back_at_evaluation(tmp_path):
-    import json
+EVERY_SETTING = AgentConfig(forecast="cv", algo="td3", timesteps=40, seed=3, n_envs=1, eval_every=1000,
+                            eval_episodes=2, net_arch=(32, 16), action_smoothing=0.6, speed_cap=20.0,
+                            ttc_features=True, brake_headroom=1.5, hard_starts=0.5, hard_start_mix=(1.0, 1.0, 4.0),
+                            reward={"w_impact": 5.0}, demos=90, brake_ramp=3.0, forecast_leader=True)
 
+
+def test_an_agent_config_comes_back_equal_from_its_file(tmp_path):
+    EVERY_SETTING.save(tmp_path / "train_acc.json")
+    assert AgentConfig.for_agent(tmp_path) == EVERY_SETTING  # a run folder
+    assert AgentConfig.for_agent(tmp_path / "best_model.zip") == EVERY_SETTING  # a zip in it
+    assert AgentConfig.for_agent(tmp_path) != AgentConfig()
+    EVERY_SETTING.save(tmp_path / "shipped.json", provenance={"selected_by": "a rule"})
+    record = json.loads((tmp_path / "shipped.json").read_text())
+    assert record["provenance"] == {"selected_by": "a rule"} and record["net_arch"] == [32, 16]
+    assert AgentConfig.for_agent(tmp_path / "shipped.zip") == EVERY_SETTING  # the JSON of its name first
+
+
+@pytest.mark.parametrize("name, value", [("action_smoothing", 1.0), ("speed_cap", -3.0), ("hard_starts", 2.0),
+                                         ("hard_start_mix", (1.0, 1.0)), ("net_arch", (64, 0)),
+                                         ("forecast", "oracle"), ("brake_ramp", float("nan")), ("demos", -1)])
+def test_a_bad_agent_config_value_raises_naming_the_field_and_value(name, value, tmp_path):
+    with pytest.raises(AgentConfigError, match=rf"^{name} must be .*, got") as caught:
+        AgentConfig(**{name: value})
+    assert caught.value.field == name and repr(value) in str(caught.value)
+    record = AgentConfig().to_json() | {name: value}
+    (tmp_path / "train_acc.json").write_text(json.dumps(record, allow_nan=True))
+    with pytest.raises(ConfigError, match=f"train_acc.json: {name} must be"):
+        AgentConfig.for_agent(tmp_path)
+
+
+def test_an_agent_config_file_must_hold_every_field_and_no_other(tmp_path):
+    record = AgentConfig().to_json()
+    (tmp_path / "train_acc.json").write_text(json.dumps({k: v for k, v in record.items() if k != "algo"}))
+    with pytest.raises(ConfigError, match="algo is missing"):
+        AgentConfig.for_agent(tmp_path)
+    (tmp_path / "train_acc.json").write_text(json.dumps(record | {"speed_cp": 20}))
+    with pytest.raises(ConfigError, match="speed_cp is not an agent setting; did you mean 'speed_cap'"):
+        AgentConfig.for_agent(tmp_path)
+    with pytest.raises(AgentConfigError, match="demos needs an off-policy algorithm"):
+        AgentConfig(algo="ppo", demos=10)
+    with pytest.raises(AgentConfigError, match="forecast_leader needs a forecast and n_envs 1"):
+        AgentConfig(forecast="none", forecast_leader=True)
+
+
+def test_the_env_configs_of_training_and_its_evaluation():
+    car = {"action_smoothing": 0.6, "speed_cap": 20.0, "ttc_features": True,
+           "action": {"acceleration_range": [-7.5, 3.0]}, "max_brake": 6.0}
+    evaluation = car | {"brake_ramp": 3.0, "acc_reward": {"w_impact": 5.0}}
+    assert EVERY_SETTING.car_config() == car  # what the agent drives with wherever it drives
+    assert EVERY_SETTING.env_config() == evaluation  # model selection sees the plain start
+    assert EVERY_SETTING.env_config(training=True) == evaluation | {"hard_start_rate": 0.5,
+                                                                    "hard_start_mix": (1.0, 1.0, 4.0)}
+    plain = AgentConfig(action_smoothing=0.6, hard_starts=0.3)
+    assert plain.env_config(training=True) == {"action_smoothing": 0.6, "speed_cap": None, "ttc_features": False,
+                                               "hard_start_rate": 0.3}  # the env's default reward and traffic
+    assert EVERY_SETTING.forecast_options() == {"forecast_leader": True} and plain.forecast_options() == {}
+
+
+def test_an_agent_drives_evaluation_on_the_car_and_observation_it_was_trained_with(tmp_path, capsys, monkeypatch):
     from agents import evaluate, train_acc
 
     out = tmp_path / "agent"
-    assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
-                           "--action-smoothing", "0.6", "--no-progress", "--out", str(out)]) == 0
+    assert train_acc.main(["--forecast", "cv", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
+                           "--action-smoothing", "0.6", "--speed-cap", "20", "--ttc-features", "--forecast-leader",
+                           "--hard-starts", "1.0", "--hard-start-mix", "1,1,4", "--no-progress",
+                           "--out", str(out)]) == 0
     agent = str(out / "final_model.zip")
-    assert evaluate.trained_config(agent) == {"action_smoothing": 0.6, "speed_cap": None, "ttc_features": False}
+    assert AgentConfig.for_agent(out) == AgentConfig(forecast="cv", timesteps=40, eval_every=1000,
+                                                     action_smoothing=0.6, speed_cap=20.0, ttc_features=True,
+                                                     forecast_leader=True, hard_starts=1.0,
+                                                     hard_start_mix=(1.0, 1.0, 4.0))
+    env = evaluate.make_agent_env(agent, {"predictor": "cv"})
+    env.reset(seed=0)
+    base = env.unwrapped
+    assert (base.vehicle.smoothing, base.vehicle.speed_cap, base.config["hard_start_rate"]) == (0.6, 20.0, 0.0)
+    assert env.observation_space["base"].shape == (8,) and base.forecaster.forecast_leader is True
+    assert evaluate.load_agent_for(agent, env).observation_space == env.observation_space
+    env.close()
+    record, table = _evaluated_and_tabled(agent, tmp_path, capsys, monkeypatch)
+    assert (record["action_smoothing"], record["speed_cap"], record["ttc_features"]) == (0.6, 20.0, True)
+    assert ("**SAC, forecast cv (the leader forecast too), actuator lag 0.6, speed cap 20 m/s, TTC features, "
+            "hard starts 1 (jam, open, close 1:1:4) in training** (all)") in table
+    for extra, expect in ((["--speed-cap", "30"], 30.0), (["--speed-cap", "off"], None)):
+        js = tmp_path / "eval.json"  # an explicit flag overrides the agent's own; off drives without one
+        assert evaluate.main(["--agent", agent, "--episodes", "1", "--duration", "2", "--no-progress",
+                              "--json", str(js), *extra]) == 0
+        assert json.loads(js.read_text())["speed_cap"] == expect
+    with pytest.raises(SystemExit, match="trained on observations"):  # the 6-entry env refuses it
+        evaluate.load_driver(agent, evaluate.make_eval_env({"predictor": "cv"}, FAST))
+
+
+def test_idm_drives_the_default_car_unless_told_otherwise(tmp_path):
+    from agents import evaluate
+
     assert evaluate.trained_config("idm") == {"action_smoothing": 0.0, "speed_cap": None, "ttc_features": False}
-    for who, extra, expect in ((agent, [], 0.6), ("idm", [], 0.0), ("idm", ["--action-smoothing", "0.6"], 0.6)):
+    for extra, expect in (([], 0.0), (["--action-smoothing", "0.6"], 0.6)):
         js = tmp_path / "eval.json"
-        assert evaluate.main(["--agent", who, "--episodes", "1", "--duration", "2", "--no-progress",
+        assert evaluate.main(["--agent", "idm", "--episodes", "1", "--duration", "2", "--no-progress",
                               "--json", str(js), *extra]) == 0
         assert json.loads(js.read_text())["action_smoothing"] == expect
-
-
-def test_hard_starts_train_only_and_are_recorded(tmp_path, capsys, monkeypatch):
-    import json
-
-    from agents import evaluate, train_acc
-
-    train, evaluation = train_acc.env_configs(0.6, 0.3)
-    assert train == {"action_smoothing": 0.6, "speed_cap": None, "ttc_features": False, "hard_start_rate": 0.3}
-    mixed, plain = train_acc.env_configs(0.6, 0.3, hard_start_mix=(1, 1, 4))
-    assert mixed["hard_start_mix"] == (1, 1, 4) and "hard_start_mix" not in plain  # training only
-    assert evaluation == {"action_smoothing": 0.6, "speed_cap": None, "ttc_features": False}  # model selection sees the plain start
-    out = tmp_path / "agent"
-    assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
-                           "--hard-starts", "1.0", "--hard-start-mix", "1,1,4", "--no-progress", "--out", str(out)]) == 0
-    assert json.loads((out / "train_acc.json").read_text())["hard_starts"] == 1.0
-    assert json.loads((out / "train_acc.json").read_text())["hard_start_mix"] == [1, 1, 4]
-    assert evaluate.trained_config(str(out / "final_model.zip")) == {"action_smoothing": 0.0,  # test starts plain
-                                                                     "speed_cap": None, "ttc_features": False}
-    js = tmp_path / "eval.json"
-    assert evaluate.main(["--agent", str(out / "final_model.zip"), "--episodes", "1", "--duration", "2",
-                          "--speed-cap", "25", "--no-progress", "--json", str(js)]) == 0
-    assert json.loads(js.read_text())["trained_hard_starts"] == 1.0
-    assert json.loads(js.read_text())["speed_cap"] == 25.0
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    import acc_table
-
-    acc_table.main([str(js)])
-    assert "SAC, forecast none, speed cap 25 m/s, hard starts 1 (jam, open, close 1:1:4) in training" \
-        in capsys.readouterr().out
-    with pytest.raises(SystemExit):
-        train_acc.main(["--forecast", "none", "--hard-start-mix", "1,1", "--out", str(tmp_path / "bad")])
-    assert "three weights" in capsys.readouterr().err
-    assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--hard-starts", "2", "--no-progress",
-                           "--out", str(tmp_path / "bad")]) == 2
-    assert "--hard-starts must be a share in [0, 1], got 2.0" in capsys.readouterr().err
 
 
 def test_every_training_evaluation_meets_the_same_traffic(tmp_path):
@@ -170,30 +220,6 @@ def test_every_training_evaluation_meets_the_same_traffic(tmp_path):
     results = np.load(tmp_path / "evaluations.npz")["results"]
     assert results.shape == (3, 2) and np.all(results == results[0])
     assert results[0, 0] != results[0, 1]  # two different episodes within one evaluation
-
-
-def test_a_set_speed_trained_with_holds_in_training_and_comes_back_at_evaluation(tmp_path):
-    import json
-
-    from agents import evaluate, train_acc
-
-    train, evaluation = train_acc.env_configs(0.6, 0.1, 25.0)
-    assert train["speed_cap"] == evaluation["speed_cap"] == 25.0  # part of the car, not of the start
-    out = tmp_path / "agent"
-    assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
-                           "--speed-cap", "20", "--no-progress", "--out", str(out)]) == 0
-    agent = str(out / "final_model.zip")
-    assert evaluate.trained_config(agent) == {"action_smoothing": 0.0, "speed_cap": 20.0, "ttc_features": False}
-    env = evaluate.make_agent_env(agent, None)
-    env.reset(seed=0)
-    assert env.unwrapped.vehicle.speed_cap == 20.0
-    env.close()
-    for extra, expect in (([], 20.0), (["--speed-cap", "30"], 30.0), (["--speed-cap", "off"], None)):
-        # an explicit flag overrides it; off drives without one
-        js = tmp_path / "eval.json"
-        assert evaluate.main(["--agent", agent, "--episodes", "1", "--duration", "2", "--no-progress",
-                              "--json", str(js), *extra]) == 0
-        assert json.loads(js.read_text())["speed_cap"] == expect
 
 
 def _evaluated_and_tabled(agent: str, tmp_path, capsys, monkeypatch) -> tuple[dict, str]:
@@ -211,55 +237,11 @@ def _evaluated_and_tabled(agent: str, tmp_path, capsys, monkeypatch) -> tuple[di
     return json.loads(js.read_text()), capsys.readouterr().out
 
 
-def test_ttc_features_an_agent_trained_with_come_back_at_evaluation(tmp_path, capsys, monkeypatch):
-    from agents import evaluate, train_acc
-
-    train, evaluation = train_acc.env_configs(0.6, 0.3, None, True)
-    assert train["ttc_features"] is evaluation["ttc_features"] is True  # what the policy sees, in both
-    out = tmp_path / "agent"
-    assert train_acc.main(["--forecast", "cv", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
-                           "--ttc-features", "--no-progress", "--out", str(out)]) == 0
-    agent = str(out / "final_model.zip")
-    assert evaluate.trained_config(agent)["ttc_features"] is True
-    env = evaluate.make_agent_env(agent, {"predictor": "cv"})
-    assert env.observation_space["base"].shape == (8,)
-    assert evaluate.load_agent_for(agent, env).observation_space == env.observation_space
-    env.close()
-    record, table = _evaluated_and_tabled(agent, tmp_path, capsys, monkeypatch)
-    assert record["ttc_features"] is True
-    assert "**SAC, forecast cv, TTC features** (all)" in table
-    with pytest.raises(SystemExit, match="trained on observations"):  # the 6-entry env refuses it
-        evaluate.load_driver(agent, evaluate.make_eval_env({"predictor": "cv"}, FAST))
-
-
-def test_a_leader_forecast_an_agent_trained_with_comes_back_at_evaluation(tmp_path, capsys, monkeypatch):
-    from agents import evaluate, train_acc
-
-    out = tmp_path / "agent"
-    assert train_acc.main(["--forecast", "cv", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
-                           "--forecast-leader", "--no-progress", "--out", str(out)]) == 0
-    agent = str(out / "final_model.zip")
-    assert evaluate.trained_forecast_options(agent) == {"forecast_leader": True}
-    env = evaluate.make_agent_env(agent, {"predictor": "cv"})
-    assert env.unwrapped.forecaster.forecast_leader is True
-    env.close()
-    record, table = _evaluated_and_tabled(agent, tmp_path, capsys, monkeypatch)
-    assert record["forecast_leader"] is True
-    assert "**SAC, forecast cv (the leader forecast too)** (all)" in table
-    assert evaluate.trained_forecast_options("pretrained") == {}  # the shipped agent: the leader at constant speed
-    for bad in (["--forecast", "none"], ["--forecast", "cv", "--n-envs", "2"]):
-        assert train_acc.main([*bad, "--forecast-leader", "--out", str(tmp_path / "bad")]) == 2
-    assert "--forecast-leader needs a forecast and --n-envs 1" in capsys.readouterr().err
-
-
 def test_brake_headroom_an_agent_trained_with_comes_back_in_evaluation_and_the_probes(tmp_path, capsys, monkeypatch):
     import json
 
     from agents import evaluate, train_acc
 
-    train, evaluation = train_acc.env_configs(0.6, 0.3, brake_headroom=1.5)
-    for config in (train, evaluation):  # the same car and action map in both
-        assert config["action"] == {"acceleration_range": [-7.5, 3.0]} and config["max_brake"] == 6.0
     out = tmp_path / "agent"
     assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
                            "--brake-headroom", "1.5", "--no-progress", "--out", str(out)]) == 0
@@ -295,8 +277,6 @@ def test_brake_headroom_an_agent_trained_with_comes_back_in_evaluation_and_the_p
 
     assert policy_probe.command(Full(), None, evaluate.trained_config(agent)) == -6.0
     assert policy_probe.command(model, np.zeros(6, dtype=np.float32), evaluate.trained_config(agent)) >= -6.0
-    assert train_acc.main(["--forecast", "none", "--brake-headroom", "-1", "--out", str(tmp_path / "bad")]) == 2
-    assert "--brake-headroom must be >= 0" in capsys.readouterr().err
 
 
 def test_a_training_reward_is_used_in_training_recorded_and_checked(tmp_path, capsys, monkeypatch):
@@ -304,15 +284,13 @@ def test_a_training_reward_is_used_in_training_recorded_and_checked(tmp_path, ca
 
     from agents import train_acc
 
-    train, evaluation = train_acc.env_configs(0.6, 0.3, None, False, {"w_impact": 5.0})
-    assert train["acc_reward"] == evaluation["acc_reward"] == {"w_impact": 5.0}
-    assert "acc_reward" not in train_acc.env_configs(0.6, 0.3)[0]  # the env's default reward
     out = tmp_path / "agent"
     assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
                            "--reward", "w_impact=5", "--reward", "impact_speed_scale=8", "--no-progress",
                            "--out", str(out)]) == 0
-    assert json.loads((out / "train_acc.json").read_text())["reward"] == {"w_impact": 5.0, "impact_speed_scale": 8.0}
-    env = train_acc.make_env("none", 1, 0, train)
+    config = AgentConfig.for_agent(out)
+    assert config.reward == {"w_impact": 5.0, "impact_speed_scale": 8.0}
+    env = train_acc.make_env("none", 1, 0, config.env_config(training=True))
     assert env.get_attr("reward_config")[0].w_impact == 5.0
     from agents import evaluate
 
@@ -326,7 +304,7 @@ def test_a_training_reward_is_used_in_training_recorded_and_checked(tmp_path, ca
     capsys.readouterr()
     acc_table.main([str(js)])
     assert "trained on reward w_impact=5, impact_speed_scale=8** (all)" in capsys.readouterr().out
-    for bad, says in (("w_fun=1", "unknown ACCReward key"), ("w_impact", "KEY=VALUE"),
+    for bad, says in (("w_fun=1", "--reward is not an ACCReward: unknown ACCReward key"), ("w_impact", "KEY=VALUE"),
                       ("w_impact=-1", "w_impact must be >= 0")):
         assert exit_code(train_acc.main, ["--forecast", "none", "--reward", bad, "--out", str(tmp_path / "bad")]) == 2
         assert says in capsys.readouterr().err
@@ -404,7 +382,7 @@ def test_demonstrations_are_recorded_and_refused_for_ppo(tmp_path, capsys, monke
     out = tmp_path / "agent"
     assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
                            "--demos", "90", "--demo-cloning", "--no-progress", "--out", str(out)]) == 0
-    assert json.loads((out / "train_acc.json").read_text())["demos"] == 90
+    assert AgentConfig.for_agent(out).demos == 90
     counts = json.loads((out / "demos.json").read_text())
     assert counts["steps"] == 90 and counts["episodes"] == 1 and counts["crashed"] == 0
     printed = capsys.readouterr().out
@@ -422,11 +400,12 @@ def test_demonstrations_are_recorded_and_refused_for_ppo(tmp_path, capsys, monke
     acc_table.main([str(js)])
     assert "SAC, forecast none, 90 IDM demonstration steps (cloned where the critic prefers them)** (all)" \
         in capsys.readouterr().out
-    for algo, n in (("ppo", "10"), ("sac", "-1")):
+    for algo, n, says in (("ppo", "10", "--demos needs an off-policy algorithm"),
+                          ("sac", "-1", "--demos must be a number of steps >= 0, got -1")):
         assert train_acc.main(["--algo", algo, "--forecast", "none", "--demos", n, "--out", str(tmp_path / "bad")]) == 2
-        assert "--demos needs an off-policy algorithm" in capsys.readouterr().err
+        assert says in capsys.readouterr().err
     assert train_acc.main(["--forecast", "none", "--demo-cloning", "--out", str(tmp_path / "bad")]) == 2
-    assert "give --demos N too" in capsys.readouterr().err
+    assert "needs demos > 0" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
 
 
@@ -595,8 +574,9 @@ def test_ship_agent_ships_the_fewest_collisions_first_with_what_made_it(tmp_path
         in capsys.readouterr().out
     shipped = json.loads((tmp_path / "pretrained" / "agent.json").read_text())
     assert shipped["brake_headroom"] == 1.5 and shipped["demos"] == 20  # the safe one, and how it was made
-    assert "--brake-headroom 1.5 --demos 20 " in shipped["command"]
-    assert shipped["selected_by"].startswith("fewest collisions, then highest mean reward per step, on "
+    assert AgentConfig.for_agent(tmp_path / "pretrained" / "agent.zip") == AgentConfig.for_agent(tmp_path / "safe")
+    assert "--brake-headroom 1.5 --demos 20 " in shipped["provenance"]["command"]
+    assert shipped["provenance"]["selected_by"].startswith("fewest collisions, then highest mean reward per step, on "
                                              "validation episodes 50-99")
     with pytest.raises(SystemExit, match="--val-episodes must be 1-50"):
         ship_agent.main(zips, val_episodes=51)  # seeds from 100 on are test episodes
@@ -850,14 +830,11 @@ def test_brake_ramp_is_traffic_for_training_and_a_choice_of_evaluation(tmp_path,
 
     from agents import evaluate, train_acc
 
-    train, evaluation = train_acc.env_configs(0.6, 0.3, brake_ramp=3.0)
-    assert train["brake_ramp"] == evaluation["brake_ramp"] == 3.0  # the training-time evaluation too
-    assert "brake_ramp" not in train_acc.env_configs(0.6, 0.3)[1]  # the env's default, untouched
     out = tmp_path / "agent"
     assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
                            "--brake-ramp", "3", "--no-progress", "--out", str(out)]) == 0
     agent = str(out / "final_model.zip")
-    assert json.loads((out / "train_acc.json").read_text())["brake_ramp"] == 3.0
+    assert AgentConfig.for_agent(out).brake_ramp == 3.0
     assert "brake_ramp" not in evaluate.trained_config(agent)  # the evaluator picks the traffic
     files = {}
     for ramp in ("0", "2"):
@@ -909,9 +886,10 @@ def test_braking_share_counts_the_windows_whose_leader_or_study_vehicle_slows(tm
     (["--brake-headroom", "-1"], "--brake-headroom must be >= 0 m/s^2, got -1.0"),
     (["--brake-ramp", "nan"], "--brake-ramp must be >= 0 s, got nan"),
     (["--algo", "ppo", "--demos", "10"], "--demos needs an off-policy algorithm (sac, td3)"),
-    (["--demo-cloning"], "--demo-cloning clones the demonstrations: give --demos N too"),
-    (["--forecast-leader", "--n-envs", "2"], "--forecast-leader needs a forecast and --n-envs 1"),
-    (["--reward", "w_fun=1"], "--reward: unknown ACCReward key"),
+    (["--demo-cloning"], "--demo-cloning clones the demonstrations: needs demos > 0"),
+    (["--forecast-leader", "--n-envs", "2"], "--forecast-leader needs a forecast and n_envs 1"),
+    (["--reward", "w_fun=1"], "--reward is not an ACCReward: unknown ACCReward key"),
+    (["--hard-start-mix", "1,1"], "--hard-start-mix must be three weights >= 0 (jam, open, close)"),
 ])
 def test_train_acc_refuses_a_bad_flag_in_one_line_with_exit_code_2_before_writing(tmp_path, capsys, flags,
                                                                                     fragment):
@@ -940,7 +918,7 @@ def test_evaluate_refuses_a_bad_flag_in_one_line_with_exit_code_2_before_writing
                                                                                    fragment):
     from agents import evaluate
 
-    (tmp_path / "train_acc.json").write_text('{"forecast": "none", "algo": "sac"}')
+    AgentConfig(forecast="none").save(tmp_path / "train_acc.json")
     out = tmp_path / "out" / "eval.json"
     flags = [f.format(tmp=tmp_path) for f in flags]
     assert evaluate.main(["--agent", "idm", "--episodes", "1", "--duration", "1", *flags, "--no-progress",
@@ -1031,7 +1009,7 @@ def test_an_agent_loads_by_its_recorded_algorithm_without_unpickling_its_entries
     with pytest.raises(CheckpointError, match="not a TD3 agent"):  # the algorithm comes from the JSON only
         load_agent(doctored)
     doctored.with_suffix(".json").write_text(json.dumps({k: v for k, v in meta.items() if k != "algo"}))
-    with pytest.raises(CheckpointError, match="must record its algorithm as \"algo\""):
+    with pytest.raises(ConfigError, match="doctored.json: algo is missing"):
         load_agent(doctored)
 
 
@@ -1062,7 +1040,7 @@ def test_a_missing_agent_file_is_one_line_with_exit_code_2(module, tmp_path, cap
     import importlib
 
     main = importlib.import_module(module).main
-    (tmp_path / "train_acc.json").write_text('{"forecast": "none", "algo": "sac"}')
+    AgentConfig(forecast="none").save(tmp_path / "train_acc.json")
     argv = ["--agent", str(tmp_path / "gone.zip"), "--episodes", "1", "--no-progress",
             "--out", str(tmp_path / "out")]
     assert main(argv) == 2
