@@ -73,7 +73,6 @@ CHECKS = (
     ("demos", lambda v: is_integer(v) and v >= 0, "a number of steps >= 0"),
     ("brake_ramp", lambda v: is_number(v) and v >= 0, ">= 0 s"),
     ("forecast_leader", lambda v: isinstance(v, bool), "True or False"),
-    ("demo_cloning", lambda v: isinstance(v, bool), "True or False"),
 )
 
 
@@ -102,7 +101,6 @@ class AgentConfig:
         demos: replay-buffer steps of IDM emergency-start demonstrations (SAC, TD3).
         brake_ramp: [s] the training traffic's braking events build up over this long.
         forecast_leader: the forecast gap row from a forecast of the leader too.
-        demo_cloning: clone the demonstrations into the actor where the critic prefers them.
 
     Raises:
         AgentConfigError: naming the first field outside what it allows.
@@ -126,7 +124,6 @@ class AgentConfig:
     demos: int = 0
     brake_ramp: float = 0.0
     forecast_leader: bool = False
-    demo_cloning: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "net_arch", tuple(self.net_arch))
@@ -151,8 +148,6 @@ class AgentConfig:
         if self.forecast_leader and (self.forecast == "none" or self.n_envs != 1):
             raise AgentConfigError("forecast_leader", f"needs a forecast and n_envs 1, got forecast "
                                                       f"{self.forecast!r}, n_envs {self.n_envs}")
-        if self.demo_cloning and not self.demos:
-            raise AgentConfigError("demo_cloning", "clones the demonstrations: needs demos > 0")
 
     # -- the env the agent drove ------------------------------------------------------------
 
@@ -256,7 +251,6 @@ class AgentConfig:
             flags.append("--hard-start-mix " + ",".join(f"{w:g}" for w in self.hard_start_mix))
         flags += [f"--reward {k}={v:g}" for k, v in self.reward_overrides().items()]
         flags += [f"--demos {self.demos}"] * bool(self.demos)
-        flags += ["--demo-cloning"] * self.demo_cloning
         flags += [f"--brake-ramp {self.brake_ramp:g}"] * bool(self.brake_ramp)
         flags += ["--forecast-leader"] * self.forecast_leader
         return " ".join(["python -m agents.train_acc", *flags, f"--seed {self.seed}", f"--out {out}"])

@@ -419,7 +419,7 @@ def trained_record(trained: AgentConfig) -> dict:
     return {"trained_hard_starts": float(trained.hard_starts), "trained_reward": trained.reward_overrides(),
             "trained_hard_start_mix": None if trained.hard_start_mix is None else list(trained.hard_start_mix),
             "brake_headroom": float(trained.brake_headroom), "trained_demos": int(trained.demos),
-            "trained_brake_ramp": float(trained.brake_ramp), "trained_demo_cloning": trained.demo_cloning}
+            "trained_brake_ramp": float(trained.brake_ramp)}
 
 
 def validate(args: argparse.Namespace) -> None:

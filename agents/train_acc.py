@@ -26,8 +26,7 @@ too, but `agents.evaluate` scores every driver on the default reward.
 (close behind a braking leader, 8 s each, through the training env's car, observation
 and reward) into the replay buffer before training: transitions in which hard
 braking saves the episode, which the agent's own exploration rarely finds.
-``--demo-cloning`` also steps the actor toward those commands wherever the critic
-values them above the actor's own (`DemoCloningCallback`). ``--forecast-leader``
+``--forecast-leader``
 makes the forecast gap row from a forecast of the leader as well (the leader's
 own leader drives that forecast), instead of the leader at constant speed.
 """
@@ -41,7 +40,6 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
 import torch
 from stable_baselines3 import PPO, SAC, TD3
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
@@ -171,46 +169,6 @@ def add_demonstrations(model, venv, steps: int, progress: bool = True) -> dict[s
     return counts
 
 
-class DemoCloningCallback(BaseCallback):
-    """After every env step, one more actor step toward the demonstrations' commands,
-    only where the critic prefers them (the Q filter of Nair et al. 2018, "Overcoming
-    exploration in reinforcement learning with demonstrations"): over a batch of the
-    first `demos` replay-buffer entries (`add_demonstrations` put them there), the loss
-    is mean([Q(s, a_demo) > Q(s, mu(s))] * (mu(s) - a_demo)^2), with mu the actor's
-    deterministic command and Q the smaller of the two critics. Its own Adam at the
-    model's learning rate, so that SAC's actor loss and this one do not share moment
-    estimates. `kept` is the share of demonstration samples the filter let through."""
-
-    def __init__(self, demos: int, seed: int = 0) -> None:
-        super().__init__()
-        self.demos, self.rng = demos, np.random.default_rng(seed)
-        self.optimizer = None
-        self.steps, self.kept_sum = 0, 0.0
-
-    @property
-    def kept(self) -> float:
-        return self.kept_sum / max(self.steps, 1)
-
-    def _on_training_start(self) -> None:
-        self.optimizer = torch.optim.Adam(self.model.actor.parameters(), lr=self.model.lr_schedule(1.0))
-
-    def _on_step(self) -> bool:
-        model = self.model
-        data = model.replay_buffer._get_samples(self.rng.integers(0, self.demos, size=model.batch_size))
-        mu = (model.actor(data.observations, deterministic=True) if isinstance(model, SAC)
-              else model.actor(data.observations))  # TD3's actor is deterministic
-        with torch.no_grad():
-            q_demo = torch.cat(model.critic(data.observations, data.actions), dim=1).min(dim=1).values
-            q_mu = torch.cat(model.critic(data.observations, mu), dim=1).min(dim=1).values
-            keep = (q_demo > q_mu).float()
-        loss = (keep * ((mu - data.actions) ** 2).sum(dim=1)).mean()
-        self.optimizer.zero_grad()
-        loss.backward()
-        self.optimizer.step()
-        self.steps, self.kept_sum = self.steps + 1, self.kept_sum + float(keep.mean())
-        return True
-
-
 def build(algo: str, forecast: str, env, seed: int, tensorboard_log: str | None = None,
           net_arch: tuple[int, ...] = (64, 64), device: str = "cpu", **algo_kwargs):
     """An SB3 model; `net_arch` is the hidden layers of actor and critic (SB3's
@@ -276,10 +234,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--demos", type=int, default=d.demos, metavar="N",
                    help="SAC/TD3: N replay-buffer steps of the IDM ego driving emergency starts, added "
                         "before training (default 0, none)")
-    p.add_argument("--demo-cloning", action="store_true",
-                   help="with --demos: after every env step one more actor step toward the "
-                        "demonstrations' commands where the critic prefers them (DemoCloningCallback; "
-                        "it destabilised training, benchmarks/RESULTS.md, 'Tried and dropped')")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--no-progress", action="store_true", help="print evaluations as lines instead of a bar")
     return p
@@ -357,13 +311,8 @@ def train(config: AgentConfig, out: Path, device: str = "cpu", progress: bool = 
                                           eval_freq=max(config.eval_every // config.n_envs, 1),
                                           n_eval_episodes=config.eval_episodes, deterministic=True,
                                           verbose=0 if progress else 1)
-    callbacks = [evaluation, ProgressCallback(config.timesteps, evaluation, not progress)]
-    cloning = DemoCloningCallback(config.demos, config.seed) if config.demo_cloning else None
-    model.learn(total_timesteps=config.timesteps, callback=CallbackList(callbacks + [cloning] * bool(cloning)))
-    if cloning is not None:
-        (out / "demo_cloning.json").write_text(json.dumps({"steps": cloning.steps, "kept": cloning.kept}))
-        print(f"demonstration cloning: {cloning.steps} actor steps; the Q filter kept {cloning.kept:.1%} "
-              "of the demonstration samples")
+    progress_bar = ProgressCallback(config.timesteps, evaluation, not progress)
+    model.learn(total_timesteps=config.timesteps, callback=CallbackList([evaluation, progress_bar]))
     model.save(out / "final_model")
     print(saved_note(out, config, evaluated=bool(evaluation.evaluations_timesteps)))
 

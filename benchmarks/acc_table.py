@@ -43,11 +43,11 @@ def main(paths: list[str]) -> int:
         r["file"] = Path(p).name
         key = {"idm": "IDM ego", "idm-lagged": "IDM ego on the agent's car"}.get(
             r["agent"], f"SAC, forecast {r['forecast']}")
-        if r.get("trained_forecast", r["forecast"]) != r["forecast"]:  # older files have no key: as trained
+        if r.get("trained_forecast", r["forecast"]) != r["forecast"]:  # no key (acc_paired's files): as trained
             key = f"SAC trained on {r['trained_forecast']} forecasts, driven with {r['forecast']}"
         if r.get("forecast_leader"):
             key += " (the leader forecast too)"
-        if r.get("action_smoothing"):  # files from before the actuator lag have no key: no lag
+        if r.get("action_smoothing"):
             key += f", actuator lag {r['action_smoothing']:g}"
         if r.get("speed_cap"):
             key += f", speed cap {r['speed_cap']:g} m/s"
@@ -64,8 +64,6 @@ def main(paths: list[str]) -> int:
             key += ", trained on reward " + ", ".join(f"{k}={v:g}" for k, v in r["trained_reward"].items())
         if r.get("trained_demos"):
             key += f", {r['trained_demos']} IDM demonstration steps"
-            if r.get("trained_demo_cloning"):
-                key += " (cloned where the critic prefers them)"
         if r.get("trained_brake_ramp"):
             key += f", trained on brakes ramped over {r['trained_brake_ramp']:g} s"
         if r.get("shield"):

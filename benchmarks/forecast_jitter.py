@@ -4,12 +4,10 @@
         --json benchmarks/acc-shipped/forecast-jitter.json
 
 Drives one trained forecast agent over the same episodes (episode i is
-``reset(seed=seed + i)``) with its forecasts made four ways:
+``reset(seed=seed + i)``) with its forecasts made three ways:
 
 - trained: as it was trained (fresh sample noise for every forecast, the
   predictor run every 3 steps and re-based in between);
-- common-noise: the samples' noise drawn once per episode (`Forecaster`'s
-  ``common_noise``), so that the forecast moves only as the history does;
 - refresh-1: the predictor run at every step, nothing re-based;
 - cv: constant-velocity forecasts in place of the agent's own kind (no noise
   at all; a different forecast, so it also says how much the agent needs its
@@ -37,8 +35,7 @@ from tqdm.auto import tqdm
 from agents.evaluate import drive_episode, load_driver, make_agent_env, metrics_of, trained_forecast
 from agents.metrics import mean_ci
 
-VARIANTS = {"trained": {}, "common-noise": {"common_noise": True}, "refresh-1": {"refresh_every": 1},
-            "cv": {"predictor": "cv"}}
+VARIANTS = {"trained": {}, "refresh-1": {"refresh_every": 1}, "cv": {"predictor": "cv"}}
 SHOWN_HORIZONS_S = (1.0, 3.0, 5.0)
 
 

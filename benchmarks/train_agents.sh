@@ -18,9 +18,8 @@
 # costing W more per 10 m/s of closing speed (train_acc --reward w_impact=W)
 # into ...-impactW. MIX=J,O,C sets the odds of the jam, open and close hard starts
 # (train_acc --hard-start-mix; default equal) into ...-mixJ-O-C. DEMOS=N puts N steps of
-# the IDM ego in emergency starts into the replay buffer first (train_acc --demos N) into ...-demosN; with
-# CLONE=1 the actor is also cloned toward them where the critic prefers them
-# (train_acc --demo-cloning) into ...-demosN-clone. HEADROOM=H maps the action onto
+# the IDM ego in emergency starts into the replay buffer first (train_acc --demos N) into ...-demosN.
+# HEADROOM=H maps the action onto
 # [-6 - H, 3] m/s^2, braking still limited at -6 (train_acc --brake-headroom H) into ...-headroomH.
 # LEADER=1 makes the forecast agents' gap row from a forecast of the leader too
 # (train_acc --forecast-leader) into ...-leader (lane b only). EVAL_EPISODES (default 3) is the training-time
@@ -37,7 +36,6 @@ TTC="${TTC:-}"
 IMPACT="${IMPACT:-}"
 MIX="${MIX:-}"
 DEMOS="${DEMOS:-}"
-CLONE="${CLONE:-}"
 HEADROOM="${HEADROOM:-}"
 LEADER="${LEADER:-}"
 EVAL_EPISODES="${EVAL_EPISODES:-3}"
@@ -51,10 +49,9 @@ if [ -n "$TTC" ]; then RUNS="$RUNS-ttc"; RES="$RES-ttc"; fi
 if [ -n "$IMPACT" ]; then RUNS="$RUNS-impact$IMPACT"; RES="$RES-impact$IMPACT"; fi
 if [ -n "$MIX" ]; then RUNS="$RUNS-mix${MIX//,/-}"; RES="$RES-mix${MIX//,/-}"; fi
 if [ -n "$DEMOS" ]; then RUNS="$RUNS-demos$DEMOS"; RES="$RES-demos$DEMOS"; fi
-if [ -n "$CLONE" ]; then RUNS="$RUNS-clone"; RES="$RES-clone"; fi
 if [ -n "$HEADROOM" ]; then RUNS="$RUNS-headroom$HEADROOM"; RES="$RES-headroom$HEADROOM"; fi
 if [ -n "$LEADER" ]; then RUNS="$RUNS-leader"; RES="$RES-leader"; fi
-T="python -m agents.train_acc --algo sac --timesteps $STEPS --eval-every 5000 --action-smoothing $LAG --hard-starts $HARD ${CAP:+--speed-cap $CAP} ${TTC:+--ttc-features} ${IMPACT:+--reward w_impact=$IMPACT} ${MIX:+--hard-start-mix $MIX} ${DEMOS:+--demos $DEMOS} ${CLONE:+--demo-cloning} ${HEADROOM:+--brake-headroom $HEADROOM} --no-progress"
+T="python -m agents.train_acc --algo sac --timesteps $STEPS --eval-every 5000 --action-smoothing $LAG --hard-starts $HARD ${CAP:+--speed-cap $CAP} ${TTC:+--ttc-features} ${IMPACT:+--reward w_impact=$IMPACT} ${MIX:+--hard-start-mix $MIX} ${DEMOS:+--demos $DEMOS} ${HEADROOM:+--brake-headroom $HEADROOM} --no-progress"
 if [ -n "$LEADER" ] && [ "${LANE:-a}" != b ]; then echo "LEADER=1 is for lane b (forecast agents)" >&2; exit 2; fi
 TB="$T ${LEADER:+--forecast-leader}"
 E="python -m agents.evaluate --episodes 10 --seed 100 --no-progress"

@@ -103,9 +103,9 @@ class Forecaster:
                  horizons_s: tuple[float, ...] = DEFAULT_HORIZONS, num_samples: int = 8,
                  sampler_steps: int | None = 1, forecast_leader: bool = False,
                  virtual_gap: float = DEFAULT_VIRTUAL_GAP, device: str = "cpu", seed: int | None = None,
-                 refresh_every: int = 3, common_noise: bool = False, threads: int | None = 1) -> None:
+                 refresh_every: int = 3, threads: int | None = 1) -> None:
         self.settings = ForecastSettings(predictor, horizons_s, num_samples, sampler_steps, forecast_leader,
-                                         virtual_gap, device, seed, refresh_every, common_noise, threads)
+                                         virtual_gap, device, seed, refresh_every, threads)
         self.refresh_every = refresh_every
         self.threads = threads
         self._cache: dict[str, Any] | None = None
@@ -122,8 +122,6 @@ class Forecaster:
         self.virtual_gap = float(virtual_gap)
         # None until seeded: by `seed`, by reset(seed=...), or else at the first attach() from the env's np_random
         self._rng = None if seed is None else np.random.default_rng(seed)
-        self.common_noise = bool(common_noise)
-        self._episode_seed = 0  # drawn at each attach() when common_noise
         self._recorder: RoadRecorder | None = None
         self.base: Any = None
         self.last_info: dict[str, Any] = {}
@@ -160,8 +158,6 @@ class Forecaster:
         self.base = base_env
         self._recorder = RoadRecorder(base_env.road)
         self._cache = None
-        if self.common_noise:  # only then: the default's seed sequence stays as it was
-            self._episode_seed = int(self._rng.integers(2**31 - 1))
 
     def detach(self) -> None:
         """Stop recording the road it records (a new one is attached at the next reset)."""
@@ -223,7 +219,7 @@ class Forecaster:
             self.last_info = {"forecast_valid": False}
             return np.repeat(FORECAST_LOW, h)
         hist, facts = got
-        seed = self._episode_seed if self.common_noise else int(self._rng.integers(2**31 - 1))
+        seed = int(self._rng.integers(2**31 - 1))
         if self.deferred:  # the batched VecEnv wrapper forecasts all sub-envs at once
             self.last_info = {"forecast_valid": True, "history_filled": facts["history_filled"],
                               "has_leader": facts["has_leader"], "has_follower": facts["has_follower"],
@@ -316,13 +312,6 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
             up to refresh_every - 1 steps); a lane or leader change refreshes.
             The default, 3 (forecasts up to 0.2 s old), keeps the env at >= 0.5 of
             its unwrapped speed; it costs +4.6% RMSE at 5 s in-env (RESULTS.md).
-        common_noise: draw the samples' noise once per episode (at reset) instead
-            of for every forecast, so that the forecast moves only as the history
-            does (common random numbers). Off by default, as every agent was
-            trained; on the shipped agent it neither calmed the rows' step-to-step
-            movement nor changed its jerk. Under
-            `BatchedForecastVecEnv` all sub-envs share one seeded call, so the
-            noise stays common only while the batch does not change.
         threads: torch's CPU threads while the predictor runs (module
             docstring); None leaves torch's own setting alone.
     """
@@ -331,15 +320,15 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
                  horizons_s: tuple[float, ...] = DEFAULT_HORIZONS, num_samples: int = 8,
                  sampler_steps: int | None = 1, forecast_leader: bool = False,
                  virtual_gap: float = DEFAULT_VIRTUAL_GAP, device: str = "cpu", seed: int | None = None,
-                 refresh_every: int = 3, common_noise: bool = False, threads: int | None = 1) -> None:
+                 refresh_every: int = 3, threads: int | None = 1) -> None:
         gym.utils.RecordConstructorArgs.__init__(
             self, predictor=str(predictor) if not isinstance(predictor, Predictor) else predictor.name,
             horizons_s=horizons_s, num_samples=num_samples, sampler_steps=sampler_steps,
             forecast_leader=forecast_leader, virtual_gap=virtual_gap, device=device, seed=seed,
-            refresh_every=refresh_every, common_noise=common_noise, threads=threads)
+            refresh_every=refresh_every, threads=threads)
         gym.ObservationWrapper.__init__(self, env)
         self.forecaster = Forecaster(predictor, horizons_s, num_samples, sampler_steps, forecast_leader,
-                                     virtual_gap, device, seed, refresh_every, common_noise, threads)
+                                     virtual_gap, device, seed, refresh_every, threads)
         self.observation_space = spaces.Dict({"base": env.observation_space,
                                               "forecast": self.forecaster.space})
 

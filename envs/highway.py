@@ -162,9 +162,9 @@ class CrossfusorHighwayEnv(HighwayEnv):
             straight line over T s, so the braking builds up over seconds, and
             the hold begins after the ramp. The ramp starts from the lower of
             the vehicle's target speed and its speed, so braking begins at
-            once. It draws no random number of its own (at 0 the traffic of a
-            seed is what it was before the key existed); events last longer by
-            T, so later events of a seed fall otherwise.
+            once. It draws no random number of its own, so at 0 a seed's
+            traffic is the unramped one; events last longer by T, so later
+            events of a seed fall otherwise.
         action_smoothing: s in [0, 1), the ego's actuator lag (see
             `ACCEgoVehicle`): 0 (default) applies each command at once; 0.6 at
             10 Hz is a time constant of 0.2 s. It applies to whatever drives
@@ -200,8 +200,8 @@ class CrossfusorHighwayEnv(HighwayEnv):
                 ``hard_start_leader_speed`` (lo, hi) of the ego's speed, and
                 starts a braking event at once (an emergency stop that
                 braking in time survives).
-            With the rate at 0 no random number is drawn for it, so the
-            traffic of a seed is what it was before the key existed.
+            With the rate at 0 no random number is drawn for it, so a seed's
+            traffic does not depend on the other hard-start keys.
     """
 
     @classmethod
@@ -341,7 +341,7 @@ class CrossfusorHighwayEnv(HighwayEnv):
             return "normal"
         ego = self.vehicle
         mix = np.asarray(self.config["hard_start_mix"], dtype=float)
-        # equal odds draw as before the mix existed, so earlier rounds' traffic is unchanged
+        # equal odds: one integer draw (a weighted choice would draw another number and other traffic)
         pick = rng.integers(3) if np.all(mix == mix[0]) else rng.choice(3, p=mix / mix.sum())
         kind = ("jam", "open", "close")[int(pick)]
         if kind in ("jam", "open"):

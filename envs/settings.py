@@ -134,7 +134,6 @@ class ForecastSettings:
     device: str = "cpu"
     seed: int | None = None
     refresh_every: int = 3
-    common_noise: bool = False
     threads: int | None = 1
 
     def __post_init__(self) -> None:
@@ -149,8 +148,7 @@ class ForecastSettings:
                 ("refresh_every", is_integer(self.refresh_every) and self.refresh_every >= 1, "an integer >= 1"),
                 ("threads", self.threads is None or (is_integer(self.threads) and self.threads >= 1),
                  "None (torch's own setting) or an integer >= 1"),
-                ("forecast_leader", isinstance(self.forecast_leader, bool), "True or False"),
-                ("common_noise", isinstance(self.common_noise, bool), "True or False")):
+                ("forecast_leader", isinstance(self.forecast_leader, bool), "True or False")):
             if not ok:
                 raise EnvConfigError(f"{name} must be {allowed}, got {getattr(self, name)!r}")
         if self.deferred and self.forecast_leader:

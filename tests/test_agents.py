@@ -337,43 +337,6 @@ def test_idm_demonstrations_enter_the_replay_buffer_as_sb3_would_store_them(monk
         train_acc.add_demonstrations(model, train_acc.make_env("none", 2, seed=0, config=FAST), 1)
 
 
-@pytest.mark.parametrize("algo", ["sac", "td3"])
-def test_demonstration_cloning_moves_the_actor_only_where_the_critic_prefers_the_demonstration(algo):
-    import torch
-
-    from agents import train_acc
-
-    model = train_acc.build(algo, "none", train_acc.make_env("none", 1, seed=0, config=FAST), seed=0)
-    train_acc.add_demonstrations(model, train_acc.make_env("none", 1, seed=3, config={**FAST, **train_acc.DEMO_CONFIG}),
-                                 100, progress=False)
-    buf = model.replay_buffer
-    obs, demo = torch.as_tensor(buf.observations[:100, 0]), torch.as_tensor(buf.actions[:100, 0])
-
-    def distance() -> float:
-        with torch.no_grad():
-            mu = model.actor(obs, deterministic=True) if algo == "sac" else model.actor(obs)
-        return float(((mu - demo) ** 2).mean())
-
-    def critic_that(prefers_demo: bool):  # Q(s, a_demo) is asked first, then Q(s, mu(s))
-        calls = iter(range(10**6))
-        return lambda o, a: (torch.full((len(a), 1), float((next(calls) % 2 == 0) == prefers_demo)),) * 2
-
-    before = distance()
-    weights = [p.detach().clone() for p in model.actor.parameters()]
-    cloning = train_acc.DemoCloningCallback(100, seed=0)
-    cloning.init_callback(model)
-    cloning._on_training_start()
-    model.critic = critic_that(prefers_demo=False)
-    for _ in range(20):
-        cloning._on_step()
-    assert cloning.kept == 0.0  # filtered out: the actor has not moved
-    assert all(torch.equal(w, p) for w, p in zip(weights, model.actor.parameters()))
-    model.critic = critic_that(prefers_demo=True)
-    for _ in range(300):
-        cloning._on_step()
-    assert cloning.kept == pytest.approx(300 / 320) and distance() < before / 10  # it copies the demonstrations
-
-
 def test_demonstrations_are_recorded_and_refused_for_ppo(tmp_path, capsys, monkeypatch):
     import json
 
@@ -381,14 +344,12 @@ def test_demonstrations_are_recorded_and_refused_for_ppo(tmp_path, capsys, monke
 
     out = tmp_path / "agent"
     assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
-                           "--demos", "90", "--demo-cloning", "--no-progress", "--out", str(out)]) == 0
+                           "--demos", "90", "--no-progress", "--out", str(out)]) == 0
     assert AgentConfig.for_agent(out).demos == 90
     counts = json.loads((out / "demos.json").read_text())
     assert counts["steps"] == 90 and counts["episodes"] == 1 and counts["crashed"] == 0
     printed = capsys.readouterr().out
     assert "IDM demonstrations: 90 steps, 1 episodes finished" in printed
-    assert json.loads((out / "demo_cloning.json").read_text())["steps"] == 40  # one per env step
-    assert "demonstration cloning: 40 actor steps" in printed
     js = tmp_path / "eval.json"
     assert evaluate.main(["--agent", str(out / "final_model.zip"), "--episodes", "1", "--duration", "2",
                           "--no-progress", "--json", str(js)]) == 0
@@ -398,14 +359,11 @@ def test_demonstrations_are_recorded_and_refused_for_ppo(tmp_path, capsys, monke
 
     capsys.readouterr()
     acc_table.main([str(js)])
-    assert "SAC, forecast none, 90 IDM demonstration steps (cloned where the critic prefers them)** (all)" \
-        in capsys.readouterr().out
+    assert "**SAC, forecast none, 90 IDM demonstration steps** (all)" in capsys.readouterr().out
     for algo, n, says in (("ppo", "10", "--demos needs an off-policy algorithm"),
                           ("sac", "-1", "--demos must be a number of steps >= 0, got -1")):
         assert train_acc.main(["--algo", algo, "--forecast", "none", "--demos", n, "--out", str(tmp_path / "bad")]) == 2
         assert says in capsys.readouterr().err
-    assert train_acc.main(["--forecast", "none", "--demo-cloning", "--out", str(tmp_path / "bad")]) == 2
-    assert "needs demos > 0" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
 
 
@@ -710,10 +668,10 @@ def test_forecast_jitter_drives_the_shipped_agent_with_its_forecasts_varied(tmp_
     import forecast_jitter
 
     js = tmp_path / "j.json"
-    assert forecast_jitter.main(["--episodes", "1", "--duration", "3", "--variants", "trained,common-noise,cv",
+    assert forecast_jitter.main(["--episodes", "1", "--duration", "3", "--variants", "trained,refresh-1,cv",
                                  "--no-progress", "--json", str(js)]) == 0
     d = json.loads(js.read_text())["variants"]
-    assert d["cv"]["forecast"]["predictor"] == "cv" and d["common-noise"]["forecast"]["common_noise"] is True
+    assert d["cv"]["forecast"]["predictor"] == "cv" and d["refresh-1"]["forecast"]["refresh_every"] == 1
     assert d["trained"]["jerk_minus_trained"][0] == 0.0 and len(d["cv"]["rms_jerk"]) == 1
     assert all(v >= 0 for r in d.values() for v in r["median_gap_change_m"].values())
     assert "| cv | " in capsys.readouterr().out
@@ -886,7 +844,6 @@ def test_braking_share_counts_the_windows_whose_leader_or_study_vehicle_slows(tm
     (["--brake-headroom", "-1"], "--brake-headroom must be >= 0 m/s^2, got -1.0"),
     (["--brake-ramp", "nan"], "--brake-ramp must be >= 0 s, got nan"),
     (["--algo", "ppo", "--demos", "10"], "--demos needs an off-policy algorithm (sac, td3)"),
-    (["--demo-cloning"], "--demo-cloning clones the demonstrations: needs demos > 0"),
     (["--forecast-leader", "--n-envs", "2"], "--forecast-leader needs a forecast and n_envs 1"),
     (["--reward", "w_fun=1"], "--reward is not an ACCReward: unknown ACCReward key"),
     (["--hard-start-mix", "1,1"], "--hard-start-mix must be three weights >= 0 (jam, open, close)"),

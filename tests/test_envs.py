@@ -381,7 +381,7 @@ def test_refresh_every_rebases_the_last_forecast():
         make(refresh_every=0)
 
 
-def test_common_noise_draws_one_sample_seed_per_episode():
+def test_every_forecast_draws_a_new_sample_seed_set_by_the_reset_seed():
     from crossfusor.registry import make_predictor
 
     class SeedLog(type(make_predictor("cv", None, "cpu"))):
@@ -389,21 +389,19 @@ def test_common_noise_draws_one_sample_seed_per_episode():
             self.seeds.append(seed)
             return super().predict(history, num_samples, seed)
 
-    def seeds(env_seed, **forecast):
+    def seeds(env_seed):
         pred = SeedLog()
         pred.seeds = []
-        env = make(pred, refresh_every=1, **forecast)
+        env = make(pred, refresh_every=1)
         pred.seeds.clear()  # highway-env's constructor resets once, unseeded
         env.reset(seed=env_seed)
         for _ in range(5):
             env.step(np.array([0.0], dtype=np.float32))
         return pred.seeds
 
-    common = seeds(3, common_noise=True)
-    assert len(common) == 6 and len(set(common)) == 1  # the reset's forecast and five steps, one seed
-    assert seeds(3, common_noise=True) == common and seeds(4, common_noise=True) != common  # set by the reset seed
     fresh = seeds(3)
-    assert len(set(fresh)) == 6  # the default: a new seed for every forecast
+    assert len(fresh) == len(set(fresh)) == 6  # the reset's forecast and five steps, a seed each
+    assert seeds(3) == fresh and seeds(4) != fresh  # set by the reset seed
     assert fresh[0] == int(np.random.default_rng(3).integers(2**31 - 1))  # its sequence untouched by the option
 
 
