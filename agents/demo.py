@@ -32,9 +32,10 @@ import torch
 from tqdm.auto import tqdm
 
 from crossfusor.errors import CheckpointError, ConfigError
-from agents.evaluate import (drive_episode, load_driver, make_agent_env, make_shield, metrics_of, shield_label,
-                             trained_config, trained_forecast)
+from agents.evaluate import (load_driver, make_agent_env, make_shield, metrics_of, shield_label, trained_config,
+                             trained_forecast)
 from agents.metrics import summarise
+from envs.episode import run_episode
 
 COLUMNS = [("collision_rate", "collision rate", "{:.2f}"), ("p5_headway_s", "5th pct headway [s]", "{:.2f}"),
            ("mean_headway_s", "mean headway [s]", "{:.2f}"),
@@ -54,7 +55,7 @@ def drive(agent: str, episodes: int, seed: int, forecast: dict | None, config: d
     if shield is not None:
         policy = guard = make_shield(policy, env, shield)
     frames: list = []
-    logs = [drive_episode(env, policy, seed + i, frames if gif and i == 0 else None)
+    logs = [run_episode(env, policy, seed + i, frames if gif and i == 0 else None)
             for i in tqdm(range(episodes), desc=agent, disable=not progress)]
     if shield is not None:
         shield.update(interventions=guard.interventions, steps=guard.steps)

@@ -47,7 +47,8 @@ from agents.loading import load_agent_zip
 from agents.metrics import HEADWAY_DEFINITION, INTERVALS, STANDSTILL_HEADWAY_S, EpisodeMetrics, counts, \
     episode_metrics, summarise
 from crossfusor.errors import CheckpointError, ConfigError
-from envs.collect_platoons import idm_action
+from envs.drivers import idm_action
+from envs.episode import run_episode
 from envs.reward import time_to_collision
 
 
@@ -215,39 +216,6 @@ def trained_forecast_options(agent: str) -> dict:
     return agent_config(agent).forecast_options()
 
 
-STEP_KEYS = ("time_headway", "ttc", "jerk", "speed", "gap", "acceleration")
-
-
-def drive_episode(env: gym.Env, drive: Callable[[Any], np.ndarray], seed: int,
-                  frames: list | None = None) -> dict[str, Any]:
-    """One episode from ``reset(seed=seed)``. Per step, after each action: the
-    info values of `STEP_KEYS`, the reward, the time, the ego's position along
-    its lane [m], and the forecast samples the next observation carries (None
-    without a forecaster); and whether it crashed. With `frames`, the rendered
-    frames are appended to it."""
-    obs, info = env.reset(seed=seed)
-    base = env.unwrapped
-    fc = getattr(base, "forecaster", None)
-    lane = base.road.network.get_lane(base.vehicle.lane_index)
-    log: dict[str, list] = {k: [] for k in (*STEP_KEYS, "t", "s", "reward", "samples")}
-    done = False
-    while not done:
-        obs, reward, term, trunc, info = env.step(drive(obs))
-        for k in STEP_KEYS:
-            log[k].append(info[k])
-        log["reward"].append(reward)
-        log["t"].append(base.time)
-        log["s"].append(lane.local_coordinates(base.vehicle.position)[0])
-        log["samples"].append(fc.last_info.get("forecast_samples") if fc is not None else None)
-        if frames is not None:
-            frames.append(env.render())
-        done = term or trunc
-    out: dict[str, Any] = {k: np.asarray(v, float) for k, v in log.items() if k != "samples"}
-    out["samples"] = log["samples"]
-    out["crashed"] = bool(info["crashed"])
-    return out
-
-
 def metrics_of(log: dict[str, Any]) -> EpisodeMetrics:
     return episode_metrics(log["time_headway"], log["ttc"], log["jerk"], log["speed"], log["reward"],
                            log["crashed"])
@@ -299,7 +267,7 @@ def run(agent: str, episodes: int, seed: int, forecast: dict | None, config: dic
     drive = load_driver(agent, env)
     if shield is not None:
         drive = guard = make_shield(drive, env, shield)
-    out = [metrics_of(drive_episode(env, drive, seed + i))
+    out = [metrics_of(run_episode(env, drive, seed + i))
            for i in tqdm(range(episodes), desc=f"evaluating {agent}", disable=not progress)]
     if shield is not None:
         shield.update(interventions=guard.interventions, steps=guard.steps)

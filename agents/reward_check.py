@@ -30,7 +30,7 @@ from typing import Callable
 import numpy as np
 from tqdm.auto import tqdm
 
-from envs.collect_platoons import idm_action
+from envs.drivers import idm_action
 from envs.highway import CrossfusorHighwayEnv, action_for
 
 

@@ -31,9 +31,10 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from agents.config import FORECASTS
 from crossfusor.errors import CheckpointError, ConfigError
 from agents.evaluate import load_agent_for, make_agent_env, trained_forecast
-from agents.train_acc import FORECASTS
+from envs.episode import run_episode
 from envs.highway import ACCObservation, commanded_acceleration
 
 BASE_NAMES, TTC_NAMES = ACCObservation.NAMES, ACCObservation.TTC_NAMES
@@ -43,13 +44,13 @@ ROW_NAMES = ("displacement", "speed", "gap", "spread")
 def collect(model, env, episodes: int, seed: int, progress: bool = True) -> list[Any]:
     """The observations the agent meets driving `episodes` episodes."""
     seen = []
+
+    def watched(obs):
+        seen.append(obs)
+        return model.predict(obs, deterministic=True)[0]
+
     for i in tqdm(range(episodes), desc="driving", disable=not progress):
-        obs, _ = env.reset(seed=seed + i)
-        done = False
-        while not done:
-            seen.append(obs)
-            obs, _, term, trunc, _ = env.step(model.predict(obs, deterministic=True)[0])
-            done = term or trunc
+        run_episode(env, watched, seed + i)
     return seen
 
 

@@ -53,7 +53,7 @@ from agents.config import CONFIG_FILE, FORECASTS, AgentConfig, AgentConfigError
 from agents.extractor import ForecastExtractor, StateExtractor
 from crossfusor.errors import ConfigError
 from envs.batched import BatchedForecastVecEnv
-from envs.collect_platoons import idm_action
+from envs.drivers import idm_action
 
 ALGOS = {"sac": SAC, "ppo": PPO, "td3": TD3}
 

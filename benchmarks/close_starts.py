@@ -22,7 +22,7 @@ import sys
 import numpy as np
 
 import envs
-from agents.evaluate import idm_action
+from envs.drivers import idm_action
 from envs.highway import action_for
 
 ACTUATOR = {"action_smoothing": 0.6, "speed_cap": 25.0, "duration": 8}

@@ -32,8 +32,9 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from agents.evaluate import drive_episode, load_driver, make_agent_env, metrics_of, trained_forecast
+from agents.evaluate import load_driver, make_agent_env, metrics_of, trained_forecast
 from agents.metrics import mean_ci
+from envs.episode import run_episode
 
 VARIANTS = {"trained": {}, "refresh-1": {"refresh_every": 1}, "cv": {"predictor": "cv"}}
 SHOWN_HORIZONS_S = (1.0, 3.0, 5.0)
@@ -53,7 +54,7 @@ def drive(agent: str, kind: str, variant: str, episodes: int, seed: int, progres
             seen.append(fc.unflatten(obs["forecast"])[2])  # the gap row [H]
             return policy(obs)
 
-        m = metrics_of(drive_episode(env, watched, seed + i))
+        m = metrics_of(run_episode(env, watched, seed + i))
         gap_rows.append(np.abs(np.diff(np.array(seen), axis=0)))
         jerk.append(m.rms_jerk)
         collisions += m.collision

@@ -43,7 +43,7 @@ import torch
 from tqdm.auto import tqdm
 
 import envs  # noqa: F401  (registers the env)
-from envs.collect_platoons import idm_action
+from envs.drivers import idm_action
 
 BRAKE_WITHIN, BRAKE_DROP = 30, 3.0  # "braking ahead": the leader >= 3 m/s slower 30 steps (3 s) later
 KINDS = {"cv": {"predictor": "cv"}, "crossfusor": {"predictor": "crossfusor"},

@@ -24,31 +24,20 @@ import torch
 from tqdm.auto import tqdm
 
 import envs  # noqa: F401  (registers the env)
-from envs.collect_platoons import idm_action
+from envs.drivers import idm_action
+from envs.episode import run_episode, states_before_actions
 
 
-def run_episode(env: gym.Env, seed: int, frames: list | None, max_steps: int) -> dict[str, np.ndarray]:
-    obs, info = env.reset(seed=seed)
-    base = env.unwrapped
-    fc = base.forecaster
-    lane = base.road.network.get_lane(base.vehicle.lane_index)
-    log: dict[str, list] = {k: [] for k in ("t", "s", "speed", "gap", "headway", "forecast",
-                                             "samples", "valid")}
-    for step in range(max_steps):
-        log["t"].append(base.time)
-        log["s"].append(lane.local_coordinates(base.vehicle.position)[0])
-        log["speed"].append(info["speed"])
-        log["gap"].append(info["gap"] if info["has_leader"] else np.nan)
-        log["headway"].append(info["time_headway"] if info["has_leader"] else np.nan)
-        log["forecast"].append(fc.unflatten(obs["forecast"]))
-        log["samples"].append(fc.last_info.get("forecast_samples"))
-        log["valid"].append(info.get("history_filled", 0.0) >= 1.0)
-        if frames is not None:
-            frames.append(env.render())
-        obs, _, term, trunc, info = env.step(idm_action(base))
-        if term or trunc:
-            break
-    return {k: np.array(v) if k != "samples" else v for k, v in log.items()}
+def demo_log(log: dict) -> dict[str, np.ndarray]:
+    """A `run_episode` log as the scoring reads it: the state each action was
+    chosen in (`states_before_actions`), with "gap" and "headway" NaN and
+    "valid" False where there was no leader or the history was not full."""
+    states = states_before_actions(log)
+    led = np.array(states["has_leader"], bool)
+    out = {k: np.array(states[k]) for k in ("t", "s", "speed", "forecast")}
+    out.update(gap=np.where(led, states["gap"], np.nan), headway=np.where(led, states["time_headway"], np.nan),
+               valid=np.array(states["history_filled"]) >= 1.0, samples=states["samples"])
+    return out
 
 
 def score(logs: list[dict], horizon_index: np.ndarray) -> dict[str, np.ndarray]:
@@ -149,7 +138,8 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     steps = 0
     for ep in tqdm(range(args.episodes), desc="episodes"):
-        logs.append(run_episode(env, args.seed + ep, frames if ep == 0 else None, args.steps))
+        idm = lambda obs: idm_action(env.unwrapped)  # noqa: E731
+        logs.append(demo_log(run_episode(env, idm, args.seed + ep, frames if ep == 0 else None, args.steps)))
         steps += len(logs[-1]["t"])
     wall = time.perf_counter() - t0
     horizons = fc.horizons_s

@@ -351,11 +351,6 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
 
     def render(self):
         """The env's frame with the ego's forecast drawn on it."""
-        frame = self.env.render()
-        info = self.forecaster.last_info
-        if frame is not None and "forecast_samples" in info:
-            from envs.render import draw_forecast
+        from envs.render import with_forecast
 
-            frame = draw_forecast(frame, self.env.unwrapped, info["forecast_samples"],
-                                  self.forecaster.horizon_index)
-        return frame
+        return with_forecast(self.env.render(), self.env.unwrapped, self.forecaster)

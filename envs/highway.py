@@ -474,13 +474,9 @@ class CrossfusorHighwayEnv(HighwayEnv):
 
     def render(self):
         """highway-env's frame, with the ego's forecast drawn on it when there is one."""
-        frame = super().render()
-        fc = self.forecaster
-        if frame is not None and fc is not None and "forecast_samples" in fc.last_info:
-            from envs.render import draw_forecast
+        from envs.render import with_forecast
 
-            frame = draw_forecast(frame, self, fc.last_info["forecast_samples"], fc.horizon_index)
-        return frame
+        return with_forecast(super().render(), self, self.forecaster)
 
     def _is_terminated(self) -> bool:
         return bool(self.vehicle.crashed or (self.config["offroad_terminal"] and not self.vehicle.on_road))

@@ -38,6 +38,15 @@ def draw_forecast(frame: np.ndarray, env: Any, samples: np.ndarray, horizon_inde
     return out
 
 
+def with_forecast(frame: np.ndarray | None, env: Any, forecaster: Any) -> np.ndarray | None:
+    """`frame` [H, W, 3] of `env` (the unwrapped env) with the last forecast of
+    `forecaster` drawn on it (`draw_forecast`); the frame as it is when there is
+    no frame, no forecaster or no forecast yet."""
+    if frame is None or forecaster is None or "forecast_samples" not in forecaster.last_info:
+        return frame
+    return draw_forecast(frame, env, forecaster.last_info["forecast_samples"], forecaster.horizon_index)
+
+
 def save_gif(path, frames: list, fps: int = 10) -> int:
     """Write rendered RGB frames (None entries skipped) as a looping GIF; returns the frame count."""
     from PIL import Image

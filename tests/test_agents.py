@@ -313,7 +313,7 @@ def test_a_training_reward_is_used_in_training_recorded_and_checked(tmp_path, ca
 
 def test_idm_demonstrations_enter_the_replay_buffer_as_sb3_would_store_them(monkeypatch):
     from agents import train_acc
-    from envs.collect_platoons import idm_action
+    from envs.drivers import idm_action
 
     commanded = []
     monkeypatch.setattr(train_acc, "idm_action", lambda env: commanded.append(idm_action(env)) or commanded[-1])
@@ -418,7 +418,7 @@ def test_permutation_importance_finds_the_one_feature_a_policy_reads():
 
 def test_forecast_shield_brakes_like_idm_only_when_the_forecast_gap_is_short():
     from agents.evaluate import ForecastShield, make_eval_env
-    from envs.collect_platoons import idm_action
+    from envs.drivers import idm_action
 
     env = make_eval_env({"predictor": "cv", "seed": 0}, FAST)
     obs, _ = env.reset(seed=0)
@@ -439,7 +439,7 @@ def test_emergency_brake_acts_only_below_its_time_to_collision_for_any_driver(tm
 
     from agents import evaluate
     from agents.evaluate import TTCShield, make_eval_env
-    from envs.collect_platoons import idm_action
+    from envs.drivers import idm_action
     from envs.reward import time_to_collision
 
     env = make_eval_env(None, FAST)  # no forecasts: the emergency brake does not need them

@@ -367,7 +367,7 @@ def test_refresh_every_rebases_the_last_forecast():
     fresh, stale = make(refresh_every=1), make(refresh_every=3)
     of, _ = fresh.reset(seed=4)
     os_, _ = stale.reset(seed=4)
-    from envs.collect_platoons import idm_action
+    from envs.drivers import idm_action
 
     diffs = []
     for _ in range(40):
@@ -577,3 +577,27 @@ def test_the_forecaster_runs_torch_under_its_thread_setting_and_puts_the_global_
         assert ThreadLog.seen == [1] and torch.get_num_threads() == 2  # the wrapper's default: one thread
     finally:
         torch.set_num_threads(before)
+
+
+def test_the_episode_loop_logs_the_state_after_each_action_and_the_one_at_reset():
+    from envs.drivers import idm_action
+    from envs.episode import run_episode, states_before_actions
+
+    env = gym.make("CrossfusorHighway-v0", config=FAST, forecast={"predictor": "cv"}, render_mode="rgb_array")
+    seen = []
+
+    def drive(obs):
+        seen.append(float(obs["base"][0]) * 40.0)  # the speed the action is chosen at [m/s]
+        return idm_action(env.unwrapped)
+
+    frames: list = []
+    log = run_episode(env, drive, seed=0, frames=frames, max_steps=7)
+    assert len(log["t"]) == len(log["reward"]) == len(seen) == 7 and not log["crashed"]
+    assert len(frames) == 8 and frames[0].ndim == 3  # the reset's frame, then one per action
+    assert log["t"] == pytest.approx(np.arange(1, 8) * 0.1)  # after each action
+    before = states_before_actions(log)
+    assert before["t"][0] == 0.0 and before["t"][1:] == pytest.approx(log["t"][:-1])
+    assert before["speed"] == pytest.approx(seen, abs=1e-4)  # what each action was chosen at
+    assert log["forecast"][0].shape == (4, 10) and log["samples"][0] is not None
+    plain = run_episode(envs.CrossfusorHighwayEnv(config=FAST), lambda obs: np.zeros(1, np.float32), seed=0)
+    assert len(plain["t"]) in (100, 101) and plain["samples"][0] is None and plain["history_filled"].max() == 0.0
