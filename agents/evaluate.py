@@ -110,10 +110,14 @@ def trained_spaces(agent: str) -> tuple[gym.Space, gym.Space]:
 
 
 def load_agent_for(agent: str, env: gym.Env):
-    """`load_agent`, refusing an agent trained on another observation space than `env`'s."""
+    """`load_agent`, refusing an agent trained on another observation space than `env`'s.
+
+    Raises:
+        ConfigError: when the spaces differ (the forecast given is not the one it was trained with).
+    """
     model = load_agent(agent)
     if model.observation_space != env.observation_space:
-        raise SystemExit(f"{agent}: trained on observations {model.observation_space}, but this env gives "
+        raise ConfigError(f"{agent}: trained on observations {model.observation_space}, but this env gives "
                          f"{env.observation_space}: pass the --forecast it was trained with")
     return model
 
@@ -150,16 +154,20 @@ class Shield:
 
 class ForecastShield(Shield):
     """Triggered when the forecast gap to the current leader at `horizon_s`
-    falls below `min_gap` metres (needs a driver that sees forecasts)."""
+    falls below `min_gap` metres (needs a driver that sees forecasts).
+
+    Raises:
+        ConfigError: for an env without forecasts, or a horizon it does not forecast.
+    """
 
     def __init__(self, drive: Callable[[Any], np.ndarray], env: gym.Env, min_gap: float = 2.0,
                  horizon_s: float = 1.0) -> None:
         super().__init__(drive, env)
         fc = getattr(env.unwrapped, "forecaster", None)
         if fc is None:
-            raise SystemExit("--shield needs an agent that sees forecasts (its trigger is the forecast gap)")
+            raise ConfigError("--shield needs an agent that sees forecasts (its trigger is the forecast gap)")
         if not np.any(np.isclose(fc.horizons_s, horizon_s)):
-            raise SystemExit(f"--shield horizon {horizon_s} s is not one of the forecast's horizons "
+            raise ConfigError(f"--shield horizon {horizon_s} s is not one of the forecast's horizons "
                              f"{list(fc.horizons_s)}")
         self.min_gap = float(min_gap)
         self.column = int(np.flatnonzero(np.isclose(fc.horizons_s, horizon_s))[0])
@@ -172,12 +180,16 @@ class ForecastShield(Shield):
 class TTCShield(Shield):
     """An emergency brake (AEB-like) for any driver, forecasts or not: triggered
     while the time to collision with the current leader (gap over closing
-    speed, now) is below `ttc` seconds."""
+    speed, now) is below `ttc` seconds.
+
+    Raises:
+        ConfigError: for a `ttc` that is not > 0.
+    """
 
     def __init__(self, drive: Callable[[Any], np.ndarray], env: gym.Env, ttc: float = 3.0) -> None:
         super().__init__(drive, env)
         if not ttc > 0:
-            raise SystemExit(f"--aeb needs a time to collision > 0 s, got {ttc}")
+            raise ConfigError(f"--aeb needs a time to collision > 0 s, got {ttc}")
         self.ttc = float(ttc)
 
     def triggered(self, obs: Any) -> bool:

@@ -33,7 +33,7 @@ from tqdm.auto import tqdm
 
 from agents.config import FORECASTS
 from crossfusor.errors import CheckpointError, ConfigError
-from agents.evaluate import load_agent_for, make_agent_env, trained_forecast
+from agents.evaluate import SCRIPTED, load_agent_for, make_agent_env, trained_forecast
 from envs.episode import run_episode
 from envs.highway import ACCObservation, commanded_acceleration
 
@@ -140,8 +140,8 @@ def _main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, required=True, help="folder for sensitivity.json and .png")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
-    if args.agent == "idm":
-        raise SystemExit("--agent idm has no observation to read: pass a trained agent")
+    if args.agent in SCRIPTED:
+        raise ConfigError(f"--agent {args.agent} has no observation to read: pass a trained agent")
     torch.set_num_threads(1)
     kind = args.forecast or trained_forecast(args.agent)
     forecast = None if kind == "none" else {"predictor": kind, "seed": args.seed}

@@ -83,10 +83,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
-    if args.brake_rate is not None and args.brake_rate < 0:
-        raise SystemExit(f"--brake-rate must be >= 0, got {args.brake_rate}")
-    if args.brake_ramp is not None and args.brake_ramp < 0:
-        raise SystemExit(f"--brake-ramp must be >= 0, got {args.brake_ramp}")
+    for flag, value, ok in (("--episodes", args.episodes, args.episodes >= 1),
+                            ("--brake-rate", args.brake_rate, args.brake_rate is None or args.brake_rate >= 0),
+                            ("--brake-ramp", args.brake_ramp, args.brake_ramp is None or args.brake_ramp >= 0)):
+        if not ok:
+            print(f"envs.collect_platoons: {flag} must be {'at least 1' if flag == '--episodes' else '>= 0'}, "
+                  f"got {value}", file=sys.stderr)
+            return 2
     config = {k: v for k, v in (("vehicles_count", args.vehicles), ("duration", args.duration),
                                 ("brake_rate", args.brake_rate), ("brake_ramp", args.brake_ramp))
               if v is not None}

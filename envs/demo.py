@@ -24,8 +24,10 @@ import torch
 from tqdm.auto import tqdm
 
 import envs  # noqa: F401  (registers the env)
+from crossfusor.errors import ConfigError
 from envs.drivers import idm_action
 from envs.episode import run_episode, states_before_actions
+from envs.errors import EnvConfigError
 
 
 def demo_log(log: dict) -> dict[str, np.ndarray]:
@@ -41,7 +43,11 @@ def demo_log(log: dict) -> dict[str, np.ndarray]:
 
 
 def score(logs: list[dict], horizon_index: np.ndarray) -> dict[str, np.ndarray]:
-    """Forecast errors at each horizon over steps whose future is recorded."""
+    """Forecast errors at each horizon over steps whose future is recorded.
+
+    Raises:
+        EnvConfigError: when no step has a full history and a full 5 s future.
+    """
     err_cf, err_cv, inside, spread = [], [], [], []
     for log in logs:
         n = len(log["t"])
@@ -56,7 +62,7 @@ def score(logs: list[dict], horizon_index: np.ndarray) -> dict[str, np.ndarray]:
             inside.append(np.abs(fc[0] - truth) <= 1.64 * fc[3])
             spread.append(fc[3])
     if not err_cf:
-        raise SystemExit("episodes too short to score a 5 s forecast: raise --steps")
+        raise EnvConfigError("episodes too short to score a 5 s forecast: raise --steps")
     e1, e2 = np.array(err_cf), np.array(err_cv)
     return {"rmse_crossfusor": np.sqrt((e1**2).mean(0)), "rmse_cv": np.sqrt((e2**2).mean(0)),
             "inside": np.array(inside).mean(0), "spread": np.array(spread).mean(0), "n": len(e1)}
@@ -112,7 +118,8 @@ def figure(path: Path, log: dict, horizons: np.ndarray, seed: int) -> None:
     plt.close(fig)
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of `main`."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--episodes", type=int, default=2)
     p.add_argument("--steps", type=int, default=300, help="steps per episode at most (10 Hz)")
@@ -123,9 +130,34 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--refresh-every", type=int, default=None, help="steps between predictor runs")
     p.add_argument("--out", type=Path, default=Path("demo"))
     p.add_argument("--gif", action="store_true", help="also write demo/episode.gif (slower)")
-    args = p.parse_args(argv)
+    p.add_argument("--no-progress", action="store_true")
+    return p
+
+
+def validate(args: argparse.Namespace) -> None:
+    """The counts at least 1, before any env is made.
+
+    Raises:
+        EnvConfigError: naming the flag and the value.
+    """
+    for flag in ("episodes", "steps", "samples"):
+        if getattr(args, flag) < 1:
+            raise EnvConfigError(f"--{flag} must be at least 1, got {getattr(args, flag)}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`_main`, with a bad flag (or episodes too short to score) as one line, exit code 2."""
+    args = build_parser().parse_args(argv)
+    try:
+        validate(args)
+        return _main(args)
+    except ConfigError as exc:
+        print(f"envs.demo: {exc}", file=sys.stderr)
+        return 2
+
+
+def _main(args: argparse.Namespace) -> int:
     torch.set_num_threads(1)
-    args.out.mkdir(parents=True, exist_ok=True)
     forecast = {"predictor": args.predictor, "num_samples": args.samples, "seed": args.seed}
     if args.sampler_steps is not None:
         forecast["sampler_steps"] = args.sampler_steps
@@ -137,13 +169,14 @@ def main(argv: list[str] | None = None) -> int:
     logs, frames = [], [] if args.gif else None
     t0 = time.perf_counter()
     steps = 0
-    for ep in tqdm(range(args.episodes), desc="episodes"):
+    for ep in tqdm(range(args.episodes), desc="episodes", disable=args.no_progress):
         idm = lambda obs: idm_action(env.unwrapped)  # noqa: E731
         logs.append(demo_log(run_episode(env, idm, args.seed + ep, frames if ep == 0 else None, args.steps)))
         steps += len(logs[-1]["t"])
     wall = time.perf_counter() - t0
     horizons = fc.horizons_s
     s = score(logs, fc.horizon_index)
+    args.out.mkdir(parents=True, exist_ok=True)
     print(f"{args.episodes} episodes, {steps} steps in {wall:.1f} s ({steps / wall:.1f} steps/s), "
           f"seed {args.seed}, predictor {args.predictor} ({args.samples} samples)")
     print(f"forecast of the ego's displacement over {s['n']} steps with a full 5 s future:\n")

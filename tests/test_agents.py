@@ -103,7 +103,7 @@ def test_an_agent_meets_the_observations_it_was_trained_on(tmp_path):
         trained_forecast(str(tmp_path / "agent.zip"))
     AgentConfig(forecast="cv").save(tmp_path / "train_acc.json")
     assert trained_forecast(str(tmp_path / "agent.zip")) == "cv"
-    with pytest.raises(SystemExit, match="trained on observations"):
+    with pytest.raises(ConfigError, match="trained on observations"):
         load_driver(str(tmp_path / "agent.zip"), make_eval_env(None, FAST))
 
 
@@ -194,7 +194,7 @@ def test_an_agent_drives_evaluation_on_the_car_and_observation_it_was_trained_wi
         assert evaluate.main(["--agent", agent, "--episodes", "1", "--duration", "2", "--no-progress",
                               "--json", str(js), *extra]) == 0
         assert json.loads(js.read_text())["speed_cap"] == expect
-    with pytest.raises(SystemExit, match="trained on observations"):  # the 6-entry env refuses it
+    with pytest.raises(ConfigError, match="trained on observations"):  # the 6-entry env refuses it
         evaluate.load_driver(agent, evaluate.make_eval_env({"predictor": "cv"}, FAST))
 
 
@@ -430,7 +430,7 @@ def test_forecast_shield_brakes_like_idm_only_when_the_forecast_gap_is_short():
         assert a_always[0] == pytest.approx(min(1.0, float(idm_action(env.unwrapped)[0])))
         obs, *_ = env.step(a_always)
     assert (always.interventions, never.interventions, always.steps) == (5, 0, 5)
-    with pytest.raises(SystemExit, match="needs an agent that sees forecasts"):
+    with pytest.raises(ConfigError, match="needs an agent that sees forecasts"):
         ForecastShield(throttle, make_eval_env(None, FAST))
 
 
@@ -458,7 +458,7 @@ def test_emergency_brake_acts_only_below_its_time_to_collision_for_any_driver(tm
         if terminated or truncated:
             break
     assert acted > 0 and aeb.interventions == acted  # full throttle closes in on the leader: it did act
-    with pytest.raises(SystemExit, match="> 0 s"):
+    with pytest.raises(ConfigError, match="> 0 s"):
         TTCShield(throttle, env, ttc=0.0)
     js = tmp_path / "aeb.json"
     assert evaluate.main(["--agent", "idm", "--episodes", "1", "--duration", "2", "--aeb", "3", "--no-progress",
@@ -990,6 +990,16 @@ def test_agent_weights_holding_objects_are_refused_unread(tmp_path):
     with pytest.raises(CheckpointError, match="weights.zip: not a readable checkpoint: it holds non-tensor objects"):
         load_agent(evil)
     assert not made.exists()
+
+
+def test_sensitivity_refuses_a_scripted_driver_in_one_line_with_exit_code_2(tmp_path, capsys):
+    from agents.sensitivity import main
+
+    for agent in ("idm", "idm-lagged"):
+        assert main(["--agent", agent, "--out", str(tmp_path / "out")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert err == [f"agents.sensitivity: --agent {agent} has no observation to read: pass a trained agent"]
+    assert not (tmp_path / "out").exists()
 
 
 @pytest.mark.parametrize("module", ["agents.demo", "agents.sensitivity"])

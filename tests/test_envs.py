@@ -295,8 +295,6 @@ def test_collect_platoons_passes_the_braking_traffic_to_the_env(tmp_path, monkey
                     "--no-progress"]) == 0
     assert seen == {"brake_rate": 0.2, "brake_ramp": 3.0} and out.is_file()
     assert isinstance(fake_collect(1, 0, {"brake_rate": 0.0}), PlatoonSet)
-    with pytest.raises(SystemExit, match="--brake-rate must be >= 0"):
-        cp.main(["--brake-rate", "-1", "--out", str(out)])
 
 
 def test_batched_vec_env_matches_per_env_forecasts():
@@ -601,3 +599,24 @@ def test_the_episode_loop_logs_the_state_after_each_action_and_the_one_at_reset(
     assert log["forecast"][0].shape == (4, 10) and log["samples"][0] is not None
     plain = run_episode(envs.CrossfusorHighwayEnv(config=FAST), lambda obs: np.zeros(1, np.float32), seed=0)
     assert len(plain["t"]) in (100, 101) and plain["samples"][0] is None and plain["history_filled"].max() == 0.0
+
+
+@pytest.mark.parametrize("module, flags, says", [
+    ("envs.demo", ["--steps", "0"], "envs.demo: --steps must be at least 1, got 0"),
+    ("envs.demo", ["--steps", "20"], "envs.demo: episodes too short to score a 5 s forecast: raise --steps"),
+    ("envs.demo", ["--refresh-every", "0"], "refresh_every must be an integer >= 1, got 0"),
+    ("envs.collect_platoons", ["--brake-rate", "-1"], "envs.collect_platoons: --brake-rate must be >= 0, got -1.0"),
+    ("envs.collect_platoons", ["--episodes", "0"], "envs.collect_platoons: --episodes must be at least 1, got 0"),
+])
+def test_an_env_command_refuses_a_bad_flag_in_one_line_with_exit_code_2_before_writing(module, flags, says,
+                                                                                         tmp_path, capsys):
+    import importlib
+
+    out = tmp_path / "out"
+    argv = ["--episodes", "1", "--out", str(out / "x.npz" if "collect" in module else out), *flags]
+    if module == "envs.demo":
+        argv += ["--predictor", "cv", "--samples", "2", "--no-progress"]
+    assert importlib.import_module(module).main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and says in err[0], err
+    assert not out.exists()
