@@ -1,5 +1,6 @@
 """Stable-Baselines3 side: the ACC agent that drives with Crossfusor's forecasts.
 
+* `agents.config.AgentConfig`: how an agent was trained, saved beside it and read back.
 * `agents.extractor.ForecastExtractor`: features extractor for the Dict observation.
 * ``python -m agents.train_acc``: train SAC / TD3 / PPO with or without forecasts.
 * ``python -m agents.evaluate``: ACC metrics with 95% intervals, any driver.
