@@ -4,12 +4,10 @@
         --json benchmarks/acc-shipped/forecast-jitter.json
 
 Drives one trained forecast agent over the same episodes (episode i is
-``reset(seed=seed + i)``) with its forecasts made four ways:
+``reset(seed=seed + i)``) with its forecasts made three ways:
 
 - trained: as it was trained (fresh sample noise for every forecast, the
   predictor run every 3 steps and re-based in between);
-- common-noise: the samples' noise drawn once per episode (`Forecaster`'s
-  ``common_noise``), so that the forecast moves only as the history does;
 - refresh-1: the predictor run at every step, nothing re-based;
 - cv: constant-velocity forecasts in place of the agent's own kind (no noise
   at all; a different forecast, so it also says how much the agent needs its
@@ -34,11 +32,11 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from agents.evaluate import drive_episode, load_driver, make_agent_env, metrics_of, trained_forecast
+from agents.evaluate import load_driver, make_agent_env, metrics_of, trained_forecast
 from agents.metrics import mean_ci
+from envs.episode import run_episode
 
-VARIANTS = {"trained": {}, "common-noise": {"common_noise": True}, "refresh-1": {"refresh_every": 1},
-            "cv": {"predictor": "cv"}}
+VARIANTS = {"trained": {}, "refresh-1": {"refresh_every": 1}, "cv": {"predictor": "cv"}}
 SHOWN_HORIZONS_S = (1.0, 3.0, 5.0)
 
 
@@ -56,7 +54,7 @@ def drive(agent: str, kind: str, variant: str, episodes: int, seed: int, progres
             seen.append(fc.unflatten(obs["forecast"])[2])  # the gap row [H]
             return policy(obs)
 
-        m = metrics_of(drive_episode(env, watched, seed + i))
+        m = metrics_of(run_episode(env, watched, seed + i))
         gap_rows.append(np.abs(np.diff(np.array(seen), axis=0)))
         jerk.append(m.rms_jerk)
         collisions += m.collision

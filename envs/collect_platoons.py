@@ -23,17 +23,8 @@ from tqdm.auto import tqdm
 
 from crossfusor.data.ngsim import VehicleRows, extract_platoons
 from crossfusor.data.platoon import PlatoonSet, save_platoons
-from envs.highway import CrossfusorHighwayEnv, action_for
-
-
-def idm_action(env: CrossfusorHighwayEnv) -> np.ndarray:
-    """IDM acceleration for the ego (v0 25 m/s, T 1.5 s, s0 2 m, a 1.5, b 2), as an action in [-1, 1]."""
-    s = env.acc_state()
-    v, gap, dv = s["speed"], max(s["gap"], 0.5), s["speed"] - s["leader_speed"]
-    s_star = 2.0 + max(0.0, v * 1.5 + v * dv / (2 * np.sqrt(1.5 * 2.0)))
-    acc = 1.5 * (1 - (v / 25.0) ** 4 - (s_star / gap) ** 2)
-    return np.array([np.clip(action_for(acc, env.config["action"]["acceleration_range"]), -1, 1)],
-                    dtype=np.float32)
+from envs.drivers import idm_action
+from envs.highway import CrossfusorHighwayEnv
 
 
 def record_frame(env: CrossfusorHighwayEnv, frame: int, vid: dict[int, int], rows: list) -> None:
@@ -92,10 +83,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
-    if args.brake_rate is not None and args.brake_rate < 0:
-        raise SystemExit(f"--brake-rate must be >= 0, got {args.brake_rate}")
-    if args.brake_ramp is not None and args.brake_ramp < 0:
-        raise SystemExit(f"--brake-ramp must be >= 0, got {args.brake_ramp}")
+    for flag, value, ok in (("--episodes", args.episodes, args.episodes >= 1),
+                            ("--brake-rate", args.brake_rate, args.brake_rate is None or args.brake_rate >= 0),
+                            ("--brake-ramp", args.brake_ramp, args.brake_ramp is None or args.brake_ramp >= 0)):
+        if not ok:
+            print(f"envs.collect_platoons: {flag} must be {'at least 1' if flag == '--episodes' else '>= 0'}, "
+                  f"got {value}", file=sys.stderr)
+            return 2
     config = {k: v for k, v in (("vehicles_count", args.vehicles), ("duration", args.duration),
                                 ("brake_rate", args.brake_rate), ("brake_ramp", args.brake_ramp))
               if v is not None}

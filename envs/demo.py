@@ -24,35 +24,30 @@ import torch
 from tqdm.auto import tqdm
 
 import envs  # noqa: F401  (registers the env)
-from envs.collect_platoons import idm_action
+from crossfusor.errors import ConfigError
+from envs.drivers import idm_action
+from envs.episode import run_episode, states_before_actions
+from envs.errors import EnvConfigError
 
 
-def run_episode(env: gym.Env, seed: int, frames: list | None, max_steps: int) -> dict[str, np.ndarray]:
-    obs, info = env.reset(seed=seed)
-    base = env.unwrapped
-    fc = base.forecaster
-    lane = base.road.network.get_lane(base.vehicle.lane_index)
-    log: dict[str, list] = {k: [] for k in ("t", "s", "speed", "gap", "headway", "forecast",
-                                             "samples", "valid")}
-    for step in range(max_steps):
-        log["t"].append(base.time)
-        log["s"].append(lane.local_coordinates(base.vehicle.position)[0])
-        log["speed"].append(info["speed"])
-        log["gap"].append(info["gap"] if info["has_leader"] else np.nan)
-        log["headway"].append(info["time_headway"] if info["has_leader"] else np.nan)
-        log["forecast"].append(fc.unflatten(obs["forecast"]))
-        log["samples"].append(fc.last_info.get("forecast_samples"))
-        log["valid"].append(info.get("history_filled", 0.0) >= 1.0)
-        if frames is not None:
-            frames.append(env.render())
-        obs, _, term, trunc, info = env.step(idm_action(base))
-        if term or trunc:
-            break
-    return {k: np.array(v) if k != "samples" else v for k, v in log.items()}
+def demo_log(log: dict) -> dict[str, np.ndarray]:
+    """A `run_episode` log as the scoring reads it: the state each action was
+    chosen in (`states_before_actions`), with "gap" and "headway" NaN and
+    "valid" False where there was no leader or the history was not full."""
+    states = states_before_actions(log)
+    led = np.array(states["has_leader"], bool)
+    out = {k: np.array(states[k]) for k in ("t", "s", "speed", "forecast")}
+    out.update(gap=np.where(led, states["gap"], np.nan), headway=np.where(led, states["time_headway"], np.nan),
+               valid=np.array(states["history_filled"]) >= 1.0, samples=states["samples"])
+    return out
 
 
 def score(logs: list[dict], horizon_index: np.ndarray) -> dict[str, np.ndarray]:
-    """Forecast errors at each horizon over steps whose future is recorded."""
+    """Forecast errors at each horizon over steps whose future is recorded.
+
+    Raises:
+        EnvConfigError: when no step has a full history and a full 5 s future.
+    """
     err_cf, err_cv, inside, spread = [], [], [], []
     for log in logs:
         n = len(log["t"])
@@ -67,7 +62,7 @@ def score(logs: list[dict], horizon_index: np.ndarray) -> dict[str, np.ndarray]:
             inside.append(np.abs(fc[0] - truth) <= 1.64 * fc[3])
             spread.append(fc[3])
     if not err_cf:
-        raise SystemExit("episodes too short to score a 5 s forecast: raise --steps")
+        raise EnvConfigError("episodes too short to score a 5 s forecast: raise --steps")
     e1, e2 = np.array(err_cf), np.array(err_cv)
     return {"rmse_crossfusor": np.sqrt((e1**2).mean(0)), "rmse_cv": np.sqrt((e2**2).mean(0)),
             "inside": np.array(inside).mean(0), "spread": np.array(spread).mean(0), "n": len(e1)}
@@ -123,7 +118,8 @@ def figure(path: Path, log: dict, horizons: np.ndarray, seed: int) -> None:
     plt.close(fig)
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of `main`."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--episodes", type=int, default=2)
     p.add_argument("--steps", type=int, default=300, help="steps per episode at most (10 Hz)")
@@ -134,9 +130,34 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--refresh-every", type=int, default=None, help="steps between predictor runs")
     p.add_argument("--out", type=Path, default=Path("demo"))
     p.add_argument("--gif", action="store_true", help="also write demo/episode.gif (slower)")
-    args = p.parse_args(argv)
+    p.add_argument("--no-progress", action="store_true")
+    return p
+
+
+def validate(args: argparse.Namespace) -> None:
+    """The counts at least 1, before any env is made.
+
+    Raises:
+        EnvConfigError: naming the flag and the value.
+    """
+    for flag in ("episodes", "steps", "samples"):
+        if getattr(args, flag) < 1:
+            raise EnvConfigError(f"--{flag} must be at least 1, got {getattr(args, flag)}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`_main`, with a bad flag (or episodes too short to score) as one line, exit code 2."""
+    args = build_parser().parse_args(argv)
+    try:
+        validate(args)
+        return _main(args)
+    except ConfigError as exc:
+        print(f"envs.demo: {exc}", file=sys.stderr)
+        return 2
+
+
+def _main(args: argparse.Namespace) -> int:
     torch.set_num_threads(1)
-    args.out.mkdir(parents=True, exist_ok=True)
     forecast = {"predictor": args.predictor, "num_samples": args.samples, "seed": args.seed}
     if args.sampler_steps is not None:
         forecast["sampler_steps"] = args.sampler_steps
@@ -148,12 +169,14 @@ def main(argv: list[str] | None = None) -> int:
     logs, frames = [], [] if args.gif else None
     t0 = time.perf_counter()
     steps = 0
-    for ep in tqdm(range(args.episodes), desc="episodes"):
-        logs.append(run_episode(env, args.seed + ep, frames if ep == 0 else None, args.steps))
+    for ep in tqdm(range(args.episodes), desc="episodes", disable=args.no_progress):
+        idm = lambda obs: idm_action(env.unwrapped)  # noqa: E731
+        logs.append(demo_log(run_episode(env, idm, args.seed + ep, frames if ep == 0 else None, args.steps)))
         steps += len(logs[-1]["t"])
     wall = time.perf_counter() - t0
     horizons = fc.horizons_s
     s = score(logs, fc.horizon_index)
+    args.out.mkdir(parents=True, exist_ok=True)
     print(f"{args.episodes} episodes, {steps} steps in {wall:.1f} s ({steps / wall:.1f} steps/s), "
           f"seed {args.seed}, predictor {args.predictor} ({args.samples} samples)")
     print(f"forecast of the ego's displacement over {s['n']} steps with a full 5 s future:\n")

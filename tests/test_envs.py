@@ -295,8 +295,6 @@ def test_collect_platoons_passes_the_braking_traffic_to_the_env(tmp_path, monkey
                     "--no-progress"]) == 0
     assert seen == {"brake_rate": 0.2, "brake_ramp": 3.0} and out.is_file()
     assert isinstance(fake_collect(1, 0, {"brake_rate": 0.0}), PlatoonSet)
-    with pytest.raises(SystemExit, match="--brake-rate must be >= 0"):
-        cp.main(["--brake-rate", "-1", "--out", str(out)])
 
 
 def test_batched_vec_env_matches_per_env_forecasts():
@@ -367,7 +365,7 @@ def test_refresh_every_rebases_the_last_forecast():
     fresh, stale = make(refresh_every=1), make(refresh_every=3)
     of, _ = fresh.reset(seed=4)
     os_, _ = stale.reset(seed=4)
-    from envs.collect_platoons import idm_action
+    from envs.drivers import idm_action
 
     diffs = []
     for _ in range(40):
@@ -381,7 +379,7 @@ def test_refresh_every_rebases_the_last_forecast():
         make(refresh_every=0)
 
 
-def test_common_noise_draws_one_sample_seed_per_episode():
+def test_every_forecast_draws_a_new_sample_seed_set_by_the_reset_seed():
     from crossfusor.registry import make_predictor
 
     class SeedLog(type(make_predictor("cv", None, "cpu"))):
@@ -389,21 +387,19 @@ def test_common_noise_draws_one_sample_seed_per_episode():
             self.seeds.append(seed)
             return super().predict(history, num_samples, seed)
 
-    def seeds(env_seed, **forecast):
+    def seeds(env_seed):
         pred = SeedLog()
         pred.seeds = []
-        env = make(pred, refresh_every=1, **forecast)
+        env = make(pred, refresh_every=1)
         pred.seeds.clear()  # highway-env's constructor resets once, unseeded
         env.reset(seed=env_seed)
         for _ in range(5):
             env.step(np.array([0.0], dtype=np.float32))
         return pred.seeds
 
-    common = seeds(3, common_noise=True)
-    assert len(common) == 6 and len(set(common)) == 1  # the reset's forecast and five steps, one seed
-    assert seeds(3, common_noise=True) == common and seeds(4, common_noise=True) != common  # set by the reset seed
     fresh = seeds(3)
-    assert len(set(fresh)) == 6  # the default: a new seed for every forecast
+    assert len(fresh) == len(set(fresh)) == 6  # the reset's forecast and five steps, a seed each
+    assert seeds(3) == fresh and seeds(4) != fresh  # set by the reset seed
     assert fresh[0] == int(np.random.default_rng(3).integers(2**31 - 1))  # its sequence untouched by the option
 
 
@@ -579,3 +575,48 @@ def test_the_forecaster_runs_torch_under_its_thread_setting_and_puts_the_global_
         assert ThreadLog.seen == [1] and torch.get_num_threads() == 2  # the wrapper's default: one thread
     finally:
         torch.set_num_threads(before)
+
+
+def test_the_episode_loop_logs_the_state_after_each_action_and_the_one_at_reset():
+    from envs.drivers import idm_action
+    from envs.episode import run_episode, states_before_actions
+
+    env = gym.make("CrossfusorHighway-v0", config=FAST, forecast={"predictor": "cv"}, render_mode="rgb_array")
+    seen = []
+
+    def drive(obs):
+        seen.append(float(obs["base"][0]) * 40.0)  # the speed the action is chosen at [m/s]
+        return idm_action(env.unwrapped)
+
+    frames: list = []
+    log = run_episode(env, drive, seed=0, frames=frames, max_steps=7)
+    assert len(log["t"]) == len(log["reward"]) == len(seen) == 7 and not log["crashed"]
+    assert len(frames) == 8 and frames[0].ndim == 3  # the reset's frame, then one per action
+    assert log["t"] == pytest.approx(np.arange(1, 8) * 0.1)  # after each action
+    before = states_before_actions(log)
+    assert before["t"][0] == 0.0 and before["t"][1:] == pytest.approx(log["t"][:-1])
+    assert before["speed"] == pytest.approx(seen, abs=1e-4)  # what each action was chosen at
+    assert log["forecast"][0].shape == (4, 10) and log["samples"][0] is not None
+    plain = run_episode(envs.CrossfusorHighwayEnv(config=FAST), lambda obs: np.zeros(1, np.float32), seed=0)
+    assert len(plain["t"]) in (100, 101) and plain["samples"][0] is None and plain["history_filled"].max() == 0.0
+
+
+@pytest.mark.parametrize("module, flags, says", [
+    ("envs.demo", ["--steps", "0"], "envs.demo: --steps must be at least 1, got 0"),
+    ("envs.demo", ["--steps", "20"], "envs.demo: episodes too short to score a 5 s forecast: raise --steps"),
+    ("envs.demo", ["--refresh-every", "0"], "refresh_every must be an integer >= 1, got 0"),
+    ("envs.collect_platoons", ["--brake-rate", "-1"], "envs.collect_platoons: --brake-rate must be >= 0, got -1.0"),
+    ("envs.collect_platoons", ["--episodes", "0"], "envs.collect_platoons: --episodes must be at least 1, got 0"),
+])
+def test_an_env_command_refuses_a_bad_flag_in_one_line_with_exit_code_2_before_writing(module, flags, says,
+                                                                                         tmp_path, capsys):
+    import importlib
+
+    out = tmp_path / "out"
+    argv = ["--episodes", "1", "--out", str(out / "x.npz" if "collect" in module else out), *flags]
+    if module == "envs.demo":
+        argv += ["--predictor", "cv", "--samples", "2", "--no-progress"]
+    assert importlib.import_module(module).main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and says in err[0], err
+    assert not out.exists()
