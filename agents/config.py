@@ -21,13 +21,15 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from crossfusor.errors import ConfigError
+from crossfusor.registry import ENV_FORECASTERS
 from envs.highway import headroom_config
 from envs.reward import ACCReward
 from envs.settings import is_integer, is_number, valid_hard_start_mix
 
-#: The forecasts an agent can be trained with: a shipped forecaster (crossfusor = NGSIM plus
-#: rollouts, the default; crossfusor-ngsim = NGSIM only), constant velocity, or none.
-FORECASTS = ("crossfusor", "crossfusor-ngsim", "cv", "none")
+#: The forecasts an agent can be trained with: a shipped forecaster the env drives with
+#: (`crossfusor.registry.ENV_FORECASTERS`: crossfusor, the default, and crossfusor-ngsim),
+#: constant velocity, or none.
+FORECASTS = (*ENV_FORECASTERS, "cv", "none")
 #: The Stable-Baselines3 algorithms an agent can be trained with.
 ALGO_NAMES = ("ppo", "sac", "td3")
 #: The config's file name in a training run's folder.

@@ -134,8 +134,8 @@ def mix_arg(value: str) -> tuple[float, ...]:
         raise argparse.ArgumentTypeError(f"three weights >= 0 with a positive sum, e.g. 1,1,4, got {value!r}") from None
 
 
-#: The demonstrations' episodes: every one an emergency start, 8 s long (as in
-#: benchmarks/close_starts.py, where the IDM ego survives 40 of 40).
+#: The demonstrations' episodes: every one an emergency start, 8 s long (the IDM ego
+#: survives such starts).
 DEMO_CONFIG = {"hard_start_rate": 1.0, "hard_start_mix": (0.0, 0.0, 1.0), "duration": 8}
 
 

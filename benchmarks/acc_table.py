@@ -43,7 +43,7 @@ def main(paths: list[str]) -> int:
         r["file"] = Path(p).name
         key = {"idm": "IDM ego", "idm-lagged": "IDM ego on the agent's car"}.get(
             r["agent"], f"SAC, forecast {r['forecast']}")
-        if r.get("trained_forecast", r["forecast"]) != r["forecast"]:  # no key (acc_paired's files): as trained
+        if r.get("trained_forecast", r["forecast"]) != r["forecast"]:  # driven with other forecasts than its own
             key = f"SAC trained on {r['trained_forecast']} forecasts, driven with {r['forecast']}"
         if r.get("forecast_leader"):
             key += " (the leader forecast too)"

@@ -43,3 +43,12 @@ python -m crossfusor.diffusion.calibration --checkpoint runs/crossfusor-mixed.pt
 python -m agents.evaluate --agent pretrained --episodes 100 --seed 100 --json runs/dev-old.json
 cp runs/crossfusor-mixed.pt crossfusor/pretrained/crossfusor-mixed.pt
 python -m agents.evaluate --agent pretrained --episodes 100 --seed 100 --json runs/dev-new.json
+# The shipped ACC agent (agents/pretrained/acc-sac-crossfusor.zip and its JSON): the recipe
+# below for seeds 0 1 2, the one with the fewest collisions on validation episodes 50-99 (then
+# the highest reward per step) shipped by benchmarks/ship_agent.py
+for s in 0 1 2; do
+  python -m agents.train_acc --algo sac --forecast crossfusor --timesteps 30000 --eval-every 5000 \
+    --eval-episodes 3 --action-smoothing 0.6 --hard-starts 0.3 --speed-cap 25.0 --ttc-features \
+    --brake-headroom 1.5 --reward w_impact=10 --demos 5000 --seed $s --no-progress --out runs/acc-crossfusor-s$s
+done
+python benchmarks/ship_agent.py --val-episodes 50 runs/acc-crossfusor-s0 runs/acc-crossfusor-s1 runs/acc-crossfusor-s2

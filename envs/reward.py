@@ -31,8 +31,8 @@ class ACCReward:
             clipped to [-1, 0]; 0 otherwise. Off by default (w_impact 0). With
             the collision term alone, a crash costs the same however fast it
             is, so an agent that sees one coming has no reason left to brake
-            (and the jerk term a reason not to): benchmarks/critic_probe.py
-            shows a critic doing exactly that.
+            (and the jerk term a reason not to); trained critics were seen to
+            value braking and not braking alike in the steps before a crash.
     """
 
     desired_speed: float = 25.0  # [m/s]

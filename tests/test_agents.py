@@ -237,46 +237,21 @@ def _evaluated_and_tabled(agent: str, tmp_path, capsys, monkeypatch) -> tuple[di
     return json.loads(js.read_text()), capsys.readouterr().out
 
 
-def test_brake_headroom_an_agent_trained_with_comes_back_in_evaluation_and_the_probes(tmp_path, capsys, monkeypatch):
-    import json
-
+def test_brake_headroom_an_agent_trained_with_comes_back_in_its_car_and_its_table(tmp_path, capsys,
+                                                                                  monkeypatch):
     from agents import evaluate, train_acc
 
     out = tmp_path / "agent"
     assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
                            "--brake-headroom", "1.5", "--no-progress", "--out", str(out)]) == 0
     agent = str(out / "final_model.zip")
-    assert evaluate.trained_config(agent) == {"action_smoothing": 0.0, "speed_cap": None, "ttc_features": False,
-                                              "action": {"acceleration_range": [-7.5, 3.0]}, "max_brake": 6.0}
     env = evaluate.make_agent_env(agent, None)
     assert env.unwrapped.config["action"]["acceleration_range"] == [-7.5, 3.0]
     assert env.unwrapped.config["action"]["longitudinal"] is True  # merged into the env's own action config
     env.close()
-    js = tmp_path / "eval.json"
-    assert evaluate.main(["--agent", agent, "--episodes", "1", "--duration", "2", "--no-progress",
-                          "--json", str(js)]) == 0
-    assert json.loads(js.read_text())["brake_headroom"] == 1.5
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    import acc_table
-    import critic_probe
-    import policy_probe
-
-    capsys.readouterr()
-    acc_table.main([str(js)])
-    assert "**SAC, forecast none, brake headroom 1.5 m/s^2** (all)" in capsys.readouterr().out
-    assert critic_probe.main(["--agent", agent, "--seed", "0", "--ttc-below", "0", "--first", "1",
-                              "--points", "4"]) == 0
-    lines = capsys.readouterr().out.splitlines()
-    assert lines[0].endswith("a = -6.0 -3.0 +0.0 +3.0 m/s^2")  # what the car can do, not the action's ends
-    assert -6.0 <= float(lines[2].split("|")[4]) <= 3.0
-    model = evaluate.load_agent(agent)
-
-    class Full:  # a policy at the end of its range
-        def predict(self, obs, deterministic=True):
-            return np.array([-1.0]), None
-
-    assert policy_probe.command(Full(), None, evaluate.trained_config(agent)) == -6.0
-    assert policy_probe.command(model, np.zeros(6, dtype=np.float32), evaluate.trained_config(agent)) >= -6.0
+    r, printed = _evaluated_and_tabled(agent, tmp_path, capsys, monkeypatch)
+    assert r["brake_headroom"] == 1.5
+    assert "**SAC, forecast none, brake headroom 1.5 m/s^2** (all)" in printed
 
 
 def test_a_training_reward_is_used_in_training_recorded_and_checked(tmp_path, capsys, monkeypatch):
@@ -471,24 +446,6 @@ def test_emergency_brake_acts_only_below_its_time_to_collision_for_any_driver(tm
     assert evaluate.main(["--agent", "idm", "--episodes", "1", "--shield", "2", "--aeb", "3"]) == 2
 
 
-def test_policy_probe_builds_the_observation_the_env_gives(monkeypatch):
-    """At reset (constant-speed history, no acceleration) the env's CV forecast is
-    exactly the constant-speed rows the probe builds, and the ACC state too."""
-    import gymnasium as gym
-
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    from policy_probe import observation
-
-    env = gym.make("CrossfusorHighway-v0", config=FAST, forecast={"predictor": "cv"})
-    for seed in range(3):
-        obs = env.reset(seed=seed)[0]
-        s = env.unwrapped.acc_state()
-        probe = observation(s["speed"], s["gap"] if s["has_leader"] else None, s["leader_speed"], True)
-        np.testing.assert_allclose(probe["base"], obs["base"], atol=1e-6)
-        np.testing.assert_allclose(probe["forecast"], obs["forecast"], atol=1e-4)
-    assert observation(0.0, None, 0.0, False)[-1] == 0.0  # no leader flag
-
-
 def test_ship_agent_scores_no_forecast_runs_and_ships_nothing_when_asked(tmp_path, monkeypatch, capsys):
     from agents import train_acc
 
@@ -540,44 +497,6 @@ def test_ship_agent_ships_the_fewest_collisions_first_with_what_made_it(tmp_path
         ship_agent.main(zips, val_episodes=51)  # seeds from 100 on are test episodes
 
 
-def test_collision_trace_marks_the_steps_the_emergency_brake_acted(monkeypatch, capsys):
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    import collision_trace
-
-    assert collision_trace.main(["--agent", "idm", "--seed", "0", "--aeb", "1000", "--last", "3"]) == 0
-    out = capsys.readouterr().out.splitlines()
-    assert out[1].endswith("| brake") and len(out) == 5
-    assert all(line.endswith("| AEB") for line in out[2:])  # any closing leader is under 1000 s TTC
-
-
-def test_critic_probe_reads_the_critic_the_agent_was_trained_with(tmp_path, capsys, monkeypatch):
-    import torch
-
-    from agents import train_acc
-
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    import critic_probe
-
-    out = tmp_path / "agent"
-    assert train_acc.main(["--forecast", "none", "--timesteps", "40", "--eval-every", "1000", "--seed", "0",
-                           "--no-progress", "--out", str(out)]) == 0
-    from agents.evaluate import load_agent
-
-    model = load_agent(out / "final_model.zip")
-    obs = np.array([0.5, 0.1, -0.1, 0.45, 0.0, 1.0], dtype=np.float32)
-    q = critic_probe.critic_values(model, obs, np.array([-1.0, 0.0, 1.0]))
-    with torch.no_grad():  # SAC acts on the smaller of its two critics
-        q1, q2 = model.critic(torch.as_tensor(obs)[None], torch.tensor([[0.0]]))
-    assert q.shape == (3,) and q[1] == pytest.approx(min(q1.item(), q2.item()), abs=1e-6)
-    capsys.readouterr()  # training's own lines
-    assert critic_probe.main(["--agent", str(out / "final_model.zip"), "--seed", "0", "--ttc-below", "0",
-                              "--first", "3", "--points", "4"]) == 0
-    lines = capsys.readouterr().out.splitlines()
-    assert lines[0].endswith("a = -6.0 -3.0 +0.0 +3.0 m/s^2")
-    assert len(lines) == 2 + 3 + 1 and lines[-1].split(" steps, crashed=")[1] in ("True", "False")
-    assert [float(line.split("|")[0]) for line in lines[2:5]] == [0.0, 0.1, 0.2]  # the first three steps
-
-
 def test_demo_with_the_emergency_brake_says_how_often_it_acted(tmp_path, capsys):
     import json
 
@@ -593,26 +512,6 @@ def test_demo_with_the_emergency_brake_says_how_often_it_acted(tmp_path, capsys)
     assert f"took over {d['shield']['interventions']} of 30 steps" in out
 
 
-def test_close_starts_drives_emergency_starts_with_both_scripted_drivers(capsys, monkeypatch):
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    import close_starts
-
-    assert close_starts.main(["--episodes", "2", "--seed", "0"]) == 0
-    lines = capsys.readouterr().out.splitlines()
-    assert [line.split(":")[0] for line in lines] == ["IDM ego", "full brake"]
-    for line in lines:
-        survived, close = (int(x) for x in line.split(": ")[1].split(" close starts")[0].split(" of "))
-        assert 0 <= survived <= close <= 2
-    assert close_starts.main(["--evaluation-episodes", "216", "--brakes", "-6", "-5.3"]) == 0
-    lines = capsys.readouterr().out.splitlines()  # 216 needs full braking from the first step
-    assert [line.split(" survived")[0] for line in lines] == [
-        "IDM ego: 1 of 1 evaluation episodes", "full brake: 1 of 1 evaluation episodes",
-        "constant -5.3 m/s^2: 0 of 1 evaluation episodes"]
-    with pytest.raises(SystemExit):
-        close_starts.main(["--brakes", "1"])
-    assert "not a brake" in capsys.readouterr().err
-
-
 def _evaluation_json(path: Path, jerks: list[float], collisions: list[bool], seed: int = 200) -> str:
     episodes = [{"collision": c, "mean_headway": 2.0, "p5_headway": math.inf if i == 0 else 1.5,
                  "share_headway_below_1s": 0.0, "min_ttc": 2.0 if c else 9.0, "rms_jerk": j, "mean_speed": 20.0,
@@ -620,65 +519,6 @@ def _evaluation_json(path: Path, jerks: list[float], collisions: list[bool], see
     path.write_text(json.dumps({"agent": "x.zip", "forecast": "none", "seed": seed, "duration": None,
                                 "episodes": episodes}))
     return str(path)
-
-
-def test_acc_paired_differences_episode_by_episode_and_widens_with_seed_spread(tmp_path, capsys, monkeypatch):
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    import acc_paired
-
-    rng = np.random.default_rng(0)
-    traffic = rng.uniform(0.5, 3.0, size=40)  # jerk set by the traffic: the same episodes for both drivers
-    calm = [False] * 40
-    b = [_evaluation_json(tmp_path / f"b{s}.json", list(traffic), calm) for s in range(2)]
-    # A: every seed exactly 0.2 smoother on every episode, one collision in episode 3 of seed 0
-    a = [_evaluation_json(tmp_path / f"a{s}.json", list(traffic - 0.2), [s == 0 and i == 3 for i in range(40)])
-         for s in range(2)]
-    rows = {m[0]: m[1] for m in acc_paired.METRICS}
-    r = acc_paired.paired(acc_paired.table(acc_paired.load(a)[0], rows["RMS jerk [m/s^3]"]),
-                          acc_paired.table(acc_paired.load(b)[0], rows["RMS jerk [m/s^3]"]), 500,
-                          np.random.default_rng(1))
-    # paired: the traffic's spread (0.5-3) cancels, the interval is the shift itself
-    assert r["diff"] == pytest.approx(-0.2) and r["episodes"] == pytest.approx((-0.2, -0.2))
-    assert r["episodes_and_seeds"] == pytest.approx((-0.2, -0.2))
-    r = acc_paired.paired(acc_paired.table(acc_paired.load(a)[0], rows["collision"]),
-                          acc_paired.table(acc_paired.load(b)[0], rows["collision"]), 2000, np.random.default_rng(1))
-    assert r["diff"] == pytest.approx(1 / 80)
-    lo, hi = r["episodes_and_seeds"]  # resampling seeds can drop seed 0 (no collision) or double it
-    assert lo == 0.0 and r["episodes"][0] == 0.0 and hi > r["episodes"][1] > 0
-    p5 = acc_paired.table(acc_paired.load(a)[0], rows["p5 headway [s]"])
-    assert np.isnan(p5[:, 0]).all() and np.isfinite(p5[:, 1:]).all()  # no leader: left out, not a number
-
-    assert acc_paired.main(["--a", *a, "--b", *b, "--resamples", "200", "--seed", "0"]) == 0
-    out = capsys.readouterr().out
-    assert "| RMS jerk [m/s^3] | -0.200 | [-0.200, -0.200] | [-0.200, -0.200] |" in out
-    assert "| p5 headway [s] (4 not finite, left out) | +0.000 |" in out
-    assert acc_paired.main(["--a", *a, "--b", *b, "--resamples", "200", "--seed", "0"]) == 0
-    assert capsys.readouterr().out == out  # same seed, same intervals
-
-    other = _evaluation_json(tmp_path / "other.json", list(traffic), calm, seed=100)
-    with pytest.raises(SystemExit, match="other.json: evaluation episodes"):
-        acc_paired.main(["--a", *a, "--b", other])
-    (tmp_path / "broken.json").write_text("{")
-    with pytest.raises(SystemExit, match="broken.json: not an agents.evaluate --json file"):
-        acc_paired.main(["--a", str(tmp_path / "broken.json"), "--b", *b])
-
-
-def test_forecast_jitter_drives_the_shipped_agent_with_its_forecasts_varied(tmp_path, capsys, monkeypatch):
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    import forecast_jitter
-
-    js = tmp_path / "j.json"
-    assert forecast_jitter.main(["--episodes", "1", "--duration", "3", "--variants", "trained,refresh-1,cv",
-                                 "--no-progress", "--json", str(js)]) == 0
-    d = json.loads(js.read_text())["variants"]
-    assert d["cv"]["forecast"]["predictor"] == "cv" and d["refresh-1"]["forecast"]["refresh_every"] == 1
-    assert d["trained"]["jerk_minus_trained"][0] == 0.0 and len(d["cv"]["rms_jerk"]) == 1
-    assert all(v >= 0 for r in d.values() for v in r["median_gap_change_m"].values())
-    assert "| cv | " in capsys.readouterr().out
-    assert forecast_jitter.shown_horizons(np.arange(1, 51) / 10) == {1.0: 9, 3.0: 29, 5.0: 49}
-    assert forecast_jitter.shown_horizons([0.5, 2.0]) == {0.5: 0, 2.0: 1}  # other horizons: its own, nearest
-    with pytest.raises(SystemExit, match="pick from"):
-        forecast_jitter.main(["--variants", "cv"])  # nothing to pair with
 
 
 def test_a_forecast_swapped_at_evaluation_is_labelled_apart_from_agents_trained_on_it(tmp_path, capsys, monkeypatch):
@@ -698,89 +538,6 @@ def test_a_forecast_swapped_at_evaluation_is_labelled_apart_from_agents_trained_
     assert "**SAC trained on crossfusor forecasts, driven with cv, actuator lag 0.6" in out
     assert "SAC, forecast cv" not in out
     assert "trained on reward w_impact=10, 5000 IDM" in out  # the shipped JSON's whole reward, as overrides
-
-
-def test_gap_forecast_scores_the_gap_row_against_the_gap_then_had(tmp_path, capsys, monkeypatch):
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    import gap_forecast
-
-    js = tmp_path / "g.json"
-    assert gap_forecast.main(["--episodes", "1", "--duration", "8", "--seed", "200", "--no-progress",
-                              "--json", str(js)]) == 0
-    res = json.loads(js.read_text())
-    cv, cf, lead = (res["kinds"][k] for k in ("cv", "crossfusor", "crossfusor-leader"))
-    assert cv["n"] == cf["n"] == lead["n"] and cv["n"][0] > cv["n"][-1] > 0  # the same steps; fewer reach 5 s
-    assert cf["lead"]["rmse_m"] == pytest.approx(cv["lead"]["rmse_m"], rel=1e-3, abs=1e-4)  # both: constant speed
-    assert lead["lead"]["rmse_m"] != pytest.approx(cv["lead"]["rmse_m"], rel=0.05)  # the leader's own forecast
-    assert all(r >= 0 for k in res["kinds"].values() for r in k["gap"]["rmse_m"])
-    assert all(b <= n for b, n in zip(cv["n_braking"], cv["n"])) and cv["n_braking"] == lead["n_braking"]
-    assert [a + b for a, b in zip(cv["n_braking_under_way"], cv["n_braking_to_come"])] == cv["n_braking"]
-    assert "| crossfusor-leader |" in capsys.readouterr().out
-    with pytest.raises(SystemExit, match="pick from"):
-        gap_forecast.main(["--kinds", "oracle"])
-
-
-def test_a_brake_under_way_ahead_is_the_leaders_or_its_leaders(monkeypatch):
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    import gymnasium as gym
-    from gap_forecast import brake_under_way
-
-    env = gym.make("CrossfusorHighway-v0", config={"vehicles_count": 12, "duration": 5, "brake_rate": 0.0})
-    env.reset(seed=3)
-    base = env.unwrapped
-    road, ego = base.road, base.vehicle
-    lead = road.neighbour_vehicles(ego, ego.lane_index)[0]
-    ahead = road.neighbour_vehicles(lead, lead.lane_index)[0]
-    assert lead is not None and ahead is not None and not base._brakes
-    assert not brake_under_way(base)
-    base._start_brake(ahead)  # the leader's leader brakes: the leader's forecast could see it
-    assert brake_under_way(base)
-    base._brakes.clear()
-    base._start_brake(lead)
-    assert brake_under_way(base)
-    base._brakes.clear()
-    behind = road.neighbour_vehicles(ego, ego.lane_index)[1]
-    if behind is not None:
-        base._start_brake(behind)  # a brake behind the ego is not ahead
-        assert not brake_under_way(base)
-
-
-def test_gap_forecast_forecasts_the_crossfusor_kinds_with_the_predictor_given(tmp_path, monkeypatch):
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    import gap_forecast
-
-    js = tmp_path / "g.json"
-    assert gap_forecast.main(["--episodes", "1", "--duration", "6", "--seed", "201", "--no-progress",
-                              "--kinds", "cv,crossfusor", "--predictor", "cv", "--json", str(js)]) == 0
-    res = json.loads(js.read_text())
-    cv, cf = res["kinds"]["cv"], res["kinds"]["crossfusor"]
-    assert res["predictor"] == "cv" and cv["n"][0] > 0
-    # the ego by CV and the leader at constant speed: the cv kind's row, step for step
-    assert cf["gap"]["rmse_m"] == pytest.approx(cv["gap"]["rmse_m"], abs=1e-4)
-    assert cf["gap"]["bias_m"] == pytest.approx(cv["gap"]["bias_m"], abs=1e-4)
-
-
-def test_check_results_reruns_a_table_command_and_catches_a_retyped_figure(tmp_path, capsys, monkeypatch):
-    import subprocess
-    import sys
-
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    import check_results
-
-    a = _evaluation_json(tmp_path / "a.json", [1.0, 2.0, 3.0], [False, False, False])
-    b = _evaluation_json(tmp_path / "b.json", [1.5, 2.5, 3.5], [False, True, False])
-    cmd = f"python benchmarks/acc_paired.py --a {a} --b {b} --resamples 200 --seed 0"
-    md = tmp_path / "R.md"
-    md.write_text(f"`{cmd}`:\n\n| wrong | table |\n|---|---|\n")
-    assert check_results.main(["--results", str(md), "--only", "acc_paired"]) == 1
-    assert "DIFFERS from table row 0" in capsys.readouterr().out
-    printed = subprocess.run([sys.executable, *cmd.split()[1:]], cwd=Path(check_results.ROOT),
-                             capture_output=True, text=True).stdout
-    table = "\n".join(line for line in printed.splitlines() if line.startswith("|"))
-    wrapped = cmd.replace(" --b", "\n--b")  # a command wrapped over two lines
-    md.write_text(f"Wrapped over\nlines: `{wrapped}`:\n\n{table}\n\nThen prose.\n")
-    assert check_results.main(["--results", str(md), "--only", "acc_paired"]) == 0
-    assert "R.md:2: ok" in capsys.readouterr().out
 
 
 def test_brake_ramp_is_traffic_for_training_and_a_choice_of_evaluation(tmp_path, capsys, monkeypatch):
@@ -810,25 +567,6 @@ def test_brake_ramp_is_traffic_for_training_and_a_choice_of_evaluation(tmp_path,
     assert len(rows) == 2 and all("trained on brakes ramped over 3 s" in r for r in rows)
     assert sum("traffic: brakes ramped over 2 s" in r for r in rows) == 1
     assert evaluate.main(["--agent", "idm", "--brake-ramp", "-1"]) == 2
-
-
-def test_braking_share_counts_the_windows_whose_leader_or_study_vehicle_slows(tmp_path, capsys,
-                                                                              monkeypatch):
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    from braking_share import braking_share, main
-
-    from crossfusor.data.windows import PlatoonWindows
-
-    n = 4
-    v = np.full((n, 3, 80), 20.0)
-    v[1, 0, 50:] = 16.5  # window 1: the leader 3.5 m/s slower during the forecast
-    v[2, 1, 79] = 14.0  # window 2: the study vehicle 6 m/s slower at the last frame only
-    v[3, 0, :30] = 25.0  # window 3: the leader 5 m/s slower from the forecast's first frame on
-    w = PlatoonWindows(np.zeros((n, 3, 80)), v, np.full((n, 2, 80), 30.0), np.arange(n), np.zeros(n, int))
-    assert braking_share(w, "leader", 3.0) == 0.5 and braking_share(w, "leader", 5.0) == 0.25
-    assert braking_share(w, "study", 3.0) == 0.25 and braking_share(w, "study", 6.5) == 0.0
-    with pytest.raises(SystemExit, match="no such file"):
-        main([str(tmp_path / "missing.npz")])
 
 
 @pytest.mark.parametrize("flags, fragment", [
