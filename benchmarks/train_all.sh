@@ -21,6 +21,21 @@ python train_predictor.py $D $P $S --model regressor --epochs 4 --out runs/regre
 python train_predictor.py $D $P $S $F --model regressor --resume runs/regressor-ngsim-4.pt \
   --out runs/regressor-ngsim.pt
 cp runs/regressor-ngsim.pt crossfusor/pretrained/regressor-ngsim.pt
+# Trained on perturbed histories (crossfusor.data.augment): the two shipped NGSIM models
+# warm-started for 2 annealed epochs with raw-level position noise, length errors and missing
+# followers on half the windows. Shipping rule, fixed before their val scores are seen: a
+# perturbed-trained model replaces its counterpart if its RMSE / CV, averaged over the five
+# horizons and over two val views (US-101 val as recorded; I-80 val with --perturb noise:0.12,
+# the stand-in for a raw recording never seen), is lower; the test part is then scored once.
+A="--augment-noise 0.12 --augment-length 0.5 --augment-drop-follower 0.1 --augment-share 0.5"
+python train_predictor.py $D $P $S $F $A --resume crossfusor/pretrained/crossfusor-ngsim.pt --no-calibration \
+  --out runs/crossfusor-ngsim-aug.pt
+python -m crossfusor.diffusion.calibration --checkpoint runs/crossfusor-ngsim-aug.pt $D --samplers ddim10+mu \
+  --centre prior-mean --samples 20 --seed 0
+python -m crossfusor.diffusion.calibration --checkpoint runs/crossfusor-ngsim-aug.pt $D --samplers ddim1+mu \
+  --centre prior-mean --samples 8 --seed 0
+python train_predictor.py $D $P $S $F $A --model regressor --resume crossfusor/pretrained/regressor-ngsim.pt \
+  --out runs/regressor-ngsim-aug.pt
 # Generalisation probes, chosen on val (RESULTS.md, "Generalisation"): platoons alone, the
 # residual over constant velocity or over a fitted IDM
 python train_predictor.py $D $S --epochs 10 --anchor cv --out runs/platoons-cv.pt
