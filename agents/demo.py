@@ -31,10 +31,10 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from crossfusor.errors import CheckpointError, ConfigError
-from agents.evaluate import (load_driver, make_agent_env, make_shield, metrics_of, shield_label, trained_config,
-                             trained_forecast)
+from agents.evaluate import (load_driver, make_agent_env, make_shield, metrics_of, shield_label,
+                             trained_config, trained_forecast)
 from agents.metrics import summarise
+from crossfusor.errors import CheckpointError, ConfigError
 from envs.episode import run_episode
 
 COLUMNS = [("collision_rate", "collision rate", "{:.2f}"), ("p5_headway_s", "5th pct headway [s]", "{:.2f}"),

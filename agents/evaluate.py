@@ -44,13 +44,12 @@ from tqdm.auto import tqdm
 import envs  # noqa: F401  (registers the env)
 from agents.config import FORECASTS, UNTRAINED, AgentConfig
 from agents.loading import load_agent_zip
-from agents.metrics import HEADWAY_DEFINITION, INTERVALS, STANDSTILL_HEADWAY_S, EpisodeMetrics, counts, \
-    episode_metrics, summarise
+from agents.metrics import (HEADWAY_DEFINITION, INTERVALS, STANDSTILL_HEADWAY_S, EpisodeMetrics, counts,
+                            episode_metrics, summarise)
 from crossfusor.errors import CheckpointError, ConfigError
 from envs.drivers import idm_action
 from envs.episode import run_episode
 from envs.reward import time_to_collision
-
 
 PRETRAINED = Path(__file__).resolve().parent / "pretrained" / "acc-sac-crossfusor.zip"  # + .json: how it was made
 IDM = "idm"  # the IDM ego on the env's default car

@@ -32,8 +32,8 @@ import torch
 from tqdm.auto import tqdm
 
 from agents.config import FORECASTS
-from crossfusor.errors import CheckpointError, ConfigError
 from agents.evaluate import SCRIPTED, load_agent_for, make_agent_env, trained_forecast
+from crossfusor.errors import CheckpointError, ConfigError
 from envs.episode import run_episode
 from envs.highway import ACCObservation, commanded_acceleration
 

@@ -24,7 +24,7 @@ import numpy as np
 
 from agents.config import CONFIG_FILE, AgentConfig
 from agents.evaluate import PRETRAINED, run
-
+from crossfusor.errors import ConfigError
 
 VAL_SEED, VAL_EPISODES = 50, 10  # validation episodes: seeds 50-59
 
@@ -35,7 +35,7 @@ def candidate(arg: str) -> Path:
     path = Path(arg)
     zipped = path if path.suffix == ".zip" else path / "best_model.zip"
     if not zipped.is_file() or not (zipped.parent / CONFIG_FILE).is_file():
-        raise SystemExit(f"{arg}: not a train_acc run folder or a model zip inside one")
+        raise ConfigError(f"{arg}: not a train_acc run folder or a model zip inside one")
     return zipped
 
 
@@ -51,11 +51,12 @@ def describe(zipped: Path) -> str:
 
 
 def main(runs: list[str], score_only: bool = False, val_episodes: int | None = None) -> int:
+    """Score `runs` and ship the best (ConfigError for a bad run or episode count)."""
     n = VAL_EPISODES if val_episodes is None else val_episodes
     if not 1 <= n <= 100 - VAL_SEED:  # seeds from 100 on are the held-out test episodes
-        raise SystemExit(f"--val-episodes must be 1-{100 - VAL_SEED} (seeds {VAL_SEED}-99), got {n}")
+        raise ConfigError(f"--val-episodes must be 1-{100 - VAL_SEED} (seeds {VAL_SEED}-99), got {n}")
     scored = []  # (collisions, mean reward per step, zip)
-    for zipped in map(candidate, runs):
+    for zipped in [candidate(r) for r in runs]:  # every one checked before any is scored
         kind = AgentConfig.for_agent(zipped.parent).forecast
         forecast = None if kind == "none" else {"predictor": kind, "seed": VAL_SEED}
         episodes = run(str(zipped), n, VAL_SEED, forecast, progress=False)
@@ -91,4 +92,8 @@ if __name__ == "__main__":
     p.add_argument("--val-episodes", type=int, default=VAL_EPISODES,
                    help=f"validation episodes from seed {VAL_SEED} (default {VAL_EPISODES}; at most {100 - VAL_SEED})")
     args = p.parse_args()
-    sys.exit(main(args.runs, score_only=args.score_only, val_episodes=args.val_episodes))
+    try:
+        sys.exit(main(args.runs, score_only=args.score_only, val_episodes=args.val_episodes))
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        sys.exit(2)

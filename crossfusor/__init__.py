@@ -3,11 +3,11 @@
 Data in SI units (m, m/s) throughout; feet only at the NGSIM edges.
 """
 
-from crossfusor.errors import CheckpointError, DataError
 from crossfusor.data.loading import load_platoons
 from crossfusor.data.platoon import Platoon, PlatoonSet, load_platoon_file, save_platoons
-from crossfusor.predictor import Predictor
 from crossfusor.data.windows import History, PlatoonWindows, make_windows, split_windows
+from crossfusor.errors import CheckpointError, DataError
+from crossfusor.predictor import Predictor
 
 __all__ = ["CheckpointError", "DataError", "History", "Platoon", "PlatoonSet",
            "PlatoonWindows", "Predictor", "load_platoon_file", "load_platoons",

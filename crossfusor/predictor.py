@@ -30,6 +30,8 @@ class Predictor(ABC):
     name: str = "predictor"
     stochastic: bool = False  # True when samples differ from each other
     needs_fit: bool = False
+    #: show a progress bar over the batches of a long `predict` (the benchmark sets it)
+    show_progress: bool = False
 
     def fit(self, train: PlatoonWindows, val: PlatoonWindows | None = None, seed: int = 0,
             progress: bool = True) -> Predictor:

@@ -8,11 +8,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from crossfusor.baselines import (IDM, ConstantAcceleration, ConstantVelocity, KalmanCV, PlainGRU,
-                                  VanillaLSTM)
+from crossfusor.baselines import IDM, ConstantAcceleration, ConstantVelocity, KalmanCV, PlainGRU, VanillaLSTM
 from crossfusor.errors import CheckpointError
 from crossfusor.predictor import Predictor
-
 
 PRETRAINED_DIR = Path(__file__).parent / "pretrained"
 

@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
-from crossfusor.predictor import Predictor
 from crossfusor.data.windows import History
+from crossfusor.predictor import Predictor
 from envs.forecast import DEFAULT_HORIZONS, Forecaster
 
 

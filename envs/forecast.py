@@ -51,9 +51,9 @@ import torch
 from gymnasium import spaces
 
 from crossfusor.data.platoon import FRAME_DT
+from crossfusor.data.windows import History
 from crossfusor.predictor import Predictor
 from crossfusor.registry import make_predictor
-from crossfusor.data.windows import History
 from envs.history import RoadRecorder
 from envs.settings import DEFAULT_HORIZONS, DEFAULT_VIRTUAL_GAP, ForecastSettings
 

@@ -20,9 +20,8 @@ from highway_env.vehicle.kinematics import Vehicle
 
 from envs.errors import ActionError, EnvConfigError
 from envs.reward import ACCReward, time_headway, time_to_collision
-from envs.settings import check_env_config, valid_hard_start_mix  # noqa: F401  (valid_hard_start_mix: re-exported)
-
-FREE_GAP = 200.0  # [m] gap reported when no leader is in the lane ahead
+from envs.settings import check_env_config
+from envs.traffic import FREE_GAP, TrafficEvents
 
 
 def commanded_acceleration(action, acceleration_range=(-6.0, 3.0), max_brake: float | None = None):
@@ -321,55 +320,13 @@ class CrossfusorHighwayEnv(HighwayEnv):
 
     def _reset(self) -> None:
         super()._reset()
-        # id -> (end time, speed to restore, ramp: (start time, from, to) or None)
-        self._brakes: dict[int, tuple[float, float, tuple[float, float, float] | None]] = {}
+        self.traffic = TrafficEvents(self)
         self._last_acc = 0.0
         self._jerk = 0.0
         self._acc_cache = None
-        self._start = self._hard_start()
+        self._start = self.traffic.hard_start()
         if self.forecaster is not None:
             self.forecaster.attach(self)
-
-    def _hard_start(self) -> str:
-        """Maybe turn this episode's start into a "jam", "open" or "close" one
-        (config ``hard_start_rate``); returns the kind, "normal" if none."""
-        rate = self.config["hard_start_rate"]
-        if rate <= 0:
-            return "normal"
-        rng = self.np_random
-        if rng.random() >= rate:
-            return "normal"
-        ego = self.vehicle
-        mix = np.asarray(self.config["hard_start_mix"], dtype=float)
-        # equal odds: one integer draw (a weighted choice would draw another number and other traffic)
-        pick = rng.integers(3) if np.all(mix == mix[0]) else rng.choice(3, p=mix / mix.sum())
-        kind = ("jam", "open", "close")[int(pick)]
-        if kind in ("jam", "open"):
-            share = float(rng.uniform(*self.config["hard_start_jam_speed"]))
-            for v in self.road.vehicles:
-                v.speed *= share
-                if v is not ego and hasattr(v, "target_speed"):
-                    self._start_brake(v, share=1.0)  # hold the crawl
-            if kind == "open":  # as if the leader had just left the lane
-                lane = self.road.network.get_lane(ego.lane_index)
-                s_ego = lane.local_coordinates(ego.position)[0]
-                self.road.vehicles = [v for v in self.road.vehicles if v is ego or v.lane_index != ego.lane_index
-                                      or not 0 < lane.local_coordinates(v.position)[0] - s_ego < FREE_GAP]
-            return kind
-        lead, _ = self.road.neighbour_vehicles(ego, ego.lane_index)
-        if lead is None or not hasattr(lead, "target_speed"):
-            return "normal"
-        lane = self.road.network.get_lane(ego.lane_index)
-        s_ego = lane.local_coordinates(ego.position)[0]
-        s_lead, lateral = lane.local_coordinates(lead.position)
-        offset = float(rng.uniform(*self.config["hard_start_headway"])) * max(ego.speed, 1.0) \
-            + (lead.LENGTH + ego.LENGTH) / 2
-        if offset < s_lead - s_ego:  # only ever closer: the leader stays the vehicle ahead
-            lead.position = lane.position(s_ego + offset, lateral)
-        # at most a little slower than the ego: much slower and this close, no brake avoids the crash
-        lead.speed = float(ego.speed * rng.uniform(*self.config["hard_start_leader_speed"]))
-        self._start_brake(lead)
-        return "close"
 
     def _create_vehicles(self) -> None:
         super()._create_vehicles()
@@ -382,7 +339,7 @@ class CrossfusorHighwayEnv(HighwayEnv):
         self.controlled_vehicles[0] = ego
 
     def _simulate(self, action=None) -> None:
-        self._disturb()
+        self.traffic.step()
         before = float(getattr(self.vehicle, "action", {}).get("acceleration", 0.0))
         super()._simulate(action)
         acc = float(self.vehicle.action.get("acceleration", 0.0))
@@ -390,50 +347,9 @@ class CrossfusorHighwayEnv(HighwayEnv):
         self._jerk = (acc - before) / dt
         self._last_acc = acc
 
-    def _disturb(self) -> None:
-        """Start and end braking events of other vehicles (Poisson in time)."""
-        dt = 1.0 / self.config["policy_frequency"]
-        rng = self.np_random
-        for v in self.road.vehicles:
-            if v is self.vehicle or not hasattr(v, "target_speed"):
-                continue
-            key = id(v)
-            if key in self._brakes:
-                end, restore, ramp = self._brakes[key]
-                if self.time >= end:
-                    v.target_speed = restore
-                    del self._brakes[key]
-                elif ramp is not None:
-                    start, high, low = ramp
-                    frac = min(1.0, (self.time - start) / self.config["brake_ramp"])
-                    v.target_speed = float(high + (low - high) * frac)
-            elif rng.random() < self.config["brake_rate"] * dt:
-                self._start_brake(v)
-
     def is_braking(self, v: Any) -> bool:
         """Whether vehicle `v` is in one of the traffic's braking events now."""
-        return id(v) in self._brakes
-
-    def _start_brake(self, v: Any, share: float | None = None) -> None:
-        """A braking event of `v`: its target speed drops to `share` of its
-        speed (drawn from ``brake_decel_speed`` if None) for a duration drawn
-        from ``brake_duration``, then the old target comes back (`_disturb`).
-        With ``brake_ramp`` > 0 a drawn drop (`share` None) is reached along a
-        ramp of that many seconds, the hold after it; a given `share` (holding
-        a crawl) is set at once."""
-        rng = self.np_random
-        end, restore = self.time + rng.uniform(*self.config["brake_duration"]), v.target_speed
-        ramp_s = float(self.config["brake_ramp"])
-        ramped = share is None and ramp_s > 0
-        if share is None:
-            share = rng.uniform(*self.config["brake_decel_speed"])
-        low = float(v.speed * share)
-        if ramped:
-            high = float(min(v.target_speed, v.speed))
-            self._brakes[id(v)] = (end + ramp_s, restore, (self.time, high, low))
-        else:
-            self._brakes[id(v)] = (end, restore, None)
-            v.target_speed = low
+        return self.traffic.is_braking(v)
 
     # -- car-following state, reward, info -------------------------------------------------
 

@@ -4,14 +4,15 @@ frozen dataclass."""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
-from typing import Any
+from dataclasses import dataclass, fields
 
 import numpy as np
 
+from crossfusor.dictconfig import DictConfig
+
 
 @dataclass(frozen=True)
-class ACCReward:
+class ACCReward(DictConfig):
     """Weights and thresholds of the per-step ACC reward.
 
     Terms (each in [-1, 1] or [0, 1] before weighting):
@@ -60,16 +61,6 @@ class ACCReward:
         if (self.desired_speed <= 0 or self.ttc_threshold <= 0 or self.jerk_scale <= 0
                 or self.impact_speed_scale <= 0):
             raise ValueError("desired_speed, ttc_threshold, jerk_scale and impact_speed_scale must be > 0")
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> ACCReward:
-        unknown = set(d) - {f.name for f in fields(cls)}
-        if unknown:
-            raise ValueError(f"unknown ACCReward key(s): {', '.join(sorted(unknown))}")
-        return cls(**d)
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
 
     def terms(self, speed: float, gap: float, leader_speed: float | None, jerk: float,
               crashed: bool) -> dict[str, float]:

@@ -16,7 +16,7 @@ needs_ngsim = pytest.mark.skipif(
 
 @pytest.fixture(autouse=True)
 def _private_cache(tmp_path_factory, monkeypatch):
-    """Every test session parses into its own cache, never the user's."""
+    """Every test run parses into its own cache, never the user's."""
     monkeypatch.setenv("CROSSFUSOR_CACHE", str(tmp_path_factory.getbasetemp() / "cache"))
     os.environ.setdefault("TQDM_DISABLE", "1")
 

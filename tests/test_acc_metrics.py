@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from agents.metrics import (MIN_BOOTSTRAP_EPISODES, NON_NEGATIVE, STANDSTILL_HEADWAY_S, UNIT, Z95, EpisodeMetrics,
-                            counts, episode_metrics, mean_ci, pooled_percentile, rate_ci, summarise)
+from agents.metrics import (MIN_BOOTSTRAP_EPISODES, NON_NEGATIVE, STANDSTILL_HEADWAY_S, UNIT, Z95,
+                            EpisodeMetrics, counts, episode_metrics, mean_ci, pooled_percentile, rate_ci,
+                            summarise)
 
 
 def _episode(headways: np.ndarray, share: float | None = None) -> EpisodeMetrics:

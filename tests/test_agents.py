@@ -493,7 +493,7 @@ def test_ship_agent_ships_the_fewest_collisions_first_with_what_made_it(tmp_path
     assert "--brake-headroom 1.5 --demos 20 " in shipped["provenance"]["command"]
     assert shipped["provenance"]["selected_by"].startswith("fewest collisions, then highest mean reward per step, on "
                                              "validation episodes 50-99")
-    with pytest.raises(SystemExit, match="--val-episodes must be 1-50"):
+    with pytest.raises(ConfigError, match="--val-episodes must be 1-50"):
         ship_agent.main(zips, val_episodes=51)  # seeds from 100 on are test episodes
 
 

@@ -5,12 +5,12 @@ import pytest
 import torch
 
 from crossfusor import CheckpointError, History, PlatoonSet, make_windows
-from crossfusor.baselines import (IDM, ConstantAcceleration, ConstantVelocity, KalmanCV,
-                                  LSTMConfig, VanillaLSTM)
+from crossfusor.baselines import (IDM, ConstantAcceleration, ConstantVelocity, KalmanCV, LSTMConfig,
+                                  VanillaLSTM)
 from crossfusor.baselines.idm import DEFAULTS, _state, leader_future, simulate_idm
 from crossfusor.baselines.kinematic import stop_aware_ca
-from crossfusor.evaluation.metrics import point_errors
 from crossfusor.data.platoon import Platoon
+from crossfusor.evaluation.metrics import point_errors
 
 
 def cv_platoons(n=12, frames=120, seed=0):

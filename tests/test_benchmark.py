@@ -29,6 +29,21 @@ def test_benchmark_writes_table_json_and_plot(tmp_path, capsys):
     assert png.stat().st_size > 10_000
 
 
+def test_perturbed_histories_are_scored_against_the_recorded_futures(tmp_path, capsys):
+    data = save_platoons(cv_platoons(n=30), tmp_path / "p.npz")
+    runs = {}
+    for spec in ("none", "noise:0.3", "length:1.0"):
+        out = tmp_path / f"{spec.replace(':', '')}.json"
+        assert main(["--data", str(data), "--models", "cv", "--perturb", spec, "--seed", "0",
+                     "--json", str(out), "--no-progress"]) == 0
+        runs[spec] = json.loads(out.read_text())
+    assert "perturbed: noise:0.3" in capsys.readouterr().out
+    rmse = {k: np.array(r["models"]["cv"]["rmse"]) for k, r in runs.items()}
+    assert np.allclose(rmse["none"], 0, atol=1e-2) and np.all(rmse["noise:0.3"] > 0.1)  # noisy last speeds
+    assert np.allclose(rmse["length:1.0"], 0, atol=1e-2)  # CV reads no spacing
+    assert runs["noise:0.3"]["perturb"] == "noise:0.3" and runs["noise:0.3"]["n_windows"] == runs["none"]["n_windows"]
+
+
 def test_benchmark_labels_the_leaky_paper_split(tmp_path, capsys):
     data = save_platoons(cv_platoons(n=5), tmp_path / "p.npz")
     assert main(["--data", str(data), "--models", "cv", "--split", "paper", "--no-progress"]) == 0
@@ -96,8 +111,6 @@ def test_benchmark_val_split_scores_the_val_part(tmp_path):
 
 def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):
     """`NAME:ddimN+mu` centres the samples on the prior mean, and the output says so."""
-    import pytest
-
     from tests.test_model import _fitted
 
     model, _ = _fitted()
@@ -123,6 +136,7 @@ def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):
     (["--plot", "{out}/r.jpgx"], "--plot {out}/r.jpgx: the file must end in one of .png, .pdf, .svg, .jpg"),
     (["--max-test-windows", "0"], "--max-test-windows must be >= 1, got 0"),
     (["--smooth", "-3"], "--smooth must be >= 0, got -3"),
+    (["--perturb", "blur:3"], "--perturb: perturbation 'blur:3': expected noise:M, length:M or no-follower"),
 ])
 def test_a_bad_flag_is_one_line_with_exit_code_2_and_nothing_written(tmp_path, capsys, flags, fragment):
     data = save_platoons(cv_platoons(n=5), tmp_path / "p.npz")

@@ -161,7 +161,7 @@ def test_hard_starts_jam_and_close_and_leave_plain_traffic_alone():
             assert info["time_headway"] <= 0.5 + 1e-6
             lead = env.road.neighbour_vehicles(env.vehicle, env.vehicle.lane_index)[0]
             assert lead.target_speed <= 0.6 * lead.speed + 1e-6
-            assert id(lead) in env._brakes
+            assert id(lead) in env.traffic.brakes
     assert {"jam", "open", "close"} <= set(kinds)
     for bad in ({"hard_start_rate": 1.5}, {"hard_start_headway": (1.0, 0.5)}):
         with pytest.raises(ValueError, match="hard_start"):
@@ -410,7 +410,7 @@ def test_brake_ramp_lowers_the_target_speed_along_a_line_then_holds_and_restores
     v = next(x for x in env.road.vehicles if x is not env.vehicle and hasattr(x, "target_speed"))
     restore = v.target_speed
     high, low, t0 = min(v.target_speed, v.speed), 0.5 * v.speed, env.time
-    env._start_brake(v)
+    env.traffic.start_brake(v)
     seen = {}
     for _ in range(40):  # 4 s: 2 s ramp, 1 s hold, then restored
         env.step(np.array([0.0]))
@@ -422,7 +422,7 @@ def test_brake_ramp_lowers_the_target_speed_along_a_line_then_holds_and_restores
     assert all(a >= b - 1e-9 for a, b in zip(list(seen.values())[:20], list(seen.values())[1:21]))
     # a hold (a given share) is set at once, ramp or not
     w = next(x for x in env.road.vehicles if x is not env.vehicle and x is not v and hasattr(x, "target_speed"))
-    env._start_brake(w, share=1.0)
+    env.traffic.start_brake(w, share=1.0)
     assert w.target_speed == pytest.approx(w.speed)
     plain, zero = envs.CrossfusorHighwayEnv(config=FAST), envs.CrossfusorHighwayEnv(config={**FAST, "brake_ramp": 0.0})
     for e in (plain, zero):

@@ -3,8 +3,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from crossfusor.evaluation.metrics import point_errors, sample_errors, to_feet
 from crossfusor.data.platoon import FEET
+from crossfusor.evaluation.metrics import point_errors, sample_errors, to_feet
 
 
 def test_point_errors_against_hand_computed_values():

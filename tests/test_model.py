@@ -147,6 +147,15 @@ def test_same_seed_same_samples_and_checkpoint_round_trip(tmp_path):
     assert model.predict(h, 2, seed=0).shape == (len(w), 2, 50)
 
 
+def test_a_progress_bar_over_prediction_batches_changes_no_sample(capsys):
+    model, w = _fitted()
+    h = w.history()
+    quiet = model.predict(h, 3, seed=1)
+    model.show_progress = True
+    np.testing.assert_array_equal(model.predict(h, 3, seed=1), quiet)
+    assert "crossfusor predict" in capsys.readouterr().err
+
+
 def test_corrupt_and_mismatched_checkpoints(tmp_path):
     model, _ = _fitted()
     path = model.save(tmp_path / "m.pt")
@@ -281,8 +290,8 @@ def test_samples_centred_on_the_prior_mean(tmp_path):
 
 def test_the_shipped_checkpoints_default_ngsim_only_and_its_regressor():
     import crossfusor
-    from crossfusor.registry import make_predictor
     from crossfusor.data.windows import SPLIT_SCHEME
+    from crossfusor.registry import make_predictor
 
     default = crossfusor.load_pretrained("cpu")
     assert isinstance(default, Crossfusor) and any("rollouts" in d for d in default.meta["data"])

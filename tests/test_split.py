@@ -6,7 +6,7 @@ import pytest
 from crossfusor import DataError, Platoon, PlatoonSet, load_platoons, make_windows, split_windows
 from crossfusor.data.loading import load_leader_study_runs
 from crossfusor.data.windows import (WINDOW, extra_train_windows, shared_vehicle_frames, time_blocks,
-                                vehicle_frame_keys)
+                                     vehicle_frame_keys)
 from tests.conftest import I80, US101, needs_ngsim
 
 

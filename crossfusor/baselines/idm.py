@@ -15,8 +15,8 @@ import torch
 from tqdm.auto import tqdm
 
 from crossfusor.data.platoon import FRAME_DT
-from crossfusor.predictor import Predictor
 from crossfusor.data.windows import FUT, HIST, History, PlatoonWindows
+from crossfusor.predictor import Predictor
 
 LEADER, STUDY = 0, 1
 PARAMS = ("v0", "T", "s0", "a", "b")

@@ -9,8 +9,8 @@ import itertools
 import numpy as np
 
 from crossfusor.data.platoon import FRAME_DT
-from crossfusor.predictor import Predictor
 from crossfusor.data.windows import History, PlatoonWindows, future_times
+from crossfusor.predictor import Predictor
 
 STUDY = 1
 

@@ -18,12 +18,13 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 from torch import nn
+from tqdm.auto import tqdm
 
 from crossfusor.checkpoint import load_checkpoint, load_state, save_checkpoint
+from crossfusor.data.windows import History, PlatoonWindows
 from crossfusor.evaluation.metrics import point_errors
 from crossfusor.predictor import Predictor
 from crossfusor.training import TrainConfig, TrainLog, resolve_device, seed_everything, train_loop
-from crossfusor.data.windows import History, PlatoonWindows
 
 
 @dataclass(frozen=True)
@@ -118,7 +119,8 @@ class LearnedBaseline(Predictor):
         out = []
         with torch.inference_mode():
             x = self._inputs(history)
-            for i in range(0, len(x), 4096):
+            for i in tqdm(range(0, len(x), 4096), desc=f"{self.name} predict", leave=False,
+                          disable=not self.show_progress, unit="batch"):
                 out.append(self.net(x[i:i + 4096]).cpu().numpy())
         y = np.concatenate(out) * np.array(self.stats["out_std"]) + np.array(self.stats["out_mean"])
         return self.positions(y, history)[:, None, :]

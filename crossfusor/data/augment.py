@@ -25,14 +25,14 @@ built (`crossfusor.data.ngsim`), and the spacings the difference of the two vehi
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
-from typing import Any
+from dataclasses import dataclass
 
 import numpy as np
 import torch
 
 from crossfusor.data.platoon import VIRTUAL_GAP
 from crossfusor.data.windows import HIST, History, PlatoonWindows
+from crossfusor.dictconfig import DictConfig
 from crossfusor.errors import ConfigError
 
 #: Position noise [m] that makes smoothed histories look like the raw US-101 rows (see above).
@@ -43,7 +43,7 @@ DT = 0.1
 
 
 @dataclass(frozen=True)
-class Augmentation:
+class Augmentation(DictConfig):
     """What to perturb, and how much.
 
     Attributes:
@@ -80,16 +80,6 @@ class Augmentation:
     @property
     def active(self) -> bool:
         return (self.noise_m > 0 or self.length_m > 0) and self.share > 0 or self.drop_follower > 0
-
-    def to_dict(self) -> dict[str, float]:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> Augmentation:
-        unknown = set(d) - {f.name for f in fields(cls)}
-        if unknown:
-            raise ConfigError(f"unknown Augmentation key(s): {', '.join(sorted(unknown))}")
-        return cls(**d)
 
     @classmethod
     def parse(cls, spec: str) -> Augmentation:

@@ -23,12 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
-from crossfusor.errors import DataError
-from crossfusor.data.ngsim import (MIN_PLATOON_FRAMES, SPEEDS, extract_leader_study_runs,
-                              extract_platoons, read_csv_export, read_release_file)
+from crossfusor.data.ngsim import (MIN_PLATOON_FRAMES, SPEEDS, extract_leader_study_runs, extract_platoons,
+                                   read_csv_export, read_release_file)
 from crossfusor.data.pairs import PAIR_NAME, is_pair_folder, read_leader_study_runs, read_pair_folder
-from crossfusor.data.platoon import (PlatoonSet, is_platoon_file, load_platoon_file,
-                                save_platoons)
+from crossfusor.data.platoon import PlatoonSet, is_platoon_file, load_platoon_file, save_platoons
+from crossfusor.errors import DataError
 
 CACHE_VERSION = "2"
 

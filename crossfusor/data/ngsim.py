@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from crossfusor.errors import DataError
 from crossfusor.data.platoon import FEET, VIRTUAL_GAP, Platoon, PlatoonSet
 from crossfusor.data.textfile import load_numeric
+from crossfusor.errors import DataError
 
 RELEASE_COLUMNS = [
     "Vehicle_ID", "Frame_ID", "Total_Frames", "Global_Time", "Local_X", "Local_Y",

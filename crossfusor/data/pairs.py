@@ -16,10 +16,10 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from crossfusor.errors import DataError
 from crossfusor.data.ngsim import MIN_PLATOON_FRAMES
 from crossfusor.data.platoon import FEET, VIRTUAL_GAP, Platoon, PlatoonSet
 from crossfusor.data.textfile import load_numeric
+from crossfusor.errors import DataError
 
 PAIR_COLUMNS = ["t", "x_follower", "v_follower", "a_follower", "x_leader", "v_leader",
                 "a_leader", "leader_length", "spacing", "dv"]

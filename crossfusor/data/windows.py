@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from crossfusor.errors import DataError
 from crossfusor.data.platoon import FRAME_DT, PlatoonSet
+from crossfusor.errors import DataError
 
 HIST = 30  # frames of history (3 s)
 FUT = 50  # frames of future (5 s)

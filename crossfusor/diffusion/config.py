@@ -3,15 +3,17 @@ the ablations of its Table III and for the deterministic regressor."""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass
 from typing import Any
+
+from crossfusor.dictconfig import DictConfig
 
 MODES = ("diffusion", "regressor")
 ANCHORS = ("cv", "idm")
 
 
 @dataclass(frozen=True)
-class CrossfusorConfig:
+class CrossfusorConfig(DictConfig):
     """Network and diffusion settings; saved with every checkpoint.
 
     Attributes:
@@ -75,14 +77,6 @@ class CrossfusorConfig:
             raise ValueError(f"sigma_weight must be >= 0, got {self.sigma_weight}")
 
     def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
+        d = super().to_dict()
         d["unet_channels"] = list(self.unet_channels)
         return d
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> CrossfusorConfig:
-        known = {f.name for f in fields(cls)}
-        unknown = set(d) - known
-        if unknown:
-            raise ValueError(f"unknown CrossfusorConfig key(s): {', '.join(sorted(unknown))}")
-        return cls(**d)

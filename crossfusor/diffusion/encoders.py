@@ -8,8 +8,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from crossfusor.diffusion.config import CrossfusorConfig
 from crossfusor.data.windows import HIST
+from crossfusor.diffusion.config import CrossfusorConfig
 
 N_FREQ = HIST // 2 + 1  # rfft bins of a 30-frame sequence
 

@@ -18,12 +18,12 @@ members joined again load them, and any other set of members does not.
 
 from __future__ import annotations
 
-import numpy as np
-
 from pathlib import Path
 
-from crossfusor.predictor import Predictor
+import numpy as np
+
 from crossfusor.data.windows import History
+from crossfusor.predictor import Predictor
 
 #: Where a member's checkpoint meta keeps the factors of the ensembles it belongs to.
 ENSEMBLE_CALIBRATION = "ensemble_calibration"

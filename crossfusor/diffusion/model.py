@@ -25,19 +25,20 @@ from typing import Any
 
 import numpy as np
 import torch
+from tqdm.auto import tqdm
 
-from crossfusor.checkpoint import load_checkpoint, load_state, save_checkpoint
 from crossfusor.baselines.idm import PARAMS as IDM_PARAMS
+from crossfusor.checkpoint import load_checkpoint, load_state, save_checkpoint
 from crossfusor.data.augment import Augmentation, perturb
+from crossfusor.data.windows import FUT, History, PlatoonWindows, future_times
 from crossfusor.diffusion.config import CrossfusorConfig
-from crossfusor.errors import CheckpointError
-from crossfusor.evaluation.metrics import point_errors
 from crossfusor.diffusion.network import CrossfusorNet, diffusion_loss, regression_loss
-from crossfusor.predictor import Predictor
 from crossfusor.diffusion.sampling import ddim_sample, ddpm_sample
 from crossfusor.diffusion.schedule import DiffusionSchedule
+from crossfusor.errors import CheckpointError
+from crossfusor.evaluation.metrics import point_errors
+from crossfusor.predictor import Predictor
 from crossfusor.training import TrainConfig, TrainLog, resolve_device, seed_everything, train_loop
-from crossfusor.data.windows import FUT, History, PlatoonWindows, future_times
 
 SAMPLERS = ("ddim", "ddpm")
 CENTRES = ("samples", "prior-mean")
@@ -237,7 +238,8 @@ class Crossfusor(Predictor):
         out = []
         with torch.inference_mode():
             stu, lea, fol = self._inputs(history)
-            for i in range(0, len(history), chunk):
+            for i in tqdm(range(0, len(history), chunk), desc=f"{self.name} predict", leave=False,
+                          disable=not self.show_progress, unit="batch"):
                 out.append(self._sample(stu[i:i + chunk], lea[i:i + chunk], fol[i:i + chunk], s, gen))
         return self._positions(np.concatenate(out), history)
 

@@ -21,11 +21,11 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from crossfusor.data.windows import FUT
 from crossfusor.diffusion.config import CrossfusorConfig
 from crossfusor.diffusion.encoders import HistoryEncoder, InteractionEncoder
 from crossfusor.diffusion.schedule import DiffusionSchedule
 from crossfusor.diffusion.unet import UNet1D
-from crossfusor.data.windows import FUT
 
 SIGMA_FLOOR = 1e-2  # keeps 1/sigma finite
 

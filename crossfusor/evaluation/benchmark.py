@@ -27,19 +27,18 @@ import torch
 from tqdm.auto import tqdm
 
 from crossfusor.baselines.learned import LearnedBaseline
-from crossfusor.diffusion.calibration import parse_spec
-from crossfusor.errors import CheckpointError, ConfigError, DataError
 from crossfusor.data.augment import Augmentation, perturb_windows
 from crossfusor.data.filters import filter_history, parse_filter
 from crossfusor.data.loading import describe_source, load_leader_study_runs, load_platoons
-from crossfusor.evaluation.metrics import sample_errors, to_feet
 from crossfusor.data.ngsim import SPEEDS
 from crossfusor.data.platoon import PlatoonSet
-from crossfusor.registry import SHIPPED_NAMES, available, make_predictor
 from crossfusor.data.windows import (HORIZONS_S, SPLIT_NOTES, SPLIT_SCHEME, SPLITS, PlatoonWindows,
-                                extra_train_windows, make_windows, shared_vehicle_frames,
-                                split_windows, time_blocks)
-
+                                     extra_train_windows, make_windows, shared_vehicle_frames, split_windows,
+                                     time_blocks)
+from crossfusor.diffusion.calibration import parse_spec
+from crossfusor.errors import CheckpointError, ConfigError, DataError
+from crossfusor.evaluation.metrics import sample_errors, to_feet
+from crossfusor.registry import SHIPPED_NAMES, available, make_predictor
 
 PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
 
@@ -293,6 +292,8 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
             fit_s, fitted = time.perf_counter() - t, data.fit_note
     n_samples = args.samples if model.stochastic else 1
     history, truth = data.test.history(), data.test.future
+    for m in members:  # a bar over each model's prediction batches
+        m.show_progress = progress
     t = time.perf_counter()
     samples = model.predict(history, num_samples=n_samples, seed=args.seed)
     ms = (time.perf_counter() - t) * 1000 / max(len(data.test), 1)

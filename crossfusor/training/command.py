@@ -27,53 +27,21 @@ import torch
 
 from crossfusor import PlatoonSet, PlatoonWindows, load_platoons, make_windows, split_windows
 from crossfusor.baselines import GRUConfig, LSTMConfig, PlainGRU, VanillaLSTM
-from crossfusor.diffusion.calibration import calibrate, parse_spec
-from crossfusor.diffusion.config import ANCHORS, CrossfusorConfig
-from crossfusor.errors import CheckpointError, ConfigError, DataError, flag_error
 from crossfusor.data.augment import RAW_NGSIM_NOISE_M, Augmentation
 from crossfusor.data.loading import load_leader_study_runs, smooth_platoons
-from crossfusor.diffusion.model import Crossfusor
 from crossfusor.data.ngsim import SPEEDS
-from crossfusor.training import TrainConfig, resolve_device
 from crossfusor.data.windows import SPLIT_SCHEME, extra_train_windows, time_blocks
+from crossfusor.diffusion.calibration import calibrate, parse_spec
+from crossfusor.diffusion.config import ANCHORS, CrossfusorConfig
+from crossfusor.diffusion.model import Crossfusor
+from crossfusor.errors import CheckpointError, ConfigError, DataError, flag_error
+from crossfusor.training import LR_SCHEDULES, TrainConfig, resolve_device
+
+DEFAULTS = TrainConfig()
 
 
-def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--data", action="append", required=True, metavar="PATH")
-    p.add_argument("--model", choices=("crossfusor", "regressor", "lstm", "gru"), default="crossfusor",
-                   help="regressor: Crossfusor's encoders with a deterministic head (no diffusion); "
-                        "lstm: V-LSTM; gru: the plain GRU reference (crossfusor.baselines.gru)")
-    p.add_argument("--split", choices=("test", "paper"), default="test",
-                   help="test: time blocks per recording, 70/10/20, no vehicle in two parts at "
-                        "the same frames; paper: random window split (leaky)")
-    p.add_argument("--speed", choices=SPEEDS, default="causal",
-                   help="NGSIM speeds: causal (v_Vel two frames earlier, known at its frame) or "
-                        "published (v_Vel as released, which looks two frames ahead)")
-    p.add_argument("--epochs", type=int, default=10)
-    p.add_argument("--batch-size", type=int, default=64)
-    p.add_argument("--lr", type=float, default=1e-3)
-    p.add_argument("--patience", type=int, default=4, help="epochs without improvement before stopping")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--split-seed", type=int, default=None,
-                   help="seed of the paper's random window split (default: --seed); the time-block "
-                        "split of --split test uses no seed")
-    p.add_argument("--device", default="auto")
-    p.add_argument("--threads", type=int, default=1,
-                   help="CPU threads for torch (1 is fastest for these small sequential "
-                        "networks on 2 cores, see benchmarks/RESULTS.md)")
-    p.add_argument("--pair-data", action="append", default=[], metavar="PATH",
-                   help="a folder of leader-follower pair CSVs or an NGSIM file whose every "
-                        "leader-study run joins the train part as a platoon with a virtual follower "
-                        "(crossfusor.data.loading.load_leader_study_runs); only windows inside their "
-                        "recording's train block are kept. --split test only")
-    p.add_argument("--pair-stride", type=int, default=None, metavar="N",
-                   help="frames between the --pair-data windows' starts (default: --stride); "
-                        "N > 1 thins the pairs' many overlapping windows")
-    p.add_argument("--stride", type=int, default=1)
-    p.add_argument("--smooth", type=int, default=0)
-    p.add_argument("--max-train-windows", type=int, default=None,
-                   help="train on a seeded random subset (for quick runs)")
+def add_model_flags(p: argparse.ArgumentParser) -> None:
+    """The network's ablation and anchor flags, and the training perturbations."""
     p.add_argument("--no-noise-scaling", action="store_true", help="ablation: isotropic noise")
     p.add_argument("--no-history-encoding", action="store_true",
                    help="ablation: no GRU / location attention / FFT on the study history")
@@ -94,16 +62,55 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="share of windows whose follower is replaced by a virtual one")
     p.add_argument("--augment-share", type=float, default=0.5, metavar="P",
                    help="share of windows given the noise and length errors, drawn per batch")
-    p.add_argument("--val-windows", type=int, default=1000,
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", action="append", required=True, metavar="PATH")
+    p.add_argument("--model", choices=("crossfusor", "regressor", "lstm", "gru"), default="crossfusor",
+                   help="regressor: Crossfusor's encoders with a deterministic head (no diffusion); "
+                        "lstm: V-LSTM; gru: the plain GRU reference (crossfusor.baselines.gru)")
+    p.add_argument("--split", choices=("test", "paper"), default="test",
+                   help="test: time blocks per recording, 70/10/20, no vehicle in two parts at "
+                        "the same frames; paper: random window split (leaky)")
+    p.add_argument("--speed", choices=SPEEDS, default="causal",
+                   help="NGSIM speeds: causal (v_Vel two frames earlier, known at its frame) or "
+                        "published (v_Vel as released, which looks two frames ahead)")
+    p.add_argument("--epochs", type=int, default=DEFAULTS.epochs)
+    p.add_argument("--batch-size", type=int, default=DEFAULTS.batch_size)
+    p.add_argument("--lr", type=float, default=DEFAULTS.lr)
+    p.add_argument("--patience", type=int, default=DEFAULTS.patience, help="epochs without improvement before stopping")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--split-seed", type=int, default=None,
+                   help="seed of the paper's random window split (default: --seed); the time-block "
+                        "split of --split test uses no seed")
+    p.add_argument("--device", default="auto")
+    p.add_argument("--threads", type=int, default=1,
+                   help="CPU threads for torch (1 is fastest for these small sequential "
+                        "networks on 2 cores, see benchmarks/RESULTS.md)")
+    p.add_argument("--pair-data", action="append", default=[], metavar="PATH",
+                   help="a folder of leader-follower pair CSVs or an NGSIM file whose every "
+                        "leader-study run joins the train part as a platoon with a virtual follower "
+                        "(crossfusor.data.loading.load_leader_study_runs); only windows inside their "
+                        "recording's train block are kept. --split test only")
+    p.add_argument("--pair-stride", type=int, default=None, metavar="N",
+                   help="frames between the --pair-data windows' starts (default: --stride); "
+                        "N > 1 thins the pairs' many overlapping windows")
+    p.add_argument("--stride", type=int, default=1)
+    p.add_argument("--smooth", type=int, default=0)
+    p.add_argument("--max-train-windows", type=int, default=None,
+                   help="train on a seeded random subset (for quick runs)")
+    add_model_flags(p)
+    p.add_argument("--val-windows", type=int, default=DEFAULTS.val_windows,
                    help="validation subset (seeded) scored each epoch")
-    p.add_argument("--val-samples", type=int, default=4, help="samples per validation window")
+    p.add_argument("--val-samples", type=int, default=DEFAULTS.val_samples, help="samples per validation window")
     p.add_argument("--calibrate-samplers", default="ddim10,ddim5,ddim2,ddim1",
                    help="samplers whose spread is calibrated on val after training")
     p.add_argument("--no-calibration", action="store_true")
-    p.add_argument("--ema", type=float, default=0.0,
+    p.add_argument("--ema", type=float, default=DEFAULTS.ema,
                    help="keep an exponential moving average of the weights with this decay per step "
                         "(e.g. 0.999) and validate/save it; 0 = off")
-    p.add_argument("--lr-schedule", choices=("constant", "cosine"), default="constant",
+    p.add_argument("--lr-schedule", choices=LR_SCHEDULES, default=DEFAULTS.lr_schedule,
                    help="cosine: the learning rate falls to 0 along half a cosine over --epochs")
     p.add_argument("--resume", type=Path, default=None,
                    help="continue this Crossfusor or regressor checkpoint (its own config); its "

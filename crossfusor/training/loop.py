@@ -13,7 +13,7 @@ import csv
 import math
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +21,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from crossfusor.dictconfig import DictConfig
 from crossfusor.errors import ConfigError
 
 
@@ -40,7 +41,7 @@ LR_SCHEDULES = ("constant", "cosine")
 
 
 @dataclass(frozen=True)
-class TrainConfig:
+class TrainConfig(DictConfig):
     """The settings of one training run; a Crossfusor checkpoint keeps them (meta "train").
 
     Attributes:
@@ -83,17 +84,6 @@ class TrainConfig:
         if self.lr_schedule not in LR_SCHEDULES:
             raise ConfigError(f"lr_schedule must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}",
                               field="lr_schedule")
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
-        """Raises ConfigError for a key this build does not know."""
-        unknown = set(d) - {f.name for f in fields(cls)}
-        if unknown:
-            raise ConfigError(f"unknown TrainConfig key(s): {', '.join(sorted(unknown))}")
-        return cls(**d)
 
 
 def _at_least(name: str, value: Any, least: int) -> None:

@@ -1,0 +1,26 @@
+"""What the frozen dataclass configs share: a plain dict out, and back in with unknown keys
+refused by name (a checkpoint or JSON file written by another build says so)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, fields
+from typing import Any, TypeVar
+
+from crossfusor.errors import ConfigError
+
+C = TypeVar("C", bound="DictConfig")
+
+
+class DictConfig:
+    """Mixin for `@dataclass(frozen=True)` configs."""
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)  # type: ignore[call-overload]
+
+    @classmethod
+    def from_dict(cls: type[C], d: dict[str, Any]) -> C:
+        """Raises ConfigError naming any key this build does not know."""
+        unknown = set(d) - {f.name for f in fields(cls)}  # type: ignore[arg-type]
+        if unknown:
+            raise ConfigError(f"unknown {cls.__name__} key(s): {', '.join(sorted(unknown))}")
+        return cls(**d)
