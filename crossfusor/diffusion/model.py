@@ -38,7 +38,8 @@ from crossfusor.diffusion.schedule import DiffusionSchedule
 from crossfusor.errors import CheckpointError
 from crossfusor.evaluation.metrics import point_errors
 from crossfusor.predictor import Predictor
-from crossfusor.training import TrainConfig, TrainLog, resolve_device, seed_everything, train_loop
+from crossfusor.training import (TrainConfig, TrainLog, distributed, resolve_device, seed_everything,
+                                 train_loop)
 
 SAMPLERS = ("ddim", "ddpm")
 CENTRES = ("samples", "prior-mean")
@@ -217,8 +218,8 @@ class Crossfusor(Predictor):
 
         # A warm start is scored first, so that epochs which make it worse are not kept
         # (best_epoch 0 in the meta then means the starting weights).
-        start_log = TrainLog(best_score=validate(), best_epoch=-1) if warm_start else None
-        if start_log is not None and verbose:
+        start_log = TrainLog(best_score=distributed.on_main(validate), best_epoch=-1) if warm_start else None
+        if start_log is not None and verbose and distributed.current().main:
             print(f"{self.config.mode} starting weights: val {start_log.best_score:.4f}", flush=True)
         self.log = train_loop(self.net, loss_fn, data, validate, config,
                               progress=progress, desc=self.config.mode, log_csv=log_csv,

@@ -4,7 +4,11 @@
         --data ../shared/data/ngsim/i80-pairs --epochs 10 --batch-size 64 --lr 1e-3 --seed 0 \
         --out runs/crossfusor.pt
 
-(``python train_predictor.py ...`` from the repository root runs the same command.)
+(``python train_predictor.py ...`` from the repository root runs the same command.) Under
+torchrun it trains data-parallel, ``--batch-size`` being the global batch
+(`crossfusor.training.distributed`):
+
+    torchrun --standalone --nproc-per-node 2 train_predictor.py --data ... --out runs/cf.pt
 
 Trains on the train part of the time-block split (per recording, the earliest
 windows train, then val, then test: no vehicle in two parts at the same frames),
@@ -35,7 +39,7 @@ from crossfusor.diffusion.calibration import calibrate, parse_spec
 from crossfusor.diffusion.config import ANCHORS, CrossfusorConfig
 from crossfusor.diffusion.model import Crossfusor
 from crossfusor.errors import CheckpointError, ConfigError, DataError, flag_error
-from crossfusor.training import LR_SCHEDULES, TrainConfig, resolve_device
+from crossfusor.training import LR_SCHEDULES, TrainConfig, distributed, resolve_device
 
 DEFAULTS = TrainConfig()
 
@@ -248,8 +252,10 @@ def train_baseline(args: argparse.Namespace, train: PlatoonWindows, val: Platoon
     model = kind(config(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
                         patience=args.patience), device=args.device)
     model.fit(train, val, seed=args.seed, progress=not args.no_progress)
-    model.log.write_csv(args.out.with_suffix(".csv"))
-    model.save(args.out, meta=meta)
+    meta.update(finish_ranks(model.net))
+    if distributed.current().main:
+        model.log.write_csv(args.out.with_suffix(".csv"))
+        model.save(args.out, meta=meta)
     return model.log
 
 
@@ -268,36 +274,76 @@ def train_crossfusor(args: argparse.Namespace, run: TrainConfig, resumed: Crossf
     model.fit(train, val, run, progress=not args.no_progress, log_csv=args.out.with_suffix(".csv"),
               checkpoint=args.out, meta=meta, warm_start=args.resume is not None,
               augment=augmentation(args))
+    meta_out = finish_ranks(model.net)
+    if not distributed.current().main:
+        return model.log
     if model.stochastic and not args.no_calibration:
         calibrate(model, val, args.calibrate_samplers.split(","), args.seed)
         model.meta["calibration"] = {"split": args.split, "part": "val", "seed": args.seed}
+    model.meta.update(meta_out)
     model.save(args.out)
     return model.log
 
 
+def finish_ranks(net: torch.nn.Module) -> dict:
+    """Under torchrun: every rank's parameter checksum, gathered on every rank (they must be
+    equal: the ranks trained in step), for the checkpoint's meta; nothing on one rank."""
+    world = distributed.current()
+    if not world.active:
+        return {}
+    sums: list = [None] * world.size
+    torch.distributed.all_gather_object(sums, distributed.parameter_checksum(net))
+    return {"world_size": world.size, "rank_parameter_checksums": sums}
+
+
+def join_ranks(args: argparse.Namespace) -> distributed.World:
+    """Under torchrun, join the process group (each rank on its own GPU where there are GPUs);
+    a plain run is one rank. ConfigError for a batch the ranks cannot share evenly."""
+    world = distributed.init_from_env(resolve_device(args.device))
+    if world.active and resolve_device(args.device).type == "cuda":
+        args.device = f"cuda:{world.local_rank}"
+    if args.batch_size % world.size:
+        raise ConfigError(f"--batch-size {args.batch_size} is not a multiple of the {world.size} ranks "
+                          "(the batch is the global one, shared out evenly)")
+    return world
+
+
 def main(argv: list[str] | None = None) -> int:
+    try:
+        return _main(argv)
+    finally:
+        distributed.shutdown()
+
+
+def _main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     if args.split_seed is None:
         args.split_seed = args.seed
     try:
         run = validate(args)
+        world = join_ranks(args)
         if resolve_device(args.device).type == "cpu":
             torch.set_num_threads(args.threads)
         resumed = load_resumed(args)
         platoons, train, val = load_split(args)
     except (ConfigError, DataError, CheckpointError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        if distributed.current().main:
+            print(f"error: {exc}", file=sys.stderr)
         return 2
-    args.out.parent.mkdir(parents=True, exist_ok=True)
+    if world.main:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        print(f"training {args.model} on {len(train)} windows, validating on {len(val)} "
+              f"({len(platoons)} platoons; split {args.split}, split seed {args.split_seed}, seed {args.seed}"
+              + (f"; {world.size} ranks" if world.active else "") + ")")
     meta = run_meta(args, platoons, train, val)
-    print(f"training {args.model} on {len(train)} windows, validating on {len(val)} "
-          f"({len(platoons)} platoons; split {args.split}, split seed {args.split_seed}, seed {args.seed})")
     t0 = time.perf_counter()
     if args.model in ("lstm", "gru"):
         log = train_baseline(args, train, val, meta)
     else:
         log = train_crossfusor(args, run, resumed, train, val, meta)
     wall = time.perf_counter() - t0
+    if not world.main:
+        return 0
     rows = log.rows
     summary = {"out": str(args.out), "wall_s": round(wall, 1), "epochs_run": len(rows),
                "best_epoch": log.best_epoch + 1, "best_val_rmse_5s_m": log.best_score,

@@ -23,6 +23,7 @@ from tqdm.auto import tqdm
 
 from crossfusor.dictconfig import DictConfig
 from crossfusor.errors import ConfigError
+from crossfusor.training import distributed
 
 
 def resolve_device(device: str = "auto") -> torch.device:
@@ -111,18 +112,41 @@ class TrainLog:
 Loss = Callable[[tuple[torch.Tensor, ...], torch.Generator], torch.Tensor]
 
 
-class _Run:
-    """One call of `train_loop`: the optimiser, the weight average and the schedule."""
+class _Loss(torch.nn.Module):
+    """The loss as a module's forward, so that `DistributedDataParallel` can wrap it: the
+    gradients of every parameter of `net` that the loss reaches are averaged over the ranks."""
 
-    def __init__(self, module: torch.nn.Module, config: TrainConfig, n: int,
+    def __init__(self, net: torch.nn.Module, loss_fn: Loss) -> None:
+        super().__init__()
+        self.net, self.loss_fn = net, loss_fn
+
+    def forward(self, batch: tuple[torch.Tensor, ...], gen: torch.Generator) -> torch.Tensor:
+        return self.loss_fn(batch, gen)
+
+
+class _Run:
+    """One call of `train_loop`: the optimiser, the weight average, the schedule and, under
+    torchrun, this rank's share of each batch and the gradient averaging."""
+
+    def __init__(self, module: torch.nn.Module, loss_fn: Loss, config: TrainConfig, n: int,
                  optimizer: torch.optim.Optimizer | None) -> None:
-        self.module, self.config = module, config
+        self.module, self.config, self.world = module, config, distributed.current()
+        if config.batch_size % self.world.size:
+            raise ConfigError(f"batch_size {config.batch_size} is not a multiple of the {self.world.size} "
+                              "ranks (each rank takes an equal share of a batch)", field="batch_size")
+        self.local_batch = config.batch_size // self.world.size
+        self.loss: torch.nn.Module = _Loss(module, loss_fn)
+        if self.world.active:
+            on_cuda = next(module.parameters()).is_cuda
+            self.loss = torch.nn.parallel.DistributedDataParallel(
+                self.loss, device_ids=[self.world.local_rank] if on_cuda else None,
+                static_graph=True)  # the same parameters every step (the regressor leaves the U-Net out)
         self.opt = optimizer or torch.optim.AdamW(module.parameters(), lr=config.lr,
                                                   weight_decay=config.weight_decay)
         self.averaged = (torch.optim.swa_utils.AveragedModel(
             module, multi_avg_fn=torch.optim.swa_utils.get_ema_multi_avg_fn(config.ema),
             use_buffers=True) if config.ema > 0 else None)
-        self.per_epoch = math.ceil(n / config.batch_size)
+        self.per_epoch = math.ceil(n // self.world.size / self.local_batch)
         self.base_lrs = [g.get("initial_lr", g["lr"]) for g in self.opt.param_groups]
         for g, base in zip(self.opt.param_groups, self.base_lrs):
             g["initial_lr"] = base
@@ -142,6 +166,13 @@ class _Run:
         if self.averaged is not None:
             self.averaged.update_parameters(self.module)
 
+    def shard(self, perm: torch.Tensor) -> torch.Tensor:
+        """This rank's windows of an epoch's shuffle: every `size`-th one from its rank on, so
+        that each batch of `batch_size` windows is shared out evenly (a remainder of fewer
+        windows than ranks is left out of the epoch)."""
+        w = self.world
+        return perm[: len(perm) // w.size * w.size][w.rank::w.size] if w.active else perm
+
     def swap_in_average(self) -> dict[str, torch.Tensor] | None:
         """Load the averaged weights (for validation); returns the raw ones to put back."""
         if self.averaged is None:
@@ -151,17 +182,18 @@ class _Run:
         return raw
 
 
-def _epoch(run: _Run, loss_fn: Loss, data: tuple[torch.Tensor, ...], epoch: int,
+def _epoch(run: _Run, data: tuple[torch.Tensor, ...], epoch: int,
            perm: torch.Tensor, gen: torch.Generator, bar_desc: str, progress: bool) -> tuple[float, int]:
-    """One pass in `perm` order; returns (summed loss, windows seen)."""
+    """One pass over this rank's share of `perm`; returns (summed loss, windows seen by
+    this rank)."""
     run.module.train()
     total, count, t0 = 0.0, 0, time.perf_counter()
-    bs = run.config.batch_size
+    bs, perm = run.local_batch, run.shard(perm)
     bar = tqdm(range(0, len(perm), bs), desc=bar_desc, disable=not progress, leave=False)
     for j, i in enumerate(bar):
         run.set_lr(epoch, j)
         batch = tuple(t[perm[i:i + bs]] for t in data)
-        loss = loss_fn(batch, gen)
+        loss = run.loss(batch, gen)
         run.step(loss)
         total += float(loss.detach()) * len(batch[0])
         count += len(batch[0])
@@ -186,36 +218,46 @@ def train_loop(module: torch.nn.Module, loss_fn: Loss, data: tuple[torch.Tensor,
         on_epoch: called (epoch, log, improved) after each epoch, e.g. to save.
         verbose: print one line per epoch (even without progress bars).
         optimizer, start_epoch, log: to resume a run.
+
+    Under torchrun (`crossfusor.training.distributed`) every rank calls this with the same
+    data: the shuffle is the same on every rank, each takes `batch_size / ranks` windows of
+    every batch and draws its own noise (seed + rank), the gradients are averaged, and rank 0
+    alone validates (its score reaches every rank), calls `on_epoch`, logs and writes the CSV.
+    The samples/s in the log count every rank's windows; the loss is rank 0's.
     """
-    gen = torch.Generator(device=data[0].device).manual_seed(config.seed)
+    world = distributed.current()
+    gen = torch.Generator(device=data[0].device).manual_seed(config.seed + 7919 * world.rank)
     cpu_gen = torch.Generator().manual_seed(config.seed)
     n = data[0].shape[0]
-    run, log = _Run(module, config, n, optimizer), log or TrainLog()
+    run, log = _Run(module, loss_fn, config, n, optimizer), log or TrainLog()
+    progress, verbose = progress and world.main, verbose and world.main
     best_state = copy.deepcopy(module.state_dict())
     for epoch in range(start_epoch, config.epochs):
         perm = torch.randperm(n, generator=cpu_gen).to(data[0].device)
         t0 = time.perf_counter()
-        total, count = _epoch(run, loss_fn, data, epoch, perm, gen,
-                              f"{desc} epoch {epoch + 1}/{config.epochs}", progress)
+        total, count = _epoch(run, data, epoch, perm, gen, f"{desc} epoch {epoch + 1}/{config.epochs}",
+                              progress)
+        count *= world.size
         train_time = time.perf_counter() - t0
+        distributed.check_in_step(module)
         raw_state = run.swap_in_average()
         module.eval()
         with torch.no_grad():
-            score = float(validate())
+            score = distributed.on_main(validate)
         improved = score < log.best_score
         if improved:
             log.best_score, log.best_epoch = score, epoch
             best_state = copy.deepcopy(module.state_dict())
-        log.rows.append({"epoch": epoch + 1, "train_loss": total / max(count, 1), "val_score": score,
+        log.rows.append({"epoch": epoch + 1, "train_loss": total * world.size / max(count, 1), "val_score": score,
                          "lr": run.opt.param_groups[0]["lr"],
                          "samples_per_s": count / max(train_time, 1e-9),
                          "epoch_s": time.perf_counter() - t0})
         if verbose:
-            tqdm.write(f"{desc} epoch {epoch + 1}: loss {total / max(count, 1):.4f}  val {score:.4f}"
+            tqdm.write(f"{desc} epoch {epoch + 1}: loss {total * world.size / max(count, 1):.4f}  val {score:.4f}"
                        f"{'  (best)' if improved else ''}  {count / max(train_time, 1e-9):.0f} samples/s")
-        if log_csv is not None:
+        if log_csv is not None and world.main:
             log.write_csv(log_csv)
-        if on_epoch is not None:
+        if on_epoch is not None and world.main:
             on_epoch(epoch, log, improved)
         if raw_state is not None:
             module.load_state_dict(raw_state)
