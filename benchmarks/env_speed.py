@@ -2,9 +2,12 @@
 forecast cost, and memory over a long run.
 
     python benchmarks/env_speed.py --seed 0 --steps 400
+    python benchmarks/env_speed.py --seed 0 --steps 300 --sampler-steps 1 --refresh 1,3 --runtime torch,onnx
     python benchmarks/env_speed.py --seed 0 --memory-steps 20000 --predictor cv
 
-Same seed and actions for every variant, one process. Prints markdown tables.
+Same seed and actions for every variant, one process. Prints markdown tables, and the
+floor: the time of the network's own forward passes for one forecast (the encoders on one
+window, the U-Net on its samples, DDIM-1) in each runtime.
 """
 
 from __future__ import annotations
@@ -34,7 +37,32 @@ def steps_per_s(env: gym.Env, acts: np.ndarray, seed: int) -> float:
     return len(acts) / (time.perf_counter() - t)
 
 
-def batched_cost(n_envs: int, predictor: str, steps: int, seed: int, samples: int) -> float:
+def floor_ms(samples: int, runtime: str, repeat: int = 200) -> float:
+    """ms of the shipped network's forward passes for one DDIM-1 forecast of `samples` samples."""
+    import crossfusor
+
+    model = crossfusor.load_pretrained("cpu").set_runtime(runtime)
+    net = model.inference_net
+    gen = torch.Generator().manual_seed(0)
+    stu, lea, fol = torch.randn(1, 30, 2, generator=gen), torch.randn(1, 30, 3, generator=gen), \
+        torch.randn(1, 30, 3, generator=gen)
+    u, k = torch.randn(samples, 50, generator=gen), torch.full((samples,), model.config.steps, dtype=torch.long)
+
+    def once() -> None:
+        c, _ = net.encode(stu, lea, fol)
+        net.denoise(u, k, c.repeat(samples, 1))
+        net.prior_mean(c)
+
+    with torch.inference_mode():
+        once()
+        t = time.perf_counter()
+        for _ in range(repeat):
+            once()
+    return (time.perf_counter() - t) * 1000 / repeat
+
+
+def batched_cost(n_envs: int, predictor: str, steps: int, seed: int, samples: int,
+                 runtime: str = "torch") -> float:
     """ms of forecasting per env per step in BatchedForecastVecEnv (DummyVecEnv, one process)."""
     from stable_baselines3.common.env_util import make_vec_env
 
@@ -43,7 +71,7 @@ def batched_cost(n_envs: int, predictor: str, steps: int, seed: int, samples: in
     venv = BatchedForecastVecEnv(make_vec_env(
         "CrossfusorHighway-v0", n_envs=n_envs, seed=seed,
         env_kwargs={"forecast": {"predictor": "defer", "num_samples": samples}}),
-        predictor=predictor, num_samples=samples)
+        predictor=predictor, num_samples=samples, runtime=runtime)
     plain = make_vec_env("CrossfusorHighway-v0", n_envs=n_envs, seed=seed,
                          env_kwargs={"forecast": {"predictor": "defer", "num_samples": samples}})
     acts = np.repeat(actions(steps, seed)[:, None], n_envs, 1)
@@ -66,6 +94,7 @@ def main() -> None:
     p.add_argument("--predictor", default="crossfusor")
     p.add_argument("--refresh", default="1", help="refresh_every values to time, comma-separated")
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--runtime", default="torch", help="forecast runtimes to time, comma-separated: torch, onnx")
     p.add_argument("--memory-steps", type=int, default=0, help="only the memory run, this long")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
@@ -88,18 +117,24 @@ def main() -> None:
     print(f"{args.steps} steps, seed {args.seed}, {args.samples} samples, {args.threads} torch thread(s)\n")
     print("| env | steps/s | ratio to unwrapped |\n|---|---:|---:|")
     print(f"| CrossfusorHighwayEnv, no forecast | {base:.1f} | 1.00 |")
-    variants = [("cv", None, 1)] + [(args.predictor, int(k), int(r)) for k in args.sampler_steps.split(",")
-                                    for r in args.refresh.split(",")]
-    for pred, k, r in variants:
-        fc = {"predictor": pred, "num_samples": args.samples, "refresh_every": r}
+    runtimes = args.runtime.split(",")
+    variants = [("cv", None, 1, "torch")] + [(args.predictor, int(k), int(r), rt) for rt in runtimes
+                                             for k in args.sampler_steps.split(",") for r in args.refresh.split(",")]
+    for pred, k, r, rt in variants:
+        fc = {"predictor": pred, "num_samples": args.samples, "refresh_every": r, "runtime": rt}
         if k is not None:
             fc["sampler_steps"] = k
         sps = steps_per_s(gym.make("CrossfusorHighway-v0", forecast=fc), acts, args.seed)
-        label = pred if k is None else f"{pred}, DDIM {k} steps, refresh every {r}"
+        label = pred if k is None else f"{pred}, DDIM {k} steps, refresh every {r}, {rt}"
         print(f"| forecast: {label} | {sps:.1f} | {sps / base:.2f} |")
-    print("\n| sub-envs | forecast ms per env per step (batched) |\n|---:|---:|")
-    for n in (1, 4, 8):
-        print(f"| {n} | {batched_cost(n, args.predictor, max(args.steps // 4, 25), args.seed, args.samples):.2f} |")
+    print(f"\n| runtime | network forward passes per forecast, DDIM-1, {args.samples} samples [ms] |\n|---|---:|")
+    for rt in runtimes:
+        print(f"| {rt} | {floor_ms(args.samples, rt):.2f} |")
+    print("\n| sub-envs | runtime | forecast ms per env per step (batched) |\n|---:|---|---:|")
+    for rt in runtimes:
+        for n in (1, 4, 8):
+            ms = batched_cost(n, args.predictor, max(args.steps // 4, 25), args.seed, args.samples, rt)
+            print(f"| {n} | {rt} | {ms:.2f} |")
 
 
 if __name__ == "__main__":

@@ -31,16 +31,17 @@ class BatchedForecastVecEnv(VecEnvWrapper):
     Args:
         venv: sub-envs made with ``forecast={"predictor": "defer", ...}`` and
             the same horizons as given here.
-        predictor, horizons_s, num_samples, sampler_steps, device, threads: as for
+        predictor, horizons_s, num_samples, sampler_steps, device, threads, runtime: as for
             `ForecastObservation`.
     """
 
     def __init__(self, venv: VecEnv, predictor: str | Path | Predictor = "crossfusor",
                  horizons_s: tuple[float, ...] = DEFAULT_HORIZONS, num_samples: int = 8,
-                 sampler_steps: int | None = 1, device: str = "cpu", threads: int | None = 1) -> None:
+                 sampler_steps: int | None = 1, device: str = "cpu", threads: int | None = 1,
+                 runtime: str = "torch") -> None:
         super().__init__(venv)
         self.forecaster = Forecaster(predictor, horizons_s, num_samples, sampler_steps,
-                                     device=device, threads=threads)
+                                     device=device, threads=threads, runtime=runtime)
         if self.observation_space["forecast"].shape != self.forecaster.space.shape:
             raise ValueError("sub-envs' forecast horizons differ from the wrapper's")
 

@@ -54,6 +54,7 @@ from crossfusor.data.platoon import FRAME_DT
 from crossfusor.data.windows import History
 from crossfusor.predictor import Predictor
 from crossfusor.registry import make_predictor
+from envs.errors import EnvConfigError
 from envs.history import RoadRecorder
 from envs.settings import DEFAULT_HORIZONS, DEFAULT_VIRTUAL_GAP, ForecastSettings
 
@@ -103,9 +104,9 @@ class Forecaster:
                  horizons_s: tuple[float, ...] = DEFAULT_HORIZONS, num_samples: int = 8,
                  sampler_steps: int | None = 1, forecast_leader: bool = False,
                  virtual_gap: float = DEFAULT_VIRTUAL_GAP, device: str = "cpu", seed: int | None = None,
-                 refresh_every: int = 3, threads: int | None = 1) -> None:
+                 refresh_every: int = 3, threads: int | None = 1, runtime: str = "torch") -> None:
         self.settings = ForecastSettings(predictor, horizons_s, num_samples, sampler_steps, forecast_leader,
-                                         virtual_gap, device, seed, refresh_every, threads)
+                                         virtual_gap, device, seed, refresh_every, threads, runtime)
         self.refresh_every = refresh_every
         self.threads = threads
         self._cache: dict[str, Any] | None = None
@@ -117,6 +118,11 @@ class Forecaster:
             self.predictor = None if self.deferred else resolve_predictor(predictor, device)
         if sampler_steps is not None and hasattr(self.predictor, "set_sampler"):
             self.predictor.set_sampler("ddim", sampler_steps)
+        if runtime != "torch":
+            if not hasattr(self.predictor, "set_runtime"):
+                raise EnvConfigError(f"runtime {runtime!r}: {getattr(self.predictor, 'name', predictor)} "
+                                     "runs in torch only")
+            self.predictor.set_runtime(runtime, threads or 1)
         self.num_samples = num_samples
         self.forecast_leader = forecast_leader
         self.virtual_gap = float(virtual_gap)
@@ -314,21 +320,24 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
             its unwrapped speed; it costs +4.6% RMSE at 5 s in-env (RESULTS.md).
         threads: torch's CPU threads while the predictor runs (module
             docstring); None leaves torch's own setting alone.
+        runtime: "torch", or "onnx": Crossfusor's network on ONNX Runtime
+            (`crossfusor.diffusion.runtime`; CPU; the same samples to float
+            rounding, about 3x faster per forecast; needs ``.[onnx]``).
     """
 
     def __init__(self, env: gym.Env, predictor: str | Path | Predictor = "crossfusor",
                  horizons_s: tuple[float, ...] = DEFAULT_HORIZONS, num_samples: int = 8,
                  sampler_steps: int | None = 1, forecast_leader: bool = False,
                  virtual_gap: float = DEFAULT_VIRTUAL_GAP, device: str = "cpu", seed: int | None = None,
-                 refresh_every: int = 3, threads: int | None = 1) -> None:
+                 refresh_every: int = 3, threads: int | None = 1, runtime: str = "torch") -> None:
         gym.utils.RecordConstructorArgs.__init__(
             self, predictor=str(predictor) if not isinstance(predictor, Predictor) else predictor.name,
             horizons_s=horizons_s, num_samples=num_samples, sampler_steps=sampler_steps,
             forecast_leader=forecast_leader, virtual_gap=virtual_gap, device=device, seed=seed,
-            refresh_every=refresh_every, threads=threads)
+            refresh_every=refresh_every, threads=threads, runtime=runtime)
         gym.ObservationWrapper.__init__(self, env)
         self.forecaster = Forecaster(predictor, horizons_s, num_samples, sampler_steps, forecast_leader,
-                                     virtual_gap, device, seed, refresh_every, threads)
+                                     virtual_gap, device, seed, refresh_every, threads, runtime)
         self.observation_space = spaces.Dict({"base": env.observation_space,
                                               "forecast": self.forecaster.space})
 

@@ -135,6 +135,7 @@ class ForecastSettings:
     seed: int | None = None
     refresh_every: int = 3
     threads: int | None = 1
+    runtime: str = "torch"
 
     def __post_init__(self) -> None:
         idx = self.horizon_index  # raises on bad horizons
@@ -148,7 +149,8 @@ class ForecastSettings:
                 ("refresh_every", is_integer(self.refresh_every) and self.refresh_every >= 1, "an integer >= 1"),
                 ("threads", self.threads is None or (is_integer(self.threads) and self.threads >= 1),
                  "None (torch's own setting) or an integer >= 1"),
-                ("forecast_leader", isinstance(self.forecast_leader, bool), "True or False")):
+                ("forecast_leader", isinstance(self.forecast_leader, bool), "True or False"),
+                ("runtime", self.runtime in ("torch", "onnx"), "'torch' or 'onnx' (ONNX Runtime, CPU)")):
             if not ok:
                 raise EnvConfigError(f"{name} must be {allowed}, got {getattr(self, name)!r}")
         if self.deferred and self.forecast_leader:

@@ -620,3 +620,24 @@ def test_an_env_command_refuses_a_bad_flag_in_one_line_with_exit_code_2_before_w
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and says in err[0], err
     assert not out.exists()
+
+
+def test_the_env_forecasts_on_onnx_runtime_as_it_does_in_torch():
+    pytest.importorskip("onnxruntime")
+    rows = {}
+    for runtime in ("torch", "onnx"):
+        env = gym.make("CrossfusorHighway-v0", config=QUICK,
+                       forecast={"predictor": "crossfusor", "refresh_every": 1, "seed": 3, "runtime": runtime})
+        obs, _ = env.reset(seed=0)
+        seen = [obs["forecast"]]
+        for _ in range(3):
+            obs, *_ = env.step(np.array([0.0], dtype=np.float32))
+            seen.append(obs["forecast"])
+        rows[runtime] = np.array(seen)
+    np.testing.assert_allclose(rows["onnx"], rows["torch"], atol=1e-2)
+    from envs.errors import EnvConfigError
+
+    with pytest.raises(EnvConfigError, match="runtime must be 'torch' or 'onnx'"):
+        gym.make("CrossfusorHighway-v0", config=QUICK, forecast={"predictor": "cv", "runtime": "tvm"})
+    with pytest.raises(EnvConfigError, match="runs in torch only"):
+        gym.make("CrossfusorHighway-v0", config=QUICK, forecast={"predictor": "cv", "runtime": "onnx"})

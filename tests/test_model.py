@@ -11,6 +11,7 @@ from crossfusor.checkpoint import load_checkpoint
 from crossfusor.diffusion.config import CrossfusorConfig
 from crossfusor.diffusion.model import Crossfusor
 from crossfusor.diffusion.network import CrossfusorNet, diffusion_loss, regression_loss
+from crossfusor.errors import ConfigError
 from crossfusor.training import TrainConfig
 from tests.test_baselines import cv_platoons
 
@@ -413,3 +414,28 @@ def test_an_idm_anchored_model_learns_the_residual_over_a_fitted_idm(tmp_path):
         Crossfusor.load(tmp_path / "bad.pt", device="cpu")
     with pytest.raises(ValueError, match="anchor must be one of"):
         tiny(anchor="ca")
+
+
+def test_the_fft_as_matrix_products_is_torchs_rfft():
+    from crossfusor.diffusion.encoders import dft_matrices
+
+    z = torch.randn(3, 30, 7, generator=torch.Generator().manual_seed(0))
+    cos, sin = dft_matrices()
+    spec = torch.fft.rfft(z, dim=1)
+    torch.testing.assert_close(cos @ z, spec.real, atol=1e-5, rtol=0)
+    torch.testing.assert_close(sin @ z, spec.imag, atol=1e-5, rtol=0)
+
+
+@pytest.mark.parametrize("mode", ["diffusion", "regressor"])
+def test_onnx_runtime_samples_what_torch_samples(mode):
+    pytest.importorskip("onnxruntime")
+    model, w = _fitted(mode=mode)
+    h = w.history()
+    model.set_sampler("ddim", 2)
+    in_torch = model.predict(h, 4, seed=5)
+    assert model.set_runtime("onnx").runtime == "onnx"
+    np.testing.assert_allclose(model.predict(h, 4, seed=5), in_torch, atol=1e-3)
+    if mode == "diffusion":
+        np.testing.assert_allclose(model.noise_scale(h), model.set_runtime("torch").noise_scale(h), rtol=1e-4)
+    with pytest.raises(ConfigError, match="runtime must be one of"):
+        model.set_runtime("tensorrt")

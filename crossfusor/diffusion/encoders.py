@@ -14,6 +14,16 @@ from crossfusor.diffusion.config import CrossfusorConfig
 N_FREQ = HIST // 2 + 1  # rfft bins of a 30-frame sequence
 
 
+def dft_matrices(n: int = HIST) -> tuple[torch.Tensor, torch.Tensor]:
+    """[n // 2 + 1, n] cos and -sin of the real DFT: ``rfft(z)`` along time is ``cos @ z +
+    1j * (-sin) @ z``. As two matrix products the FFT runs in any runtime (ONNX has none of
+    torch's FFT operator) and gives what ``torch.fft.rfft`` gives, to float rounding."""
+    k = torch.arange(n // 2 + 1, dtype=torch.float64)[:, None]
+    t = torch.arange(n, dtype=torch.float64)[None]
+    angle = 2 * torch.pi * k * t / n
+    return torch.cos(angle).float(), (-torch.sin(angle)).float()
+
+
 class LocationAttention(nn.Module):
     """w1 = softmax_t(W (z ⊙ w0) + b); out = w1 ⊙ z (the paper's eqs. 2-3)."""
 
@@ -44,6 +54,9 @@ class HistoryEncoder(nn.Module):
             self.attn = LocationAttention(HIST, cfg.gru_hidden)
             self.weighted = nn.Linear(cfg.gru_hidden, cfg.gru_hidden)
             self.out = nn.Linear(2 * cfg.gru_hidden, cfg.embed)
+            cos, sin = dft_matrices()
+            self.register_buffer("dft_real", cos, persistent=False)  # not in checkpoints
+            self.register_buffer("dft_imag", sin, persistent=False)
         else:
             self.out = nn.Linear(2, cfg.embed)
 
@@ -53,8 +66,8 @@ class HistoryEncoder(nn.Module):
             return self.out(hist)
         z, _ = self.gru(hist)
         z = self.weighted(self.attn(z))
-        spec = torch.fft.rfft(z, dim=1)  # [B, 16, H] complex
-        return self.out(torch.cat([spec.real, spec.imag], dim=-1) / HIST**0.5)
+        real, imag = self.dft_real @ z, self.dft_imag @ z  # [B, 16, H]: rfft along time
+        return self.out(torch.cat([real, imag], dim=-1) / HIST**0.5)
 
 
 class SeriesEncoder(nn.Module):

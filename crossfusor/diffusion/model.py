@@ -33,9 +33,10 @@ from crossfusor.data.augment import Augmentation, perturb
 from crossfusor.data.windows import FUT, History, PlatoonWindows, future_times
 from crossfusor.diffusion.config import CrossfusorConfig
 from crossfusor.diffusion.network import CrossfusorNet, diffusion_loss, regression_loss
+from crossfusor.diffusion.runtime import RUNTIMES, OnnxNet
 from crossfusor.diffusion.sampling import ddim_sample, ddpm_sample
 from crossfusor.diffusion.schedule import DiffusionSchedule
-from crossfusor.errors import CheckpointError
+from crossfusor.errors import CheckpointError, ConfigError
 from crossfusor.evaluation.metrics import point_errors
 from crossfusor.predictor import Predictor
 from crossfusor.training import (TrainConfig, TrainLog, distributed, resolve_device, seed_everything,
@@ -83,6 +84,7 @@ class Crossfusor(Predictor):
                                           self.config.beta_end)
         self.set_sampler(sampler, sampler_steps)
         self.centre = "samples"
+        self.runtime, self._onnx = "torch", None
         self.stats: dict[str, list[float]] | None = None
         self.meta: dict[str, Any] = {}
         self.spread_scale: dict[str, list[float]] = {}  # sampler spec -> [50] (calibration)
@@ -111,6 +113,23 @@ class Crossfusor(Predictor):
             raise ValueError(f"centre must be one of {CENTRES}, got {centre!r}")
         self.centre = centre
         return self
+
+    def set_runtime(self, runtime: str, threads: int = 1) -> Crossfusor:
+        """Sample with the network in torch ("torch", the default) or on ONNX Runtime
+        ("onnx", `crossfusor.diffusion.runtime`: exported once, here; CPU only). The samples
+        are the same to float rounding; training always runs in torch."""
+        if runtime not in RUNTIMES:
+            raise ConfigError(f"runtime must be one of {RUNTIMES}, got {runtime!r}", field="runtime")
+        if runtime == "onnx" and self.device.type != "cpu":
+            raise ConfigError(f"runtime 'onnx' runs on the CPU; this model is on {self.device}", field="runtime")
+        self.runtime = runtime
+        self._onnx = OnnxNet(self.net, threads) if runtime == "onnx" else None
+        return self
+
+    @property
+    def inference_net(self) -> Any:
+        """What samples: the torch network, or its ONNX Runtime stand-in (`set_runtime`)."""
+        return self._onnx if self._onnx is not None else self.net
 
     @property
     def sampler_spec(self) -> str:
@@ -187,6 +206,7 @@ class Crossfusor(Predictor):
                 the checkpoint's meta as "augment".
         """
         config = config or TrainConfig()
+        self.set_runtime("torch")  # a stale export would sample the old weights
         augment = augment if augment is not None and augment.active else None
         seed = config.seed
         seed_everything(seed)
@@ -245,12 +265,13 @@ class Crossfusor(Predictor):
         return self._positions(np.concatenate(out), history)
 
     def _sample(self, stu, lea, fol, s: int, gen: torch.Generator) -> np.ndarray:
-        c, sigma = self.net.encode(stu, lea, fol)
+        net = self.inference_net
+        c, sigma = net.encode(stu, lea, fol)
         n = c.shape[0]
         if self.config.mode == "regressor":
-            return self.net.regress(c).cpu().numpy()[:, None]
+            return net.regress(c).cpu().numpy()[:, None]
         c_rep = c.repeat_interleave(s, dim=0)
-        eps_fn = lambda u, k: self.net.denoise(u, k, c_rep)  # noqa: E731
+        eps_fn = lambda u, k: net.denoise(u, k, c_rep)  # noqa: E731
         shape = (n * s, FUT)
         if self.sampler == "ddpm":
             u0 = ddpm_sample(eps_fn, self.schedule, shape, gen, self.device)
@@ -259,7 +280,7 @@ class Crossfusor(Predictor):
         u0 = u0.view(n, s, FUT)
         if self.centre == "prior-mean":
             u0 = u0 - u0.mean(dim=1, keepdim=True)
-        y = (self.net.prior_mean(c)[:, None] + u0 * sigma[:, None]).cpu().numpy()
+        y = (net.prior_mean(c)[:, None] + u0 * sigma[:, None]).cpu().numpy()
         scale = self.spread_scale.get(self.sampler_spec)
         if scale is not None and s > 1:  # calibrated spread around the unchanged mean
             mean = y.mean(axis=1, keepdims=True)
@@ -269,7 +290,7 @@ class Crossfusor(Predictor):
     def noise_scale(self, history: History) -> np.ndarray:
         """[N, 50] the prior's standard deviation in metres, per future frame."""
         with torch.inference_mode():
-            _, sigma = self.net.encode(*self._inputs(history))
+            _, sigma = self.inference_net.encode(*self._inputs(history))
         return sigma.cpu().numpy() * np.array(self.stats["resid_std"])
 
     # -- checkpoints ------------------------------------------------------------------------
