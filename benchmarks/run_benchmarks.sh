@@ -33,6 +33,13 @@ $B --data $I --fit-data $U --split all --stride 5 --models cv,ca,kf,idm,gru \
   --json $R/cross-us101-to-i80.json
 $B --data $U --fit-data $I --split all --stride 5 --models cv,ca,kf,idm,gru \
   --json $R/cross-i80-to-us101.json
+# Training throughput, one process against two (torchrun, gloo; the same global batch of 64):
+# 1 epoch on 16,384 train windows of the platoons, samples/s from the JSON each prints
+T="--data $U --data $I --epochs 1 --max-train-windows 16384 --val-windows 200 --no-calibration --seed 0 --no-progress"
+python train_predictor.py $T --out runs/ddp-1.pt
+torchrun --standalone --nproc-per-node 2 train_predictor.py $T --out runs/ddp-2.pt
+# The env's speed: unwrapped, with forecasts in torch and on ONNX Runtime, and the network's floor
+python benchmarks/env_speed.py --seed 0 --steps 300 --sampler-steps 1 --refresh 1,3 --runtime torch,onnx
 # ACC on the fresh range, seeds 5000-5499, once per driver
 for a in idm-lagged pretrained idm; do
   python -m agents.evaluate --agent $a --episodes 500 --seed 5000 --no-progress --json $R/acc-fresh-$a.json
