@@ -296,7 +296,9 @@ def test_the_shipped_checkpoints_default_ngsim_only_and_its_regressor():
 
     default = crossfusor.load_pretrained("cpu")
     assert isinstance(default, Crossfusor) and any("rollouts" in d for d in default.meta["data"])
-    assert default.centre == "samples"  # the env's default, as the shipped agent was trained
+    # the env's default: the time-block split too, calibrated for the env's sampler (DDIM-1, 8 samples)
+    assert default.meta["split_scheme"] == SPLIT_SCHEME and default.meta["speed"] == "causal"
+    assert default.centre == "prior-mean" and {"ddim1+mu", "ddim10+mu"} <= set(default.spread_scale)
     ngsim = make_predictor("crossfusor-ngsim", device="cpu")
     reg = make_predictor("regressor-ngsim", device="cpu")
     assert ngsim.name == "crossfusor-ngsim" and reg.name == "regressor-ngsim"
