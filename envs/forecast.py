@@ -302,9 +302,8 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
             (default: the shipped Crossfusor checkpoint).
         horizons_s: forecast horizons [s], multiples of 0.1 s up to 5 s.
         num_samples: samples per forecast for sampling predictors.
-        sampler_steps: DDIM steps for diffusion predictors (None keeps theirs). The
-            default, 1, forecasts as accurately as 200 ancestral steps on NGSIM
-            (RMSE at 5 s within 0.3%, benchmarks/RESULTS.md) at 1/200 of the cost.
+        sampler_steps: DDIM steps for diffusion predictors (None keeps theirs); the
+            default, 1, costs one U-Net pass per forecast.
         forecast_leader: forecast the leader too, for row 2 (a second predictor
             call, made and re-based with the ego's).
         virtual_gap: distance of virtual leader / follower [m].
@@ -316,13 +315,14 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
         refresh_every: run the predictor every this many steps; in between, the
             last forecast is re-based on the ego's current position (stale by
             up to refresh_every - 1 steps); a lane or leader change refreshes.
-            The default, 3 (forecasts up to 0.2 s old), keeps the env at >= 0.5 of
-            its unwrapped speed; it costs +4.6% RMSE at 5 s in-env (RESULTS.md).
+            The default, 3, gives forecasts up to 0.2 s old at a third of the cost
+            (benchmarks/RESULTS.md, "The environment", times both).
         threads: torch's CPU threads while the predictor runs (module
             docstring); None leaves torch's own setting alone.
         runtime: "torch", or "onnx": Crossfusor's network on ONNX Runtime
             (`crossfusor.diffusion.runtime`; CPU; the same samples to float
-            rounding, about 3x faster per forecast; needs ``.[onnx]``).
+            rounding, in a fraction of the time: benchmarks/RESULTS.md, "The
+            environment"; needs ``.[onnx]``).
     """
 
     def __init__(self, env: gym.Env, predictor: str | Path | Predictor = "crossfusor",
