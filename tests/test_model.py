@@ -387,6 +387,33 @@ def test_an_ensemble_is_calibrated_as_one_predictor_and_keeps_it(tmp_path):
     assert Crossfusor.load(paths[0], "cpu").spread_scale == load_any(paths[0], "cpu").spread_scale
 
 
+@pytest.mark.parametrize("flags, says", [
+    (["--samplers", "ddim10,ddim0"], "error: --samplers: sampler spec ddimN needs N >= 1 steps"),
+    (["--samplers", "ddim10+median"], "error: --samplers: sampler spec suffix must be +mu or +samples"),
+    (["--samples", "0"], "error: --samples must be at least 1, got 0"),
+    (["--checkpoint", "a.pt+b.pt", "--out", "c.pt"], "error: --out takes one checkpoint"),
+    (["--checkpoint", "missing.pt"], "missing.pt: no such checkpoint file"),
+    (["--data", "missing.txt"], "missing.txt: no such file"),
+])
+def test_calibration_refuses_bad_input_in_one_line_with_exit_code_2(flags, says, tmp_path, capsys, monkeypatch):
+    """the flags are all checked before the checkpoint or the data is read; a missing
+    file is one line too, and the checkpoint is left as it was."""
+    from crossfusor.diffusion.calibration import main as calibrate_main
+
+    monkeypatch.chdir(tmp_path)
+    model, _ = _fitted()
+    before = model.save(tmp_path / "m.pt").read_bytes()
+    data = save_platoons(cv_platoons(n=6), tmp_path / "p.npz")
+    argv = {"--checkpoint": "m.pt", "--data": str(data)}
+    argv.update(dict(zip(flags[::2], flags[1::2])))
+    if "--samplers" in flags or "--samples" in flags:
+        argv["--checkpoint"] = "missing.pt"  # refused before it is looked for
+    assert calibrate_main([x for kv in argv.items() for x in kv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and says in err[0], err
+    assert (tmp_path / "m.pt").read_bytes() == before and not (tmp_path / "c.pt").exists()
+
+
 def test_an_idm_anchored_model_learns_the_residual_over_a_fitted_idm(tmp_path):
     """anchor="idm": the target is the future less an IDM rollout whose parameters are
     fitted on the train part and saved, so the forecast is that rollout plus what the

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from crossfusor.data.windows import PlatoonWindows
+from crossfusor.errors import CheckpointError, ConfigError, DataError
 
 BAND = 0.9
 
@@ -70,21 +71,18 @@ def parse_spec(spec: str, k_steps: int) -> tuple[str, int, str | None]:
     base, plus, suffix = spec.partition("+")
     centre = {"mu": "prior-mean", "samples": "samples"}.get(suffix) if plus else None
     if plus and centre is None:
-        raise ValueError(f"sampler spec suffix must be +mu or +samples, got {spec!r}")
+        raise ConfigError(f"sampler spec suffix must be +mu or +samples, got {spec!r}")
     if base == "ddpm":
         return "ddpm", k_steps, centre
     if base.startswith("ddim") and base[4:].isdigit():
         if int(base[4:]) < 1:
-            raise ValueError(f"sampler spec ddimN needs N >= 1 steps, got {spec!r}")
+            raise ConfigError(f"sampler spec ddimN needs N >= 1 steps, got {spec!r}")
         return "ddim", int(base[4:]), centre
-    raise ValueError(f"sampler spec must be ddpm or ddimN (optionally +mu or +samples), got {spec!r}")
+    raise ConfigError(f"sampler spec must be ddpm or ddimN (optionally +mu or +samples), got {spec!r}")
 
 
 def main(argv: list[str] | None = None) -> int:
-    import torch
-
-    from crossfusor import PlatoonSet, load_platoons, make_windows, split_windows
-    from crossfusor.diffusion.model import CENTRES, Crossfusor
+    from crossfusor.diffusion.model import CENTRES
 
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--checkpoint", required=True,
@@ -104,12 +102,31 @@ def main(argv: list[str] | None = None) -> int:
                         "the checkpoint's own, else --seed); the time-block split uses none")
     p.add_argument("--out", type=Path, default=None)
     args = p.parse_args(argv)
-    torch.set_num_threads(1)
+    try:
+        return _run(args)
+    except (ConfigError, DataError, CheckpointError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run(args: argparse.Namespace) -> int:
+    import torch
+
+    from crossfusor import PlatoonSet, load_platoons, make_windows, split_windows
+    from crossfusor.diffusion.model import Crossfusor
+
     paths = args.checkpoint.split("+")
     if len(paths) > 1 and args.out:
-        print("error: --out takes one checkpoint; an ensemble's factors go into its members",
-              file=sys.stderr)
-        return 2
+        raise ConfigError("--out takes one checkpoint; an ensemble's factors go into its members")
+    if args.samples < 1:
+        raise ConfigError(f"--samples must be at least 1, got {args.samples}")
+    specs = args.samplers.split(",")
+    for spec in specs:  # every spec, before anything is loaded
+        try:
+            parse_spec(spec, 1)
+        except ConfigError as exc:
+            raise ConfigError(f"--samplers: {exc}") from None
+    torch.set_num_threads(1)
     if len(paths) > 1:
         from crossfusor.diffusion.ensemble import Ensemble
 
@@ -122,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
     split_seed = args.split_seed if args.split_seed is not None else int(
         meta.get("split_seed", meta.get("seed", args.seed)))
     val = split_windows(make_windows(platoons), platoons, args.split, split_seed)["val"]
-    scales = calibrate(model, val, args.samplers.split(","), args.seed, args.samples)
+    scales = calibrate(model, val, specs, args.seed, args.samples)
     if args.centre:
         model.set_centre(args.centre)
     record = {"split": args.split, "part": "val", "seed": args.seed, "split_seed": split_seed,
