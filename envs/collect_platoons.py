@@ -23,6 +23,7 @@ from tqdm.auto import tqdm
 
 from crossfusor.data.ngsim import VehicleRows, extract_platoons
 from crossfusor.data.platoon import PlatoonSet, save_platoons
+from crossfusor.errors import ConfigError
 from envs.drivers import idm_action
 from envs.highway import CrossfusorHighwayEnv
 
@@ -83,18 +84,24 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
-    for flag, value, ok in (("--episodes", args.episodes, args.episodes >= 1),
-                            ("--brake-rate", args.brake_rate, args.brake_rate is None or args.brake_rate >= 0),
-                            ("--brake-ramp", args.brake_ramp, args.brake_ramp is None or args.brake_ramp >= 0)):
+    for flag, value, ok, allowed in (
+            ("--episodes", args.episodes, args.episodes >= 1, "at least 1"),
+            ("--vehicles", args.vehicles, args.vehicles is None or args.vehicles >= 0, ">= 0"),
+            ("--duration", args.duration, args.duration is None or args.duration >= 1, "at least 1"),
+            ("--brake-rate", args.brake_rate, args.brake_rate is None or args.brake_rate >= 0, ">= 0"),
+            ("--brake-ramp", args.brake_ramp, args.brake_ramp is None or args.brake_ramp >= 0, ">= 0")):
         if not ok:
-            print(f"envs.collect_platoons: {flag} must be {'at least 1' if flag == '--episodes' else '>= 0'}, "
-                  f"got {value}", file=sys.stderr)
+            print(f"error: {flag} must be {allowed}, got {value}", file=sys.stderr)
             return 2
     config = {k: v for k, v in (("vehicles_count", args.vehicles), ("duration", args.duration),
                                 ("brake_rate", args.brake_rate), ("brake_ramp", args.brake_ramp))
               if v is not None}
     t0 = time.perf_counter()
-    platoons = collect(args.episodes, args.seed, config, progress=not args.no_progress)
+    try:
+        platoons = collect(args.episodes, args.seed, config, progress=not args.no_progress)
+    except ConfigError as exc:  # a setting the env refuses that the checks above let through
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     wall = time.perf_counter() - t0
     save_platoons(platoons, args.out)
     print(f"{len(platoons)} platoons ({platoons.n_frames} platoon frames) from {args.episodes} "

@@ -24,7 +24,7 @@ import torch
 from tqdm.auto import tqdm
 
 import envs  # noqa: F401  (registers the env)
-from crossfusor.errors import ConfigError
+from crossfusor.errors import CheckpointError, ConfigError, DataError
 from envs.drivers import idm_action
 from envs.episode import run_episode, states_before_actions
 from envs.errors import EnvConfigError
@@ -146,13 +146,14 @@ def validate(args: argparse.Namespace) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """`_main`, with a bad flag (or episodes too short to score) as one line, exit code 2."""
+    """`_main`, with a bad flag, a predictor file that cannot be read (or episodes too
+    short to score) as one line, exit code 2."""
     args = build_parser().parse_args(argv)
     try:
         validate(args)
         return _main(args)
-    except ConfigError as exc:
-        print(f"envs.demo: {exc}", file=sys.stderr)
+    except (ConfigError, DataError, CheckpointError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
         return 2
 
 

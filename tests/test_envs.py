@@ -602,20 +602,24 @@ def test_the_episode_loop_logs_the_state_after_each_action_and_the_one_at_reset(
 
 
 @pytest.mark.parametrize("module, flags, says", [
-    ("envs.demo", ["--steps", "0"], "envs.demo: --steps must be at least 1, got 0"),
-    ("envs.demo", ["--steps", "20"], "envs.demo: episodes too short to score a 5 s forecast: raise --steps"),
+    ("envs.demo", ["--steps", "0"], "error: --steps must be at least 1, got 0"),
+    ("envs.demo", ["--steps", "20"], "error: episodes too short to score a 5 s forecast: raise --steps"),
     ("envs.demo", ["--refresh-every", "0"], "refresh_every must be an integer >= 1, got 0"),
-    ("envs.collect_platoons", ["--brake-rate", "-1"], "envs.collect_platoons: --brake-rate must be >= 0, got -1.0"),
-    ("envs.collect_platoons", ["--episodes", "0"], "envs.collect_platoons: --episodes must be at least 1, got 0"),
+    ("envs.demo", ["--predictor", "missing.pt"], "missing.pt: no such checkpoint file"),
+    ("envs.collect_platoons", ["--brake-rate", "-1"], "error: --brake-rate must be >= 0, got -1.0"),
+    ("envs.collect_platoons", ["--episodes", "0"], "error: --episodes must be at least 1, got 0"),
+    ("envs.collect_platoons", ["--duration", "0"], "error: --duration must be at least 1, got 0"),
+    ("envs.collect_platoons", ["--vehicles", "-1"], "error: --vehicles must be >= 0, got -1"),
 ])
 def test_an_env_command_refuses_a_bad_flag_in_one_line_with_exit_code_2_before_writing(module, flags, says,
                                                                                          tmp_path, capsys):
     import importlib
 
     out = tmp_path / "out"
-    argv = ["--episodes", "1", "--out", str(out / "x.npz" if "collect" in module else out), *flags]
+    argv = ["--episodes", "1", "--out", str(out / "x.npz" if "collect" in module else out)]
     if module == "envs.demo":
         argv += ["--predictor", "cv", "--samples", "2", "--no-progress"]
+    argv += flags  # after the defaults above, so that they win
     assert importlib.import_module(module).main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and says in err[0], err
