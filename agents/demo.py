@@ -108,6 +108,20 @@ def figure(path: Path, agent_log: dict, idm_log: dict, seed: int, agent_name: st
     plt.close(fig)
 
 
+def validate(args: argparse.Namespace) -> None:
+    """The flags' values, before any agent file is read or anything written.
+
+    Raises:
+        ConfigError: naming the flag and the value.
+    """
+    if args.episodes < 1:
+        raise ConfigError(f"--episodes must be at least 1, got {args.episodes}")
+    if args.duration is not None and args.duration < 1:
+        raise ConfigError(f"--duration must be at least 1 s, got {args.duration}")
+    if args.aeb is not None and not args.aeb > 0:
+        raise ConfigError(f"--aeb needs a time to collision > 0 s, got {args.aeb:g}")
+
+
 def _main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--agent", default="pretrained", help="pretrained (the shipped agent) or an SB3 zip")
@@ -122,8 +136,8 @@ def _main(argv: list[str] | None = None) -> int:
                         "to the leader is below TTC s, brake at least as hard as IDM")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
+    validate(args)
     torch.set_num_threads(1)
-    args.out.mkdir(parents=True, exist_ok=True)
     config = {"duration": args.duration} if args.duration else {}
     actuator = trained_config(args.agent)  # the lag and set speed the agent was trained with
     kind = trained_forecast(args.agent)
@@ -150,6 +164,7 @@ def _main(argv: list[str] | None = None) -> int:
     print(table(rows))
     if shield is not None:
         print(f"\n{name}: {shield_label(shield)}")
+    args.out.mkdir(parents=True, exist_ok=True)  # only once the agent has been read and driven
     figure(args.out / "acc_episode.png", agent_logs[0], idm_logs[0], args.seed, name)
     print(f"\nwrote {args.out / 'acc_episode.png'}")
     if frames:
@@ -169,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return _main(argv)
     except (ConfigError, CheckpointError) as exc:
-        print(f"agents.demo: {exc}", file=sys.stderr)
+        print(f"error: {exc}", file=sys.stderr)
         return 2
 
 

@@ -440,7 +440,7 @@ def main(argv: list[str] | None = None) -> int:
         episodes = run(args.agent, args.episodes, args.seed, forecast, config, progress=not args.no_progress,
                        shield=shield)
     except (ConfigError, CheckpointError) as exc:
-        print(f"agents.evaluate: {exc}", file=sys.stderr)
+        print(f"error: {exc}", file=sys.stderr)
         return 2
     wall = time.perf_counter() - t0
     summary = summarise(episodes)

@@ -186,7 +186,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return _main(argv)
     except (ConfigError, CheckpointError) as exc:
-        print(f"agents.sensitivity: {exc}", file=sys.stderr)
+        print(f"error: {exc}", file=sys.stderr)
         return 2
 
 

@@ -52,6 +52,7 @@ import envs  # noqa: F401  (registers the env)
 from agents.config import CONFIG_FILE, FORECASTS, AgentConfig, AgentConfigError
 from agents.extractor import ForecastExtractor, StateExtractor
 from crossfusor.errors import ConfigError
+from crossfusor.training.loop import check_device
 from envs.batched import BatchedForecastVecEnv
 from envs.drivers import idm_action
 
@@ -273,8 +274,9 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         config = config_of(args)
+        check_device("--device", args.device)
     except ConfigError as exc:
-        print(f"agents.train_acc: {exc}", file=sys.stderr)
+        print(f"error: {exc}", file=sys.stderr)
         return 2
     torch.set_num_threads(1)
     set_random_seed(config.seed)

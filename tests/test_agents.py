@@ -585,6 +585,7 @@ def test_brake_ramp_is_traffic_for_training_and_a_choice_of_evaluation(tmp_path,
     (["--forecast-leader", "--n-envs", "2"], "--forecast-leader needs a forecast and n_envs 1"),
     (["--reward", "w_fun=1"], "--reward is not an ACCReward: unknown ACCReward key"),
     (["--hard-start-mix", "1,1"], "--hard-start-mix must be three weights >= 0 (jam, open, close)"),
+    (["--device", "bogus"], "--device must be auto, cpu, cuda or cuda:N, got 'bogus'"),
 ])
 def test_train_acc_refuses_a_bad_flag_in_one_line_with_exit_code_2_before_writing(tmp_path, capsys, flags,
                                                                                     fragment):
@@ -594,7 +595,7 @@ def test_train_acc_refuses_a_bad_flag_in_one_line_with_exit_code_2_before_writin
     short = ["--timesteps", "8", "--eval-every", "1000", "--eval-episodes", "1"]  # a short run, were it to start
     assert train_acc.main(["--forecast", "cv", *short, *flags, "--no-progress", "--out", str(out)]) == 2
     err = capsys.readouterr().err
-    assert fragment in err and len(err.strip().splitlines()) == 1, err
+    assert fragment in err and len(err.strip().splitlines()) == 1 and err.startswith("error: "), err
     assert not out.exists()  # train_acc.json included
 
 
@@ -736,7 +737,7 @@ def test_sensitivity_refuses_a_scripted_driver_in_one_line_with_exit_code_2(tmp_
     for agent in ("idm", "idm-lagged"):
         assert main(["--agent", agent, "--out", str(tmp_path / "out")]) == 2
         err = capsys.readouterr().err.strip().splitlines()
-        assert err == [f"agents.sensitivity: --agent {agent} has no observation to read: pass a trained agent"]
+        assert err == [f"error: --agent {agent} has no observation to read: pass a trained agent"]
     assert not (tmp_path / "out").exists()
 
 
@@ -750,4 +751,21 @@ def test_a_missing_agent_file_is_one_line_with_exit_code_2(module, tmp_path, cap
             "--out", str(tmp_path / "out")]
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith(f"{module}: ") and "gone.zip" in err[0]
+    assert len(err) == 1 and err[0].startswith("error: ") and "gone.zip" in err[0]
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("flags, says", [
+    (["--episodes", "0"], "error: --episodes must be at least 1, got 0"),
+    (["--duration", "0"], "error: --duration must be at least 1 s, got 0"),
+    (["--aeb", "0"], "error: --aeb needs a time to collision > 0 s, got 0"),
+])
+def test_demo_refuses_a_bad_flag_in_one_line_with_exit_code_2_before_reading_the_agent(flags, says, tmp_path,
+                                                                                        capsys, monkeypatch):
+    from agents import demo
+
+    monkeypatch.setattr(demo, "trained_config", lambda *a: pytest.fail("read the agent"))
+    assert demo.main(["--agent", "pretrained", "--no-progress", "--out", str(tmp_path / "out"), *flags]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.strip().splitlines() == [says], err
+    assert not (tmp_path / "out").exists()

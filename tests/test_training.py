@@ -99,3 +99,22 @@ def test_train_config_round_trips_through_a_dict():
     assert TrainConfig.from_dict(config.to_dict()) == config
     with pytest.raises(ConfigError, match="dropout"):
         TrainConfig.from_dict({**config.to_dict(), "dropout": 0.1})
+
+
+def test_check_device_refuses_an_unknown_or_absent_device_naming_the_flag(monkeypatch):
+    from crossfusor.training import check_device
+
+    for ok in ("auto", "cpu"):
+        check_device("--device", ok)
+    with pytest.raises(ConfigError, match=r"^--device must be auto, cpu, cuda or cuda:N, got 'bogus'$"):
+        check_device("--device", "bogus")
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    for value in ("cuda", "cuda:0"):
+        with pytest.raises(ConfigError, match=f"^--device {value}: CUDA is not available on this machine$"):
+            check_device("--device", value)
+    check_device("--device", "auto")  # falls back to the CPU
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    monkeypatch.setattr(torch.cuda, "device_count", lambda: 1)
+    check_device("--device", "cuda:0")
+    with pytest.raises(ConfigError, match="cuda:3: this machine has 1 CUDA device"):
+        check_device("--device", "cuda:3")

@@ -33,6 +33,26 @@ def resolve_device(device: str = "auto") -> torch.device:
     return torch.device(device)
 
 
+def check_device(flag: str, value: str) -> None:
+    """Refuse a device name torch does not know, or a CUDA device this machine lacks;
+    'auto' always passes (`resolve_device`).
+
+    Raises:
+        ConfigError: naming `flag` (e.g. "--device") and the value.
+    """
+    if value == "auto":
+        return
+    try:
+        device = torch.device(value)
+    except (RuntimeError, TypeError, ValueError):
+        raise ConfigError(f"{flag} must be auto, cpu, cuda or cuda:N, got {value!r}") from None
+    if device.type == "cuda":
+        if not torch.cuda.is_available():
+            raise ConfigError(f"{flag} {value}: CUDA is not available on this machine")
+        if device.index is not None and device.index >= torch.cuda.device_count():
+            raise ConfigError(f"{flag} {value}: this machine has {torch.cuda.device_count()} CUDA device(s)")
+
+
 def seed_everything(seed: int) -> None:
     np.random.seed(seed)
     torch.manual_seed(seed)
