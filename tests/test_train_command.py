@@ -167,8 +167,6 @@ def test_pair_data_joins_the_train_part_in_the_train_block_only(tmp_path, capsys
     meta = Crossfusor.load(out, device="cpu").meta
     assert meta["n_train_windows"] == n_platoon + _expected_train_windows(folder, folder, 4)[1]
     assert meta["pair_stride"] == 4
-    assert main(base + ["--pair-data", folder, "--split", "paper", "--out", str(out)]) == 2
-    assert "--pair-data needs --split test" in capsys.readouterr().err
 
 
 def test_pair_data_takes_an_ngsim_file(tmp_path, capsys):
@@ -213,4 +211,18 @@ def test_a_bad_flag_is_one_line_with_exit_code_2_and_nothing_written(tmp_path, c
     assert main(["--data", str(data), *short, *flags, "--out", str(out), "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert fragment.format(tmp=tmp_path) in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("flags, says", [
+    (["--device", "bogus"], "error: --device must be auto, cpu, cuda or cuda:N, got 'bogus'"),
+    (["--pair-data", "{tmp}/pairs", "--split", "paper"], "error: --pair-data needs --split test"),
+])
+def test_a_bad_flag_is_refused_before_the_data_is_read(tmp_path, capsys, flags, says):
+    """The data file is missing: a flag refused before it is looked for names the flag."""
+    flags = [f.format(tmp=tmp_path) for f in flags]
+    assert main(["--data", str(tmp_path / "missing.txt"), *flags, "--out", str(tmp_path / "out" / "cf.pt"),
+                 "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(says), err
     assert not (tmp_path / "out").exists()

@@ -39,7 +39,7 @@ from crossfusor.diffusion.calibration import calibrate, parse_spec
 from crossfusor.diffusion.config import ANCHORS, CrossfusorConfig
 from crossfusor.diffusion.model import Crossfusor
 from crossfusor.errors import CheckpointError, ConfigError, DataError, flag_error
-from crossfusor.training import LR_SCHEDULES, TrainConfig, distributed, resolve_device
+from crossfusor.training import LR_SCHEDULES, TrainConfig, check_device, distributed, resolve_device
 
 DEFAULTS = TrainConfig()
 
@@ -184,6 +184,10 @@ def validate(args: argparse.Namespace) -> TrainConfig:
             raise ConfigError(f"--calibrate-samplers: {exc}") from None
     if args.resume and args.model in ("lstm", "gru"):
         raise ConfigError(f"--resume continues Crossfusor or regressor checkpoints, not --model {args.model}")
+    if args.pair_data and args.split != "test":
+        raise ConfigError("--pair-data needs --split test: under the paper's window split every "
+                          "vehicle is in the test part")
+    check_device("--device", args.device)
     return config
 
 
@@ -221,9 +225,6 @@ def pair_windows(args: argparse.Namespace, platoons: PlatoonSet) -> PlatoonWindo
     (`crossfusor.data.windows.extra_train_windows`), so they share no vehicle-frame with val
     or test. Their `platoon` indices count on from the last of `platoons`.
     """
-    if args.split != "test":
-        raise DataError("--pair-data needs --split test: under the paper's window split every "
-                        "vehicle is in the test part")
     extra = PlatoonSet.concat([
         smooth_platoons(load_leader_study_runs(d, speed=args.speed, progress=not args.no_progress),
                         args.smooth) for d in args.pair_data])
