@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -137,6 +138,7 @@ def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):
     (["--max-test-windows", "0"], "--max-test-windows must be >= 1, got 0"),
     (["--smooth", "-3"], "--smooth must be >= 0, got -3"),
     (["--perturb", "blur:3"], "--perturb: perturbation 'blur:3': expected noise:M, length:M or no-follower"),
+    (["--device", "bogus"], "--device must be auto, cpu, cuda or cuda:N, got 'bogus'"),
 ])
 def test_a_bad_flag_is_one_line_with_exit_code_2_and_nothing_written(tmp_path, capsys, flags, fragment):
     data = save_platoons(cv_platoons(n=5), tmp_path / "p.npz")
@@ -145,4 +147,11 @@ def test_a_bad_flag_is_one_line_with_exit_code_2_and_nothing_written(tmp_path, c
     assert main(["--data", str(data), *flags, "--json", str(out / "r.json"), "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert fragment.format(out=out) in err and len(err.strip().splitlines()) == 1, err
-    assert not out.exists()
+    assert err.startswith("error: ") and not out.exists()
+
+
+def test_the_help_names_the_command_it_was_run_as(monkeypatch, capsys):
+    monkeypatch.setattr(sys, "argv", ["crossfusor-benchmark"])
+    with pytest.raises(SystemExit) as done:
+        main(["--help"])
+    assert done.value.code == 0 and capsys.readouterr().out.startswith("usage: crossfusor-benchmark ")

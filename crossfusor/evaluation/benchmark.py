@@ -39,13 +39,13 @@ from crossfusor.diffusion.calibration import parse_spec
 from crossfusor.errors import CheckpointError, ConfigError, DataError
 from crossfusor.evaluation.metrics import sample_errors, to_feet
 from crossfusor.registry import SHIPPED_NAMES, available, make_predictor
+from crossfusor.training.loop import check_device
 
 PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="python -m crossfusor.evaluation.benchmark", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", action="append", required=True, metavar="PATH",
                    help="NGSIM file, pair folder or platoon file (repeatable)")
     p.add_argument("--split", choices=SPLITS, default="test",
@@ -98,7 +98,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--json", type=Path, default=None, metavar="OUT")
     p.add_argument("--plot", type=Path, default=None, metavar="OUT.png")
     p.add_argument("--no-progress", action="store_true")
-    return p.parse_args(argv)
+    args = p.parse_args(argv)
+    if args.split_seed is None:  # resolved once: the split, the header and the warnings read it
+        args.split_seed = args.seed
+    return args
 
 
 def validate(args: argparse.Namespace) -> None:
@@ -120,6 +123,7 @@ def validate(args: argparse.Namespace) -> None:
     perturbation(args.perturb)
     if args.plot and args.plot.suffix.lower() not in PLOT_SUFFIXES:
         raise ConfigError(f"--plot {args.plot}: the file must end in one of {', '.join(PLOT_SUFFIXES)}")
+    check_device("--device", args.device)
     if args.pair_data and args.split == "paper":
         raise ConfigError("--pair-data needs a time-block split (--split test, val or all): under "
                           "the paper's window split every vehicle is in the test part")
@@ -175,9 +179,8 @@ def perturbation(spec: str) -> Augmentation:
 def load_scoring(args: argparse.Namespace, progress: bool) -> Scoring:
     """The scored windows (`--data`, split, filter, subset) and the fit windows."""
     platoons, sources = _load_all(args.data, args, progress)
-    split_seed = args.seed if args.split_seed is None else args.split_seed
     parts = split_windows(make_windows(platoons, stride=args.stride), platoons, args.split,
-                          seed=split_seed)
+                          seed=args.split_seed)
     test = parts[scored_part(args.split)]
     if args.max_test_windows and len(test) > args.max_test_windows:
         rng = np.random.default_rng(args.seed)
@@ -251,11 +254,10 @@ def run(args: argparse.Namespace) -> dict:
 
 
 def _header(args: argparse.Namespace, data: Scoring, load_s: float) -> dict:
-    split_seed = args.seed if args.split_seed is None else args.split_seed
     return {
         "unit": "ft", "horizons_s": list(HORIZONS_S), "split": args.split,
         "split_note": SPLIT_NOTES[args.split], "split_scheme": SPLIT_SCHEME,
-        "data": [str(d) for d in args.data], "seed": args.seed, "split_seed": split_seed,
+        "data": [str(d) for d in args.data], "seed": args.seed, "split_seed": args.split_seed,
         "stride": args.stride, "speed": args.speed, "input_filter": args.input_filter,
         "perturb": args.perturb,
         "smoothing": f"moving average {args.smooth} frames" if args.smooth > 1 else "none (raw values)",
@@ -342,12 +344,11 @@ def checkpoint_warnings(meta: dict | None, args: argparse.Namespace) -> list[str
     if args.split in ("test", "val") and split == "test" and scheme != SPLIT_SCHEME:
         out.append("trained on a by-platoon split, whose train part holds vehicles of this "
                    f"{scored_part(args.split)} part at the same frames: its scores here are not held out")
-    split_seed = args.seed if args.split_seed is None else args.split_seed
     if args.split == "paper" and split == "paper":
         trained = meta.get("split_seed", meta.get("seed"))
-        if trained is not None and int(trained) != split_seed:
+        if trained is not None and int(trained) != args.split_seed:
             out.append(f"trained on split 'paper' with split seed {trained}, scored on split seed "
-                       f"{split_seed}: some test windows were training windows (pass --split-seed {trained})")
+                       f"{args.split_seed}: some test windows were training windows (pass --split-seed {trained})")
     trained_speed = meta.get("speed", "published")
     if trained_speed != args.speed:
         out.append(f"trained on {trained_speed} NGSIM speeds, scored on {args.speed} ones")
