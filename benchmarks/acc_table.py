@@ -1,6 +1,6 @@
 """The ACC comparison table of RESULTS.md from `agents.evaluate --json` files.
 
-    python benchmarks/acc_table.py benchmarks/acc/*.json
+    python benchmarks/acc_table.py benchmarks/results/acc-fresh-*.json
 
 Groups the files by driver kind (the IDM ego; agents by their training
 forecast and, where evaluation swapped it, the one they drove with; by
@@ -12,6 +12,7 @@ episodes, Wilson for rates) and one row per file beneath it.
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
@@ -36,11 +37,39 @@ def cell(v: list[float], fmt: str) -> str:
     return fmt.format(m) if lo != lo else f"{fmt.format(m)} [{fmt.format(lo)}, {fmt.format(hi)}]"
 
 
-def main(paths: list[str]) -> int:
-    groups: dict[str, list[dict]] = {}
+def read_results(paths: list[str]) -> list[dict]:
+    """Every file's JSON, each with its "file" name; a DataError for a missing or unreadable one."""
+    from crossfusor.errors import DataError
+
+    out = []
     for p in paths:
-        r = json.loads(Path(p).read_text())
+        if not Path(p).is_file():
+            raise DataError(f"{p}: no such file")
+        try:
+            r = json.loads(Path(p).read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise DataError(f"{p}: not a readable JSON file ({exc})") from None
+        if not isinstance(r, dict) or not {"agent", "forecast", "episodes", "summary"} <= set(r):
+            raise DataError(f"{p}: not an agents.evaluate --json file")
         r["file"] = Path(p).name
+        out.append(r)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print the table of the files in `argv`; a missing or unreadable file is one line, exit code 2."""
+    from crossfusor.errors import DataError
+
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("files", nargs="+", metavar="FILE", help="agents.evaluate --json files")
+    args = p.parse_args(argv)
+    try:
+        results = read_results(args.files)
+    except DataError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    groups: dict[str, list[dict]] = {}
+    for r in results:
         key = {"idm": "IDM ego", "idm-lagged": "IDM ego on the agent's car"}.get(
             r["agent"], f"SAC, forecast {r['forecast']}")
         if r.get("trained_forecast", r["forecast"]) != r["forecast"]:  # driven with other forecasts than its own
@@ -88,4 +117,4 @@ def main(paths: list[str]) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    sys.exit(main())

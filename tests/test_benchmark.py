@@ -1,7 +1,9 @@
 from __future__ import annotations
 
+import importlib
 import json
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -155,3 +157,20 @@ def test_the_help_names_the_command_it_was_run_as(monkeypatch, capsys):
     with pytest.raises(SystemExit) as done:
         main(["--help"])
     assert done.value.code == 0 and capsys.readouterr().out.startswith("usage: crossfusor-benchmark ")
+
+
+@pytest.mark.parametrize("script", ["tables", "acc_table"])
+def test_the_table_scripts_print_usage_and_refuse_a_missing_file_in_one_line(script, tmp_path, capsys,
+                                                                            monkeypatch):
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    main = importlib.import_module(script).main
+    with pytest.raises(SystemExit) as done:
+        main(["--help"])
+    assert done.value.code == 0 and "usage:" in capsys.readouterr().out
+    assert main([str(tmp_path / "gone.json")]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.strip().splitlines() == [f"error: {tmp_path / 'gone.json'}: no such file"]
+    (tmp_path / "bad.json").write_text("{not json")
+    assert main([str(tmp_path / "bad.json")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"error: {tmp_path / 'bad.json'}: not a readable JSON file"), err
