@@ -6,4 +6,5 @@
 * ``python -m agents.evaluate``: ACC metrics with 95% intervals, any driver.
 * ``python -m agents.reward_check``: scripted gaming drivers against the reward.
 * ``python -m agents.demo``: the shipped agent beside the IDM ego (the main job).
+* ``python -m agents.sensitivity``: what an agent reads, by permutation importance of its observation.
 """

@@ -3,8 +3,9 @@
 `agents.train_acc` maps its flags onto the fields, checks them here before
 anything is written, and saves the record beside the agent
 (``OUT/train_acc.json``; the shipped agent's is ``acc-sac-crossfusor.json``).
-`AgentConfig.for_agent` reads it back for evaluation, the demo and the probes,
-and `AgentConfig.env_config` gives the env config the agent drove under.
+`AgentConfig.for_agent` reads it back for `agents.evaluate`, `agents.demo`,
+`agents.sensitivity` and `benchmarks/ship_agent.py`, and `AgentConfig.env_config`
+gives the env config the agent drove under.
 
 The JSON holds every field, and may hold one more key, ``provenance``: facts
 about the agent that are not settings (how it was picked, the command that

@@ -1,11 +1,11 @@
 """Copy the agent to ship into agents/pretrained/, with what made it.
 
-    python benchmarks/ship_agent.py runs/acc/crossfusor-s0 runs/acc/crossfusor-s1 runs/acc/crossfusor-s2
+    python benchmarks/ship_agent.py runs/acc-crossfusor-s0 runs/acc-crossfusor-s1 runs/acc-crossfusor-s2
 
 Scores each run's best_model.zip (or a zip named directly, e.g.
 RUN/final_model.zip) on the same 10 validation episodes (seeds
 50-59: neither the training-time evaluation episodes, which differ per training
-seed, nor the held-out episodes 100-299 of RESULTS.md), ships the one with the
+seed, nor the development episodes 100-299 of RESULTS.md), ships the one with the
 fewest collisions there and, among those, the highest mean reward per step, and
 writes ``acc-sac-crossfusor.zip`` and ``.json``. ``--val-episodes 50`` scores on
 seeds 50-99 instead: ten episodes seldom hold a collision.

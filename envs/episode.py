@@ -1,5 +1,6 @@
-"""The episode loop of every driver of ``CrossfusorHighway-v0``: evaluation, the
-demos, the probes and the figures all log an episode here.
+"""The episode loop of every driver of ``CrossfusorHighway-v0``: evaluation
+(`agents.evaluate`), the demos (`agents.demo`, `envs.demo`) and the observation
+sensitivity (`agents.sensitivity`) all log an episode here.
 
 `run_episode` logs the state after each action (what the metrics score) and,
 apart, the state at reset, so that a caller who wants the state each action was
