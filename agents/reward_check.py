@@ -116,6 +116,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--duration", type=int, default=None, help="episode length [s]")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
+    for flag, value in (("--episodes", args.episodes), ("--duration", args.duration)):
+        if value is not None and value < 1:
+            print(f"error: {flag} must be at least 1, got {value}", file=sys.stderr)
+            return 2
     config = {"duration": args.duration} if args.duration else None
     table, gamed = check(args.episodes, args.seed, config, progress=not args.no_progress)
     cols = ["return", "reward_per_step", "mean_speed", "crash_rate"] + sorted(k for k in table[GOOD] if k.startswith("term_"))

@@ -769,3 +769,14 @@ def test_demo_refuses_a_bad_flag_in_one_line_with_exit_code_2_before_reading_the
     out, err = capsys.readouterr()
     assert out == "" and err.strip().splitlines() == [says], err
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("flags, says", [(["--episodes", "0"], "error: --episodes must be at least 1, got 0"),
+                                         (["--duration", "-2"], "error: --duration must be at least 1, got -2")])
+def test_reward_check_refuses_a_bad_flag_in_one_line_with_exit_code_2(flags, says, capsys, monkeypatch):
+    from agents import reward_check
+
+    monkeypatch.setattr(reward_check, "check", lambda *a, **k: pytest.fail("drove"))
+    assert reward_check.main([*flags, "--no-progress"]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.strip().splitlines() == [says], err
