@@ -1,6 +1,9 @@
 from __future__ import annotations
 
+import importlib
 import json
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -137,6 +140,7 @@ def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):
     (["--max-test-windows", "0"], "--max-test-windows must be >= 1, got 0"),
     (["--smooth", "-3"], "--smooth must be >= 0, got -3"),
     (["--perturb", "blur:3"], "--perturb: perturbation 'blur:3': expected noise:M, length:M or no-follower"),
+    (["--device", "bogus"], "--device must be auto, cpu, cuda or cuda:N, got 'bogus'"),
 ])
 def test_a_bad_flag_is_one_line_with_exit_code_2_and_nothing_written(tmp_path, capsys, flags, fragment):
     data = save_platoons(cv_platoons(n=5), tmp_path / "p.npz")
@@ -145,4 +149,28 @@ def test_a_bad_flag_is_one_line_with_exit_code_2_and_nothing_written(tmp_path, c
     assert main(["--data", str(data), *flags, "--json", str(out / "r.json"), "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert fragment.format(out=out) in err and len(err.strip().splitlines()) == 1, err
-    assert not out.exists()
+    assert err.startswith("error: ") and not out.exists()
+
+
+def test_the_help_names_the_command_it_was_run_as(monkeypatch, capsys):
+    monkeypatch.setattr(sys, "argv", ["crossfusor-benchmark"])
+    with pytest.raises(SystemExit) as done:
+        main(["--help"])
+    assert done.value.code == 0 and capsys.readouterr().out.startswith("usage: crossfusor-benchmark ")
+
+
+@pytest.mark.parametrize("script", ["tables", "acc_table"])
+def test_the_table_scripts_print_usage_and_refuse_a_missing_file_in_one_line(script, tmp_path, capsys,
+                                                                            monkeypatch):
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    main = importlib.import_module(script).main
+    with pytest.raises(SystemExit) as done:
+        main(["--help"])
+    assert done.value.code == 0 and "usage:" in capsys.readouterr().out
+    assert main([str(tmp_path / "gone.json")]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.strip().splitlines() == [f"error: {tmp_path / 'gone.json'}: no such file"]
+    (tmp_path / "bad.json").write_text("{not json")
+    assert main([str(tmp_path / "bad.json")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"error: {tmp_path / 'bad.json'}: not a readable JSON file"), err
