@@ -46,7 +46,8 @@ python train_predictor.py $D $S --epochs 10 --anchor idm --out runs/platoons-idm
 # Shipping rule, fixed before the fresh range is scored: the retrained file replaces the one the
 # shipped agent was trained with if, driving the shipped agent on development episodes 100-199,
 # it has no more collisions and a pooled p5 headway at most 0.05 s lower; then the fresh range
-# (5000-5499) is scored once with it.
+# (5000-5499) is scored once with it. The rule is applied by hand to the two JSON files below
+# (their "summary": collision_rate and p5_headway_pooled_s, each [value, low, high]).
 python -m envs.collect_platoons --episodes 20 --seed 0 --out runs/rollouts-train.npz --no-progress
 R="--data runs/rollouts-train.npz"
 python train_predictor.py $D $R $P $S $F --resume crossfusor/pretrained/crossfusor-ngsim.pt --no-calibration \
@@ -58,9 +59,12 @@ python -m crossfusor.diffusion.calibration --checkpoint runs/crossfusor-mixed.pt
 python -m agents.evaluate --agent pretrained --episodes 100 --seed 100 --json runs/dev-old.json
 cp runs/crossfusor-mixed.pt crossfusor/pretrained/crossfusor-mixed.pt
 python -m agents.evaluate --agent pretrained --episodes 100 --seed 100 --json runs/dev-new.json
-# The shipped ACC agent (agents/pretrained/acc-sac-crossfusor.zip and its JSON): the recipe
-# below for seeds 0 1 2, the one with the fewest collisions on validation episodes 50-99 (then
-# the highest reward per step) shipped by benchmarks/ship_agent.py
+# The ACC agent's recipe (agents/pretrained/acc-sac-crossfusor.zip and its JSON), and its
+# shipping rule: the run with the fewest collisions on validation episodes 50-99, then the
+# highest reward per step (benchmarks/ship_agent.py). The shipped agent is seed 0 of this recipe,
+# trained with the forecasts of the earlier default forecaster, picked against seed 1 of it and
+# seed 2 of the same recipe without set speed, TTC features, impact term, demonstrations and
+# brake headroom (its JSON lists the three).
 for s in 0 1 2; do
   python -m agents.train_acc --algo sac --forecast crossfusor --timesteps 30000 --eval-every 5000 \
     --eval-episodes 3 --action-smoothing 0.6 --hard-starts 0.3 --speed-cap 25.0 --ttc-features \
