@@ -1,0 +1,441 @@
+"""A model-predictive ACC controller for ``CrossfusorHighway-v0``, solved with OSQP.
+
+    python -m agents.evaluate --agent mpc:constant-speed --episodes 5 --seed 100 --duration 20
+
+Decision variables: the ego's commanded accelerations u [N] (m/s^2) over N
+steps of dt s (default 50 x 0.1 s = 5 s), and one slack [N] (m) per step on
+the gap constraint. The prediction is the ego's own kinematics, exactly as
+`envs.highway.ACCEgoVehicle` and highway-env's ``Vehicle.step`` integrate
+them at 10 Hz (speed cap, brake clamp at standstill aside):
+
+    a[k] = s * a[k-1] + (1 - s) * u[k]     (actuator lag, s = action_smoothing)
+    p[k+1] = p[k] + v[k] * dt              (position first, with the old speed)
+    v[k+1] = v[k] + a[k] * dt
+
+so every predicted speed and position is affine in u (condensed form).
+
+Cost (OSQP's 1/2 z'Pz + q'z, z = [u, slack]):
+    w_speed * sum (v[k] - v_ref[k])^2, v_ref the set speed (following: the
+        lower of it and the leader's predicted speed);
+    following only: w_gap * sum (gap[k] - (s0 + T_h * v[k]))^2;
+    w_acc * sum u^2 + w_jerk * sum (u[k] - u[k-1])^2 (u[-1] the last command);
+    w_slack_lin * sum slack + w_slack_quad * sum slack^2.
+Constraints: -max_brake <= u <= a_max; slack >= 0;
+    gap[k] >= s_min + T_min * v[k] - slack[k] against the leader future's
+    bound (no leader: no gap constraint). With a slack the QP is always feasible.
+
+"Following" is on while a leader is within ``follow_time_gap`` s of the ego
+(gap <= s0 + follow_time_gap * v): a leader far ahead does not pull the ego
+towards it. Two OSQP problems (free road and following) are set up once per
+controller; each step updates only q and the bounds, warm started.
+
+Leader futures (`make_future`), each giving the leader's rear bumper over the
+horizon relative to the ego's front bumper now (`LeaderPlan`):
+    constant-speed, crossfusor (point forecast), scenario / scenario-<share>
+    (Crossfusor's samples; chance constraint), oracle (the simulator's own
+    future, from a copy of the env; slow: see `OracleFuture`).
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+from crossfusor.errors import ConfigError
+from envs.drivers import idm_action
+from envs.highway import ACCEgoVehicle, action_for
+
+FUTURES = ("constant-speed", "crossfusor", "scenario", "scenario-<share>", "oracle")
+_OK = ("solved", "solved inaccurate", "maximum iterations reached")
+
+
+@dataclass(frozen=True)
+class MPCSettings:
+    """The controller's horizon, car, targets and weights (units in brackets)."""
+
+    horizon: int = 50  # N steps
+    dt: float = 0.1  # [s] step
+    smoothing: float = 0.0  # the car's actuator lag s in [0, 1)
+    v_set: float = 25.0  # [m/s] set speed
+    a_max: float = 3.0  # [m/s^2]
+    max_brake: float = 6.0  # [m/s^2] the car's hardest braking (> 0)
+    standstill_gap: float = 4.0  # s0 [m] of the desired gap s0 + T_h * v
+    time_gap: float = 1.5  # T_h [s], inside the reward's headway band (1.0 .. 2.5 s)
+    min_gap: float = 2.0  # s_min [m] of the constraint gap >= s_min + T_min * v
+    min_time_gap: float = 1.0  # T_min [s]
+    follow_time_gap: float = 3.0  # [s] following mode while gap <= s0 + this * v
+    w_speed: float = 1.0  # per (m/s)^2 per step
+    w_gap: float = 0.2  # per m^2 per step
+    w_acc: float = 0.5  # per (m/s^2)^2 per step
+    w_jerk: float = 4.0  # per (m/s^2)^2 of command change per step
+    w_slack_lin: float = 1e3  # per m
+    w_slack_quad: float = 1e3  # per m^2
+
+    def __post_init__(self) -> None:
+        if self.horizon < 2 or not self.dt > 0:
+            raise ConfigError(f"the MPC needs horizon >= 2 and dt > 0, got {self.horizon}, {self.dt}")
+        if not 0 <= self.smoothing < 1:
+            raise ConfigError(f"smoothing must be in [0, 1), got {self.smoothing}")
+        if not (self.max_brake > 0 and self.a_max > 0):
+            raise ConfigError(f"max_brake and a_max must be > 0, got {self.max_brake}, {self.a_max}")
+
+    @classmethod
+    def for_env(cls, env: Any, **overrides: Any) -> MPCSettings:
+        """The settings of the car `env` drives (actuator lag, set speed, brake limit)."""
+        config = env.unwrapped.config
+        lo, hi = config["action"]["acceleration_range"]
+        brake = -lo if config["max_brake"] is None else config["max_brake"]
+        car = {"smoothing": float(config["action_smoothing"]), "max_brake": float(brake),
+               "a_max": float(min(hi, cls.a_max)),
+               "v_set": float(config["speed_cap"] or env.unwrapped.reward_config.desired_speed)}
+        return cls(**(car | overrides))
+
+
+@dataclass
+class LeaderPlan:
+    """A leader future over the horizon [N] at dt, 2 dt, ... N dt (m): its rear
+    bumper ahead of the ego's front bumper now, `mean` for the gap cost and the
+    leader's speed, `bound` for the gap constraint (the most pessimistic one
+    the future keeps)."""
+
+    gap: float  # [m] bumper to bumper now
+    mean: np.ndarray  # [N] m
+    bound: np.ndarray  # [N] m
+
+
+@dataclass
+class Prediction:
+    """The ego's affine prediction: v = v_free + Mv u, p = p_free + Mp u [N] (m/s, m),
+    at steps 1..N; Mv, Mp [N, N]."""
+
+    Mv: np.ndarray
+    Mp: np.ndarray
+    lag: np.ndarray  # [N] a[k] = lag[k] * a_prev + (La u)[k]
+    La: np.ndarray  # [N, N]
+
+
+def prediction(settings: MPCSettings) -> Prediction:
+    """The condensed prediction matrices of `settings` (see the module docstring)."""
+    n, dt, s = settings.horizon, settings.dt, settings.smoothing
+    k = np.arange(n)
+    La = np.tril((1 - s) * s ** (k[:, None] - k[None, :]).clip(min=0))
+    lag = s ** (k + 1)
+    C = np.tril(np.ones((n, n)))
+    Mv = dt * C @ La  # v[k+1] - v0, from u
+    Cs = np.tril(np.ones((n, n)), -1)  # p[k+1] = dt * (k+1) v0 + dt * sum_{i=1..k} (v[i] - v0)
+    return Prediction(Mv, dt * Cs @ Mv, lag, La)
+
+
+def free_response(settings: MPCSettings, pred: Prediction, v0: float, a_prev: float
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """The ego's speed and position [N] (m/s, m) at steps 1..N for u = 0."""
+    n, dt = settings.horizon, settings.dt
+    v_free = v0 + dt * np.cumsum(pred.lag * a_prev)
+    cs = np.concatenate([[0.0], np.cumsum(v_free - v0)[:-1]])
+    return v_free, dt * np.arange(1, n + 1) * v0 + dt * cs
+
+
+@dataclass
+class MPCResult:
+    """One solve: the commands u [N] (m/s^2), slack [N] (m), predicted speed and
+    gap [N] (m/s, m; gap NaN without a leader), OSQP's status, time [s]."""
+
+    u: np.ndarray
+    slack: np.ndarray
+    speed: np.ndarray
+    gap: np.ndarray
+    status: str
+    solve_s: float
+
+
+class ACCMPC:
+    """The QP of the module docstring, set up once; `solve` per step."""
+
+    def __init__(self, settings: MPCSettings) -> None:
+        self.settings = st = settings
+        self.pred = pred = prediction(st)
+        n = st.horizon
+        self.G_des = pred.Mp + st.time_gap * pred.Mv  # gap cost: e = c - G_des u
+        G_min = pred.Mp + st.min_time_gap * pred.Mv
+        D = np.eye(n) - np.eye(n, k=-1)
+        base = 2 * (st.w_speed * pred.Mv.T @ pred.Mv + st.w_acc * np.eye(n) + st.w_jerk * D.T @ D)
+        A = sp.bmat([[sp.eye(n), None], [None, sp.eye(n)], [sp.csc_matrix(G_min), -sp.eye(n)]], format="csc")
+        self._solvers = {}
+        for mode, Pu in (("free", base), ("follow", base + 2 * st.w_gap * self.G_des.T @ self.G_des)):
+            P = sp.block_diag([sp.csc_matrix(Pu), 2 * st.w_slack_quad * sp.eye(n)], format="csc")
+            solver = osqp.OSQP()
+            solver.setup(sp.triu(P, format="csc"), np.zeros(2 * n), A, *self._bounds(np.inf),
+                         verbose=False, warm_starting=True, eps_abs=1e-4, eps_rel=1e-4, max_iter=4000,
+                         polishing=False)
+            self._solvers[mode] = solver
+        self.D = D
+
+    def _bounds(self, gap_upper: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        n, st = self.settings.horizon, self.settings
+        lo = np.concatenate([np.full(n, -st.max_brake), np.zeros(n), np.full(n, -np.inf)])
+        hi = np.concatenate([np.full(n, st.a_max), np.full(n, np.inf), np.broadcast_to(gap_upper, (n,))])
+        return lo, hi
+
+    def following(self, v0: float, leader: LeaderPlan | None) -> bool:
+        """Whether the gap cost is on: a leader within ``follow_time_gap`` s."""
+        st = self.settings
+        return leader is not None and leader.gap <= st.standstill_gap + st.follow_time_gap * v0
+
+    def solve(self, v0: float, a_prev: float, u_prev: float, leader: LeaderPlan | None) -> MPCResult:
+        """The plan from speed `v0` [m/s], applied acceleration `a_prev` and last
+        command `u_prev` [m/s^2], against `leader` (None: free road)."""
+        st, pred, n = self.settings, self.pred, self.settings.horizon
+        v_free, p_free = free_response(st, pred, v0, a_prev)
+        follow = self.following(v0, leader)
+        v_ref = np.full(n, st.v_set)
+        if follow:
+            lead_speed = np.diff(np.concatenate([[0.0], leader.mean])) / st.dt
+            v_ref = np.minimum(v_ref, np.maximum(lead_speed, 0.0))
+        qu = 2 * st.w_speed * pred.Mv.T @ (v_free - v_ref)
+        qu[0] -= 2 * st.w_jerk * u_prev  # (u[0] - u_prev)^2
+        if follow:
+            c = leader.mean - p_free - st.standstill_gap - st.time_gap * v_free
+            qu -= 2 * st.w_gap * self.G_des.T @ c
+        q = np.concatenate([qu, np.full(n, st.w_slack_lin)])
+        upper = np.inf if leader is None else leader.bound - st.min_gap - p_free - st.min_time_gap * v_free
+        solver = self._solvers["follow" if follow else "free"]
+        t0 = time.perf_counter()
+        solver.update(q=q, l=self._bounds(upper)[0], u=self._bounds(upper)[1])
+        res = solver.solve(raise_error=False)
+        solve_s = time.perf_counter() - t0
+        x = res.x
+        if res.info.status not in _OK or x is None or not np.all(np.isfinite(x)):
+            x = np.concatenate([np.full(n, -st.max_brake), np.zeros(n)])
+        u = np.clip(x[:n], -st.max_brake, st.a_max)
+        speed = v_free + pred.Mv @ u
+        gap = np.full(n, np.nan) if leader is None else leader.mean - (p_free + pred.Mp @ u)
+        return MPCResult(u, np.maximum(x[n:], 0.0), speed, gap, str(res.info.status), solve_s)
+
+
+# -- leader futures ----------------------------------------------------------------------------
+
+
+def _leader(base: Any) -> Any:
+    """The ego's current leader on its lane (None: free road)."""
+    ego = base.vehicle
+    lead, _ = base.road.neighbour_vehicles(ego, ego.lane_index)
+    return lead
+
+
+class ConstantSpeedFuture:
+    """The leader keeps its current speed."""
+
+    name = "constant-speed"
+
+    def __init__(self, horizon: int = 50, dt: float = 0.1) -> None:
+        self.t = dt * np.arange(1, horizon + 1)  # [N] s
+
+    def __call__(self, base: Any) -> LeaderPlan | None:
+        s = base.acc_state()
+        if not s["has_leader"]:
+            return None
+        rear = s["gap"] + s["leader_speed"] * self.t
+        return LeaderPlan(s["gap"], rear, rear)
+
+
+class ForecastFuture:
+    """Crossfusor's forecast of the leader (the leader as study vehicle, the ego
+    as its follower, `Forecaster._window`): its samples [S, 50] (m) give the
+    point forecast (their mean) for the cost and, by `share`, the constraint's
+    bound per step: None constrains against the mean (``crossfusor``), a share
+    in (0, 1] against the (1 - share) quantile of the samples' positions
+    (``scenario`` is share 1: every sample, the per-step minimum). The S
+    constraints of a step share their left-hand side (the ego's prediction does
+    not depend on the sample), so the tightest one, the per-step quantile, gives
+    the same feasible set as S rows.
+
+    The forecaster records the road from the first call of each episode (the
+    reset's state; older history is back-extrapolated, as the env's own does).
+    """
+
+    def __init__(self, share: float | None = None, num_samples: int = 8, predictor: str = "crossfusor",
+                 seed: int = 0, forecaster: Any = None) -> None:
+        if share is not None and not 0 < share <= 1:
+            raise ConfigError(f"a scenario share must be in (0, 1], got {share:g}")
+        from envs.forecast import Forecaster
+
+        self.share = share
+        self.name = "crossfusor" if share is None else "scenario" if share == 1 else f"scenario-{share:g}"
+        self.forecaster = forecaster or Forecaster(predictor, num_samples=num_samples, seed=seed,
+                                                   refresh_every=1)
+        self._road = None
+        self._rng = np.random.default_rng(seed)
+        self.last_samples: np.ndarray | None = None  # [S, 50] m, the leader's displacements
+
+    def samples(self, base: Any, lead: Any) -> np.ndarray:
+        """[S, 50] the leader's forecast displacements from its position now (m)."""
+        fc = self.forecaster
+        if self._road is not base.road:
+            fc.attach(base)
+            self._road = base.road
+        lane = base.road.network.get_lane(base.vehicle.lane_index)
+        front, _ = base.road.neighbour_vehicles(lead, lead.lane_index)
+        hist, _, _ = fc._window(lead, front, base.vehicle, lane)
+        return fc.predict(hist, int(self._rng.integers(2**31 - 1)))[0]
+
+    def __call__(self, base: Any) -> LeaderPlan | None:
+        s, lead = base.acc_state(), _leader(base)
+        if not s["has_leader"] or lead is None:
+            return None
+        self.last_samples = disp = self.samples(base, lead)
+        rear = s["gap"] + disp  # [S, 50]
+        mean = rear.mean(axis=0)
+        bound = mean if self.share is None else np.quantile(rear, 1 - self.share, axis=0)
+        return LeaderPlan(s["gap"], mean, bound)
+
+
+class OracleFuture:
+    """The leader's actual future: a deep copy of the env stepped `horizon`
+    times with its ego under the IDM driver, reading the same leader's position
+    along the ego's lane. Exact while the leader does not react to the ego
+    (IDM reacts to the vehicle ahead; the traffic's random events are drawn
+    from the copied generator, so they repeat). Costly: a copy of the whole
+    road and `horizon` simulation steps per decision (tens of ms per step on
+    a 20-vehicle road; `last_s` records it)."""
+
+    name = "oracle"
+
+    def __init__(self, horizon: int = 50) -> None:
+        self.horizon = horizon
+        self.last_s = 0.0  # [s] the last call's cost
+
+    def __call__(self, base: Any) -> LeaderPlan | None:
+        s, lead = base.acc_state(), _leader(base)
+        if not s["has_leader"] or lead is None:
+            return None
+        t0 = time.perf_counter()
+        index = base.road.vehicles.index(lead)
+        lane = base.road.network.get_lane(base.vehicle.lane_index)
+        rear_now = lane.local_coordinates(lead.position)[0]
+        twin = copy.deepcopy(base)
+        twin_lead = twin.road.vehicles[index]
+        disp = np.empty(self.horizon)
+        for k in range(self.horizon):
+            twin.step(idm_action(twin))
+            disp[k] = lane.local_coordinates(twin_lead.position)[0] - rear_now
+        self.last_s = time.perf_counter() - t0
+        rear = s["gap"] + disp
+        return LeaderPlan(s["gap"], rear, rear)
+
+
+def make_future(name: str, horizon: int = 50, seed: int = 0) -> Any:
+    """The leader future called `name` (one of `FUTURES`; scenario-<share> with a
+    share in (0, 1], e.g. scenario-0.9).
+
+    Raises:
+        ConfigError: for another name, or a share outside (0, 1].
+    """
+    if name == "constant-speed":
+        return ConstantSpeedFuture(horizon)
+    if name == "oracle":
+        return OracleFuture(horizon)
+    if name in ("crossfusor", "scenario") or name.startswith("scenario-"):
+        _check_forecast_horizon(horizon)
+        return ForecastFuture(share=future_share(name), seed=seed)
+    raise ConfigError(f"unknown MPC leader future {name!r}: one of {', '.join(FUTURES)}")
+
+
+def future_share(name: str) -> float | None:
+    """The chance-constraint share of a forecast future's name (None: crossfusor).
+
+    Raises:
+        ConfigError: for a scenario-<share> whose share is not a number in (0, 1].
+    """
+    if name == "crossfusor":
+        return None
+    if name == "scenario":
+        return 1.0
+    try:
+        share = float(name[len("scenario-"):])
+    except ValueError:
+        raise ConfigError(f"MPC future {name!r}: scenario-<share> needs a share in (0, 1]") from None
+    if not 0 < share <= 1:
+        raise ConfigError(f"MPC future {name!r}: the share must be in (0, 1], got {share:g}")
+    return share
+
+
+def check_future_name(name: str) -> None:
+    """Refuse a future name `make_future` would refuse, without building anything.
+
+    Raises:
+        ConfigError: as `make_future`.
+    """
+    if name in ("constant-speed", "oracle"):
+        return
+    if name in ("crossfusor", "scenario") or name.startswith("scenario-"):
+        future_share(name)
+        return
+    raise ConfigError(f"unknown MPC leader future {name!r}: one of {', '.join(FUTURES)}")
+
+
+def _check_forecast_horizon(horizon: int) -> None:
+    if horizon != 50:
+        raise ConfigError(f"the forecast futures cover 50 steps of 0.1 s, got a horizon of {horizon}")
+
+
+# -- the driver ---------------------------------------------------------------------------------
+
+
+@dataclass
+class MPCDriver:
+    """A driver (obs -> action [1]) of `env`'s ego: each call solves the QP
+    against `future`'s leader plan and applies the first command as an action
+    on the env's ``acceleration_range``. `solve_s` and `future_s` [s] record
+    each step's QP solve and leader-future time."""
+
+    env: Any
+    future: Any
+    settings: MPCSettings
+    solve_s: list[float] = field(default_factory=list)
+    future_s: list[float] = field(default_factory=list)
+    last: MPCResult | None = None
+
+    def __post_init__(self) -> None:
+        self.mpc = ACCMPC(self.settings)
+        self._road = None
+        self._u_prev = 0.0
+
+    def __call__(self, obs: Any) -> np.ndarray:
+        base = self.env.unwrapped
+        if self._road is not base.road:  # a new episode
+            self._road, self._u_prev = base.road, 0.0
+        ego = base.vehicle
+        t0 = time.perf_counter()
+        plan = self.future(base)
+        self.future_s.append(time.perf_counter() - t0)
+        a_prev = float(ego.action.get("acceleration", 0.0)) if isinstance(ego, ACCEgoVehicle) else 0.0
+        self.last = result = self.mpc.solve(float(ego.speed), a_prev, self._u_prev, plan)
+        self.solve_s.append(result.solve_s)
+        self._u_prev = float(result.u[0])
+        action = action_for(result.u[0], base.config["action"]["acceleration_range"])
+        return np.array([np.clip(action, -1.0, 1.0)], dtype=np.float32)
+
+    def timing(self) -> dict[str, float]:
+        """Mean and max QP solve and leader-future times [ms] per step so far."""
+        out = {}
+        for key, values in (("solve", self.solve_s), ("future", self.future_s)):
+            ms = 1e3 * np.asarray(values or [np.nan])
+            out.update({f"{key}_ms_mean": float(ms.mean()), f"{key}_ms_max": float(ms.max())})
+        out["steps"] = len(self.solve_s)
+        return out
+
+
+def make_mpc_driver(env: Any, future: str, seed: int = 0, **overrides: Any) -> MPCDriver:
+    """An `MPCDriver` of `env`'s car (`MPCSettings.for_env`) with the future called `future`.
+
+    Raises:
+        ConfigError: for an unknown future or a setting outside its range.
+    """
+    settings = MPCSettings.for_env(env, **overrides)
+    return MPCDriver(env, make_future(future, settings.horizon, seed), settings)
