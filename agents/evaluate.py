@@ -16,6 +16,11 @@ Drivers (``--agent``):
         (``action_smoothing``), set speed (``speed_cap``) and brake limit, read
         from the agent's JSON (`idm_lagged_config`), so that IDM and the agent
         are compared through one actuator.
+    mpc:<future>: the model-predictive controller of `agents.mpc` on the same
+        car as idm-lagged, against a leader future: constant-speed,
+        crossfusor, scenario, scenario-<share> (e.g. scenario-0.9) or oracle.
+        Its QP solve and leader-future times per step are printed and written
+        to ``--json`` (key "mpc").
 
 Every driver meets the same traffic: episode i is ``reset(seed=seed + i)``.
 The seeds are labelled (`episode_range`): 100-299 is the development range
@@ -56,6 +61,7 @@ IDM = "idm"  # the IDM ego on the env's default car
 IDM_LAGGED = "idm-lagged"  # the IDM ego on the car of IDM_LAGGED_CAR_OF
 IDM_LAGGED_CAR_OF = "pretrained"  # the agent whose car (actuator lag, set speed, brake limit) idm-lagged drives
 SCRIPTED = (IDM, IDM_LAGGED)  # drivers that are not a trained agent
+MPC_PREFIX = "mpc:"  # mpc:<future>: agents.mpc on the car of IDM_LAGGED_CAR_OF
 #: Episode seeds replayed to design the safety margins and the shipping rule: not fresh.
 DEVELOPMENT_SEEDS = range(100, 300)
 #: Episode seeds kept for evaluation only.
@@ -121,9 +127,23 @@ def load_agent_for(agent: str, env: gym.Env):
     return model
 
 
+def is_scripted(agent: str) -> bool:
+    """Whether `agent` is a driver that was not trained (idm, idm-lagged, mpc:<future>)."""
+    return agent in SCRIPTED or agent.startswith(MPC_PREFIX)
+
+
 def load_driver(agent: str, env: gym.Env) -> Callable[[Any], np.ndarray]:
-    """'idm' or 'idm-lagged' (the IDM ego; the car is the env's), 'pretrained'
-    (the shipped agent) or an SB3 zip."""
+    """'idm' or 'idm-lagged' (the IDM ego; the car is the env's), 'mpc:<future>'
+    (an `agents.mpc.MPCDriver` of the env's car), 'pretrained' (the shipped agent)
+    or an SB3 zip.
+
+    Raises:
+        ConfigError: for an unknown MPC future.
+    """
+    if agent.startswith(MPC_PREFIX):
+        from agents.mpc import make_mpc_driver
+
+        return make_mpc_driver(env, agent[len(MPC_PREFIX):])
     if agent in SCRIPTED:
         return lambda obs: idm_action(env.unwrapped)
     model = load_agent_for(agent, env)
@@ -239,7 +259,7 @@ def agent_config(agent: str) -> AgentConfig:
     Raises:
         ConfigError: when an agent zip has no valid config beside it.
     """
-    if agent in SCRIPTED:
+    if is_scripted(agent):
         return UNTRAINED
     return AgentConfig.for_agent(PRETRAINED if agent == "pretrained" else Path(agent))
 
@@ -252,8 +272,8 @@ def trained_forecast(agent: str) -> str:
 def trained_config(agent: str) -> dict:
     """The env config of the car an agent drives with (`AgentConfig.car_config`:
     actuator lag, set speed, TTC features and action map); for idm the env's
-    default car, for idm-lagged `idm_lagged_config`."""
-    if agent == IDM_LAGGED:
+    default car, for idm-lagged and mpc:<future> `idm_lagged_config`."""
+    if agent == IDM_LAGGED or agent.startswith(MPC_PREFIX):
         return idm_lagged_config()
     return agent_config(agent).car_config()
 
@@ -268,20 +288,23 @@ def idm_lagged_config() -> dict:
 
 
 def run(agent: str, episodes: int, seed: int, forecast: dict | None, config: dict | None = None,
-        progress: bool = True, shield: dict | None = None) -> list[EpisodeMetrics]:
+        progress: bool = True, shield: dict | None = None, timing: dict | None = None) -> list[EpisodeMetrics]:
     """Metrics of `episodes` episodes; episode i is ``reset(seed=seed + i)``.
     `forecast`: None for the plain ACC observation, else the Forecaster's arguments.
     `shield`: `make_shield` arguments ({"ttc": T}, or {"min_gap", "horizon_s"}), or
     None; its intervention count is then written into the dict (keys
-    "interventions", "steps")."""
+    "interventions", "steps"). `timing`: a dict into which an MPC driver writes
+    its per-step times (`agents.mpc.MPCDriver.timing`, ms)."""
     env = make_agent_env(agent, forecast, config)
-    drive = load_driver(agent, env)
+    drive = driver = load_driver(agent, env)
     if shield is not None:
-        drive = guard = make_shield(drive, env, shield)
+        drive = guard = make_shield(driver, env, shield)
     out = [metrics_of(run_episode(env, drive, seed + i))
            for i in tqdm(range(episodes), desc=f"evaluating {agent}", disable=not progress)]
     if shield is not None:
         shield.update(interventions=guard.interventions, steps=guard.steps)
+    if timing is not None and hasattr(driver, "timing"):
+        timing.update(driver.timing())
     env.close()
     return out
 
@@ -306,7 +329,8 @@ def shield_label(shield: dict) -> str:
 
 AGENT_HELP = ("idm (the IDM ego, the env's default car: no actuator lag, no set speed), idm-lagged (the IDM "
               "ego on the shipped agent's car: its actuator lag, set speed and brake limit, from its JSON), "
-              "pretrained (the shipped agent) or an SB3 .zip")
+              "mpc:<future> (agents.mpc on idm-lagged's car; future constant-speed, crossfusor, scenario, "
+              "scenario-<share> or oracle), pretrained (the shipped agent) or an SB3 .zip")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -382,7 +406,7 @@ def json_record(args: argparse.Namespace, kind: str, config: dict, shield: dict 
     last = args.seed + args.episodes - 1
     return {"agent": args.agent, "forecast": kind, "trained_forecast": trained.forecast,
             "seed": args.seed, "seed_range": [args.seed, last], "episode_range": episode_range(args.seed, last),
-            "car_of": IDM_LAGGED_CAR_OF if args.agent == IDM_LAGGED else None,
+            "car_of": IDM_LAGGED_CAR_OF if args.agent == IDM_LAGGED or args.agent.startswith(MPC_PREFIX) else None,
             "duration": args.duration, "wall_s": wall, "shield": shield,
             "action_smoothing": config["action_smoothing"], "speed_cap": config["speed_cap"],
             "max_brake": config.get("max_brake"), "ttc_features": config["ttc_features"],
@@ -407,6 +431,10 @@ def validate(args: argparse.Namespace) -> None:
     Raises:
         ConfigError: naming the flag, the value and what is allowed.
     """
+    if args.agent.startswith(MPC_PREFIX):
+        from agents.mpc import check_future_name
+
+        check_future_name(args.agent[len(MPC_PREFIX):])
     if args.episodes < 1:
         raise ConfigError(f"--episodes must be at least 1, got {args.episodes}")
     cap = args.speed_cap.get("speed_cap")
@@ -436,19 +464,26 @@ def main(argv: list[str] | None = None) -> int:
         config = env_config(args)
         shield = ({"min_gap": args.shield, "horizon_s": 1.0} if args.shield is not None
                   else {"ttc": args.aeb} if args.aeb is not None else None)
+        timing = {} if args.agent.startswith(MPC_PREFIX) else None
         t0 = time.perf_counter()
         episodes = run(args.agent, args.episodes, args.seed, forecast, config, progress=not args.no_progress,
-                       shield=shield)
+                       shield=shield, timing=timing)
     except (ConfigError, CheckpointError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     wall = time.perf_counter() - t0
     summary = summarise(episodes)
     print_report(args, kind, config, shield, wall, summary, counts(episodes))
+    if timing:
+        print(f"  MPC per step over {timing['steps']} steps: QP solve {timing['solve_ms_mean']:.2f} ms mean, "
+              f"{timing['solve_ms_max']:.2f} ms max; leader future {timing['future_ms_mean']:.2f} ms mean, "
+              f"{timing['future_ms_max']:.2f} ms max")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(json_record(args, kind, config, shield, wall, episodes, summary),
-                                        indent=2, default=float))
+        record = json_record(args, kind, config, shield, wall, episodes, summary)
+        if timing is not None:
+            record["mpc"] = timing
+        args.json.write_text(json.dumps(record, indent=2, default=float))
     return 0
 
 
