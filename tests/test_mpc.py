@@ -144,3 +144,16 @@ def test_evaluate_with_a_bad_future_name_is_one_error_line_and_exit_2(capsys):
     assert main(["--agent", "mpc:nope", "--episodes", "1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: unknown MPC leader future 'nope'")
+
+
+def test_crossfusor_and_scenario_futures_from_the_real_forecaster_agree_with_one_sample():
+    env = envs.CrossfusorHighwayEnv(config=QUICK)
+    env.reset(seed=0)  # a leader 43 m ahead
+    point = ForecastFuture(None, num_samples=1, seed=7)(env)
+    scenario_future = ForecastFuture(1.0, num_samples=1, seed=7)
+    scenario = scenario_future(env)
+    assert point.mean.shape == (50,) and scenario_future.last_samples.shape == (1, 50)
+    np.testing.assert_allclose(point.mean, scenario.bound, atol=1e-5)
+    a, b = ACCMPC(LAGGED).solve(25.0, 0.0, 0.0, point), ACCMPC(LAGGED).solve(25.0, 0.0, 0.0, scenario)
+    np.testing.assert_allclose(a.u, b.u, atol=1e-5)
+    assert 0 < point.mean[-1] - point.gap < 5 * 40  # the leader moves forwards, below 40 m/s
