@@ -301,8 +301,9 @@ class OracleFuture:
     along the ego's lane. Exact while the leader does not react to the ego
     (IDM reacts to the vehicle ahead; the traffic's random events are drawn
     from the copied generator, so they repeat). Costly: a copy of the whole
-    road and `horizon` simulation steps per decision (tens of ms per step on
-    a 20-vehicle road; `last_s` records it)."""
+    road and `horizon` simulation steps per decision (about 90 ms per step on
+    an 8-vehicle road on a loaded 2-core machine, some 50 times the QP;
+    `last_s` records it)."""
 
     name = "oracle"
 
