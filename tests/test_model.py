@@ -291,6 +291,7 @@ def test_samples_centred_on_the_prior_mean(tmp_path):
 
 def test_the_shipped_checkpoints_default_ngsim_only_and_its_regressor():
     import crossfusor
+    from crossfusor.data.augment import RAW_NGSIM_NOISE_M
     from crossfusor.data.windows import SPLIT_SCHEME
     from crossfusor.registry import make_predictor
 
@@ -309,7 +310,9 @@ def test_the_shipped_checkpoints_default_ngsim_only_and_its_regressor():
         assert m.meta["speed"] == "causal" and not any("rollouts" in d for d in m.meta["data"])
         assert sorted(Path(d).name for d in m.meta["pair_data"]) == [
             "i80-pairs", "us101-0750am-0805am-first65535rows.txt"]
-        assert m.meta["lr_schedule"] == "cosine" and m.meta["resumed_from"]["lr"] == 1e-3
+        # warm-started for 2 annealed epochs on perturbed histories (crossfusor.data.augment)
+        assert m.meta["train"]["lr_schedule"] == "cosine" and m.meta["train"]["epochs"] == 2
+        assert m.meta["augment"]["noise_m"] == RAW_NGSIM_NOISE_M and m.meta["augment"]["drop_follower"] > 0
     assert {"ddim10", "ddim10+mu"} <= set(ngsim.spread_scale)
     assert (ngsim.sampler, ngsim.sampler_steps) == ("ddim", 10)
     h = make_windows(cv_platoons(n=2)).history()
