@@ -20,19 +20,41 @@ done
 # The centre of crossfusor-ngsim's samples, chosen on val
 $B $D --split val --models cv,new:ddim10+samples,new:ddim10+mu --checkpoint new=runs/crossfusor-ngsim.pt \
   --samples 20 --json $R/centre-val.json
-# The headline: the test part, scored once per shipped model
+# The headline: the test part, scored once per shipped model. First the NGSIM models as first
+# trained (runs/ of train_all.sh) with every baseline, then the shipped ones (trained on
+# perturbed histories) beside constant velocity; the baselines' rows are the first file's
 $B $D --pair-data $I --pair-data $U --split test --samples 20 \
   --models cv,kf,ca,idm,lstm,gru,regressor-ngsim,crossfusor-ngsim \
+  --checkpoint crossfusor-ngsim=runs/crossfusor-ngsim.pt --checkpoint regressor-ngsim=runs/regressor-ngsim.pt \
   --json $R/headline-test.json --plot $R/headline-test.png
+$B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,regressor-ngsim,crossfusor-ngsim \
+  --json $R/headline-shipped-test.json --plot $R/headline-shipped-test.png
 # Generalisation: the anchor and the pair data (val)
 $B $D --split val --models cv,idm,gru,platoons-cv,platoons-idm,pairs-cv --samples 10 \
   --checkpoint platoons-cv=runs/platoons-cv.pt --checkpoint platoons-idm=runs/platoons-idm.pt \
   --checkpoint pairs-cv=runs/crossfusor-ngsim.pt --json $R/anchor-val.json
-# Across data sets: baselines fitted on one source, every model scored on the other
-$B --data $I --fit-data $U --split all --stride 5 --models cv,ca,kf,idm,gru \
-  --json $R/cross-us101-to-i80.json
-$B --data $U --fit-data $I --split all --stride 5 --models cv,ca,kf,idm,gru \
-  --json $R/cross-i80-to-us101.json
+# Across data sets: Crossfusor trained on one source alone, baselines fitted on its train
+# block, every model scored on the other source
+for src in US101 I80; do
+  if [ $src = US101 ]; then A=$U; O=$I; else A=$I; O=$U; fi
+  python train_predictor.py --data $A --pair-data $A --seed 0 --no-progress --epochs 3 --out runs/only-$src-3.pt
+  python train_predictor.py --data $A --pair-data $A --seed 0 --no-progress --epochs 2 --lr 3e-4 \
+    --lr-schedule cosine --resume runs/only-$src-3.pt --out runs/only-$src.pt
+done
+$B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 \
+  --models cv,ca,kf,idm,gru,cf-us101 --checkpoint cf-us101=runs/only-US101.pt --json $R/cross-us101-to-i80.json
+$B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 \
+  --models cv,ca,kf,idm,gru,cf-i80 --checkpoint cf-i80=runs/only-I80.pt --json $R/cross-i80-to-us101.json
+# Robustness: every model under each perturbation of the val histories (crossfusor-ngsim and
+# regressor-ngsim as first trained; aug, reg-aug: trained on perturbed histories, now shipped
+# under those names; train_all.sh)
+for p in none noise:0.12 length:0.5; do
+  $B $D --pair-data $I --pair-data $U --split val --samples 10 --perturb $p \
+    --models cv,ca,idm,gru,crossfusor-ngsim,regressor-ngsim,aug,reg-aug \
+    --checkpoint crossfusor-ngsim=runs/crossfusor-ngsim.pt --checkpoint regressor-ngsim=runs/regressor-ngsim.pt \
+    --checkpoint aug=runs/crossfusor-ngsim-aug.pt --checkpoint reg-aug=runs/regressor-ngsim-aug.pt \
+    --json $R/robust-val-${p/:/}.json
+done
 # Training throughput, one process against two (torchrun, gloo; the same global batch of 64):
 # 1 epoch on 16,384 train windows of the platoons, samples/s from the JSON each prints
 T="--data $U --data $I --epochs 1 --max-train-windows 16384 --val-windows 200 --no-calibration --seed 0 --no-progress"

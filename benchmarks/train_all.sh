@@ -9,18 +9,17 @@ D="--data $U --data $I"
 P="--pair-data $I --pair-data $U"        # every leader-study run, train block only
 F="--epochs 2 --lr 3e-4 --lr-schedule cosine"
 S="--seed 0 --no-progress"
-# crossfusor-ngsim: 3 epochs at lr 1e-3, then 2 annealed; calibrated on val; centred on
-# the prior mean (lower val RMSE at 5 of 5 horizons, benchmarks/results/centre-val.json)
+# crossfusor-ngsim, first as trained on the data as it is: 3 epochs at lr 1e-3, then 2
+# annealed; calibrated on val; centred on the prior mean (lower val RMSE at 5 of 5 horizons,
+# benchmarks/results/centre-val.json). Its test figures of section 2 came from this one.
 python train_predictor.py $D $P $S --epochs 3 --out runs/crossfusor-ngsim-3.pt
 python train_predictor.py $D $P $S $F --resume runs/crossfusor-ngsim-3.pt --out runs/crossfusor-ngsim.pt
 python -m crossfusor.diffusion.calibration --checkpoint runs/crossfusor-ngsim.pt $D --samplers ddim10+mu,ddim1+mu \
   --centre prior-mean --seed 0
-cp runs/crossfusor-ngsim.pt crossfusor/pretrained/crossfusor-ngsim.pt
 # regressor-ngsim: the same encoders, data and recipe, 4 + 2 epochs
 python train_predictor.py $D $P $S --model regressor --epochs 4 --out runs/regressor-ngsim-4.pt
 python train_predictor.py $D $P $S $F --model regressor --resume runs/regressor-ngsim-4.pt \
   --out runs/regressor-ngsim.pt
-cp runs/regressor-ngsim.pt crossfusor/pretrained/regressor-ngsim.pt
 # Trained on perturbed histories (crossfusor.data.augment): the two shipped NGSIM models
 # warm-started for 2 annealed epochs with raw-level position noise, length errors and missing
 # followers on half the windows. Shipping rule, fixed before their val scores are seen: a
@@ -28,20 +27,23 @@ cp runs/regressor-ngsim.pt crossfusor/pretrained/regressor-ngsim.pt
 # horizons and over two val views (US-101 val as recorded; I-80 val with --perturb noise:0.12,
 # the stand-in for a raw recording never seen), is lower; the test part is then scored once.
 A="--augment-noise 0.12 --augment-length 0.5 --augment-drop-follower 0.1 --augment-share 0.5"
-python train_predictor.py $D $P $S $F $A --resume crossfusor/pretrained/crossfusor-ngsim.pt --no-calibration \
+python train_predictor.py $D $P $S $F $A --resume runs/crossfusor-ngsim.pt --no-calibration \
   --out runs/crossfusor-ngsim-aug.pt
 python -m crossfusor.diffusion.calibration --checkpoint runs/crossfusor-ngsim-aug.pt $D --samplers ddim10+mu \
   --centre prior-mean --samples 20 --seed 0
 python -m crossfusor.diffusion.calibration --checkpoint runs/crossfusor-ngsim-aug.pt $D --samplers ddim1+mu \
   --centre prior-mean --samples 8 --seed 0
-python train_predictor.py $D $P $S $F $A --model regressor --resume crossfusor/pretrained/regressor-ngsim.pt \
+python train_predictor.py $D $P $S $F $A --model regressor --resume runs/regressor-ngsim.pt \
   --out runs/regressor-ngsim-aug.pt
+# (the rule shipped both: RESULTS.md, "Generalisation")
+cp runs/crossfusor-ngsim-aug.pt crossfusor/pretrained/crossfusor-ngsim.pt
+cp runs/regressor-ngsim-aug.pt crossfusor/pretrained/regressor-ngsim.pt
 # Generalisation probes, chosen on val (RESULTS.md, "Generalisation"): platoons alone, the
 # residual over constant velocity or over a fitted IDM
 python train_predictor.py $D $S --epochs 10 --anchor cv --out runs/platoons-cv.pt
 python train_predictor.py $D $S --epochs 10 --anchor idm --out runs/platoons-idm.pt
 # The default `crossfusor` (the env's, crossfusor/pretrained/crossfusor-mixed.pt): crossfusor-ngsim
-# warm-started on NGSIM plus 20 episodes of rollout platoons, 2 annealed epochs; calibrated for
+# as first trained (no perturbations: the env's histories are exact), warm-started on NGSIM plus 20 episodes of rollout platoons, 2 annealed epochs; calibrated for
 # the env's sampler (DDIM-1, 8 samples, centred on the prior mean) and the benchmark's (DDIM-10, 20).
 # Shipping rule, fixed before the fresh range is scored: the retrained file replaces the one the
 # shipped agent was trained with if, driving the shipped agent on development episodes 100-199,
@@ -50,7 +52,7 @@ python train_predictor.py $D $S --epochs 10 --anchor idm --out runs/platoons-idm
 # (their "summary": collision_rate and p5_headway_pooled_s, each [value, low, high]).
 python -m envs.collect_platoons --episodes 20 --seed 0 --out runs/rollouts-train.npz --no-progress
 R="--data runs/rollouts-train.npz"
-python train_predictor.py $D $R $P $S $F --resume crossfusor/pretrained/crossfusor-ngsim.pt --no-calibration \
+python train_predictor.py $D $R $P $S $F --resume runs/crossfusor-ngsim.pt --no-calibration \
   --out runs/crossfusor-mixed.pt
 python -m crossfusor.diffusion.calibration --checkpoint runs/crossfusor-mixed.pt $D $R --samplers ddim1+mu \
   --centre prior-mean --samples 8 --seed 0
