@@ -48,7 +48,7 @@ $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 \
 # Robustness: every model under each perturbation of the val histories (crossfusor-ngsim and
 # regressor-ngsim as first trained; aug, reg-aug: trained on perturbed histories, now shipped
 # under those names; train_all.sh)
-for p in none noise:0.12 length:0.5; do
+for p in none noise:0.12 length:0.5 no-follower; do
   $B $D --pair-data $I --pair-data $U --split val --samples 10 --perturb $p \
     --models cv,ca,idm,gru,crossfusor-ngsim,regressor-ngsim,aug,reg-aug \
     --checkpoint crossfusor-ngsim=runs/crossfusor-ngsim.pt --checkpoint regressor-ngsim=runs/regressor-ngsim.pt \
