@@ -33,6 +33,10 @@ $B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,regres
 $B $D --split val --models cv,idm,gru,platoons-cv,platoons-idm,pairs-cv --samples 10 \
   --checkpoint platoons-cv=runs/platoons-cv.pt --checkpoint platoons-idm=runs/platoons-idm.pt \
   --checkpoint pairs-cv=runs/crossfusor-ngsim.pt --json $R/anchor-val.json
+# The paper's ablations (val)
+$B $D --split val --samples 10 --models cv,full,no-noise-scaling,no-history-encoding \
+  --checkpoint full=runs/platoons-cv.pt --checkpoint no-noise-scaling=runs/platoons-no-noise-scaling.pt \
+  --checkpoint no-history-encoding=runs/platoons-small.pt --json $R/ablations-val.json
 # Across data sets: Crossfusor trained on one source alone, baselines fitted on its train
 # block, every model scored on the other source
 for src in US101 I80; do

@@ -42,6 +42,9 @@ cp runs/regressor-ngsim-aug.pt crossfusor/pretrained/regressor-ngsim.pt
 # residual over constant velocity or over a fitted IDM
 python train_predictor.py $D $S --epochs 10 --anchor cv --out runs/platoons-cv.pt
 python train_predictor.py $D $S --epochs 10 --anchor idm --out runs/platoons-idm.pt
+# The paper's ablations on the platoons alone (RESULTS.md, "Ablations"; full = platoons-cv)
+python train_predictor.py $D $S --epochs 10 --no-noise-scaling --out runs/platoons-no-noise-scaling.pt
+python train_predictor.py $D $S --epochs 10 --no-history-encoding --out runs/platoons-small.pt
 # The default `crossfusor` (the env's, crossfusor/pretrained/crossfusor-mixed.pt): crossfusor-ngsim
 # as first trained (no perturbations: the env's histories are exact), warm-started on NGSIM plus 20 episodes of rollout platoons, 2 annealed epochs; calibrated for
 # the env's sampler (DDIM-1, 8 samples, centred on the prior mean) and the benchmark's (DDIM-10, 20).
