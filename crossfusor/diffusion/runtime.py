@@ -2,9 +2,9 @@
 
 `Crossfusor.set_runtime("onnx")` exports the trained network once (torch's ONNX exporter,
 into a temporary folder) and then samples through one ONNX Runtime `InferenceSession` per
-network part, one thread each by
-default. The samplers, the noise and every step around the network stay as they are in
-torch, so the samples match torch's to float rounding (the tests hold them within 1e-3 m).
+network part, one thread each by default. The samplers, the noise and every step around the
+network stay as they are in torch, so the samples match torch's to float rounding (the tests
+hold them within 1e-3 m).
 On the 2-core development machine the U-Net's step for 8 samples took 5 ms on ONNX Runtime
 against 16 ms in torch (benchmarks/RESULTS.md, "The environment").
 
