@@ -313,7 +313,7 @@ def test_the_shipped_checkpoints_default_ngsim_only_and_its_regressor():
         # warm-started for 2 annealed epochs on perturbed histories (crossfusor.data.augment)
         assert m.meta["train"]["lr_schedule"] == "cosine" and m.meta["train"]["epochs"] == 2
         assert m.meta["augment"]["noise_m"] == RAW_NGSIM_NOISE_M and m.meta["augment"]["drop_follower"] > 0
-    assert {"ddim10", "ddim10+mu"} <= set(ngsim.spread_scale)
+    assert set(ngsim.spread_scale) == {"ddim10+mu", "ddim1+mu"}  # calibrated for its own weights only
     assert (ngsim.sampler, ngsim.sampler_steps) == ("ddim", 10)
     h = make_windows(cv_platoons(n=2)).history()
     assert not np.array_equal(ngsim.predict(h, 3, seed=2), default.predict(h, 3, seed=2))
