@@ -59,11 +59,13 @@ for p in none noise:0.12 length:0.5 no-follower; do
     --checkpoint aug=runs/crossfusor-ngsim-aug.pt --checkpoint reg-aug=runs/regressor-ngsim-aug.pt \
     --json $R/robust-val-${p/:/}.json
 done
-# Training throughput, one process against two (torchrun, gloo; the same global batch of 64):
+# Training throughput, one process against two (torchrun, gloo; the same global batch):
 # 1 epoch on 16,384 train windows of the platoons, samples/s from the JSON each prints
 T="--data $U --data $I --epochs 1 --max-train-windows 16384 --val-windows 200 --no-calibration --seed 0 --no-progress"
-python train_predictor.py $T --out runs/ddp-1.pt
-torchrun --standalone --nproc-per-node 2 train_predictor.py $T --out runs/ddp-2.pt
+for b in 64 256; do
+  python train_predictor.py $T --batch-size $b --out runs/ddp-1.pt
+  torchrun --standalone --nproc-per-node 2 train_predictor.py $T --batch-size $b --out runs/ddp-2.pt
+done
 # The env's speed: unwrapped, with forecasts in torch and on ONNX Runtime, and the network's floor
 python benchmarks/env_speed.py --seed 0 --steps 300 --sampler-steps 1 --refresh 1,3 --runtime torch,onnx
 # ACC on the fresh range, seeds 5000-5499, once per driver
