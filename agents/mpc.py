@@ -275,14 +275,10 @@ class ForecastFuture:
 
     def samples(self, base: Any, lead: Any) -> np.ndarray:
         """[S, 50] the leader's forecast displacements from its position now (m)."""
-        fc = self.forecaster
         if self._road is not base.road:
-            fc.attach(base)
+            self.forecaster.attach(base)
             self._road = base.road
-        lane = base.road.network.get_lane(base.vehicle.lane_index)
-        front, _ = base.road.neighbour_vehicles(lead, lead.lane_index)
-        hist, _, _ = fc._window(lead, front, base.vehicle, lane)
-        return fc.predict(hist, int(self._rng.integers(2**31 - 1)))[0]
+        return self.forecaster.leader_samples(lead, int(self._rng.integers(2**31 - 1)))
 
     def __call__(self, base: Any) -> LeaderPlan | None:
         s, lead = base.acc_state(), _leader(base)
@@ -337,14 +333,13 @@ def make_future(name: str, horizon: int = 50, seed: int = 0) -> Any:
     Raises:
         ConfigError: for another name, or a share outside (0, 1].
     """
+    check_future_name(name)
     if name == "constant-speed":
         return ConstantSpeedFuture(horizon)
     if name == "oracle":
         return OracleFuture(horizon)
-    if name in ("crossfusor", "scenario") or name.startswith("scenario-"):
-        _check_forecast_horizon(horizon)
-        return ForecastFuture(share=future_share(name), seed=seed)
-    raise ConfigError(f"unknown MPC leader future {name!r}: one of {', '.join(FUTURES)}")
+    _check_forecast_horizon(horizon)
+    return ForecastFuture(share=future_share(name), seed=seed)
 
 
 def future_share(name: str) -> float | None:
@@ -367,7 +362,7 @@ def future_share(name: str) -> float | None:
 
 
 def check_future_name(name: str) -> None:
-    """Refuse a future name `make_future` would refuse, without building anything.
+    """Refuse a future name that is not one of `FUTURES`, without building anything.
 
     Raises:
         ConfigError: as `make_future`.

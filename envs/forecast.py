@@ -278,11 +278,16 @@ class Forecaster:
 
     def _leader_forecast(self, facts: dict[str, Any], seed: int) -> np.ndarray:
         """[50] the leader's mean displacement: the leader as study, the ego as its follower."""
-        base, lead = self.base, facts["leader"]
+        return self.leader_samples(facts["leader"], seed + 1).mean(0)
+
+    def leader_samples(self, lead: Any, seed: int) -> np.ndarray:
+        """[S, 50] (m) samples of vehicle `lead`'s displacement from now, on the ego's lane, with
+        `lead` as the study vehicle and the ego as its follower (attached env only)."""
+        base = self.base
         lane = base.road.network.get_lane(base.vehicle.lane_index)
         front, _ = base.road.neighbour_vehicles(lead, lead.lane_index)
         hist, _, _ = self._window(lead, front, base.vehicle, lane)
-        return self.predict(hist, seed + 1)[0].mean(0)
+        return self.predict(hist, seed)[0]
 
 
 def _rebase(old: np.ndarray, j: int, moved: float) -> np.ndarray:

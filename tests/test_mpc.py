@@ -84,11 +84,8 @@ class FixedForecaster:
     def attach(self, base):
         pass
 
-    def _window(self, study, leader, follower, lane):
-        return None, None, 1.0
-
-    def predict(self, hist, seed):
-        return self.samples[None]
+    def leader_samples(self, lead, seed):
+        return self.samples
 
 
 def test_scenario_with_one_sample_is_the_point_forecast_and_the_share_picks_the_quantile():
