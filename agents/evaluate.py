@@ -132,18 +132,19 @@ def is_scripted(agent: str) -> bool:
     return agent in SCRIPTED or agent.startswith(MPC_PREFIX)
 
 
-def load_driver(agent: str, env: gym.Env) -> Callable[[Any], np.ndarray]:
+def load_driver(agent: str, env: gym.Env, mpc: dict | None = None, runtime: str = "torch"
+                ) -> Callable[[Any], np.ndarray]:
     """'idm' or 'idm-lagged' (the IDM ego; the car is the env's), 'mpc:<future>'
-    (an `agents.mpc.MPCDriver` of the env's car), 'pretrained' (the shipped agent)
-    or an SB3 zip.
+    (an `agents.mpc.MPCDriver` of the env's car, `mpc` overriding its settings,
+    its forecasts in `runtime`), 'pretrained' (the shipped agent) or an SB3 zip.
 
     Raises:
-        ConfigError: for an unknown MPC future.
+        ConfigError: for an unknown MPC future or setting.
     """
     if agent.startswith(MPC_PREFIX):
         from agents.mpc import make_mpc_driver
 
-        return make_mpc_driver(env, agent[len(MPC_PREFIX):])
+        return make_mpc_driver(env, agent[len(MPC_PREFIX):], runtime=runtime, **(mpc or {}))
     if agent in SCRIPTED:
         return lambda obs: idm_action(env.unwrapped)
     model = load_agent_for(agent, env)
@@ -288,15 +289,17 @@ def idm_lagged_config() -> dict:
 
 
 def run(agent: str, episodes: int, seed: int, forecast: dict | None, config: dict | None = None,
-        progress: bool = True, shield: dict | None = None, timing: dict | None = None) -> list[EpisodeMetrics]:
+        progress: bool = True, shield: dict | None = None, timing: dict | None = None,
+        mpc: dict | None = None, runtime: str = "torch") -> list[EpisodeMetrics]:
     """Metrics of `episodes` episodes; episode i is ``reset(seed=seed + i)``.
     `forecast`: None for the plain ACC observation, else the Forecaster's arguments.
     `shield`: `make_shield` arguments ({"ttc": T}, or {"min_gap", "horizon_s"}), or
     None; its intervention count is then written into the dict (keys
     "interventions", "steps"). `timing`: a dict into which an MPC driver writes
-    its per-step times (`agents.mpc.MPCDriver.timing`, ms)."""
+    its per-step times (`agents.mpc.MPCDriver.timing`, ms) and its leader
+    futures' errors. `mpc`, `runtime`: as `load_driver`."""
     env = make_agent_env(agent, forecast, config)
-    drive = driver = load_driver(agent, env)
+    drive = driver = load_driver(agent, env, mpc, runtime)
     if shield is not None:
         drive = guard = make_shield(driver, env, shield)
     out = [metrics_of(run_episode(env, drive, seed + i))
@@ -364,6 +367,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--brake-ramp", type=float, default=0.0, metavar="T",
                    help="the traffic: braking events that build up over T s (env config brake_ramp; "
                         "default 0, at once, whatever the agent was trained on)")
+    p.add_argument("--mpc", action="append", default=[], metavar="KEY=VALUE",
+                   help="an MPC driver's setting (agents.mpc.MPCSettings, e.g. w_jerk=16), repeatable")
+    p.add_argument("--runtime", choices=("torch", "onnx"), default="torch",
+                   help="where an MPC driver's Crossfusor futures run (onnx: ONNX Runtime, the same "
+                        "samples to float tolerance, about twice as fast on one thread)")
     p.add_argument("--json", type=Path, default=None)
     return p
 
@@ -432,9 +440,12 @@ def validate(args: argparse.Namespace) -> None:
         ConfigError: naming the flag, the value and what is allowed.
     """
     if args.agent.startswith(MPC_PREFIX):
-        from agents.mpc import check_future_name
+        from agents.mpc import MPCSettings, check_future_name, parse_settings
 
         check_future_name(args.agent[len(MPC_PREFIX):])
+        MPCSettings(**parse_settings(args.mpc))
+    elif args.mpc:
+        raise ConfigError(f"--mpc sets an MPC driver's weights; --agent {args.agent} is not one (mpc:<future>)")
     if args.episodes < 1:
         raise ConfigError(f"--episodes must be at least 1, got {args.episodes}")
     cap = args.speed_cap.get("speed_cap")
@@ -466,8 +477,13 @@ def main(argv: list[str] | None = None) -> int:
                   else {"ttc": args.aeb} if args.aeb is not None else None)
         timing = {} if args.agent.startswith(MPC_PREFIX) else None
         t0 = time.perf_counter()
+        mpc = None
+        if args.agent.startswith(MPC_PREFIX):
+            from agents.mpc import parse_settings
+
+            mpc = parse_settings(args.mpc)
         episodes = run(args.agent, args.episodes, args.seed, forecast, config, progress=not args.no_progress,
-                       shield=shield, timing=timing)
+                       shield=shield, timing=timing, mpc=mpc, runtime=args.runtime)
     except (ConfigError, CheckpointError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -478,11 +494,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  MPC per step over {timing['steps']} steps: QP solve {timing['solve_ms_mean']:.2f} ms mean, "
               f"{timing['solve_ms_max']:.2f} ms max; leader future {timing['future_ms_mean']:.2f} ms mean, "
               f"{timing['future_ms_max']:.2f} ms max")
+        rmse = timing["leader_forecast_rmse_m"]
+        print("  leader future's RMSE at " + " / ".join(rmse) + " s: "
+              + " / ".join(f"{v:.2f}" for v in rmse.values()) + " m")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         record = json_record(args, kind, config, shield, wall, episodes, summary)
         if timing is not None:
-            record["mpc"] = timing
+            record["mpc"] = timing | {"runtime": args.runtime}
         args.json.write_text(json.dumps(record, indent=2, default=float))
     return 0
 

@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import copy
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -260,7 +260,7 @@ class ForecastFuture:
     """
 
     def __init__(self, share: float | None = None, num_samples: int = 8, predictor: str = "crossfusor",
-                 seed: int = 0, forecaster: Any = None) -> None:
+                 seed: int = 0, forecaster: Any = None, runtime: str = "torch") -> None:
         if share is not None and not 0 < share <= 1:
             raise ConfigError(f"a scenario share must be in (0, 1], got {share:g}")
         from envs.forecast import Forecaster
@@ -268,7 +268,7 @@ class ForecastFuture:
         self.share = share
         self.name = "crossfusor" if share is None else "scenario" if share == 1 else f"scenario-{share:g}"
         self.forecaster = forecaster or Forecaster(predictor, num_samples=num_samples, seed=seed,
-                                                   refresh_every=1)
+                                                   refresh_every=1, runtime=runtime)
         self._road = None
         self._rng = np.random.default_rng(seed)
         self.last_samples: np.ndarray | None = None  # [S, 50] m, the leader's displacements
@@ -292,43 +292,66 @@ class ForecastFuture:
 
 
 class OracleFuture:
-    """The leader's actual future: a deep copy of the env stepped `horizon`
-    times with its ego under the IDM driver, reading the same leader's position
-    along the ego's lane. Exact while the leader does not react to the ego
-    (IDM reacts to the vehicle ahead; the traffic's random events are drawn
-    from the copied generator, so they repeat). Costly: a copy of the whole
-    road and `horizon` simulation steps per decision (about 90 ms per step on
-    an 8-vehicle road on a loaded 2-core machine, some 50 times the QP;
-    `last_s` records it)."""
+    """The leader's actual future: a deep copy of the env (its traffic events
+    and random generator with it) simulated ``horizon + replan_every - 1``
+    steps ahead with its ego under the IDM driver, recording every vehicle's
+    position; the next `replan_every` decisions read the current leader's
+    future from that record (a leader that cut in since is in it too). Exact
+    while the traffic does not react to the ego (IDM reacts to the vehicle
+    ahead; lane changes weigh their new follower, which may be the ego) and
+    nothing appears that was not on the copied road. Costly: one simulation
+    step per step of look-ahead (3 ms on a 21-vehicle road), so
+    ``(horizon + replan_every - 1) / replan_every`` of them per decision
+    (about 6 at the default 10); `last_s` records each call's time."""
 
     name = "oracle"
 
-    def __init__(self, horizon: int = 50) -> None:
-        self.horizon = horizon
+    def __init__(self, horizon: int = 50, replan_every: int = 10) -> None:
+        if replan_every < 1:
+            raise ConfigError(f"the oracle's replan_every must be at least 1, got {replan_every}")
+        self.horizon, self.replan_every = horizon, replan_every
         self.last_s = 0.0  # [s] the last call's cost
+        self._record: dict[int, np.ndarray] = {}  # id(vehicle) -> [horizon + replan_every] x (m)
+        self._road, self._offset = None, 0
+
+    def simulate(self, base: Any) -> dict[int, np.ndarray]:
+        """Every vehicle's longitudinal position [steps + 1] (m) from now on, by
+        the id of the vehicle on `base`'s road, from a copy of `base`."""
+        twin = copy.deepcopy(base)
+        pairs = list(zip(base.road.vehicles, twin.road.vehicles))
+        # the events are keyed by the vehicle's id, which the copy changes
+        twin.traffic.brakes = {id(t): base.traffic.brakes[id(v)] for v, t in pairs if id(v) in base.traffic.brakes}
+        steps = self.horizon + self.replan_every - 1
+        xs = np.empty((len(pairs), steps + 1))
+        xs[:, 0] = [t.position[0] for _, t in pairs]
+        dt = 1.0 / twin.config["policy_frequency"]
+        for k in range(1, steps + 1):
+            twin.time += dt  # highway-env's step without its observation, reward and info
+            twin._simulate(idm_action(twin))
+            xs[:, k] = [t.position[0] for _, t in pairs]
+        return {id(v): xs[i] for i, (v, _) in enumerate(pairs)}
 
     def __call__(self, base: Any) -> LeaderPlan | None:
+        t0 = time.perf_counter()
+        if base.road is not self._road or self._offset >= self.replan_every:
+            self._record, self._road, self._offset = self.simulate(base), base.road, 0
+        j, self._offset = self._offset, self._offset + 1
         s, lead = base.acc_state(), _leader(base)
+        self.last_s = time.perf_counter() - t0
+        if s["has_leader"] and lead is not None and id(lead) not in self._record:
+            self._record, j, self._offset = self.simulate(base), 0, 1  # not on the copied road
+            self.last_s = time.perf_counter() - t0
         if not s["has_leader"] or lead is None:
             return None
-        t0 = time.perf_counter()
-        index = base.road.vehicles.index(lead)
-        lane = base.road.network.get_lane(base.vehicle.lane_index)
-        rear_now = lane.local_coordinates(lead.position)[0]
-        twin = copy.deepcopy(base)
-        twin_lead = twin.road.vehicles[index]
-        disp = np.empty(self.horizon)
-        for k in range(self.horizon):
-            twin.step(idm_action(twin))
-            disp[k] = lane.local_coordinates(twin_lead.position)[0] - rear_now
-        self.last_s = time.perf_counter() - t0
-        rear = s["gap"] + disp
+        xs = self._record[id(lead)]
+        rear = s["gap"] + xs[j + 1: j + 1 + self.horizon] - xs[j]
         return LeaderPlan(s["gap"], rear, rear)
 
 
-def make_future(name: str, horizon: int = 50, seed: int = 0) -> Any:
+def make_future(name: str, horizon: int = 50, seed: int = 0, runtime: str = "torch") -> Any:
     """The leader future called `name` (one of `FUTURES`; scenario-<share> with a
-    share in (0, 1], e.g. scenario-0.9).
+    share in (0, 1], e.g. scenario-0.9); the forecast futures run Crossfusor's
+    network in `runtime` ("torch" or "onnx", `envs.forecast.Forecaster`).
 
     Raises:
         ConfigError: for another name, or a share outside (0, 1].
@@ -339,7 +362,7 @@ def make_future(name: str, horizon: int = 50, seed: int = 0) -> Any:
     if name == "oracle":
         return OracleFuture(horizon)
     _check_forecast_horizon(horizon)
-    return ForecastFuture(share=future_share(name), seed=seed)
+    return ForecastFuture(share=future_share(name), seed=seed, runtime=runtime)
 
 
 def future_share(name: str) -> float | None:
@@ -383,12 +406,52 @@ def _check_forecast_horizon(horizon: int) -> None:
 # -- the driver ---------------------------------------------------------------------------------
 
 
+SCORED_STEPS = (10, 20, 30, 40, 50)  # the leader future's error at 1 .. 5 s
+
+
+class ForecastScore:
+    """How far the leader futures a driver used missed: at each decision with a
+    leader, the plan's displacement of that leader against the displacement it
+    then drove, at `steps` ahead (where the episode lasted that long). A leader
+    that cut in is scored from when it became the leader."""
+
+    def __init__(self, steps: tuple[int, ...] = SCORED_STEPS) -> None:
+        self.steps = steps
+        self.squares, self.counts = np.zeros(len(steps)), np.zeros(len(steps), dtype=int)
+        self._xs: list[dict[int, float]] = []  # per decision: id(vehicle) -> x (m)
+        self._plans: list[tuple[int, np.ndarray] | None] = []
+
+    def observe(self, base: Any, plan: LeaderPlan | None, lead: Any) -> None:
+        """Record the road now and the plan (None: no leader) against `lead`."""
+        self._xs.append({id(v): float(v.position[0]) for v in base.road.vehicles})
+        self._plans.append(None if plan is None or lead is None else (id(lead), plan.mean - plan.gap))
+
+    def end_episode(self) -> None:
+        """Score the episode's plans against what happened; start afresh."""
+        xs = self._xs
+        for t, plan in enumerate(self._plans):
+            if plan is None:
+                continue
+            key, disp = plan
+            for i, h in enumerate(self.steps):
+                if t + h < len(xs) and key in xs[t + h]:
+                    self.squares[i] += (disp[h - 1] - (xs[t + h][key] - xs[t][key])) ** 2
+                    self.counts[i] += 1
+        self._xs, self._plans = [], []
+
+    def rmse(self) -> dict[str, float]:
+        """RMSE [m] by horizon in s ("1" .. "5"); NaN where nothing was scored."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            values = np.sqrt(self.squares / self.counts)
+        return {f"{0.1 * h:g}": float(v) for h, v in zip(self.steps, values)}
+
+
 @dataclass
 class MPCDriver:
     """A driver (obs -> action [1]) of `env`'s ego: each call solves the QP
     against `future`'s leader plan and applies the first command as an action
     on the env's ``acceleration_range``. `solve_s` and `future_s` [s] record
-    each step's QP solve and leader-future time."""
+    each step's QP solve and leader-future time; `score` the futures' errors."""
 
     env: Any
     future: Any
@@ -396,6 +459,7 @@ class MPCDriver:
     solve_s: list[float] = field(default_factory=list)
     future_s: list[float] = field(default_factory=list)
     last: MPCResult | None = None
+    score: ForecastScore = field(default_factory=ForecastScore)
 
     def __post_init__(self) -> None:
         self.mpc = ACCMPC(self.settings)
@@ -405,11 +469,13 @@ class MPCDriver:
     def __call__(self, obs: Any) -> np.ndarray:
         base = self.env.unwrapped
         if self._road is not base.road:  # a new episode
+            self.score.end_episode()
             self._road, self._u_prev = base.road, 0.0
         ego = base.vehicle
         t0 = time.perf_counter()
         plan = self.future(base)
         self.future_s.append(time.perf_counter() - t0)
+        self.score.observe(base, plan, _leader(base))
         a_prev = float(ego.action.get("acceleration", 0.0)) if isinstance(ego, ACCEgoVehicle) else 0.0
         self.last = result = self.mpc.solve(float(ego.speed), a_prev, self._u_prev, plan)
         self.solve_s.append(result.solve_s)
@@ -417,21 +483,53 @@ class MPCDriver:
         action = action_for(result.u[0], base.config["action"]["acceleration_range"])
         return np.array([np.clip(action, -1.0, 1.0)], dtype=np.float32)
 
-    def timing(self) -> dict[str, float]:
-        """Mean and max QP solve and leader-future times [ms] per step so far."""
-        out = {}
+    def timing(self) -> dict[str, Any]:
+        """Mean and max QP solve and leader-future times [ms] per step so far,
+        the leader futures' RMSE [m] at 1 .. 5 s (`ForecastScore`) and the settings."""
+        out: dict[str, Any] = {}
         for key, values in (("solve", self.solve_s), ("future", self.future_s)):
             ms = 1e3 * np.asarray(values or [np.nan])
             out.update({f"{key}_ms_mean": float(ms.mean()), f"{key}_ms_max": float(ms.max())})
         out["steps"] = len(self.solve_s)
+        self.score.end_episode()
+        out["leader_forecast_rmse_m"] = self.score.rmse()
+        out["leader_forecast_scored"] = dict(zip(self.score.rmse(), self.score.counts.tolist()))
+        out["settings"] = asdict(self.settings)
         return out
 
 
-def make_mpc_driver(env: Any, future: str, seed: int = 0, **overrides: Any) -> MPCDriver:
-    """An `MPCDriver` of `env`'s car (`MPCSettings.for_env`) with the future called `future`.
+def make_mpc_driver(env: Any, future: str, seed: int = 0, runtime: str = "torch", **overrides: Any) -> MPCDriver:
+    """An `MPCDriver` of `env`'s car (`MPCSettings.for_env`, then `overrides`)
+    with the future called `future` (its forecasts in `runtime`).
 
     Raises:
         ConfigError: for an unknown future or a setting outside its range.
     """
     settings = MPCSettings.for_env(env, **overrides)
-    return MPCDriver(env, make_future(future, settings.horizon, seed), settings)
+    return MPCDriver(env, make_future(future, settings.horizon, seed, runtime), settings)
+
+
+def parse_settings(items: list[str]) -> dict[str, float | int]:
+    """``KEY=VALUE`` strings as `MPCSettings` overrides (``w_jerk=16``); the
+    car's own settings (smoothing, v_set, max_brake, a_max) come from the env.
+
+    Raises:
+        ConfigError: for a malformed item, an unknown or car key, or a value
+            that is not a number.
+    """
+    names = [f.name for f in fields(MPCSettings)]
+    car = ("smoothing", "v_set", "max_brake")
+    out: dict[str, float | int] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or key not in names:
+            raise ConfigError(f"--mpc {item!r}: KEY=VALUE with KEY one of "
+                              f"{', '.join(n for n in names if n not in car)}")
+        if key in car:
+            raise ConfigError(f"--mpc {item!r}: {key} is the car's, set by the env (--action-smoothing, "
+                              "--speed-cap)")
+        try:
+            out[key] = int(value) if key == "horizon" else float(value)
+        except ValueError:
+            raise ConfigError(f"--mpc {item!r}: {value!r} is not a number") from None
+    return out
