@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import envs
-from agents.mpc import (ACCMPC, ConstantSpeedFuture, ForecastFuture, LeaderPlan, MPCSettings, free_response,
-                        make_future, make_mpc_driver)
+from agents.mpc import (ACCMPC, ConstantSpeedFuture, ForecastFuture, ForecastScore, LeaderPlan, MPCSettings,
+                        OracleFuture, free_response, make_future, make_mpc_driver, parse_settings)
 from crossfusor.errors import ConfigError
 
 QUICK = {"vehicles_count": 3, "duration": 2, "action_smoothing": 0.6}
@@ -154,3 +154,71 @@ def test_crossfusor_and_scenario_futures_from_the_real_forecaster_agree_with_one
     a, b = ACCMPC(LAGGED).solve(25.0, 0.0, 0.0, point), ACCMPC(LAGGED).solve(25.0, 0.0, 0.0, scenario)
     np.testing.assert_allclose(a.u, b.u, atol=1e-5)
     assert 0 < point.mean[-1] - point.gap < 5 * 40  # the leader moves forwards, below 40 m/s
+
+
+def test_the_oracle_is_the_leader_s_actual_future_through_a_braking_event_that_ends():
+    from envs.drivers import idm_action
+
+    env = envs.CrossfusorHighwayEnv(config=QUICK | {"duration": 4, "brake_rate": 0.0, "brake_duration": (1.0, 1.0)})
+    env.reset(seed=0)  # a leader 43 m ahead
+    lead = env.road.neighbour_vehicles(env.vehicle, env.vehicle.lane_index)[0]
+    env.traffic.start_brake(lead, share=0.3)  # under way when copied, over after 1 s: the copy must end it too
+    oracle = OracleFuture(horizon=20, replan_every=7)
+    plans, xs = [], []
+    for _ in range(30):
+        plans.append(oracle(env))
+        xs.append(lead.position[0])
+        env.step(idm_action(env))  # the copy's ego drives the same way
+    xs = np.array(xs)
+    for t, plan in enumerate(plans):
+        k = min(20, len(xs) - 1 - t)
+        np.testing.assert_allclose(plan.mean[:k] - plan.gap, xs[t + 1: t + 1 + k] - xs[t], atol=1e-9)
+    step = np.diff(xs)  # [m] per 0.1 s: it braked for 1 s, then sped up again
+    assert step[:3].mean() > step[9:11].mean() + 0.3 and step[-1] > step[9:11].mean() + 0.2
+
+
+def test_the_forecast_score_is_the_error_against_what_the_leader_then_drove():
+    class Vehicle:
+        def __init__(self, x):
+            self.position = np.array([x, 0.0])
+
+    lead = Vehicle(0.0)
+    base = type("Base", (), {"road": type("Road", (), {"vehicles": [lead]})()})()
+    score = ForecastScore(steps=(1, 2))
+    for t in range(4):  # the leader drives 10 m a step; the plan says 9
+        lead.position = np.array([10.0 * t, 0.0])
+        score.observe(base, LeaderPlan(5.0, 5.0 + 9.0 * np.arange(1, 3), 5.0 + 9.0 * np.arange(1, 3)), lead)
+    lead.position = np.array([40.0, 0.0])
+    score.observe(base, None, None)  # a step with no leader: its plan is not scored, its road is
+    score.end_episode()
+    assert score.counts.tolist() == [4, 3]  # nothing past the episode's end
+    assert score.rmse() == pytest.approx({"0.1": 1.0, "0.2": 2.0})
+
+
+@pytest.mark.parametrize("items, match", [(["w_jerk"], "KEY=VALUE"), (["bogus=1"], "KEY=VALUE"),
+                                          (["smoothing=0.2"], "the car's"), (["w_jerk=lots"], "not a number")])
+def test_a_bad_mpc_setting_is_a_config_error_naming_it(items, match):
+    with pytest.raises(ConfigError, match=match):
+        parse_settings(items)
+
+
+def test_mpc_settings_reach_the_driver_and_its_json(tmp_path):
+    from agents.evaluate import main
+
+    assert parse_settings(["w_jerk=16", "horizon=50"]) == {"w_jerk": 16.0, "horizon": 50}
+    out = tmp_path / "mpc.json"
+    assert main(["--agent", "mpc:constant-speed", "--episodes", "1", "--duration", "2", "--no-progress",
+                 "--mpc", "w_jerk=16", "--json", str(out)]) == 0
+    mpc = json.loads(out.read_text())["mpc"]
+    assert mpc["settings"]["w_jerk"] == 16.0 and mpc["settings"]["smoothing"] == 0.6
+    assert set(mpc["leader_forecast_rmse_m"]) == {"1", "2", "3", "4", "5"}
+
+
+@pytest.mark.parametrize("argv", [["--agent", "idm", "--mpc", "w_jerk=4"],
+                                  ["--agent", "mpc:constant-speed", "--mpc", "w_acc=-"]])
+def test_evaluate_refuses_a_bad_mpc_flag_in_one_line_with_exit_2(argv, capsys):
+    from agents.evaluate import main
+
+    assert main(argv + ["--episodes", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--mpc" in err[0]
