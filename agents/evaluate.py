@@ -17,10 +17,11 @@ Drivers (``--agent``):
         from the agent's JSON (`idm_lagged_config`), so that IDM and the agent
         are compared through one actuator.
     mpc:<future>: the model-predictive controller of `agents.mpc` on the same
-        car as idm-lagged, against a leader future: constant-speed,
-        crossfusor, scenario, scenario-<share> (e.g. scenario-0.9) or oracle.
-        Its QP solve and leader-future times per step are printed and written
-        to ``--json`` (key "mpc").
+        car as idm-lagged, against a leader future: constant-speed, cv,
+        crossfusor, scenario, scenario-<share> (e.g. scenario-0.9) or oracle;
+        ``--mpc KEY=VALUE`` sets its weights. Its QP solve and leader-future
+        times per step, and the leader future's RMSE at 1-5 s against what
+        the leader then did, are printed and written to ``--json`` (key "mpc").
 
 Every driver meets the same traffic: episode i is ``reset(seed=seed + i)``.
 The seeds are labelled (`episode_range`): 100-299 is the development range
@@ -332,8 +333,8 @@ def shield_label(shield: dict) -> str:
 
 AGENT_HELP = ("idm (the IDM ego, the env's default car: no actuator lag, no set speed), idm-lagged (the IDM "
               "ego on the shipped agent's car: its actuator lag, set speed and brake limit, from its JSON), "
-              "mpc:<future> (agents.mpc on idm-lagged's car; future constant-speed, crossfusor, scenario, "
-              "scenario-<share> or oracle), pretrained (the shipped agent) or an SB3 .zip")
+              "mpc:<future> (agents.mpc on idm-lagged's car; future constant-speed, cv, crossfusor, "
+              "scenario, scenario-<share> or oracle), pretrained (the shipped agent) or an SB3 .zip")
 
 
 def build_parser() -> argparse.ArgumentParser:

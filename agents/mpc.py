@@ -31,7 +31,9 @@ controller; each step updates only q and the bounds, warm started.
 
 Leader futures (`make_future`), each giving the leader's rear bumper over the
 horizon relative to the ego's front bumper now (`LeaderPlan`):
-    constant-speed, crossfusor (point forecast), scenario / scenario-<share>
+    constant-speed (the simulator's speed of the leader now), cv (the constant
+    velocity forecaster on the leader's recorded history, as the benchmark's),
+    crossfusor (point forecast), scenario / scenario-<share>
     (Crossfusor's samples; chance constraint), oracle (the simulator's own
     future, from a copy of the env; slow: see `OracleFuture`).
 """
@@ -51,7 +53,7 @@ from crossfusor.errors import ConfigError
 from envs.drivers import idm_action
 from envs.highway import ACCEgoVehicle, action_for
 
-FUTURES = ("constant-speed", "crossfusor", "scenario", "scenario-<share>", "oracle")
+FUTURES = ("constant-speed", "cv", "crossfusor", "scenario", "scenario-<share>", "oracle")
 _OK = ("solved", "solved inaccurate", "maximum iterations reached")
 
 
@@ -74,6 +76,7 @@ class MPCSettings:
     w_gap: float = 0.2  # per m^2 per step
     w_acc: float = 0.5  # per (m/s^2)^2 per step
     w_jerk: float = 4.0  # per (m/s^2)^2 of command change per step
+    jerk_of: str = "command"  # or "applied": the change of the car's lagged acceleration
     w_slack_lin: float = 1e3  # per m
     w_slack_quad: float = 1e3  # per m^2
 
@@ -82,6 +85,8 @@ class MPCSettings:
             raise ConfigError(f"the MPC needs horizon >= 2 and dt > 0, got {self.horizon}, {self.dt}")
         if not 0 <= self.smoothing < 1:
             raise ConfigError(f"smoothing must be in [0, 1), got {self.smoothing}")
+        if self.jerk_of not in ("command", "applied"):
+            raise ConfigError(f"jerk_of must be command or applied, got {self.jerk_of!r}")
         if not (self.max_brake > 0 and self.a_max > 0):
             raise ConfigError(f"max_brake and a_max must be > 0, got {self.max_brake}, {self.a_max}")
 
@@ -164,7 +169,10 @@ class ACCMPC:
         self.G_des = pred.Mp + st.time_gap * pred.Mv  # gap cost: e = c - G_des u
         G_min = pred.Mp + st.min_time_gap * pred.Mv
         D = np.eye(n) - np.eye(n, k=-1)
-        base = 2 * (st.w_speed * pred.Mv.T @ pred.Mv + st.w_acc * np.eye(n) + st.w_jerk * D.T @ D)
+        # the jerk term: |J u + j0 a_prev - [u_prev, 0, ..]|^2 (command) or |J u + j0 a_prev|^2 (applied)
+        self.J = D if st.jerk_of == "command" else D @ pred.La
+        self.j0 = np.zeros(n) if st.jerk_of == "command" else D @ pred.lag - np.eye(n)[0]
+        base = 2 * (st.w_speed * pred.Mv.T @ pred.Mv + st.w_acc * np.eye(n) + st.w_jerk * self.J.T @ self.J)
         A = sp.bmat([[sp.eye(n), None], [None, sp.eye(n)], [sp.csc_matrix(G_min), -sp.eye(n)]], format="csc")
         self._solvers = {}
         for mode, Pu in (("free", base), ("follow", base + 2 * st.w_gap * self.G_des.T @ self.G_des)):
@@ -198,7 +206,10 @@ class ACCMPC:
             lead_speed = np.diff(np.concatenate([[0.0], leader.mean])) / st.dt
             v_ref = np.minimum(v_ref, np.maximum(lead_speed, 0.0))
         qu = 2 * st.w_speed * pred.Mv.T @ (v_free - v_ref)
-        qu[0] -= 2 * st.w_jerk * u_prev  # (u[0] - u_prev)^2
+        offset = self.j0 * a_prev
+        if st.jerk_of == "command":
+            offset[0] -= u_prev  # (u[0] - u_prev)^2
+        qu += 2 * st.w_jerk * self.J.T @ offset
         if follow:
             c = leader.mean - p_free - st.standstill_gap - st.time_gap * v_free
             qu -= 2 * st.w_gap * self.G_des.T @ c
@@ -266,7 +277,7 @@ class ForecastFuture:
         from envs.forecast import Forecaster
 
         self.share = share
-        self.name = "crossfusor" if share is None else "scenario" if share == 1 else f"scenario-{share:g}"
+        self.name = (predictor if share is None else "scenario" if share == 1 else f"scenario-{share:g}")
         self.forecaster = forecaster or Forecaster(predictor, num_samples=num_samples, seed=seed,
                                                    refresh_every=1, runtime=runtime)
         self._road = None
@@ -362,6 +373,8 @@ def make_future(name: str, horizon: int = 50, seed: int = 0, runtime: str = "tor
     if name == "oracle":
         return OracleFuture(horizon)
     _check_forecast_horizon(horizon)
+    if name == "cv":
+        return ForecastFuture(None, num_samples=1, predictor="cv", seed=seed)
     return ForecastFuture(share=future_share(name), seed=seed, runtime=runtime)
 
 
@@ -390,7 +403,7 @@ def check_future_name(name: str) -> None:
     Raises:
         ConfigError: as `make_future`.
     """
-    if name in ("constant-speed", "oracle"):
+    if name in ("constant-speed", "cv", "oracle"):
         return
     if name in ("crossfusor", "scenario") or name.startswith("scenario-"):
         future_share(name)
@@ -511,7 +524,7 @@ def make_mpc_driver(env: Any, future: str, seed: int = 0, runtime: str = "torch"
 
 def parse_settings(items: list[str]) -> dict[str, float | int]:
     """``KEY=VALUE`` strings as `MPCSettings` overrides (``w_jerk=16``); the
-    car's own settings (smoothing, v_set, max_brake, a_max) come from the env.
+    car's own settings (smoothing, v_set, max_brake) come from the env.
 
     Raises:
         ConfigError: for a malformed item, an unknown or car key, or a value
@@ -529,7 +542,7 @@ def parse_settings(items: list[str]) -> dict[str, float | int]:
             raise ConfigError(f"--mpc {item!r}: {key} is the car's, set by the env (--action-smoothing, "
                               "--speed-cap)")
         try:
-            out[key] = int(value) if key == "horizon" else float(value)
+            out[key] = int(value) if key == "horizon" else value if key == "jerk_of" else float(value)
         except ValueError:
             raise ConfigError(f"--mpc {item!r}: {value!r} is not a number") from None
     return out
