@@ -222,3 +222,37 @@ def test_evaluate_refuses_a_bad_mpc_flag_in_one_line_with_exit_2(argv, capsys):
     assert main(argv + ["--episodes", "1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--mpc" in err[0]
+
+
+def _record(agent: str, collisions: float, jerk: float, rmse: float | None = None) -> dict:
+    summary = {key: [0.5, 0.4, 0.6] for key in ("p5_headway_pooled_s", "share_headway_below_1s",
+                                                  "share_episodes_min_ttc_below_3s", "mean_speed")}
+    summary |= {"collision_rate": [collisions, 0.0, 1.0], "rms_jerk": [jerk, jerk - 0.1, jerk + 0.1]}
+    out = {"agent": agent, "forecast": "none", "episodes": [{}] * 4, "summary": summary}
+    if rmse is not None:
+        out["mpc"] = {"leader_forecast_rmse_m": {str(h): rmse * h for h in range(1, 6)}}
+    return out
+
+
+def test_mpc_value_shares_the_oracle_s_gain_and_draws_its_figure(tmp_path, capsys, monkeypatch):
+    from pathlib import Path
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import mpc_value
+
+    files = []
+    for name, record in (("cs", _record("mpc:constant-speed", 0.2, 3.0, 2.0)),
+                         ("cf", _record("mpc:crossfusor", 0.15, 2.5, 1.0)),
+                         ("or", _record("mpc:oracle", 0.0, 2.0, 0.0)), ("idm", _record("idm-lagged", 0.1, 1.5))):
+        files.append(tmp_path / f"{name}.json")
+        files[-1].write_text(json.dumps(record))
+    png = tmp_path / "value.png"
+    assert mpc_value.main([str(f) for f in files] + ["--figure", str(png)]) == 0
+    out = capsys.readouterr().out
+    assert "crossfusor: collisions 0.25" in out and "RMS jerk [m/s^3] 0.50" in out
+    assert "| MPC, constant-speed | 4 | 2.00 / 4.00 / 6.00 / 8.00 / 10.00 |" in out
+    assert out.index("MPC, constant-speed") < out.index("MPC, crossfusor") < out.index("MPC, oracle")
+    assert png.stat().st_size > 10_000
+    files[0].write_text(json.dumps(_record("mpc:cv", 0.1, 1.0)))  # an MPC file without the forecast's score
+    assert mpc_value.main([str(files[0])]) == 2
+    assert "without the leader future's RMSE" in capsys.readouterr().err
