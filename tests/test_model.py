@@ -241,6 +241,18 @@ def test_spread_calibration_fits_coverage_and_keeps_the_mean(tmp_path):
     np.testing.assert_array_equal(again.predict(h, 6, seed=1), after)
 
 
+def test_a_calibration_that_also_sees_perturbed_histories_widens_the_band():
+    from crossfusor.data.augment import Augmentation
+    from crossfusor.diffusion.calibration import calibrate
+
+    model, w = _fitted()
+    plain = calibrate(model, w, ["ddim2"], seed=0, num_samples=6, max_windows=50)["ddim2"]
+    model.spread_scale.pop("ddim2")
+    both = calibrate(model, w, ["ddim2"], seed=0, num_samples=6, max_windows=50,
+                     also=Augmentation(noise_m=2.0))["ddim2"]
+    assert np.mean(both) > 1.1 * np.mean(plain)
+
+
 def test_samples_centred_on_the_prior_mean(tmp_path):
     from crossfusor.diffusion.calibration import calibrate, parse_spec
     from crossfusor.diffusion.ensemble import Ensemble
@@ -397,6 +409,7 @@ def test_an_ensemble_is_calibrated_as_one_predictor_and_keeps_it(tmp_path):
     (["--checkpoint", "a.pt+b.pt", "--out", "c.pt"], "error: --out takes one checkpoint"),
     (["--checkpoint", "missing.pt"], "missing.pt: no such checkpoint file"),
     (["--data", "missing.txt"], "missing.txt: no such file"),
+    (["--also-perturbed", "noise:x"], "error: --also-perturbed: perturbation 'noise:x': 'x' is not a number"),
 ])
 def test_calibration_refuses_bad_input_in_one_line_with_exit_code_2(flags, says, tmp_path, capsys, monkeypatch):
     """the flags are all checked before the checkpoint or the data is read; a missing
@@ -409,7 +422,7 @@ def test_calibration_refuses_bad_input_in_one_line_with_exit_code_2(flags, says,
     data = save_platoons(cv_platoons(n=6), tmp_path / "p.npz")
     argv = {"--checkpoint": "m.pt", "--data": str(data)}
     argv.update(dict(zip(flags[::2], flags[1::2])))
-    if "--samplers" in flags or "--samples" in flags:
+    if "--samplers" in flags or "--samples" in flags or "--also-perturbed" in flags:
         argv["--checkpoint"] = "missing.pt"  # refused before it is looked for
     assert calibrate_main([x for kv in argv.items() for x in kv]) == 2
     err = capsys.readouterr().err.strip().splitlines()

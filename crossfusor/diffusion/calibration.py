@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from crossfusor.data.augment import Augmentation, perturb_history
 from crossfusor.data.windows import PlatoonWindows
 from crossfusor.errors import CheckpointError, ConfigError, DataError
 
@@ -45,8 +46,12 @@ def fit_spread_scale(samples: np.ndarray, truth: np.ndarray, band: float = BAND)
 
 
 def calibrate(model, val: PlatoonWindows, specs: list[str], seed: int = 0, num_samples: int = 10,
-              max_windows: int = 1000, ddpm_windows: int = 300) -> dict[str, list[float]]:
-    """Fit factors for each sampler spec on (a seeded subset of) `val`; store them in `model`."""
+              max_windows: int = 1000, ddpm_windows: int = 300, also: Augmentation | None = None
+              ) -> dict[str, list[float]]:
+    """Fit factors for each sampler spec on (a seeded subset of) `val`; store them in `model`.
+    With `also`, the subset counts twice, as recorded and with its histories
+    perturbed once (`crossfusor.data.augment.perturb_history`, seeded), so the
+    band is wide enough for both."""
     rng = np.random.default_rng(seed)
     saved = (model.sampler, model.sampler_steps, model.centre)
     out = {}
@@ -57,8 +62,11 @@ def calibrate(model, val: PlatoonWindows, specs: list[str], seed: int = 0, num_s
         model.set_sampler(sampler, steps)
         model.set_centre(centre or "samples")
         model.spread_scale.pop(model.sampler_spec, None)
-        raw = model.predict(sub.history(), num_samples, seed)
-        out[model.sampler_spec] = fit_spread_scale(raw, sub.future).tolist()
+        raw, truth = model.predict(sub.history(), num_samples, seed), sub.future
+        if also is not None and also.active:
+            noisy = model.predict(perturb_history(sub.history(), also, seed), num_samples, seed)
+            raw, truth = np.concatenate([raw, noisy]), np.concatenate([truth, truth])
+        out[model.sampler_spec] = fit_spread_scale(raw, truth).tolist()
     model.set_sampler(*saved[:2])
     model.set_centre(saved[2])
     model.spread_scale.update(out)
@@ -100,6 +108,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--split-seed", type=int, default=None,
                    help="seed of the paper's window split whose val part calibrates (default: "
                         "the checkpoint's own, else --seed); the time-block split uses none")
+    p.add_argument("--also-perturbed", default="none", metavar="none|noise:M|length:M|no-follower",
+                   help="fit on the val windows twice, as recorded and with their histories perturbed "
+                        "so (the benchmark's --perturb; e.g. noise:0.12, the raw NGSIM rows' level), "
+                        "for a band that holds on raw data too")
     p.add_argument("--out", type=Path, default=None)
     args = p.parse_args(argv)
     try:
@@ -120,6 +132,7 @@ def _run(args: argparse.Namespace) -> int:
         raise ConfigError("--out takes one checkpoint; an ensemble's factors go into its members")
     if args.samples < 1:
         raise ConfigError(f"--samples must be at least 1, got {args.samples}")
+    also = _augmentation(args.also_perturbed)
     specs = args.samplers.split(",")
     for spec in specs:  # every spec, before anything is loaded
         try:
@@ -139,11 +152,12 @@ def _run(args: argparse.Namespace) -> int:
     split_seed = args.split_seed if args.split_seed is not None else int(
         meta.get("split_seed", meta.get("seed", args.seed)))
     val = split_windows(make_windows(platoons), platoons, args.split, split_seed)["val"]
-    scales = calibrate(model, val, specs, args.seed, args.samples)
+    scales = calibrate(model, val, specs, args.seed, args.samples, also=also)
     if args.centre:
         model.set_centre(args.centre)
     record = {"split": args.split, "part": "val", "seed": args.seed, "split_seed": split_seed,
-              "samples": args.samples, "band": BAND}
+              "samples": args.samples, "band": BAND, "data": list(args.data),
+              "also_perturbed": args.also_perturbed}
     if len(paths) > 1:
         model.save_calibration(paths)
     else:
@@ -152,6 +166,15 @@ def _run(args: argparse.Namespace) -> int:
     for spec, s in scales.items():
         print(f"{spec}: spread x{np.mean(s):.2f} on average (1 s {s[9]:.2f}, 5 s {s[49]:.2f})")
     return 0
+
+
+def _augmentation(spec: str) -> Augmentation | None:
+    if spec == "none":
+        return None
+    try:
+        return Augmentation.parse(spec)
+    except (ConfigError, ValueError) as exc:
+        raise ConfigError(f"--also-perturbed: {exc}") from None
 
 
 if __name__ == "__main__":
