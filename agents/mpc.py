@@ -71,6 +71,7 @@ class MPCSettings:
     time_gap: float = 1.5  # T_h [s], inside the reward's headway band (1.0 .. 2.5 s)
     min_gap: float = 2.0  # s_min [m] of the constraint gap >= s_min + T_min * v
     min_time_gap: float = 1.0  # T_min [s]
+    constraint_ramp_s: float = 0.0  # [s] T_min grows from 0 to its value over this much of the horizon
     follow_time_gap: float = 3.0  # [s] following mode while gap <= s0 + this * v
     w_speed: float = 1.0  # per (m/s)^2 per step
     w_gap: float = 0.2  # per m^2 per step
@@ -167,7 +168,9 @@ class ACCMPC:
         self.pred = pred = prediction(st)
         n = st.horizon
         self.G_des = pred.Mp + st.time_gap * pred.Mv  # gap cost: e = c - G_des u
-        G_min = pred.Mp + st.min_time_gap * pred.Mv
+        self.t_min = st.min_time_gap * np.minimum(1.0, st.dt * np.arange(1, n + 1) / st.constraint_ramp_s
+                                                  ) if st.constraint_ramp_s > 0 else np.full(n, st.min_time_gap)
+        G_min = pred.Mp + self.t_min[:, None] * pred.Mv
         D = np.eye(n) - np.eye(n, k=-1)
         # the jerk term: |J u + j0 a_prev - [u_prev, 0, ..]|^2 (command) or |J u + j0 a_prev|^2 (applied)
         self.J = D if st.jerk_of == "command" else D @ pred.La
@@ -214,7 +217,7 @@ class ACCMPC:
             c = leader.mean - p_free - st.standstill_gap - st.time_gap * v_free
             qu -= 2 * st.w_gap * self.G_des.T @ c
         q = np.concatenate([qu, np.full(n, st.w_slack_lin)])
-        upper = np.inf if leader is None else leader.bound - st.min_gap - p_free - st.min_time_gap * v_free
+        upper = np.inf if leader is None else leader.bound - st.min_gap - p_free - self.t_min * v_free
         solver = self._solvers["follow" if follow else "free"]
         t0 = time.perf_counter()
         solver.update(q=q, l=self._bounds(upper)[0], u=self._bounds(upper)[1])
