@@ -77,7 +77,6 @@ class MPCSettings:
     w_gap: float = 0.2  # per m^2 per step
     w_acc: float = 0.5  # per (m/s^2)^2 per step
     w_jerk: float = 4.0  # per (m/s^2)^2 of command change per step
-    jerk_of: str = "command"  # or "applied": the change of the car's lagged acceleration
     w_slack_lin: float = 1e3  # per m
     w_slack_quad: float = 1e3  # per m^2
 
@@ -86,8 +85,6 @@ class MPCSettings:
             raise ConfigError(f"the MPC needs horizon >= 2 and dt > 0, got {self.horizon}, {self.dt}")
         if not 0 <= self.smoothing < 1:
             raise ConfigError(f"smoothing must be in [0, 1), got {self.smoothing}")
-        if self.jerk_of not in ("command", "applied"):
-            raise ConfigError(f"jerk_of must be command or applied, got {self.jerk_of!r}")
         if not (self.max_brake > 0 and self.a_max > 0):
             raise ConfigError(f"max_brake and a_max must be > 0, got {self.max_brake}, {self.a_max}")
 
@@ -172,10 +169,7 @@ class ACCMPC:
                                                   ) if st.constraint_ramp_s > 0 else np.full(n, st.min_time_gap)
         G_min = pred.Mp + self.t_min[:, None] * pred.Mv
         D = np.eye(n) - np.eye(n, k=-1)
-        # the jerk term: |J u + j0 a_prev - [u_prev, 0, ..]|^2 (command) or |J u + j0 a_prev|^2 (applied)
-        self.J = D if st.jerk_of == "command" else D @ pred.La
-        self.j0 = np.zeros(n) if st.jerk_of == "command" else D @ pred.lag - np.eye(n)[0]
-        base = 2 * (st.w_speed * pred.Mv.T @ pred.Mv + st.w_acc * np.eye(n) + st.w_jerk * self.J.T @ self.J)
+        base = 2 * (st.w_speed * pred.Mv.T @ pred.Mv + st.w_acc * np.eye(n) + st.w_jerk * D.T @ D)
         A = sp.bmat([[sp.eye(n), None], [None, sp.eye(n)], [sp.csc_matrix(G_min), -sp.eye(n)]], format="csc")
         self._solvers = {}
         for mode, Pu in (("free", base), ("follow", base + 2 * st.w_gap * self.G_des.T @ self.G_des)):
@@ -209,10 +203,7 @@ class ACCMPC:
             lead_speed = np.diff(np.concatenate([[0.0], leader.mean])) / st.dt
             v_ref = np.minimum(v_ref, np.maximum(lead_speed, 0.0))
         qu = 2 * st.w_speed * pred.Mv.T @ (v_free - v_ref)
-        offset = self.j0 * a_prev
-        if st.jerk_of == "command":
-            offset[0] -= u_prev  # (u[0] - u_prev)^2
-        qu += 2 * st.w_jerk * self.J.T @ offset
+        qu[0] -= 2 * st.w_jerk * u_prev  # (u[0] - u_prev)^2
         if follow:
             c = leader.mean - p_free - st.standstill_gap - st.time_gap * v_free
             qu -= 2 * st.w_gap * self.G_des.T @ c
@@ -545,7 +536,7 @@ def parse_settings(items: list[str]) -> dict[str, float | int]:
             raise ConfigError(f"--mpc {item!r}: {key} is the car's, set by the env (--action-smoothing, "
                               "--speed-cap)")
         try:
-            out[key] = int(value) if key == "horizon" else value if key == "jerk_of" else float(value)
+            out[key] = int(value) if key == "horizon" else float(value)
         except ValueError:
             raise ConfigError(f"--mpc {item!r}: {value!r} is not a number") from None
     return out
