@@ -59,24 +59,29 @@ _OK = ("solved", "solved inaccurate", "maximum iterations reached")
 
 @dataclass(frozen=True)
 class MPCSettings:
-    """The controller's horizon, car, targets and weights (units in brackets)."""
+    """The controller's horizon, car, targets and weights (units in brackets).
+
+    a_max and w_jerk were chosen on development episodes 100-139 (20 s each,
+    constant-speed future; benchmarks/RESULTS.md, "A model-predictive ACC"):
+    the lowest RMS jerk with no collision and a pooled p5 headway of at least
+    1.2 s, among a_max 1.5 / 2 / 3 and w_jerk 4 / 20 / 100 with w_acc 0.5 / 2.
+    """
 
     horizon: int = 50  # N steps
     dt: float = 0.1  # [s] step
     smoothing: float = 0.0  # the car's actuator lag s in [0, 1)
     v_set: float = 25.0  # [m/s] set speed
-    a_max: float = 3.0  # [m/s^2]
+    a_max: float = 1.5  # [m/s^2] (the lower of this and the env's acceleration range)
     max_brake: float = 6.0  # [m/s^2] the car's hardest braking (> 0)
     standstill_gap: float = 4.0  # s0 [m] of the desired gap s0 + T_h * v
     time_gap: float = 1.5  # T_h [s], inside the reward's headway band (1.0 .. 2.5 s)
     min_gap: float = 2.0  # s_min [m] of the constraint gap >= s_min + T_min * v
     min_time_gap: float = 1.0  # T_min [s]
-    constraint_ramp_s: float = 0.0  # [s] T_min grows from 0 to its value over this much of the horizon
     follow_time_gap: float = 3.0  # [s] following mode while gap <= s0 + this * v
     w_speed: float = 1.0  # per (m/s)^2 per step
     w_gap: float = 0.2  # per m^2 per step
     w_acc: float = 0.5  # per (m/s^2)^2 per step
-    w_jerk: float = 4.0  # per (m/s^2)^2 of command change per step
+    w_jerk: float = 20.0  # per (m/s^2)^2 of command change per step
     w_slack_lin: float = 1e3  # per m
     w_slack_quad: float = 1e3  # per m^2
 
@@ -165,9 +170,7 @@ class ACCMPC:
         self.pred = pred = prediction(st)
         n = st.horizon
         self.G_des = pred.Mp + st.time_gap * pred.Mv  # gap cost: e = c - G_des u
-        self.t_min = st.min_time_gap * np.minimum(1.0, st.dt * np.arange(1, n + 1) / st.constraint_ramp_s
-                                                  ) if st.constraint_ramp_s > 0 else np.full(n, st.min_time_gap)
-        G_min = pred.Mp + self.t_min[:, None] * pred.Mv
+        G_min = pred.Mp + st.min_time_gap * pred.Mv
         D = np.eye(n) - np.eye(n, k=-1)
         base = 2 * (st.w_speed * pred.Mv.T @ pred.Mv + st.w_acc * np.eye(n) + st.w_jerk * D.T @ D)
         A = sp.bmat([[sp.eye(n), None], [None, sp.eye(n)], [sp.csc_matrix(G_min), -sp.eye(n)]], format="csc")
@@ -208,7 +211,7 @@ class ACCMPC:
             c = leader.mean - p_free - st.standstill_gap - st.time_gap * v_free
             qu -= 2 * st.w_gap * self.G_des.T @ c
         q = np.concatenate([qu, np.full(n, st.w_slack_lin)])
-        upper = np.inf if leader is None else leader.bound - st.min_gap - p_free - self.t_min * v_free
+        upper = np.inf if leader is None else leader.bound - st.min_gap - p_free - st.min_time_gap * v_free
         solver = self._solvers["follow" if follow else "free"]
         t0 = time.perf_counter()
         solver.update(q=q, l=self._bounds(upper)[0], u=self._bounds(upper)[1])
