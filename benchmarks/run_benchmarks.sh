@@ -59,6 +59,11 @@ for p in none noise:0.12 length:0.5 no-follower; do
     --checkpoint aug=runs/crossfusor-ngsim-aug.pt --checkpoint reg-aug=runs/regressor-ngsim-aug.pt \
     --json $R/robust-val-${p/:/}.json
 done
+# The control (2 annealed epochs without perturbations; train_all.sh) on the shipping rule's two views
+for p in none noise:0.12; do
+  $B $D --split val --samples 10 --perturb $p --models cv,ctl --checkpoint ctl=runs/crossfusor-ngsim-ctl.pt \
+    --json $R/control-val-${p/:/}.json
+done
 # Training throughput, one process against two (torchrun, gloo; the same global batch):
 # 1 epoch on 16,384 train windows of the platoons, samples/s from the JSON each prints
 T="--data $U --data $I --epochs 1 --max-train-windows 16384 --val-windows 200 --no-calibration --seed 0 --no-progress"

@@ -35,6 +35,9 @@ python -m crossfusor.diffusion.calibration --checkpoint runs/crossfusor-ngsim-au
   --centre prior-mean --samples 8 --seed 0
 python train_predictor.py $D $P $S $F $A --model regressor --resume runs/regressor-ngsim.pt \
   --out runs/regressor-ngsim-aug.pt
+# The control: the same 2 annealed epochs without perturbations (RESULTS.md, "Generalisation")
+python train_predictor.py $D $P $S $F --resume runs/crossfusor-ngsim.pt --no-calibration \
+  --out runs/crossfusor-ngsim-ctl.pt
 # (the rule shipped both: RESULTS.md, "Generalisation")
 cp runs/crossfusor-ngsim-aug.pt crossfusor/pretrained/crossfusor-ngsim.pt
 cp runs/regressor-ngsim-aug.pt crossfusor/pretrained/regressor-ngsim.pt
