@@ -484,3 +484,14 @@ def test_onnx_runtime_samples_what_torch_samples(mode):
         np.testing.assert_allclose(model.noise_scale(h), model.set_runtime("torch").noise_scale(h), rtol=1e-4)
     with pytest.raises(ConfigError, match="runtime must be one of"):
         model.set_runtime("tensorrt")
+
+
+def test_an_ensemble_runs_every_member_on_onnx_runtime():
+    pytest.importorskip("onnxruntime")
+    from crossfusor.diffusion.ensemble import Ensemble
+
+    (a, w), (b, _) = _fitted(), _fitted(embed=8)
+    ens = Ensemble([a.set_sampler("ddim", 2), b.set_sampler("ddim", 2)])
+    in_torch = ens.predict(w.history(), 4, seed=3)
+    assert ens.set_runtime("onnx").runtime == "onnx" and a.runtime == b.runtime == "onnx"
+    np.testing.assert_allclose(ens.predict(w.history(), 4, seed=3), in_torch, atol=1e-3)

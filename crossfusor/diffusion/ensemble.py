@@ -87,6 +87,18 @@ class Ensemble(Predictor):
             m.set_centre(centre)
         return self
 
+    def set_runtime(self, runtime: str, threads: int = 1) -> Ensemble:
+        """Run every member's network in `runtime` (see `Crossfusor.set_runtime`)."""
+        if not all(hasattr(m, "set_runtime") for m in self.members):
+            raise ValueError(f"{self.name}: not every member runs outside torch")
+        for m in self.members:
+            m.set_runtime(runtime, threads)
+        return self
+
+    @property
+    def runtime(self) -> str:
+        return self._shared("runtime")
+
     def _shared(self, attr: str):
         values = {repr(getattr(m, attr, None)) for m in self.members}
         if len(values) != 1:
