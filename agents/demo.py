@@ -15,7 +15,10 @@ given with ``--agent``. An agent trained with an actuator lag or a set speed
 (``train_acc --action-smoothing``, ``--speed-cap``) drives with them, and the
 IDM ego is then shown twice: as highway-env has it, and with the same lag and
 set speed. ``--aeb T`` drives the agent with the emergency brake of
-``agents.evaluate --aeb`` and says how often it acted.
+``agents.evaluate --aeb`` and says how often it acted. ``--mpc FUTURE`` adds
+the model-predictive ACC of ``agents.mpc`` on the agent's car, with that
+leader future (constant-speed, cv, crossfusor, scenario, oracle), to the
+table and the figure.
 """
 
 from __future__ import annotations
@@ -75,7 +78,8 @@ def table(rows: dict[str, dict[str, list[float]]]) -> str:
     return "\n".join(out)
 
 
-def figure(path: Path, agent_log: dict, idm_log: dict, seed: int, agent_name: str) -> None:
+def figure(path: Path, agent_log: dict, idm_log: dict, seed: int, agent_name: str,
+           extra: tuple[dict, str] | None = None) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -84,7 +88,10 @@ def figure(path: Path, agent_log: dict, idm_log: dict, seed: int, agent_name: st
     from envs.demo import plot_fans
 
     fig, axes = plt.subplots(4, 1, figsize=(10, 10), sharex=True, constrained_layout=True)
-    for log, style, label in ((agent_log, "r-", agent_name), (idm_log, "k--", "IDM ego")):
+    lines = [(agent_log, "r-", agent_name), (idm_log, "k--", "IDM ego")]
+    if extra is not None:
+        lines.append((extra[0], "b-.", extra[1]))
+    for log, style, label in lines:
         led = np.isfinite(log["time_headway"])  # steps with a leader
         axes[0].plot(log["t"], log["speed"], style, lw=1.2, label=label)
         axes[1].plot(log["t"], np.where(led, log["gap"], np.nan), style, lw=1.2, label=label)
@@ -103,7 +110,8 @@ def figure(path: Path, agent_log: dict, idm_log: dict, seed: int, agent_name: st
         axes[3].text(0.5, 0.5, "this agent drives without forecasts", ha="center", transform=axes[3].transAxes)
     axes[3].set_xlabel("time [s]")
     end = " (crashed)" if agent_log["crashed"] else ""
-    fig.suptitle(f"CrossfusorHighway-v0, episode seed {seed}: {agent_name}{end} and the IDM ego, same traffic")
+    others = "the IDM ego" if extra is None else f"the IDM ego and {extra[1]}"
+    fig.suptitle(f"CrossfusorHighway-v0, episode seed {seed}: {agent_name}{end} and {others}, same traffic")
     fig.savefig(path, dpi=100)
     plt.close(fig)
 
@@ -120,6 +128,13 @@ def validate(args: argparse.Namespace) -> None:
         raise ConfigError(f"--duration must be at least 1 s, got {args.duration}")
     if args.aeb is not None and not args.aeb > 0:
         raise ConfigError(f"--aeb needs a time to collision > 0 s, got {args.aeb:g}")
+    if args.mpc is not None:
+        from agents.mpc import check_future_name
+
+        try:
+            check_future_name(args.mpc)
+        except ConfigError as exc:
+            raise ConfigError(f"--mpc: {exc}") from None
 
 
 def _main(argv: list[str] | None = None) -> int:
@@ -134,6 +149,9 @@ def _main(argv: list[str] | None = None) -> int:
     p.add_argument("--aeb", type=float, default=None, metavar="TTC",
                    help="drive the agent with the emergency brake of agents.evaluate --aeb: while the TTC "
                         "to the leader is below TTC s, brake at least as hard as IDM")
+    p.add_argument("--mpc", default=None, metavar="FUTURE",
+                   help="also drive the MPC ACC (agents.mpc) on the agent's car with this leader future: "
+                        "constant-speed, cv, crossfusor, scenario, scenario-<share> or oracle")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
     validate(args)
@@ -157,6 +175,15 @@ def _main(argv: list[str] | None = None) -> int:
         same = ", ".join(([f"lag {lag}"] if lag > 0 else []) + ([f"set speed {cap:g} m/s"] if cap else []))
         rows[f"IDM ego, same actuator ({same})"] = summarise([metrics_of(g) for g in lagged])
         all_logs += lagged
+    extra = None
+    if args.mpc is not None:
+        agent = f"mpc:{args.mpc}"
+        mpc_logs, _, _ = drive(agent, args.episodes, args.seed, None, config | trained_config(agent), False,
+                               not args.no_progress)
+        label = f"MPC, {args.mpc} leader"
+        rows[label] = summarise([metrics_of(g) for g in mpc_logs])
+        all_logs += mpc_logs
+        extra = (mpc_logs[0], label)
     wall = time.perf_counter() - t0
     steps = sum(len(g["t"]) for g in all_logs)
     print(f"{args.episodes} episodes per driver from seed {args.seed}, same traffic; "
@@ -165,7 +192,7 @@ def _main(argv: list[str] | None = None) -> int:
     if shield is not None:
         print(f"\n{name}: {shield_label(shield)}")
     args.out.mkdir(parents=True, exist_ok=True)  # only once the agent has been read and driven
-    figure(args.out / "acc_episode.png", agent_logs[0], idm_logs[0], args.seed, name)
+    figure(args.out / "acc_episode.png", agent_logs[0], idm_logs[0], args.seed, name, extra)
     print(f"\nwrote {args.out / 'acc_episode.png'}")
     if frames:
         from envs.render import save_gif

@@ -512,6 +512,19 @@ def test_demo_with_the_emergency_brake_says_how_often_it_acted(tmp_path, capsys)
     assert f"took over {d['shield']['interventions']} of 30 steps" in out
 
 
+def test_demo_drives_an_mpc_beside_the_agent_on_its_car(tmp_path, capsys):
+    import json
+
+    from agents.demo import main
+
+    assert main(["--episodes", "1", "--duration", "2", "--seed", "0", "--out", str(tmp_path), "--mpc",
+                 "constant-speed", "--json", str(tmp_path / "d.json"), "--no-progress"]) == 0
+    rows = json.loads((tmp_path / "d.json").read_text())["summary"]
+    assert "MPC, constant-speed leader" in rows and len(rows) == 4  # agent, IDM, lagged IDM, MPC
+    assert "| MPC, constant-speed leader |" in capsys.readouterr().out.splitlines()[2]
+    assert (tmp_path / "acc_episode.png").stat().st_size > 10_000
+
+
 def _evaluation_json(path: Path, jerks: list[float], collisions: list[bool], seed: int = 200) -> str:
     episodes = [{"collision": c, "mean_headway": 2.0, "p5_headway": math.inf if i == 0 else 1.5,
                  "share_headway_below_1s": 0.0, "min_ttc": 2.0 if c else 9.0, "rms_jerk": j, "mean_speed": 20.0,
@@ -759,6 +772,8 @@ def test_a_missing_agent_file_is_one_line_with_exit_code_2(module, tmp_path, cap
     (["--episodes", "0"], "error: --episodes must be at least 1, got 0"),
     (["--duration", "0"], "error: --duration must be at least 1 s, got 0"),
     (["--aeb", "0"], "error: --aeb needs a time to collision > 0 s, got 0"),
+    (["--mpc", "nope"], "error: --mpc: unknown MPC leader future 'nope': one of constant-speed, cv, crossfusor, "
+                        "scenario, scenario-<share>, oracle"),
 ])
 def test_demo_refuses_a_bad_flag_in_one_line_with_exit_code_2_before_reading_the_agent(flags, says, tmp_path,
                                                                                         capsys, monkeypatch):
