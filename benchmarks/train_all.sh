@@ -41,6 +41,14 @@ python train_predictor.py $D $P $S $F --resume runs/crossfusor-ngsim.pt --no-cal
 # (the rule shipped both: RESULTS.md, "Generalisation")
 cp runs/crossfusor-ngsim-aug.pt crossfusor/pretrained/crossfusor-ngsim.pt
 cp runs/regressor-ngsim-aug.pt crossfusor/pretrained/regressor-ngsim.pt
+# A band that holds on raw data too: the calibration refitted on both sources' val part as recorded
+# and with raw-level noise (--also-perturbed). Rule, fixed before its coverage was seen: it replaces
+# the shipped DDIM-10 factors if its 90% band covers 85-95% at every horizon on more of four val
+# views (US-101 and I-80, each as recorded and with --perturb noise:0.12; run_benchmarks.sh,
+# cal-val-*.json) than the shipped factors do; the DDIM-1 factors are then refitted the same way.
+cp crossfusor/pretrained/crossfusor-ngsim.pt runs/cal-both-noisy.pt
+python -m crossfusor.diffusion.calibration --checkpoint runs/cal-both-noisy.pt $D --samplers ddim10+mu \
+  --samples 20 --seed 0 --also-perturbed noise:0.12
 # Generalisation probes, chosen on val (RESULTS.md, "Generalisation"): platoons alone, the
 # residual over constant velocity or over a fitted IDM
 python train_predictor.py $D $S --epochs 10 --anchor cv --out runs/platoons-cv.pt
