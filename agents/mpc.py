@@ -35,7 +35,7 @@ horizon relative to the ego's front bumper now (`LeaderPlan`):
     velocity forecaster on the leader's recorded history, as the benchmark's),
     crossfusor (point forecast), scenario / scenario-<share>
     (Crossfusor's samples; chance constraint), oracle (the simulator's own
-    future, from a copy of the env; slow: see `OracleFuture`).
+    future, from a copy of the env run ahead; see `OracleFuture`).
 """
 
 from __future__ import annotations
@@ -323,8 +323,9 @@ class OracleFuture:
         self._road, self._offset = None, 0
 
     def simulate(self, base: Any) -> dict[int, np.ndarray]:
-        """Every vehicle's longitudinal position [steps + 1] (m) from now on, by
-        the id of the vehicle on `base`'s road, from a copy of `base`."""
+        """Every vehicle's longitudinal position [steps + 1] (m; x, along the
+        scenario's straight lanes) from now on, by the id of the vehicle on
+        `base`'s road, from a copy of `base`."""
         twin = copy.deepcopy(base)
         pairs = list(zip(base.road.vehicles, twin.road.vehicles))
         # the events are keyed by the vehicle's id, which the copy changes
@@ -422,8 +423,9 @@ SCORED_STEPS = (10, 20, 30, 40, 50)  # the leader future's error at 1 .. 5 s
 class ForecastScore:
     """How far the leader futures a driver used missed: at each decision with a
     leader, the plan's displacement of that leader against the displacement it
-    then drove, at `steps` ahead (where the episode lasted that long). A leader
-    that cut in is scored from when it became the leader."""
+    then drove, at `steps` ahead (where the episode lasted that long), along x
+    (the scenario's lanes are straight). A leader that cut in is scored from
+    when it became the leader."""
 
     def __init__(self, steps: tuple[int, ...] = SCORED_STEPS) -> None:
         self.steps = steps
