@@ -37,7 +37,11 @@ class CrossfusorConfig(DictConfig):
         anchor: the physical forecast the model learns a residual over: "cv"
             (constant velocity) or "idm" (an IDM rollout with the leader at its
             last speed, IDM's five parameters fitted on the train part and kept
-            in the checkpoint). The network then learns what the anchor misses.
+            in the checkpoint). The network then learns what the anchor misses,
+            as in physics-informed car-following models (Mo, Shi and Di, "A
+            physics-informed deep learning paradigm for car-following models",
+            Transportation Research Part C 130, 2021); IDM is Treiber, Hennecke
+            and Helbing, Physical Review E 62, 1805 (2000).
     """
 
     gru_hidden: int = 50
