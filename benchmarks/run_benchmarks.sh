@@ -64,6 +64,20 @@ for p in none noise:0.12; do
   $B $D --split val --samples 10 --perturb $p --models cv,ctl --checkpoint ctl=runs/crossfusor-ngsim-ctl.pt \
     --json $R/control-val-${p/:/}.json
 done
+# The band off the distribution it was fitted on: crossfusor-ngsim calibrated on US-101 val, the
+# same with noisy copies (--also-perturbed), both sources with noisy copies (train_all.sh), scored
+# on 2,000 val windows as recorded and with noise
+cp crossfusor/pretrained/crossfusor-ngsim.pt runs/cal-us101.pt
+cp crossfusor/pretrained/crossfusor-ngsim.pt runs/cal-us101-noisy.pt
+C="python -m crossfusor.diffusion.calibration --data $U --samplers ddim10+mu --samples 20 --seed 0"
+$C --checkpoint runs/cal-us101.pt
+$C --checkpoint runs/cal-us101-noisy.pt --also-perturbed noise:0.12
+for p in none noise:0.12; do
+  $B $D --split val --samples 20 --perturb $p --models cv,shipped,us101,us101-noisy,both-noisy \
+    --checkpoint shipped=crossfusor/pretrained/crossfusor-ngsim.pt --checkpoint us101=runs/cal-us101.pt \
+    --checkpoint us101-noisy=runs/cal-us101-noisy.pt --checkpoint both-noisy=runs/cal-both-noisy.pt \
+    --max-test-windows 2000 --json $R/cal-val-${p/:/}.json
+done
 # Training throughput, one process against two (torchrun, gloo; the same global batch):
 # 1 epoch on 16,384 train windows of the platoons, samples/s from the JSON each prints
 T="--data $U --data $I --epochs 1 --max-train-windows 16384 --val-windows 200 --no-calibration --seed 0 --no-progress"
