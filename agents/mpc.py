@@ -310,11 +310,11 @@ class OracleFuture:
     nothing appears that was not on the copied road. Costly: one simulation
     step per step of look-ahead (3 ms on a 21-vehicle road), so
     ``(horizon + replan_every - 1) / replan_every`` of them per decision
-    (about 6 at the default 10); `last_s` records each call's time."""
+    (about 3 at the default 25); `last_s` records each call's time."""
 
     name = "oracle"
 
-    def __init__(self, horizon: int = 50, replan_every: int = 10) -> None:
+    def __init__(self, horizon: int = 50, replan_every: int = 25) -> None:
         if replan_every < 1:
             raise ConfigError(f"the oracle's replan_every must be at least 1, got {replan_every}")
         self.horizon, self.replan_every = horizon, replan_every
@@ -369,7 +369,7 @@ def make_future(name: str, horizon: int = 50, seed: int = 0, runtime: str = "tor
     if name == "constant-speed":
         return ConstantSpeedFuture(horizon)
     if name == "oracle":
-        return OracleFuture(horizon)
+        return OracleFuture(horizon)  # re-simulated every 25 steps
     _check_forecast_horizon(horizon)
     if name == "cv":
         return ForecastFuture(None, num_samples=1, predictor="cv", seed=seed)
