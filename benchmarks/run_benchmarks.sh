@@ -101,3 +101,12 @@ for k in none cv; do
     --json $R/acc-fresh-sac-$k.json
 done
 python benchmarks/acc_table.py $R/acc-fresh-*.json
+# The MPC ACC on the same fresh range, once per leader future (weights chosen on development
+# episodes 100-139: agents/mpc.py, MPCSettings; results/mpc-dev-tuning.json), and what a unit of
+# forecast accuracy buys (the figure: benchmarks/results/mpc-value.png)
+for f in constant-speed cv crossfusor scenario oracle; do
+  python -m agents.evaluate --agent mpc:$f --episodes 500 --seed 5000 --no-progress --runtime onnx \
+    --json $R/mpc-fresh-$f.json
+done
+python benchmarks/mpc_value.py $R/mpc-fresh-*.json $R/acc-fresh-idm-lagged.json $R/acc-fresh-pretrained.json \
+  $R/acc-fresh-idm.json --figure $R/mpc-value.png
