@@ -37,6 +37,8 @@ $B $D --split val --models cv,idm,gru,platoons-cv,platoons-idm,pairs-cv --sample
 $B $D --split val --samples 10 --models cv,full,no-noise-scaling,no-history-encoding \
   --checkpoint full=runs/platoons-cv.pt --checkpoint no-noise-scaling=runs/platoons-no-noise-scaling.pt \
   --checkpoint no-history-encoding=runs/platoons-small.pt --json $R/ablations-val.json
+$B $D --split val --samples 10 --models cv,no-cross-attention \
+  --checkpoint no-cross-attention=runs/platoons-no-cross-attention.pt --json $R/ablation-no-cross-attention-val.json
 # Across data sets: Crossfusor trained on one source alone, baselines fitted on its train
 # block, every model scored on the other source
 for src in US101 I80; do

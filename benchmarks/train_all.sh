@@ -56,6 +56,7 @@ python train_predictor.py $D $S --epochs 10 --anchor idm --out runs/platoons-idm
 # The paper's ablations on the platoons alone (RESULTS.md, "Ablations"; full = platoons-cv)
 python train_predictor.py $D $S --epochs 10 --no-noise-scaling --out runs/platoons-no-noise-scaling.pt
 python train_predictor.py $D $S --epochs 10 --no-history-encoding --out runs/platoons-small.pt
+python train_predictor.py $D $S --epochs 10 --no-cross-attention --out runs/platoons-no-cross-attention.pt
 # The default `crossfusor` (the env's, crossfusor/pretrained/crossfusor-mixed.pt): crossfusor-ngsim
 # as first trained (no perturbations: the env's histories are exact), warm-started on NGSIM plus 20 episodes of rollout platoons, 2 annealed epochs; calibrated for
 # the env's sampler (DDIM-1, 8 samples, centred on the prior mean) and the benchmark's (DDIM-10, 20).
