@@ -26,6 +26,7 @@ METRICS = [("collision_rate", "collisions"), ("p5_headway_pooled_s", "p5 headway
            ("share_episodes_min_ttc_below_3s", "episodes min TTC < 3 s"),
            ("rms_jerk", "RMS jerk [m/s^3]"), ("mean_speed", "speed [m/s]")]
 MPC = "mpc:"
+NAMES = {"idm-lagged": "IDM ego, same car", "idm": "IDM ego, no lag", "pretrained": "shipped SAC agent"}
 
 
 def future_of(record: dict) -> str | None:
@@ -75,7 +76,7 @@ def table(mpcs: dict[str, dict], others: list[dict]) -> str:
         rmse = " / ".join(f"{v:.2f}" for v in r["mpc"]["leader_forecast_rmse_m"].values())
         lines.append(row(f"MPC, {name}", r, rmse))
     for r in others:
-        lines.append(row(r["agent"], r, "-"))
+        lines.append(row(NAMES.get(r["agent"], r["agent"]), r, "-"))
     return "\n".join(lines)
 
 
@@ -94,7 +95,8 @@ def figure(path: Path, mpcs: dict[str, dict], others: list[dict]) -> None:
             ax.errorbar([x], [m], yerr=[[m - lo], [hi - m]], fmt="o", capsize=3)
             ax.annotate(name, (x, m), textcoords="offset points", xytext=(5, 4), fontsize=8)
         for i, r in enumerate(others):
-            ax.axhline(r["summary"][key][0], ls="--", lw=1, color=f"C{i + 5}", label=r["agent"])
+            ax.axhline(r["summary"][key][0], ls="--", lw=1, color=f"C{i + 5}",
+                       label=NAMES.get(r["agent"], r["agent"]))
         ax.set_xlabel("leader future's RMSE, mean of 1-5 s [m]")
         ax.set_title(label, fontsize=10)
         ax.grid(alpha=0.3)
