@@ -87,9 +87,13 @@ def figure(path: Path, mpcs: dict[str, dict], others: list[dict]) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    same: dict[str, list[str]] = {}  # futures that drove the same run share one point
+    for name, r in mpcs.items():
+        same.setdefault(repr((r["summary"], r["mpc"]["leader_forecast_rmse_m"])), []).append(name)
+    points = {" = ".join(names): mpcs[names[0]] for names in same.values()}
     fig, axes = plt.subplots(2, 3, figsize=(13, 7.5))
     for ax, (key, label) in zip(axes.flat, METRICS):
-        for name, r in mpcs.items():
+        for name, r in points.items():
             m, lo, hi = r["summary"][key]
             x = mean_rmse(r)
             ax.errorbar([x], [m], yerr=[[m - lo], [hi - m]], fmt="o", capsize=3)
