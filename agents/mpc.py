@@ -342,14 +342,12 @@ class OracleFuture:
 
     def __call__(self, base: Any) -> LeaderPlan | None:
         t0 = time.perf_counter()
-        if base.road is not self._road or self._offset >= self.replan_every:
+        s, lead = base.acc_state(), _leader(base)
+        stale = base.road is not self._road or self._offset >= self.replan_every
+        if stale or (lead is not None and id(lead) not in self._record):  # a new leader not on the copied road
             self._record, self._road, self._offset = self.simulate(base), base.road, 0
         j, self._offset = self._offset, self._offset + 1
-        s, lead = base.acc_state(), _leader(base)
         self.last_s = time.perf_counter() - t0
-        if s["has_leader"] and lead is not None and id(lead) not in self._record:
-            self._record, j, self._offset = self.simulate(base), 0, 1  # not on the copied road
-            self.last_s = time.perf_counter() - t0
         if not s["has_leader"] or lead is None:
             return None
         xs = self._record[id(lead)]
@@ -369,7 +367,7 @@ def make_future(name: str, horizon: int = 50, seed: int = 0, runtime: str = "tor
     if name == "constant-speed":
         return ConstantSpeedFuture(horizon)
     if name == "oracle":
-        return OracleFuture(horizon)  # re-simulated every 25 steps
+        return OracleFuture(horizon)
     _check_forecast_horizon(horizon)
     if name == "cv":
         return ForecastFuture(None, num_samples=1, predictor="cv", seed=seed)
@@ -504,8 +502,8 @@ class MPCDriver:
             out.update({f"{key}_ms_mean": float(ms.mean()), f"{key}_ms_max": float(ms.max())})
         out["steps"] = len(self.solve_s)
         self.score.end_episode()
-        out["leader_forecast_rmse_m"] = self.score.rmse()
-        out["leader_forecast_scored"] = dict(zip(self.score.rmse(), self.score.counts.tolist()))
+        out["leader_forecast_rmse_m"] = rmse = self.score.rmse()
+        out["leader_forecast_scored"] = dict(zip(rmse, self.score.counts.tolist()))
         out["settings"] = asdict(self.settings)
         return out
 

@@ -1,7 +1,8 @@
 """What a leader forecast is worth to the MPC ACC, from `agents.evaluate --json` files.
 
     python benchmarks/mpc_value.py benchmarks/results/mpc-fresh-*.json \
-        benchmarks/results/acc-fresh200-*.json --figure benchmarks/results/mpc-value.png
+        benchmarks/results/acc-fresh-{idm-lagged,pretrained,idm}.json \
+        --figure benchmarks/results/mpc-value.png
 
 For every ``mpc:<future>`` file: the leader future's RMSE at 1-5 s (scored
 against what the leader then did) beside each control metric; the share of
@@ -18,8 +19,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-
-from acc_table import read_results  # noqa: E402  (benchmarks/ is the script's own folder)
 
 METRICS = [("collision_rate", "collisions"), ("p5_headway_pooled_s", "p5 headway, pooled [s]"),
            ("share_headway_below_1s", "time < 1 s headway"),
@@ -117,6 +116,8 @@ def figure(path: Path, mpcs: dict[str, dict], others: list[dict]) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Print the table and the gap shares; a bad file is one line, exit code 2."""
+    from acc_table import read_results  # benchmarks/, the script's own folder
+
     from crossfusor.errors import DataError
 
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -104,6 +104,18 @@ class Augmentation(DictConfig):
                 raise ConfigError(f"perturbation {part!r}: expected noise:M, length:M or no-follower")
         return cls(**kw)
 
+    @classmethod
+    def from_flag(cls, flag: str, spec: str) -> Augmentation:
+        """A command line's perturbation: "none" (none, inactive) or a `parse` spec.
+
+        Raises:
+            ConfigError: as `parse`, naming `flag`.
+        """
+        try:
+            return cls() if spec == "none" else cls.parse(spec)
+        except ConfigError as exc:
+            raise ConfigError(f"{flag}: {exc}") from None
+
 
 def _smooth_noise(shape: tuple[int, ...], aug: Augmentation, gen: torch.Generator,
                   device: torch.device) -> torch.Tensor:

@@ -132,7 +132,7 @@ def _run(args: argparse.Namespace) -> int:
         raise ConfigError("--out takes one checkpoint; an ensemble's factors go into its members")
     if args.samples < 1:
         raise ConfigError(f"--samples must be at least 1, got {args.samples}")
-    also = _augmentation(args.also_perturbed)
+    also = Augmentation.from_flag("--also-perturbed", args.also_perturbed)
     specs = args.samplers.split(",")
     for spec in specs:  # every spec, before anything is loaded
         try:
@@ -166,15 +166,6 @@ def _run(args: argparse.Namespace) -> int:
     for spec, s in scales.items():
         print(f"{spec}: spread x{np.mean(s):.2f} on average (1 s {s[9]:.2f}, 5 s {s[49]:.2f})")
     return 0
-
-
-def _augmentation(spec: str) -> Augmentation | None:
-    if spec == "none":
-        return None
-    try:
-        return Augmentation.parse(spec)
-    except (ConfigError, ValueError) as exc:
-        raise ConfigError(f"--also-perturbed: {exc}") from None
 
 
 if __name__ == "__main__":

@@ -120,7 +120,7 @@ def validate(args: argparse.Namespace) -> None:
         parse_filter(args.input_filter)
     except ValueError as exc:
         raise ConfigError(f"--input-filter: {exc}") from exc
-    perturbation(args.perturb)
+    Augmentation.from_flag("--perturb", args.perturb)
     if args.plot and args.plot.suffix.lower() not in PLOT_SUFFIXES:
         raise ConfigError(f"--plot {args.plot}: the file must end in one of {', '.join(PLOT_SUFFIXES)}")
     check_device("--device", args.device)
@@ -168,14 +168,6 @@ class Scoring:
     shared: dict[str, int]  # vehicle-frames shared between fit windows and scored ones
 
 
-def perturbation(spec: str) -> Augmentation:
-    """`--perturb`'s perturbation (`Augmentation.parse`; "none": none)."""
-    try:
-        return Augmentation() if spec == "none" else Augmentation.parse(spec)
-    except ConfigError as exc:
-        raise ConfigError(f"--perturb: {exc}") from None
-
-
 def load_scoring(args: argparse.Namespace, progress: bool) -> Scoring:
     """The scored windows (`--data`, split, filter, subset) and the fit windows."""
     platoons, sources = _load_all(args.data, args, progress)
@@ -185,7 +177,7 @@ def load_scoring(args: argparse.Namespace, progress: bool) -> Scoring:
     if args.max_test_windows and len(test) > args.max_test_windows:
         rng = np.random.default_rng(args.seed)
         test = test.subset(np.sort(rng.choice(len(test), args.max_test_windows, replace=False)))
-    test = perturb_windows(filter_history(test, platoons, args.input_filter), perturbation(args.perturb),
+    test = perturb_windows(filter_history(test, platoons, args.input_filter), Augmentation.from_flag("--perturb", args.perturb),
                            args.seed)
     source = np.array([platoons[i].source for i in test.platoon])
     if args.fit_data:
