@@ -55,6 +55,47 @@ def test_a_dropped_follower_is_the_readers_virtual_follower():
     assert not np.allclose(p.x[:, 2], h.x[:, 2])
 
 
+def _tracked(x, v, alpha):
+    """The alpha-beta tracker of `crossfusor.data.augment`, written out frame by frame."""
+    beta = alpha**2 / (2 - alpha)
+    xs, vs = np.empty_like(x), np.empty_like(v)
+    level, step = x[..., 0], v[..., 0] * 0.1
+    xs[..., 0], vs[..., 0] = level, v[..., 0]
+    for t in range(1, x.shape[-1]):
+        guess = level + step
+        level, step = guess + alpha * (x[..., t] - guess), step + beta * (x[..., t] - guess)
+        xs[..., t], vs[..., t] = level, step / 0.1
+    return xs, vs
+
+
+def test_smoothing_is_a_tracker_that_keeps_the_futures_origin():
+    h = perturb_history(_history(), Augmentation(noise_m=RAW_NGSIM_NOISE_M), seed=0)  # a rough one
+    p = perturb_history(h, Augmentation(smooth=1.0, smooth_alpha=0.1), seed=1)
+    np.testing.assert_allclose(p.x[:, 1, -1], h.x[:, 1, -1], atol=1e-9)  # the future's origin
+    alphas = []
+    for i in range(len(h)):  # each window is the tracker at some alpha in [0.1, 0.5], shifted
+        miss = h.x[i, 1, 1] - h.x[i, 1, 0] - h.v[i, 1, 0] * 0.1  # the tracker's first step ...
+        beta = (p.v[i, 1, 1] - h.v[i, 1, 0]) * 0.1 / miss  # ... gives its gains
+        a = (-beta + np.sqrt(beta**2 + 8 * beta)) / 2
+        xs, vs = _tracked(h.x[i], h.v[i], a)
+        np.testing.assert_allclose(p.v[i], vs, atol=1e-6)
+        np.testing.assert_allclose(p.x[i], xs - (xs[1, -1] - h.x[i, 1, -1]), atol=1e-6)
+        alphas.append(a)
+    assert min(alphas) < 0.2 and max(alphas) > 0.4
+    # the spacings follow the positions: the vehicles' lengths are as they were
+    np.testing.assert_allclose(p.x[:, 0] - p.x[:, 1] - p.gap[:, 0], h.x[:, 0] - h.x[:, 1] - h.gap[:, 0], atol=1e-9)
+    np.testing.assert_allclose(p.x[:, 1] - p.x[:, 2] - p.gap[:, 1], h.x[:, 1] - h.x[:, 2] - h.gap[:, 1], atol=1e-9)
+    rough = lambda a: (np.diff(a.x[:, 1, 10:], 2, axis=-1) / 0.01).std()  # noqa: E731
+    assert rough(h) == pytest.approx(2.4, rel=0.25)
+    assert rough(p) < 0.65 * rough(h)
+    # a constant speed passes unchanged
+    clean = _history()
+    np.testing.assert_allclose(perturb_history(clean, Augmentation(smooth=1.0), seed=0).x, clean.x, atol=1e-4)
+    some = perturb_history(h, Augmentation(smooth=0.5), seed=2)
+    kept = np.all(some.x == h.x, axis=(1, 2))
+    assert 0 < kept.mean() < 1
+
+
 def test_share_and_seed():
     h = _history()
     untouched = perturb_history(h, Augmentation(noise_m=0.5, length_m=0.5, share=0.0), seed=0)
@@ -69,13 +110,18 @@ def test_share_and_seed():
 def test_specs_and_bad_values():
     assert Augmentation.parse("noise:0.12+length:0.5") == Augmentation(noise_m=0.12, length_m=0.5)
     assert Augmentation.parse("no-follower") == Augmentation(drop_follower=1.0)
-    for bad in ("noise", "noise:x", "blur:3", ""):
+    assert Augmentation.parse("noise:0.1+smooth:0.2") == Augmentation(noise_m=0.1, smooth=1.0, smooth_alpha=0.2)
+    for bad in ("noise", "noise:x", "blur:3", "", "smooth", "smooth:x"):
         with pytest.raises(ConfigError, match="perturbation"):
             Augmentation.parse(bad)
     with pytest.raises(ConfigError, match="share must be"):
         Augmentation(share=1.5)
     with pytest.raises(ConfigError, match="noise_m must be"):
         Augmentation(noise_m=-0.1)
+    for alpha in (0, 0.6, "0.2"):
+        with pytest.raises(ConfigError, match="smooth_alpha must be"):
+            Augmentation(smooth=0.5, smooth_alpha=alpha)
+    assert Augmentation(smooth=0.2).active
     assert not Augmentation().active and Augmentation(drop_follower=0.1).active
     assert Augmentation.from_dict(Augmentation(noise_m=0.1).to_dict()) == Augmentation(noise_m=0.1)
 
@@ -98,10 +144,11 @@ def test_training_with_augmentation_records_it_and_the_command_takes_its_flags(t
     out = tmp_path / "cf.pt"
     assert main(["--data", str(data), "--epochs", "1", "--max-train-windows", "64", "--val-windows", "8",
                  "--val-samples", "1", "--no-calibration", "--augment-noise", "0.12",
-                 "--augment-length", "0.3", "--augment-drop-follower", "0.1", "--seed", "0",
-                 "--no-progress", "--out", str(out)]) == 0
+                 "--augment-length", "0.3", "--augment-drop-follower", "0.1", "--augment-smooth", "0.2",
+                 "--augment-smooth-alpha", "0.3", "--seed", "0", "--no-progress", "--out", str(out)]) == 0
     meta = Crossfusor.load(out, device="cpu").meta
-    assert Augmentation.from_dict(meta["augment"]) == Augmentation(noise_m=0.12, length_m=0.3,
-                                                                   drop_follower=0.1, share=0.5)
-    assert main(["--data", str(data), "--augment-share", "2", "--out", str(tmp_path / "x.pt")]) == 2
-    assert not (tmp_path / "x.pt").exists()
+    assert Augmentation.from_dict(meta["augment"]) == Augmentation(
+        noise_m=0.12, length_m=0.3, drop_follower=0.1, share=0.5, smooth=0.2, smooth_alpha=0.3)
+    for flag, value in (("--augment-share", "2"), ("--augment-smooth-alpha", "0.9")):
+        assert main(["--data", str(data), flag, value, "--out", str(tmp_path / "x.pt")]) == 2
+        assert not (tmp_path / "x.pt").exists()

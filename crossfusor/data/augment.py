@@ -1,5 +1,6 @@
-"""Perturbations of a history that raw sources make: sensor noise on positions (and the
-speeds derived from them), errors in vehicle lengths, and a missing follower.
+"""Perturbations of a history that real sources make: sensor noise on positions (and the
+speeds derived from them), a tracker's causal smoothing, errors in vehicle lengths, and a
+missing follower.
 
 Used two ways with one implementation:
 
@@ -20,6 +21,17 @@ drawn white and smoothed by a Gaussian kernel of 2 frames (standard deviation), 
 0.12 m, gives 0.27 m/s and 2.4 m/s^2: `RAW_NGSIM_NOISE_M` with `noise_frames=2`. Speeds get
 the noise's causal 4-frame difference, (n[t] - n[t-4]) / 0.4 s, as the causal speeds are
 built (`crossfusor.data.ngsim`), and the spacings the difference of the two vehicles' noise.
+
+**The smoothing.** A source smoothed by a tracker (a radar's filter, a causal reconstruction)
+looks the other way: less rough than the raw rows. A smoothed window's positions go through an
+alpha-beta filter (the steady-state Kalman filter of a constant-velocity model, with the
+Benedict-Bordner gain beta = alpha^2 / (2 - alpha)), started at the window's first position and
+speed; its speeds become the filter's. It looks at no frame after its own and has no lag on a
+straight-line trend. Alpha is drawn per window from `smooth_alpha` to 0.5: at 0.1 the second
+difference of raw-level noisy positions falls from 2.4 to 0.44 m/s^2, below the I-80 pair files'
+0.55; at 0.5 to 2.2.
+The spacings follow the positions, and all three positions are then shifted alike so that the
+study vehicle's last observed position, the future's origin, stays where it was.
 """
 
 from __future__ import annotations
@@ -40,6 +52,8 @@ RAW_NGSIM_NOISE_M = 0.12
 #: Frames between a speed's two positions (the causal speed is a 4-frame difference).
 SPEED_LAG = 4
 DT = 0.1
+#: The lightest smoothing a smoothed window gets (the tracker's largest alpha).
+MAX_SMOOTH_ALPHA = 0.5
 
 
 @dataclass(frozen=True)
@@ -59,6 +73,10 @@ class Augmentation(DictConfig):
             vehicle's speed).
         share: share of windows that get the noise and the length errors (each window
             drawn afresh every time).
+        smooth: share of windows smoothed by a tracker (after any noise), drawn apart from
+            `share`.
+        smooth_alpha: the strongest such smoothing: each smoothed window draws the tracker's
+            alpha from this to `MAX_SMOOTH_ALPHA` (smaller is smoother).
     """
 
     noise_m: float = 0.0
@@ -66,25 +84,32 @@ class Augmentation(DictConfig):
     length_m: float = 0.0
     drop_follower: float = 0.0
     share: float = 1.0
+    smooth: float = 0.0
+    smooth_alpha: float = 0.1
 
     def __post_init__(self) -> None:
         for name in ("noise_m", "noise_frames", "length_m"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ConfigError(f"{name} must be a finite number >= 0, got {value!r}", field=name)
-        for name in ("drop_follower", "share"):
+        if not (isinstance(self.smooth_alpha, (int, float)) and 0 < self.smooth_alpha <= MAX_SMOOTH_ALPHA):
+            raise ConfigError(f"smooth_alpha must be in (0, {MAX_SMOOTH_ALPHA}], got {self.smooth_alpha!r}",
+                              field="smooth_alpha")
+        for name in ("drop_follower", "share", "smooth"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and 0.0 <= value <= 1.0):
                 raise ConfigError(f"{name} must be a share in [0, 1], got {value!r}", field=name)
 
     @property
     def active(self) -> bool:
-        return (self.noise_m > 0 or self.length_m > 0) and self.share > 0 or self.drop_follower > 0
+        return ((self.noise_m > 0 or self.length_m > 0) and self.share > 0 or self.drop_follower > 0
+                or self.smooth > 0)
 
     @classmethod
     def parse(cls, spec: str) -> Augmentation:
-        """A command-line spec: "noise:0.12", "length:0.5", "no-follower", or several
-        joined by "+" ("noise:0.12+length:0.5"); every window is perturbed.
+        """A command-line spec: "noise:0.12", "length:0.5", "smooth:A" (a tracker, alpha drawn
+        from A to 0.5), "no-follower", or several joined by "+" ("noise:0.12+smooth:0.1");
+        every window is perturbed.
 
         Raises:
             ConfigError: naming the part that is not understood.
@@ -95,13 +120,18 @@ class Augmentation(DictConfig):
             key = {"noise": "noise_m", "length": "length_m"}.get(name)
             if part == "no-follower":
                 kw["drop_follower"] = 1.0
+            elif name == "smooth" and value:
+                try:
+                    kw["smooth"], kw["smooth_alpha"] = 1.0, float(value)
+                except ValueError:
+                    raise ConfigError(f"perturbation {part!r}: {value!r} is not a number") from None
             elif key is not None and value:
                 try:
                     kw[key] = float(value)
                 except ValueError:
                     raise ConfigError(f"perturbation {part!r}: {value!r} is not a number") from None
             else:
-                raise ConfigError(f"perturbation {part!r}: expected noise:M, length:M or no-follower")
+                raise ConfigError(f"perturbation {part!r}: expected noise:M, length:M, smooth:A or no-follower")
         return cls(**kw)
 
     @classmethod
@@ -154,7 +184,33 @@ def perturb(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentati
     if aug.length_m > 0:
         err = aug.length_m * torch.randn((b, 2, 1), generator=gen, device=device) * hit
         gap = gap - err  # err[:, 0]: the leader's length, err[:, 1]: the study vehicle's
+    if aug.smooth > 0:
+        x, v, gap = _smooth(x, v, gap, aug, gen)
     return x, v, gap
+
+
+def _smooth(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentation,
+            gen: torch.Generator) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """A share `aug.smooth` of the windows through an alpha-beta tracker (the module's
+    docstring); the others as they are."""
+    b, device = x.shape[0], x.device
+    alpha = aug.smooth_alpha + (MAX_SMOOTH_ALPHA - aug.smooth_alpha) * torch.rand(
+        (b, 1), generator=gen, device=device, dtype=x.dtype)
+    beta = alpha**2 / (2 - alpha)
+    level, step = x[..., 0], v[..., 0] * DT
+    xs, vs = [level], [v[..., 0]]
+    for t in range(1, x.shape[-1]):
+        guess = level + step
+        miss = x[..., t] - guess
+        level, step = guess + alpha * miss, step + beta * miss
+        xs.append(level)
+        vs.append(step / DT)
+    hit = (torch.rand(b, generator=gen, device=device) < aug.smooth)[:, None, None]
+    xs = torch.where(hit, torch.stack(xs, dim=-1), x)
+    vs = torch.where(hit, torch.stack(vs, dim=-1), v)
+    dx = xs - x
+    gap = gap + torch.stack([dx[:, 0] - dx[:, 1], dx[:, 1] - dx[:, 2]], dim=1)
+    return xs - dx[:, 1:2, -1:], vs, gap
 
 
 def perturb_history(h: History, aug: Augmentation, seed: int) -> History:

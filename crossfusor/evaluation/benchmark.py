@@ -60,7 +60,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="filter each window's history (the future stays raw): causal:N fits a line "
                         "through the last N frames; centred:N is an N-frame centred average, "
                         "which looks N//2 frames ahead (crossfusor.data.filters)")
-    p.add_argument("--perturb", default="none", metavar="none|noise:M|length:M|no-follower",
+    p.add_argument("--perturb", default="none", metavar="none|noise:M|length:M|smooth:A|no-follower",
                    help="perturb each scored history once (seeded; the future stays as recorded, "
                         "the fit windows as they are): position noise of M metres (the raw NGSIM "
                         "rows' level is 0.12), errors of M metres in vehicle lengths, or a virtual "

@@ -66,7 +66,11 @@ def add_model_flags(p: argparse.ArgumentParser) -> None:
                    help="share of windows whose follower is replaced by a virtual one")
     p.add_argument("--augment-share", type=float, default=0.5, metavar="P",
                    help="share of windows given the noise and length errors, drawn per batch")
-
+    p.add_argument("--augment-smooth", type=float, default=0.0, metavar="P",
+                   help="share of windows smoothed as a tracker would (an alpha-beta filter; "
+                        "crossfusor.data.augment), drawn per batch; 0 = off")
+    p.add_argument("--augment-smooth-alpha", type=float, default=0.1, metavar="A",
+                   help="the strongest such smoothing (each smoothed window draws alpha from A to 0.5)")
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -141,14 +145,16 @@ def train_config(args: argparse.Namespace) -> TrainConfig:
 
 
 AUGMENT_FLAGS = {"noise_m": "--augment-noise", "length_m": "--augment-length",
-                 "drop_follower": "--augment-drop-follower", "share": "--augment-share"}
+                 "drop_follower": "--augment-drop-follower", "share": "--augment-share",
+                 "smooth": "--augment-smooth", "smooth_alpha": "--augment-smooth-alpha"}
 
 
 def augmentation(args: argparse.Namespace) -> Augmentation:
     """The training perturbations from their flags (ConfigError naming the flag)."""
     try:
         return Augmentation(noise_m=args.augment_noise, length_m=args.augment_length,
-                            drop_follower=args.augment_drop_follower, share=args.augment_share)
+                            drop_follower=args.augment_drop_follower, share=args.augment_share,
+                            smooth=args.augment_smooth, smooth_alpha=args.augment_smooth_alpha)
     except ConfigError as exc:
         raise flag_error(exc, AUGMENT_FLAGS) from None
 
