@@ -405,7 +405,12 @@ def test_an_ensemble_is_calibrated_as_one_predictor_and_keeps_it(tmp_path):
 @pytest.mark.parametrize("flags, says", [
     (["--samplers", "ddim10,ddim0"], "error: --samplers: sampler spec ddimN needs N >= 1 steps"),
     (["--samplers", "ddim10+median"], "error: --samplers: sampler spec suffix must be +mu or +samples"),
-    (["--samples", "0"], "error: --samples must be at least 1, got 0"),
+    (["--samples", "1"], "error: --samples must be at least 2 (a spread needs samples), got 1"),
+    (["--windows", "0"], "error: --windows must be at least 1, got 0"),
+    (["--rough-edges", "0.7"], "error: --rough-edges needs --floor"),
+    (["--rough-edges", "1,x", "--floor", ""], "error: --rough-edges: '1,x' is not a list of numbers"),
+    (["--rough-edges", "1,0.5", "--floor", ""], "error: --rough-edges: '1,0.5' must be rising numbers >= 0"),
+    (["--checkpoint", "a.pt+b.pt", "--floor", ""], "error: --floor fits single checkpoints"),
     (["--checkpoint", "a.pt+b.pt", "--out", "c.pt"], "error: --out takes one checkpoint"),
     (["--checkpoint", "missing.pt"], "missing.pt: no such checkpoint file"),
     (["--data", "missing.txt"], "missing.txt: no such file"),
@@ -422,9 +427,9 @@ def test_calibration_refuses_bad_input_in_one_line_with_exit_code_2(flags, says,
     data = save_platoons(cv_platoons(n=6), tmp_path / "p.npz")
     argv = {"--checkpoint": "m.pt", "--data": str(data)}
     argv.update(dict(zip(flags[::2], flags[1::2])))
-    if "--samplers" in flags or "--samples" in flags or "--also-perturbed" in flags:
+    if {"--samplers", "--samples", "--also-perturbed", "--windows", "--rough-edges"} & set(flags):
         argv["--checkpoint"] = "missing.pt"  # refused before it is looked for
-    assert calibrate_main([x for kv in argv.items() for x in kv]) == 2
+    assert calibrate_main([x for kv in argv.items() for x in kv if x]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: ") and says in err[0], err
     assert (tmp_path / "m.pt").read_bytes() == before and not (tmp_path / "c.pt").exists()

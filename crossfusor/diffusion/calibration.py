@@ -20,12 +20,14 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from crossfusor.data.augment import Augmentation, perturb_history
 from crossfusor.data.windows import PlatoonWindows
+from crossfusor.diffusion.bands import SpreadBand, fit_band, roughness
 from crossfusor.errors import CheckpointError, ConfigError, DataError
 
 BAND = 0.9
@@ -46,31 +48,66 @@ def fit_spread_scale(samples: np.ndarray, truth: np.ndarray, band: float = BAND)
 
 
 def calibrate(model, val: PlatoonWindows, specs: list[str], seed: int = 0, num_samples: int = 10,
-              max_windows: int = 1000, ddpm_windows: int = 300, also: Augmentation | None = None
-              ) -> dict[str, list[float]]:
+              max_windows: int = 1000, ddpm_windows: int = 300, also: Augmentation | None = None,
+              band: Band | None = None) -> dict[str, list[float]]:
     """Fit factors for each sampler spec on (a seeded subset of) `val`; store them in `model`.
     With `also`, the subset counts twice, as recorded and with its histories
     perturbed once (`crossfusor.data.augment.perturb_history`, seeded), so the
-    band is wide enough for both."""
+    band is wide enough for both. With `band`, a `SpreadBand` (a scale and a floor per
+    roughness bin, covering each group) is fitted and stored instead; the returned factors
+    are then its mean stretch of the samples, per frame."""
     rng = np.random.default_rng(seed)
     saved = (model.sampler, model.sampler_steps, model.centre)
-    out = {}
+    out, bands = {}, {}
     for spec in specs:
         sampler, steps, centre = parse_spec(spec, model.config.steps)
         n = min(len(val), ddpm_windows if sampler == "ddpm" else max_windows)
-        sub = val.subset(np.sort(rng.choice(len(val), n, replace=False)))
+        pick = np.sort(rng.choice(len(val), n, replace=False))
+        sub = val.subset(pick)
         model.set_sampler(sampler, steps)
         model.set_centre(centre or "samples")
         model.spread_scale.pop(model.sampler_spec, None)
-        raw, truth = model.predict(sub.history(), num_samples, seed), sub.future
+        if hasattr(model, "spread_band"):
+            model.spread_band.pop(model.sampler_spec, None)
+        histories = [sub.history()]
         if also is not None and also.active:
-            noisy = model.predict(perturb_history(sub.history(), also, seed), num_samples, seed)
-            raw, truth = np.concatenate([raw, noisy]), np.concatenate([truth, truth])
-        out[model.sampler_spec] = fit_spread_scale(raw, truth).tolist()
+            histories.append(perturb_history(sub.history(), also, seed))
+        raw = np.concatenate([model.predict(h, num_samples, seed) for h in histories])
+        truth = np.concatenate([sub.future] * len(histories))
+        if band is None:
+            out[model.sampler_spec] = fit_spread_scale(raw, truth).tolist()
+            continue
+        groups = np.concatenate([band.groups[pick] + k * len(band.names) for k in range(len(histories))])
+        names = [f"{name}{', perturbed' if k else ''}" for k in range(len(histories)) for name in band.names]
+        rough = np.concatenate([roughness(h) for h in histories])
+        fitted = fit_band(raw, truth, rough, groups, names, band.edges)
+        bands[model.sampler_spec] = fitted
+        out[model.sampler_spec] = (np.median(_stretch(raw, fitted, rough), axis=0)).tolist()
     model.set_sampler(*saved[:2])
     model.set_centre(saved[2])
-    model.spread_scale.update(out)
+    if band is None:
+        model.spread_scale.update(out)
+    else:
+        model.spread_band.update(bands)
     return out
+
+
+@dataclass(frozen=True)
+class Band:
+    """What a `SpreadBand` is fitted to: each val window's group (index into `names`, e.g.
+    its source) and the roughness bin edges [m/s^2]."""
+
+    groups: np.ndarray
+    names: list[str]
+    edges: tuple[float, ...]
+
+
+def _stretch(samples: np.ndarray, band: SpreadBand, rough: np.ndarray) -> np.ndarray:
+    """[N, 50] how much `band` stretches each window's samples."""
+    lo, hi = np.quantile(samples, [(1 - BAND) / 2, (1 + BAND) / 2], axis=1)
+    w = np.maximum((hi - lo) / 2, 1e-6)
+    b = np.searchsorted(np.asarray(band.edges), rough, side="right")
+    return (np.asarray(band.scale)[b] * w + np.asarray(band.floor_m)[b]) / w
 
 
 def parse_spec(spec: str, k_steps: int) -> tuple[str, int, str | None]:
@@ -112,6 +149,15 @@ def main(argv: list[str] | None = None) -> int:
                    help="fit on the val windows twice, as recorded and with their histories perturbed "
                         "so (the benchmark's --perturb; e.g. noise:0.12, the raw NGSIM rows' level), "
                         "for a band that holds on raw data too")
+    p.add_argument("--floor", action="store_true",
+                   help="fit a scale and a floor [m] on each window's own band instead of a factor "
+                        "alone, wide enough for each --data source (and each one's --also-perturbed "
+                        "copy) on its own (crossfusor.diffusion.bands); single checkpoints only")
+    p.add_argument("--rough-edges", default="", metavar="E[,E...]",
+                   help="with --floor: one band per bin of the history's roughness, split at these "
+                        "values [m/s^2] (raw NGSIM rows about 1.25, smoothed pairs about 0.28)")
+    p.add_argument("--windows", type=int, default=1000,
+                   help="val windows to fit on (seeded subset; 300 for ddpm)")
     p.add_argument("--out", type=Path, default=None)
     args = p.parse_args(argv)
     try:
@@ -130,8 +176,15 @@ def _run(args: argparse.Namespace) -> int:
     paths = args.checkpoint.split("+")
     if len(paths) > 1 and args.out:
         raise ConfigError("--out takes one checkpoint; an ensemble's factors go into its members")
-    if args.samples < 1:
-        raise ConfigError(f"--samples must be at least 1, got {args.samples}")
+    if args.samples < 2:
+        raise ConfigError(f"--samples must be at least 2 (a spread needs samples), got {args.samples}")
+    if args.windows < 1:
+        raise ConfigError(f"--windows must be at least 1, got {args.windows}")
+    edges = _edges(args.rough_edges)
+    if edges and not args.floor:
+        raise ConfigError("--rough-edges needs --floor")
+    if args.floor and len(paths) > 1:
+        raise ConfigError("--floor fits single checkpoints; an ensemble is calibrated with factors alone")
     also = Augmentation.from_flag("--also-perturbed", args.also_perturbed)
     specs = args.samplers.split(",")
     for spec in specs:  # every spec, before anything is loaded
@@ -148,24 +201,49 @@ def _run(args: argparse.Namespace) -> int:
         model = Crossfusor.load(args.checkpoint, device="cpu")
     meta = model.members[0].meta if len(paths) > 1 else model.meta  # how it was trained
     speed = meta.get("speed", "published")  # the NGSIM speeds it was trained on
-    platoons = PlatoonSet.concat([load_platoons(d, speed=speed, progress=False) for d in args.data])
+    sources = [load_platoons(d, speed=speed, progress=False) for d in args.data]
+    platoons = PlatoonSet.concat(sources)
     split_seed = args.split_seed if args.split_seed is not None else int(
         meta.get("split_seed", meta.get("seed", args.seed)))
     val = split_windows(make_windows(platoons), platoons, args.split, split_seed)["val"]
-    scales = calibrate(model, val, specs, args.seed, args.samples, also=also)
+    band = None
+    if args.floor:  # each window's group: the --data source its platoon came from
+        ends = np.cumsum([len(ps) for ps in sources])
+        band = Band(np.searchsorted(ends, val.platoon, side="right"), [Path(d).name for d in args.data], edges)
+    scales = calibrate(model, val, specs, args.seed, args.samples, max_windows=args.windows, also=also,
+                       band=band)
     if args.centre:
         model.set_centre(args.centre)
     record = {"split": args.split, "part": "val", "seed": args.seed, "split_seed": split_seed,
               "samples": args.samples, "band": BAND, "data": list(args.data),
-              "also_perturbed": args.also_perturbed}
+              "also_perturbed": args.also_perturbed, "windows": args.windows,
+              "spread_band": {"rough_edges": list(edges)} if args.floor else None}
     if len(paths) > 1:
         model.save_calibration(paths)
     else:
         model.meta["calibration"] = record
         model.save(args.out or args.checkpoint)
     for spec, s in scales.items():
-        print(f"{spec}: spread x{np.mean(s):.2f} on average (1 s {s[9]:.2f}, 5 s {s[49]:.2f})")
+        print(f"{spec}: spread x{np.mean(s):.2f} on average (1 s {s[9]:.2f}, 5 s {s[49]:.2f})"
+              + (" (median stretch of a scale and a floor)" if args.floor else ""))
+        fitted = getattr(model, "spread_band", {}).get(spec)
+        for k, names in enumerate(fitted.groups if args.floor and fitted else ()):
+            print(f"  bin {k}: scale 1 s {fitted.scale[k][9]:.2f}, 5 s {fitted.scale[k][49]:.2f}; floor 1 s "
+                  f"{fitted.floor_m[k][9]:.2f} m, 5 s {fitted.floor_m[k][49]:.2f} m; covering {', '.join(names)}")
     return 0
+
+
+def _edges(spec: str) -> tuple[float, ...]:
+    """'' or 'E[,E...]' (rising numbers >= 0) -> edges; ConfigError naming the flag."""
+    if not spec:
+        return ()
+    try:
+        edges = tuple(float(e) for e in spec.split(","))
+    except ValueError:
+        raise ConfigError(f"--rough-edges: {spec!r} is not a list of numbers") from None
+    if any(not np.isfinite(e) or e < 0 for e in edges) or list(edges) != sorted(set(edges)):
+        raise ConfigError(f"--rough-edges: {spec!r} must be rising numbers >= 0")
+    return edges
 
 
 if __name__ == "__main__":

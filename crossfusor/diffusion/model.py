@@ -31,6 +31,7 @@ from crossfusor.baselines.idm import PARAMS as IDM_PARAMS
 from crossfusor.checkpoint import load_checkpoint, load_state, save_checkpoint
 from crossfusor.data.augment import Augmentation, perturb
 from crossfusor.data.windows import FUT, History, PlatoonWindows, future_times
+from crossfusor.diffusion.bands import SpreadBand
 from crossfusor.diffusion.config import CrossfusorConfig
 from crossfusor.diffusion.network import CrossfusorNet, diffusion_loss, regression_loss
 from crossfusor.diffusion.runtime import RUNTIMES, OnnxNet
@@ -88,6 +89,7 @@ class Crossfusor(Predictor):
         self.stats: dict[str, list[float]] | None = None
         self.meta: dict[str, Any] = {}
         self.spread_scale: dict[str, list[float]] = {}  # sampler spec -> [50] (calibration)
+        self.spread_band: dict[str, SpreadBand] = {}  # sampler spec -> scale and floor, in its place
         self.log: TrainLog | None = None
 
     @property
@@ -262,7 +264,9 @@ class Crossfusor(Predictor):
             for i in tqdm(range(0, len(history), chunk), desc=f"{self.name} predict", leave=False,
                           disable=not self.show_progress, unit="batch"):
                 out.append(self._sample(stu[i:i + chunk], lea[i:i + chunk], fol[i:i + chunk], s, gen))
-        return self._positions(np.concatenate(out), history)
+        y = self._positions(np.concatenate(out), history)
+        band = self.spread_band.get(self.sampler_spec)
+        return band.apply(y, history) if band is not None and s > 1 else y
 
     def _sample(self, stu, lea, fol, s: int, gen: torch.Generator) -> np.ndarray:
         net = self.inference_net
@@ -282,7 +286,8 @@ class Crossfusor(Predictor):
             u0 = u0 - u0.mean(dim=1, keepdim=True)
         y = (net.prior_mean(c)[:, None] + u0 * sigma[:, None]).cpu().numpy()
         scale = self.spread_scale.get(self.sampler_spec)
-        if scale is not None and s > 1:  # calibrated spread around the unchanged mean
+        if scale is not None and s > 1 and self.sampler_spec not in self.spread_band:
+            # calibrated spread around the unchanged mean (a band, if fitted, is applied instead)
             mean = y.mean(axis=1, keepdims=True)
             y = mean + np.asarray(scale, dtype=y.dtype) * (y - mean)
         return y
@@ -298,6 +303,7 @@ class Crossfusor(Predictor):
     def save(self, path: str | Path) -> Path:
         return save_checkpoint(path, "crossfusor", self.config.to_dict(), self.net.state_dict(),
                                stats=self.stats, meta=self.meta, spread_scale=self.spread_scale,
+                               spread_band={k: b.to_dict() for k, b in self.spread_band.items()},
                                centre=self.centre)
 
     @classmethod
@@ -321,6 +327,11 @@ class Crossfusor(Predictor):
                               for k, v in (payload.get("spread_scale") or {}).items()}
         if any(len(v) != FUT for v in model.spread_scale.values()):
             raise CheckpointError(f"{path}: malformed spread calibration")
+        try:
+            model.spread_band = {str(k): SpreadBand.from_dict(v)
+                                 for k, v in (payload.get("spread_band") or {}).items()}
+        except (ConfigError, TypeError) as exc:
+            raise CheckpointError(f"{path}: malformed spread band ({exc})") from None
         centre = payload.get("centre", "samples")  # a checkpoint without one samples on its own mean
         if centre not in CENTRES:
             raise CheckpointError(f"{path}: unknown sample centre {centre!r} (expected one of {CENTRES})")
