@@ -80,6 +80,12 @@ for p in none noise:0.12; do
     --checkpoint us101-noisy=runs/cal-us101-noisy.pt --checkpoint both-noisy=runs/cal-both-noisy.pt \
     --max-test-windows 2000 --json $R/cal-val-${p/:/}.json
 done
+# The band with a floor per roughness bin (train_all.sh) on the same 2,000 val windows
+for p in none noise:0.12; do
+  $B $D --split val --samples 20 --perturb $p --models cv,shipped,band \
+    --checkpoint shipped=crossfusor/pretrained/crossfusor-ngsim.pt --checkpoint band=runs/cal-band.pt \
+    --max-test-windows 2000 --json $R/cal-band-val-${p/:/}.json
+done
 # Training throughput, one process against two (torchrun, gloo; the same global batch):
 # 1 epoch on 16,384 train windows of the platoons, samples/s from the JSON each prints
 T="--data $U --data $I --epochs 1 --max-train-windows 16384 --val-windows 200 --no-calibration --seed 0 --no-progress"

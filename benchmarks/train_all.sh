@@ -49,6 +49,15 @@ cp runs/regressor-ngsim-aug.pt crossfusor/pretrained/regressor-ngsim.pt
 cp crossfusor/pretrained/crossfusor-ngsim.pt runs/cal-both-noisy.pt
 python -m crossfusor.diffusion.calibration --checkpoint runs/cal-both-noisy.pt $D --samplers ddim10+mu \
   --samples 20 --seed 0 --also-perturbed noise:0.12
+# A band with a floor per roughness bin (crossfusor.diffusion.bands): fitted on 2,000 val windows of
+# both sources, as recorded and with raw-level noise, so that each of the four groups is covered on
+# its own, split at a history roughness of 0.7 m/s^2 (between the smoothed pairs' 0.28 and the raw
+# rows' 1.25). Rule, fixed before its coverage was seen: it replaces the shipped DDIM-10 factors by
+# the rule above (85-95% at every horizon on more of the four val views; cal-band-val-*.json), and
+# the DDIM-1 band is then fitted the same way at 8 samples.
+cp crossfusor/pretrained/crossfusor-ngsim.pt runs/cal-band.pt
+python -m crossfusor.diffusion.calibration --checkpoint runs/cal-band.pt $D --samplers ddim10+mu \
+  --samples 20 --seed 0 --also-perturbed noise:0.12 --floor --rough-edges 0.7 --windows 2000
 # Generalisation probes, chosen on val (RESULTS.md, "Generalisation"): platoons alone, the
 # residual over constant velocity or over a fitted IDM
 python train_predictor.py $D $S --epochs 10 --anchor cv --out runs/platoons-cv.pt
