@@ -80,6 +80,11 @@ for p in none noise:0.12 length:0.5 no-follower; do
     --checkpoint aug=runs/crossfusor-ngsim-aug.pt --checkpoint reg-aug=runs/regressor-ngsim-aug.pt \
     --json $R/robust-val-${p/:/}.json
 done
+# A tracker's smoothing of the val histories: the shipped models and, as "first", crossfusor-ngsim as
+# first trained (train_all.sh)
+$B $D --pair-data $I --pair-data $U --split val --samples 10 --perturb smooth:0.1 \
+  --models cv,ca,idm,crossfusor-ngsim,regressor-ngsim,first --checkpoint first=runs/crossfusor-ngsim.pt \
+  --json $R/robust-val-smooth0.1.json
 # The control (2 annealed epochs without perturbations; train_all.sh) on the shipping rule's two views
 for p in none noise:0.12; do
   $B $D --split val --samples 10 --perturb $p --models cv,ctl --checkpoint ctl=runs/crossfusor-ngsim-ctl.pt \

@@ -78,7 +78,7 @@ def calibrate(model, val: PlatoonWindows, specs: list[str], seed: int = 0, num_s
             out[model.sampler_spec] = fit_spread_scale(raw, truth).tolist()
             continue
         groups = np.concatenate([band.groups[pick] + k * len(band.names) for k in range(len(histories))])
-        names = [f"{name}{', perturbed' if k else ''}" for k in range(len(histories)) for name in band.names]
+        names = [f"{name}{' (perturbed)' if k else ''}" for k in range(len(histories)) for name in band.names]
         rough = np.concatenate([roughness(h) for h in histories])
         fitted = fit_band(raw, truth, rough, groups, names, band.edges)
         bands[model.sampler_spec] = fitted
