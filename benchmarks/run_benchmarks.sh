@@ -29,6 +29,10 @@ $B $D --pair-data $I --pair-data $U --split test --samples 20 \
   --json $R/headline-test.json --plot $R/headline-test.png
 $B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,regressor-ngsim,crossfusor-ngsim \
   --json $R/headline-shipped-test.json --plot $R/headline-shipped-test.png
+# The shipped crossfusor-ngsim with its band (a scale and a floor per roughness bin; train_all.sh): the
+# test part scored once more, for the band's coverage (its point forecasts are unchanged)
+$B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,crossfusor-ngsim \
+  --json $R/headline-band-test.json
 # Generalisation: the anchor and the pair data (val)
 $B $D --split val --models cv,idm,gru,platoons-cv,platoons-idm,pairs-cv --samples 10 \
   --checkpoint platoons-cv=runs/platoons-cv.pt --checkpoint platoons-idm=runs/platoons-idm.pt \

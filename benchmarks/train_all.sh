@@ -58,6 +58,10 @@ python -m crossfusor.diffusion.calibration --checkpoint runs/cal-both-noisy.pt $
 cp crossfusor/pretrained/crossfusor-ngsim.pt runs/cal-band.pt
 python -m crossfusor.diffusion.calibration --checkpoint runs/cal-band.pt $D --samplers ddim10+mu \
   --samples 20 --seed 0 --also-perturbed noise:0.12 --floor --rough-edges 0.7 --windows 2000
+# (the rule shipped it, 3 views against 2: RESULTS.md, "Samplers and calibration")
+cp runs/cal-band.pt crossfusor/pretrained/crossfusor-ngsim.pt
+python -m crossfusor.diffusion.calibration --checkpoint crossfusor/pretrained/crossfusor-ngsim.pt $D \
+  --samplers ddim1+mu --samples 8 --seed 0 --also-perturbed noise:0.12 --floor --rough-edges 0.7 --windows 2000
 # Generalisation probes, chosen on val (RESULTS.md, "Generalisation"): platoons alone, the
 # residual over constant velocity or over a fitted IDM
 python train_predictor.py $D $S --epochs 10 --anchor cv --out runs/platoons-cv.pt
