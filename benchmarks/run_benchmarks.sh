@@ -114,6 +114,9 @@ for p in none noise:0.12; do
     --checkpoint shipped=crossfusor/pretrained/crossfusor-ngsim.pt --checkpoint band=runs/cal-band.pt \
     --max-test-windows 2000 --json $R/cal-band-val-${p/:/}.json
 done
+# ... and on a perturbation it was not fitted to: a tracker's smoothing, with the band now shipped
+$B $D --split val --samples 20 --perturb smooth:0.1 --models cv,crossfusor-ngsim --max-test-windows 2000 \
+  --json $R/cal-band-val-smooth0.1.json
 # Training throughput, one process against two (torchrun, gloo; the same global batch):
 # 1 epoch on 16,384 train windows of the platoons, samples/s from the JSON each prints
 T="--data $U --data $I --epochs 1 --max-train-windows 16384 --val-windows 200 --no-calibration --seed 0 --no-progress"

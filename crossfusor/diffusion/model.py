@@ -29,7 +29,7 @@ from tqdm.auto import tqdm
 
 from crossfusor.baselines.idm import PARAMS as IDM_PARAMS
 from crossfusor.checkpoint import load_checkpoint, load_state, save_checkpoint
-from crossfusor.data.augment import Augmentation, perturb
+from crossfusor.data.augment import Augmentation, perturb, perturb_history
 from crossfusor.data.windows import FUT, History, PlatoonWindows, future_times
 from crossfusor.diffusion.bands import SpreadBand
 from crossfusor.diffusion.config import CrossfusorConfig
@@ -193,7 +193,8 @@ class Crossfusor(Predictor):
             config: TrainConfig | None = None, *, progress: bool = True,
             log_csv: str | Path | None = None, checkpoint: str | Path | None = None,
             meta: dict[str, Any] | None = None, warm_start: bool = False,
-            augment: Augmentation | None = None, verbose: bool = True) -> Crossfusor:
+            augment: Augmentation | None = None, val_perturb: Augmentation | None = None,
+            verbose: bool = True) -> Crossfusor:
         """Train on `train`; keep the epoch with the lowest validation RMSE at 5 s.
 
         Args:
@@ -206,6 +207,9 @@ class Crossfusor(Predictor):
                 are validated first and kept unless an epoch scores better.
             augment: perturb every batch's histories (`crossfusor.data.augment`), kept in
                 the checkpoint's meta as "augment".
+            val_perturb: validate on the val windows as recorded and with their histories
+                perturbed so (once, seeded): the score is the mean of the two RMSEs at 5 s.
+                Kept in the meta as "val_perturb".
         """
         config = config or TrainConfig()
         self.set_runtime("torch")  # a stale export would sample the old weights
@@ -217,8 +221,12 @@ class Crossfusor(Predictor):
             self._fit_stats(train)
         data = (*self._history_tensors(train.history()), self._targets(train))
         vh, vf = _validation_subset(val if val is not None and len(val) else train, config)
+        views = [vh]
+        if val_perturb is not None and val_perturb.active:
+            views.append(perturb_history(vh, val_perturb, seed))
         self.meta = {**(meta or {}), "train": config.to_dict(),
-                     "augment": augment.to_dict() if augment else None}
+                     "augment": augment.to_dict() if augment else None,
+                     "val_perturb": val_perturb.to_dict() if len(views) > 1 else None}
 
         def loss_fn(batch, gen):
             x, v, gap, y = batch
@@ -230,7 +238,8 @@ class Crossfusor(Predictor):
             return diffusion_loss(self.net, self.schedule, stu, lea, fol, y, generator=gen)
 
         def validate() -> float:
-            return point_errors(self._predict(vh, config.val_samples, seed).mean(axis=1), vf)["rmse"][-1]
+            return float(np.mean([point_errors(self._predict(h, config.val_samples, seed).mean(axis=1),
+                                               vf)["rmse"][-1] for h in views]))
 
         def on_epoch(epoch: int, log: TrainLog, improved: bool) -> None:
             if improved and checkpoint is not None:

@@ -66,6 +66,10 @@ def add_model_flags(p: argparse.ArgumentParser) -> None:
                    help="share of windows whose follower is replaced by a virtual one")
     p.add_argument("--augment-share", type=float, default=0.5, metavar="P",
                    help="share of windows given the noise and length errors, drawn per batch")
+    p.add_argument("--val-perturb", default="none", metavar="none|noise:M|length:M|smooth:A|no-follower",
+                   help="choose the epoch on the val windows as recorded and with their histories "
+                        "perturbed so (the mean of the two RMSEs at 5 s), e.g. noise:0.12 where the "
+                        "val part is a smoothed source and raw data is the aim")
     p.add_argument("--augment-smooth", type=float, default=0.0, metavar="P",
                    help="share of windows smoothed as a tracker would (an alpha-beta filter; "
                         "crossfusor.data.augment), drawn per batch; 0 = off")
@@ -179,6 +183,8 @@ def validate(args: argparse.Namespace) -> TrainConfig:
     augment = augmentation(args)
     if augment.active and args.model in ("lstm", "gru"):
         raise ConfigError(f"--augment-* flags train Crossfusor or the regressor, not --model {args.model}")
+    if Augmentation.from_flag("--val-perturb", args.val_perturb).active and args.model in ("lstm", "gru"):
+        raise ConfigError(f"--val-perturb chooses epochs of Crossfusor or the regressor, not --model {args.model}")
     for flag, name, least in AT_LEAST:
         value = getattr(args, name)
         if value is not None and value < least:
@@ -280,7 +286,7 @@ def train_crossfusor(args: argparse.Namespace, run: TrainConfig, resumed: Crossf
             k: prior[k] for k in ("train", "best_epoch", "val_rmse_5s_m", "resumed_from") if k in prior}}
     model.fit(train, val, run, progress=not args.no_progress, log_csv=args.out.with_suffix(".csv"),
               checkpoint=args.out, meta=meta, warm_start=args.resume is not None,
-              augment=augmentation(args))
+              augment=augmentation(args), val_perturb=Augmentation.from_flag("--val-perturb", args.val_perturb))
     meta_out = finish_ranks(model.net)
     if not distributed.current().main:
         return model.log
