@@ -56,14 +56,15 @@ $B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 \
 $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 \
   --models cv,ca,kf,idm,gru,cf-i80 --checkpoint cf-i80=runs/only-I80.pt --json $R/cross-i80-to-us101.json
 # The same single-source models with the shipped model's perturbations in their last 2 epochs, and a
-# tracker's smoothing on a quarter of the windows; each also calibrated with a band (a scale and a
-# floor per roughness bin) on its own source's val part, as recorded and perturbed toward the other
-# kind of source (noise on the smoothed pairs, smoothing on the raw rows); scored as above
+# tracker's smoothing on a quarter of the windows, the epoch chosen on their own source's val part as
+# recorded and perturbed toward the other kind of source (noise on the smoothed pairs, smoothing on
+# the raw rows); each also calibrated with a band (a scale and a floor per roughness bin) on the same
+# two views; scored as above
 AUG="--augment-noise 0.12 --augment-length 0.5 --augment-drop-follower 0.1 --augment-share 0.5 --augment-smooth 0.25"
 for src in US101 I80; do
   if [ $src = US101 ]; then A=$U; toward=smooth:0.1; else A=$I; toward=noise:0.12; fi
   python train_predictor.py --data $A --pair-data $A --seed 0 --no-progress --epochs 2 --lr 3e-4 \
-    --lr-schedule cosine $AUG --resume runs/only-$src-3.pt --out runs/only-$src-aug.pt
+    --lr-schedule cosine $AUG --val-perturb $toward --resume runs/only-$src-3.pt --out runs/only-$src-aug.pt
   cp runs/only-$src-aug.pt runs/only-$src-aug-band.pt
   python -m crossfusor.diffusion.calibration --checkpoint runs/only-$src-aug-band.pt --data $A --samplers ddim10 \
     --samples 10 --seed 0 --also-perturbed $toward --floor --rough-edges 0.7 --windows 2000
