@@ -139,7 +139,7 @@ def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):
     (["--plot", "{out}/r.jpgx"], "--plot {out}/r.jpgx: the file must end in one of .png, .pdf, .svg, .jpg"),
     (["--max-test-windows", "0"], "--max-test-windows must be >= 1, got 0"),
     (["--smooth", "-3"], "--smooth must be >= 0, got -3"),
-    (["--perturb", "blur:3"], "--perturb: perturbation 'blur:3': expected noise:M, length:M or no-follower"),
+    (["--perturb", "blur:3"], "--perturb: perturbation 'blur:3': expected noise:M, length:M, smooth:A or no-follower"),
     (["--device", "bogus"], "--device must be auto, cpu, cuda or cuda:N, got 'bogus'"),
 ])
 def test_a_bad_flag_is_one_line_with_exit_code_2_and_nothing_written(tmp_path, capsys, flags, fragment):
