@@ -71,10 +71,10 @@ for src in US101 I80; do
 done
 $B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 --models cv,ca,kf,idm,gru,aug,aug-band \
   --checkpoint aug=runs/only-US101-aug.pt --checkpoint aug-band=runs/only-US101-aug-band.pt \
-  --json $R/cross-aug-us101-to-i80.json
+  --by-speed 2,5,10 --json $R/cross-aug-us101-to-i80.json
 $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,ca,kf,idm,gru,aug,aug-band \
   --checkpoint aug=runs/only-I80-aug.pt --checkpoint aug-band=runs/only-I80-aug-band.pt \
-  --json $R/cross-aug-i80-to-us101.json
+  --by-speed 2,5,10 --json $R/cross-aug-i80-to-us101.json
 # Robustness: every model under each perturbation of the val histories (crossfusor-ngsim and
 # regressor-ngsim as first trained; aug, reg-aug: trained on perturbed histories, now shipped
 # under those names; train_all.sh)

@@ -47,6 +47,23 @@ def test_perturbed_histories_are_scored_against_the_recorded_futures(tmp_path, c
     assert runs["noise:0.3"]["perturb"] == "noise:0.3" and runs["noise:0.3"]["n_windows"] == runs["none"]["n_windows"]
 
 
+def test_benchmark_breaks_rmse_down_by_the_study_vehicles_speed(tmp_path, capsys):
+    data = save_platoons(cv_platoons(n=30), tmp_path / "p.npz")  # speeds 5-30 m/s
+    out = tmp_path / "r.json"
+    assert main(["--data", str(data), "--models", "cv,ca", "--split", "all", "--perturb", "noise:0.3",
+                 "--by-speed", "2,15", "--seed", "0", "--json", str(out), "--no-progress"]) == 0
+    text = capsys.readouterr().out
+    assert "### study vehicle's speed [2, 15) m/s at the last observed frame" in text
+    assert "[0, 2) m/s" not in text  # an empty bin is left out
+    r = json.loads(out.read_text())
+    parts = r["models"]["ca"]["by_speed"]
+    assert list(parts) == ["[2, 15) m/s", "[15, inf) m/s"]
+    assert sum(p["n_windows"] for p in parts.values()) == r["n_windows"]
+    assert all(len(p["rmse_ratio_cv"]) == 5 for p in parts.values())
+    pooled = np.sqrt(sum(p["n_windows"] * np.square(p["rmse"]) for p in parts.values()) / r["n_windows"])
+    np.testing.assert_allclose(pooled, r["models"]["ca"]["rmse"], rtol=1e-6)  # the bins add up
+
+
 def test_benchmark_labels_the_leaky_paper_split(tmp_path, capsys):
     data = save_platoons(cv_platoons(n=5), tmp_path / "p.npz")
     assert main(["--data", str(data), "--models", "cv", "--split", "paper", "--no-progress"]) == 0
@@ -141,6 +158,7 @@ def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):
     (["--smooth", "-3"], "--smooth must be >= 0, got -3"),
     (["--perturb", "blur:3"], "--perturb: perturbation 'blur:3': expected noise:M, length:M, smooth:A or no-follower"),
     (["--device", "bogus"], "--device must be auto, cpu, cuda or cuda:N, got 'bogus'"),
+    (["--by-speed", "5,2"], "--by-speed: '5,2' must be rising numbers >= 0"),
 ])
 def test_a_bad_flag_is_one_line_with_exit_code_2_and_nothing_written(tmp_path, capsys, flags, fragment):
     data = save_platoons(cv_platoons(n=5), tmp_path / "p.npz")

@@ -27,6 +27,7 @@ import numpy as np
 
 from crossfusor.data.augment import Augmentation, perturb_history
 from crossfusor.data.windows import PlatoonWindows
+from crossfusor.dictconfig import parse_rising
 from crossfusor.diffusion.bands import SpreadBand, fit_band, roughness
 from crossfusor.errors import CheckpointError, ConfigError, DataError
 
@@ -180,7 +181,7 @@ def _run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--samples must be at least 2 (a spread needs samples), got {args.samples}")
     if args.windows < 1:
         raise ConfigError(f"--windows must be at least 1, got {args.windows}")
-    edges = _edges(args.rough_edges)
+    edges = parse_rising("--rough-edges", args.rough_edges)
     if edges and not args.floor:
         raise ConfigError("--rough-edges needs --floor")
     if args.floor and len(paths) > 1:
@@ -231,19 +232,6 @@ def _run(args: argparse.Namespace) -> int:
             print(f"  bin {k}: scale 1 s {fitted.scale[k][9]:.2f}, 5 s {fitted.scale[k][49]:.2f}; floor 1 s "
                   f"{fitted.floor_m[k][9]:.2f} m, 5 s {fitted.floor_m[k][49]:.2f} m; covering {', '.join(names)}")
     return 0
-
-
-def _edges(spec: str) -> tuple[float, ...]:
-    """'' or 'E[,E...]' (rising numbers >= 0) -> edges; ConfigError naming the flag."""
-    if not spec:
-        return ()
-    try:
-        edges = tuple(float(e) for e in spec.split(","))
-    except ValueError:
-        raise ConfigError(f"--rough-edges: {spec!r} is not a list of numbers") from None
-    if any(not np.isfinite(e) or e < 0 for e in edges) or list(edges) != sorted(set(edges)):
-        raise ConfigError(f"--rough-edges: {spec!r} must be rising numbers >= 0")
-    return edges
 
 
 if __name__ == "__main__":

@@ -28,6 +28,7 @@ from tqdm.auto import tqdm
 
 from crossfusor.baselines.learned import LearnedBaseline
 from crossfusor.data.augment import Augmentation, perturb_windows
+from crossfusor.dictconfig import parse_rising
 from crossfusor.data.filters import filter_history, parse_filter
 from crossfusor.data.loading import describe_source, load_leader_study_runs, load_platoons
 from crossfusor.data.ngsim import SPEEDS
@@ -92,6 +93,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--location", default=None, help="for the NGSIM CSV export: one Location")
     p.add_argument("--max-test-windows", type=int, default=None,
                    help="score a seeded random subset of the test windows")
+    p.add_argument("--by-speed", default="", metavar="E[,E...]",
+                   help="also report every model per bin of the study vehicle's speed at the last "
+                        "observed frame, split at these speeds [m/s] (e.g. 2,5,10)")
     p.add_argument("--device", default="auto")
     p.add_argument("--threads", type=int, default=1,
                    help="CPU threads for torch (1 is fastest for these small networks on 2 cores)")
@@ -121,6 +125,7 @@ def validate(args: argparse.Namespace) -> None:
     except ValueError as exc:
         raise ConfigError(f"--input-filter: {exc}") from exc
     Augmentation.from_flag("--perturb", args.perturb)
+    parse_rising("--by-speed", args.by_speed)
     if args.plot and args.plot.suffix.lower() not in PLOT_SUFFIXES:
         raise ConfigError(f"--plot {args.plot}: the file must end in one of {', '.join(PLOT_SUFFIXES)}")
     check_device("--device", args.device)
@@ -297,6 +302,14 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
     entry["by_source"] = {
         src: {"n_windows": int(mask.sum()), **to_feet(sample_errors(samples[mask], truth[mask]))}
         for src in sorted(set(data.source)) for mask in [data.source == src]}
+    if args.by_speed:
+        edges = parse_rising("--by-speed", args.by_speed)
+        b = np.searchsorted(np.asarray(edges), history.v[:, 1, -1], side="right")
+        bounds = (0.0, *edges, float("inf"))
+        entry["by_speed"] = {
+            f"[{bounds[k]:g}, {bounds[k + 1]:g}) m/s": {"n_windows": int(mask.sum()),
+                                                        **to_feet(sample_errors(samples[mask], truth[mask]))}
+            for k in range(len(edges) + 1) for mask in [b == k] if mask.any()}
     for w in dict.fromkeys(warnings):
         entry.setdefault("split_warning", []).append(w)
         print(f"warning: {name}: {w}", file=sys.stderr)
@@ -312,8 +325,9 @@ def _add_ratios(result: dict) -> None:
     cv = result["models"]["cv"]
     for entry in result["models"].values():
         entry["rmse_ratio_cv"] = ratio(entry["rmse"], cv["rmse"])
-        for src, part in entry["by_source"].items():
-            part["rmse_ratio_cv"] = ratio(part["rmse"], cv["by_source"][src]["rmse"])
+        for key in ("by_source", "by_speed"):
+            for part_name, part in entry.get(key, {}).items():
+                part["rmse_ratio_cv"] = ratio(part["rmse"], cv[key][part_name]["rmse"])
 
 
 def ratio(rmse: list[float], cv: list[float]) -> list[float | None]:
@@ -437,6 +451,12 @@ def report(r: dict) -> str:
     if not single:
         lines += ["", "### pooled over all sources (secondary: the sources differ in processing)", ""]
         lines += markdown_table(r["models"], r["horizons_s"])
+    first = next(iter(r["models"].values()), {})
+    for label, part in first.get("by_speed", {}).items():
+        lines += ["", f"### study vehicle's speed {label} at the last observed frame, every source: "
+                      f"{part['n_windows']} windows", ""]
+        lines += markdown_table({n: m["by_speed"][label] for n, m in r["models"].items()}, r["horizons_s"],
+                                timing=False)
     return "\n".join(lines)
 
 
