@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from crossfusor import make_windows, save_platoons
+from crossfusor import History, make_windows, save_platoons
 from crossfusor.data.augment import RAW_NGSIM_NOISE_M, Augmentation, perturb, perturb_history
 from crossfusor.data.platoon import VIRTUAL_GAP
 from crossfusor.errors import ConfigError
@@ -88,6 +88,9 @@ def test_smoothing_is_a_tracker_that_keeps_the_futures_origin():
     rough = lambda a: (np.diff(a.x[:, 1, 10:], 2, axis=-1) / 0.01).std()  # noqa: E731
     assert rough(h) == pytest.approx(2.4, rel=0.25)
     assert rough(p) < 0.65 * rough(h)
+    for alpha, level in ((0.1, 0.44), (0.5, 2.2)):  # the docstring's figures, at the two ends
+        tracked = History(_tracked(h.x, h.v, alpha)[0], h.v, h.gap)
+        assert rough(tracked) == pytest.approx(level, rel=0.15)
     # a constant speed passes unchanged
     clean = _history()
     np.testing.assert_allclose(perturb_history(clean, Augmentation(smooth=1.0), seed=0).x, clean.x, atol=1e-4)
