@@ -183,6 +183,19 @@ class Crossfusor(Predictor):
         y = resid / np.array(self.stats["resid_std"])
         return torch.as_tensor(y, dtype=torch.float32, device=self.device)
 
+    def _reanchored(self, y: torch.Tensor, before: tuple, after: tuple) -> torch.Tensor:
+        """Standardised residuals `y` over the anchor of the histories `before`, made residuals
+        over the anchor of the perturbed histories `after`: at prediction the anchor is built
+        from the history the model sees, so a perturbed speed must move the target too."""
+        if self.config.anchor == "cv":
+            t = torch.as_tensor(future_times(), dtype=y.dtype, device=y.device)
+            shift = (before[1][:, 1, -1:] - after[1][:, 1, -1:]) * t[None]
+        else:
+            a, b = (self._anchor(History(*(np.ascontiguousarray(u.detach().cpu().numpy(), dtype=np.float64)
+                                          for u in h))) for h in (before, after))
+            shift = torch.as_tensor(a - b, dtype=y.dtype, device=y.device)
+        return y + shift / torch.as_tensor(self.stats["resid_std"], dtype=y.dtype, device=y.device)
+
     def _positions(self, y: np.ndarray, h: History) -> np.ndarray:
         """y [N, S, 50] standardised residuals -> positions (m)."""
         return self._anchor(h)[:, None] + y * np.array(self.stats["resid_std"])
@@ -231,7 +244,9 @@ class Crossfusor(Predictor):
         def loss_fn(batch, gen):
             x, v, gap, y = batch
             if augment is not None:
-                x, v, gap = perturb(x, v, gap, augment, gen)
+                px, pv, pgap = perturb(x, v, gap, augment, gen)
+                y = self._reanchored(y, (x, v, gap), (px, pv, pgap))
+                x, v, gap = px, pv, pgap
             stu, lea, fol = self._standardise(x, v, gap)
             if self.config.mode == "regressor":
                 return regression_loss(self.net, stu, lea, fol, y)
