@@ -90,6 +90,12 @@ done
 $B $D --pair-data $I --pair-data $U --split val --samples 10 --perturb smooth:0.1 \
   --models cv,ca,idm,crossfusor-ngsim,regressor-ngsim,first --checkpoint first=runs/crossfusor-ngsim.pt \
   --json $R/robust-val-smooth0.1.json
+# The perturbation training with the target over the perturbed history's anchor (train_all.sh), on
+# the shipping rule's two views
+for p in none noise:0.12; do
+  $B $D --split val --samples 10 --perturb $p --models cv,reanchored \
+    --checkpoint reanchored=runs/crossfusor-ngsim-reanchored.pt --json $R/reanchored-val-${p/:/}.json
+done
 # The control (2 annealed epochs without perturbations; train_all.sh) on the shipping rule's two views
 for p in none noise:0.12; do
   $B $D --split val --samples 10 --perturb $p --models cv,ctl --checkpoint ctl=runs/crossfusor-ngsim-ctl.pt \

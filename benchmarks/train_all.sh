@@ -49,6 +49,14 @@ cp runs/regressor-ngsim-aug.pt crossfusor/pretrained/regressor-ngsim.pt
 cp crossfusor/pretrained/crossfusor-ngsim.pt runs/cal-both-noisy.pt
 python -m crossfusor.diffusion.calibration --checkpoint runs/cal-both-noisy.pt $D --samplers ddim10+mu \
   --samples 20 --seed 0 --also-perturbed noise:0.12
+# The perturbation training again, with the target taken over the anchor of the perturbed history
+# (the model sees that anchor at prediction; before, a perturbed speed's error was left in the
+# target). Rule, fixed before its val scores are seen: it replaces crossfusor-ngsim if its rule score
+# (the mean RMSE / CV over the five horizons and the two val views of the rule above, 10 samples:
+# run_benchmarks.sh, reanchored-val-*.json) is below the shipped model's 0.724; it is then given
+# the band below and the test part is scored once.
+python train_predictor.py $D $P $S $F $A --resume runs/crossfusor-ngsim.pt --no-calibration \
+  --out runs/crossfusor-ngsim-reanchored.pt
 # A band with a floor per roughness bin (crossfusor.diffusion.bands): fitted on 2,000 val windows of
 # both sources, as recorded and with raw-level noise, so that each of the four groups is covered on
 # its own, split at a history roughness of 0.7 m/s^2 (between the smoothed pairs' 0.28 and the raw

@@ -120,3 +120,45 @@ def test_the_command_fits_a_band_per_source_and_refuses_a_bin_without_windows(tm
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "roughness bin [0.7, inf) m/s^2 holds 0 calibration windows" in err[0]
     assert path.read_bytes() == before
+
+
+def test_samples_all_alike_still_get_their_band_and_a_regressor_is_refused(tmp_path, capsys):
+    from crossfusor.diffusion.calibration import main as calibrate_main
+    from crossfusor.diffusion.model import Crossfusor
+    from crossfusor.training import TrainConfig
+    from tests.test_baselines import cv_platoons
+    from tests.test_model import tiny
+
+    band = SpreadBand((), ((1.0,) * 50,), ((0.5,) * 50,))
+    flat = np.zeros((3, 20, 50))  # no spread at all: the floor alone
+    out = band.apply(flat, _rough_history(np.full(3, 1.0)))
+    lo, hi = np.quantile(out, [0.05, 0.95], axis=1)
+    np.testing.assert_allclose((hi - lo) / 2, 0.5, rtol=1e-5)
+    np.testing.assert_allclose(out.mean(1), 0.0, atol=1e-9)
+    from crossfusor import make_windows
+    w = make_windows(cv_platoons(n=6))
+    reg = Crossfusor(tiny(mode="regressor"), device="cpu")
+    reg.fit(w, w, TrainConfig(epochs=1, batch_size=64, val_windows=8, val_samples=1), progress=False, verbose=False)
+    path = reg.save(tmp_path / "r.pt")
+    before = path.read_bytes()
+    data = save_platoons(cv_platoons(n=6), tmp_path / "p.npz")
+    assert calibrate_main(["--checkpoint", str(path), "--data", str(data), "--floor"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "a deterministic model has no spread to calibrate" in err[0]
+    assert path.read_bytes() == before
+
+
+def test_training_on_perturbed_histories_targets_the_anchor_the_model_will_see():
+    import torch
+
+    from crossfusor.data.augment import Augmentation, perturb
+
+    model, w = _fitted()
+    h = w.history()
+    before = tuple(torch.as_tensor(a, dtype=torch.float32) for a in (h.x, h.v, h.gap))
+    after = perturb(*before, Augmentation(noise_m=0.3), torch.Generator().manual_seed(0))
+    y = model._targets(w)
+    seen = History(*(a.numpy().astype(np.float64) for a in after))
+    for target, exact in ((model._reanchored(y, before, after), True), (y, False)):
+        back = model._positions(target.numpy()[:, None].astype(np.float64), seen)[:, 0]
+        assert np.allclose(back, w.future, atol=1e-4) == exact  # the old target missed by the speed noise

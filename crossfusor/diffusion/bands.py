@@ -40,6 +40,8 @@ FLOOR_GRID = 101
 #: Widths within this share of the narrowest count as equal; the least floor among them wins.
 TIE = 0.01
 DT = 0.1
+#: Half-widths below this [m] count as this much; samples all alike get a band laid out anew.
+EPS = 1e-6
 
 
 def roughness(history: History) -> np.ndarray:
@@ -91,11 +93,24 @@ class SpreadBand(DictConfig):
     def apply(self, samples: np.ndarray, history: History) -> np.ndarray:
         """samples [N, S, 50] (m) -> the same stretched about their mean to the band."""
         mean = samples.mean(axis=1, keepdims=True)
-        w = _half_width(samples)
+        w = np.maximum(_half_width(samples), EPS)  # as the fit counts it
         b = self.bins_of(history)
         target = np.asarray(self.scale)[b] * w + np.asarray(self.floor_m)[b]
-        k = target / np.maximum(w, 1e-6)
-        return (mean + k[:, None].astype(samples.dtype) * (samples - mean)).astype(samples.dtype)
+        out = mean + (target / w)[:, None] * (samples - mean)
+        flat = _half_width(samples) < EPS  # samples all alike: no spread to stretch, so the
+        if flat.any():  # band is laid out symmetrically about the mean
+            z = _unit_spread(samples.shape[1])[None, :, None]
+            out = np.where(flat[:, None], mean + target[:, None] * z, out)
+        return out.astype(samples.dtype)
+
+
+def _unit_spread(s: int) -> np.ndarray:
+    """[s] evenly spaced normal quantiles whose central 90% half-width is 1."""
+    from statistics import NormalDist
+
+    z = np.array([NormalDist().inv_cdf((k + 0.5) / s) for k in range(s)])
+    lo, hi = np.quantile(z, [(1 - BAND) / 2, (1 + BAND) / 2])
+    return z / max((hi - lo) / 2, 1e-12)
 
 
 def _half_width(samples: np.ndarray) -> np.ndarray:
@@ -109,8 +124,8 @@ def effective_error(samples: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray,
     mean = samples.mean(axis=1)
     lo, hi = np.quantile(samples, [(1 - BAND) / 2, (1 + BAND) / 2], axis=1)
     d = truth - mean
-    side = np.maximum(np.where(d >= 0, hi - mean, mean - lo), 1e-6)
-    w = np.maximum((hi - lo) / 2, 1e-6)
+    side = np.maximum(np.where(d >= 0, hi - mean, mean - lo), EPS)
+    w = np.maximum((hi - lo) / 2, EPS)
     return np.abs(d) / side * w, w
 
 

@@ -200,6 +200,8 @@ def _run(args: argparse.Namespace) -> int:
         model = Ensemble.from_files([Crossfusor.load(p, device="cpu") for p in paths], paths)
     else:
         model = Crossfusor.load(args.checkpoint, device="cpu")
+    if not model.stochastic:
+        raise ConfigError(f"--checkpoint {args.checkpoint}: a deterministic model has no spread to calibrate")
     meta = model.members[0].meta if len(paths) > 1 else model.meta  # how it was trained
     speed = meta.get("speed", "published")  # the NGSIM speeds it was trained on
     sources = [load_platoons(d, speed=speed, progress=False) for d in args.data]

@@ -229,6 +229,7 @@ class Crossfusor(Predictor):
         augment = augment if augment is not None and augment.active else None
         seed = config.seed
         seed_everything(seed)
+        self.spread_scale, self.spread_band = {}, {}  # fitted to the old weights: calibrate anew
         if not (warm_start and self.stats is not None):
             self.net = CrossfusorNet(self.config).to(self.device)
             self._fit_stats(train)
@@ -354,7 +355,7 @@ class Crossfusor(Predictor):
         try:
             model.spread_band = {str(k): SpreadBand.from_dict(v)
                                  for k, v in (payload.get("spread_band") or {}).items()}
-        except (ConfigError, TypeError) as exc:
+        except (ConfigError, TypeError, ValueError) as exc:
             raise CheckpointError(f"{path}: malformed spread band ({exc})") from None
         centre = payload.get("centre", "samples")  # a checkpoint without one samples on its own mean
         if centre not in CENTRES:

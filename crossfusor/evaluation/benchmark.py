@@ -95,7 +95,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="score a seeded random subset of the test windows")
     p.add_argument("--by-speed", default="", metavar="E[,E...]",
                    help="also report every model per bin of the study vehicle's speed at the last "
-                        "observed frame, split at these speeds [m/s] (e.g. 2,5,10)")
+                        "observed frame, as the models see it (after --perturb), split at these "
+                        "speeds [m/s] (e.g. 2,5,10)")
     p.add_argument("--device", default="auto")
     p.add_argument("--threads", type=int, default=1,
                    help="CPU threads for torch (1 is fastest for these small networks on 2 cores)")

@@ -76,6 +76,7 @@ def add_model_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--augment-smooth-alpha", type=float, default=0.1, metavar="A",
                    help="the strongest such smoothing (each smoothed window draws alpha from A to 0.5)")
 
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", action="append", required=True, metavar="PATH")
