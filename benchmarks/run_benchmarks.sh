@@ -28,7 +28,7 @@ $B $D --pair-data $I --pair-data $U --split test --samples 20 \
   --checkpoint crossfusor-ngsim=runs/crossfusor-ngsim.pt --checkpoint regressor-ngsim=runs/regressor-ngsim.pt \
   --json $R/headline-test.json --plot $R/headline-test.png
 $B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,regressor-ngsim,crossfusor-ngsim \
-  --json $R/headline-shipped-test.json --plot $R/headline-shipped-test.png
+  --checkpoint crossfusor-ngsim=runs/crossfusor-ngsim-aug.pt --json $R/headline-shipped-test.json --plot $R/headline-shipped-test.png
 # The shipped crossfusor-ngsim with its band (a scale and a floor per roughness bin; train_all.sh): the
 # test part scored once more, for the band's coverage (its point forecasts are unchanged)
 $B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,crossfusor-ngsim \
@@ -104,21 +104,21 @@ done
 # The band off the distribution it was fitted on: crossfusor-ngsim calibrated on US-101 val, the
 # same with noisy copies (--also-perturbed), both sources with noisy copies (train_all.sh), scored
 # on 2,000 val windows as recorded and with noise
-cp crossfusor/pretrained/crossfusor-ngsim.pt runs/cal-us101.pt
-cp crossfusor/pretrained/crossfusor-ngsim.pt runs/cal-us101-noisy.pt
+cp runs/crossfusor-ngsim-aug.pt runs/cal-us101.pt
+cp runs/crossfusor-ngsim-aug.pt runs/cal-us101-noisy.pt
 C="python -m crossfusor.diffusion.calibration --data $U --samplers ddim10+mu --samples 20 --seed 0"
 $C --checkpoint runs/cal-us101.pt
 $C --checkpoint runs/cal-us101-noisy.pt --also-perturbed noise:0.12
 for p in none noise:0.12; do
   $B $D --split val --samples 20 --perturb $p --models cv,shipped,us101,us101-noisy,both-noisy \
-    --checkpoint shipped=crossfusor/pretrained/crossfusor-ngsim.pt --checkpoint us101=runs/cal-us101.pt \
+    --checkpoint shipped=runs/crossfusor-ngsim-aug.pt --checkpoint us101=runs/cal-us101.pt \
     --checkpoint us101-noisy=runs/cal-us101-noisy.pt --checkpoint both-noisy=runs/cal-both-noisy.pt \
     --max-test-windows 2000 --json $R/cal-val-${p/:/}.json
 done
 # The band with a floor per roughness bin (train_all.sh) on the same 2,000 val windows
 for p in none noise:0.12; do
   $B $D --split val --samples 20 --perturb $p --models cv,shipped,band \
-    --checkpoint shipped=crossfusor/pretrained/crossfusor-ngsim.pt --checkpoint band=runs/cal-band.pt \
+    --checkpoint shipped=runs/crossfusor-ngsim-aug.pt --checkpoint band=runs/cal-band.pt \
     --max-test-windows 2000 --json $R/cal-band-val-${p/:/}.json
 done
 # ... and on a perturbation it was not fitted to: a tracker's smoothing, with the band now shipped

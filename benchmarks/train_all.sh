@@ -59,8 +59,8 @@ python train_predictor.py $D $P $S $F $A --resume runs/crossfusor-ngsim.pt --no-
   --out runs/crossfusor-ngsim-reanchored.pt
 # A band with a floor per roughness bin (crossfusor.diffusion.bands): fitted on 2,000 val windows of
 # both sources, as recorded and with raw-level noise, so that each of the four groups is covered on
-# its own, split at a history roughness of 0.7 m/s^2 (between the smoothed pairs' 0.28 and the raw
-# rows' 1.25). Rule, fixed before its coverage was seen: it replaces the shipped DDIM-10 factors by
+# its own, split at a history roughness (the mean absolute second difference of the study vehicle's
+# positions) of 0.7 m/s^2, between the smoothed pairs' 0.28 and the raw rows' 1.25. Rule, fixed before its coverage was seen: it replaces the shipped DDIM-10 factors by
 # the rule above (85-95% at every horizon on more of the four val views; cal-band-val-*.json), and
 # the DDIM-1 band is then fitted the same way at 8 samples.
 cp crossfusor/pretrained/crossfusor-ngsim.pt runs/cal-band.pt
