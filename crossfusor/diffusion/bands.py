@@ -90,12 +90,17 @@ class SpreadBand(DictConfig):
     def bins_of(self, history: History) -> np.ndarray:
         return np.searchsorted(np.asarray(self.edges), roughness(history), side="right")
 
+    def half_width(self, samples: np.ndarray, rough: np.ndarray) -> np.ndarray:
+        """[N, 50] the band's half-width [m] for samples [N, S, 50] of windows this rough."""
+        b = np.searchsorted(np.asarray(self.edges), rough, side="right")
+        w = np.maximum(_half_width(samples), EPS)  # as the fit counts it
+        return np.asarray(self.scale)[b] * w + np.asarray(self.floor_m)[b]
+
     def apply(self, samples: np.ndarray, history: History) -> np.ndarray:
         """samples [N, S, 50] (m) -> the same stretched about their mean to the band."""
         mean = samples.mean(axis=1, keepdims=True)
-        w = np.maximum(_half_width(samples), EPS)  # as the fit counts it
-        b = self.bins_of(history)
-        target = np.asarray(self.scale)[b] * w + np.asarray(self.floor_m)[b]
+        w = np.maximum(_half_width(samples), EPS)
+        target = self.half_width(samples, roughness(history))
         out = mean + (target / w)[:, None] * (samples - mean)
         flat = _half_width(samples) < EPS  # samples all alike: no spread to stretch, so the
         if flat.any():  # band is laid out symmetrically about the mean

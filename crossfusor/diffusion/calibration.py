@@ -28,7 +28,7 @@ import numpy as np
 from crossfusor.data.augment import Augmentation, perturb_history
 from crossfusor.data.windows import PlatoonWindows
 from crossfusor.dictconfig import parse_rising
-from crossfusor.diffusion.bands import SpreadBand, fit_band, roughness
+from crossfusor.diffusion.bands import fit_band, roughness
 from crossfusor.errors import CheckpointError, ConfigError, DataError
 
 BAND = 0.9
@@ -83,7 +83,8 @@ def calibrate(model, val: PlatoonWindows, specs: list[str], seed: int = 0, num_s
         rough = np.concatenate([roughness(h) for h in histories])
         fitted = fit_band(raw, truth, rough, groups, names, band.edges)
         bands[model.sampler_spec] = fitted
-        out[model.sampler_spec] = (np.median(_stretch(raw, fitted, rough), axis=0)).tolist()
+        own = np.maximum(np.diff(np.quantile(raw, [(1 - BAND) / 2, (1 + BAND) / 2], axis=1), axis=0)[0] / 2, 1e-6)
+        out[model.sampler_spec] = np.median(fitted.half_width(raw, rough) / own, axis=0).tolist()
     model.set_sampler(*saved[:2])
     model.set_centre(saved[2])
     if band is None:
@@ -101,14 +102,6 @@ class Band:
     groups: np.ndarray
     names: list[str]
     edges: tuple[float, ...]
-
-
-def _stretch(samples: np.ndarray, band: SpreadBand, rough: np.ndarray) -> np.ndarray:
-    """[N, 50] how much `band` stretches each window's samples."""
-    lo, hi = np.quantile(samples, [(1 - BAND) / 2, (1 + BAND) / 2], axis=1)
-    w = np.maximum((hi - lo) / 2, 1e-6)
-    b = np.searchsorted(np.asarray(band.edges), rough, side="right")
-    return (np.asarray(band.scale)[b] * w + np.asarray(band.floor_m)[b]) / w
 
 
 def parse_spec(spec: str, k_steps: int) -> tuple[str, int, str | None]:

@@ -28,7 +28,6 @@ from tqdm.auto import tqdm
 
 from crossfusor.baselines.learned import LearnedBaseline
 from crossfusor.data.augment import Augmentation, perturb_windows
-from crossfusor.dictconfig import parse_rising
 from crossfusor.data.filters import filter_history, parse_filter
 from crossfusor.data.loading import describe_source, load_leader_study_runs, load_platoons
 from crossfusor.data.ngsim import SPEEDS
@@ -36,6 +35,7 @@ from crossfusor.data.platoon import PlatoonSet
 from crossfusor.data.windows import (HORIZONS_S, SPLIT_NOTES, SPLIT_SCHEME, SPLITS, PlatoonWindows,
                                      extra_train_windows, make_windows, shared_vehicle_frames, split_windows,
                                      time_blocks)
+from crossfusor.dictconfig import parse_rising
 from crossfusor.diffusion.calibration import parse_spec
 from crossfusor.errors import CheckpointError, ConfigError, DataError
 from crossfusor.evaluation.metrics import sample_errors, to_feet
