@@ -54,9 +54,11 @@ python -m crossfusor.diffusion.calibration --checkpoint runs/cal-both-noisy.pt $
 # target). Rule, fixed before its val scores are seen: it replaces crossfusor-ngsim if its rule score
 # (the mean RMSE / CV over the five horizons and the two val views of the rule above, 10 samples:
 # run_benchmarks.sh, reanchored-val-*.json) is below the shipped model's 0.724; it is then given
-# the band below and the test part is scored once.
-python train_predictor.py $D $P $S $F $A --resume runs/crossfusor-ngsim.pt --no-calibration \
-  --out runs/crossfusor-ngsim-reanchored.pt
+# the band below and the test part is scored once. Its epoch is chosen on val as recorded and with
+# raw-level noise (--val-perturb): chosen on val as recorded alone, neither epoch beat the starting
+# weights (3.5070 against 3.5067 m at 5 s), which were kept, so nothing was learned to compare.
+python train_predictor.py $D $P $S $F $A --val-perturb noise:0.12 --resume runs/crossfusor-ngsim.pt \
+  --no-calibration --out runs/crossfusor-ngsim-reanchored.pt
 # A band with a floor per roughness bin (crossfusor.diffusion.bands): fitted on 2,000 val windows of
 # both sources, as recorded and with raw-level noise, so that each of the four groups is covered on
 # its own, split at a history roughness (the mean absolute second difference of the study vehicle's
