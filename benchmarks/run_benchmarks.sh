@@ -32,7 +32,7 @@ $B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,regres
 # The shipped crossfusor-ngsim with its band (a scale and a floor per roughness bin; train_all.sh): the
 # test part scored once more, for the band's coverage (its point forecasts are unchanged)
 $B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,crossfusor-ngsim \
-  --json $R/headline-band-test.json
+  --checkpoint crossfusor-ngsim=runs/cal-band.pt --json $R/headline-band-test.json
 # Generalisation: the anchor and the pair data (val)
 $B $D --split val --models cv,idm,gru,platoons-cv,platoons-idm,pairs-cv --samples 10 \
   --checkpoint platoons-cv=runs/platoons-cv.pt --checkpoint platoons-idm=runs/platoons-idm.pt \
@@ -89,13 +89,15 @@ done
 # first trained (train_all.sh)
 $B $D --pair-data $I --pair-data $U --split val --samples 10 --perturb smooth:0.1 \
   --models cv,ca,idm,crossfusor-ngsim,regressor-ngsim,first --checkpoint first=runs/crossfusor-ngsim.pt \
-  --json $R/robust-val-smooth0.1.json
+  --checkpoint crossfusor-ngsim=runs/crossfusor-ngsim-aug.pt --json $R/robust-val-smooth0.1.json
 # The perturbation training with the target over the perturbed history's anchor (train_all.sh), on
-# the shipping rule's two views
+# the shipping rule's two views; then, shipped with its band, the test part scored once
 for p in none noise:0.12; do
   $B $D --split val --samples 10 --perturb $p --models cv,reanchored \
     --checkpoint reanchored=runs/crossfusor-ngsim-reanchored.pt --json $R/reanchored-val-${p/:/}.json
 done
+$B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,crossfusor-ngsim \
+  --json $R/headline-reanchored-test.json
 # The control (2 annealed epochs without perturbations; train_all.sh) on the shipping rule's two views
 for p in none noise:0.12; do
   $B $D --split val --samples 10 --perturb $p --models cv,ctl --checkpoint ctl=runs/crossfusor-ngsim-ctl.pt \
@@ -123,7 +125,7 @@ for p in none noise:0.12; do
 done
 # ... and on a perturbation it was not fitted to: a tracker's smoothing, with the band now shipped
 $B $D --split val --samples 20 --perturb smooth:0.1 --models cv,crossfusor-ngsim --max-test-windows 2000 \
-  --json $R/cal-band-val-smooth0.1.json
+  --checkpoint crossfusor-ngsim=runs/cal-band.pt --json $R/cal-band-val-smooth0.1.json
 # Training throughput, one process against two (torchrun, gloo; the same global batch):
 # 1 epoch on 16,384 train windows of the platoons, samples/s from the JSON each prints
 T="--data $U --data $I --epochs 1 --max-train-windows 16384 --val-windows 200 --no-calibration --seed 0 --no-progress"

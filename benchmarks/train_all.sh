@@ -26,6 +26,9 @@ python train_predictor.py $D $P $S $F --model regressor --resume runs/regressor-
 # perturbed-trained model replaces its counterpart if its RMSE / CV, averaged over the five
 # horizons and over two val views (US-101 val as recorded; I-80 val with --perturb noise:0.12,
 # the stand-in for a raw recording never seen), is lower; the test part is then scored once.
+# (runs/crossfusor-ngsim-aug.pt and runs/regressor-ngsim-aug.pt were trained with the code of commit
+# dc84e85, whose target kept the recorded history's anchor; this code trains the re-anchored recipe
+# below, whose checkpoint replaced the first)
 A="--augment-noise 0.12 --augment-length 0.5 --augment-drop-follower 0.1 --augment-share 0.5"
 python train_predictor.py $D $P $S $F $A --resume runs/crossfusor-ngsim.pt --no-calibration \
   --out runs/crossfusor-ngsim-aug.pt
@@ -72,6 +75,12 @@ python -m crossfusor.diffusion.calibration --checkpoint runs/cal-band.pt $D --sa
 cp runs/cal-band.pt crossfusor/pretrained/crossfusor-ngsim.pt
 python -m crossfusor.diffusion.calibration --checkpoint crossfusor/pretrained/crossfusor-ngsim.pt $D \
   --samplers ddim1+mu --samples 8 --seed 0 --also-perturbed noise:0.12 --floor --rough-edges 0.7 --windows 2000
+# The re-anchored model (above) replaced it, by its rule (0.651 against 0.724), with the same band
+cp runs/crossfusor-ngsim-reanchored.pt runs/cal-band-reanchored.pt
+B="python -m crossfusor.diffusion.calibration $D --seed 0 --also-perturbed noise:0.12 --floor --rough-edges 0.7 --windows 2000"
+$B --checkpoint runs/cal-band-reanchored.pt --samplers ddim10+mu --samples 20
+cp runs/cal-band-reanchored.pt crossfusor/pretrained/crossfusor-ngsim.pt
+$B --checkpoint crossfusor/pretrained/crossfusor-ngsim.pt --samplers ddim1+mu --samples 8
 # Generalisation probes, chosen on val (RESULTS.md, "Generalisation"): platoons alone, the
 # residual over constant velocity or over a fitted IDM
 python train_predictor.py $D $S --epochs 10 --anchor cv --out runs/platoons-cv.pt
