@@ -6,10 +6,16 @@ import numpy as np
 import pytest
 
 from crossfusor import History, save_platoons
-from crossfusor.diffusion.bands import SpreadBand, coverage, fit_band, roughness
+from crossfusor.diffusion.bands import SpreadBand, fit_band, roughness
 from crossfusor.diffusion.calibration import fit_spread_scale
 from crossfusor.errors import ConfigError
 from tests.test_model import _fitted
+
+
+def coverage(samples, truth):
+    """[50] share of windows whose truth is inside the samples' central 90% band."""
+    lo, hi = np.quantile(samples, [0.05, 0.95], axis=1)
+    return ((truth >= lo) & (truth <= hi)).mean(axis=0)
 
 
 def _two_kinds(n, rng):

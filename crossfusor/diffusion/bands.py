@@ -26,12 +26,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from crossfusor.data.windows import History
+from crossfusor.data.platoon import FRAME_DT
+from crossfusor.data.windows import FUT, History
 from crossfusor.dictconfig import DictConfig
 from crossfusor.errors import ConfigError
 
 BAND = 0.9
-FUT = 50
 #: A group with fewer windows in a bin does not constrain that bin's band (its 90% quantile
 #: would be noise); its windows still count in the width.
 MIN_GROUP = 50
@@ -39,7 +39,6 @@ MIN_GROUP = 50
 FLOOR_GRID = 101
 #: Widths within this share of the narrowest count as equal; the least floor among them wins.
 TIE = 0.01
-DT = 0.1
 #: Half-widths below this [m] count as this much; samples all alike get a band laid out anew.
 EPS = 1e-6
 
@@ -49,7 +48,7 @@ def roughness(history: History) -> np.ndarray:
 
     On the val windows: 1.25 on the raw US-101 rows (median), 0.28 in the smoothed I-80 pair
     files, about 2 with raw-level position noise on either."""
-    return np.abs(np.diff(history.x[:, 1], 2, axis=-1)).mean(axis=-1) / DT**2
+    return np.abs(np.diff(history.x[:, 1], 2, axis=-1)).mean(axis=-1) / FRAME_DT**2
 
 
 @dataclass(frozen=True)
@@ -80,29 +79,33 @@ class SpreadBand(DictConfig):
     @classmethod
     def from_dict(cls, d: dict) -> SpreadBand:
         d = dict(d)
-        for key in ("edges",):
-            d[key] = tuple(float(x) for x in d.get(key, ()))
+        d["edges"] = tuple(float(x) for x in d.get("edges", ()))
         for key in ("scale", "floor_m"):
             d[key] = tuple(tuple(float(x) for x in row) for row in d.get(key, ()))
         d["groups"] = tuple(tuple(str(g) for g in row) for row in d.get("groups", ()))
         return super().from_dict(d)
 
     def bins_of(self, history: History) -> np.ndarray:
-        return np.searchsorted(np.asarray(self.edges), roughness(history), side="right")
+        return self._bins(roughness(history))
+
+    def _bins(self, rough: np.ndarray) -> np.ndarray:
+        return np.searchsorted(np.asarray(self.edges), rough, side="right")
 
     def half_width(self, samples: np.ndarray, rough: np.ndarray) -> np.ndarray:
         """[N, 50] the band's half-width [m] for samples [N, S, 50] of windows this rough."""
-        b = np.searchsorted(np.asarray(self.edges), rough, side="right")
-        w = np.maximum(_half_width(samples), EPS)  # as the fit counts it
-        return np.asarray(self.scale)[b] * w + np.asarray(self.floor_m)[b]
+        return self._target(own_half_width(samples), self._bins(rough))
+
+    def _target(self, own: np.ndarray, bins: np.ndarray) -> np.ndarray:
+        w = np.maximum(own, EPS)  # as the fit counts it
+        return np.asarray(self.scale)[bins] * w + np.asarray(self.floor_m)[bins]
 
     def apply(self, samples: np.ndarray, history: History) -> np.ndarray:
         """samples [N, S, 50] (m) -> the same stretched about their mean to the band."""
         mean = samples.mean(axis=1, keepdims=True)
-        w = np.maximum(_half_width(samples), EPS)
-        target = self.half_width(samples, roughness(history))
-        out = mean + (target / w)[:, None] * (samples - mean)
-        flat = _half_width(samples) < EPS  # samples all alike: no spread to stretch, so the
+        own = own_half_width(samples)
+        target = self._target(own, self.bins_of(history))
+        out = mean + (target / np.maximum(own, EPS))[:, None] * (samples - mean)
+        flat = own < EPS  # samples all alike: no spread to stretch, so the
         if flat.any():  # band is laid out symmetrically about the mean
             z = _unit_spread(samples.shape[1])[None, :, None]
             out = np.where(flat[:, None], mean + target[:, None] * z, out)
@@ -118,7 +121,8 @@ def _unit_spread(s: int) -> np.ndarray:
     return z / max((hi - lo) / 2, 1e-12)
 
 
-def _half_width(samples: np.ndarray) -> np.ndarray:
+def own_half_width(samples: np.ndarray) -> np.ndarray:
+    """[N, 50] half the width of each window's own central 90% band of samples [N, S, 50]."""
     lo, hi = np.quantile(samples, [(1 - BAND) / 2, (1 + BAND) / 2], axis=1)
     return (hi - lo) / 2
 
@@ -184,8 +188,3 @@ def _fit_bin(a: np.ndarray, w: np.ndarray, groups: np.ndarray, members: list[int
     frames = np.arange(a.shape[1])
     return need[best, frames], floors[best, frames]
 
-
-def coverage(samples: np.ndarray, truth: np.ndarray) -> np.ndarray:
-    """[50] share of windows whose truth is inside the samples' central 90% band."""
-    lo, hi = np.quantile(samples, [(1 - BAND) / 2, (1 + BAND) / 2], axis=1)
-    return ((truth >= lo) & (truth <= hi)).mean(axis=0)

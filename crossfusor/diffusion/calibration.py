@@ -28,7 +28,7 @@ import numpy as np
 from crossfusor.data.augment import Augmentation, perturb_history
 from crossfusor.data.windows import PlatoonWindows
 from crossfusor.dictconfig import parse_rising
-from crossfusor.diffusion.bands import fit_band, roughness
+from crossfusor.diffusion.bands import EPS, fit_band, own_half_width, roughness
 from crossfusor.errors import CheckpointError, ConfigError, DataError
 
 BAND = 0.9
@@ -83,7 +83,7 @@ def calibrate(model, val: PlatoonWindows, specs: list[str], seed: int = 0, num_s
         rough = np.concatenate([roughness(h) for h in histories])
         fitted = fit_band(raw, truth, rough, groups, names, band.edges)
         bands[model.sampler_spec] = fitted
-        own = np.maximum(np.diff(np.quantile(raw, [(1 - BAND) / 2, (1 + BAND) / 2], axis=1), axis=0)[0] / 2, 1e-6)
+        own = np.maximum(own_half_width(raw), EPS)
         out[model.sampler_spec] = np.median(fitted.half_width(raw, rough) / own, axis=0).tolist()
     model.set_sampler(*saved[:2])
     model.set_centre(saved[2])
