@@ -20,8 +20,10 @@ def _history(n=12):
 
 def test_the_noise_has_the_raw_rows_speed_and_acceleration_levels():
     h = _history()
-    p = perturb_history(h, Augmentation(noise_m=RAW_NGSIM_NOISE_M), seed=0)
-    dx, dv = p.x - h.x, p.v - h.v
+    p, shift = perturb_history(h, Augmentation(noise_m=RAW_NGSIM_NOISE_M), seed=0)
+    np.testing.assert_allclose(p.x[:, 1, -1], h.x[:, 1, -1], atol=1e-12)  # the future's origin is kept ...
+    assert np.abs(shift).max() > 0.05  # ... by shifting every position alike
+    dx, dv = p.x - shift[:, None, None] - h.x, p.v - h.v
     assert dx.std() == pytest.approx(RAW_NGSIM_NOISE_M, rel=0.1)
     # speeds move by the noise's causal 4-frame difference where both frames are seen
     np.testing.assert_allclose(dv[..., 4:], (dx[..., 4:] - dx[..., :-4]) / 0.4, atol=1e-9)
@@ -35,7 +37,8 @@ def test_the_noise_has_the_raw_rows_speed_and_acceleration_levels():
 
 def test_length_errors_shift_each_windows_spacings_by_a_constant():
     h = _history()
-    p = perturb_history(h, Augmentation(length_m=0.5), seed=1)
+    p, shift = perturb_history(h, Augmentation(length_m=0.5), seed=1)
+    np.testing.assert_array_equal(shift, 0)
     np.testing.assert_array_equal(p.x, h.x)
     np.testing.assert_array_equal(p.v, h.v)
     shift = p.gap - h.gap
@@ -45,7 +48,7 @@ def test_length_errors_shift_each_windows_spacings_by_a_constant():
 
 def test_a_dropped_follower_is_the_readers_virtual_follower():
     h = _history()
-    p = perturb_history(h, Augmentation(drop_follower=1.0), seed=0)
+    p, _ = perturb_history(h, Augmentation(drop_follower=1.0), seed=0)
     np.testing.assert_array_equal(p.x[:, :2], h.x[:, :2])
     np.testing.assert_allclose(p.gap[:, 1], VIRTUAL_GAP)
     np.testing.assert_allclose(p.v[:, 2], h.v[:, 1])
@@ -69,8 +72,8 @@ def _tracked(x, v, alpha):
 
 
 def test_smoothing_is_a_tracker_that_keeps_the_futures_origin():
-    h = perturb_history(_history(), Augmentation(noise_m=RAW_NGSIM_NOISE_M), seed=0)  # a rough one
-    p = perturb_history(h, Augmentation(smooth=1.0, smooth_alpha=0.1), seed=1)
+    h, _ = perturb_history(_history(), Augmentation(noise_m=RAW_NGSIM_NOISE_M), seed=0)  # a rough one
+    p, shift = perturb_history(h, Augmentation(smooth=1.0, smooth_alpha=0.1), seed=1)
     np.testing.assert_allclose(p.x[:, 1, -1], h.x[:, 1, -1], atol=1e-9)  # the future's origin
     alphas = []
     for i in range(len(h)):  # each window is the tracker at some alpha in [0.1, 0.5], shifted
@@ -80,6 +83,7 @@ def test_smoothing_is_a_tracker_that_keeps_the_futures_origin():
         xs, vs = _tracked(h.x[i], h.v[i], a)
         np.testing.assert_allclose(p.v[i], vs, atol=1e-6)
         np.testing.assert_allclose(p.x[i], xs - (xs[1, -1] - h.x[i, 1, -1]), atol=1e-6)
+        assert shift[i] == pytest.approx(h.x[i, 1, -1] - xs[1, -1], abs=1e-6)
         alphas.append(a)
     assert min(alphas) < 0.2 and max(alphas) > 0.4
     # the spacings follow the positions: the vehicles' lengths are as they were
@@ -93,21 +97,40 @@ def test_smoothing_is_a_tracker_that_keeps_the_futures_origin():
         assert rough(tracked) == pytest.approx(level, rel=0.15)
     # a constant speed passes unchanged
     clean = _history()
-    np.testing.assert_allclose(perturb_history(clean, Augmentation(smooth=1.0), seed=0).x, clean.x, atol=1e-4)
-    some = perturb_history(h, Augmentation(smooth=0.5), seed=2)
+    np.testing.assert_allclose(perturb_history(clean, Augmentation(smooth=1.0), seed=0)[0].x, clean.x, atol=1e-4)
+    some, _ = perturb_history(h, Augmentation(smooth=0.5), seed=2)
     kept = np.all(some.x == h.x, axis=(1, 2))
     assert 0 < kept.mean() < 1
 
 
+def test_perturbed_windows_keep_their_futures_in_the_frame_the_model_sees():
+    from crossfusor.data.augment import perturb_windows
+
+    w = make_windows(cv_platoons(n=6, frames=120))
+    for aug in (Augmentation(noise_m=RAW_NGSIM_NOISE_M), Augmentation(smooth=1.0, smooth_alpha=0.1),
+                Augmentation(noise_m=0.3, length_m=0.5, drop_follower=0.5)):
+        p = perturb_windows(w, aug, seed=0)
+        np.testing.assert_allclose(p.x[:, 1, 29], w.x[:, 1, 29], atol=1e-5)  # no tell: the origin is kept
+        h, shift = perturb_history(w.history(), aug, seed=0)
+        np.testing.assert_allclose(p.x[:, :, :30], h.x, atol=1e-5)
+        # every future position moves with the history's frame; future speeds and spacings do not
+        np.testing.assert_allclose(p.x[:, :, 30:] - w.x[:, :, 30:], shift[:, None, None].repeat(3, 1).repeat(50, 2),
+                                   atol=1e-4)  # float32 windows
+        np.testing.assert_array_equal(p.v[:, :, 30:], w.v[:, :, 30:])
+        np.testing.assert_array_equal(p.gap[:, :, 30:], w.gap[:, :, 30:])
+    assert np.abs(perturb_history(w.history(), Augmentation(noise_m=0.3), seed=0)[1]).max() > 0.1
+
+
 def test_share_and_seed():
     h = _history()
-    untouched = perturb_history(h, Augmentation(noise_m=0.5, length_m=0.5, share=0.0), seed=0)
+    untouched, shift = perturb_history(h, Augmentation(noise_m=0.5, length_m=0.5, share=0.0), seed=0)
     np.testing.assert_array_equal(untouched.gap, h.gap)
-    a, b = (perturb_history(h, Augmentation(noise_m=0.1, share=0.5), seed=3) for _ in range(2))
+    np.testing.assert_array_equal(shift, 0)
+    a, b = (perturb_history(h, Augmentation(noise_m=0.1, share=0.5), seed=3)[0] for _ in range(2))
     np.testing.assert_array_equal(a.x, b.x)
     moved = np.abs(a.x - h.x).max(axis=(1, 2)) > 0
     assert 0 < moved.mean() < 1
-    assert not np.array_equal(perturb_history(h, Augmentation(noise_m=0.1), seed=4).x, a.x)
+    assert not np.array_equal(perturb_history(h, Augmentation(noise_m=0.1), seed=4)[0].x, a.x)
 
 
 def test_specs_and_bad_values():
@@ -136,6 +159,7 @@ def test_perturb_runs_on_float32_batches_in_place_of_the_inputs():
     out = perturb(x, v, gap, Augmentation(noise_m=0.1, length_m=0.2, drop_follower=0.5),
                   torch.Generator().manual_seed(0))
     assert all(t.dtype == torch.float32 and t.shape == s.shape for t, s in zip(out, (x, v, gap)))
+    assert out.shift.shape == (len(x),) and out.shift.dtype == torch.float32
     torch.testing.assert_close(x, keep)  # the batch itself is not changed
 
 

@@ -10,7 +10,13 @@ Used two ways with one implementation:
 * in evaluation (``crossfusor-benchmark --perturb ...``): every scored history is
   perturbed once (seeded), to measure how a model degrades under each perturbation.
 
-The futures are never touched: a forecast is scored against what happened.
+A future is never perturbed: a forecast is scored against what happened. But every window is
+scored in the frame its model sees. On any source the study vehicle's last observed position is
+the future's origin by construction; a perturbation that moves that position (noise, a tracker)
+would leave it off 0, a tell that no real window has. So every position of the window, the
+future's too, is shifted alike to put the perturbed last position back at the origin (`Perturbed.shift`):
+the target becomes the recorded future seen from the perturbed origin, what a real noisy source's
+future is apart from its own noise.
 
 **The noise model.** On the raw US-101 rows a study vehicle's speed departs from its own
 11-frame moving average by 0.27 m/s (standard deviation), and the second difference of its
@@ -30,14 +36,14 @@ speed; its speeds become the filter's. It looks at no frame after its own and ha
 straight-line trend. Alpha is drawn per window from `smooth_alpha` to 0.5: at 0.1 the second
 difference of raw-level noisy positions falls from 2.4 to 0.44 m/s^2, below the I-80 pair files'
 0.55; at 0.5 to 2.2.
-The spacings follow the positions, and all three positions are then shifted alike so that the
-study vehicle's last observed position, the future's origin, stays where it was.
+The spacings follow the positions.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -163,11 +169,23 @@ def _smooth_noise(shape: tuple[int, ...], aug: Augmentation, gen: torch.Generato
     return aug.noise_m * white
 
 
+class Perturbed(NamedTuple):
+    """Perturbed histories in `History`'s layout, and `shift` [B] (m): what was added to every
+    position so that the study vehicle's last observed position is the origin again. A window's
+    future must get it too (`perturb_windows` does), to stay in the frame the model sees."""
+
+    x: torch.Tensor
+    v: torch.Tensor
+    gap: torch.Tensor
+    shift: torch.Tensor
+
+
 def perturb(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentation,
-            gen: torch.Generator) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+            gen: torch.Generator) -> Perturbed:
     """Perturbed copies of histories in `History`'s layout: x, v [B, 3, 30] (leader, study,
     follower; m, m/s), gap [B, 2, 30] (m). Draws from `gen` only."""
     b, device = x.shape[0], x.device
+    origin = x[:, 1, -1].clone()
     x, v, gap = x.clone(), v.clone(), gap.clone()
     if aug.drop_follower > 0:
         drop = torch.rand(b, generator=gen, device=device) < aug.drop_follower
@@ -186,7 +204,8 @@ def perturb(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentati
         gap = gap - err  # err[:, 0]: the leader's length, err[:, 1]: the study vehicle's
     if aug.smooth > 0:
         x, v, gap = _smooth(x, v, gap, aug, gen)
-    return x, v, gap
+    shift = origin - x[:, 1, -1]  # the spacings and speeds are unchanged by a common shift
+    return Perturbed(x + shift[:, None, None], v, gap, shift)
 
 
 def _smooth(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentation,
@@ -210,23 +229,26 @@ def _smooth(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentati
     vs = torch.where(hit, torch.stack(vs, dim=-1), v)
     dx = xs - x
     gap = gap + torch.stack([dx[:, 0] - dx[:, 1], dx[:, 1] - dx[:, 2]], dim=1)
-    return xs - dx[:, 1:2, -1:], vs, gap
+    return xs, vs, gap
 
 
-def perturb_history(h: History, aug: Augmentation, seed: int) -> History:
-    """`h` perturbed once (seeded): the evaluation side of `perturb`."""
+def perturb_history(h: History, aug: Augmentation, seed: int) -> tuple[History, np.ndarray]:
+    """`h` perturbed once (seeded), the evaluation side of `perturb`, and its `shift` [N] (m):
+    a future in the frame of the perturbed history is ``future + shift[:, None]``."""
     gen = torch.Generator().manual_seed(seed)
     t = [torch.as_tensor(a, dtype=torch.float64) for a in (h.x, h.v, h.gap)]
-    x, v, gap = (a.numpy() for a in perturb(*t, aug, gen))
-    return History(np.ascontiguousarray(x), np.ascontiguousarray(v), np.ascontiguousarray(gap))
+    x, v, gap, shift = (a.numpy() for a in perturb(*t, aug, gen))
+    return History(np.ascontiguousarray(x), np.ascontiguousarray(v), np.ascontiguousarray(gap)), shift
 
 
 def perturb_windows(windows: PlatoonWindows, aug: Augmentation, seed: int) -> PlatoonWindows:
-    """`windows` with perturbed histories (`perturb_history`) and their futures untouched."""
+    """`windows` with perturbed histories (`perturb_history`), every future frame's positions
+    shifted with them (`Perturbed.shift`), speeds and spacings of the future as recorded."""
     if len(windows) == 0 or not aug.active:
         return windows
-    p = perturb_history(windows.history(), aug, seed)
+    p, shift = perturb_history(windows.history(), aug, seed)
     dtype = windows.x.dtype
     joined = [np.concatenate([new.astype(dtype), old[:, :, HIST:]], axis=2)
               for new, old in ((p.x, windows.x), (p.v, windows.v), (p.gap, windows.gap))]
+    joined[0][:, :, HIST:] += shift.astype(dtype)[:, None, None]
     return PlatoonWindows(*joined, windows.platoon, windows.start)

@@ -70,11 +70,13 @@ def calibrate(model, val: PlatoonWindows, specs: list[str], seed: int = 0, num_s
         model.spread_scale.pop(model.sampler_spec, None)
         if hasattr(model, "spread_band"):
             model.spread_band.pop(model.sampler_spec, None)
-        histories = [sub.history()]
+        histories, futures = [sub.history()], [sub.future]
         if also is not None and also.active:
-            histories.append(perturb_history(sub.history(), also, seed))
+            seen, shift = perturb_history(sub.history(), also, seed)
+            histories.append(seen)
+            futures.append(sub.future + shift[:, None])
         raw = np.concatenate([model.predict(h, num_samples, seed) for h in histories])
-        truth = np.concatenate([sub.future] * len(histories))
+        truth = np.concatenate(futures)
         if band is None:
             out[model.sampler_spec] = fit_spread_scale(raw, truth).tolist()
             continue

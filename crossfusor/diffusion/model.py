@@ -29,7 +29,7 @@ from tqdm.auto import tqdm
 
 from crossfusor.baselines.idm import PARAMS as IDM_PARAMS
 from crossfusor.checkpoint import load_checkpoint, load_state, save_checkpoint
-from crossfusor.data.augment import Augmentation, perturb, perturb_history
+from crossfusor.data.augment import Augmentation, Perturbed, perturb, perturb_history
 from crossfusor.data.windows import FUT, History, PlatoonWindows, future_times
 from crossfusor.diffusion.bands import SpreadBand
 from crossfusor.diffusion.config import CrossfusorConfig
@@ -183,18 +183,20 @@ class Crossfusor(Predictor):
         y = resid / np.array(self.stats["resid_std"])
         return torch.as_tensor(y, dtype=torch.float32, device=self.device)
 
-    def _reanchored(self, y: torch.Tensor, before: tuple, after: tuple) -> torch.Tensor:
-        """Standardised residuals `y` over the anchor of the histories `before`, made residuals
-        over the anchor of the perturbed histories `after`: at prediction the anchor is built
-        from the history the model sees, so a perturbed speed must move the target too."""
+    def _reanchored(self, y: torch.Tensor, before: tuple, after: Perturbed) -> torch.Tensor:
+        """Standardised residuals `y` of the futures of the histories `before` over their anchor,
+        made residuals of the same futures seen from the perturbed histories `after`: in their
+        frame (`Perturbed.shift`) and over their anchor, which is what the model sees at
+        prediction, so a perturbed speed or last position must move the target too."""
         if self.config.anchor == "cv":
             t = torch.as_tensor(future_times(), dtype=y.dtype, device=y.device)
-            shift = (before[1][:, 1, -1:] - after[1][:, 1, -1:]) * t[None]
+            moved = (before[1][:, 1, -1:] - after.v[:, 1, -1:]) * t[None]
         else:
             a, b = (self._anchor(History(*(np.ascontiguousarray(u.detach().cpu().numpy(), dtype=np.float64)
-                                          for u in h))) for h in (before, after))
-            shift = torch.as_tensor(a - b, dtype=y.dtype, device=y.device)
-        return y + shift / torch.as_tensor(self.stats["resid_std"], dtype=y.dtype, device=y.device)
+                                          for u in h[:3]))) for h in (before, after))
+            moved = torch.as_tensor(a - b, dtype=y.dtype, device=y.device)
+        moved = moved + after.shift[:, None].to(y.dtype)
+        return y + moved / torch.as_tensor(self.stats["resid_std"], dtype=y.dtype, device=y.device)
 
     def _positions(self, y: np.ndarray, h: History) -> np.ndarray:
         """y [N, S, 50] standardised residuals -> positions (m)."""
@@ -235,9 +237,10 @@ class Crossfusor(Predictor):
             self._fit_stats(train)
         data = (*self._history_tensors(train.history()), self._targets(train))
         vh, vf = _validation_subset(val if val is not None and len(val) else train, config)
-        views = [vh]
+        views = [(vh, vf)]
         if val_perturb is not None and val_perturb.active:
-            views.append(perturb_history(vh, val_perturb, seed))
+            ph, shift = perturb_history(vh, val_perturb, seed)
+            views.append((ph, vf + shift[:, None]))
         self.meta = {**(meta or {}), "train": config.to_dict(),
                      "augment": augment.to_dict() if augment else None,
                      "val_perturb": val_perturb.to_dict() if len(views) > 1 else None}
@@ -245,9 +248,9 @@ class Crossfusor(Predictor):
         def loss_fn(batch, gen):
             x, v, gap, y = batch
             if augment is not None:
-                px, pv, pgap = perturb(x, v, gap, augment, gen)
-                y = self._reanchored(y, (x, v, gap), (px, pv, pgap))
-                x, v, gap = px, pv, pgap
+                seen = perturb(x, v, gap, augment, gen)
+                y = self._reanchored(y, (x, v, gap), seen)
+                x, v, gap = seen.x, seen.v, seen.gap
             stu, lea, fol = self._standardise(x, v, gap)
             if self.config.mode == "regressor":
                 return regression_loss(self.net, stu, lea, fol, y)
@@ -255,7 +258,7 @@ class Crossfusor(Predictor):
 
         def validate() -> float:
             return float(np.mean([point_errors(self._predict(h, config.val_samples, seed).mean(axis=1),
-                                               vf)["rmse"][-1] for h in views]))
+                                               f)["rmse"][-1] for h, f in views]))
 
         def on_epoch(epoch: int, log: TrainLog, improved: bool) -> None:
             if improved and checkpoint is not None:
