@@ -98,6 +98,13 @@ for p in none noise:0.12; do
 done
 $B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,crossfusor-ngsim \
   --json $R/headline-reanchored-test.json
+# The models trained with perturbations that keep the future's origin (train_all.sh), against the
+# shipped ones, on the shipping rule's two views (the rule: benchmarks/ship_forecaster.py, in train_all.sh)
+for p in none noise:0.12; do
+  $B $D --split val --samples 10 --perturb $p --models cv,crossfusor-ngsim,origin,regressor-ngsim,regressor-origin \
+    --checkpoint origin=runs/crossfusor-ngsim-origin.pt --checkpoint regressor-origin=runs/regressor-ngsim-origin.pt \
+    --json $R/origin-val-${p/:/}.json
+done
 # The control (2 annealed epochs without perturbations; train_all.sh) on the shipping rule's two views
 for p in none noise:0.12; do
   $B $D --split val --samples 10 --perturb $p --models cv,ctl --checkpoint ctl=runs/crossfusor-ngsim-ctl.pt \

@@ -81,6 +81,30 @@ B="python -m crossfusor.diffusion.calibration $D --seed 0 --also-perturbed noise
 $B --checkpoint runs/cal-band-reanchored.pt --samplers ddim10+mu --samples 20
 cp runs/cal-band-reanchored.pt crossfusor/pretrained/crossfusor-ngsim.pt
 $B --checkpoint crossfusor/pretrained/crossfusor-ngsim.pt --samplers ddim1+mu --samples 8
+# The perturbation training once more, now that every position of a perturbed window, its future's
+# too, is shifted so that the study vehicle's last observed position is the origin again
+# (crossfusor.data.augment; before, a noisy last position was a tell no real window has). Both
+# models from the same starting weights as above, their epochs chosen the same way. Rule, fixed
+# before their val scores are seen: each replaces its shipped counterpart if its rule score
+# (benchmarks/ship_forecaster.py: the mean RMSE / CV over the five horizons and the two val views of
+# the rules above, US-101 val as recorded and I-80 val with noise:0.12 as perturbed now, 10 samples:
+# run_benchmarks.sh, origin-val-*.json) is lower than the shipped model's on the same views. A
+# Crossfusor that wins is given the band above, fitted anew (its perturbed copies are perturbed now),
+# and the test part is scored once.
+git show dc84e85^:crossfusor/pretrained/regressor-ngsim.pt > runs/regressor-ngsim.pt  # if made elsewhere
+python train_predictor.py $D $P $S $F $A --val-perturb noise:0.12 --resume runs/crossfusor-ngsim.pt \
+  --no-calibration --out runs/crossfusor-ngsim-origin.pt
+python train_predictor.py $D $P $S $F $A --val-perturb noise:0.12 --model regressor --resume runs/regressor-ngsim.pt \
+  --no-calibration --out runs/regressor-ngsim-origin.pt
+# (the views: the origin-val lines of run_benchmarks.sh, run here first)
+V="--view benchmarks/results/origin-val-none.json:us101 --view benchmarks/results/origin-val-noise0.12.json:i80-pairs"
+python benchmarks/ship_forecaster.py $V --candidate regressor-origin --incumbent regressor-ngsim \
+  --ship runs/regressor-ngsim-origin.pt crossfusor/pretrained/regressor-ngsim.pt
+cp runs/crossfusor-ngsim-origin.pt runs/cal-band-origin.pt
+$B --checkpoint runs/cal-band-origin.pt --samplers ddim10+mu --samples 20
+$B --checkpoint runs/cal-band-origin.pt --samplers ddim1+mu --samples 8
+python benchmarks/ship_forecaster.py $V --candidate origin --incumbent crossfusor-ngsim \
+  --ship runs/cal-band-origin.pt crossfusor/pretrained/crossfusor-ngsim.pt
 # Generalisation probes, chosen on val (RESULTS.md, "Generalisation"): platoons alone, the
 # residual over constant velocity or over a fitted IDM
 python train_predictor.py $D $S --epochs 10 --anchor cv --out runs/platoons-cv.pt

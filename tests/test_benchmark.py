@@ -192,3 +192,40 @@ def test_the_table_scripts_print_usage_and_refuse_a_missing_file_in_one_line(scr
     assert main([str(tmp_path / "bad.json")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"error: {tmp_path / 'bad.json'}: not a readable JSON file"), err
+
+
+def _rule_file(path, ratios):
+    """A benchmark --json file with one source, "src-a", and the models' RMSE / CV there."""
+    models = {m: {"by_source": {"data/src-a": {"rmse_ratio_cv": r}, "data/src-b": {"rmse_ratio_cv": [1.0] * len(r)}}}
+              for m, r in ratios.items()}
+    path.write_text(json.dumps({"models": models}))
+    return path
+
+
+def test_the_forecaster_shipping_rule_averages_views_and_copies_only_a_winner(tmp_path, capsys, monkeypatch):
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    main = importlib.import_module("ship_forecaster").main
+    one = _rule_file(tmp_path / "one.json", {"new": [0.5, 0.7], "old": [0.6, 0.6]})  # means 0.6 and 0.6
+    two = _rule_file(tmp_path / "two.json", {"new": [0.8, 0.8], "old": [0.9, 0.7]})  # means 0.8 and 0.8
+    ckpt, dest = tmp_path / "new.pt", tmp_path / "shipped.pt"
+    ckpt.write_bytes(b"new")
+    dest.write_bytes(b"old")
+    views = ["--view", f"{one}:src-a", "--view", f"{two}:src-a", "--candidate", "new", "--incumbent", "old"]
+    assert main(views + ["--ship", str(ckpt), str(dest)]) == 0  # a tie: the incumbent stays
+    assert "old stays (new does not beat it)" in capsys.readouterr().out and dest.read_bytes() == b"old"
+    _rule_file(two, {"new": [0.8, 0.78], "old": [0.9, 0.7]})
+    assert main(views + ["--ship", str(ckpt), str(dest)]) == 0
+    out = capsys.readouterr().out
+    assert "rule score (mean RMSE / CV over horizons and views): new 0.695, old 0.700: new replaces old" in out
+    assert "| new | two.json:src-a | 0.800 | 0.780 | 0.790 |" in out and dest.read_bytes() == b"new"
+    for flags, fragment in ((["--view", f"{one}:src"], "'src' names 2 of its sources"),
+                            (["--view", f"{one}:src-c"], "'src-c' names 0 of its sources"),
+                            (["--view", str(one)], "expected FILE:SOURCE"),
+                            (["--view", f"{tmp_path / 'gone.json'}:src-a"], "gone.json: no such file")):
+        assert main(flags + ["--candidate", "new", "--incumbent", "old"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and fragment in err[0], err
+    assert main(["--view", f"{one}:src-a", "--candidate", "newer", "--incumbent", "old"]) == 2
+    assert "no model 'newer' (it has new, old)" in capsys.readouterr().err
+    assert main(views + ["--ship", str(tmp_path / "none.pt"), str(dest)]) == 2
+    assert "--ship:" in capsys.readouterr().err and dest.read_bytes() == b"new"

@@ -1,0 +1,90 @@
+"""A forecaster's shipping rule, applied to benchmark --json files of the val part.
+
+    python benchmarks/ship_forecaster.py \\
+        --view benchmarks/results/origin-val-none.json:us101 \\
+        --view benchmarks/results/origin-val-noise0.12.json:i80-pairs \\
+        --candidate origin --incumbent crossfusor-ngsim \\
+        --ship runs/crossfusor-ngsim-origin.pt crossfusor/pretrained/crossfusor-ngsim.pt
+
+A view is one source of one file (SOURCE: a part of its --data path that names one source).
+A model's rule score is its RMSE / CV, averaged over the file's horizons and then over the
+views. The candidate wins if its score is lower than the incumbent's; with --ship, its
+checkpoint is then copied over the incumbent's, and left where it is otherwise. The scores and
+the verdict are printed either way.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from tables import read_result
+from crossfusor.errors import ConfigError, DataError
+
+
+def view_ratios(result: dict, source: str, model: str, where: str) -> np.ndarray:
+    """[H] RMSE / CV of `model` on the one source of `result` whose path contains `source`."""
+    if model not in result["models"]:
+        raise DataError(f"{where}: no model {model!r} (it has {', '.join(result['models'])})")
+    names = [s for s in result["models"][model].get("by_source", {}) if source in s]
+    if len(names) != 1:
+        have = ", ".join(result["models"][model].get("by_source", {})) or "none"
+        raise DataError(f"{where}: {source!r} names {len(names)} of its sources (it has: {have})")
+    return np.asarray(result["models"][model]["by_source"][names[0]]["rmse_ratio_cv"], dtype=float)
+
+
+def rule_scores(views: list[tuple[Path, str]], models: list[str]) -> dict[str, list[np.ndarray]]:
+    """Each model's RMSE / CV per view (the rule's inputs)."""
+    results = {path: read_result(path) for path, _ in views}
+    return {m: [view_ratios(results[path], source, m, f"{path}:{source}") for path, source in views]
+            for m in models}
+
+
+def parse_view(spec: str) -> tuple[Path, str]:
+    path, sep, source = spec.rpartition(":")
+    if not sep or not path or not source:
+        raise ConfigError(f"--view {spec!r}: expected FILE:SOURCE")
+    return Path(path), source
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--view", action="append", required=True, metavar="FILE:SOURCE",
+                   help="one source of one benchmark --json file of the val part (repeatable)")
+    p.add_argument("--candidate", required=True, metavar="NAME", help="the model that may replace ...")
+    p.add_argument("--incumbent", required=True, metavar="NAME", help="... the shipped one, named as in the files")
+    p.add_argument("--ship", nargs=2, metavar=("FROM", "TO"),
+                   help="copy the candidate's checkpoint FROM over TO if it wins")
+    args = p.parse_args(argv)
+    try:
+        views = [parse_view(v) for v in args.view]
+        if args.ship and not Path(args.ship[0]).is_file():
+            raise ConfigError(f"--ship: {args.ship[0]}: no such file")
+        scores = rule_scores(views, [args.candidate, args.incumbent])
+    except (ConfigError, DataError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    horizons = len(scores[args.candidate][0])
+    print("| model | view | " + " | ".join(f"h{k + 1}" for k in range(horizons)) + " | mean |")
+    print("|---|---|" + "---:|" * (horizons + 1))
+    for model, rows in scores.items():
+        for (path, source), r in zip(views, rows):
+            print(f"| {model} | {path.name}:{source} | " + " | ".join(f"{x:.3f}" for x in r) + f" | {r.mean():.3f} |")
+    total = {m: float(np.mean([r.mean() for r in rows])) for m, rows in scores.items()}
+    wins = total[args.candidate] < total[args.incumbent]
+    verdict = (f"{args.candidate} replaces {args.incumbent}" if wins
+               else f"{args.incumbent} stays ({args.candidate} does not beat it)")
+    print(f"rule score (mean RMSE / CV over horizons and views): {args.candidate} {total[args.candidate]:.3f}, "
+          f"{args.incumbent} {total[args.incumbent]:.3f}: {verdict}")
+    if args.ship and wins:
+        shutil.copyfile(args.ship[0], args.ship[1])
+        print(f"copied {args.ship[0]} -> {args.ship[1]}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
