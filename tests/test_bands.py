@@ -120,7 +120,7 @@ def test_the_command_fits_a_band_per_source_and_refuses_a_bin_without_windows(tm
     out = capsys.readouterr().out
     assert "bin 0:" in out and "covering p.npz" in out
     saved = Crossfusor.load(path, device="cpu")
-    assert set(saved.spread_band) == {"ddim2"} and saved.meta["calibration"]["spread_band"] == {"rough_edges": []}
+    assert set(saved.spread_band) == {"ddim2"} and saved.meta["calibration"]["ddim2"]["spread_band"] == {"rough_edges": []}
     before = path.read_bytes()
     assert calibrate_main(base + ["--floor", "--rough-edges", "0.7"]) == 2  # constant speeds: nothing rough
     err = capsys.readouterr().err.strip().splitlines()

@@ -328,7 +328,9 @@ def test_the_shipped_checkpoints_default_ngsim_only_and_its_regressor():
     # its band: a scale and a floor per roughness bin, fitted for its own weights and two samplers
     assert set(ngsim.spread_band) == {"ddim10+mu", "ddim1+mu"} and not ngsim.spread_scale
     assert all(b.edges == (0.7,) and max(b.floor_m[1]) > 0 for b in ngsim.spread_band.values())
-    assert ngsim.meta["calibration"]["also_perturbed"] == "noise:0.12"
+    records = ngsim.meta["calibration"]  # one per sampler
+    assert {spec: (r["also_perturbed"], r["samples"]) for spec, r in records.items()} == {
+        "ddim10+mu": ("noise:0.12", 20), "ddim1+mu": ("noise:0.12", 8)}
     assert (ngsim.sampler, ngsim.sampler_steps) == ("ddim", 10)
     h = make_windows(cv_platoons(n=2)).history()
     assert not np.array_equal(ngsim.predict(h, 3, seed=2), default.predict(h, 3, seed=2))

@@ -124,7 +124,7 @@ def test_calibration_uses_the_checkpoints_own_split_seed(tmp_path):
     for extra, expect in (([], 0), (["--split-seed", "2"], 2)):
         assert calibrate_main(["--checkpoint", str(out), "--data", str(data), "--split", "paper",
                                "--samplers", "ddim1", "--samples", "2", "--seed", "5", *extra]) == 0
-        assert Crossfusor.load(out, device="cpu").meta["calibration"]["split_seed"] == expect
+        assert Crossfusor.load(out, device="cpu").meta["calibration"]["ddim1"]["split_seed"] == expect
 
 
 def _expected_train_windows(data: str, pair_data: str, stride: int = 1) -> tuple[int, int]:

@@ -96,6 +96,14 @@ def calibrate(model, val: PlatoonWindows, specs: list[str], seed: int = 0, num_s
     return out
 
 
+def calibration_records(meta: dict) -> dict[str, dict]:
+    """A checkpoint meta's calibration records, one per sampler spec ("ddim10+mu": how its
+    factors or band were fitted). A record of the older single kind, which did not say which
+    samplers it was for, is not returned: the next calibration replaces it."""
+    records = meta.get("calibration") or {}
+    return dict(records) if all(isinstance(r, dict) for r in records.values()) else {}
+
+
 @dataclass(frozen=True)
 class Band:
     """What a `SpreadBand` is fitted to: each val window's group (index into `names`, e.g.
@@ -219,7 +227,7 @@ def _run(args: argparse.Namespace) -> int:
     if len(paths) > 1:
         model.save_calibration(paths)
     else:
-        model.meta["calibration"] = record
+        model.meta["calibration"] = {**calibration_records(model.meta), **{spec: record for spec in scales}}
         model.save(args.out or args.checkpoint)
     for spec, s in scales.items():
         print(f"{spec}: spread x{np.mean(s):.2f} on average (1 s {s[9]:.2f}, 5 s {s[49]:.2f})"

@@ -292,8 +292,8 @@ def train_crossfusor(args: argparse.Namespace, run: TrainConfig, resumed: Crossf
     if not distributed.current().main:
         return model.log
     if model.stochastic and not args.no_calibration:
-        calibrate(model, val, args.calibrate_samplers.split(","), args.seed)
-        model.meta["calibration"] = {"split": args.split, "part": "val", "seed": args.seed}
+        specs = calibrate(model, val, args.calibrate_samplers.split(","), args.seed)
+        model.meta["calibration"] = {spec: {"split": args.split, "part": "val", "seed": args.seed} for spec in specs}
     model.meta.update(meta_out)
     model.save(args.out)
     return model.log
