@@ -105,6 +105,9 @@ for p in none noise:0.12; do
     --checkpoint origin=runs/crossfusor-ngsim-origin.pt --checkpoint regressor-origin=runs/regressor-ngsim-origin.pt \
     --json $R/origin-val-${p/:/}.json
 done
+# ... which shipped both (train_all.sh); their test part, scored once
+$B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,crossfusor-ngsim,regressor-ngsim \
+  --json $R/headline-origin-test.json
 # The control (2 annealed epochs without perturbations; train_all.sh) on the shipping rule's two views
 for p in none noise:0.12; do
   $B $D --split val --samples 10 --perturb $p --models cv,ctl --checkpoint ctl=runs/crossfusor-ngsim-ctl.pt \
