@@ -28,7 +28,8 @@ $B $D --pair-data $I --pair-data $U --split test --samples 20 \
   --checkpoint crossfusor-ngsim=runs/crossfusor-ngsim.pt --checkpoint regressor-ngsim=runs/regressor-ngsim.pt \
   --json $R/headline-test.json --plot $R/headline-test.png
 $B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,regressor-ngsim,crossfusor-ngsim \
-  --checkpoint crossfusor-ngsim=runs/crossfusor-ngsim-aug.pt --json $R/headline-shipped-test.json --plot $R/headline-shipped-test.png
+  --checkpoint crossfusor-ngsim=runs/crossfusor-ngsim-aug.pt --checkpoint regressor-ngsim=runs/regressor-ngsim-aug.pt \
+  --json $R/headline-shipped-test.json --plot $R/headline-shipped-test.png
 # The shipped crossfusor-ngsim with its band (a scale and a floor per roughness bin; train_all.sh): the
 # test part scored once more, for the band's coverage (its point forecasts are unchanged)
 $B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,crossfusor-ngsim \
@@ -89,7 +90,8 @@ done
 # first trained (train_all.sh)
 $B $D --pair-data $I --pair-data $U --split val --samples 10 --perturb smooth:0.1 \
   --models cv,ca,idm,crossfusor-ngsim,regressor-ngsim,first --checkpoint first=runs/crossfusor-ngsim.pt \
-  --checkpoint crossfusor-ngsim=runs/crossfusor-ngsim-aug.pt --json $R/robust-val-smooth0.1.json
+  --checkpoint crossfusor-ngsim=runs/crossfusor-ngsim-aug.pt --checkpoint regressor-ngsim=runs/regressor-ngsim-aug.pt \
+  --json $R/robust-val-smooth0.1.json
 # The perturbation training with the target over the perturbed history's anchor (train_all.sh), on
 # the shipping rule's two views; then, shipped with its band, the test part scored once
 for p in none noise:0.12; do
@@ -97,15 +99,9 @@ for p in none noise:0.12; do
     --checkpoint reanchored=runs/crossfusor-ngsim-reanchored.pt --json $R/reanchored-val-${p/:/}.json
 done
 $B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,crossfusor-ngsim \
-  --json $R/headline-reanchored-test.json
-# The models trained with perturbations that keep the future's origin (train_all.sh), against the
-# shipped ones, on the shipping rule's two views (the rule: benchmarks/ship_forecaster.py, in train_all.sh)
-for p in none noise:0.12; do
-  $B $D --split val --samples 10 --perturb $p --models cv,crossfusor-ngsim,origin,regressor-ngsim,regressor-origin \
-    --checkpoint origin=runs/crossfusor-ngsim-origin.pt --checkpoint regressor-origin=runs/regressor-ngsim-origin.pt \
-    --json $R/origin-val-${p/:/}.json
-done
-# ... which shipped both (train_all.sh); their test part, scored once
+  --checkpoint crossfusor-ngsim=runs/cal-band-reanchored.pt --json $R/headline-reanchored-test.json
+# The models trained with perturbations that keep the future's origin were scored on the rule's
+# views (origin-val-*.json) and shipped by train_all.sh; their test part, scored once
 $B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,crossfusor-ngsim,regressor-ngsim \
   --json $R/headline-origin-test.json
 # The control (2 annealed epochs without perturbations; train_all.sh) on the shipping rule's two views

@@ -21,8 +21,8 @@ import sys
 from pathlib import Path
 
 import numpy as np
-
 from tables import read_result
+
 from crossfusor.errors import ConfigError, DataError
 
 
@@ -34,14 +34,27 @@ def view_ratios(result: dict, source: str, model: str, where: str) -> np.ndarray
     if len(names) != 1:
         have = ", ".join(result["models"][model].get("by_source", {})) or "none"
         raise DataError(f"{where}: {source!r} names {len(names)} of its sources (it has: {have})")
-    return np.asarray(result["models"][model]["by_source"][names[0]]["rmse_ratio_cv"], dtype=float)
+    ratios = result["models"][model]["by_source"][names[0]].get("rmse_ratio_cv")
+    if ratios is None:
+        raise DataError(f"{where}: no RMSE / CV for {model!r} (scored without cv?)")
+    ratios = np.asarray([np.nan if r is None else r for r in ratios], dtype=float)
+    if not np.all(np.isfinite(ratios)):
+        raise DataError(f"{where}: RMSE / CV of {model!r} is not a number at some horizon (CV exact there?)")
+    return ratios
 
 
 def rule_scores(views: list[tuple[Path, str]], models: list[str]) -> dict[str, list[np.ndarray]]:
-    """Each model's RMSE / CV per view (the rule's inputs)."""
-    results = {path: read_result(path) for path, _ in views}
-    return {m: [view_ratios(results[path], source, m, f"{path}:{source}") for path, source in views]
-            for m in models}
+    """Each model's RMSE / CV per view (the rule's inputs), from val-part files only."""
+    results = {}
+    for path, _ in views:
+        results[path] = read_result(path)
+        if results[path].get("split") != "val":
+            raise DataError(f"{path}: scored on the {results[path].get('split')!r} part; a rule reads val")
+    scores = {m: [view_ratios(results[path], source, m, f"{path}:{source}") for path, source in views]
+              for m in models}
+    if len({len(r) for rows in scores.values() for r in rows}) != 1:
+        raise DataError("the views have different horizons: " + ", ".join(str(p) for p, _ in views))
+    return scores
 
 
 def parse_view(spec: str) -> tuple[Path, str]:
@@ -64,6 +77,8 @@ def main(argv: list[str] | None = None) -> int:
         views = [parse_view(v) for v in args.view]
         if args.ship and not Path(args.ship[0]).is_file():
             raise ConfigError(f"--ship: {args.ship[0]}: no such file")
+        if args.ship and not Path(args.ship[1]).parent.is_dir():
+            raise ConfigError(f"--ship: {args.ship[1]}: no folder {Path(args.ship[1]).parent}")
         scores = rule_scores(views, [args.candidate, args.incumbent])
     except (ConfigError, DataError) as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -88,15 +88,19 @@ $B --checkpoint crossfusor/pretrained/crossfusor-ngsim.pt --samplers ddim1+mu --
 # before their val scores are seen: each replaces its shipped counterpart if its rule score
 # (benchmarks/ship_forecaster.py: the mean RMSE / CV over the five horizons and the two val views of
 # the rules above, US-101 val as recorded and I-80 val with noise:0.12 as perturbed now, 10 samples:
-# run_benchmarks.sh, origin-val-*.json) is lower than the shipped model's on the same views. A
+# origin-val-*.json, scored here) is lower than the shipped model's on the same views. A
 # Crossfusor that wins is given the band above, fitted anew (its perturbed copies are perturbed now),
 # and the test part is scored once.
-git show dc84e85^:crossfusor/pretrained/regressor-ngsim.pt > runs/regressor-ngsim.pt  # if made elsewhere
+[ -f runs/regressor-ngsim.pt ] || git show dc84e85^:crossfusor/pretrained/regressor-ngsim.pt > runs/regressor-ngsim.pt
 python train_predictor.py $D $P $S $F $A --val-perturb noise:0.12 --resume runs/crossfusor-ngsim.pt \
   --no-calibration --out runs/crossfusor-ngsim-origin.pt
 python train_predictor.py $D $P $S $F $A --val-perturb noise:0.12 --model regressor --resume runs/regressor-ngsim.pt \
   --no-calibration --out runs/regressor-ngsim-origin.pt
-# (the views: the origin-val lines of run_benchmarks.sh, run here first)
+for p in none noise:0.12; do  # the rule's views, the shipped models beside the new ones
+  python -m crossfusor.evaluation.benchmark $D --split val --samples 10 --perturb $p --seed 0 --no-progress \
+    --models cv,crossfusor-ngsim,origin,regressor-ngsim,regressor-origin --checkpoint origin=runs/crossfusor-ngsim-origin.pt \
+    --checkpoint regressor-origin=runs/regressor-ngsim-origin.pt --json benchmarks/results/origin-val-${p/:/}.json
+done
 V="--view benchmarks/results/origin-val-none.json:us101 --view benchmarks/results/origin-val-noise0.12.json:i80-pairs"
 python benchmarks/ship_forecaster.py $V --candidate regressor-origin --incumbent regressor-ngsim \
   --ship runs/regressor-ngsim-origin.pt crossfusor/pretrained/regressor-ngsim.pt

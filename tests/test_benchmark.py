@@ -194,11 +194,11 @@ def test_the_table_scripts_print_usage_and_refuse_a_missing_file_in_one_line(scr
     assert len(err) == 1 and err[0].startswith(f"error: {tmp_path / 'bad.json'}: not a readable JSON file"), err
 
 
-def _rule_file(path, ratios):
+def _rule_file(path, ratios, split="val"):
     """A benchmark --json file with one source, "src-a", and the models' RMSE / CV there."""
     models = {m: {"by_source": {"data/src-a": {"rmse_ratio_cv": r}, "data/src-b": {"rmse_ratio_cv": [1.0] * len(r)}}}
               for m, r in ratios.items()}
-    path.write_text(json.dumps({"models": models}))
+    path.write_text(json.dumps({"split": split, "models": models}))
     return path
 
 
@@ -229,3 +229,12 @@ def test_the_forecaster_shipping_rule_averages_views_and_copies_only_a_winner(tm
     assert "no model 'newer' (it has new, old)" in capsys.readouterr().err
     assert main(views + ["--ship", str(tmp_path / "none.pt"), str(dest)]) == 2
     assert "--ship:" in capsys.readouterr().err and dest.read_bytes() == b"new"
+    assert main(views + ["--ship", str(ckpt), str(tmp_path / "gone" / "x.pt")]) == 2
+    assert "no folder" in capsys.readouterr().err
+    test = _rule_file(tmp_path / "test.json", {"new": [0.1, 0.1], "old": [0.9, 0.9]}, split="test")
+    assert main(["--view", f"{test}:src-a", "--candidate", "new", "--incumbent", "old"]) == 2
+    assert "scored on the 'test' part; a rule reads val" in capsys.readouterr().err
+    _rule_file(two, {"new": [0.8, None], "old": [0.9, 0.7]})  # CV exact at a horizon
+    assert main(views) == 2 and "not a number at some horizon" in capsys.readouterr().err
+    _rule_file(two, {"new": [0.8, 0.8, 0.8], "old": [0.9, 0.7, 0.7]})
+    assert main(views) == 2 and "different horizons" in capsys.readouterr().err

@@ -171,8 +171,9 @@ def _smooth_noise(shape: tuple[int, ...], aug: Augmentation, gen: torch.Generato
 
 class Perturbed(NamedTuple):
     """Perturbed histories in `History`'s layout, and `shift` [B] (m): what was added to every
-    position so that the study vehicle's last observed position is the origin again. A window's
-    future must get it too (`perturb_windows` does), to stay in the frame the model sees."""
+    position so that the study vehicle's last observed position is what it was (0, the future's
+    origin, in every window). A window's future must get it too (`perturb_windows` does), to stay
+    in the frame the model sees."""
 
     x: torch.Tensor
     v: torch.Tensor
@@ -183,7 +184,8 @@ class Perturbed(NamedTuple):
 def perturb(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentation,
             gen: torch.Generator) -> Perturbed:
     """Perturbed copies of histories in `History`'s layout: x, v [B, 3, 30] (leader, study,
-    follower; m, m/s), gap [B, 2, 30] (m). Draws from `gen` only."""
+    follower; m, m/s), gap [B, 2, 30] (m), every position shifted so that the study vehicle's
+    last one is as it was in `x` (`Perturbed.shift`). Draws from `gen` only."""
     b, device = x.shape[0], x.device
     origin = x[:, 1, -1].clone()
     x, v, gap = x.clone(), v.clone(), gap.clone()

@@ -48,13 +48,17 @@ def fit_spread_scale(samples: np.ndarray, truth: np.ndarray, band: float = BAND)
     return np.quantile(need, band, axis=0).clip(0.05, 50.0)
 
 
-def calibrate(model, val: PlatoonWindows, specs: list[str], seed: int = 0, num_samples: int = 10,
-              max_windows: int = 1000, ddpm_windows: int = 300, also: Augmentation | None = None,
+#: What a calibration uses unless told: samples per window, and the most val windows.
+CALIBRATION_SAMPLES, CALIBRATION_WINDOWS = 10, 1000
+
+
+def calibrate(model, val: PlatoonWindows, specs: list[str], seed: int = 0, num_samples: int = CALIBRATION_SAMPLES,
+              max_windows: int = CALIBRATION_WINDOWS, ddpm_windows: int = 300, also: Augmentation | None = None,
               band: Band | None = None) -> dict[str, list[float]]:
     """Fit factors for each sampler spec on (a seeded subset of) `val`; store them in `model`.
     With `also`, the subset counts twice, as recorded and with its histories
-    perturbed once (`crossfusor.data.augment.perturb_history`, seeded), so the
-    band is wide enough for both. With `band`, a `SpreadBand` (a scale and a floor per
+    perturbed once (`crossfusor.data.augment.perturb_history`, seeded; their futures seen
+    from the perturbed last position), so the band is wide enough for both. With `band`, a `SpreadBand` (a scale and a floor per
     roughness bin, covering each group) is fitted and stored instead; the returned factors
     are then its mean stretch of the samples, per frame."""
     rng = np.random.default_rng(seed)
@@ -144,15 +148,15 @@ def main(argv: list[str] | None = None) -> int:
                         "the prior mean)")
     p.add_argument("--centre", choices=CENTRES, default=None,
                    help="store this as the checkpoint's default centre (default: keep its own)")
-    p.add_argument("--samples", type=int, default=10)
+    p.add_argument("--samples", type=int, default=CALIBRATION_SAMPLES)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--split-seed", type=int, default=None,
                    help="seed of the paper's window split whose val part calibrates (default: "
                         "the checkpoint's own, else --seed); the time-block split uses none")
     p.add_argument("--also-perturbed", default="none", metavar="none|noise:M|length:M|smooth:A|no-follower",
                    help="fit on the val windows twice, as recorded and with their histories perturbed "
-                        "so (the benchmark's --perturb; e.g. noise:0.12, the raw NGSIM rows' level), "
-                        "for a band that holds on raw data too")
+                        "so, futures seen from the perturbed last position (the benchmark's --perturb; "
+                        "e.g. noise:0.12, the raw NGSIM rows' level), for a band that holds on raw data too")
     p.add_argument("--floor", action="store_true",
                    help="fit a scale and a floor [m] on each window's own band instead of a factor "
                         "alone, wide enough for each --data source (and each one's --also-perturbed "
@@ -160,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rough-edges", default="", metavar="E[,E...]",
                    help="with --floor: one band per bin of the history's roughness, split at these "
                         "values [m/s^2] (raw NGSIM rows about 1.25, smoothed pairs about 0.28)")
-    p.add_argument("--windows", type=int, default=1000,
+    p.add_argument("--windows", type=int, default=CALIBRATION_WINDOWS,
                    help="val windows to fit on (seeded subset; 300 for ddpm)")
     p.add_argument("--out", type=Path, default=None)
     args = p.parse_args(argv)

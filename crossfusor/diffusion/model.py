@@ -223,7 +223,9 @@ class Crossfusor(Predictor):
             augment: perturb every batch's histories (`crossfusor.data.augment`), kept in
                 the checkpoint's meta as "augment".
             val_perturb: validate on the val windows as recorded and with their histories
-                perturbed so (once, seeded): the score is the mean of the two RMSEs at 5 s.
+                perturbed so (once, seeded; their futures seen from the perturbed last
+                position, `crossfusor.data.augment.Perturbed`): the score is the mean of the
+                two RMSEs at 5 s.
                 Kept in the meta as "val_perturb".
         """
         config = config or TrainConfig()

@@ -35,7 +35,7 @@ from crossfusor.data.augment import RAW_NGSIM_NOISE_M, Augmentation
 from crossfusor.data.loading import load_leader_study_runs, smooth_platoons
 from crossfusor.data.ngsim import SPEEDS
 from crossfusor.data.windows import SPLIT_SCHEME, extra_train_windows, time_blocks
-from crossfusor.diffusion.calibration import calibrate, parse_spec
+from crossfusor.diffusion.calibration import CALIBRATION_SAMPLES, CALIBRATION_WINDOWS, calibrate, parse_spec
 from crossfusor.diffusion.config import ANCHORS, CrossfusorConfig
 from crossfusor.diffusion.model import Crossfusor
 from crossfusor.errors import CheckpointError, ConfigError, DataError, flag_error
@@ -68,8 +68,9 @@ def add_model_flags(p: argparse.ArgumentParser) -> None:
                    help="share of windows given the noise and length errors, drawn per batch")
     p.add_argument("--val-perturb", default="none", metavar="none|noise:M|length:M|smooth:A|no-follower",
                    help="choose the epoch on the val windows as recorded and with their histories "
-                        "perturbed so (the mean of the two RMSEs at 5 s), e.g. noise:0.12 where the "
-                        "val part is a smoothed source and raw data is the aim")
+                        "perturbed so, futures seen from the perturbed last position (the mean of the "
+                        "two RMSEs at 5 s), e.g. noise:0.12 where the val part is a smoothed source and "
+                        "raw data is the aim")
     p.add_argument("--augment-smooth", type=float, default=0.0, metavar="P",
                    help="share of windows smoothed as a tracker would (an alpha-beta filter; "
                         "crossfusor.data.augment), drawn per batch; 0 = off")
@@ -292,8 +293,11 @@ def train_crossfusor(args: argparse.Namespace, run: TrainConfig, resumed: Crossf
     if not distributed.current().main:
         return model.log
     if model.stochastic and not args.no_calibration:
-        specs = calibrate(model, val, args.calibrate_samplers.split(","), args.seed)
-        model.meta["calibration"] = {spec: {"split": args.split, "part": "val", "seed": args.seed} for spec in specs}
+        factors = calibrate(model, val, args.calibrate_samplers.split(","), args.seed,
+                            num_samples=CALIBRATION_SAMPLES, max_windows=CALIBRATION_WINDOWS)
+        record = {"split": args.split, "part": "val", "seed": args.seed, "samples": CALIBRATION_SAMPLES,
+                  "windows": CALIBRATION_WINDOWS, "also_perturbed": "none", "spread_band": None}
+        model.meta["calibration"] = {spec: record for spec in factors}
     model.meta.update(meta_out)
     model.save(args.out)
     return model.log
