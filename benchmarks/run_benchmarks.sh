@@ -76,6 +76,19 @@ $B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 --
 $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,ca,kf,idm,gru,aug,aug-band \
   --checkpoint aug=runs/only-I80-aug.pt --checkpoint aug-band=runs/only-I80-aug-band.pt \
   --by-speed 2,5,10 --json $R/cross-aug-i80-to-us101.json
+# With the origin kept, a smoothed window's target holds the tracker's lag at its last frame (up to
+# 1 m), and the I-80 model scored above got worse across. The I-80 recipe chosen again, on its own
+# val part: the same 2 epochs without the smoothing; rule, fixed before these val scores: the one with
+# the lower mean RMSE / CV over the five horizons and over I-80 val as recorded and with noise:0.12
+# (cross-recipe-i80-val-*.json) is the I-80 model of the cross-source check; a new one is calibrated
+# as above and scored across (cross-nosmooth-i80-to-us101.json)
+python train_predictor.py --data $I --pair-data $I --seed 0 --no-progress --epochs 2 --lr 3e-4 --lr-schedule cosine \
+  ${AUG% --augment-smooth 0.25} --val-perturb noise:0.12 --resume runs/only-I80-3.pt --out runs/only-I80-aug-nosmooth.pt
+for p in none noise:0.12; do
+  $B --data $I --split val --samples 10 --perturb $p --models cv,smooth,nosmooth \
+    --checkpoint smooth=runs/only-I80-aug.pt --checkpoint nosmooth=runs/only-I80-aug-nosmooth.pt \
+    --json $R/cross-recipe-i80-val-${p/:/}.json
+done
 # Robustness: every model under each perturbation of the val histories (crossfusor-ngsim and
 # regressor-ngsim as first trained; aug, reg-aug: trained on perturbed histories, now shipped
 # under those names; train_all.sh)
