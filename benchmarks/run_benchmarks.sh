@@ -89,6 +89,15 @@ for p in none noise:0.12; do
     --checkpoint smooth=runs/only-I80-aug.pt --checkpoint nosmooth=runs/only-I80-aug-nosmooth.pt \
     --json $R/cross-recipe-i80-val-${p/:/}.json
 done
+python benchmarks/ship_forecaster.py --view $R/cross-recipe-i80-val-none.json:i80-pairs \
+  --view $R/cross-recipe-i80-val-noise0.12.json:i80-pairs --candidate nosmooth --incumbent smooth
+# (nosmooth won, 0.633 against 0.727); the baselines' rows are cross-aug-i80-to-us101.json's
+cp runs/only-I80-aug-nosmooth.pt runs/only-I80-aug-nosmooth-band.pt
+python -m crossfusor.diffusion.calibration --checkpoint runs/only-I80-aug-nosmooth-band.pt --data $I --samplers ddim10 \
+  --samples 10 --seed 0 --also-perturbed noise:0.12 --floor --rough-edges 0.7 --windows 2000
+$B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,nosmooth,nosmooth-band \
+  --checkpoint nosmooth=runs/only-I80-aug-nosmooth.pt --checkpoint nosmooth-band=runs/only-I80-aug-nosmooth-band.pt \
+  --by-speed 2,5,10 --json $R/cross-nosmooth-i80-to-us101.json
 # Robustness: every model under each perturbation of the val histories (crossfusor-ngsim and
 # regressor-ngsim as first trained; aug, reg-aug: trained on perturbed histories, now shipped
 # under those names; train_all.sh)
