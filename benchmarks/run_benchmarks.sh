@@ -98,6 +98,17 @@ python -m crossfusor.diffusion.calibration --checkpoint runs/only-I80-aug-nosmoo
 $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,nosmooth,nosmooth-band \
   --checkpoint nosmooth=runs/only-I80-aug-nosmooth.pt --checkpoint nosmooth-band=runs/only-I80-aug-nosmooth-band.pt \
   --by-speed 2,5,10 --json $R/cross-nosmooth-i80-to-us101.json
+# The US-101 recipe chosen again the same way, on US-101 val as recorded and with smooth:0.1 (the
+# views its epoch was chosen on); rule, fixed before these val scores: as for I-80
+python train_predictor.py --data $U --pair-data $U --seed 0 --no-progress --epochs 2 --lr 3e-4 --lr-schedule cosine \
+  ${AUG% --augment-smooth 0.25} --val-perturb smooth:0.1 --resume runs/only-US101-3.pt --out runs/only-US101-aug-nosmooth.pt
+for p in none smooth:0.1; do
+  $B --data $U --split val --samples 10 --perturb $p --models cv,smooth,nosmooth \
+    --checkpoint smooth=runs/only-US101-aug.pt --checkpoint nosmooth=runs/only-US101-aug-nosmooth.pt \
+    --json $R/cross-recipe-us101-val-${p/:/}.json
+done
+python benchmarks/ship_forecaster.py --view $R/cross-recipe-us101-val-none.json:us101 \
+  --view $R/cross-recipe-us101-val-smooth0.1.json:us101 --candidate nosmooth --incumbent smooth
 # Robustness: every model under each perturbation of the val histories (crossfusor-ngsim and
 # regressor-ngsim as first trained; aug, reg-aug: trained on perturbed histories, now shipped
 # under those names; train_all.sh)
