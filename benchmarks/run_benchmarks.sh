@@ -109,6 +109,13 @@ for p in none smooth:0.1; do
 done
 python benchmarks/ship_forecaster.py --view $R/cross-recipe-us101-val-none.json:us101 \
   --view $R/cross-recipe-us101-val-smooth0.1.json:us101 --candidate nosmooth --incumbent smooth
+# (nosmooth won, 0.824 against 0.827); the baselines' rows are cross-aug-us101-to-i80.json's
+cp runs/only-US101-aug-nosmooth.pt runs/only-US101-aug-nosmooth-band.pt
+python -m crossfusor.diffusion.calibration --checkpoint runs/only-US101-aug-nosmooth-band.pt --data $U --samplers ddim10 \
+  --samples 10 --seed 0 --also-perturbed smooth:0.1 --floor --rough-edges 0.7 --windows 2000
+$B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 --models cv,nosmooth,nosmooth-band \
+  --checkpoint nosmooth=runs/only-US101-aug-nosmooth.pt --checkpoint nosmooth-band=runs/only-US101-aug-nosmooth-band.pt \
+  --by-speed 2,5,10 --json $R/cross-nosmooth-us101-to-i80.json
 # Robustness: every model under each perturbation of the val histories (crossfusor-ngsim and
 # regressor-ngsim as first trained; aug, reg-aug: trained on perturbed histories, now shipped
 # under those names; train_all.sh)
