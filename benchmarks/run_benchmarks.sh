@@ -56,12 +56,11 @@ $B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 \
   --models cv,ca,kf,idm,gru,cf-us101 --checkpoint cf-us101=runs/only-US101.pt --json $R/cross-us101-to-i80.json
 $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 \
   --models cv,ca,kf,idm,gru,cf-i80 --checkpoint cf-i80=runs/only-I80.pt --json $R/cross-i80-to-us101.json
-# The same single-source models with the shipped model's perturbations in their last 2 epochs, and a
-# tracker's smoothing on a quarter of the windows, the epoch chosen on their own source's val part as
-# recorded and perturbed toward the other kind of source (noise on the smoothed pairs, smoothing on
-# the raw rows); each also calibrated with a band (a scale and a floor per roughness bin) on the same
-# two views; scored as above
-AUG="--augment-noise 0.12 --augment-length 0.5 --augment-drop-follower 0.1 --augment-share 0.5 --augment-smooth 0.25"
+# The same single-source models with the shipped model's perturbations in their last 2 epochs, the
+# epoch chosen on their own source's val part as recorded and perturbed toward the other kind of
+# source (noise on the smoothed pairs, a tracker's smoothing on the raw rows); each also calibrated
+# with a band (a scale and a floor per roughness bin) on the same two views; scored as above
+AUG="--augment-noise 0.12 --augment-length 0.5 --augment-drop-follower 0.1 --augment-share 0.5"
 for src in US101 I80; do
   if [ $src = US101 ]; then A=$U; toward=smooth:0.1; else A=$I; toward=noise:0.12; fi
   python train_predictor.py --data $A --pair-data $A --seed 0 --no-progress --epochs 2 --lr 3e-4 \
@@ -76,46 +75,6 @@ $B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 --
 $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,ca,kf,idm,gru,aug,aug-band \
   --checkpoint aug=runs/only-I80-aug.pt --checkpoint aug-band=runs/only-I80-aug-band.pt \
   --by-speed 2,5,10 --json $R/cross-aug-i80-to-us101.json
-# With the origin kept, a smoothed window's target holds the tracker's lag at its last frame (up to
-# 1 m), and the I-80 model scored above got worse across. The I-80 recipe chosen again, on its own
-# val part: the same 2 epochs without the smoothing; rule, fixed before these val scores: the one with
-# the lower mean RMSE / CV over the five horizons and over I-80 val as recorded and with noise:0.12
-# (cross-recipe-i80-val-*.json) is the I-80 model of the cross-source check; a new one is calibrated
-# as above and scored across (cross-nosmooth-i80-to-us101.json)
-python train_predictor.py --data $I --pair-data $I --seed 0 --no-progress --epochs 2 --lr 3e-4 --lr-schedule cosine \
-  ${AUG% --augment-smooth 0.25} --val-perturb noise:0.12 --resume runs/only-I80-3.pt --out runs/only-I80-aug-nosmooth.pt
-for p in none noise:0.12; do
-  $B --data $I --split val --samples 10 --perturb $p --models cv,smooth,nosmooth \
-    --checkpoint smooth=runs/only-I80-aug.pt --checkpoint nosmooth=runs/only-I80-aug-nosmooth.pt \
-    --json $R/cross-recipe-i80-val-${p/:/}.json
-done
-python benchmarks/ship_forecaster.py --view $R/cross-recipe-i80-val-none.json:i80-pairs \
-  --view $R/cross-recipe-i80-val-noise0.12.json:i80-pairs --candidate nosmooth --incumbent smooth
-# (nosmooth won, 0.633 against 0.727); the baselines' rows are cross-aug-i80-to-us101.json's
-cp runs/only-I80-aug-nosmooth.pt runs/only-I80-aug-nosmooth-band.pt
-python -m crossfusor.diffusion.calibration --checkpoint runs/only-I80-aug-nosmooth-band.pt --data $I --samplers ddim10 \
-  --samples 10 --seed 0 --also-perturbed noise:0.12 --floor --rough-edges 0.7 --windows 2000
-$B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,nosmooth,nosmooth-band \
-  --checkpoint nosmooth=runs/only-I80-aug-nosmooth.pt --checkpoint nosmooth-band=runs/only-I80-aug-nosmooth-band.pt \
-  --by-speed 2,5,10 --json $R/cross-nosmooth-i80-to-us101.json
-# The US-101 recipe chosen again the same way, on US-101 val as recorded and with smooth:0.1 (the
-# views its epoch was chosen on); rule, fixed before these val scores: as for I-80
-python train_predictor.py --data $U --pair-data $U --seed 0 --no-progress --epochs 2 --lr 3e-4 --lr-schedule cosine \
-  ${AUG% --augment-smooth 0.25} --val-perturb smooth:0.1 --resume runs/only-US101-3.pt --out runs/only-US101-aug-nosmooth.pt
-for p in none smooth:0.1; do
-  $B --data $U --split val --samples 10 --perturb $p --models cv,smooth,nosmooth \
-    --checkpoint smooth=runs/only-US101-aug.pt --checkpoint nosmooth=runs/only-US101-aug-nosmooth.pt \
-    --json $R/cross-recipe-us101-val-${p/:/}.json
-done
-python benchmarks/ship_forecaster.py --view $R/cross-recipe-us101-val-none.json:us101 \
-  --view $R/cross-recipe-us101-val-smooth0.1.json:us101 --candidate nosmooth --incumbent smooth
-# (nosmooth won, 0.824 against 0.827); the baselines' rows are cross-aug-us101-to-i80.json's
-cp runs/only-US101-aug-nosmooth.pt runs/only-US101-aug-nosmooth-band.pt
-python -m crossfusor.diffusion.calibration --checkpoint runs/only-US101-aug-nosmooth-band.pt --data $U --samplers ddim10 \
-  --samples 10 --seed 0 --also-perturbed smooth:0.1 --floor --rough-edges 0.7 --windows 2000
-$B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 --models cv,nosmooth,nosmooth-band \
-  --checkpoint nosmooth=runs/only-US101-aug-nosmooth.pt --checkpoint nosmooth-band=runs/only-US101-aug-nosmooth-band.pt \
-  --by-speed 2,5,10 --json $R/cross-nosmooth-us101-to-i80.json
 # Robustness: every model under each perturbation of the val histories (crossfusor-ngsim and
 # regressor-ngsim as first trained; aug, reg-aug: trained on perturbed histories, now shipped
 # under those names; train_all.sh)

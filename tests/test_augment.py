@@ -171,20 +171,18 @@ def test_training_with_augmentation_records_it_and_the_command_takes_its_flags(t
     out = tmp_path / "cf.pt"
     assert main(["--data", str(data), "--epochs", "1", "--max-train-windows", "64", "--val-windows", "8",
                  "--val-samples", "1", "--no-calibration", "--augment-noise", "0.12",
-                 "--augment-length", "0.3", "--augment-drop-follower", "0.1", "--augment-smooth", "0.2",
-                 "--augment-smooth-alpha", "0.3", "--val-perturb", "noise:0.12", "--seed", "0", "--no-progress",
-                 "--out", str(out)]) == 0
+                 "--augment-length", "0.3", "--augment-drop-follower", "0.1", "--val-perturb", "noise:0.12",
+                 "--seed", "0", "--no-progress", "--out", str(out)]) == 0
     meta = Crossfusor.load(out, device="cpu").meta
     assert Augmentation.from_dict(meta["augment"]) == Augmentation(
-        noise_m=0.12, length_m=0.3, drop_follower=0.1, share=0.5, smooth=0.2, smooth_alpha=0.3)
+        noise_m=0.12, length_m=0.3, drop_follower=0.1, share=0.5)
     assert Augmentation.from_dict(meta["val_perturb"]) == Augmentation(noise_m=0.12)
     plain = tmp_path / "plain.pt"  # the same run, chosen on val as recorded alone, scores otherwise
     assert main(["--data", str(data), "--epochs", "1", "--max-train-windows", "64", "--val-windows", "8",
                  "--val-samples", "1", "--no-calibration", "--augment-noise", "0.12", "--augment-length", "0.3",
-                 "--augment-drop-follower", "0.1", "--augment-smooth", "0.2", "--augment-smooth-alpha", "0.3",
-                 "--seed", "0", "--no-progress", "--out", str(plain)]) == 0
+                 "--augment-drop-follower", "0.1", "--seed", "0", "--no-progress", "--out", str(plain)]) == 0
     chosen = Crossfusor.load(plain, device="cpu").meta
     assert chosen["val_perturb"] is None and chosen["val_rmse_5s_m"] != meta["val_rmse_5s_m"]
-    for flag, value in (("--augment-share", "2"), ("--augment-smooth-alpha", "0.9"), ("--val-perturb", "blur:1")):
+    for flag, value in (("--augment-share", "2"), ("--augment-noise", "-1"), ("--val-perturb", "blur:1")):
         assert main(["--data", str(data), flag, value, "--out", str(tmp_path / "x.pt")]) == 2
         assert not (tmp_path / "x.pt").exists()

@@ -4,9 +4,11 @@ missing follower.
 
 Used two ways with one implementation:
 
-* in training (`Crossfusor.fit(..., augment=...)`, ``train_predictor.py --augment-*``): each
-  batch's histories are perturbed afresh, a random share of windows each time, so that a
-  model trained on smoothed reconstructions also meets raw-looking inputs;
+* in training (`Crossfusor.fit(..., augment=...)`, ``train_predictor.py --augment-*``: the
+  noise, length errors and a missing follower; training on a tracker's smoothing measured no
+  gain on val, benchmarks/RESULTS.md): each batch's histories are perturbed afresh, a random
+  share of windows each time, so that a model trained on smoothed reconstructions also meets
+  raw-looking inputs;
 * in evaluation (``crossfusor-benchmark --perturb ...``): every scored history is
   perturbed once (seeded), to measure how a model degrades under each perturbation.
 

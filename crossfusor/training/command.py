@@ -71,11 +71,6 @@ def add_model_flags(p: argparse.ArgumentParser) -> None:
                         "perturbed so, futures seen from the perturbed last position (the mean of the "
                         "two RMSEs at 5 s), e.g. noise:0.12 where the val part is a smoothed source and "
                         "raw data is the aim")
-    p.add_argument("--augment-smooth", type=float, default=0.0, metavar="P",
-                   help="share of windows smoothed as a tracker would (an alpha-beta filter; "
-                        "crossfusor.data.augment), drawn per batch; 0 = off")
-    p.add_argument("--augment-smooth-alpha", type=float, default=0.1, metavar="A",
-                   help="the strongest such smoothing (each smoothed window draws alpha from A to 0.5)")
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -151,16 +146,14 @@ def train_config(args: argparse.Namespace) -> TrainConfig:
 
 
 AUGMENT_FLAGS = {"noise_m": "--augment-noise", "length_m": "--augment-length",
-                 "drop_follower": "--augment-drop-follower", "share": "--augment-share",
-                 "smooth": "--augment-smooth", "smooth_alpha": "--augment-smooth-alpha"}
+                 "drop_follower": "--augment-drop-follower", "share": "--augment-share"}
 
 
 def augmentation(args: argparse.Namespace) -> Augmentation:
     """The training perturbations from their flags (ConfigError naming the flag)."""
     try:
         return Augmentation(noise_m=args.augment_noise, length_m=args.augment_length,
-                            drop_follower=args.augment_drop_follower, share=args.augment_share,
-                            smooth=args.augment_smooth, smooth_alpha=args.augment_smooth_alpha)
+                            drop_follower=args.augment_drop_follower, share=args.augment_share)
     except ConfigError as exc:
         raise flag_error(exc, AUGMENT_FLAGS) from None
 
