@@ -103,6 +103,12 @@ $B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,crossf
 # views (origin-val-*.json) and shipped by train_all.sh; their test part, scored once
 $B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,crossfusor-ngsim,regressor-ngsim \
   --json $R/headline-origin-test.json
+# The shipped crossfusor-ngsim's band on val, as recorded and with raw-level noise (the same 2,000
+# windows as cal-band-val-*.json; its band was fitted on them, so this is close to in-sample)
+for p in none noise:0.12; do
+  $B $D --split val --samples 20 --perturb $p --models cv,crossfusor-ngsim --max-test-windows 2000 \
+    --checkpoint crossfusor-ngsim=runs/cal-band-origin.pt --json $R/band-origin-val-${p/:/}.json
+done
 # The control (2 annealed epochs without perturbations; train_all.sh) on the shipping rule's two views
 for p in none noise:0.12; do
   $B $D --split val --samples 10 --perturb $p --models cv,ctl --checkpoint ctl=runs/crossfusor-ngsim-ctl.pt \
