@@ -238,3 +238,23 @@ def test_the_forecaster_shipping_rule_averages_views_and_copies_only_a_winner(tm
     assert main(views) == 2 and "not a number at some horizon" in capsys.readouterr().err
     _rule_file(two, {"new": [0.8, 0.8, 0.8], "old": [0.9, 0.7, 0.7]})
     assert main(views) == 2 and "different horizons" in capsys.readouterr().err
+
+
+def test_the_json_names_each_checkpoint_it_scored_and_its_hash(tmp_path):
+    import hashlib
+
+    from crossfusor.registry import PRETRAINED_DIR
+    from tests.test_model import _fitted
+
+    model, _ = _fitted()
+    ckpt = model.save(tmp_path / "m.pt")
+    data = save_platoons(cv_platoons(n=30), tmp_path / "p.npz")
+    out = tmp_path / "r.json"
+    assert main(["--data", str(data), "--models", "cv,mine,regressor-ngsim", "--checkpoint", f"mine={ckpt}",
+                 "--split", "all", "--samples", "2", "--seed", "0", "--json", str(out), "--no-progress"]) == 0
+    models = json.loads(out.read_text())["models"]
+    assert "checkpoints" not in models["cv"]
+    shipped = PRETRAINED_DIR / "regressor-ngsim.pt"
+    for name, path in (("mine", ckpt), ("regressor-ngsim", shipped)):
+        assert models[name]["checkpoints"] == [{"path": str(path),
+                                                "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}]

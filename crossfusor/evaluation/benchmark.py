@@ -15,6 +15,7 @@ data set's train block (cross-dataset scoring with `--split all`).
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import platform
 import sys
@@ -39,7 +40,7 @@ from crossfusor.dictconfig import parse_rising
 from crossfusor.diffusion.calibration import parse_spec
 from crossfusor.errors import CheckpointError, ConfigError, DataError
 from crossfusor.evaluation.metrics import sample_errors, to_feet
-from crossfusor.registry import SHIPPED_NAMES, available, make_predictor
+from crossfusor.registry import SHIPPED, SHIPPED_NAMES, available, make_predictor
 from crossfusor.training.loop import check_device
 
 PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
@@ -281,6 +282,7 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
     fit_s, fitted = 0.0, "checkpoint" if base in ckpts else "none"
     if base in SHIPPED_NAMES and base not in ckpts:
         fitted = "shipped checkpoint"
+    files = checkpoint_files(base, ckpts)
     if model.needs_fit and base not in ckpts:
         if len(data.fit_train) == 0:
             if isinstance(model, LearnedBaseline):
@@ -301,6 +303,8 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
     metrics_m = sample_errors(samples, truth)
     entry = to_feet(metrics_m)
     entry.update(ms_per_window=ms, fit_s=fit_s, fitted_on=fitted, metres=metrics_m)
+    if files:
+        entry["checkpoints"] = [{"path": str(f), "sha256": sha256(f)} for f in files]
     entry["by_source"] = {
         src: {"n_windows": int(mask.sum()), **to_feet(sample_errors(samples[mask], truth[mask]))}
         for src in sorted(set(data.source)) for mask in [data.source == src]}
@@ -319,6 +323,17 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
         entry["sampler"] = (f"{model.sampler}, {model.sampler_steps if model.sampler == 'ddim' else model.config.steps} steps"
                             + (", centred on mu" if getattr(model, "centre", "samples") == "prior-mean" else ""))
     return entry, samples
+
+
+def checkpoint_files(base: str, ckpts: dict[str, str]) -> list[Path]:
+    """The checkpoint files a scored model was loaded from (none for a model fitted here)."""
+    if base in ckpts:
+        return [Path(p) for p in ckpts[base].split("+")]
+    return [p for m in SHIPPED.values() if m.name == base for p in m.paths]
+
+
+def sha256(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def _add_ratios(result: dict) -> None:
