@@ -75,6 +75,22 @@ $B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 --
 $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,ca,kf,idm,gru,aug,aug-band \
   --checkpoint aug=runs/only-I80-aug.pt --checkpoint aug-band=runs/only-I80-aug-band.pt \
   --by-speed 2,5,10 --json $R/cross-aug-i80-to-us101.json
+# The I-80 model trained on perturbed windows from its first epoch, its targets standardised by
+# their perturbed spread (Crossfusor._fit_stats with augment: the origin's shift widens the spread
+# at the first frames from 4 mm to centimetres). Rule, fixed before its val scores: it replaces the
+# I-80 model above in the cross-source check if its mean RMSE / CV over the five horizons and over
+# I-80 val as recorded and with noise:0.12 (std-recipe-i80-val-*.json) is lower; then calibrated as
+# above and scored across (cross-std-i80-to-us101.json)
+python train_predictor.py --data $I --pair-data $I --seed 0 --no-progress --epochs 3 $AUG --val-perturb noise:0.12 \
+  --out runs/only-I80-std-3.pt
+python train_predictor.py --data $I --pair-data $I --seed 0 --no-progress --epochs 2 --lr 3e-4 --lr-schedule cosine \
+  $AUG --val-perturb noise:0.12 --resume runs/only-I80-std-3.pt --out runs/only-I80-std.pt
+for p in none noise:0.12; do
+  $B --data $I --split val --samples 10 --perturb $p --models cv,aug,std \
+    --checkpoint aug=runs/only-I80-aug.pt --checkpoint std=runs/only-I80-std.pt --json $R/std-recipe-i80-val-${p/:/}.json
+done
+python benchmarks/ship_forecaster.py --view $R/std-recipe-i80-val-none.json:i80-pairs \
+  --view $R/std-recipe-i80-val-noise0.12.json:i80-pairs --candidate std --incumbent aug
 # Robustness: every model under each perturbation of the val histories (crossfusor-ngsim and
 # regressor-ngsim as first trained; aug, reg-aug: trained on perturbed histories, now shipped
 # under those names; train_all.sh)

@@ -186,3 +186,20 @@ def test_training_with_augmentation_records_it_and_the_command_takes_its_flags(t
     for flag, value in (("--augment-share", "2"), ("--augment-noise", "-1"), ("--val-perturb", "blur:1")):
         assert main(["--data", str(data), flag, value, "--out", str(tmp_path / "x.pt")]) == 2
         assert not (tmp_path / "x.pt").exists()
+
+
+def test_training_from_scratch_on_perturbed_windows_standardises_by_their_spread():
+    from crossfusor.diffusion.model import Crossfusor
+    from crossfusor.training import TrainConfig
+    from tests.test_model import tiny
+
+    w = make_windows(cv_platoons(n=8, frames=120))
+    cfg = TrainConfig(epochs=1, batch_size=64, val_windows=8, val_samples=1)
+    spread = {}
+    for aug in (None, Augmentation(noise_m=RAW_NGSIM_NOISE_M)):
+        m = Crossfusor(tiny(), device="cpu").fit(w, w, cfg, progress=False, verbose=False, augment=aug)
+        spread[aug is None] = np.array(m.stats["resid_std"])
+    # exact constant speeds: clean residuals are 0 (the 1 mm floor); the perturbed ones carry the
+    # speed noise times t and the origin's shift
+    assert spread[True][0] == pytest.approx(1e-3, abs=1e-6)
+    assert spread[False][0] > 0.03 and np.all(spread[False] > spread[True])

@@ -29,7 +29,7 @@ from tqdm.auto import tqdm
 
 from crossfusor.baselines.idm import PARAMS as IDM_PARAMS
 from crossfusor.checkpoint import load_checkpoint, load_state, save_checkpoint
-from crossfusor.data.augment import Augmentation, Perturbed, perturb, perturb_history
+from crossfusor.data.augment import Augmentation, Perturbed, perturb, perturb_history, perturb_windows
 from crossfusor.data.windows import FUT, History, PlatoonWindows, future_times
 from crossfusor.diffusion.bands import SpreadBand
 from crossfusor.diffusion.config import CrossfusorConfig
@@ -141,15 +141,20 @@ class Crossfusor(Predictor):
 
     # -- features ---------------------------------------------------------------------------
 
-    def _fit_stats(self, train: PlatoonWindows, progress: bool = False) -> None:
-        h = train.history()
+    def _fit_stats(self, train: PlatoonWindows, progress: bool = False, augment: Augmentation | None = None,
+                   seed: int = 0) -> None:
+        """Input and target standardisation. With `augment`, of the windows as training perturbs
+        them (one seeded draw): a perturbation that moves the future's frame (`Perturbed.shift`)
+        widens the target's spread at the first frames far beyond the clean residuals'."""
+        seen = perturb_windows(train, augment, seed) if augment is not None else train
+        h = seen.history()
         f = raw_features(h).reshape(-1, 8).astype(np.float64)
         self.stats = {"feat_mean": f.mean(0).tolist(), "feat_std": (f.std(0) + 1e-3).tolist()}
-        if self.config.anchor == "idm":
+        if self.config.anchor == "idm":  # the physical model, fitted on the windows as recorded
             from crossfusor.baselines.idm import fit_params
 
             self.stats["idm_params"] = fit_params(train, progress=progress)
-        resid = train.future - self._anchor(h)
+        resid = seen.future - self._anchor(h)
         self.stats["resid_std"] = (resid.std(0) + 1e-3).tolist()
 
     def _anchor(self, h: History) -> np.ndarray:
@@ -236,7 +241,7 @@ class Crossfusor(Predictor):
         self.spread_scale, self.spread_band = {}, {}  # fitted to the old weights: calibrate anew
         if not (warm_start and self.stats is not None):
             self.net = CrossfusorNet(self.config).to(self.device)
-            self._fit_stats(train)
+            self._fit_stats(train, augment=augment, seed=seed)
         data = (*self._history_tensors(train.history()), self._targets(train))
         vh, vf = _validation_subset(val if val is not None and len(val) else train, config)
         views = [(vh, vf)]
