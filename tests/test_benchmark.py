@@ -258,3 +258,19 @@ def test_the_json_names_each_checkpoint_it_scored_and_its_hash(tmp_path):
     for name, path in (("mine", ckpt), ("regressor-ngsim", shipped)):
         assert models[name]["checkpoints"] == [{"path": str(path),
                                                 "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}]
+
+
+def test_target_spread_reports_what_a_frame_shift_weighs(tmp_path, capsys, monkeypatch):
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    main = importlib.import_module("target_spread").main
+    from tests.test_model import _fitted
+
+    model, _ = _fitted()
+    rs = np.array(model.stats["resid_std"])
+    path = model.save(tmp_path / "m.pt")
+    assert main([str(path), "--shift-m", "0.2", "--share", "0.25"]) == 0
+    out = capsys.readouterr().out
+    assert f"adds {0.25 * np.mean((0.2 / rs) ** 2):.2f} to the mean squared standardised target" in out
+    assert f"target spread {rs[0] * 1000:.1f} mm at 0.1 s" in out
+    assert main([str(tmp_path / "gone.pt")]) == 2
+    assert capsys.readouterr().err.strip() == f"error: {tmp_path / 'gone.pt'}: no such file"
