@@ -109,6 +109,26 @@ $B --checkpoint runs/cal-band-origin.pt --samplers ddim10+mu --samples 20
 $B --checkpoint runs/cal-band-origin.pt --samplers ddim1+mu --samples 8
 python benchmarks/ship_forecaster.py $V --candidate origin --incumbent crossfusor-ngsim \
   --ship runs/cal-band-origin.pt crossfusor/pretrained/crossfusor-ngsim.pt
+# Perturbations from the first epoch, from scratch, with the inputs and targets standardised by the
+# perturbed windows' spread (Crossfusor._fit_stats with augment; benchmarks/target_spread.py):
+# 3 epochs at lr 1e-3 and 2 annealed, the epochs chosen with --val-perturb noise:0.12. Rule, fixed
+# before its val scores are seen: it replaces crossfusor-ngsim if its rule score on the views above
+# (std-val-*.json) is lower than the shipped model's; it is then given the band the same way and the
+# test part is scored once.
+python train_predictor.py $D $P $S $A --val-perturb noise:0.12 --epochs 3 --out runs/crossfusor-ngsim-std-3.pt
+python train_predictor.py $D $P $S $F $A --val-perturb noise:0.12 --resume runs/crossfusor-ngsim-std-3.pt \
+  --no-calibration --out runs/crossfusor-ngsim-std.pt
+for p in none noise:0.12; do
+  python -m crossfusor.evaluation.benchmark $D --split val --samples 10 --perturb $p --seed 0 --no-progress \
+    --models cv,crossfusor-ngsim,std --checkpoint std=runs/crossfusor-ngsim-std.pt \
+    --json benchmarks/results/std-val-${p/:/}.json
+done
+V="--view benchmarks/results/std-val-none.json:us101 --view benchmarks/results/std-val-noise0.12.json:i80-pairs"
+cp runs/crossfusor-ngsim-std.pt runs/cal-band-std.pt
+$B --checkpoint runs/cal-band-std.pt --samplers ddim10+mu --samples 20
+$B --checkpoint runs/cal-band-std.pt --samplers ddim1+mu --samples 8
+python benchmarks/ship_forecaster.py $V --candidate std --incumbent crossfusor-ngsim \
+  --ship runs/cal-band-std.pt crossfusor/pretrained/crossfusor-ngsim.pt
 # Generalisation probes, chosen on val (RESULTS.md, "Generalisation"): platoons alone, the
 # residual over constant velocity or over a fitted IDM
 python train_predictor.py $D $S --epochs 10 --anchor cv --out runs/platoons-cv.pt
