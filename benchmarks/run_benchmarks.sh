@@ -91,6 +91,13 @@ for p in none noise:0.12; do
 done
 python benchmarks/ship_forecaster.py --view $R/std-recipe-i80-val-none.json:i80-pairs \
   --view $R/std-recipe-i80-val-noise0.12.json:i80-pairs --candidate std --incumbent aug
+# (std won, 0.551 against 0.633); the baselines' rows are cross-aug-i80-to-us101.json's
+cp runs/only-I80-std.pt runs/only-I80-std-band.pt
+python -m crossfusor.diffusion.calibration --checkpoint runs/only-I80-std-band.pt --data $I --samplers ddim10 \
+  --samples 10 --seed 0 --also-perturbed noise:0.12 --floor --rough-edges 0.7 --windows 2000
+$B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,std,std-band \
+  --checkpoint std=runs/only-I80-std.pt --checkpoint std-band=runs/only-I80-std-band.pt \
+  --by-speed 2,5,10 --json $R/cross-std-i80-to-us101.json
 # Robustness: every model under each perturbation of the val histories (crossfusor-ngsim and
 # regressor-ngsim as first trained; aug, reg-aug: trained on perturbed histories, now shipped
 # under those names; train_all.sh)
