@@ -129,6 +129,7 @@ $B --checkpoint runs/cal-band-std.pt --samplers ddim10+mu --samples 20
 $B --checkpoint runs/cal-band-std.pt --samplers ddim1+mu --samples 8
 python benchmarks/ship_forecaster.py $V --candidate std --incumbent crossfusor-ngsim \
   --ship runs/cal-band-std.pt crossfusor/pretrained/crossfusor-ngsim.pt
+# (it stayed: 0.646 against 0.642; RESULTS.md, "Generalisation")
 # Generalisation probes, chosen on val (RESULTS.md, "Generalisation"): platoons alone, the
 # residual over constant velocity or over a fitted IDM
 python train_predictor.py $D $S --epochs 10 --anchor cv --out runs/platoons-cv.pt
