@@ -50,6 +50,7 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
+from crossfusor.data.platoon import FRAME_DT as DT
 from crossfusor.data.platoon import VIRTUAL_GAP
 from crossfusor.data.windows import HIST, History, PlatoonWindows
 from crossfusor.dictconfig import DictConfig
@@ -59,7 +60,6 @@ from crossfusor.errors import ConfigError
 RAW_NGSIM_NOISE_M = 0.12
 #: Frames between a speed's two positions (the causal speed is a 4-frame difference).
 SPEED_LAG = 4
-DT = 0.1
 #: The lightest smoothing a smoothed window gets (the tracker's largest alpha).
 MAX_SMOOTH_ALPHA = 0.5
 
@@ -243,6 +243,12 @@ def perturb_history(h: History, aug: Augmentation, seed: int) -> tuple[History, 
     t = [torch.as_tensor(a, dtype=torch.float64) for a in (h.x, h.v, h.gap)]
     x, v, gap, shift = (a.numpy() for a in perturb(*t, aug, gen))
     return History(np.ascontiguousarray(x), np.ascontiguousarray(v), np.ascontiguousarray(gap)), shift
+
+
+def perturb_scored(h: History, future: np.ndarray, aug: Augmentation, seed: int) -> tuple[History, np.ndarray]:
+    """`h` perturbed once (seeded) and the study vehicle's `future` [N, 50] (m) seen from it."""
+    seen, shift = perturb_history(h, aug, seed)
+    return seen, future + shift[:, None]
 
 
 def perturb_windows(windows: PlatoonWindows, aug: Augmentation, seed: int) -> PlatoonWindows:

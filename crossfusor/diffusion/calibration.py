@@ -25,13 +25,11 @@ from pathlib import Path
 
 import numpy as np
 
-from crossfusor.data.augment import Augmentation, perturb_history
+from crossfusor.data.augment import Augmentation, perturb_scored
 from crossfusor.data.windows import PlatoonWindows
 from crossfusor.dictconfig import parse_rising
-from crossfusor.diffusion.bands import EPS, fit_band, own_half_width, roughness
+from crossfusor.diffusion.bands import BAND, EPS, fit_band, own_half_width, roughness
 from crossfusor.errors import CheckpointError, ConfigError, DataError
-
-BAND = 0.9
 
 
 def fit_spread_scale(samples: np.ndarray, truth: np.ndarray, band: float = BAND) -> np.ndarray:
@@ -57,7 +55,7 @@ def calibrate(model, val: PlatoonWindows, specs: list[str], seed: int = 0, num_s
               band: Band | None = None) -> dict[str, list[float]]:
     """Fit factors for each sampler spec on (a seeded subset of) `val`; store them in `model`.
     With `also`, the subset counts twice, as recorded and with its histories
-    perturbed once (`crossfusor.data.augment.perturb_history`, seeded; their futures seen
+    perturbed once (`crossfusor.data.augment.perturb_scored`, seeded; their futures seen
     from the perturbed last position), so the band is wide enough for both. With `band`, a `SpreadBand` (a scale and a floor per
     roughness bin, covering each group) is fitted and stored instead; the returned factors
     are then its mean stretch of the samples, per frame."""
@@ -76,9 +74,9 @@ def calibrate(model, val: PlatoonWindows, specs: list[str], seed: int = 0, num_s
             model.spread_band.pop(model.sampler_spec, None)
         histories, futures = [sub.history()], [sub.future]
         if also is not None and also.active:
-            seen, shift = perturb_history(sub.history(), also, seed)
+            seen, future = perturb_scored(sub.history(), sub.future, also, seed)
             histories.append(seen)
-            futures.append(sub.future + shift[:, None])
+            futures.append(future)
         raw = np.concatenate([model.predict(h, num_samples, seed) for h in histories])
         truth = np.concatenate(futures)
         if band is None:

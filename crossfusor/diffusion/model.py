@@ -29,7 +29,7 @@ from tqdm.auto import tqdm
 
 from crossfusor.baselines.idm import PARAMS as IDM_PARAMS
 from crossfusor.checkpoint import load_checkpoint, load_state, save_checkpoint
-from crossfusor.data.augment import Augmentation, Perturbed, perturb, perturb_history, perturb_windows
+from crossfusor.data.augment import Augmentation, Perturbed, perturb, perturb_scored, perturb_windows
 from crossfusor.data.windows import FUT, History, PlatoonWindows, future_times
 from crossfusor.diffusion.bands import SpreadBand
 from crossfusor.diffusion.config import CrossfusorConfig
@@ -246,8 +246,7 @@ class Crossfusor(Predictor):
         vh, vf = _validation_subset(val if val is not None and len(val) else train, config)
         views = [(vh, vf)]
         if val_perturb is not None and val_perturb.active:
-            ph, shift = perturb_history(vh, val_perturb, seed)
-            views.append((ph, vf + shift[:, None]))
+            views.append(perturb_scored(vh, vf, val_perturb, seed))
         self.meta = {**(meta or {}), "train": config.to_dict(),
                      "augment": augment.to_dict() if augment else None,
                      "val_perturb": val_perturb.to_dict() if len(views) > 1 else None}
