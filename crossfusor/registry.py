@@ -47,6 +47,14 @@ SHIPPED_NAMES = tuple(m.name for m in SHIPPED.values())
 ENV_FORECASTERS = tuple(m.name for m in SHIPPED.values() if m.env)
 
 
+def checkpoint_paths(name: str, checkpoint: str | None = None) -> list[Path]:
+    """The files `make_predictor(name, checkpoint)` loads: `checkpoint`'s ("+" joins an ensemble's
+    members), else a shipped forecaster's own; none for a model that has no file."""
+    if checkpoint:
+        return [Path(p) for p in checkpoint.split("+")]
+    return [p for m in SHIPPED.values() if m.name == name for p in m.paths]
+
+
 def load_pretrained(device: str = "auto", which: str = "mixed", **kwargs: Any) -> Predictor:
     """A forecaster shipped with the package, by its `SHIPPED` key: ``"mixed"`` (default),
     ``"ngsim"`` or ``"regressor-ngsim"``. Keyword arguments go to every member's
@@ -138,7 +146,7 @@ def load_any(checkpoint: str, device: str = "auto", label: str | None = None) ->
     if "+" in checkpoint:
         from crossfusor.diffusion.ensemble import Ensemble
 
-        paths = checkpoint.split("+")
+        paths = [str(p) for p in checkpoint_paths(label or "ensemble", checkpoint)]
         return Ensemble.from_files([load_any(p, device) for p in paths], paths,
                                    name=label or "ensemble")
 

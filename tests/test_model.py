@@ -505,3 +505,88 @@ def test_an_ensemble_runs_every_member_on_onnx_runtime():
     in_torch = ens.predict(w.history(), 4, seed=3)
     assert ens.set_runtime("onnx").runtime == "onnx" and a.runtime == b.runtime == "onnx"
     np.testing.assert_allclose(ens.predict(w.history(), 4, seed=3), in_torch, atol=1e-3)
+
+
+def test_training_on_perturbed_histories_targets_the_anchor_the_model_will_see():
+    from crossfusor.data.augment import Augmentation, perturb
+
+    model, w = _fitted()
+    h = w.history()
+    before = tuple(torch.as_tensor(a, dtype=torch.float32) for a in (h.x, h.v, h.gap))
+    after = perturb(*before, Augmentation(noise_m=0.3), torch.Generator().manual_seed(0))
+    y = model._targets(w)
+    seen = History(*(a.numpy().astype(np.float64) for a in after[:3]))
+    future = w.future + after.shift.numpy()[:, None]  # the recorded future in the frame the model sees
+    for target, exact in ((model._reanchored(y, before, after), True), (y, False)):
+        back = model._positions(target.numpy()[:, None].astype(np.float64), seen)[:, 0]
+        assert np.allclose(back, future, atol=1e-4) == exact  # the old target missed by the speed noise
+    # a perturbation that keeps the study vehicle's positions keeps its target's frame
+    lengths = perturb(*before, Augmentation(length_m=0.3), torch.Generator().manual_seed(0))
+    torch.testing.assert_close(model._reanchored(y, before, lengths), y)
+
+
+def test_an_idm_anchored_target_follows_the_perturbed_history_too():
+    from crossfusor.data.augment import Augmentation, perturb
+
+    w = make_windows(cv_platoons(n=6))
+    model = Crossfusor(tiny(anchor="idm"), device="cpu")
+    model.fit(w, w, TrainConfig(epochs=1, batch_size=64, val_windows=20, val_samples=2), progress=False,
+              verbose=False)
+    h = w.history()
+    before = tuple(torch.as_tensor(a, dtype=torch.float32) for a in (h.x, h.v, h.gap))
+    after = perturb(*before, Augmentation(noise_m=0.3, length_m=0.5), torch.Generator().manual_seed(1))
+    seen = History(*(a.numpy().astype(np.float64) for a in after[:3]))
+    target = model._reanchored(model._targets(w), before, after)
+    back = model._positions(target.numpy()[:, None].astype(np.float64), seen)[:, 0]
+    np.testing.assert_allclose(back, w.future + after.shift.numpy()[:, None], atol=1e-3)
+
+
+def test_calibration_and_epoch_choice_score_perturbed_copies_against_futures_in_their_frame(monkeypatch):
+    import crossfusor.diffusion.calibration as calibration
+    import crossfusor.diffusion.model as model_module
+    from crossfusor.data.augment import Augmentation, perturb_history
+
+    model, w = _fitted()
+    aug = Augmentation(noise_m=0.3)
+    seen = {}
+    real_fit = calibration.fit_spread_scale
+
+    def fit_and_keep_truth(raw, truth):
+        seen["truth"] = truth
+        return real_fit(raw, truth)
+
+    monkeypatch.setattr(calibration, "fit_spread_scale", fit_and_keep_truth)
+    calibration.calibrate(model, w, ["ddim2"], seed=0, num_samples=2, max_windows=len(w), also=aug)
+    _, shift = perturb_history(w.history(), aug, 0)
+    np.testing.assert_allclose(seen["truth"], np.concatenate([w.future, w.future + shift[:, None]]), atol=1e-9)
+
+    futures = []
+    real_errors = model_module.point_errors
+
+    def errors_and_keep_truth(pred, truth):
+        futures.append(truth)
+        return real_errors(pred, truth)
+
+    monkeypatch.setattr(model_module, "point_errors", errors_and_keep_truth)
+    model.fit(w, w, TrainConfig(epochs=1, batch_size=64, val_windows=len(w), val_samples=1), progress=False,
+              verbose=False, warm_start=True, val_perturb=aug)
+    _, shift = perturb_history(w.history(), aug, 0)
+    np.testing.assert_allclose(futures[0], w.future)
+    np.testing.assert_allclose(futures[1], w.future + shift[:, None])
+
+
+def test_each_sampler_keeps_its_own_calibration_record(tmp_path):
+    from crossfusor.diffusion.calibration import calibration_records
+    from crossfusor.diffusion.calibration import main as calibrate_main
+
+    model, _ = _fitted()
+    model.meta["calibration"] = {"split": "test", "part": "val", "seed": 0}  # the older single kind
+    assert calibration_records(model.meta) == {}
+    path = model.save(tmp_path / "m.pt")
+    data = save_platoons(cv_platoons(n=30, frames=100), tmp_path / "p.npz")
+    base = ["--checkpoint", str(path), "--data", str(data)]
+    assert calibrate_main(base + ["--samplers", "ddim2", "--samples", "4"]) == 0
+    assert calibrate_main(base + ["--samplers", "ddim1", "--samples", "3", "--also-perturbed", "noise:0.1"]) == 0
+    records = Crossfusor.load(path, device="cpu").meta["calibration"]
+    assert {s: (r["samples"], r["also_perturbed"]) for s, r in records.items()} == {
+        "ddim2": (4, "none"), "ddim1": (3, "noise:0.1")}

@@ -91,9 +91,11 @@ class SpreadBand(DictConfig):
     def _bins(self, rough: np.ndarray) -> np.ndarray:
         return np.searchsorted(np.asarray(self.edges), rough, side="right")
 
-    def half_width(self, samples: np.ndarray, rough: np.ndarray) -> np.ndarray:
-        """[N, 50] the band's half-width [m] for samples [N, S, 50] of windows this rough."""
-        return self._target(own_half_width(samples), self._bins(rough))
+    def stretch(self, samples: np.ndarray, rough: np.ndarray) -> np.ndarray:
+        """[N, 50] the factor the band stretches samples [N, S, 50] of windows this rough by:
+        its half-width over each window's own (as the fit counts it)."""
+        own = own_half_width(samples)
+        return self._target(own, self._bins(rough)) / np.maximum(own, EPS)
 
     def _target(self, own: np.ndarray, bins: np.ndarray) -> np.ndarray:
         w = np.maximum(own, EPS)  # as the fit counts it

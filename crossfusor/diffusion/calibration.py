@@ -22,13 +22,14 @@ import argparse
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from crossfusor.data.augment import Augmentation, perturb_scored
 from crossfusor.data.windows import PlatoonWindows
 from crossfusor.dictconfig import parse_rising
-from crossfusor.diffusion.bands import BAND, EPS, fit_band, own_half_width, roughness
+from crossfusor.diffusion.bands import BAND, fit_band, roughness
 from crossfusor.errors import CheckpointError, ConfigError, DataError
 
 
@@ -87,8 +88,7 @@ def calibrate(model, val: PlatoonWindows, specs: list[str], seed: int = 0, num_s
         rough = np.concatenate([roughness(h) for h in histories])
         fitted = fit_band(raw, truth, rough, groups, names, band.edges)
         bands[model.sampler_spec] = fitted
-        own = np.maximum(own_half_width(raw), EPS)
-        out[model.sampler_spec] = np.median(fitted.half_width(raw, rough) / own, axis=0).tolist()
+        out[model.sampler_spec] = np.median(fitted.stretch(raw, rough), axis=0).tolist()
     model.set_sampler(*saved[:2])
     model.set_centre(saved[2])
     if band is None:
@@ -96,6 +96,13 @@ def calibrate(model, val: PlatoonWindows, specs: list[str], seed: int = 0, num_s
     else:
         model.spread_band.update(bands)
     return out
+
+
+def calibration_record(split: str, seed: int, samples: int, windows: int, also_perturbed: str = "none",
+                       spread_band: dict | None = None, **more: Any) -> dict:
+    """How a sampler's factors or band were fitted, as a checkpoint's meta keeps it."""
+    return {"split": split, "part": "val", "seed": seed, "samples": samples, "band": BAND, "windows": windows,
+            "also_perturbed": also_perturbed, "spread_band": spread_band, **more}
 
 
 def calibration_records(meta: dict) -> dict[str, dict]:
@@ -222,10 +229,9 @@ def _run(args: argparse.Namespace) -> int:
                        band=band)
     if args.centre:
         model.set_centre(args.centre)
-    record = {"split": args.split, "part": "val", "seed": args.seed, "split_seed": split_seed,
-              "samples": args.samples, "band": BAND, "data": list(args.data),
-              "also_perturbed": args.also_perturbed, "windows": args.windows,
-              "spread_band": {"rough_edges": list(edges)} if args.floor else None}
+    record = calibration_record(args.split, args.seed, args.samples, args.windows, args.also_perturbed,
+                                {"rough_edges": list(edges)} if args.floor else None,
+                                split_seed=split_seed, data=list(args.data))
     if len(paths) > 1:
         model.save_calibration(paths)
     else:

@@ -236,6 +236,7 @@ class Crossfusor(Predictor):
         config = config or TrainConfig()
         self.set_runtime("torch")  # a stale export would sample the old weights
         augment = augment if augment is not None and augment.active else None
+        val_perturb = val_perturb if val_perturb is not None and val_perturb.active else None
         seed = config.seed
         seed_everything(seed)
         self.spread_scale, self.spread_band = {}, {}  # fitted to the old weights: calibrate anew
@@ -245,11 +246,11 @@ class Crossfusor(Predictor):
         data = (*self._history_tensors(train.history()), self._targets(train))
         vh, vf = _validation_subset(val if val is not None and len(val) else train, config)
         views = [(vh, vf)]
-        if val_perturb is not None and val_perturb.active:
+        if val_perturb is not None:
             views.append(perturb_scored(vh, vf, val_perturb, seed))
         self.meta = {**(meta or {}), "train": config.to_dict(),
                      "augment": augment.to_dict() if augment else None,
-                     "val_perturb": val_perturb.to_dict() if len(views) > 1 else None}
+                     "val_perturb": val_perturb.to_dict() if val_perturb else None}
 
         def loss_fn(batch, gen):
             x, v, gap, y = batch

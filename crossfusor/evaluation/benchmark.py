@@ -40,7 +40,7 @@ from crossfusor.dictconfig import parse_rising
 from crossfusor.diffusion.calibration import parse_spec
 from crossfusor.errors import CheckpointError, ConfigError, DataError
 from crossfusor.evaluation.metrics import sample_errors, to_feet
-from crossfusor.registry import SHIPPED, SHIPPED_NAMES, available, make_predictor
+from crossfusor.registry import SHIPPED_NAMES, available, checkpoint_paths, make_predictor
 from crossfusor.training.loop import check_device
 
 PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
@@ -237,12 +237,13 @@ def run(args: argparse.Namespace) -> dict:
     torch.manual_seed(args.seed)
     torch.set_num_threads(args.threads)
     ckpts = parse_checkpoints(args.checkpoint)
+    speed_edges = parse_rising("--by-speed", args.by_speed)
     t0 = time.perf_counter()
     data = load_scoring(args, progress)
     result = _header(args, data, time.perf_counter() - t0)
     forecasts = {}
     for name in tqdm(_model_names(args), desc="models", disable=not progress, leave=False):
-        entry, samples = score_model(name, args, ckpts, data, progress)
+        entry, samples = score_model(name, args, ckpts, data, progress, speed_edges)
         result["models"][name] = entry
         forecasts[name] = samples
     _add_ratios(result)
@@ -271,7 +272,7 @@ def _header(args: argparse.Namespace, data: Scoring, load_s: float) -> dict:
 
 
 def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data: Scoring,
-                progress: bool) -> tuple[dict, np.ndarray]:
+                progress: bool, speed_edges: tuple[float, ...] = ()) -> tuple[dict, np.ndarray]:
     """One model's metrics [ft, and m] on the scored windows, pooled and per source."""
     base, _, sampler = name.partition(":")
     model = make_predictor(base, ckpts.get(base), args.device)
@@ -282,7 +283,7 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
     fit_s, fitted = 0.0, "checkpoint" if base in ckpts else "none"
     if base in SHIPPED_NAMES and base not in ckpts:
         fitted = "shipped checkpoint"
-    files = checkpoint_files(base, ckpts)
+    files = checkpoint_paths(base, ckpts.get(base))
     if model.needs_fit and base not in ckpts:
         if len(data.fit_train) == 0:
             if isinstance(model, LearnedBaseline):
@@ -308,14 +309,13 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
     entry["by_source"] = {
         src: {"n_windows": int(mask.sum()), **to_feet(sample_errors(samples[mask], truth[mask]))}
         for src in sorted(set(data.source)) for mask in [data.source == src]}
-    if args.by_speed:
-        edges = parse_rising("--by-speed", args.by_speed)
-        b = np.searchsorted(np.asarray(edges), history.v[:, 1, -1], side="right")
-        bounds = (0.0, *edges, float("inf"))
+    if speed_edges:
+        b = np.searchsorted(np.asarray(speed_edges), history.v[:, 1, -1], side="right")
+        bounds = (0.0, *speed_edges, float("inf"))
         entry["by_speed"] = {
             f"[{bounds[k]:g}, {bounds[k + 1]:g}) m/s": {"n_windows": int(mask.sum()),
                                                         **to_feet(sample_errors(samples[mask], truth[mask]))}
-            for k in range(len(edges) + 1) for mask in [b == k] if mask.any()}
+            for k in range(len(speed_edges) + 1) for mask in [b == k] if mask.any()}
     for w in dict.fromkeys(warnings):
         entry.setdefault("split_warning", []).append(w)
         print(f"warning: {name}: {w}", file=sys.stderr)
@@ -323,13 +323,6 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
         entry["sampler"] = (f"{model.sampler}, {model.sampler_steps if model.sampler == 'ddim' else model.config.steps} steps"
                             + (", centred on mu" if getattr(model, "centre", "samples") == "prior-mean" else ""))
     return entry, samples
-
-
-def checkpoint_files(base: str, ckpts: dict[str, str]) -> list[Path]:
-    """The checkpoint files a scored model was loaded from (none for a model fitted here)."""
-    if base in ckpts:
-        return [Path(p) for p in ckpts[base].split("+")]
-    return [p for m in SHIPPED.values() if m.name == base for p in m.paths]
 
 
 def sha256(path: Path) -> str:

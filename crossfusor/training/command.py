@@ -35,7 +35,8 @@ from crossfusor.data.augment import RAW_NGSIM_NOISE_M, Augmentation
 from crossfusor.data.loading import load_leader_study_runs, smooth_platoons
 from crossfusor.data.ngsim import SPEEDS
 from crossfusor.data.windows import SPLIT_SCHEME, extra_train_windows, time_blocks
-from crossfusor.diffusion.calibration import CALIBRATION_SAMPLES, CALIBRATION_WINDOWS, calibrate, parse_spec
+from crossfusor.diffusion.calibration import (CALIBRATION_SAMPLES, CALIBRATION_WINDOWS, calibrate,
+                                              calibration_record, parse_spec)
 from crossfusor.diffusion.config import ANCHORS, CrossfusorConfig
 from crossfusor.diffusion.model import Crossfusor
 from crossfusor.errors import CheckpointError, ConfigError, DataError, flag_error
@@ -288,8 +289,7 @@ def train_crossfusor(args: argparse.Namespace, run: TrainConfig, resumed: Crossf
     if model.stochastic and not args.no_calibration:
         factors = calibrate(model, val, args.calibrate_samplers.split(","), args.seed,
                             num_samples=CALIBRATION_SAMPLES, max_windows=CALIBRATION_WINDOWS)
-        record = {"split": args.split, "part": "val", "seed": args.seed, "samples": CALIBRATION_SAMPLES,
-                  "windows": CALIBRATION_WINDOWS, "also_perturbed": "none", "spread_band": None}
+        record = calibration_record(args.split, args.seed, CALIBRATION_SAMPLES, CALIBRATION_WINDOWS)
         model.meta["calibration"] = {spec: record for spec in factors}
     model.meta.update(meta_out)
     model.save(args.out)
