@@ -142,10 +142,11 @@ class Crossfusor(Predictor):
     # -- features ---------------------------------------------------------------------------
 
     def _fit_stats(self, train: PlatoonWindows, progress: bool = False, augment: Augmentation | None = None,
-                   seed: int = 0) -> None:
+                   seed: int = 0, blend: float = 1.0) -> None:
         """Input and target standardisation. With `augment`, of the windows as training perturbs
         them (one seeded draw): a perturbation that moves the future's frame (`Perturbed.shift`)
-        widens the target's spread at the first frames far beyond the clean residuals'."""
+        widens the target's spread at the first frames far beyond the clean residuals'. The
+        target's spread is then clean ** (1 - blend) * perturbed ** blend, per frame."""
         seen = perturb_windows(train, augment, seed) if augment is not None else train
         h = seen.history()
         f = raw_features(h).reshape(-1, 8).astype(np.float64)
@@ -154,8 +155,11 @@ class Crossfusor(Predictor):
             from crossfusor.baselines.idm import fit_params
 
             self.stats["idm_params"] = fit_params(train, progress=progress)
-        resid = seen.future - self._anchor(h)
-        self.stats["resid_std"] = (resid.std(0) + 1e-3).tolist()
+        spread = (seen.future - self._anchor(h)).std(0) + 1e-3
+        if seen is not train and blend < 1.0:
+            clean = (train.future - self._anchor(train.history())).std(0) + 1e-3
+            spread = clean ** (1.0 - blend) * spread ** blend
+        self.stats["resid_std"] = spread.tolist()
 
     def _anchor(self, h: History) -> np.ndarray:
         """[N, 50] (m) the physical forecast the residual is taken over (`config.anchor`)."""
@@ -242,7 +246,7 @@ class Crossfusor(Predictor):
         self.spread_scale, self.spread_band = {}, {}  # fitted to the old weights: calibrate anew
         if not (warm_start and self.stats is not None):
             self.net = CrossfusorNet(self.config).to(self.device)
-            self._fit_stats(train, augment=augment, seed=seed)
+            self._fit_stats(train, augment=augment, seed=seed, blend=config.spread_blend)
         data = (*self._history_tensors(train.history()), self._targets(train))
         vh, vf = _validation_subset(val if val is not None and len(val) else train, config)
         views = [(vh, vf)]
