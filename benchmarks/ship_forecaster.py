@@ -11,11 +11,18 @@ A model's rule score is its RMSE / CV, averaged over the file's horizons and the
 views. The candidate wins if its score is lower than the incumbent's; with --ship, its
 checkpoint is then copied over the incumbent's, and left where it is otherwise. The scores and
 the verdict are printed either way.
+
+--ship FROM must make the forecasts the views scored: its forecast digest (weights,
+statistics, config and sample centre; `crossfusor.checkpoint.forecast_digest`) must be the one
+every view records for the candidate. A calibrated copy of the scored file passes; another
+model does not. A view scored before the digest was recorded is checked through the file it
+names, if that still has the sha256 recorded.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import shutil
 import sys
 from pathlib import Path
@@ -23,7 +30,8 @@ from pathlib import Path
 import numpy as np
 from tables import read_result
 
-from crossfusor.errors import ConfigError, DataError
+from crossfusor.checkpoint import forecast_digest
+from crossfusor.errors import CheckpointError, ConfigError, DataError
 
 
 def view_ratios(result: dict, source: str, model: str, where: str) -> np.ndarray:
@@ -57,6 +65,29 @@ def rule_scores(views: list[tuple[Path, str]], models: list[str]) -> dict[str, l
     return scores
 
 
+def scored_digests(views: list[tuple[Path, str]], model: str) -> set[str]:
+    """The forecast digests of the checkpoints each view scored for `model`: one per view."""
+    digests = set()
+    for path, _ in views:
+        entries = read_result(path)["models"][model].get("checkpoints")
+        if not entries or len(entries) != 1:
+            raise DataError(f"{path}: {model!r} was not scored from one checkpoint file "
+                            f"({len(entries or [])} recorded), so what it scored cannot be checked")
+        entry = entries[0]
+        if "forecast_sha256" not in entry:  # an older file: check through the file it names
+            named = Path(entry["path"])
+            if not named.is_file() or sha256(named) != entry["sha256"]:
+                raise DataError(f"{path}: {model!r} was scored from {named}, which is gone or has changed "
+                                "since, and the file records no forecast digest")
+            entry = {**entry, "forecast_sha256": forecast_digest(named)}
+        digests.add(entry["forecast_sha256"])
+    return digests
+
+
+def sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
 def parse_view(spec: str) -> tuple[Path, str]:
     path, sep, source = spec.rpartition(":")
     if not sep or not path or not source:
@@ -80,7 +111,14 @@ def main(argv: list[str] | None = None) -> int:
         if args.ship and not Path(args.ship[1]).parent.is_dir():
             raise ConfigError(f"--ship: {args.ship[1]}: no folder {Path(args.ship[1]).parent}")
         scores = rule_scores(views, [args.candidate, args.incumbent])
-    except (ConfigError, DataError) as exc:
+        if args.ship:
+            scored = scored_digests(views, args.candidate)
+            if len(scored) != 1:
+                raise DataError(f"the views scored {len(scored)} different {args.candidate!r} models")
+            if forecast_digest(args.ship[0]) not in scored:
+                raise DataError(f"--ship: {args.ship[0]} does not make the forecasts the views scored for "
+                                f"{args.candidate!r} (other weights, statistics or centre)")
+    except (CheckpointError, ConfigError, DataError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     horizons = len(scores[args.candidate][0])

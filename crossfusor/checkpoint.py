@@ -8,6 +8,7 @@ dicts/lists/strings/numbers.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import pickle
 import re
@@ -72,6 +73,23 @@ def load_checkpoint(path: str | Path, kind: str | None) -> dict[str, Any]:
     if kind is not None and payload.get("kind") != kind:
         raise CheckpointError(f"{path}: a '{payload.get('kind')}' checkpoint, expected '{kind}'")
     return payload
+
+
+def forecast_digest(path: str | Path) -> str:
+    """sha256 of what a checkpoint's point forecasts depend on: its kind, config, weights,
+    normalisation statistics and sample centre; not its spread calibration or provenance, so a
+    copy that was only calibrated has the digest of the file it was copied from.
+
+    Raises:
+        CheckpointError: as `load_checkpoint`.
+    """
+    payload = load_checkpoint(path, kind=None)
+    h = hashlib.sha256(json.dumps({k: payload.get(k) for k in ("kind", "config", "stats", "centre")},
+                                  sort_keys=True).encode())
+    for name, tensor in sorted(payload["state_dict"].items()):
+        h.update(f"{name}:{tensor.dtype}:{tuple(tensor.shape)}".encode())
+        h.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+    return h.hexdigest()
 
 
 def refusal(path: str | Path, exc: pickle.UnpicklingError) -> str:

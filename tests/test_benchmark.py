@@ -194,30 +194,63 @@ def test_the_table_scripts_print_usage_and_refuse_a_missing_file_in_one_line(scr
     assert len(err) == 1 and err[0].startswith(f"error: {tmp_path / 'bad.json'}: not a readable JSON file"), err
 
 
-def _rule_file(path, ratios, split="val"):
-    """A benchmark --json file with one source, "src-a", and the models' RMSE / CV there."""
+def _rule_file(path, ratios, split="val", checkpoints=None):
+    """A benchmark --json file with one source, "src-a", and the models' RMSE / CV there
+    (`checkpoints`: the files each model was scored from, as the benchmark records them)."""
     models = {m: {"by_source": {"data/src-a": {"rmse_ratio_cv": r}, "data/src-b": {"rmse_ratio_cv": [1.0] * len(r)}}}
               for m, r in ratios.items()}
+    for m, entries in (checkpoints or {}).items():
+        models[m]["checkpoints"] = entries
     path.write_text(json.dumps({"split": split, "models": models}))
     return path
+
+
+def _scored(path, digest=True):
+    import hashlib
+
+    from crossfusor.checkpoint import forecast_digest
+
+    entry = {"path": str(path), "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+    return [{**entry, "forecast_sha256": forecast_digest(path)} if digest else entry]
 
 
 def test_the_forecaster_shipping_rule_averages_views_and_copies_only_a_winner(tmp_path, capsys, monkeypatch):
     monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
     main = importlib.import_module("ship_forecaster").main
-    one = _rule_file(tmp_path / "one.json", {"new": [0.5, 0.7], "old": [0.6, 0.6]})  # means 0.6 and 0.6
-    two = _rule_file(tmp_path / "two.json", {"new": [0.8, 0.8], "old": [0.9, 0.7]})  # means 0.8 and 0.8
-    ckpt, dest = tmp_path / "new.pt", tmp_path / "shipped.pt"
-    ckpt.write_bytes(b"new")
+    from tests.test_model import _fitted
+
+    model, _ = _fitted()
+    ckpt, dest = model.save(tmp_path / "new.pt"), tmp_path / "shipped.pt"
+    scored = {"new": _scored(ckpt)}
+    one = _rule_file(tmp_path / "one.json", {"new": [0.5, 0.7], "old": [0.6, 0.6]}, checkpoints=scored)  # 0.6, 0.6
+    two = _rule_file(tmp_path / "two.json", {"new": [0.8, 0.8], "old": [0.9, 0.7]}, checkpoints=scored)  # 0.8, 0.8
     dest.write_bytes(b"old")
     views = ["--view", f"{one}:src-a", "--view", f"{two}:src-a", "--candidate", "new", "--incumbent", "old"]
     assert main(views + ["--ship", str(ckpt), str(dest)]) == 0  # a tie: the incumbent stays
     assert "old stays (new does not beat it)" in capsys.readouterr().out and dest.read_bytes() == b"old"
-    _rule_file(two, {"new": [0.8, 0.78], "old": [0.9, 0.7]})
-    assert main(views + ["--ship", str(ckpt), str(dest)]) == 0
+    _rule_file(two, {"new": [0.8, 0.78], "old": [0.9, 0.7]}, checkpoints=scored)
+    # what ships must make the forecasts the views scored: another model is refused ...
+    other = _fitted(embed=8)[0].save(tmp_path / "other.pt")
+    assert main(views + ["--ship", str(other), str(dest)]) == 2
+    assert "does not make the forecasts the views scored" in capsys.readouterr().err and dest.read_bytes() == b"old"
+    # ... a copy given only a spread calibration is not
+    model.spread_scale = {"ddim10": [2.0] * 50}
+    banded = model.save(tmp_path / "banded.pt")
+    assert main(views + ["--ship", str(banded), str(dest)]) == 0
     out = capsys.readouterr().out
     assert "rule score (mean RMSE / CV over horizons and views): new 0.695, old 0.700: new replaces old" in out
-    assert "| new | two.json:src-a | 0.800 | 0.780 | 0.790 |" in out and dest.read_bytes() == b"new"
+    assert "| new | two.json:src-a | 0.800 | 0.780 | 0.790 |" in out
+    assert dest.read_bytes() == banded.read_bytes()
+    # a view that records no digest is checked through the file it names, while that is unchanged
+    _rule_file(one, {"new": [0.5, 0.7], "old": [0.6, 0.6]}, checkpoints={"new": _scored(ckpt, digest=False)})
+    assert main(views + ["--ship", str(banded), str(dest)]) == 0
+    capsys.readouterr()
+    model.save(ckpt)  # the same forecasts, other bytes
+    assert main(views + ["--ship", str(banded), str(dest)]) == 2
+    assert "gone or has changed since" in capsys.readouterr().err
+    _rule_file(one, {"new": [0.5, 0.7], "old": [0.6, 0.6]})  # nothing recorded
+    assert main(views + ["--ship", str(banded), str(dest)]) == 2
+    assert "was not scored from one checkpoint file (0 recorded)" in capsys.readouterr().err
     for flags, fragment in ((["--view", f"{one}:src"], "'src' names 2 of its sources"),
                             (["--view", f"{one}:src-c"], "'src-c' names 0 of its sources"),
                             (["--view", str(one)], "expected FILE:SOURCE"),
@@ -228,7 +261,7 @@ def test_the_forecaster_shipping_rule_averages_views_and_copies_only_a_winner(tm
     assert main(["--view", f"{one}:src-a", "--candidate", "newer", "--incumbent", "old"]) == 2
     assert "no model 'newer' (it has new, old)" in capsys.readouterr().err
     assert main(views + ["--ship", str(tmp_path / "none.pt"), str(dest)]) == 2
-    assert "--ship:" in capsys.readouterr().err and dest.read_bytes() == b"new"
+    assert "--ship:" in capsys.readouterr().err and dest.read_bytes() == banded.read_bytes()
     assert main(views + ["--ship", str(ckpt), str(tmp_path / "gone" / "x.pt")]) == 2
     assert "no folder" in capsys.readouterr().err
     test = _rule_file(tmp_path / "test.json", {"new": [0.1, 0.1], "old": [0.9, 0.9]}, split="test")
@@ -243,6 +276,7 @@ def test_the_forecaster_shipping_rule_averages_views_and_copies_only_a_winner(tm
 def test_the_json_names_each_checkpoint_it_scored_and_its_hash(tmp_path):
     import hashlib
 
+    from crossfusor.checkpoint import forecast_digest
     from crossfusor.registry import PRETRAINED_DIR
     from tests.test_model import _fitted
 
@@ -257,7 +291,13 @@ def test_the_json_names_each_checkpoint_it_scored_and_its_hash(tmp_path):
     shipped = PRETRAINED_DIR / "regressor-ngsim.pt"
     for name, path in (("mine", ckpt), ("regressor-ngsim", shipped)):
         assert models[name]["checkpoints"] == [{"path": str(path),
-                                                "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}]
+                                                "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
+                                                "forecast_sha256": forecast_digest(path)}]
+    # the digest follows the forecasts: the weights and the statistics, not a spread calibration
+    model.spread_scale = {"ddim10": [2.0] * 50}
+    assert forecast_digest(model.save(tmp_path / "banded.pt")) == forecast_digest(ckpt)
+    model.stats = {**model.stats, "resid_std": [2 * s for s in model.stats["resid_std"]]}
+    assert forecast_digest(model.save(tmp_path / "rescaled.pt")) != forecast_digest(ckpt)
 
 
 def test_target_spread_reports_what_a_frame_shift_weighs(tmp_path, capsys, monkeypatch):

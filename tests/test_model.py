@@ -515,14 +515,15 @@ def test_training_on_perturbed_histories_targets_the_anchor_the_model_will_see()
     before = tuple(torch.as_tensor(a, dtype=torch.float32) for a in (h.x, h.v, h.gap))
     after = perturb(*before, Augmentation(noise_m=0.3), torch.Generator().manual_seed(0))
     y = model._targets(w)
+    recorded = model._future_tensor(w)
     seen = History(*(a.numpy().astype(np.float64) for a in after[:3]))
     future = w.future + after.shift.numpy()[:, None]  # the recorded future in the frame the model sees
-    for target, exact in ((model._reanchored(y, before, after), True), (y, False)):
+    for target, exact in ((model._target_batch(*after[:3], recorded, after.shift), True), (y, False)):
         back = model._positions(target.numpy()[:, None].astype(np.float64), seen)[:, 0]
         assert np.allclose(back, future, atol=1e-4) == exact  # the old target missed by the speed noise
     # a perturbation that keeps the study vehicle's positions keeps its target's frame
     lengths = perturb(*before, Augmentation(length_m=0.3), torch.Generator().manual_seed(0))
-    torch.testing.assert_close(model._reanchored(y, before, lengths), y)
+    torch.testing.assert_close(model._target_batch(*lengths[:3], recorded, lengths.shift), y)
 
 
 def test_an_idm_anchored_target_follows_the_perturbed_history_too():
@@ -536,7 +537,7 @@ def test_an_idm_anchored_target_follows_the_perturbed_history_too():
     before = tuple(torch.as_tensor(a, dtype=torch.float32) for a in (h.x, h.v, h.gap))
     after = perturb(*before, Augmentation(noise_m=0.3, length_m=0.5), torch.Generator().manual_seed(1))
     seen = History(*(a.numpy().astype(np.float64) for a in after[:3]))
-    target = model._reanchored(model._targets(w), before, after)
+    target = model._target_batch(*after[:3], model._future_tensor(w), after.shift)
     back = model._positions(target.numpy()[:, None].astype(np.float64), seen)[:, 0]
     np.testing.assert_allclose(back, w.future + after.shift.numpy()[:, None], atol=1e-3)
 

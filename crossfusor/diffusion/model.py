@@ -29,7 +29,7 @@ from tqdm.auto import tqdm
 
 from crossfusor.baselines.idm import PARAMS as IDM_PARAMS
 from crossfusor.checkpoint import load_checkpoint, load_state, save_checkpoint
-from crossfusor.data.augment import Augmentation, Perturbed, perturb, perturb_scored, perturb_windows
+from crossfusor.data.augment import Augmentation, perturb, perturb_scored, perturb_windows
 from crossfusor.data.windows import FUT, History, PlatoonWindows, future_times
 from crossfusor.diffusion.bands import SpreadBand
 from crossfusor.diffusion.config import CrossfusorConfig
@@ -188,24 +188,28 @@ class Crossfusor(Predictor):
         return self._standardise(*self._history_tensors(h))
 
     def _targets(self, w: PlatoonWindows) -> torch.Tensor:
-        resid = w.future - self._anchor(w.history())
-        y = resid / np.array(self.stats["resid_std"])
-        return torch.as_tensor(y, dtype=torch.float32, device=self.device)
+        """[N, 50] the standardised residuals of `w`'s futures over their anchor."""
+        return self._target_batch(*self._history_tensors(w.history()), self._future_tensor(w))
 
-    def _reanchored(self, y: torch.Tensor, before: tuple, after: Perturbed) -> torch.Tensor:
-        """Standardised residuals `y` of the futures of the histories `before` over their anchor,
-        made residuals of the same futures seen from the perturbed histories `after`: in their
-        frame (`Perturbed.shift`) and over their anchor, which is what the model sees at
+    def _future_tensor(self, w: PlatoonWindows) -> torch.Tensor:
+        return torch.as_tensor(w.future, dtype=torch.float32, device=self.device)
+
+    def _target_batch(self, x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, future: torch.Tensor,
+                      shift: torch.Tensor | None = None) -> torch.Tensor:
+        """Standardised residuals of the futures `future` (m) over the anchor of the histories
+        (x, v, gap) the model sees. Where those are perturbed, `shift` (`Perturbed.shift`) moves
+        the future into their frame, and the anchor is theirs: it is what the model sees at
         prediction, so a perturbed speed or last position must move the target too."""
         if self.config.anchor == "cv":
-            t = torch.as_tensor(future_times(), dtype=y.dtype, device=y.device)
-            moved = (before[1][:, 1, -1:] - after.v[:, 1, -1:]) * t[None]
+            t = torch.as_tensor(future_times(), dtype=future.dtype, device=future.device)
+            anchor = v[:, 1, -1:] * t[None]
         else:
-            a, b = (self._anchor(History(*(np.ascontiguousarray(u.detach().cpu().numpy(), dtype=np.float64)
-                                          for u in h[:3]))) for h in (before, after))
-            moved = torch.as_tensor(a - b, dtype=y.dtype, device=y.device)
-        moved = moved + after.shift[:, None].to(y.dtype)
-        return y + moved / torch.as_tensor(self.stats["resid_std"], dtype=y.dtype, device=y.device)
+            h = History(*(np.ascontiguousarray(u.detach().cpu().numpy(), dtype=np.float64) for u in (x, v, gap)))
+            anchor = torch.as_tensor(self._anchor(h), dtype=future.dtype, device=future.device)
+        if shift is not None:
+            future = future + shift[:, None].to(future.dtype)
+        std = torch.as_tensor(self.stats["resid_std"], dtype=future.dtype, device=future.device)
+        return (future - anchor) / std
 
     def _positions(self, y: np.ndarray, h: History) -> np.ndarray:
         """y [N, S, 50] standardised residuals -> positions (m)."""
@@ -247,7 +251,7 @@ class Crossfusor(Predictor):
         if not (warm_start and self.stats is not None):
             self.net = CrossfusorNet(self.config).to(self.device)
             self._fit_stats(train, augment=augment, seed=seed, blend=config.spread_blend)
-        data = (*self._history_tensors(train.history()), self._targets(train))
+        data = (*self._history_tensors(train.history()), self._future_tensor(train))
         vh, vf = _validation_subset(val if val is not None and len(val) else train, config)
         views = [(vh, vf)]
         if val_perturb is not None:
@@ -257,11 +261,11 @@ class Crossfusor(Predictor):
                      "val_perturb": val_perturb.to_dict() if val_perturb else None}
 
         def loss_fn(batch, gen):
-            x, v, gap, y = batch
+            x, v, gap, future = batch
+            shift = None
             if augment is not None:
-                seen = perturb(x, v, gap, augment, gen)
-                y = self._reanchored(y, (x, v, gap), seen)
-                x, v, gap = seen.x, seen.v, seen.gap
+                x, v, gap, shift = perturb(x, v, gap, augment, gen)
+            y = self._target_batch(x, v, gap, future, shift)
             stu, lea, fol = self._standardise(x, v, gap)
             if self.config.mode == "regressor":
                 return regression_loss(self.net, stu, lea, fol, y)

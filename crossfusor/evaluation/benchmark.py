@@ -27,6 +27,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from crossfusor.checkpoint import forecast_digest
 from crossfusor.baselines.learned import LearnedBaseline
 from crossfusor.data.augment import Augmentation, perturb_windows
 from crossfusor.data.filters import filter_history, parse_filter
@@ -305,7 +306,8 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
     entry = to_feet(metrics_m)
     entry.update(ms_per_window=ms, fit_s=fit_s, fitted_on=fitted, metres=metrics_m)
     if files:
-        entry["checkpoints"] = [{"path": str(f), "sha256": sha256(f)} for f in files]
+        entry["checkpoints"] = [{"path": str(f), "sha256": sha256(f), "forecast_sha256": forecast_digest(f)}
+                                for f in files]
     entry["by_source"] = {
         src: {"n_windows": int(mask.sum()), **to_feet(sample_errors(samples[mask], truth[mask]))}
         for src in sorted(set(data.source)) for mask in [data.source == src]}
