@@ -6,6 +6,7 @@ U=../shared/data/ngsim/us101-0750am-0805am-first65535rows.txt
 I=../shared/data/ngsim/i80-pairs
 D="--data $U --data $I"
 R=benchmarks/results
+mkdir -p runs
 B="python -m crossfusor.evaluation.benchmark --seed 0 --no-progress"
 # Data: constant velocity on causal and on published speeds (test part, no model involved)
 for sp in causal published; do $B $D --split test --models cv,ca --speed $sp --json $R/cv-speeds-$sp-test.json; done
@@ -13,9 +14,11 @@ for sp in causal published; do $B $D --split test --models cv,ca --speed $sp --j
 for f in none causal:5 causal:9 centred:5 centred:9; do
   $B --data $U --split val --models cv,ca,kf,idm,gru --input-filter $f --json $R/filter-val-${f/:/}.json
 done
+# (crossfusor-ngsim as shipped when these were scored, commit f6735ad)
+git show f6735ad:crossfusor/pretrained/crossfusor-ngsim.pt > runs/crossfusor-ngsim-f6735ad.pt
 for f in none causal:5 centred:5; do
   $B --data $U --split val --models cv,crossfusor-ngsim --samples 10 --input-filter $f \
-    --json $R/filter-model-val-${f/:/}.json
+    --checkpoint crossfusor-ngsim=runs/crossfusor-ngsim-f6735ad.pt --json $R/filter-model-val-${f/:/}.json
 done
 # The centre of crossfusor-ngsim's samples, chosen on val
 $B $D --split val --models cv,new:ddim10+samples,new:ddim10+mu --checkpoint new=runs/crossfusor-ngsim.pt \

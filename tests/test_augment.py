@@ -46,6 +46,23 @@ def test_length_errors_shift_each_windows_spacings_by_a_constant():
     assert 0.3 < shift[..., 0].std() < 0.7
 
 
+def test_an_assumed_length_recomputes_every_spacing_from_the_positions():
+    h = _history()
+    h.gap[0, 1] = VIRTUAL_GAP  # one window with a virtual follower
+    p, shift = perturb_history(h, Augmentation.parse("assume-length:4.572"), seed=0)
+    np.testing.assert_array_equal(shift, 0)
+    np.testing.assert_array_equal(p.x[:, :2], h.x[:, :2])
+    np.testing.assert_array_equal(p.v, h.v)
+    np.testing.assert_allclose(p.gap[:, 0], h.x[:, 0] - h.x[:, 1] - 4.572, atol=1e-5)
+    np.testing.assert_allclose(p.gap[1:, 1], h.x[1:, 1] - h.x[1:, 2] - 4.572, atol=1e-5)
+    np.testing.assert_array_equal(p.gap[0, 1], VIRTUAL_GAP)  # the virtual follower keeps its spacing,
+    np.testing.assert_allclose(p.x[0, 2], h.x[0, 1] - 4.572 - VIRTUAL_GAP, atol=1e-5)  # behind a 4.572 m study
+    assert not np.allclose(p.gap, h.gap)  # the recorded lengths were not 4.572 m
+    # with noise too, the spacings follow the noisy positions
+    q, _ = perturb_history(h, Augmentation.parse("noise:0.12+assume-length:4.572"), seed=0)
+    np.testing.assert_allclose(q.gap[:, 0], q.x[:, 0] - q.x[:, 1] - 4.572, atol=1e-5)
+
+
 def test_a_dropped_follower_is_the_readers_virtual_follower():
     h = _history()
     p, _ = perturb_history(h, Augmentation(drop_follower=1.0), seed=0)
@@ -137,7 +154,8 @@ def test_specs_and_bad_values():
     assert Augmentation.parse("noise:0.12+length:0.5") == Augmentation(noise_m=0.12, length_m=0.5)
     assert Augmentation.parse("no-follower") == Augmentation(drop_follower=1.0)
     assert Augmentation.parse("noise:0.1+smooth:0.2") == Augmentation(noise_m=0.1, smooth=1.0, smooth_alpha=0.2)
-    for bad in ("noise", "noise:x", "blur:3", "", "smooth", "smooth:x"):
+    assert Augmentation.parse("assume-length:4.5").active
+    for bad in ("noise", "noise:x", "blur:3", "", "smooth", "smooth:x", "assume-length"):
         with pytest.raises(ConfigError, match="perturbation"):
             Augmentation.parse(bad)
     with pytest.raises(ConfigError, match="share must be"):

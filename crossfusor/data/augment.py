@@ -85,6 +85,10 @@ class Augmentation(DictConfig):
             `share`.
         smooth_alpha: the strongest such smoothing: each smoothed window draws the tracker's
             alpha from this to `MAX_SMOOTH_ALPHA` (smaller is smoother).
+        assumed_length: every window's vehicles taken as this long [m], their spacings
+            recomputed from the positions, as the reader of a source without lengths must
+            (a radar track; NGSIM-layout files whose `v_Length` is a placeholder); 0 keeps the
+            lengths as recorded. A virtual follower keeps its spacing.
     """
 
     noise_m: float = 0.0
@@ -94,9 +98,10 @@ class Augmentation(DictConfig):
     share: float = 1.0
     smooth: float = 0.0
     smooth_alpha: float = 0.1
+    assumed_length: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("noise_m", "noise_frames", "length_m"):
+        for name in ("noise_m", "noise_frames", "length_m", "assumed_length"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ConfigError(f"{name} must be a finite number >= 0, got {value!r}", field=name)
@@ -111,13 +116,13 @@ class Augmentation(DictConfig):
     @property
     def active(self) -> bool:
         return ((self.noise_m > 0 or self.length_m > 0) and self.share > 0 or self.drop_follower > 0
-                or self.smooth > 0)
+                or self.smooth > 0 or self.assumed_length > 0)
 
     @classmethod
     def parse(cls, spec: str) -> Augmentation:
         """A command-line spec: "noise:0.12", "length:0.5", "smooth:A" (a tracker, alpha drawn
-        from A to 0.5), "no-follower", or several joined by "+" ("noise:0.12+smooth:0.1");
-        every window is perturbed.
+        from A to 0.5), "no-follower", "assume-length:L" (every vehicle taken as L m long), or
+        several joined by "+" ("noise:0.12+smooth:0.1"); every window is perturbed.
 
         Raises:
             ConfigError: naming the part that is not understood.
@@ -125,7 +130,7 @@ class Augmentation(DictConfig):
         kw: dict[str, float] = {}
         for part in spec.split("+"):
             name, _, value = part.partition(":")
-            key = {"noise": "noise_m", "length": "length_m"}.get(name)
+            key = {"noise": "noise_m", "length": "length_m", "assume-length": "assumed_length"}.get(name)
             if part == "no-follower":
                 kw["drop_follower"] = 1.0
             elif name == "smooth" and value:
@@ -139,7 +144,8 @@ class Augmentation(DictConfig):
                 except ValueError:
                     raise ConfigError(f"perturbation {part!r}: {value!r} is not a number") from None
             else:
-                raise ConfigError(f"perturbation {part!r}: expected noise:M, length:M, smooth:A or no-follower")
+                raise ConfigError(f"perturbation {part!r}: expected noise:M, length:M, smooth:A, "
+                                  "assume-length:L or no-follower")
         return cls(**kw)
 
     @classmethod
@@ -197,6 +203,11 @@ def perturb(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentati
         x[drop, 2] = (x[:, 1] - study_length - VIRTUAL_GAP)[drop]
         v[drop, 2] = v[drop, 1]
         gap[drop, 1] = VIRTUAL_GAP
+    if aug.assumed_length > 0:
+        virtual = torch.all(gap[:, 1] == VIRTUAL_GAP, dim=-1)
+        x[virtual, 2] = x[virtual, 1] - aug.assumed_length - VIRTUAL_GAP
+        gap = torch.stack([x[:, 0] - x[:, 1], x[:, 1] - x[:, 2]], dim=1) - aug.assumed_length
+        gap[virtual, 1] = VIRTUAL_GAP
     hit = (torch.rand(b, generator=gen, device=device) < aug.share).to(x.dtype)[:, None, None]
     if aug.noise_m > 0:
         n = _smooth_noise((b, 3), aug, gen, device) * hit

@@ -158,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--split-seed", type=int, default=None,
                    help="seed of the paper's window split whose val part calibrates (default: "
                         "the checkpoint's own, else --seed); the time-block split uses none")
-    p.add_argument("--also-perturbed", default="none", metavar="none|noise:M|length:M|smooth:A|no-follower",
+    p.add_argument("--also-perturbed", default="none", metavar="none|noise:M|length:M|smooth:A|assume-length:L|no-follower",
                    help="fit on the val windows twice, as recorded and with their histories perturbed "
                         "so, futures seen from the perturbed last position (the benchmark's --perturb; "
                         "e.g. noise:0.12, the raw NGSIM rows' level), for a band that holds on raw data too")

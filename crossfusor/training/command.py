@@ -71,7 +71,7 @@ def add_model_flags(p: argparse.ArgumentParser) -> None:
                    help="trained from scratch with --augment-*: standardise the targets per future frame "
                         "by clean^(1-B) * perturbed^B, the residuals' spread as recorded and as "
                         "perturbed (1: perturbed; 0: as recorded)")
-    p.add_argument("--val-perturb", default="none", metavar="none|noise:M|length:M|smooth:A|no-follower",
+    p.add_argument("--val-perturb", default="none", metavar="none|noise:M|length:M|smooth:A|assume-length:L|no-follower",
                    help="choose the epoch on the val windows as recorded and with their histories "
                         "perturbed so, futures seen from the perturbed last position (the mean of the "
                         "two RMSEs at 5 s), e.g. noise:0.12 where the val part is a smoothed source and "
