@@ -405,6 +405,12 @@ def test_an_ensemble_is_calibrated_as_one_predictor_and_keeps_it(tmp_path):
     np.testing.assert_allclose(after["rmse"], before["rmse"], atol=1e-6)  # the mean is kept
     assert load_any("+".join(paths[:2]), "cpu").spread_scale == {}  # another member set
     assert Crossfusor.load(paths[0], "cpu").spread_scale == load_any(paths[0], "cpu").spread_scale
+    # every member records how the pooled factors were fitted
+    from crossfusor.diffusion.ensemble import ENSEMBLE_CALIBRATION_RECORDS, member_key
+
+    for path in paths:
+        record = Crossfusor.load(path, "cpu").meta[ENSEMBLE_CALIBRATION_RECORDS][member_key(paths)]["ddim10"]
+        assert (record["samples"], record["seed"], record["part"], record["data"]) == (6, 5, "val", [str(data)])
 
 
 @pytest.mark.parametrize("flags, says", [

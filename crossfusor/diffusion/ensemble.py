@@ -27,6 +27,8 @@ from crossfusor.predictor import Predictor
 
 #: Where a member's checkpoint meta keeps the factors of the ensembles it belongs to.
 ENSEMBLE_CALIBRATION = "ensemble_calibration"
+#: A member's meta key: per member set, how each sampler's pooled factors were fitted.
+ENSEMBLE_CALIBRATION_RECORDS = "ensemble_calibration_records"
 
 
 def member_key(paths: list[str | Path]) -> str:
@@ -62,11 +64,15 @@ class Ensemble(Predictor):
             ens.spread_scale = {k: [float(x) for x in v] for k, v in found[0].items()}
         return ens
 
-    def save_calibration(self, paths: list[str | Path]) -> None:
-        """Store `spread_scale` in every member's checkpoint (rewritten in place)."""
+    def save_calibration(self, paths: list[str | Path], record: dict | None = None) -> None:
+        """Store `spread_scale` in every member's checkpoint (rewritten in place), with
+        `record` (`crossfusor.diffusion.calibration.calibration_record`: how it was fitted)
+        for each of its samplers."""
         key = member_key(paths)
         for m, path in zip(self.members, paths, strict=True):
             m.meta.setdefault(ENSEMBLE_CALIBRATION, {})[key] = dict(self.spread_scale)
+            if record is not None:
+                m.meta.setdefault(ENSEMBLE_CALIBRATION_RECORDS, {})[key] = {spec: record for spec in self.spread_scale}
             m.save(path)
 
     # -- the sampler, set on every member (the env and the benchmark set it by name) --------
