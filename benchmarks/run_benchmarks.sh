@@ -123,6 +123,23 @@ python -m crossfusor.diffusion.calibration --checkpoint runs/only-I80-blend-band
 $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,blend,blend-band \
   --checkpoint blend=runs/only-I80-blend.pt --checkpoint blend-band=runs/only-I80-blend-band.pt \
   --by-speed 2,5,10 --json $R/cross-blend-i80-to-us101.json
+# Is noisy I-80 a fair stand-in for a raw recording? The same construction on the raw US-101 val
+# rows, where the raw truth is known: the histories smoothed as a reconstruction is (centred:9,
+# with its look-ahead), then given raw-level noise, against the rows as recorded; every model
+# from a checkpoint (the GRU's from train_all.sh), none fitted on filtered histories
+M="--models cv,gru,clean,crossfusor-ngsim,reg-clean,regressor-ngsim --checkpoint gru=runs/gru-ngsim.pt \
+  --checkpoint clean=runs/crossfusor-ngsim.pt --checkpoint reg-clean=runs/regressor-ngsim.pt"
+$B --data $U --split val --samples 10 --input-filter none --perturb none $M --json $R/proxy-us101-val-none-none.json
+$B --data $U --split val --samples 10 --input-filter centred:9 --perturb none $M \
+  --json $R/proxy-us101-val-centred9-none.json
+$B --data $U --split val --samples 10 --input-filter centred:9 --perturb noise:0.12 $M \
+  --json $R/proxy-us101-val-centred9-noise0.12.json
+# A source without lengths: every vehicle 15 ft long, as the NGSIM-layout files of a recording
+# without lengths are read, as recorded and with raw-level noise (lengths-val-*.json)
+for p in assume-length:4.572 noise:0.12+assume-length:4.572; do
+  $B $D --pair-data $I --pair-data $U --split val --samples 10 --perturb $p --models cv,idm,${M#--models cv,} \
+    --json $R/lengths-val-${p//[:+]/}.json
+done
 # Robustness: every model under each perturbation of the val histories (crossfusor-ngsim and
 # regressor-ngsim as first trained; aug, reg-aug: trained on perturbed histories, now shipped
 # under those names; train_all.sh)

@@ -150,6 +150,9 @@ $B --checkpoint runs/cal-band-blend.pt --samplers ddim10+mu --samples 20
 $B --checkpoint runs/cal-band-blend.pt --samplers ddim1+mu --samples 8
 python benchmarks/ship_forecaster.py $V --candidate blend --incumbent crossfusor-ngsim \
   --ship runs/cal-band-blend.pt crossfusor/pretrained/crossfusor-ngsim.pt
+# The plain GRU as a checkpoint (the benchmark's `gru`, fitted the same way), for the views that
+# filter or perturb the histories it must not be fitted on (run_benchmarks.sh, proxy-*.json)
+python train_predictor.py $D $P $S --model gru --epochs 2 --batch-size 128 --patience 2 --out runs/gru-ngsim.pt
 # Generalisation probes, chosen on val (RESULTS.md, "Generalisation"): platoons alone, the
 # residual over constant velocity or over a fitted IDM
 python train_predictor.py $D $S --epochs 10 --anchor cv --out runs/platoons-cv.pt
