@@ -167,6 +167,7 @@ $B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,crossf
 # The models trained with perturbations that keep the future's origin were scored on the rule's
 # views (origin-val-*.json) and shipped by train_all.sh; their test part, scored once
 $B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,crossfusor-ngsim,regressor-ngsim \
+  --checkpoint crossfusor-ngsim=runs/cal-band-origin.pt --checkpoint regressor-ngsim=runs/regressor-ngsim-origin.pt \
   --json $R/headline-origin-test.json
 # The shipped crossfusor-ngsim's band on val, as recorded and with raw-level noise (the same 2,000
 # windows as cal-band-val-*.json; its band was fitted on them, so this is close to in-sample)
