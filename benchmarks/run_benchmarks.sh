@@ -101,34 +101,16 @@ python -m crossfusor.diffusion.calibration --checkpoint runs/only-I80-std-band.p
 $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,std,std-band \
   --checkpoint std=runs/only-I80-std.pt --checkpoint std-band=runs/only-I80-std-band.pt \
   --by-speed 2,5,10 --json $R/cross-std-i80-to-us101.json
-# The same I-80 model with its targets standardised half-way (--spread-blend 0.5: per frame, the
-# geometric mean of the clean and the perturbed spread). Rule, fixed before its val scores: it
-# replaces the model above in the cross-source check if its mean RMSE / CV over the same two I-80 val
-# views (blend-recipe-i80-val-*.json) is lower; then calibrated and scored across as above
-# (cross-blend-i80-to-us101.json)
-python train_predictor.py --data $I --pair-data $I --seed 0 --no-progress --epochs 3 $AUG --spread-blend 0.5 \
-  --val-perturb noise:0.12 --out runs/only-I80-blend-3.pt
-python train_predictor.py --data $I --pair-data $I --seed 0 --no-progress --epochs 2 --lr 3e-4 --lr-schedule cosine \
-  $AUG --val-perturb noise:0.12 --resume runs/only-I80-blend-3.pt --out runs/only-I80-blend.pt
-for p in none noise:0.12; do
-  $B --data $I --split val --samples 10 --perturb $p --models cv,std,blend \
-    --checkpoint std=runs/only-I80-std.pt --checkpoint blend=runs/only-I80-blend.pt \
-    --json $R/blend-recipe-i80-val-${p/:/}.json
-done
-python benchmarks/ship_forecaster.py --view $R/blend-recipe-i80-val-none.json:i80-pairs \
-  --view $R/blend-recipe-i80-val-noise0.12.json:i80-pairs --candidate blend --incumbent std
-cp runs/only-I80-blend.pt runs/only-I80-blend-band.pt
-python -m crossfusor.diffusion.calibration --checkpoint runs/only-I80-blend-band.pt --data $I --samplers ddim10 \
-  --samples 10 --seed 0 --also-perturbed noise:0.12 --floor --rough-edges 0.7 --windows 2000
-$B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,blend,blend-band \
-  --checkpoint blend=runs/only-I80-blend.pt --checkpoint blend-band=runs/only-I80-blend-band.pt \
-  --by-speed 2,5,10 --json $R/cross-blend-i80-to-us101.json
+# The same I-80 model with its targets standardised half-way (--spread-blend 0.5 in the code of
+# commit 6fa9a43, since removed) lost the rule above to it, written before its scores: 0.583
+# against 0.551 (blend-recipe-i80-val-*.json), so it was not scored across
 # Is noisy I-80 a fair stand-in for a raw recording? The same construction on the raw US-101 val
 # rows, where the raw truth is known: the histories smoothed as a reconstruction is (centred:9,
 # with its look-ahead), then given raw-level noise, against the rows as recorded; every model
 # from a checkpoint (the GRU's from train_all.sh), none fitted on filtered histories
 M="--models cv,gru,clean,crossfusor-ngsim,reg-clean,regressor-ngsim --checkpoint gru=runs/gru-ngsim.pt \
-  --checkpoint clean=runs/crossfusor-ngsim.pt --checkpoint reg-clean=runs/regressor-ngsim.pt"
+  --checkpoint clean=runs/crossfusor-ngsim.pt --checkpoint reg-clean=runs/regressor-ngsim.pt \
+  --checkpoint crossfusor-ngsim=runs/cal-band-origin.pt --checkpoint regressor-ngsim=runs/regressor-ngsim-origin.pt"
 $B --data $U --split val --samples 10 --input-filter none --perturb none $M --json $R/proxy-us101-val-none-none.json
 $B --data $U --split val --samples 10 --input-filter centred:9 --perturb none $M \
   --json $R/proxy-us101-val-centred9-none.json

@@ -12,7 +12,7 @@ views. The candidate wins if its score is lower than the incumbent's; with --shi
 checkpoint is then copied over the incumbent's, and left where it is otherwise. The scores and
 the verdict are printed either way.
 
---ship FROM must make the forecasts the views scored: its forecast digest (weights,
+A winner's --ship FROM must make the forecasts the views scored: its forecast digest (weights,
 statistics, config and sample centre; `crossfusor.checkpoint.forecast_digest`) must be the one
 every view records for the candidate. A calibrated copy of the scored file passes; another
 model does not. A view scored before the digest was recorded is checked through the file it
@@ -84,6 +84,16 @@ def scored_digests(views: list[tuple[Path, str]], model: str) -> set[str]:
     return digests
 
 
+def check_scored(views: list[tuple[Path, str]], model: str, path: Path) -> None:
+    """DataError unless `path` makes the forecasts every view scored for `model`."""
+    scored = scored_digests(views, model)
+    if len(scored) != 1:
+        raise DataError(f"the views scored {len(scored)} different {model!r} models")
+    if forecast_digest(path) not in scored:
+        raise DataError(f"--ship: {path} does not make the forecasts the views scored for {model!r} "
+                        "(other weights, statistics or centre); nothing copied")
+
+
 def sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
@@ -111,14 +121,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.ship and not Path(args.ship[1]).parent.is_dir():
             raise ConfigError(f"--ship: {args.ship[1]}: no folder {Path(args.ship[1]).parent}")
         scores = rule_scores(views, [args.candidate, args.incumbent])
-        if args.ship:
-            scored = scored_digests(views, args.candidate)
-            if len(scored) != 1:
-                raise DataError(f"the views scored {len(scored)} different {args.candidate!r} models")
-            if forecast_digest(args.ship[0]) not in scored:
-                raise DataError(f"--ship: {args.ship[0]} does not make the forecasts the views scored for "
-                                f"{args.candidate!r} (other weights, statistics or centre)")
-    except (CheckpointError, ConfigError, DataError) as exc:
+    except (ConfigError, DataError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     horizons = len(scores[args.candidate][0])
@@ -134,6 +137,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"rule score (mean RMSE / CV over horizons and views): {args.candidate} {total[args.candidate]:.3f}, "
           f"{args.incumbent} {total[args.incumbent]:.3f}: {verdict}")
     if args.ship and wins:
+        try:
+            check_scored(views, args.candidate, Path(args.ship[0]))
+        except (CheckpointError, DataError) as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
         shutil.copyfile(args.ship[0], args.ship[1])
         print(f"copied {args.ship[0]} -> {args.ship[1]}")
     return 0

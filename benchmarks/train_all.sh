@@ -130,26 +130,10 @@ $B --checkpoint runs/cal-band-std.pt --samplers ddim1+mu --samples 8
 python benchmarks/ship_forecaster.py $V --candidate std --incumbent crossfusor-ngsim \
   --ship runs/cal-band-std.pt crossfusor/pretrained/crossfusor-ngsim.pt
 # (it stayed: 0.646 against 0.642; RESULTS.md, "Generalisation")
-# The same recipe with the targets standardised half-way (--spread-blend 0.5: per frame, the
-# geometric mean of the clean and the perturbed spread), to keep the first frames' weight in the loss
-# that the perturbed spread took away (1 s on US-101 val: 0.797 against 0.718). Rule, fixed before
-# its val scores are seen: the same as above (blend-val-*.json); a winner is given the band the same
-# way and the test part is scored once.
-python train_predictor.py $D $P $S $A --spread-blend 0.5 --val-perturb noise:0.12 --epochs 3 \
-  --out runs/crossfusor-ngsim-blend-3.pt
-python train_predictor.py $D $P $S $F $A --val-perturb noise:0.12 --resume runs/crossfusor-ngsim-blend-3.pt \
-  --no-calibration --out runs/crossfusor-ngsim-blend.pt
-for p in none noise:0.12; do
-  python -m crossfusor.evaluation.benchmark $D --split val --samples 10 --perturb $p --seed 0 --no-progress \
-    --models cv,crossfusor-ngsim,blend --checkpoint blend=runs/crossfusor-ngsim-blend.pt \
-    --json benchmarks/results/blend-val-${p/:/}.json
-done
-V="--view benchmarks/results/blend-val-none.json:us101 --view benchmarks/results/blend-val-noise0.12.json:i80-pairs"
-cp runs/crossfusor-ngsim-blend.pt runs/cal-band-blend.pt
-$B --checkpoint runs/cal-band-blend.pt --samplers ddim10+mu --samples 20
-$B --checkpoint runs/cal-band-blend.pt --samplers ddim1+mu --samples 8
-python benchmarks/ship_forecaster.py $V --candidate blend --incumbent crossfusor-ngsim \
-  --ship runs/cal-band-blend.pt crossfusor/pretrained/crossfusor-ngsim.pt
+# The same recipe with the targets standardised half-way (per frame, the geometric mean of the
+# clean and the perturbed spread: --spread-blend 0.5 in the code of commit 6fa9a43, since removed),
+# to keep the first frames' weight in the loss. By the same rule, written before its scores, it did
+# not ship: 0.655 against 0.642 (blend-val-*.json), 0.801 at 1 s on US-101 val.
 # The plain GRU as a checkpoint (the benchmark's `gru`, fitted the same way), for the views that
 # filter or perturb the histories it must not be fitted on (run_benchmarks.sh, proxy-*.json)
 python train_predictor.py $D $P $S --model gru --epochs 2 --batch-size 128 --patience 2 --out runs/gru-ngsim.pt

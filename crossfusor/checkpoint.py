@@ -84,6 +84,8 @@ def forecast_digest(path: str | Path) -> str:
         CheckpointError: as `load_checkpoint`.
     """
     payload = load_checkpoint(path, kind=None)
+    if not isinstance(payload.get("state_dict"), dict):
+        raise CheckpointError(f"{path}: no weights (state_dict) in the checkpoint")
     h = hashlib.sha256(json.dumps({k: payload.get(k) for k in ("kind", "config", "stats", "centre")},
                                   sort_keys=True).encode())
     for name, tensor in sorted(payload["state_dict"].items()):

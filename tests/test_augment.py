@@ -155,7 +155,8 @@ def test_specs_and_bad_values():
     assert Augmentation.parse("no-follower") == Augmentation(drop_follower=1.0)
     assert Augmentation.parse("noise:0.1+smooth:0.2") == Augmentation(noise_m=0.1, smooth=1.0, smooth_alpha=0.2)
     assert Augmentation.parse("assume-length:4.5").active
-    for bad in ("noise", "noise:x", "blur:3", "", "smooth", "smooth:x", "assume-length"):
+    for bad in ("noise", "noise:x", "blur:3", "", "smooth", "smooth:x", "assume-length", "assume-length:0",
+                "noise:-1", "length:nan"):
         with pytest.raises(ConfigError, match="perturbation"):
             Augmentation.parse(bad)
     with pytest.raises(ConfigError, match="share must be"):
@@ -201,8 +202,7 @@ def test_training_with_augmentation_records_it_and_the_command_takes_its_flags(t
                  "--augment-drop-follower", "0.1", "--seed", "0", "--no-progress", "--out", str(plain)]) == 0
     chosen = Crossfusor.load(plain, device="cpu").meta
     assert chosen["val_perturb"] is None and chosen["val_rmse_5s_m"] != meta["val_rmse_5s_m"]
-    for flag, value in (("--augment-share", "2"), ("--augment-noise", "-1"), ("--val-perturb", "blur:1"),
-                        ("--spread-blend", "2"), ("--spread-blend", "0.5")):
+    for flag, value in (("--augment-share", "2"), ("--augment-noise", "-1"), ("--val-perturb", "blur:1")):
         assert main(["--data", str(data), flag, value, "--out", str(tmp_path / "x.pt")]) == 2
         assert not (tmp_path / "x.pt").exists()
 
@@ -222,10 +222,3 @@ def test_training_from_scratch_on_perturbed_windows_standardises_by_their_spread
     # speed noise times t and the origin's shift
     assert spread[True][0] == pytest.approx(1e-3, abs=1e-6)
     assert spread[False][0] > 0.03 and np.all(spread[False] > spread[True])
-    # --spread-blend: the geometric blend of the two, per frame
-    blended = Crossfusor(tiny(), device="cpu").fit(
-        w, w, TrainConfig(epochs=1, batch_size=64, val_windows=8, val_samples=1, spread_blend=0.5),
-        progress=False, verbose=False, augment=Augmentation(noise_m=RAW_NGSIM_NOISE_M))
-    np.testing.assert_allclose(blended.stats["resid_std"], np.sqrt(spread[True] * spread[False]), rtol=1e-9)
-    with pytest.raises(ConfigError, match="spread_blend"):
-        TrainConfig(spread_blend=1.5)

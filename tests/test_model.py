@@ -408,9 +408,12 @@ def test_an_ensemble_is_calibrated_as_one_predictor_and_keeps_it(tmp_path):
     # every member records how the pooled factors were fitted
     from crossfusor.diffusion.ensemble import ENSEMBLE_CALIBRATION_RECORDS, member_key
 
+    assert calibrate_main(["--checkpoint", joined, "--data", str(data), "--samplers", "ddim2",
+                           "--samples", "4", "--seed", "6"]) == 0  # another sampler later keeps the first's record
     for path in paths:
-        record = Crossfusor.load(path, "cpu").meta[ENSEMBLE_CALIBRATION_RECORDS][member_key(paths)]["ddim10"]
-        assert (record["samples"], record["seed"], record["part"], record["data"]) == (6, 5, "val", [str(data)])
+        records = Crossfusor.load(path, "cpu").meta[ENSEMBLE_CALIBRATION_RECORDS][member_key(paths)]
+        assert {spec: (r["samples"], r["seed"], r["part"], r["data"]) for spec, r in records.items()} == {
+            "ddim10": (6, 5, "val", [str(data)]), "ddim2": (4, 6, "val", [str(data)])}
 
 
 @pytest.mark.parametrize("flags, says", [

@@ -143,6 +143,8 @@ class Augmentation(DictConfig):
                     kw[key] = float(value)
                 except ValueError:
                     raise ConfigError(f"perturbation {part!r}: {value!r} is not a number") from None
+                if not (math.isfinite(kw[key]) and kw[key] > 0):
+                    raise ConfigError(f"perturbation {part!r}: {name} must be a finite number > 0")
             else:
                 raise ConfigError(f"perturbation {part!r}: expected noise:M, length:M, smooth:A, "
                                   "assume-length:L or no-follower")

@@ -233,7 +233,7 @@ def _run(args: argparse.Namespace) -> int:
                                 {"rough_edges": list(edges)} if args.floor else None,
                                 split_seed=split_seed, data=list(args.data))
     if len(paths) > 1:
-        model.save_calibration(paths, record)
+        model.save_calibration(paths, record, list(scales))
     else:
         model.meta["calibration"] = {**calibration_records(model.meta), **{spec: record for spec in scales}}
         model.save(args.out or args.checkpoint)

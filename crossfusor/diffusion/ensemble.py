@@ -64,15 +64,17 @@ class Ensemble(Predictor):
             ens.spread_scale = {k: [float(x) for x in v] for k, v in found[0].items()}
         return ens
 
-    def save_calibration(self, paths: list[str | Path], record: dict | None = None) -> None:
+    def save_calibration(self, paths: list[str | Path], record: dict | None = None,
+                         fitted: list[str] | None = None) -> None:
         """Store `spread_scale` in every member's checkpoint (rewritten in place), with
-        `record` (`crossfusor.diffusion.calibration.calibration_record`: how it was fitted)
-        for each of its samplers."""
+        `record` (`crossfusor.diffusion.calibration.calibration_record`: how they were fitted)
+        for the samplers `fitted` now; the records of samplers fitted before are kept."""
         key = member_key(paths)
         for m, path in zip(self.members, paths, strict=True):
             m.meta.setdefault(ENSEMBLE_CALIBRATION, {})[key] = dict(self.spread_scale)
             if record is not None:
-                m.meta.setdefault(ENSEMBLE_CALIBRATION_RECORDS, {})[key] = {spec: record for spec in self.spread_scale}
+                records = m.meta.setdefault(ENSEMBLE_CALIBRATION_RECORDS, {})
+                records[key] = {**records.get(key, {}), **{spec: record for spec in fitted or []}}
             m.save(path)
 
     # -- the sampler, set on every member (the env and the benchmark set it by name) --------

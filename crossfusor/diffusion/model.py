@@ -142,11 +142,10 @@ class Crossfusor(Predictor):
     # -- features ---------------------------------------------------------------------------
 
     def _fit_stats(self, train: PlatoonWindows, progress: bool = False, augment: Augmentation | None = None,
-                   seed: int = 0, blend: float = 1.0) -> None:
+                   seed: int = 0) -> None:
         """Input and target standardisation. With `augment`, of the windows as training perturbs
         them (one seeded draw): a perturbation that moves the future's frame (`Perturbed.shift`)
-        widens the target's spread at the first frames far beyond the clean residuals'. The
-        target's spread is then clean ** (1 - blend) * perturbed ** blend, per frame."""
+        widens the target's spread at the first frames far beyond the clean residuals'."""
         seen = perturb_windows(train, augment, seed) if augment is not None else train
         h = seen.history()
         f = raw_features(h).reshape(-1, 8).astype(np.float64)
@@ -155,11 +154,8 @@ class Crossfusor(Predictor):
             from crossfusor.baselines.idm import fit_params
 
             self.stats["idm_params"] = fit_params(train, progress=progress)
-        spread = (seen.future - self._anchor(h)).std(0) + 1e-3
-        if seen is not train and blend < 1.0:
-            clean = (train.future - self._anchor(train.history())).std(0) + 1e-3
-            spread = clean ** (1.0 - blend) * spread ** blend
-        self.stats["resid_std"] = spread.tolist()
+        resid = seen.future - self._anchor(h)
+        self.stats["resid_std"] = (resid.std(0) + 1e-3).tolist()
 
     def _anchor(self, h: History) -> np.ndarray:
         """[N, 50] (m) the physical forecast the residual is taken over (`config.anchor`)."""
@@ -250,8 +246,11 @@ class Crossfusor(Predictor):
         self.spread_scale, self.spread_band = {}, {}  # fitted to the old weights: calibrate anew
         if not (warm_start and self.stats is not None):
             self.net = CrossfusorNet(self.config).to(self.device)
-            self._fit_stats(train, augment=augment, seed=seed, blend=config.spread_blend)
-        data = (*self._history_tensors(train.history()), self._future_tensor(train))
+            self._fit_stats(train, augment=augment, seed=seed)
+        # the last member of a batch: its standardised targets, or with perturbations its futures
+        # (m), whose targets follow the perturbed histories (`_target_batch`)
+        data = (*self._history_tensors(train.history()),
+                self._targets(train) if augment is None else self._future_tensor(train))
         vh, vf = _validation_subset(val if val is not None and len(val) else train, config)
         views = [(vh, vf)]
         if val_perturb is not None:
@@ -261,11 +260,10 @@ class Crossfusor(Predictor):
                      "val_perturb": val_perturb.to_dict() if val_perturb else None}
 
         def loss_fn(batch, gen):
-            x, v, gap, future = batch
-            shift = None
+            x, v, gap, y = batch
             if augment is not None:
                 x, v, gap, shift = perturb(x, v, gap, augment, gen)
-            y = self._target_batch(x, v, gap, future, shift)
+                y = self._target_batch(x, v, gap, y, shift)
             stu, lea, fol = self._standardise(x, v, gap)
             if self.config.mode == "regressor":
                 return regression_loss(self.net, stu, lea, fol, y)

@@ -27,8 +27,8 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from crossfusor.checkpoint import forecast_digest
 from crossfusor.baselines.learned import LearnedBaseline
+from crossfusor.checkpoint import forecast_digest
 from crossfusor.data.augment import Augmentation, perturb_windows
 from crossfusor.data.filters import filter_history, parse_filter
 from crossfusor.data.loading import describe_source, load_leader_study_runs, load_platoons

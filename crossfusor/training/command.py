@@ -67,10 +67,6 @@ def add_model_flags(p: argparse.ArgumentParser) -> None:
                    help="share of windows whose follower is replaced by a virtual one")
     p.add_argument("--augment-share", type=float, default=0.5, metavar="P",
                    help="share of windows given the noise and length errors, drawn per batch")
-    p.add_argument("--spread-blend", type=float, default=DEFAULTS.spread_blend, metavar="B",
-                   help="trained from scratch with --augment-*: standardise the targets per future frame "
-                        "by clean^(1-B) * perturbed^B, the residuals' spread as recorded and as "
-                        "perturbed (1: perturbed; 0: as recorded)")
     p.add_argument("--val-perturb", default="none", metavar="none|noise:M|length:M|smooth:A|assume-length:L|no-follower",
                    help="choose the epoch on the val windows as recorded and with their histories "
                         "perturbed so, futures seen from the perturbed last position (the mean of the "
@@ -145,8 +141,7 @@ def train_config(args: argparse.Namespace) -> TrainConfig:
     try:
         return TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
                            patience=args.patience, ema=args.ema, lr_schedule=args.lr_schedule,
-                           seed=args.seed, val_windows=args.val_windows, val_samples=args.val_samples,
-                           spread_blend=args.spread_blend)
+                           seed=args.seed, val_windows=args.val_windows, val_samples=args.val_samples)
     except ConfigError as exc:
         raise flag_error(exc) from None
 
@@ -195,9 +190,6 @@ def validate(args: argparse.Namespace) -> TrainConfig:
             parse_spec(spec, 1)
         except ValueError as exc:
             raise ConfigError(f"--calibrate-samplers: {exc}") from None
-    if config.spread_blend != DEFAULTS.spread_blend and (args.resume or not augment.active):
-        raise ConfigError("--spread-blend sets the standardisation of a model trained from scratch with "
-                          "--augment-*; " + ("a resumed model keeps its own" if args.resume else "no --augment-* flag is on"))
     if args.resume and args.model in ("lstm", "gru"):
         raise ConfigError(f"--resume continues Crossfusor or regressor checkpoints, not --model {args.model}")
     if args.pair_data and args.split != "test":

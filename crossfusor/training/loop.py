@@ -78,11 +78,6 @@ class TrainConfig(DictConfig):
         seed: the shuffling, the noise draws and the validation subset.
         val_windows, val_samples: the seeded validation subset scored each epoch (RMSE at
             5 s) and the samples drawn per window there.
-        spread_blend: where a Crossfusor or regressor is trained from scratch with
-            perturbations, its targets are standardised per future frame by
-            clean ** (1 - b) * perturbed ** b, the spreads of the residuals as recorded and as
-            training perturbs them (`Crossfusor._fit_stats`); 1 is the perturbed spread, 0 the
-            clean one.
     """
 
     epochs: int = 10
@@ -95,7 +90,6 @@ class TrainConfig(DictConfig):
     seed: int = 0
     val_windows: int = 1000
     val_samples: int = 4
-    spread_blend: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("epochs", "batch_size", "val_windows", "val_samples"):
@@ -108,8 +102,6 @@ class TrainConfig(DictConfig):
             raise ConfigError(f"weight_decay must be >= 0, got {self.weight_decay}", field="weight_decay")
         if not 0.0 <= self.ema < 1.0:
             raise ConfigError(f"ema must be a decay in [0, 1) (0 = off), got {self.ema}", field="ema")
-        if not (isinstance(self.spread_blend, (int, float)) and 0.0 <= self.spread_blend <= 1.0):
-            raise ConfigError(f"spread_blend must be in [0, 1], got {self.spread_blend!r}", field="spread_blend")
         if self.lr_schedule not in LR_SCHEDULES:
             raise ConfigError(f"lr_schedule must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}",
                               field="lr_schedule")
