@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import json
 import sys
@@ -9,6 +10,7 @@ import numpy as np
 import pytest
 
 from crossfusor import save_platoons
+from crossfusor.data.platoon import PlatoonSet
 from crossfusor.evaluation.benchmark import main
 from tests.test_baselines import cv_platoons
 
@@ -53,7 +55,7 @@ def test_benchmark_breaks_rmse_down_by_the_study_vehicles_speed(tmp_path, capsys
     assert main(["--data", str(data), "--models", "cv,ca", "--split", "all", "--perturb", "noise:0.3",
                  "--by-speed", "2,15", "--seed", "0", "--json", str(out), "--no-progress"]) == 0
     text = capsys.readouterr().out
-    assert "### study vehicle's speed [2, 15) m/s at the last observed frame" in text
+    assert "#### synthetic, study vehicle's speed [2, 15) m/s at the last observed frame" in text
     assert "[0, 2) m/s" not in text  # an empty bin is left out
     r = json.loads(out.read_text())
     parts = r["models"]["ca"]["by_speed"]
@@ -62,6 +64,19 @@ def test_benchmark_breaks_rmse_down_by_the_study_vehicles_speed(tmp_path, capsys
     assert all(len(p["rmse_ratio_cv"]) == 5 for p in parts.values())
     pooled = np.sqrt(sum(p["n_windows"] * np.square(p["rmse"]) for p in parts.values()) / r["n_windows"])
     np.testing.assert_allclose(pooled, r["models"]["ca"]["rmse"], rtol=1e-6)  # the bins add up
+    # with two sources, each source is broken down on its own too
+    other = save_platoons(PlatoonSet([dataclasses.replace(p, source="other") for p in cv_platoons(n=10, seed=3)]),
+                          tmp_path / "q.npz")
+    assert main(["--data", str(data), "--data", str(other), "--models", "cv,ca", "--split", "all",
+                 "--perturb", "noise:0.3", "--by-speed", "2,15", "--seed", "0", "--json", str(out),
+                 "--no-progress"]) == 0
+    text = capsys.readouterr().out
+    r = json.loads(out.read_text())
+    assert sorted(r["models"]["ca"]["by_source"]) == ["other", "synthetic"]
+    for src, part in r["models"]["ca"]["by_source"].items():
+        assert sum(b["n_windows"] for b in part["by_speed"].values()) == part["n_windows"]
+        assert all(len(b["rmse_ratio_cv"]) == 5 for b in part["by_speed"].values())
+        assert f"#### {Path(src).name}, study vehicle's speed [15, inf) m/s" in text
 
 
 def test_benchmark_labels_the_leaky_paper_split(tmp_path, capsys):

@@ -312,13 +312,12 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
     entry["by_source"] = {
         src: {"n_windows": int(mask.sum()), **to_feet(sample_errors(samples[mask], truth[mask]))}
         for src in sorted(set(data.source)) for mask in [data.source == src]}
-    if speed_edges:
-        b = np.searchsorted(np.asarray(speed_edges), history.v[:, 1, -1], side="right")
-        bounds = (0.0, *speed_edges, float("inf"))
-        entry["by_speed"] = {
-            f"[{bounds[k]:g}, {bounds[k + 1]:g}) m/s": {"n_windows": int(mask.sum()),
-                                                        **to_feet(sample_errors(samples[mask], truth[mask]))}
-            for k in range(len(speed_edges) + 1) for mask in [b == k] if mask.any()}
+    if speed_edges:  # every source pooled, and each source's own
+        speed = history.v[:, 1, -1]
+        entry["by_speed"] = by_speed(samples, truth, speed, speed_edges)
+        for src, part in entry["by_source"].items():
+            mask = data.source == src
+            part["by_speed"] = by_speed(samples[mask], truth[mask], speed[mask], speed_edges)
     for w in dict.fromkeys(warnings):
         entry.setdefault("split_warning", []).append(w)
         print(f"warning: {name}: {w}", file=sys.stderr)
@@ -326,6 +325,16 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
         entry["sampler"] = (f"{model.sampler}, {model.sampler_steps if model.sampler == 'ddim' else model.config.steps} steps"
                             + (", centred on mu" if getattr(model, "centre", "samples") == "prior-mean" else ""))
     return entry, samples
+
+
+def by_speed(samples: np.ndarray, truth: np.ndarray, speed: np.ndarray, edges: list[float]) -> dict:
+    """The errors of the windows in each bin of the study vehicle's last observed speed
+    (m/s, bins split at `edges`), in feet; an empty bin is left out."""
+    b = np.searchsorted(np.asarray(edges), speed, side="right")
+    bounds = (0.0, *edges, float("inf"))
+    return {f"[{bounds[k]:g}, {bounds[k + 1]:g}) m/s": {"n_windows": int(mask.sum()),
+                                                        **to_feet(sample_errors(samples[mask], truth[mask]))}
+            for k in range(len(edges) + 1) for mask in [b == k] if mask.any()}
 
 
 def sha256(path: Path) -> str:
@@ -341,6 +350,9 @@ def _add_ratios(result: dict) -> None:
         for key in ("by_source", "by_speed"):
             for part_name, part in entry.get(key, {}).items():
                 part["rmse_ratio_cv"] = ratio(part["rmse"], cv[key][part_name]["rmse"])
+        for src, part in entry.get("by_source", {}).items():
+            for bin_name, piece in part.get("by_speed", {}).items():
+                piece["rmse_ratio_cv"] = ratio(piece["rmse"], cv["by_source"][src]["by_speed"][bin_name]["rmse"])
 
 
 def ratio(rmse: list[float], cv: list[float]) -> list[float | None]:
@@ -461,16 +473,21 @@ def report(r: dict) -> str:
         n = r["models"][next(iter(r["models"]))]["by_source"][src]["n_windows"] if r["models"] else 0
         lines += ["", f"### {Path(src).name}: {info['processing']}, {n} windows", ""]
         lines += markdown_table(models, r["horizons_s"], timing=single)
+        lines += _speed_tables(models, r["horizons_s"], Path(src).name)
     if not single:
         lines += ["", "### pooled over all sources (secondary: the sources differ in processing)", ""]
         lines += markdown_table(r["models"], r["horizons_s"])
-    first = next(iter(r["models"].values()), {})
-    for label, part in first.get("by_speed", {}).items():
-        lines += ["", f"### study vehicle's speed {label} at the last observed frame, every source: "
-                      f"{part['n_windows']} windows", ""]
-        lines += markdown_table({n: m["by_speed"][label] for n, m in r["models"].items()}, r["horizons_s"],
-                                timing=False)
     return "\n".join(lines)
+
+
+def _speed_tables(models: dict, horizons: list, source: str) -> list[str]:
+    """The report's tables per bin of the study vehicle's speed (`--by-speed`), of one source."""
+    lines = []
+    for label, part in next(iter(models.values()), {}).get("by_speed", {}).items():
+        lines += ["", f"#### {source}, study vehicle's speed {label} at the last observed frame: "
+                      f"{part['n_windows']} windows", ""]
+        lines += markdown_table({n: m["by_speed"][label] for n, m in models.items()}, horizons, timing=False)
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:
