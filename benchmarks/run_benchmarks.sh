@@ -122,6 +122,13 @@ for p in assume-length:4.572 noise:0.12+assume-length:4.572; do
   $B $D --pair-data $I --pair-data $U --split val --samples 10 --perturb $p --models cv,idm,${M#--models cv,} \
     --json $R/lengths-val-${p//[:+]/}.json
 done
+# By the study vehicle's speed, each source on its own (speed-val-*.json)
+for p in none noise:0.12; do
+  $B $D --pair-data $I --pair-data $U --split val --samples 10 --perturb $p --by-speed 2,5,10 \
+    --models cv,idm,gru,crossfusor-ngsim,regressor-ngsim --checkpoint gru=runs/gru-ngsim.pt \
+    --checkpoint crossfusor-ngsim=runs/cal-band-origin.pt --checkpoint regressor-ngsim=runs/regressor-ngsim-origin.pt \
+    --json $R/speed-val-${p/:/}.json
+done
 # Robustness: every model under each perturbation of the val histories (crossfusor-ngsim and
 # regressor-ngsim as first trained; aug, reg-aug: trained on perturbed histories, now shipped
 # under those names; train_all.sh)
