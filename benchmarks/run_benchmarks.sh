@@ -104,6 +104,29 @@ $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --
 # The same I-80 model with its targets standardised half-way (--spread-blend 0.5 in the code of
 # commit 6fa9a43, since removed) lost the rule above to it, written before its scores: 0.583
 # against 0.551 (blend-recipe-i80-val-*.json), so it was not scored across
+# A recording period held out: the I-80 pairs of 17:15-17:30 kept out of training altogether (their
+# files linked into runs/ by period), the shipped recipe trained on the rest (US-101 and I-80
+# 17:00-17:15, with their leader-study runs): 3 + 2 plain epochs, 2 perturbed, the band fitted the
+# same way; every held-out window scored, as recorded and with raw-level noise, beside baselines
+# fitted on the same train blocks (period-heldout-*.json)
+for p in 0500pm-0515pm 0515pm-0530pm; do
+  mkdir -p runs/i80-$p && ln -sf "$PWD/$I"/i80-${p}_* runs/i80-$p/
+done
+A=runs/i80-0500pm-0515pm; H=runs/i80-0515pm-0530pm
+PD="--data $U --data $A --pair-data $A --pair-data $U --seed 0 --no-progress"
+python train_predictor.py $PD --epochs 3 --no-calibration --out runs/period-3.pt
+python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine --resume runs/period-3.pt --no-calibration \
+  --out runs/period-plain.pt
+python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG --val-perturb noise:0.12 \
+  --resume runs/period-plain.pt --no-calibration --out runs/period-aug.pt
+cp runs/period-aug.pt runs/period-aug-band.pt
+python -m crossfusor.diffusion.calibration --checkpoint runs/period-aug-band.pt --data $U --data $A --seed 0 \
+  --also-perturbed noise:0.12 --floor --rough-edges 0.7 --windows 2000 --samplers ddim10+mu --samples 20 --centre prior-mean
+for p in none noise:0.12; do
+  $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split all --samples 10 --perturb $p \
+    --models cv,ca,idm,gru,plain,aug-band --checkpoint plain=runs/period-plain.pt \
+    --checkpoint aug-band=runs/period-aug-band.pt --by-speed 2,5,10 --json $R/period-heldout-${p/:/}.json
+done
 # Is noisy I-80 a fair stand-in for a raw recording? The same construction on the raw US-101 val
 # rows, where the raw truth is known: the histories smoothed as a reconstruction is (centred:9,
 # with its look-ahead), then given raw-level noise, against the rows as recorded; every model
