@@ -22,7 +22,6 @@ names, if that still has the sha256 recorded.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import shutil
 import sys
 from pathlib import Path
@@ -30,7 +29,7 @@ from pathlib import Path
 import numpy as np
 from tables import read_result
 
-from crossfusor.checkpoint import forecast_digest
+from crossfusor.checkpoint import file_sha256, forecast_digest
 from crossfusor.errors import CheckpointError, ConfigError, DataError
 
 
@@ -76,7 +75,7 @@ def scored_digests(views: list[tuple[Path, str]], model: str) -> set[str]:
         entry = entries[0]
         if "forecast_sha256" not in entry:  # an older file: check through the file it names
             named = Path(entry["path"])
-            if not named.is_file() or sha256(named) != entry["sha256"]:
+            if not named.is_file() or file_sha256(named) != entry["sha256"]:
                 raise DataError(f"{path}: {model!r} was scored from {named}, which is gone or has changed "
                                 "since, and the file records no forecast digest")
             entry = {**entry, "forecast_sha256": forecast_digest(named)}
@@ -92,10 +91,6 @@ def check_scored(views: list[tuple[Path, str]], model: str, path: Path) -> None:
     if forecast_digest(path) not in scored:
         raise DataError(f"--ship: {path} does not make the forecasts the views scored for {model!r} "
                         "(other weights, statistics or centre); nothing copied")
-
-
-def sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def parse_view(spec: str) -> tuple[Path, str]:

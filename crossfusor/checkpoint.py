@@ -75,6 +75,11 @@ def load_checkpoint(path: str | Path, kind: str | None) -> dict[str, Any]:
     return payload
 
 
+def file_sha256(path: str | Path) -> str:
+    """sha256 of a file's bytes."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
 def forecast_digest(path: str | Path) -> str:
     """sha256 of what a checkpoint's point forecasts depend on: its kind, config, weights,
     normalisation statistics and sample centre; not its spread calibration or provenance, so a

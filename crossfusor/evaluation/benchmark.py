@@ -15,7 +15,6 @@ data set's train block (cross-dataset scoring with `--split all`).
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import platform
 import sys
@@ -28,7 +27,7 @@ import torch
 from tqdm.auto import tqdm
 
 from crossfusor.baselines.learned import LearnedBaseline
-from crossfusor.checkpoint import forecast_digest
+from crossfusor.checkpoint import file_sha256, forecast_digest
 from crossfusor.data.augment import Augmentation, perturb_windows
 from crossfusor.data.filters import filter_history, parse_filter
 from crossfusor.data.loading import describe_source, load_leader_study_runs, load_platoons
@@ -307,7 +306,7 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
     entry = to_feet(metrics_m)
     entry.update(ms_per_window=ms, fit_s=fit_s, fitted_on=fitted, metres=metrics_m)
     if files:
-        entry["checkpoints"] = [{"path": str(f), "sha256": sha256(f), "forecast_sha256": forecast_digest(f)}
+        entry["checkpoints"] = [{"path": str(f), "sha256": file_sha256(f), "forecast_sha256": forecast_digest(f)}
                                 for f in files]
     entry["by_source"] = {
         src: {"n_windows": int(mask.sum()), **to_feet(sample_errors(samples[mask], truth[mask]))}
@@ -335,10 +334,6 @@ def by_speed(samples: np.ndarray, truth: np.ndarray, speed: np.ndarray, edges: l
     return {f"[{bounds[k]:g}, {bounds[k + 1]:g}) m/s": {"n_windows": int(mask.sum()),
                                                         **to_feet(sample_errors(samples[mask], truth[mask]))}
             for k in range(len(edges) + 1) for mask in [b == k] if mask.any()}
-
-
-def sha256(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def _add_ratios(result: dict) -> None:
