@@ -304,8 +304,10 @@ def test_the_json_names_each_checkpoint_it_scored_and_its_hash(tmp_path):
     models = json.loads(out.read_text())["models"]
     assert "checkpoints" not in models["cv"]
     shipped = PRETRAINED_DIR / "regressor-ngsim.pt"
-    for name, path in (("mine", ckpt), ("regressor-ngsim", shipped)):
-        assert models[name]["checkpoints"] == [{"path": str(path),
+    here = Path.cwd().resolve()  # a file under the working directory is recorded relative to it
+    for name, path, shown in (("mine", ckpt, str(ckpt)), ("regressor-ngsim", shipped, str(
+            shipped.resolve().relative_to(here)) if shipped.resolve().is_relative_to(here) else str(shipped))):
+        assert models[name]["checkpoints"] == [{"path": shown,
                                                 "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
                                                 "forecast_sha256": forecast_digest(path)}]
     # the digest follows the forecasts: the weights and the statistics, not a spread calibration

@@ -306,7 +306,7 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
     entry = to_feet(metrics_m)
     entry.update(ms_per_window=ms, fit_s=fit_s, fitted_on=fitted, metres=metrics_m)
     if files:
-        entry["checkpoints"] = [{"path": str(f), "sha256": file_sha256(f), "forecast_sha256": forecast_digest(f)}
+        entry["checkpoints"] = [{"path": _shown(f), "sha256": file_sha256(f), "forecast_sha256": forecast_digest(f)}
                                 for f in files]
     entry["by_source"] = {
         src: {"n_windows": int(mask.sum()), **to_feet(sample_errors(samples[mask], truth[mask]))}
@@ -324,6 +324,15 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
         entry["sampler"] = (f"{model.sampler}, {model.sampler_steps if model.sampler == 'ddim' else model.config.steps} steps"
                             + (", centred on mu" if getattr(model, "centre", "samples") == "prior-mean" else ""))
     return entry, samples
+
+
+def _shown(path: Path) -> str:
+    """`path` as a record shows it: relative to the working directory when inside it (a shipped
+    checkpoint from the repository root), so that files scored on other machines compare."""
+    try:
+        return str(Path(path).resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
 
 
 def by_speed(samples: np.ndarray, truth: np.ndarray, speed: np.ndarray, edges: list[float]) -> dict:
