@@ -131,26 +131,26 @@ done
 # rows, where the raw truth is known: the histories smoothed as a reconstruction is (centred:9,
 # with its look-ahead), then given raw-level noise, against the rows as recorded; every model
 # from a checkpoint (the GRU's from train_all.sh), none fitted on filtered histories
-M="--models cv,gru,clean,crossfusor-ngsim,reg-clean,regressor-ngsim --checkpoint gru=runs/gru-ngsim.pt \
-  --checkpoint clean=runs/crossfusor-ngsim.pt --checkpoint reg-clean=runs/regressor-ngsim.pt \
-  --checkpoint crossfusor-ngsim=runs/cal-band-origin.pt --checkpoint regressor-ngsim=runs/regressor-ngsim-origin.pt"
-$B --data $U --split val --samples 10 --input-filter none --perturb none $M --json $R/proxy-us101-val-none-none.json
-$B --data $U --split val --samples 10 --input-filter centred:9 --perturb none $M \
+PIN="--checkpoint gru=runs/gru-ngsim.pt --checkpoint crossfusor-ngsim=runs/cal-band-origin.pt \
+  --checkpoint regressor-ngsim=runs/regressor-ngsim-origin.pt"  # the GRU, and the models shipped now
+FIRST="--checkpoint clean=runs/crossfusor-ngsim.pt --checkpoint reg-clean=runs/regressor-ngsim.pt"
+M="cv,gru,clean,crossfusor-ngsim,reg-clean,regressor-ngsim"
+$B --data $U --split val --samples 10 --input-filter none --perturb none --models $M $PIN $FIRST \
+  --json $R/proxy-us101-val-none-none.json
+$B --data $U --split val --samples 10 --input-filter centred:9 --perturb none --models $M $PIN $FIRST \
   --json $R/proxy-us101-val-centred9-none.json
-$B --data $U --split val --samples 10 --input-filter centred:9 --perturb noise:0.12 $M \
+$B --data $U --split val --samples 10 --input-filter centred:9 --perturb noise:0.12 --models $M $PIN $FIRST \
   --json $R/proxy-us101-val-centred9-noise0.12.json
 # A source without lengths: every vehicle 15 ft long, as the NGSIM-layout files of a recording
 # without lengths are read, as recorded and with raw-level noise (lengths-val-*.json)
 for p in assume-length:4.572 noise:0.12+assume-length:4.572; do
-  $B $D --pair-data $I --pair-data $U --split val --samples 10 --perturb $p --models cv,idm,${M#--models cv,} \
+  $B $D --pair-data $I --pair-data $U --split val --samples 10 --perturb $p --models cv,idm,${M#cv,} $PIN $FIRST \
     --json $R/lengths-val-${p//[:+]/}.json
 done
 # By the study vehicle's speed, each source on its own (speed-val-*.json)
 for p in none noise:0.12; do
   $B $D --pair-data $I --pair-data $U --split val --samples 10 --perturb $p --by-speed 2,5,10 \
-    --models cv,idm,gru,crossfusor-ngsim,regressor-ngsim --checkpoint gru=runs/gru-ngsim.pt \
-    --checkpoint crossfusor-ngsim=runs/cal-band-origin.pt --checkpoint regressor-ngsim=runs/regressor-ngsim-origin.pt \
-    --json $R/speed-val-${p/:/}.json
+    --models cv,idm,gru,crossfusor-ngsim,regressor-ngsim $PIN --json $R/speed-val-${p/:/}.json
 done
 # Robustness: every model under each perturbation of the val histories (crossfusor-ngsim and
 # regressor-ngsim as first trained; aug, reg-aug: trained on perturbed histories, now shipped

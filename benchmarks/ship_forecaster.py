@@ -50,13 +50,19 @@ def view_ratios(result: dict, source: str, model: str, where: str) -> np.ndarray
     return ratios
 
 
-def rule_scores(views: list[tuple[Path, str]], models: list[str]) -> dict[str, list[np.ndarray]]:
-    """Each model's RMSE / CV per view (the rule's inputs), from val-part files only."""
+def read_views(views: list[tuple[Path, str]]) -> dict[Path, dict]:
+    """Each view's file, read once; val-part files only."""
     results = {}
     for path, _ in views:
         results[path] = read_result(path)
         if results[path].get("split") != "val":
             raise DataError(f"{path}: scored on the {results[path].get('split')!r} part; a rule reads val")
+    return results
+
+
+def rule_scores(views: list[tuple[Path, str]], models: list[str], results: dict[Path, dict]
+                ) -> dict[str, list[np.ndarray]]:
+    """Each model's RMSE / CV per view (the rule's inputs), from the views' files (`read_views`)."""
     scores = {m: [view_ratios(results[path], source, m, f"{path}:{source}") for path, source in views]
               for m in models}
     if len({len(r) for rows in scores.values() for r in rows}) != 1:
@@ -64,11 +70,11 @@ def rule_scores(views: list[tuple[Path, str]], models: list[str]) -> dict[str, l
     return scores
 
 
-def scored_digests(views: list[tuple[Path, str]], model: str) -> set[str]:
-    """The forecast digests of the checkpoints each view scored for `model`: one per view."""
+def scored_digests(results: dict[Path, dict], model: str) -> set[str]:
+    """The forecast digests of the checkpoints each view's file scored for `model`."""
     digests = set()
-    for path, _ in views:
-        entries = read_result(path)["models"][model].get("checkpoints")
+    for path, result in results.items():
+        entries = result["models"][model].get("checkpoints")
         if not entries or len(entries) != 1:
             raise DataError(f"{path}: {model!r} was not scored from one checkpoint file "
                             f"({len(entries or [])} recorded), so what it scored cannot be checked")
@@ -83,9 +89,9 @@ def scored_digests(views: list[tuple[Path, str]], model: str) -> set[str]:
     return digests
 
 
-def check_scored(views: list[tuple[Path, str]], model: str, path: Path) -> None:
-    """DataError unless `path` makes the forecasts every view scored for `model`."""
-    scored = scored_digests(views, model)
+def check_scored(results: dict[Path, dict], model: str, path: Path) -> None:
+    """DataError unless `path` makes the forecasts every view's file scored for `model`."""
+    scored = scored_digests(results, model)
     if len(scored) != 1:
         raise DataError(f"the views scored {len(scored)} different {model!r} models")
     if forecast_digest(path) not in scored:
@@ -115,7 +121,8 @@ def main(argv: list[str] | None = None) -> int:
             raise ConfigError(f"--ship: {args.ship[0]}: no such file")
         if args.ship and not Path(args.ship[1]).parent.is_dir():
             raise ConfigError(f"--ship: {args.ship[1]}: no folder {Path(args.ship[1]).parent}")
-        scores = rule_scores(views, [args.candidate, args.incumbent])
+        results = read_views(views)
+        scores = rule_scores(views, [args.candidate, args.incumbent], results)
     except (ConfigError, DataError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -133,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{args.incumbent} {total[args.incumbent]:.3f}: {verdict}")
     if args.ship and wins:
         try:
-            check_scored(views, args.candidate, Path(args.ship[0]))
+            check_scored(results, args.candidate, Path(args.ship[0]))
         except (CheckpointError, DataError) as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2

@@ -335,7 +335,7 @@ def _shown(path: Path) -> str:
         return str(path)
 
 
-def by_speed(samples: np.ndarray, truth: np.ndarray, speed: np.ndarray, edges: list[float]) -> dict:
+def by_speed(samples: np.ndarray, truth: np.ndarray, speed: np.ndarray, edges: tuple[float, ...]) -> dict:
     """The errors of the windows in each bin of the study vehicle's last observed speed
     (m/s, bins split at `edges`), in feet; an empty bin is left out."""
     b = np.searchsorted(np.asarray(edges), speed, side="right")
