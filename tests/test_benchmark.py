@@ -144,6 +144,35 @@ def test_benchmark_val_split_scores_the_val_part(tmp_path):
         assert r["n_platoons"] == len(np.unique(parts[split].platoon))
 
 
+def test_benchmark_dev_split_scores_train_and_val_and_warns_of_a_model_trained_there(tmp_path, capsys):
+    """--split dev scores the train and val blocks of a recording, never its test block; the
+    learned baselines must be fitted elsewhere, and a checkpoint trained on a scored file is
+    named as not held out."""
+    from crossfusor import make_windows, split_windows
+    from tests.test_model import _fitted
+
+    platoons = cv_platoons(n=30, frames=100)
+    data = save_platoons(platoons, tmp_path / "p.npz")
+    other = save_platoons(cv_platoons(n=10, frames=100, seed=5), tmp_path / "other.npz")
+    parts = split_windows(make_windows(platoons), platoons, "test", 0)
+    model, _ = _fitted()
+    model.meta = {"data": [str(data)], "pair_data": [], "split": "test", "split_scheme": "time-blocks",
+                  "speed": "causal"}
+    trained_here = model.save(tmp_path / "here.pt")
+    model.meta = {**model.meta, "data": [str(other)]}
+    trained_elsewhere = model.save(tmp_path / "elsewhere.pt")
+    out = tmp_path / "dev.json"
+    assert main(["--data", str(data), "--fit-data", str(other), "--split", "dev", "--models", "cv,kf,here,away",
+                 "--checkpoint", f"here={trained_here}", "--checkpoint", f"away={trained_elsewhere}",
+                 "--samples", "2", "--seed", "0", "--json", str(out), "--no-progress"]) == 0
+    r = json.loads(out.read_text())
+    assert r["split"] == "dev" and "test block untouched" in r["split_note"]
+    assert r["n_windows"] == len(parts["train"]) + len(parts["val"])
+    assert "not held out" in " ".join(r["models"]["here"]["split_warning"]) and "p.npz" in r["models"]["here"]["split_warning"][0]
+    assert "split_warning" not in r["models"]["away"]
+    assert "train+val: " in capsys.readouterr().out
+
+
 def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):
     """`NAME:ddimN+mu` centres the samples on the prior mean, and the output says so."""
     from tests.test_model import _fitted
@@ -174,6 +203,7 @@ def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):
     (["--perturb", "blur:3"], "--perturb: perturbation 'blur:3': expected noise:M, length:M, smooth:A, assume-length:L or no-follower"),
     (["--device", "bogus"], "--device must be auto, cpu, cuda or cuda:N, got 'bogus'"),
     (["--by-speed", "5,2"], "--by-speed: '5,2' must be rising numbers >= 0"),
+    (["--split", "dev"], "--split dev scores the train block of --data: fit the learned baselines on other data with --fit-data"),
 ])
 def test_a_bad_flag_is_one_line_with_exit_code_2_and_nothing_written(tmp_path, capsys, flags, fragment):
     data = save_platoons(cv_platoons(n=5), tmp_path / "p.npz")

@@ -9,7 +9,9 @@ the paper's unit; RMSE / CV; the 90% band's coverage), then the pooled figure as
 secondary one; with --json, the full metrics in feet and metres. Learned baselines
 (KF, IDM, V-LSTM) are fitted on the same train windows as the models they meet:
 give `--pair-data` as the model's training had it, or `--fit-data` for another
-data set's train block (cross-dataset scoring with `--split all`).
+data set's train block (cross-dataset scoring with `--split all`). `--split dev` scores
+the train and val blocks together, for choices on a recording no model trained on while its
+test block stays untouched.
 """
 
 from __future__ import annotations
@@ -44,13 +46,17 @@ from crossfusor.registry import SHIPPED_NAMES, available, checkpoint_paths, make
 from crossfusor.training.loop import check_device
 
 PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
+#: The benchmark's splits: the time-block ones, "all", "paper", and "dev" (train and val blocks).
+SCORED_SPLITS = (*SPLITS, "dev")
+DEV_NOTE = ("the train and val blocks of the time-block split, for choices on a recording no model "
+            "trained on (its test block untouched)")
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", action="append", required=True, metavar="PATH",
                    help="NGSIM file, pair folder or platoon file (repeatable)")
-    p.add_argument("--split", choices=SPLITS, default="test",
+    p.add_argument("--split", choices=SCORED_SPLITS, default="test",
                    help="test: the last time block of each recording (70/10/20, no vehicle in two "
                         "parts at the same frames); val: its val block (for choosing models "
                         "without touching test); all: every window is test; paper: random 90/10 "
@@ -133,6 +139,9 @@ def validate(args: argparse.Namespace) -> None:
     if args.plot and args.plot.suffix.lower() not in PLOT_SUFFIXES:
         raise ConfigError(f"--plot {args.plot}: the file must end in one of {', '.join(PLOT_SUFFIXES)}")
     check_device("--device", args.device)
+    if args.split == "dev" and not args.fit_data:
+        raise ConfigError("--split dev scores the train block of --data: fit the learned baselines "
+                          "on other data with --fit-data")
     if args.pair_data and args.split == "paper":
         raise ConfigError("--pair-data needs a time-block split (--split test, val or all): under "
                           "the paper's window split every vehicle is in the test part")
@@ -180,9 +189,10 @@ class Scoring:
 def load_scoring(args: argparse.Namespace, progress: bool) -> Scoring:
     """The scored windows (`--data`, split, filter, subset) and the fit windows."""
     platoons, sources = _load_all(args.data, args, progress)
-    parts = split_windows(make_windows(platoons, stride=args.stride), platoons, args.split,
-                          seed=args.split_seed)
-    test = parts[scored_part(args.split)]
+    parts = split_windows(make_windows(platoons, stride=args.stride), platoons,
+                          "test" if args.split == "dev" else args.split, seed=args.split_seed)
+    test = PlatoonWindows.concat([parts["train"], parts["val"]]) if args.split == "dev" \
+        else parts[scored_part(args.split)]
     if args.max_test_windows and len(test) > args.max_test_windows:
         rng = np.random.default_rng(args.seed)
         test = test.subset(np.sort(rng.choice(len(test), args.max_test_windows, replace=False)))
@@ -258,7 +268,7 @@ def run(args: argparse.Namespace) -> dict:
 def _header(args: argparse.Namespace, data: Scoring, load_s: float) -> dict:
     return {
         "unit": "ft", "horizons_s": list(HORIZONS_S), "split": args.split,
-        "split_note": SPLIT_NOTES[args.split], "split_scheme": SPLIT_SCHEME,
+        "split_note": DEV_NOTE if args.split == "dev" else SPLIT_NOTES[args.split], "split_scheme": SPLIT_SCHEME,
         "data": [str(d) for d in args.data], "seed": args.seed, "split_seed": args.split_seed,
         "stride": args.stride, "speed": args.speed, "input_filter": args.input_filter,
         "perturb": args.perturb,
@@ -376,7 +386,7 @@ def checkpoint_warnings(meta: dict | None, args: argparse.Namespace) -> list[str
         return []
     out = []
     split, scheme = meta.get("split"), meta.get("split_scheme")
-    if args.split in ("test", "val") and split == "test" and scheme != SPLIT_SCHEME:
+    if args.split in ("test", "val", "dev") and split == "test" and scheme != SPLIT_SCHEME:
         out.append("trained on a by-platoon split, whose train part holds vehicles of this "
                    f"{scored_part(args.split)} part at the same frames: its scores here are not held out")
     if args.split == "paper" and split == "paper":
@@ -384,6 +394,11 @@ def checkpoint_warnings(meta: dict | None, args: argparse.Namespace) -> list[str
         if trained is not None and int(trained) != args.split_seed:
             out.append(f"trained on split 'paper' with split seed {trained}, scored on split seed "
                        f"{args.split_seed}: some test windows were training windows (pass --split-seed {trained})")
+    if args.split == "dev" and (seen := sorted(_file_names(meta.get("data", []) + meta.get("pair_data", []))
+                                               & _file_names(args.data))):
+        out.append(f"trained on {len(seen)} of the scored files ({', '.join(seen[:3])}"
+                   f"{', ...' if len(seen) > 3 else ''}): --split dev scores their train block, "
+                   "so its scores here are not held out")
     trained_speed = meta.get("speed", "published")
     if trained_speed != args.speed:
         out.append(f"trained on {trained_speed} NGSIM speeds, scored on {args.speed} ones")
@@ -415,14 +430,23 @@ def machine(device: str) -> str:
 
 def _title(r: dict) -> str:
     split = f"split {r['split']}" + (" (LEAKY window split)" if r["split"] == "paper" else
-                                     " (time blocks)" if r["split"] in ("test", "val") else "")
+                                     " (time blocks)" if r["split"] in ("test", "val", "dev") else "")
     return (f"{split}, {r['n_windows']} {scored_part(r['split'])} windows from "
             f"{r['n_platoons']} platoons, seed {r['seed']}")
 
 
+def _file_names(paths: list) -> set[str]:
+    """The names of the files `paths` name (a folder: the files in it), as far as they exist here."""
+    names = set()
+    for p in map(Path, paths):
+        names.update(f.name for f in p.iterdir() if f.is_file()) if p.is_dir() else names.add(p.name)
+    return names
+
+
 def scored_part(split: str) -> str:
-    """Which part of the windows a split scores: 'val' for --split val, else 'test'."""
-    return "val" if split == "val" else "test"
+    """Which part of the windows a split scores: 'val' for --split val, 'train+val' for --split
+    dev, else 'test'."""
+    return {"val": "val", "dev": "train+val"}.get(split, "test")
 
 
 def markdown_table(models: dict[str, dict], horizons: list, timing: bool = True) -> list[str]:
