@@ -127,6 +127,47 @@ for p in none noise:0.12; do
     --models cv,ca,idm,gru,plain,aug-band --checkpoint plain=runs/period-plain.pt \
     --checkpoint aug-band=runs/period-aug-band.pt --by-speed 2,5,10 --json $R/period-heldout-${p/:/}.json
 done
+# The last phase chosen on that period (RESULTS.md, "Choosing the last phase on a period held out").
+# Candidates, each one change to the recipe above, trained without the period: every window
+# perturbed (share1), the perturbed phase from the 3-epoch weights (from3), only the windows
+# smoother than 0.7 m/s^2 perturbed (rawlike), and share1 with from3. View: the held-out period's
+# train and val blocks (--split dev, its test block untouched) with noise:0.12, the point forecast
+# mu. Rule, written before the candidates' scores: the lowest mean RMSE / CV over 1-5 s wins if it
+# beats the shipped recipe by 0.005 (rawlike and share1from3 were added later, to beat share1 by as
+# much); the winner is trained on all data and must win train_all.sh's rule too.
+AUG1="--augment-noise 0.12 --augment-length 0.5 --augment-drop-follower 0.1 --augment-share 1.0"
+python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG1 --val-perturb noise:0.12 \
+  --resume runs/period-plain.pt --no-calibration --out runs/period-v-share1.pt
+python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG --val-perturb noise:0.12 \
+  --resume runs/period-3.pt --no-calibration --out runs/period-v-from3.pt
+python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG1 --augment-raw-above 0.7 \
+  --val-perturb noise:0.12 --resume runs/period-plain.pt --no-calibration --out runs/period-v-rawlike.pt
+python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG1 --val-perturb noise:0.12 \
+  --resume runs/period-3.pt --no-calibration --out runs/period-v-share1from3.pt
+DEV="--data $H --fit-data $U --fit-data $A --split dev --samples 2"
+C="--checkpoint plain=runs/period-plain.pt --checkpoint aug=runs/period-aug.pt"
+for v in share1 from3 rawlike share1from3; do C="$C --checkpoint $v=runs/period-v-$v.pt"; done
+for p in noise:0.12 none; do
+  $B $DEV --perturb $p --models cv,plain:ddim10+mu,aug:ddim10+mu,share1:ddim10+mu,from3:ddim10+mu,rawlike:ddim10+mu,share1from3:ddim10+mu \
+    $C --json $R/period-dev-${p/:/}.json
+done
+# How the shipped recipe degrades with the noise level on the same view
+for p in noise:0.04 noise:0.06 noise:0.08 noise:0.18; do
+  $B $DEV --perturb $p --models cv,aug:ddim10+mu $C --json $R/period-dev-${p/:/}.json
+done
+# The winner as trained without the period, with its band fitted the same way, on every held-out window
+cp runs/period-v-share1.pt runs/period-share1-band.pt
+python -m crossfusor.diffusion.calibration --checkpoint runs/period-share1-band.pt --data $U --data $A --seed 0 \
+  --also-perturbed noise:0.12 --floor --rough-edges 0.7 --windows 2000 --samplers ddim10+mu --samples 20 --centre prior-mean
+for p in noise:0.12 none; do
+  $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split all --samples 10 --perturb $p \
+    --models cv,share1-band --checkpoint share1-band=runs/period-share1-band.pt --by-speed 2,5,10 \
+    --json $R/period-heldout-share1-${p/:/}.json
+done
+# How raw the val histories look, as recorded and with raw-level noise (the reports' roughness line)
+for p in none noise:0.12; do
+  $B $D --split val --models cv --perturb $p --json $R/roughness-val-${p/:/}.json
+done
 # Is noisy I-80 a fair stand-in for a raw recording? The same construction on the raw US-101 val
 # rows, where the raw truth is known: the histories smoothed as a reconstruction is (centred:9,
 # with its look-ahead), then given raw-level noise, against the rows as recorded; every model
@@ -181,6 +222,10 @@ $B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,crossf
 $B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,crossfusor-ngsim,regressor-ngsim \
   --checkpoint crossfusor-ngsim=runs/cal-band-origin.pt --checkpoint regressor-ngsim=runs/regressor-ngsim-origin.pt \
   --json $R/headline-origin-test.json
+# crossfusor-ngsim as shipped now (its last phase chosen on a recording period held out, below, and
+# shipped by train_all.sh's rule): its test part, scored once
+$B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,crossfusor-ngsim \
+  --checkpoint crossfusor-ngsim=runs/cal-band-share1.pt --json $R/headline-share1-test.json
 # The shipped crossfusor-ngsim's band on val, as recorded and with raw-level noise (the same 2,000
 # windows as cal-band-val-*.json; its band was fitted on them, so this is close to in-sample)
 for p in none noise:0.12; do

@@ -99,7 +99,8 @@ python train_predictor.py $D $P $S $F $A --val-perturb noise:0.12 --model regres
 for p in none noise:0.12; do  # the rule's views, the shipped models beside the new ones
   python -m crossfusor.evaluation.benchmark $D --split val --samples 10 --perturb $p --seed 0 --no-progress \
     --models cv,crossfusor-ngsim,origin,regressor-ngsim,regressor-origin --checkpoint origin=runs/crossfusor-ngsim-origin.pt \
-    --checkpoint regressor-origin=runs/regressor-ngsim-origin.pt --json benchmarks/results/origin-val-${p/:/}.json
+    --checkpoint regressor-origin=runs/regressor-ngsim-origin.pt --checkpoint crossfusor-ngsim=runs/cal-band-reanchored.pt \
+    --json benchmarks/results/origin-val-${p/:/}.json
 done
 V="--view benchmarks/results/origin-val-none.json:us101 --view benchmarks/results/origin-val-noise0.12.json:i80-pairs"
 python benchmarks/ship_forecaster.py $V --candidate regressor-origin --incumbent regressor-ngsim \
@@ -115,12 +116,13 @@ python benchmarks/ship_forecaster.py $V --candidate origin --incumbent crossfuso
 # before its val scores are seen: it replaces crossfusor-ngsim if its rule score on the views above
 # (std-val-*.json) is lower than the shipped model's; it is then given the band the same way and the
 # test part is scored once.
+SHIPPED_THEN="--checkpoint crossfusor-ngsim=runs/cal-band-origin.pt"  # the incumbent these rules met
 python train_predictor.py $D $P $S $A --val-perturb noise:0.12 --epochs 3 --out runs/crossfusor-ngsim-std-3.pt
 python train_predictor.py $D $P $S $F $A --val-perturb noise:0.12 --resume runs/crossfusor-ngsim-std-3.pt \
   --no-calibration --out runs/crossfusor-ngsim-std.pt
 for p in none noise:0.12; do
   python -m crossfusor.evaluation.benchmark $D --split val --samples 10 --perturb $p --seed 0 --no-progress \
-    --models cv,crossfusor-ngsim,std --checkpoint std=runs/crossfusor-ngsim-std.pt \
+    --models cv,crossfusor-ngsim,std --checkpoint std=runs/crossfusor-ngsim-std.pt $SHIPPED_THEN \
     --json benchmarks/results/std-val-${p/:/}.json
 done
 V="--view benchmarks/results/std-val-none.json:us101 --view benchmarks/results/std-val-noise0.12.json:i80-pairs"
@@ -134,6 +136,26 @@ python benchmarks/ship_forecaster.py $V --candidate std --incumbent crossfusor-n
 # clean and the perturbed spread: --spread-blend 0.5 in the code of commit 6fa9a43, since removed),
 # to keep the first frames' weight in the loss. By the same rule, written before its scores, it did
 # not ship: 0.655 against 0.642 (blend-val-*.json), 0.801 at 1 s on US-101 val.
+# crossfusor-ngsim as shipped now: the last phase chosen on an I-80 period held out of training
+# (run_benchmarks.sh, "A recording period held out": its train and val blocks, --split dev, with
+# noise:0.12), where perturbing every window (--augment-share 1.0) beat the recipe above by 0.017.
+# Rule, written before its val scores were seen: the recipe winning there is trained on all data
+# from the same weights, and replaces crossfusor-ngsim if it also wins the rule above (the two val
+# views, share1-val-*.json); it did, 0.640 against 0.642, and the test part was scored once
+# (run_benchmarks.sh, headline-share1-test.json).
+python train_predictor.py $D $P $S $F ${A/--augment-share 0.5/--augment-share 1.0} --val-perturb noise:0.12 \
+  --resume runs/crossfusor-ngsim.pt --no-calibration --out runs/crossfusor-ngsim-share1.pt
+cp runs/crossfusor-ngsim-share1.pt runs/cal-band-share1.pt
+$B --checkpoint runs/cal-band-share1.pt --samplers ddim10+mu --samples 20 --centre prior-mean
+$B --checkpoint runs/cal-band-share1.pt --samplers ddim1+mu --samples 8
+for p in none noise:0.12; do
+  python -m crossfusor.evaluation.benchmark $D --split val --samples 10 --perturb $p --seed 0 --no-progress \
+    --models cv,crossfusor-ngsim,share1 --checkpoint share1=runs/cal-band-share1.pt $SHIPPED_THEN \
+    --json benchmarks/results/share1-val-${p/:/}.json
+done
+python benchmarks/ship_forecaster.py --view benchmarks/results/share1-val-none.json:us101 \
+  --view benchmarks/results/share1-val-noise0.12.json:i80-pairs --candidate share1 --incumbent crossfusor-ngsim \
+  --ship runs/cal-band-share1.pt crossfusor/pretrained/crossfusor-ngsim.pt
 # The plain GRU as a checkpoint (the benchmark's `gru`, fitted the same way), for the views that
 # filter or perturb the histories it must not be fitted on (run_benchmarks.sh, proxy-*.json)
 python train_predictor.py $D $P $S --model gru --epochs 2 --batch-size 128 --patience 2 --out runs/gru-ngsim.pt

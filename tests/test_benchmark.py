@@ -22,7 +22,7 @@ def test_benchmark_writes_table_json_and_plot(tmp_path, capsys):
                  "--json", str(out), "--plot", str(png), "--no-progress"])
     assert code == 0
     text = capsys.readouterr().out
-    assert "| cv |" in text and "| idm |" in text and "feet" in text
+    assert "| cv |" in text and "| idm |" in text and "feet" in text and "history roughness" in text
     r = json.loads(out.read_text())
     assert r["unit"] == "ft" and r["horizons_s"] == [1, 2, 3, 4, 5] and r["split"] == "test"
     assert r["n_windows"] > 0 and r["n_platoons"] > 0
@@ -43,6 +43,11 @@ def test_perturbed_histories_are_scored_against_the_recorded_futures(tmp_path, c
                      "--json", str(out), "--no-progress"]) == 0
         runs[spec] = json.loads(out.read_text())
     assert "perturbed: noise:0.3" in capsys.readouterr().out
+    # the report says how raw the histories look as scored: exact CV data is smooth, the noise is not
+    (src,) = runs["none"]["roughness"]
+    smooth, noisy = runs["none"]["roughness"][src], runs["noise:0.3"]["roughness"][src]
+    assert smooth["p95"] < 0.01 and noisy["p5"] > 1.0 and noisy["p5"] <= noisy["median"] <= noisy["p95"]
+    assert runs["length:1.0"]["roughness"] == runs["none"]["roughness"]
     rmse = {k: np.array(r["models"]["cv"]["rmse"]) for k, r in runs.items()}
     assert np.allclose(rmse["none"], 0, atol=1e-2) and np.all(rmse["noise:0.3"] > 0.1)  # noisy last speeds
     assert np.allclose(rmse["length:1.0"], 0, atol=1e-2)  # CV reads no spacing

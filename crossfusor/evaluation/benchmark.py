@@ -39,6 +39,7 @@ from crossfusor.data.windows import (HORIZONS_S, SPLIT_NOTES, SPLIT_SCHEME, SPLI
                                      extra_train_windows, make_windows, shared_vehicle_frames, split_windows,
                                      time_blocks)
 from crossfusor.dictconfig import parse_rising
+from crossfusor.diffusion.bands import roughness
 from crossfusor.diffusion.calibration import parse_spec
 from crossfusor.errors import CheckpointError, ConfigError, DataError
 from crossfusor.evaluation.metrics import sample_errors, to_feet
@@ -273,13 +274,24 @@ def _header(args: argparse.Namespace, data: Scoring, load_s: float) -> dict:
         "stride": args.stride, "speed": args.speed, "input_filter": args.input_filter,
         "perturb": args.perturb,
         "smoothing": f"moving average {args.smooth} frames" if args.smooth > 1 else "none (raw values)",
-        "sources": data.sources,
+        "sources": data.sources, "roughness": history_roughness(data),
         "n_platoons": int(len(np.unique(data.test.platoon))), "n_windows": int(len(data.test)),
         "n_platoons_total": len(data.platoons), "n_windows_train": int(len(data.fit_train)),
         "fitted_on": data.fit_note, "shared_vehicle_frames": data.shared,
         "dropped": data.platoons.dropped, "load_s": load_s, "machine": machine(args.device),
         "models": {},
     }
+
+
+def history_roughness(data: Scoring) -> dict[str, dict[str, float]]:
+    """Per source, how raw the scored histories look, as the models see them (after --perturb):
+    the 5th, 50th and 95th percentile of `roughness` [m/s^2]."""
+    rough = roughness(data.test.history())
+    out = {}
+    for src in sorted(set(data.source)):
+        p5, p50, p95 = np.percentile(rough[data.source == src], [5, 50, 95])
+        out[src] = {"p5": float(p5), "median": float(p50), "p95": float(p95)}
+    return out
 
 
 def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data: Scoring,
@@ -500,6 +512,10 @@ def report(r: dict) -> str:
         models = r["models"] if single else {n: m["by_source"][src] for n, m in r["models"].items()}
         n = r["models"][next(iter(r["models"]))]["by_source"][src]["n_windows"] if r["models"] else 0
         lines += ["", f"### {Path(src).name}: {info['processing']}, {n} windows", ""]
+        if src in r.get("roughness", {}):
+            q = r["roughness"][src]
+            lines += [f"history roughness (mean |second difference| of the study vehicle's positions, "
+                      f"as scored): median {q['median']:.2f} m/s^2, 5-95% {q['p5']:.2f}-{q['p95']:.2f}", ""]
         lines += markdown_table(models, r["horizons_s"], timing=single)
         lines += _speed_tables(models, r["horizons_s"], Path(src).name)
     if not single:
