@@ -140,16 +140,17 @@ python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG1 --
   --resume runs/period-plain.pt --no-calibration --out runs/period-v-share1.pt
 python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG --val-perturb noise:0.12 \
   --resume runs/period-3.pt --no-calibration --out runs/period-v-from3.pt
-python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG1 --augment-raw-above 0.7 \
-  --val-perturb noise:0.12 --resume runs/period-plain.pt --no-calibration --out runs/period-v-rawlike.pt
+# (rawlike: the same with --augment-raw-above 0.7, a flag of the code of commit 5aaeff7, removed after it
+# lost to share1; scored below where its checkpoint exists)
 python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG1 --val-perturb noise:0.12 \
   --resume runs/period-3.pt --no-calibration --out runs/period-v-share1from3.pt
 DEV="--data $H --fit-data $U --fit-data $A --split dev --samples 2"
 C="--checkpoint plain=runs/period-plain.pt --checkpoint aug=runs/period-aug.pt"
-for v in share1 from3 rawlike share1from3; do C="$C --checkpoint $v=runs/period-v-$v.pt"; done
+V="share1 from3 share1from3"; [ -f runs/period-v-rawlike.pt ] && V="$V rawlike"
+M="cv,plain:ddim10+mu,aug:ddim10+mu"
+for v in $V; do C="$C --checkpoint $v=runs/period-v-$v.pt"; M="$M,$v:ddim10+mu"; done
 for p in noise:0.12 none; do
-  $B $DEV --perturb $p --models cv,plain:ddim10+mu,aug:ddim10+mu,share1:ddim10+mu,from3:ddim10+mu,rawlike:ddim10+mu,share1from3:ddim10+mu \
-    $C --json $R/period-dev-${p/:/}.json
+  $B $DEV --perturb $p --models $M $C --json $R/period-dev-${p/:/}.json
 done
 # How the shipped recipe degrades with the noise level on the same view
 for p in noise:0.04 noise:0.06 noise:0.08 noise:0.18; do

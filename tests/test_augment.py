@@ -150,29 +150,6 @@ def test_share_and_seed():
     assert not np.array_equal(perturb_history(h, Augmentation(noise_m=0.1), seed=4)[0].x, a.x)
 
 
-def test_raw_above_leaves_windows_that_already_look_raw_as_recorded():
-    """With `raw_above`, only windows smoother than it get noise and length errors; its
-    roughness is the band's (`crossfusor.diffusion.bands.roughness`)."""
-    from crossfusor.data.augment import roughness
-    from crossfusor.diffusion.bands import roughness as band_roughness
-
-    h = _history(20)
-    rough, _ = perturb_history(h, Augmentation(noise_m=RAW_NGSIM_NOISE_M), seed=1)  # raw-looking
-    mixed = History(np.concatenate([h.x, rough.x]), np.concatenate([h.v, rough.v]),
-                    np.concatenate([h.gap, rough.gap]))
-    r = roughness(torch.as_tensor(mixed.x))
-    np.testing.assert_allclose(r.numpy(), band_roughness(mixed), rtol=1e-9)
-    assert r[:len(h.x)].max() < 0.7 < r[len(h.x):].min()
-    p, shift = perturb_history(mixed, Augmentation(noise_m=0.1, length_m=0.5, raw_above=0.7), seed=2)
-    n = len(h.x)
-    np.testing.assert_array_equal(p.x[n:], mixed.x[n:])  # the rough half as it was
-    np.testing.assert_array_equal(p.gap[n:], mixed.gap[n:])
-    np.testing.assert_array_equal(shift[n:], 0)
-    assert (np.abs(p.gap[:n] - mixed.gap[:n]).max(axis=(1, 2)) > 0).all()  # every smooth one perturbed
-    with pytest.raises(ConfigError, match="raw_above must be"):
-        Augmentation(raw_above=-1.0)
-
-
 def test_specs_and_bad_values():
     assert Augmentation.parse("noise:0.12+length:0.5") == Augmentation(noise_m=0.12, length_m=0.5)
     assert Augmentation.parse("no-follower") == Augmentation(drop_follower=1.0)
@@ -225,8 +202,7 @@ def test_training_with_augmentation_records_it_and_the_command_takes_its_flags(t
                  "--augment-drop-follower", "0.1", "--seed", "0", "--no-progress", "--out", str(plain)]) == 0
     chosen = Crossfusor.load(plain, device="cpu").meta
     assert chosen["val_perturb"] is None and chosen["val_rmse_5s_m"] != meta["val_rmse_5s_m"]
-    for flag, value in (("--augment-share", "2"), ("--augment-noise", "-1"), ("--val-perturb", "blur:1"),
-                        ("--augment-raw-above", "-0.5")):
+    for flag, value in (("--augment-share", "2"), ("--augment-noise", "-1"), ("--val-perturb", "blur:1")):
         assert main(["--data", str(data), flag, value, "--out", str(tmp_path / "x.pt")]) == 2
         assert not (tmp_path / "x.pt").exists()
 

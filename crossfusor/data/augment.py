@@ -89,10 +89,6 @@ class Augmentation(DictConfig):
             recomputed from the positions, as the reader of a source without lengths must
             (a radar track; NGSIM-layout files whose `v_Length` is a placeholder); 0 keeps the
             lengths as recorded. A virtual follower keeps its spacing.
-        raw_above: windows whose study vehicle's observed positions are at least this rough
-            [m/s^2] (`roughness`) already look raw: they get no noise or length errors, so
-            that smoothed windows are made to look raw and raw ones are left as recorded
-            (0: every window may get them).
     """
 
     noise_m: float = 0.0
@@ -103,10 +99,9 @@ class Augmentation(DictConfig):
     smooth: float = 0.0
     smooth_alpha: float = 0.1
     assumed_length: float = 0.0
-    raw_above: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("noise_m", "noise_frames", "length_m", "assumed_length", "raw_above"):
+        for name in ("noise_m", "noise_frames", "length_m", "assumed_length"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ConfigError(f"{name} must be a finite number >= 0, got {value!r}", field=name)
@@ -215,10 +210,7 @@ def perturb(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentati
         x[virtual, 2] = x[virtual, 1] - aug.assumed_length - VIRTUAL_GAP
         gap = torch.stack([x[:, 0] - x[:, 1], x[:, 1] - x[:, 2]], dim=1) - aug.assumed_length
         gap[virtual, 1] = VIRTUAL_GAP
-    hit = torch.rand(b, generator=gen, device=device) < aug.share
-    if aug.raw_above > 0:
-        hit &= roughness(x) < aug.raw_above
-    hit = hit.to(x.dtype)[:, None, None]
+    hit = (torch.rand(b, generator=gen, device=device) < aug.share).to(x.dtype)[:, None, None]
     if aug.noise_m > 0:
         n = _smooth_noise((b, 3), aug, gen, device) * hit
         x = x + n[..., SPEED_LAG:]
@@ -231,13 +223,6 @@ def perturb(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentati
         x, v, gap = _smooth(x, v, gap, aug, gen)
     shift = origin - x[:, 1, -1]  # the spacings and speeds are unchanged by a common shift
     return Perturbed(x + shift[:, None, None], v, gap, shift)
-
-
-def roughness(x: torch.Tensor) -> torch.Tensor:
-    """[B] mean absolute second difference of the study vehicle's positions x [B, 3, T]
-    [m/s^2]: about 1.3 on the raw US-101 rows (median), 0.3 in the smoothed I-80 pair files and
-    2 with raw-level noise on them (`crossfusor.diffusion.bands.roughness` on a `History`)."""
-    return torch.diff(x[:, 1], n=2, dim=-1).abs().mean(dim=-1) / DT**2
 
 
 def _smooth(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentation,

@@ -67,11 +67,6 @@ def add_model_flags(p: argparse.ArgumentParser) -> None:
                    help="share of windows whose follower is replaced by a virtual one")
     p.add_argument("--augment-share", type=float, default=0.5, metavar="P",
                    help="share of windows given the noise and length errors, drawn per batch")
-    p.add_argument("--augment-raw-above", type=float, default=0.0, metavar="R",
-                   help="give no noise or length errors to windows whose study vehicle's history "
-                        "is at least R m/s^2 rough (mean absolute second difference of positions; "
-                        "raw NGSIM rows: about 1.3, smoothed pairs: 0.3): they already look raw; "
-                        "0 = off"),
     p.add_argument("--val-perturb", default="none", metavar="none|noise:M|length:M|smooth:A|assume-length:L|no-follower",
                    help="choose the epoch on the val windows as recorded and with their histories "
                         "perturbed so, futures seen from the perturbed last position (the mean of the "
@@ -152,16 +147,14 @@ def train_config(args: argparse.Namespace) -> TrainConfig:
 
 
 AUGMENT_FLAGS = {"noise_m": "--augment-noise", "length_m": "--augment-length",
-                 "drop_follower": "--augment-drop-follower", "share": "--augment-share",
-                 "raw_above": "--augment-raw-above"}
+                 "drop_follower": "--augment-drop-follower", "share": "--augment-share"}
 
 
 def augmentation(args: argparse.Namespace) -> Augmentation:
     """The training perturbations from their flags (ConfigError naming the flag)."""
     try:
         return Augmentation(noise_m=args.augment_noise, length_m=args.augment_length,
-                            drop_follower=args.augment_drop_follower, share=args.augment_share,
-                            raw_above=args.augment_raw_above)
+                            drop_follower=args.augment_drop_follower, share=args.augment_share)
     except ConfigError as exc:
         raise flag_error(exc, AUGMENT_FLAGS) from None
 
