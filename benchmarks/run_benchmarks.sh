@@ -152,9 +152,9 @@ for v in $V; do C="$C --checkpoint $v=runs/period-v-$v.pt"; M="$M,$v:ddim10+mu";
 for p in noise:0.12 none; do
   $B $DEV --perturb $p --models $M $C --json $R/period-dev-${p/:/}.json
 done
-# How the shipped recipe degrades with the noise level on the same view
+# How the recipes before and now degrade with the noise level on the same view
 for p in noise:0.04 noise:0.06 noise:0.08 noise:0.18; do
-  $B $DEV --perturb $p --models cv,aug:ddim10+mu $C --json $R/period-dev-${p/:/}.json
+  $B $DEV --perturb $p --models cv,aug:ddim10+mu,share1:ddim10+mu $C --json $R/period-dev-${p/:/}.json
 done
 # The winner as trained without the period, with its band fitted the same way, on every held-out window
 cp runs/period-v-share1.pt runs/period-share1-band.pt
@@ -223,8 +223,8 @@ $B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,crossf
 $B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,crossfusor-ngsim,regressor-ngsim \
   --checkpoint crossfusor-ngsim=runs/cal-band-origin.pt --checkpoint regressor-ngsim=runs/regressor-ngsim-origin.pt \
   --json $R/headline-origin-test.json
-# crossfusor-ngsim as shipped now (its last phase chosen on a recording period held out, below, and
-# shipped by train_all.sh's rule): its test part, scored once
+# crossfusor-ngsim with every window perturbed (its last phase chosen on a recording period held out,
+# below, and shipped by train_all.sh's rule, then withdrawn): its test part, scored once
 $B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,crossfusor-ngsim \
   --checkpoint crossfusor-ngsim=runs/cal-band-share1.pt --json $R/headline-share1-test.json
 # The shipped crossfusor-ngsim's band on val, as recorded and with raw-level noise (the same 2,000

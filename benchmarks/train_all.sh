@@ -136,13 +136,15 @@ python benchmarks/ship_forecaster.py $V --candidate std --incumbent crossfusor-n
 # clean and the perturbed spread: --spread-blend 0.5 in the code of commit 6fa9a43, since removed),
 # to keep the first frames' weight in the loss. By the same rule, written before its scores, it did
 # not ship: 0.655 against 0.642 (blend-val-*.json), 0.801 at 1 s on US-101 val.
-# crossfusor-ngsim as shipped now: the last phase chosen on an I-80 period held out of training
-# (run_benchmarks.sh, "A recording period held out": its train and val blocks, --split dev, with
-# noise:0.12), where perturbing every window (--augment-share 1.0) beat the recipe above by 0.017.
-# Rule, written before its val scores were seen: the recipe winning there is trained on all data
-# from the same weights, and replaces crossfusor-ngsim if it also wins the rule above (the two val
-# views, share1-val-*.json); it did, 0.640 against 0.642, and the test part was scored once
-# (run_benchmarks.sh, headline-share1-test.json).
+# The last phase chosen on an I-80 period held out of training (run_benchmarks.sh, "A recording
+# period held out": its train and val blocks, --split dev, with noise:0.12), where perturbing every
+# window (--augment-share 1.0) beat the recipe above by 0.017. Rule, written before its val scores
+# were seen: the recipe winning there is trained on all data from the same weights, and replaces
+# crossfusor-ngsim if it also wins the rule above (the two val views, share1-val-*.json). It did,
+# 0.640 against 0.642, shipped, and its test part was scored once (headline-share1-test.json). It
+# was then withdrawn, on the held-out period at the noise levels of raw rows (period-dev-noise*.json:
+# 0.06-0.11 of CV worse at 1 s; RESULTS.md, "Generalisation"), and runs/cal-band-origin.pt ships
+# again, so the ship step below only prints the rule's verdict.
 python train_predictor.py $D $P $S $F ${A/--augment-share 0.5/--augment-share 1.0} --val-perturb noise:0.12 \
   --resume runs/crossfusor-ngsim.pt --no-calibration --out runs/crossfusor-ngsim-share1.pt
 cp runs/crossfusor-ngsim-share1.pt runs/cal-band-share1.pt
@@ -154,8 +156,7 @@ for p in none noise:0.12; do
     --json benchmarks/results/share1-val-${p/:/}.json
 done
 python benchmarks/ship_forecaster.py --view benchmarks/results/share1-val-none.json:us101 \
-  --view benchmarks/results/share1-val-noise0.12.json:i80-pairs --candidate share1 --incumbent crossfusor-ngsim \
-  --ship runs/cal-band-share1.pt crossfusor/pretrained/crossfusor-ngsim.pt
+  --view benchmarks/results/share1-val-noise0.12.json:i80-pairs --candidate share1 --incumbent crossfusor-ngsim
 # The plain GRU as a checkpoint (the benchmark's `gru`, fitted the same way), for the views that
 # filter or perturb the histories it must not be fitted on (run_benchmarks.sh, proxy-*.json)
 python train_predictor.py $D $P $S --model gru --epochs 2 --batch-size 128 --patience 2 --out runs/gru-ngsim.pt

@@ -37,8 +37,8 @@ SHIPPED = {
         "plus highway-env rollout platoons; the shipped agent drives with it")),
     "ngsim": ShippedModel("crossfusor-ngsim", ("crossfusor-ngsim.pt",), env=True, about=(
         "NGSIM alone, on the time-block split with causal speeds: the platoons' train part plus "
-        "every leader-study run of both shared sources in the train block, its last epochs on "
-        "every window's history perturbed as raw sources are (crossfusor.data.augment)")),
+        "every leader-study run of both shared sources in the train block, its last two epochs on "
+        "histories perturbed as raw sources are (crossfusor.data.augment)")),
     "regressor-ngsim": ShippedModel("regressor-ngsim", ("regressor-ngsim.pt",), env=False, about=(
         "the deterministic regressor of the same data and recipe as crossfusor-ngsim")),
 }

@@ -325,8 +325,8 @@ def test_the_shipped_checkpoints_default_ngsim_only_and_its_regressor():
         # warm-started for 2 annealed epochs on perturbed histories (crossfusor.data.augment)
         assert m.meta["train"]["lr_schedule"] == "cosine" and m.meta["train"]["epochs"] == 2
         assert m.meta["augment"]["noise_m"] == RAW_NGSIM_NOISE_M and m.meta["augment"]["drop_follower"] > 0
-    # Crossfusor's last epochs perturbed every window, the regressor's half of them
-    assert ngsim.meta["augment"]["share"] == 1.0 and reg.meta["augment"]["share"] == 0.5
+    # on half the windows of each batch (every window perturbed read raw-level rows worse: RESULTS.md)
+    assert ngsim.meta["augment"]["share"] == reg.meta["augment"]["share"] == 0.5
     # its band: a scale and a floor per roughness bin, fitted for its own weights and two samplers
     assert set(ngsim.spread_band) == {"ddim10+mu", "ddim1+mu"} and not ngsim.spread_scale
     assert all(b.edges == (0.7,) and max(b.floor_m[1]) > 0 for b in ngsim.spread_band.values())
