@@ -71,7 +71,7 @@ def add_model_flags(p: argparse.ArgumentParser) -> None:
                    help="share of windows whose follower is replaced by a virtual one")
     p.add_argument("--augment-share", type=float, default=0.5, metavar="P",
                    help="share of windows given the noise and length errors, drawn per batch")
-    p.add_argument("--val-perturb", default="none", metavar="none|noise:M|length:M|smooth:A|assume-length:L|no-follower",
+    p.add_argument("--val-perturb", default="none", metavar="none|noise:M|noise:A-B|length:M|smooth:A|assume-length:L|no-follower",
                    help="choose the epoch on the val windows as recorded and with their histories "
                         "perturbed so, futures seen from the perturbed last position (the mean of the "
                         "two RMSEs at 5 s), e.g. noise:0.12 where the val part is a smoothed source and "
