@@ -156,6 +156,15 @@ done
 for p in noise:0.04 noise:0.06 noise:0.08 noise:0.18; do
   $B $DEV --perturb $p --models cv,aug:ddim10+mu,share1:ddim10+mu $C --json $R/period-dev-${p/:/}.json
 done
+# Each window's noise level drawn log-uniformly from 0.04 to 0.16 m in the last phase (half the
+# windows, as shipped), chosen against by a rule written before its scores: the mean over the five
+# views above (period-dev-range-*.json). Its flags (--augment-noise 0.16 --augment-noise-min 0.04
+# --val-perturb noise:0.04-0.16, from runs/period-plain.pt) and the noise:A-B spec are in the code
+# of commit 6904f85, removed after it; in that code:
+#   for p in noise:0.04 noise:0.06 noise:0.08 noise:0.12 noise:0.18; do
+#     $B $DEV --perturb $p --models cv,range:ddim10+mu --checkpoint range=runs/period-v-range.pt \
+#       --json $R/period-dev-range-${p/:/}.json
+#   done
 # The winner as trained without the period, with its band fitted the same way, on every held-out window
 cp runs/period-v-share1.pt runs/period-share1-band.pt
 python -m crossfusor.diffusion.calibration --checkpoint runs/period-share1-band.pt --data $U --data $A --seed 0 \
