@@ -152,7 +152,7 @@ for v in $V; do C="$C --checkpoint $v=runs/period-v-$v.pt"; M="$M,$v:ddim10+mu";
 for p in noise:0.12 none; do
   $B $DEV --perturb $p --models $M $C --json $R/period-dev-${p/:/}.json
 done
-# How the recipes before and now degrade with the noise level on the same view
+# How the shipped recipe and every window perturbed degrade with the noise level on the same view
 for p in noise:0.04 noise:0.06 noise:0.08 noise:0.18; do
   $B $DEV --perturb $p --models cv,aug:ddim10+mu,share1:ddim10+mu $C --json $R/period-dev-${p/:/}.json
 done

@@ -100,6 +100,7 @@ for p in none noise:0.12; do  # the rule's views, the shipped models beside the 
   python -m crossfusor.evaluation.benchmark $D --split val --samples 10 --perturb $p --seed 0 --no-progress \
     --models cv,crossfusor-ngsim,origin,regressor-ngsim,regressor-origin --checkpoint origin=runs/crossfusor-ngsim-origin.pt \
     --checkpoint regressor-origin=runs/regressor-ngsim-origin.pt --checkpoint crossfusor-ngsim=runs/cal-band-reanchored.pt \
+    --checkpoint regressor-ngsim=runs/regressor-ngsim-aug.pt \
     --json benchmarks/results/origin-val-${p/:/}.json
 done
 V="--view benchmarks/results/origin-val-none.json:us101 --view benchmarks/results/origin-val-noise0.12.json:i80-pairs"
@@ -138,9 +139,9 @@ python benchmarks/ship_forecaster.py $V --candidate std --incumbent crossfusor-n
 # not ship: 0.655 against 0.642 (blend-val-*.json), 0.801 at 1 s on US-101 val.
 # The last phase chosen on an I-80 period held out of training (run_benchmarks.sh, "A recording
 # period held out": its train and val blocks, --split dev, with noise:0.12), where perturbing every
-# window (--augment-share 1.0) beat the recipe above by 0.017. Rule, written before its val scores
+# window (--augment-share 1.0) beat the shipped recipe (origin kept) by 0.017. Rule, written before its val scores
 # were seen: the recipe winning there is trained on all data from the same weights, and replaces
-# crossfusor-ngsim if it also wins the rule above (the two val views, share1-val-*.json). It did,
+# crossfusor-ngsim if it also wins the rule of the origin-kept models above (the two val views, share1-val-*.json). It did,
 # 0.640 against 0.642, shipped, and its test part was scored once (headline-share1-test.json). It
 # was then withdrawn, on the held-out period at the noise levels of raw rows (period-dev-noise*.json:
 # 0.06-0.11 of CV worse at 1 s; RESULTS.md, "Generalisation"), and runs/cal-band-origin.pt ships

@@ -60,7 +60,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--split", choices=SCORED_SPLITS, default="test",
                    help="test: the last time block of each recording (70/10/20, no vehicle in two "
                         "parts at the same frames); val: its val block (for choosing models "
-                        "without touching test); all: every window is test; paper: random 90/10 "
+                        "without touching test); dev: its train and val blocks (a recording held out "
+                        "of training; needs --fit-data); all: every window is test; paper: random 90/10 "
                         "window split (leaky)")
     p.add_argument("--speed", choices=SPEEDS, default="causal",
                    help="NGSIM speeds: causal (v_Vel two frames earlier, known at its frame) or "
@@ -90,7 +91,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="frames between the --pair-data windows' starts (default: --stride)")
     p.add_argument("--fit-data", action="append", default=[], metavar="PATH",
                    help="fit the learned baselines on the train block of these files instead of "
-                        "--data's (cross-dataset scoring: pair with --split all)")
+                        "--data's (cross-dataset scoring: pair with --split all or dev)")
     p.add_argument("--samples", type=int, default=20, help="samples per window for sampling models")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--split-seed", type=int, default=None,
