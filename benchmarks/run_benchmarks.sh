@@ -127,6 +127,10 @@ for p in none noise:0.12; do
     --models cv,ca,idm,gru,plain,aug-band --checkpoint plain=runs/period-plain.pt \
     --checkpoint aug-band=runs/period-aug-band.pt --by-speed 2,5,10 --json $R/period-heldout-${p/:/}.json
 done
+# ... and with the noise of a typical raw window (0.08 m: "Choosing the last phase on a period held out")
+$B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split all --samples 10 --perturb noise:0.08 \
+  --models cv,ca,idm,gru,aug-band --checkpoint aug-band=runs/period-aug-band.pt --by-speed 2,5,10 \
+  --json $R/period-heldout-noise0.08.json
 # The last phase chosen on that period (RESULTS.md, "Choosing the last phase on a period held out").
 # Candidates, each one change to the recipe above, trained without the period: every window
 # perturbed (share1), the perturbed phase from the 3-epoch weights (from3), only the windows
