@@ -49,8 +49,10 @@ from crossfusor.training.loop import check_device
 PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
 #: The benchmark's splits: the time-block ones, "all", "paper", and "dev" (train and val blocks).
 SCORED_SPLITS = (*SPLITS, "dev")
-DEV_NOTE = ("the train and val blocks of the time-block split, for choices on a recording no model "
-            "trained on (its test block untouched)")
+SCORED_NOTES = {**SPLIT_NOTES, "dev": "the train and val blocks of the time-block split, for choices on a "
+                                      "recording no model trained on (its test block untouched)"}
+#: The splits that score time blocks of --data.
+TIME_BLOCK_SPLITS = ("test", "val", "dev")
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -270,7 +272,7 @@ def run(args: argparse.Namespace) -> dict:
 def _header(args: argparse.Namespace, data: Scoring, load_s: float) -> dict:
     return {
         "unit": "ft", "horizons_s": list(HORIZONS_S), "split": args.split,
-        "split_note": DEV_NOTE if args.split == "dev" else SPLIT_NOTES[args.split], "split_scheme": SPLIT_SCHEME,
+        "split_note": SCORED_NOTES[args.split], "split_scheme": SPLIT_SCHEME,
         "data": [str(d) for d in args.data], "seed": args.seed, "split_seed": args.split_seed,
         "stride": args.stride, "speed": args.speed, "input_filter": args.input_filter,
         "perturb": args.perturb,
@@ -399,7 +401,7 @@ def checkpoint_warnings(meta: dict | None, args: argparse.Namespace) -> list[str
         return []
     out = []
     split, scheme = meta.get("split"), meta.get("split_scheme")
-    if args.split in ("test", "val", "dev") and split == "test" and scheme != SPLIT_SCHEME:
+    if args.split in TIME_BLOCK_SPLITS and split == "test" and scheme != SPLIT_SCHEME:
         out.append("trained on a by-platoon split, whose train part holds vehicles of this "
                    f"{scored_part(args.split)} part at the same frames: its scores here are not held out")
     if args.split == "paper" and split == "paper":
@@ -443,7 +445,7 @@ def machine(device: str) -> str:
 
 def _title(r: dict) -> str:
     split = f"split {r['split']}" + (" (LEAKY window split)" if r["split"] == "paper" else
-                                     " (time blocks)" if r["split"] in ("test", "val", "dev") else "")
+                                     " (time blocks)" if r["split"] in TIME_BLOCK_SPLITS else "")
     return (f"{split}, {r['n_windows']} {scored_part(r['split'])} windows from "
             f"{r['n_platoons']} platoons, seed {r['seed']}")
 
