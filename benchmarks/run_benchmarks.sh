@@ -169,6 +169,23 @@ done
 #     $B $DEV --perturb $p --models cv,range:ddim10+mu --checkpoint range=runs/period-v-range.pt \
 #       --json $R/period-dev-range-${p/:/}.json
 #   done
+# Ensembles of those last phases, trained without the period: each member's samples centred on its
+# own mu, so the point forecast is the members' mu averaged. The shipped recipe with every window
+# perturbed (ens-share1), with the noise level drawn from 0.04-0.16 m (ens-range), and all three
+# (ens-all). Rule, written before their scores: the lowest mean over the five noise views of the
+# mean RMSE / CV over 1-5 s wins if it beats the shipped recipe's 0.676 by 0.005; its members are
+# then trained on all data, and the ensemble must beat the shipped model on the mean over three val
+# views: US-101 as recorded, I-80 with noise:0.06 (a typical raw window) and with noise:0.12.
+# (the point forecast is the same at any sample count that every member draws from: 2 for a pair,
+# 3 for the three; period-v-range.pt is trained by the code of commit 6904f85, above)
+E="--checkpoint ens-share1=runs/period-aug.pt+runs/period-v-share1.pt"
+E="$E --checkpoint ens-range=runs/period-aug.pt+runs/period-v-range.pt"
+E3="--checkpoint ens-all=runs/period-aug.pt+runs/period-v-share1.pt+runs/period-v-range.pt"
+for p in noise:0.04 noise:0.06 noise:0.08 noise:0.12 noise:0.18; do
+  $B $DEV --perturb $p --models cv,ens-share1:ddim10+mu,ens-range:ddim10+mu $E --json $R/period-dev-ens-${p/:/}.json
+  $B ${DEV/--samples 2/--samples 3} --perturb $p --models cv,ens-all:ddim10+mu $E3 \
+    --json $R/period-dev-ens3-${p/:/}.json
+done
 # The winner as trained without the period, with its band fitted the same way, on every held-out window
 cp runs/period-v-share1.pt runs/period-share1-band.pt
 python -m crossfusor.diffusion.calibration --checkpoint runs/period-share1-band.pt --data $U --data $A --seed 0 \
