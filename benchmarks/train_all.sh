@@ -158,6 +158,27 @@ for p in none noise:0.12; do
 done
 python benchmarks/ship_forecaster.py --view benchmarks/results/share1-val-none.json:us101 \
   --view benchmarks/results/share1-val-noise0.12.json:i80-pairs --candidate share1 --incumbent crossfusor-ngsim
+# An ensemble of three last phases from the same weights: the shipped one (half the windows
+# perturbed at 0.12 m), every window perturbed (above), and half the windows with each one's noise
+# level drawn log-uniformly from 0.04 to 0.16 m (--augment-noise-min). Chosen on the held-out period
+# (run_benchmarks.sh: ens-all, over five noise levels). Rule, written there before its scores: it
+# replaces crossfusor-ngsim if its mean RMSE / CV over 1-5 s and three val views (US-101 as
+# recorded, I-80 with noise:0.06 and with noise:0.12: ens-val-*.json) is lower than the shipped
+# model's. Each member keeps its own band; the ensemble's factors are fitted on the pooled samples.
+# 12 samples in the val views: 4 a member, so the point forecast is the members' mu averaged.
+python train_predictor.py $D $P $S $F ${A/--augment-noise 0.12/--augment-noise 0.16 --augment-noise-min 0.04} \
+  --val-perturb noise:0.04-0.16 --resume runs/crossfusor-ngsim.pt --no-calibration --out runs/crossfusor-ngsim-range.pt
+cp runs/crossfusor-ngsim-range.pt runs/cal-band-range.pt
+$B --checkpoint runs/cal-band-range.pt --samplers ddim10+mu --samples 20 --centre prior-mean
+$B --checkpoint runs/cal-band-range.pt --samplers ddim1+mu --samples 8
+ENS=runs/cal-band-origin.pt+runs/cal-band-share1.pt+runs/cal-band-range.pt
+for p in none noise:0.06 noise:0.12; do
+  python -m crossfusor.evaluation.benchmark $D --split val --samples 12 --perturb $p --seed 0 --no-progress \
+    --models cv,crossfusor-ngsim,ens --checkpoint ens=$ENS $SHIPPED_THEN --json benchmarks/results/ens-val-${p/:/}.json
+done
+python benchmarks/ship_forecaster.py --view benchmarks/results/ens-val-none.json:us101 \
+  --view benchmarks/results/ens-val-noise0.06.json:i80-pairs --view benchmarks/results/ens-val-noise0.12.json:i80-pairs \
+  --candidate ens --incumbent crossfusor-ngsim
 # The plain GRU as a checkpoint (the benchmark's `gru`, fitted the same way), for the views that
 # filter or perturb the histories it must not be fitted on (run_benchmarks.sh, proxy-*.json)
 python train_predictor.py $D $P $S --model gru --epochs 2 --batch-size 128 --patience 2 --out runs/gru-ngsim.pt
