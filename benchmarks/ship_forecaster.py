@@ -16,7 +16,9 @@ A winner's --ship FROM must make the forecasts the views scored: its forecast di
 statistics, config and sample centre; `crossfusor.checkpoint.forecast_digest`) must be the one
 every view records for the candidate. A calibrated copy of the scored file passes; another
 model does not. A view scored before the digest was recorded is checked through the file it
-names, if that still has the sha256 recorded.
+names, if that still has the sha256 recorded. An ensemble ships as its members: FROM and TO
+join as many files by '+' (A.pt+B.pt), FROM's members must be the ones every view scored, in
+any order, and each is copied to the TO file in its place.
 """
 
 from __future__ import annotations
@@ -70,33 +72,37 @@ def rule_scores(views: list[tuple[Path, str]], models: list[str], results: dict[
     return scores
 
 
-def scored_digests(results: dict[Path, dict], model: str) -> set[str]:
-    """The forecast digests of the checkpoints each view's file scored for `model`."""
+def scored_digests(results: dict[Path, dict], model: str) -> set[tuple[str, ...]]:
+    """Per view's file, the forecast digests of the checkpoints it scored for `model` (an
+    ensemble's members sorted), as one set."""
     digests = set()
     for path, result in results.items():
         entries = result["models"][model].get("checkpoints")
-        if not entries or len(entries) != 1:
-            raise DataError(f"{path}: {model!r} was not scored from one checkpoint file "
-                            f"({len(entries or [])} recorded), so what it scored cannot be checked")
-        entry = entries[0]
-        if "forecast_sha256" not in entry:  # an older file: check through the file it names
-            named = Path(entry["path"])
-            if not named.is_file() or file_sha256(named) != entry["sha256"]:
-                raise DataError(f"{path}: {model!r} was scored from {named}, which is gone or has changed "
-                                "since, and the file records no forecast digest")
-            entry = {**entry, "forecast_sha256": forecast_digest(named)}
-        digests.add(entry["forecast_sha256"])
+        if not entries:
+            raise DataError(f"{path}: {model!r} was not scored from a checkpoint file (none recorded), "
+                            "so what it scored cannot be checked")
+        member_digests = []
+        for entry in entries:
+            if "forecast_sha256" not in entry:  # an older file: check through the file it names
+                named = Path(entry["path"])
+                if not named.is_file() or file_sha256(named) != entry["sha256"]:
+                    raise DataError(f"{path}: {model!r} was scored from {named}, which is gone or has changed "
+                                    "since, and the file records no forecast digest")
+                entry = {**entry, "forecast_sha256": forecast_digest(named)}
+            member_digests.append(entry["forecast_sha256"])
+        digests.add(tuple(sorted(member_digests)))
     return digests
 
 
-def check_scored(results: dict[Path, dict], model: str, path: Path) -> None:
-    """DataError unless `path` makes the forecasts every view's file scored for `model`."""
+def check_scored(results: dict[Path, dict], model: str, paths: list[Path]) -> None:
+    """DataError unless the files `paths` (an ensemble's members, in any order) make the
+    forecasts every view's file scored for `model`."""
     scored = scored_digests(results, model)
     if len(scored) != 1:
         raise DataError(f"the views scored {len(scored)} different {model!r} models")
-    if forecast_digest(path) not in scored:
-        raise DataError(f"--ship: {path} does not make the forecasts the views scored for {model!r} "
-                        "(other weights, statistics or centre); nothing copied")
+    if tuple(sorted(forecast_digest(p) for p in paths)) not in scored:
+        raise DataError(f"--ship: {'+'.join(str(p) for p in paths)} does not make the forecasts the views "
+                        f"scored for {model!r} (other weights, statistics, centre or members); nothing copied")
 
 
 def parse_view(spec: str) -> tuple[Path, str]:
@@ -113,14 +119,21 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--candidate", required=True, metavar="NAME", help="the model that may replace ...")
     p.add_argument("--incumbent", required=True, metavar="NAME", help="... the shipped one, named as in the files")
     p.add_argument("--ship", nargs=2, metavar=("FROM", "TO"),
-                   help="copy the candidate's checkpoint FROM over TO if it wins")
+                   help="copy the candidate's checkpoint FROM over TO if it wins (an ensemble: "
+                        "A.pt+B.pt onto as many files)")
     args = p.parse_args(argv)
     try:
         views = [parse_view(v) for v in args.view]
-        if args.ship and not Path(args.ship[0]).is_file():
-            raise ConfigError(f"--ship: {args.ship[0]}: no such file")
-        if args.ship and not Path(args.ship[1]).parent.is_dir():
-            raise ConfigError(f"--ship: {args.ship[1]}: no folder {Path(args.ship[1]).parent}")
+        sources, targets = ([Path(f) for f in a.split("+")] for a in (args.ship or ("", "")))
+        if args.ship and len(sources) != len(targets):
+            raise ConfigError(f"--ship: {len(sources)} files to copy ({args.ship[0]}) onto {len(targets)} "
+                              f"({args.ship[1]})")
+        for f in sources if args.ship else ():
+            if not f.is_file():
+                raise ConfigError(f"--ship: {f}: no such file")
+        for f in targets if args.ship else ():
+            if not f.parent.is_dir():
+                raise ConfigError(f"--ship: {f}: no folder {f.parent}")
         results = read_views(views)
         scores = rule_scores(views, [args.candidate, args.incumbent], results)
     except (ConfigError, DataError) as exc:
@@ -140,12 +153,13 @@ def main(argv: list[str] | None = None) -> int:
           f"{args.incumbent} {total[args.incumbent]:.3f}: {verdict}")
     if args.ship and wins:
         try:
-            check_scored(results, args.candidate, Path(args.ship[0]))
+            check_scored(results, args.candidate, sources)
         except (CheckpointError, DataError) as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
-        shutil.copyfile(args.ship[0], args.ship[1])
-        print(f"copied {args.ship[0]} -> {args.ship[1]}")
+        for source, target in zip(sources, targets):
+            shutil.copyfile(source, target)
+            print(f"copied {source} -> {target}")
     return 0
 
 

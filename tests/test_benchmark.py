@@ -205,7 +205,7 @@ def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):
     (["--plot", "{out}/r.jpgx"], "--plot {out}/r.jpgx: the file must end in one of .png, .pdf, .svg, .jpg"),
     (["--max-test-windows", "0"], "--max-test-windows must be >= 1, got 0"),
     (["--smooth", "-3"], "--smooth must be >= 0, got -3"),
-    (["--perturb", "blur:3"], "--perturb: perturbation 'blur:3': expected noise:M, length:M, smooth:A, assume-length:L or no-follower"),
+    (["--perturb", "blur:3"], "--perturb: perturbation 'blur:3': expected noise:M, noise:A-B, length:M, smooth:A, assume-length:L or no-follower"),
     (["--device", "bogus"], "--device must be auto, cpu, cuda or cuda:N, got 'bogus'"),
     (["--by-speed", "5,2"], "--by-speed: '5,2' must be rising numbers >= 0"),
     (["--split", "dev"], "--split dev scores the train block of --data: fit the learned baselines on other data with --fit-data"),
@@ -300,7 +300,20 @@ def test_the_forecaster_shipping_rule_averages_views_and_copies_only_a_winner(tm
     assert "gone or has changed since" in capsys.readouterr().err
     _rule_file(one, {"new": [0.5, 0.7], "old": [0.6, 0.6]})  # nothing recorded
     assert main(views + ["--ship", str(banded), str(dest)]) == 2
-    assert "was not scored from one checkpoint file (0 recorded)" in capsys.readouterr().err
+    assert "was not scored from a checkpoint file (none recorded)" in capsys.readouterr().err
+    # an ensemble ships as its members, in any order, each onto the file in its place
+    ens = {"new": _scored(ckpt) + _scored(other)}
+    _rule_file(one, {"new": [0.5, 0.7], "old": [0.6, 0.6]}, checkpoints=ens)
+    _rule_file(two, {"new": [0.8, 0.78], "old": [0.9, 0.7]}, checkpoints=ens)
+    dest_b = tmp_path / "shipped-b.pt"
+    assert main(views + ["--ship", f"{other}+{banded}", f"{dest}+{dest_b}"]) == 0
+    assert f"copied {other} -> {dest}" in capsys.readouterr().out
+    assert dest.read_bytes() == other.read_bytes() and dest_b.read_bytes() == banded.read_bytes()
+    dest.write_bytes(b"old")
+    assert main(views + ["--ship", f"{banded}+{banded}", f"{dest}+{dest_b}"]) == 2  # not the members scored
+    assert "other weights, statistics, centre or members" in capsys.readouterr().err and dest.read_bytes() == b"old"
+    assert main(views + ["--ship", f"{other}+{banded}", str(dest)]) == 2
+    assert "--ship: 2 files to copy" in capsys.readouterr().err and dest.read_bytes() == b"old"
     for flags, fragment in ((["--view", f"{one}:src"], "'src' names 2 of its sources"),
                             (["--view", f"{one}:src-c"], "'src-c' names 0 of its sources"),
                             (["--view", str(one)], "expected FILE:SOURCE"),
@@ -311,7 +324,7 @@ def test_the_forecaster_shipping_rule_averages_views_and_copies_only_a_winner(tm
     assert main(["--view", f"{one}:src-a", "--candidate", "newer", "--incumbent", "old"]) == 2
     assert "no model 'newer' (it has new, old)" in capsys.readouterr().err
     assert main(views + ["--ship", str(tmp_path / "none.pt"), str(dest)]) == 2
-    assert "--ship:" in capsys.readouterr().err and dest.read_bytes() == banded.read_bytes()
+    assert "--ship:" in capsys.readouterr().err and dest.read_bytes() == b"old"
     assert main(views + ["--ship", str(ckpt), str(tmp_path / "gone" / "x.pt")]) == 2
     assert "no folder" in capsys.readouterr().err
     test = _rule_file(tmp_path / "test.json", {"new": [0.1, 0.1], "old": [0.9, 0.9]}, split="test")
