@@ -150,6 +150,26 @@ def test_share_and_seed():
     assert not np.array_equal(perturb_history(h, Augmentation(noise_m=0.1), seed=4)[0].x, a.x)
 
 
+def test_a_noise_range_draws_each_windows_level_log_uniformly():
+    """noise:A-B gives each window its own level, from A to B, as raw rows mix clean and rough
+    stretches; a single level stays the draw it was."""
+    h = _history(200)
+    aug = Augmentation.parse("noise:0.02-0.2")
+    assert aug == Augmentation(noise_m=0.2, noise_min_m=0.02)
+    p, shift = perturb_history(h, aug, seed=0)
+    level = (p.x - shift[:, None, None] - h.x).std(axis=(1, 2))  # per window
+    assert level.min() > 0.005 and level.max() < 0.4  # per-window estimates of a smoothed noise
+    assert np.median(level) == pytest.approx(np.sqrt(0.02 * 0.2), rel=0.3)  # the log-uniform median
+    assert np.mean(level < 0.04) == pytest.approx(np.log(2) / np.log(10), abs=0.12)
+    fixed, _ = perturb_history(h, Augmentation(noise_m=0.12), seed=0)
+    np.testing.assert_array_equal(fixed.x, perturb_history(h, Augmentation.parse("noise:0.12"), seed=0)[0].x)
+    for bad in ("noise:0.2-0.02", "noise:0-0.1", "noise:a-b"):
+        with pytest.raises(ConfigError, match="perturbation"):
+            Augmentation.parse(bad)
+    with pytest.raises(ConfigError, match="noise_min_m must be at most"):
+        Augmentation(noise_m=0.1, noise_min_m=0.2)
+
+
 def test_specs_and_bad_values():
     assert Augmentation.parse("noise:0.12+length:0.5") == Augmentation(noise_m=0.12, length_m=0.5)
     assert Augmentation.parse("no-follower") == Augmentation(drop_follower=1.0)
@@ -202,7 +222,8 @@ def test_training_with_augmentation_records_it_and_the_command_takes_its_flags(t
                  "--augment-drop-follower", "0.1", "--seed", "0", "--no-progress", "--out", str(plain)]) == 0
     chosen = Crossfusor.load(plain, device="cpu").meta
     assert chosen["val_perturb"] is None and chosen["val_rmse_5s_m"] != meta["val_rmse_5s_m"]
-    for flag, value in (("--augment-share", "2"), ("--augment-noise", "-1"), ("--val-perturb", "blur:1")):
+    for flag, value in (("--augment-share", "2"), ("--augment-noise", "-1"), ("--val-perturb", "blur:1"),
+                        ("--augment-noise-min", "0.5")):
         assert main(["--data", str(data), flag, value, "--out", str(tmp_path / "x.pt")]) == 2
         assert not (tmp_path / "x.pt").exists()
 

@@ -71,6 +71,9 @@ class Augmentation(DictConfig):
     Attributes:
         noise_m: standard deviation [m] of each vehicle's position noise (0: none);
             `RAW_NGSIM_NOISE_M` is the raw rows' level.
+        noise_min_m: with it, each window's noise level is drawn log-uniformly from this to
+            `noise_m` (raw rows hold clean stretches and rough ones); 0: every window at
+            `noise_m`.
         noise_frames: the noise's correlation length, the Gaussian kernel's standard
             deviation in frames.
         length_m: standard deviation [m] of an error in each vehicle's length, one draw per
@@ -92,6 +95,7 @@ class Augmentation(DictConfig):
     """
 
     noise_m: float = 0.0
+    noise_min_m: float = 0.0
     noise_frames: float = 2.0
     length_m: float = 0.0
     drop_follower: float = 0.0
@@ -101,10 +105,13 @@ class Augmentation(DictConfig):
     assumed_length: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("noise_m", "noise_frames", "length_m", "assumed_length"):
+        for name in ("noise_m", "noise_min_m", "noise_frames", "length_m", "assumed_length"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ConfigError(f"{name} must be a finite number >= 0, got {value!r}", field=name)
+        if self.noise_min_m > self.noise_m:
+            raise ConfigError(f"noise_min_m must be at most noise_m ({self.noise_m}), got {self.noise_min_m}",
+                              field="noise_min_m")
         if not (isinstance(self.smooth_alpha, (int, float)) and 0 < self.smooth_alpha <= MAX_SMOOTH_ALPHA):
             raise ConfigError(f"smooth_alpha must be in (0, {MAX_SMOOTH_ALPHA}], got {self.smooth_alpha!r}",
                               field="smooth_alpha")
@@ -120,7 +127,8 @@ class Augmentation(DictConfig):
 
     @classmethod
     def parse(cls, spec: str) -> Augmentation:
-        """A command-line spec: "noise:0.12", "length:0.5", "smooth:A" (a tracker, alpha drawn
+        """A command-line spec: "noise:0.12", "noise:0.04-0.16" (each window's level drawn
+        log-uniformly between the two), "length:0.5", "smooth:A" (a tracker, alpha drawn
         from A to 0.5), "no-follower", "assume-length:L" (every vehicle taken as L m long), or
         several joined by "+" ("noise:0.12+smooth:0.1"); every window is perturbed.
 
@@ -138,6 +146,14 @@ class Augmentation(DictConfig):
                     kw["smooth"], kw["smooth_alpha"] = 1.0, float(value)
                 except ValueError:
                     raise ConfigError(f"perturbation {part!r}: {value!r} is not a number") from None
+            elif name == "noise" and "-" in value.strip("-"):
+                low, _, high = value.partition("-")
+                try:
+                    kw["noise_min_m"], kw["noise_m"] = float(low), float(high)
+                except ValueError:
+                    raise ConfigError(f"perturbation {part!r}: {value!r} is not a range A-B of numbers") from None
+                if not (0 < kw["noise_min_m"] <= kw["noise_m"] and math.isfinite(kw["noise_m"])):
+                    raise ConfigError(f"perturbation {part!r}: a noise range needs 0 < A <= B")
             elif key is not None and value:
                 try:
                     kw[key] = float(value)
@@ -146,7 +162,7 @@ class Augmentation(DictConfig):
                 if not (math.isfinite(kw[key]) and kw[key] > 0):
                     raise ConfigError(f"perturbation {part!r}: {name} must be a finite number > 0")
             else:
-                raise ConfigError(f"perturbation {part!r}: expected noise:M, length:M, smooth:A, "
+                raise ConfigError(f"perturbation {part!r}: expected noise:M, noise:A-B, length:M, smooth:A, "
                                   "assume-length:L or no-follower")
         return cls(**kw)
 
@@ -165,7 +181,8 @@ class Augmentation(DictConfig):
 
 def _smooth_noise(shape: tuple[int, ...], aug: Augmentation, gen: torch.Generator,
                   device: torch.device) -> torch.Tensor:
-    """[..., HIST + SPEED_LAG] noise of standard deviation `aug.noise_m`, smoothed over
+    """[..., HIST + SPEED_LAG] noise of standard deviation `aug.noise_m` (or, with
+    `aug.noise_min_m`, a level per window drawn log-uniformly between the two), smoothed over
     `aug.noise_frames` frames."""
     n = HIST + SPEED_LAG
     half = int(math.ceil(3 * aug.noise_frames))
@@ -176,6 +193,10 @@ def _smooth_noise(shape: tuple[int, ...], aug: Augmentation, gen: torch.Generato
         kernel = kernel / kernel.norm()  # unit variance out for unit variance in
         white = torch.nn.functional.conv1d(white.reshape(-1, 1, white.shape[-1]),
                                            kernel.view(1, 1, -1)).reshape(*shape, n)
+    if aug.noise_min_m > 0:
+        lo, hi = math.log(aug.noise_min_m), math.log(aug.noise_m)
+        u = torch.rand((shape[0], *(1,) * len(shape)), generator=gen, device=device, dtype=white.dtype)
+        return torch.exp(lo + (hi - lo) * u) * white
     return aug.noise_m * white
 
 

@@ -61,13 +61,17 @@ def add_model_flags(p: argparse.ArgumentParser) -> None:
                    help="train on histories with position noise of M metres (the raw NGSIM rows' "
                         f"level is {RAW_NGSIM_NOISE_M}; crossfusor.data.augment), speeds and spacings "
                         "following; 0 = off")
+    p.add_argument("--augment-noise-min", type=float, default=0.0, metavar="M",
+                   help="draw each window's noise level log-uniformly from M to --augment-noise "
+                        "(raw rows hold clean stretches and rough ones); 0 = every window at "
+                        "--augment-noise")
     p.add_argument("--augment-length", type=float, default=0.0, metavar="M",
                    help="errors of M metres (standard deviation) in vehicle lengths, i.e. spacings")
     p.add_argument("--augment-drop-follower", type=float, default=0.0, metavar="P",
                    help="share of windows whose follower is replaced by a virtual one")
     p.add_argument("--augment-share", type=float, default=0.5, metavar="P",
                    help="share of windows given the noise and length errors, drawn per batch")
-    p.add_argument("--val-perturb", default="none", metavar="none|noise:M|length:M|smooth:A|assume-length:L|no-follower",
+    p.add_argument("--val-perturb", default="none", metavar="none|noise:M|noise:A-B|length:M|smooth:A|assume-length:L|no-follower",
                    help="choose the epoch on the val windows as recorded and with their histories "
                         "perturbed so, futures seen from the perturbed last position (the mean of the "
                         "two RMSEs at 5 s), e.g. noise:0.12 where the val part is a smoothed source and "
@@ -146,14 +150,14 @@ def train_config(args: argparse.Namespace) -> TrainConfig:
         raise flag_error(exc) from None
 
 
-AUGMENT_FLAGS = {"noise_m": "--augment-noise", "length_m": "--augment-length",
+AUGMENT_FLAGS = {"noise_m": "--augment-noise", "noise_min_m": "--augment-noise-min", "length_m": "--augment-length",
                  "drop_follower": "--augment-drop-follower", "share": "--augment-share"}
 
 
 def augmentation(args: argparse.Namespace) -> Augmentation:
     """The training perturbations from their flags (ConfigError naming the flag)."""
     try:
-        return Augmentation(noise_m=args.augment_noise, length_m=args.augment_length,
+        return Augmentation(noise_m=args.augment_noise, noise_min_m=args.augment_noise_min, length_m=args.augment_length,
                             drop_follower=args.augment_drop_follower, share=args.augment_share)
     except ConfigError as exc:
         raise flag_error(exc, AUGMENT_FLAGS) from None
