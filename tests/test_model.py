@@ -359,9 +359,18 @@ def test_an_ensemble_pools_its_members_samples(tmp_path):
     named = make_predictor("crossfusor-ngsim", "+".join(paths), device="cpu")
     assert isinstance(named, Ensemble) and named.name == "crossfusor-ngsim"
     np.testing.assert_array_equal(named.predict(h, num_samples=5, seed=3), ens.predict(h, 5, seed=3))
-    got = ens.predict(h, num_samples=5, seed=3)  # 3 from the first member, 2 from the second
-    np.testing.assert_allclose(got[:, :3], a.predict(h, 3, seed=3), atol=1e-5)
-    np.testing.assert_allclose(got[:, 3:], b.predict(h, 2, seed=4), atol=1e-5)
+    got = ens.predict(h, num_samples=5, seed=3)  # 3 from the first member, 2 from the second ...
+    own_a, own_b = a.predict(h, 3, seed=3), b.predict(h, 2, seed=4)
+    mean = (own_a.mean(axis=1, keepdims=True) + own_b.mean(axis=1, keepdims=True)) / 2
+    # ... shifted so that each member weighs the same in the mean, their spread as drawn
+    np.testing.assert_allclose(got.mean(axis=1, keepdims=True), mean, rtol=1e-6, atol=1e-5)
+    shift = got[:, :1] - own_a[:, :1]
+    np.testing.assert_allclose(got[:, :3], own_a + shift, rtol=1e-6, atol=1e-5)
+    np.testing.assert_allclose(got[:, 3:], own_b + shift, rtol=1e-6, atol=1e-5)
+    assert np.abs(shift).max() > 1e-4  # the members differ, so the plain pooled mean would not do
+    even = ens.predict(h, num_samples=4, seed=3)  # 2 each: nothing to shift
+    np.testing.assert_allclose(even, np.concatenate([a.predict(h, 2, seed=3), b.predict(h, 2, seed=4)], axis=1),
+                               atol=1e-5)
     np.testing.assert_array_equal(got, ens.predict(h, num_samples=5, seed=3))
     with pytest.raises(ValueError, match="cannot be shared among 2"):
         ens.predict(h, num_samples=1)

@@ -6,7 +6,8 @@
 For S samples from M members, member k draws S // M of them (the first S % M
 members one more), seeded ``seed + k``, so the ensemble costs the same number of
 denoising passes as one member (plus M encoder passes). The point forecast, the
-mean of the samples, is then the members' sample means averaged. Deterministic
+mean of the samples, is the members' sample means averaged, each member weighing
+the same (where S is not a multiple of M, the pooled samples are shifted so). Deterministic
 members (regressors) give one forecast each, and the ensemble their mean.
 
 An ensemble is calibrated as one predictor, at the sample count it is scored
@@ -150,10 +151,13 @@ class Ensemble(Predictor):
             raise ValueError(f"{self.name}: {num_samples} samples cannot be shared among {m} "
                              f"members; ask for at least {m}")
         counts = [num_samples // m + (k < num_samples % m) for k in range(m)]
-        pooled = np.concatenate([member.predict(history, n, seed + k) for k, (member, n)
-                                 in enumerate(zip(self.members, counts))], axis=1)
+        draws = [member.predict(history, n, seed + k) for k, (member, n)
+                 in enumerate(zip(self.members, counts))]
+        pooled = np.concatenate(draws, axis=1)
+        # every member weighs the same in the point forecast, however the samples were shared
+        mean = np.mean([d.mean(axis=1, keepdims=True) for d in draws], axis=0)
+        pooled = pooled + (mean - pooled.mean(axis=1, keepdims=True))
         scale = self.spread_scale.get(self.sampler_spec)
         if scale is not None and num_samples > 1:  # the pooled band, around the unchanged mean
-            mean = pooled.mean(axis=1, keepdims=True)
             pooled = mean + np.asarray(scale, dtype=pooled.dtype) * (pooled - mean)
         return pooled
