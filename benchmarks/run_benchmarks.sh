@@ -161,14 +161,15 @@ for p in noise:0.04 noise:0.06 noise:0.08 noise:0.18; do
   $B $DEV --perturb $p --models cv,aug:ddim10+mu,share1:ddim10+mu $C --json $R/period-dev-${p/:/}.json
 done
 # Each window's noise level drawn log-uniformly from 0.04 to 0.16 m in the last phase (half the
-# windows, as shipped), chosen against by a rule written before its scores: the mean over the five
-# views above (period-dev-range-*.json). Its flags (--augment-noise 0.16 --augment-noise-min 0.04
-# --val-perturb noise:0.04-0.16, from runs/period-plain.pt) and the noise:A-B spec are in the code
-# of commit 6904f85, removed after it; in that code:
-#   for p in noise:0.04 noise:0.06 noise:0.08 noise:0.12 noise:0.18; do
-#     $B $DEV --perturb $p --models cv,range:ddim10+mu --checkpoint range=runs/period-v-range.pt \
-#       --json $R/period-dev-range-${p/:/}.json
-#   done
+# windows, as shipped), chosen against alone by a rule written before its scores: the mean over the
+# five views above (period-dev-range-*.json). It is a member of the ensemble below.
+python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine \
+  ${AUG/--augment-noise 0.12/--augment-noise 0.16 --augment-noise-min 0.04} --val-perturb noise:0.04-0.16 \
+  --resume runs/period-plain.pt --no-calibration --out runs/period-v-range.pt
+for p in noise:0.04 noise:0.06 noise:0.08 noise:0.12 noise:0.18; do
+  $B $DEV --perturb $p --models cv,range:ddim10+mu --checkpoint range=runs/period-v-range.pt \
+    --json $R/period-dev-range-${p/:/}.json
+done
 # Ensembles of those last phases, trained without the period: each member's samples centred on its
 # own mu, so the point forecast is the members' mu averaged. The shipped recipe with every window
 # perturbed (ens-share1), with the noise level drawn from 0.04-0.16 m (ens-range), and all three
@@ -176,8 +177,7 @@ done
 # mean RMSE / CV over 1-5 s wins if it beats the shipped recipe's 0.676 by 0.005; its members are
 # then trained on all data, and the ensemble must beat the shipped model on the mean over three val
 # views: US-101 as recorded, I-80 with noise:0.06 (a typical raw window) and with noise:0.12.
-# (the point forecast is the same at any sample count that every member draws from: 2 for a pair,
-# 3 for the three; period-v-range.pt is trained by the code of commit 6904f85, above)
+# (the point forecast is the members' mu averaged at any sample count: 2 for a pair, 3 for the three)
 E="--checkpoint ens-share1=runs/period-aug.pt+runs/period-v-share1.pt"
 E="$E --checkpoint ens-range=runs/period-aug.pt+runs/period-v-range.pt"
 E3="--checkpoint ens-all=runs/period-aug.pt+runs/period-v-share1.pt+runs/period-v-range.pt"
@@ -194,6 +194,20 @@ for p in noise:0.12 none; do
   $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split all --samples 10 --perturb $p \
     --models cv,share1-band --checkpoint share1-band=runs/period-share1-band.pt --by-speed 2,5,10 \
     --json $R/period-heldout-share1-${p/:/}.json
+done
+# ens-all won, 0.661 against 0.676 (period-dev-ens*-*.json). As trained without the period, each
+# member with its band fitted the same way and the pooled factors on top (12 samples, 4 a member),
+# scored after the choice on every held-out window with the noise of a typical raw window, the
+# stand-in's, and as reconstructed (period-heldout-ens-*.json)
+cp runs/period-v-range.pt runs/period-range-band.pt
+python -m crossfusor.diffusion.calibration --checkpoint runs/period-range-band.pt --data $U --data $A --seed 0 \
+  --also-perturbed noise:0.12 --floor --rough-edges 0.7 --windows 2000 --samplers ddim10+mu --samples 20 --centre prior-mean
+PE=runs/period-aug-band.pt+runs/period-share1-band.pt+runs/period-range-band.pt
+python -m crossfusor.diffusion.calibration --checkpoint $PE --data $U --data $A --seed 0 \
+  --also-perturbed noise:0.12 --windows 2000 --samplers ddim10+mu --samples 12
+for p in noise:0.08 noise:0.12 none; do
+  $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split all --samples 12 --perturb $p \
+    --models cv,ens-band --checkpoint ens-band=$PE --by-speed 2,5,10 --json $R/period-heldout-ens-${p/:/}.json
 done
 # How raw the val histories look, as recorded and with raw-level noise (the reports' roughness line)
 for p in none noise:0.12; do
@@ -257,6 +271,11 @@ $B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,crossf
 # below, and shipped by train_all.sh's rule, then withdrawn): its test part, scored once
 $B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,crossfusor-ngsim \
   --checkpoint crossfusor-ngsim=runs/cal-band-share1.pt --json $R/headline-share1-test.json
+# crossfusor-ngsim as an ensemble of three last phases (chosen on a recording period held out, below,
+# and shipped by train_all.sh's rule): its test part, scored once, at 21 samples (7 a member)
+NE=runs/ngsim-ens/crossfusor-ngsim
+$B $D --pair-data $I --pair-data $U --split test --samples 21 --models cv,crossfusor-ngsim \
+  --checkpoint crossfusor-ngsim=$NE.pt+$NE-every-window.pt+$NE-noise-range.pt --json $R/headline-ens-test.json
 # The shipped crossfusor-ngsim's band on val, as recorded and with raw-level noise (the same 2,000
 # windows as cal-band-val-*.json; its band was fitted on them, so this is close to in-sample)
 for p in none noise:0.12; do

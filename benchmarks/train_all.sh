@@ -176,9 +176,17 @@ for p in none noise:0.06 noise:0.12; do
   python -m crossfusor.evaluation.benchmark $D --split val --samples 12 --perturb $p --seed 0 --no-progress \
     --models cv,crossfusor-ngsim,ens --checkpoint ens=$ENS $SHIPPED_THEN --json benchmarks/results/ens-val-${p/:/}.json
 done
+# It won, 0.620 against 0.633, and ships as crossfusor-ngsim, its members under their own names; its
+# pooled factors are fitted on top of the members' bands for the benchmark's sampler (21 samples, 7
+# a member) and the env's (DDIM-1, 8), and runs/ngsim-ens/ keeps the copies the benchmarks pin
+N=crossfusor/pretrained/crossfusor-ngsim
 python benchmarks/ship_forecaster.py --view benchmarks/results/ens-val-none.json:us101 \
   --view benchmarks/results/ens-val-noise0.06.json:i80-pairs --view benchmarks/results/ens-val-noise0.12.json:i80-pairs \
-  --candidate ens --incumbent crossfusor-ngsim
+  --candidate ens --incumbent crossfusor-ngsim --ship $ENS $N.pt+$N-every-window.pt+$N-noise-range.pt
+C="python -m crossfusor.diffusion.calibration $D --seed 0 --also-perturbed noise:0.12 --windows 2000"
+$C --checkpoint $N.pt+$N-every-window.pt+$N-noise-range.pt --samplers ddim10+mu --samples 21
+$C --checkpoint $N.pt+$N-every-window.pt+$N-noise-range.pt --samplers ddim1+mu --samples 8
+mkdir -p runs/ngsim-ens && cp $N*.pt runs/ngsim-ens/
 # The plain GRU as a checkpoint (the benchmark's `gru`, fitted the same way), for the views that
 # filter or perturb the histories it must not be fitted on (run_benchmarks.sh, proxy-*.json)
 python train_predictor.py $D $P $S --model gru --epochs 2 --batch-size 128 --patience 2 --out runs/gru-ngsim.pt

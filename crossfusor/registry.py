@@ -35,10 +35,14 @@ SHIPPED = {
     "mixed": ShippedModel("crossfusor", ("crossfusor-mixed.pt",), env=True, about=(
         "the default and the env's: NGSIM (both shared sources, with their leader-study runs) "
         "plus highway-env rollout platoons; the shipped agent drives with it")),
-    "ngsim": ShippedModel("crossfusor-ngsim", ("crossfusor-ngsim.pt",), env=True, about=(
-        "NGSIM alone, on the time-block split with causal speeds: the platoons' train part plus "
-        "every leader-study run of both shared sources in the train block, its last two epochs on "
-        "histories perturbed as raw sources are (crossfusor.data.augment)")),
+    "ngsim": ShippedModel("crossfusor-ngsim", (
+        "crossfusor-ngsim.pt", "crossfusor-ngsim-every-window.pt", "crossfusor-ngsim-noise-range.pt"),
+        env=True, about=(
+            "NGSIM alone, on the time-block split with causal speeds: the platoons' train part plus "
+            "every leader-study run of both shared sources in the train block; an ensemble of three "
+            "last phases from the same weights, two epochs each on histories perturbed as raw sources "
+            "are (crossfusor.data.augment): half the windows at 0.12 m of noise, every window, and "
+            "half the windows at a noise level drawn from 0.04-0.16 m")),
     "regressor-ngsim": ShippedModel("regressor-ngsim", ("regressor-ngsim.pt",), env=False, about=(
         "the deterministic regressor of the same data and recipe as crossfusor-ngsim")),
 }

@@ -312,11 +312,14 @@ def test_the_shipped_checkpoints_default_ngsim_only_and_its_regressor():
     # the env's default: the time-block split too, calibrated for the env's sampler (DDIM-1, 8 samples)
     assert default.meta["split_scheme"] == SPLIT_SCHEME and default.meta["speed"] == "causal"
     assert default.centre == "prior-mean" and {"ddim1+mu", "ddim10+mu"} <= set(default.spread_scale)
+    from crossfusor.diffusion.ensemble import Ensemble
+
     ngsim = make_predictor("crossfusor-ngsim", device="cpu")
     reg = make_predictor("regressor-ngsim", device="cpu")
     assert ngsim.name == "crossfusor-ngsim" and reg.name == "regressor-ngsim"
     assert ngsim.config.mode == "diffusion" and reg.config.mode == "regressor"
-    for m in (ngsim, reg):
+    assert isinstance(ngsim, Ensemble) and len(ngsim.members) == 3 and ngsim.centre == "prior-mean"
+    for m in (*ngsim.members, reg):
         # NGSIM alone, time blocks, causal speeds, the leader-study runs of both sources
         assert m.meta["split"] == "test" and m.meta["split_scheme"] == SPLIT_SCHEME
         assert m.meta["speed"] == "causal" and not any("rollouts" in d for d in m.meta["data"])
@@ -324,15 +327,22 @@ def test_the_shipped_checkpoints_default_ngsim_only_and_its_regressor():
             "i80-pairs", "us101-0750am-0805am-first65535rows.txt"]
         # warm-started for 2 annealed epochs on perturbed histories (crossfusor.data.augment)
         assert m.meta["train"]["lr_schedule"] == "cosine" and m.meta["train"]["epochs"] == 2
-        assert m.meta["augment"]["noise_m"] == RAW_NGSIM_NOISE_M and m.meta["augment"]["drop_follower"] > 0
-    # on half the windows of each batch (every window perturbed read raw-level rows worse: RESULTS.md)
-    assert ngsim.meta["augment"]["share"] == reg.meta["augment"]["share"] == 0.5
-    # its band: a scale and a floor per roughness bin, fitted for its own weights and two samplers
-    assert set(ngsim.spread_band) == {"ddim10+mu", "ddim1+mu"} and not ngsim.spread_scale
-    assert all(b.edges == (0.7,) and max(b.floor_m[1]) > 0 for b in ngsim.spread_band.values())
-    records = ngsim.meta["calibration"]  # one per sampler
-    assert {spec: (r["also_perturbed"], r["samples"]) for spec, r in records.items()} == {
-        "ddim10+mu": ("noise:0.12", 20), "ddim1+mu": ("noise:0.12", 8)}
+        assert m.meta["augment"]["drop_follower"] > 0
+    # three last phases from the same weights: half the windows at the raw level of noise, every
+    # window, and half the windows at a level drawn from 0.04-0.16 m (RESULTS.md, "Generalisation")
+    assert [(m.meta["augment"]["share"], m.meta["augment"]["noise_m"], m.meta["augment"].get("noise_min_m", 0.0))
+            for m in ngsim.members] == [(0.5, RAW_NGSIM_NOISE_M, 0.0), (1.0, RAW_NGSIM_NOISE_M, 0.0), (0.5, 0.16, 0.04)]
+    assert len({repr(m.meta["resumed_from"]) for m in ngsim.members}) == 1
+    assert reg.meta["augment"]["share"] == 0.5 and reg.meta["augment"]["noise_m"] == RAW_NGSIM_NOISE_M
+    # each member's band: a scale and a floor per roughness bin, fitted for two samplers; the
+    # ensemble's pooled factors on top, for the same two
+    for m in ngsim.members:
+        assert set(m.spread_band) == {"ddim10+mu", "ddim1+mu"} and not m.spread_scale
+        assert all(b.edges == (0.7,) and max(b.floor_m[1]) > 0 for b in m.spread_band.values())
+        records = m.meta["calibration"]  # one per sampler
+        assert {spec: (r["also_perturbed"], r["samples"]) for spec, r in records.items()} == {
+            "ddim10+mu": ("noise:0.12", 20), "ddim1+mu": ("noise:0.12", 8)}
+    assert set(ngsim.spread_scale) == {"ddim10+mu", "ddim1+mu"}
     assert (ngsim.sampler, ngsim.sampler_steps) == ("ddim", 10)
     h = make_windows(cv_platoons(n=2)).history()
     assert not np.array_equal(ngsim.predict(h, 3, seed=2), default.predict(h, 3, seed=2))
