@@ -209,6 +209,17 @@ for p in noise:0.08 noise:0.12 none; do
   $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split all --samples 12 --perturb $p \
     --models cv,ens-band --checkpoint ens-band=$PE --by-speed 2,5,10 --json $R/period-heldout-ens-${p/:/}.json
 done
+# The ensemble's band: its pooled factors, or a scale and a floor per roughness bin fitted to the
+# pooled samples the same way (copies under runs/period-ens-band/, the members' names kept), on the
+# period's train and val blocks, for the rule of train_all.sh ("Its band")
+mkdir -p runs/period-ens-band && cp runs/period-aug-band.pt runs/period-share1-band.pt runs/period-range-band.pt runs/period-ens-band/
+PB=runs/period-ens-band/period-aug-band.pt+runs/period-ens-band/period-share1-band.pt+runs/period-ens-band/period-range-band.pt
+python -m crossfusor.diffusion.calibration --checkpoint $PB --data $U --data $A --seed 0 \
+  --also-perturbed noise:0.12 --windows 2000 --floor --rough-edges 0.7 --samplers ddim10+mu --samples 12
+for p in noise:0.06 noise:0.12; do
+  $B ${DEV/--samples 2/--samples 12} --perturb $p --models cv,factors:ddim10+mu,band:ddim10+mu \
+    --checkpoint factors=$PE --checkpoint band=$PB --json $R/period-dev-band-${p/:/}.json
+done
 # How raw the val histories look, as recorded and with raw-level noise (the reports' roughness line)
 for p in none noise:0.12; do
   $B $D --split val --models cv --perturb $p --json $R/roughness-val-${p/:/}.json

@@ -187,6 +187,22 @@ C="python -m crossfusor.diffusion.calibration $D --seed 0 --also-perturbed noise
 $C --checkpoint $N.pt+$N-every-window.pt+$N-noise-range.pt --samplers ddim10+mu --samples 21
 $C --checkpoint $N.pt+$N-every-window.pt+$N-noise-range.pt --samplers ddim1+mu --samples 8
 mkdir -p runs/ngsim-ens && cp $N*.pt runs/ngsim-ens/
+# Its band. The pooled factors (one per frame, fitted on every val window together) covered the
+# US-101 test block 0.80-0.86 and the held-out period 0.95-0.97 (RESULTS.md). The alternative: a
+# scale and a floor per roughness bin fitted to the pooled samples, group-robust as the members'
+# bands are (calibration --floor on the ensemble). Rule, written before its coverage is seen: it
+# replaces the factors if it covers 85-95% at more of the 15 (view, horizon) pairs of three views:
+# the held-out period's train and val blocks with noise:0.06 and with noise:0.12, the ensemble
+# trained without the period given each band on the other data (run_benchmarks.sh,
+# period-dev-band-*.json), and US-101 val as recorded for this ensemble (ens-band-val-none.json).
+# On a tie the factors stay. The copies under runs/ngsim-ens-band/ keep the members' names.
+mkdir -p runs/ngsim-ens-band && cp runs/ngsim-ens/*.pt runs/ngsim-ens-band/
+NB=runs/ngsim-ens-band/crossfusor-ngsim
+$C --checkpoint $NB.pt+$NB-every-window.pt+$NB-noise-range.pt --floor --rough-edges 0.7 --samplers ddim10+mu --samples 21
+NE=runs/ngsim-ens/crossfusor-ngsim
+python -m crossfusor.evaluation.benchmark --data $U --split val --samples 21 --seed 0 --no-progress \
+  --models cv,factors,band --checkpoint factors=$NE.pt+$NE-every-window.pt+$NE-noise-range.pt \
+  --checkpoint band=$NB.pt+$NB-every-window.pt+$NB-noise-range.pt --json benchmarks/results/ens-band-val-none.json
 # The plain GRU as a checkpoint (the benchmark's `gru`, fitted the same way), for the views that
 # filter or perturb the histories it must not be fitted on (run_benchmarks.sh, proxy-*.json)
 python train_predictor.py $D $P $S --model gru --epochs 2 --batch-size 128 --patience 2 --out runs/gru-ngsim.pt
