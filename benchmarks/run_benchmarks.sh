@@ -211,7 +211,8 @@ for p in noise:0.08 noise:0.12 none; do
 done
 # The ensemble's band: its pooled factors, or a scale and a floor per roughness bin fitted to the
 # pooled samples the same way (copies under runs/period-ens-band/, the members' names kept), on the
-# period's train and val blocks, for the rule of train_all.sh ("Its band")
+# period's train and val blocks, for the rule of train_all.sh ("Its band"; the calibration needs the
+# code of commit 1498fc9, whose ensemble --floor was removed when the factors stayed)
 mkdir -p runs/period-ens-band && cp runs/period-aug-band.pt runs/period-share1-band.pt runs/period-range-band.pt runs/period-ens-band/
 PB=runs/period-ens-band/period-aug-band.pt+runs/period-ens-band/period-share1-band.pt+runs/period-ens-band/period-range-band.pt
 python -m crossfusor.diffusion.calibration --checkpoint $PB --data $U --data $A --seed 0 \

@@ -195,7 +195,9 @@ mkdir -p runs/ngsim-ens && cp $N*.pt runs/ngsim-ens/
 # the held-out period's train and val blocks with noise:0.06 and with noise:0.12, the ensemble
 # trained without the period given each band on the other data (run_benchmarks.sh,
 # period-dev-band-*.json), and US-101 val as recorded for this ensemble (ens-band-val-none.json).
-# On a tie the factors stay. The copies under runs/ngsim-ens-band/ keep the members' names.
+# On a tie the factors stay. The copies under runs/ngsim-ens-band/ keep the members' names. The
+# factors stayed, 8 pairs against 6 (the band over-covers the held-out period more), and the
+# ensemble's --floor was removed after: the two commands below need the code of commit 1498fc9.
 mkdir -p runs/ngsim-ens-band && cp runs/ngsim-ens/*.pt runs/ngsim-ens-band/
 NB=runs/ngsim-ens-band/crossfusor-ngsim
 $C --checkpoint $NB.pt+$NB-every-window.pt+$NB-noise-range.pt --floor --rough-edges 0.7 --samplers ddim10+mu --samples 21

@@ -405,7 +405,7 @@ def test_an_ensemble_is_calibrated_as_one_predictor_and_keeps_it(tmp_path):
     from crossfusor.evaluation.metrics import sample_errors
     from crossfusor.registry import load_any
 
-    platoons = cv_platoons(n=40, frames=100)  # 84 val windows: a band needs 50 in a group
+    platoons = cv_platoons(n=30, frames=100)
     w = make_windows(platoons)
     data = save_platoons(platoons, tmp_path / "p.npz")
     paths = []
@@ -435,16 +435,6 @@ def test_an_ensemble_is_calibrated_as_one_predictor_and_keeps_it(tmp_path):
         records = Crossfusor.load(path, "cpu").meta[ENSEMBLE_CALIBRATION_RECORDS][member_key(paths)]
         assert {spec: (r["samples"], r["seed"], r["part"], r["data"]) for spec, r in records.items()} == {
             "ddim10": (6, 5, "val", [str(data)]), "ddim2": (4, 6, "val", [str(data)])}
-    # with --floor, a scale and a floor per roughness bin on the pooled samples, in place of the factors
-    assert calibrate_main(["--checkpoint", joined, "--data", str(data), "--samplers", "ddim10", "--samples", "6",
-                           "--seed", "5", "--floor"]) == 0
-    ens = load_any(joined, "cpu")
-    assert set(ens.spread_band) == {"ddim10"} and "ddim10" not in ens.spread_scale and "ddim2" in ens.spread_scale
-    assert ens.spread_band["ddim10"].edges == () and len(ens.spread_band["ddim10"].floor_m[0]) == 50
-    banded = sample_errors(ens.predict(val.history(), 6, seed=5), val.future)
-    assert min(banded["coverage90"]) >= 0.85 and banded["coverage90"] != after["coverage90"]
-    np.testing.assert_allclose(banded["rmse"], before["rmse"], atol=1e-6)  # the mean is kept
-    assert load_any("+".join(paths[:2]), "cpu").spread_band == {}  # another member set
 
 
 @pytest.mark.parametrize("flags, says", [
@@ -455,6 +445,7 @@ def test_an_ensemble_is_calibrated_as_one_predictor_and_keeps_it(tmp_path):
     (["--rough-edges", "0.7"], "error: --rough-edges needs --floor"),
     (["--rough-edges", "1,x", "--floor", ""], "error: --rough-edges: '1,x' is not a list of numbers"),
     (["--rough-edges", "1,0.5", "--floor", ""], "error: --rough-edges: '1,0.5' must be rising numbers >= 0"),
+    (["--checkpoint", "a.pt+b.pt", "--floor", ""], "error: --floor fits single checkpoints"),
     (["--checkpoint", "a.pt+b.pt", "--out", "c.pt"], "error: --out takes one checkpoint"),
     (["--checkpoint", "missing.pt"], "missing.pt: no such checkpoint file"),
     (["--data", "missing.txt"], "missing.txt: no such file"),

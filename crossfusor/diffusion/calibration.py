@@ -165,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--floor", action="store_true",
                    help="fit a scale and a floor [m] on each window's own band instead of a factor "
                         "alone, wide enough for each --data source (and each one's --also-perturbed "
-                        "copy) on its own (crossfusor.diffusion.bands); an ensemble's, on its pooled samples")
+                        "copy) on its own (crossfusor.diffusion.bands); single checkpoints only")
     p.add_argument("--rough-edges", default="", metavar="E[,E...]",
                    help="with --floor: one band per bin of the history's roughness, split at these "
                         "values [m/s^2] (raw NGSIM rows about 1.25, smoothed pairs about 0.28)")
@@ -196,6 +196,8 @@ def _run(args: argparse.Namespace) -> int:
     edges = parse_rising("--rough-edges", args.rough_edges)
     if edges and not args.floor:
         raise ConfigError("--rough-edges needs --floor")
+    if args.floor and len(paths) > 1:
+        raise ConfigError("--floor fits single checkpoints; an ensemble is calibrated with factors alone")
     also = Augmentation.from_flag("--also-perturbed", args.also_perturbed)
     specs = args.samplers.split(",")
     for spec in specs:  # every spec, before anything is loaded

@@ -12,10 +12,9 @@ members (regressors) give one forecast each, and the ensemble their mean.
 
 An ensemble is calibrated as one predictor, at the sample count it is scored
 with: ``python -m crossfusor.diffusion.calibration --checkpoint a.pt+b.pt --samples 20 ...``
-fits factors on the pooled samples (on top of each member's own), or with ``--floor`` a
-scale and a floor per roughness bin (`crossfusor.diffusion.bands`, in place of the factors),
-and stores them in every member's checkpoint under the member set's key (`member_key`), so
-the same members joined again load them, and any other set of members does not.
+fits factors on the pooled samples (on top of each member's own) and stores them
+in every member's checkpoint under the member set's key (`member_key`), so the same
+members joined again load them, and any other set of members does not.
 """
 
 from __future__ import annotations
@@ -25,13 +24,10 @@ from pathlib import Path
 import numpy as np
 
 from crossfusor.data.windows import History
-from crossfusor.diffusion.bands import SpreadBand
 from crossfusor.predictor import Predictor
 
 #: Where a member's checkpoint meta keeps the factors of the ensembles it belongs to.
 ENSEMBLE_CALIBRATION = "ensemble_calibration"
-#: ... and the bands (a scale and a floor per roughness bin) fitted to its pooled samples.
-ENSEMBLE_BAND = "ensemble_band"
 #: A member's meta key: per member set, how each sampler's pooled factors were fitted.
 ENSEMBLE_CALIBRATION_RECORDS = "ensemble_calibration_records"
 
@@ -55,7 +51,6 @@ class Ensemble(Predictor):
         self.members, self.name = list(members), name
         self.stochastic = kinds.pop()
         self.spread_scale: dict[str, list[float]] = {}  # sampler spec -> [50], the pooled band
-        self.spread_band: dict[str, SpreadBand] = {}  # sampler spec -> scale and floor, in its place
 
     @classmethod
     def from_files(cls, members: list[Predictor], paths: list[str | Path],
@@ -68,9 +63,6 @@ class Ensemble(Predictor):
                  for m in members]
         if found[0] and all(f == found[0] for f in found):
             ens.spread_scale = {k: [float(x) for x in v] for k, v in found[0].items()}
-        bands = [(getattr(m, "meta", None) or {}).get(ENSEMBLE_BAND, {}).get(key) for m in members]
-        if bands[0] and all(b == bands[0] for b in bands):
-            ens.spread_band = {k: SpreadBand.from_dict(v) for k, v in bands[0].items()}
         return ens
 
     def save_calibration(self, paths: list[str | Path], record: dict | None = None,
@@ -81,7 +73,6 @@ class Ensemble(Predictor):
         key = member_key(paths)
         for m, path in zip(self.members, paths, strict=True):
             m.meta.setdefault(ENSEMBLE_CALIBRATION, {})[key] = dict(self.spread_scale)
-            m.meta.setdefault(ENSEMBLE_BAND, {})[key] = {k: b.to_dict() for k, b in self.spread_band.items()}
             if record is not None:
                 records = m.meta.setdefault(ENSEMBLE_CALIBRATION_RECORDS, {})
                 records[key] = {**records.get(key, {}), **{spec: record for spec in fitted or []}}
@@ -166,9 +157,6 @@ class Ensemble(Predictor):
         # every member weighs the same in the point forecast, however the samples were shared
         mean = np.mean([d.mean(axis=1, keepdims=True) for d in draws], axis=0)
         pooled = pooled + (mean - pooled.mean(axis=1, keepdims=True))
-        band = self.spread_band.get(self.sampler_spec)
-        if band is not None and num_samples > 1:  # a band, if fitted, is applied instead of factors
-            return band.apply(pooled, history)
         scale = self.spread_scale.get(self.sampler_spec)
         if scale is not None and num_samples > 1:  # the pooled band, around the unchanged mean
             pooled = mean + np.asarray(scale, dtype=pooled.dtype) * (pooled - mean)
