@@ -128,6 +128,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.ship and len(sources) != len(targets):
             raise ConfigError(f"--ship: {len(sources)} files to copy ({args.ship[0]}) onto {len(targets)} "
                               f"({args.ship[1]})")
+        for given, files in zip(args.ship or (), (sources, targets)):
+            if any(not f.name for f in files) or len(set(files)) != len(files):
+                raise ConfigError(f"--ship: {given}: every file named once, none empty")
         for f in sources if args.ship else ():
             if not f.is_file():
                 raise ConfigError(f"--ship: {f}: no such file")

@@ -161,12 +161,14 @@ def test_a_noise_range_draws_each_windows_level_log_uniformly():
     assert level.min() > 0.005 and level.max() < 0.4  # per-window estimates of a smoothed noise
     assert np.median(level) == pytest.approx(np.sqrt(0.02 * 0.2), rel=0.3)  # the log-uniform median
     assert np.mean(level < 0.04) == pytest.approx(np.log(2) / np.log(10), abs=0.12)
-    fixed, _ = perturb_history(h, Augmentation(noise_m=0.12), seed=0)
-    np.testing.assert_array_equal(fixed.x, perturb_history(h, Augmentation.parse("noise:0.12"), seed=0)[0].x)
+    fixed, _ = perturb_history(h, Augmentation(noise_m=0.12), seed=0)  # a range of one level: the same draws
+    np.testing.assert_allclose(fixed.x, perturb_history(h, Augmentation.parse("noise:0.12-0.12"), seed=0)[0].x,
+                               rtol=1e-6, atol=1e-6)
+    assert Augmentation.parse("noise:1e-3") == Augmentation(noise_m=0.001)  # an exponent is no range
     for bad in ("noise:0.2-0.02", "noise:0-0.1", "noise:a-b"):
         with pytest.raises(ConfigError, match="perturbation"):
             Augmentation.parse(bad)
-    with pytest.raises(ConfigError, match="noise_min_m must be at most"):
+    with pytest.raises(ConfigError, match=r"noise_min_m must be at most the top noise level \(0.1 m\)"):
         Augmentation(noise_m=0.1, noise_min_m=0.2)
 
 

@@ -310,10 +310,15 @@ def test_the_forecaster_shipping_rule_averages_views_and_copies_only_a_winner(tm
     assert f"copied {other} -> {dest}" in capsys.readouterr().out
     assert dest.read_bytes() == other.read_bytes() and dest_b.read_bytes() == banded.read_bytes()
     dest.write_bytes(b"old")
-    assert main(views + ["--ship", f"{banded}+{banded}", f"{dest}+{dest_b}"]) == 2  # not the members scored
+    twin = tmp_path / "twin.pt"  # the other member twice over: not the members scored
+    twin.write_bytes(other.read_bytes())
+    assert main(views + ["--ship", f"{other}+{twin}", f"{dest}+{dest_b}"]) == 2
     assert "other weights, statistics, centre or members" in capsys.readouterr().err and dest.read_bytes() == b"old"
     assert main(views + ["--ship", f"{other}+{banded}", str(dest)]) == 2
     assert "--ship: 2 files to copy" in capsys.readouterr().err and dest.read_bytes() == b"old"
+    for bad in (f"{dest}+{dest}", f"{dest}+"):
+        assert main(views + ["--ship", f"{other}+{banded}", bad]) == 2
+        assert "every file named once, none empty" in capsys.readouterr().err and dest.read_bytes() == b"old"
     for flags, fragment in ((["--view", f"{one}:src"], "'src' names 2 of its sources"),
                             (["--view", f"{one}:src-c"], "'src-c' names 0 of its sources"),
                             (["--view", str(one)], "expected FILE:SOURCE"),

@@ -110,8 +110,8 @@ class Augmentation(DictConfig):
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ConfigError(f"{name} must be a finite number >= 0, got {value!r}", field=name)
         if self.noise_min_m > self.noise_m:
-            raise ConfigError(f"noise_min_m must be at most noise_m ({self.noise_m}), got {self.noise_min_m}",
-                              field="noise_min_m")
+            raise ConfigError(f"noise_min_m must be at most the top noise level ({self.noise_m} m), "
+                              f"got {self.noise_min_m}", field="noise_min_m")
         if not (isinstance(self.smooth_alpha, (int, float)) and 0 < self.smooth_alpha <= MAX_SMOOTH_ALPHA):
             raise ConfigError(f"smooth_alpha must be in (0, {MAX_SMOOTH_ALPHA}], got {self.smooth_alpha!r}",
                               field="smooth_alpha")
@@ -146,7 +146,7 @@ class Augmentation(DictConfig):
                     kw["smooth"], kw["smooth_alpha"] = 1.0, float(value)
                 except ValueError:
                     raise ConfigError(f"perturbation {part!r}: {value!r} is not a number") from None
-            elif name == "noise" and "-" in value.strip("-"):
+            elif name == "noise" and "-" in value.strip("-") and not _is_number(value):
                 low, _, high = value.partition("-")
                 try:
                     kw["noise_min_m"], kw["noise_m"] = float(low), float(high)
@@ -177,6 +177,14 @@ class Augmentation(DictConfig):
             return cls() if spec == "none" else cls.parse(spec)
         except ConfigError as exc:
             raise ConfigError(f"{flag}: {exc}") from None
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _smooth_noise(shape: tuple[int, ...], aug: Augmentation, gen: torch.Generator,
