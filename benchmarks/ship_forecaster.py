@@ -124,17 +124,18 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     try:
         views = [parse_view(v) for v in args.view]
-        sources, targets = ([Path(f) for f in a.split("+")] for a in (args.ship or ("", "")))
-        if args.ship and len(sources) != len(targets):
+        sources, targets = ([[Path(f) for f in given.split("+")] for given in args.ship] if args.ship
+                            else ([], []))
+        if len(sources) != len(targets):
             raise ConfigError(f"--ship: {len(sources)} files to copy ({args.ship[0]}) onto {len(targets)} "
                               f"({args.ship[1]})")
         for given, files in zip(args.ship or (), (sources, targets)):
             if any(not f.name for f in files) or len(set(files)) != len(files):
                 raise ConfigError(f"--ship: {given}: every file named once, none empty")
-        for f in sources if args.ship else ():
+        for f in sources:
             if not f.is_file():
                 raise ConfigError(f"--ship: {f}: no such file")
-        for f in targets if args.ship else ():
+        for f in targets:
             if not f.parent.is_dir():
                 raise ConfigError(f"--ship: {f}: no folder {f.parent}")
         results = read_views(views)
