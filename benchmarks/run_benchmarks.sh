@@ -195,6 +195,18 @@ for p in noise:0.12 none; do
     --models cv,share1-band --checkpoint share1-band=runs/period-share1-band.pt --by-speed 2,5,10 \
     --json $R/period-heldout-share1-${p/:/}.json
 done
+# A fourth member: every window perturbed at a noise level drawn from 0.04-0.16 m (share1 and the
+# range together), trained without the period the same way. Rule, written before its scores: the
+# four-member ensemble replaces ens-all if its mean over the five noise views beats 0.661 by 0.005
+# (period-dev-ens4-*.json; 4 samples, one a member).
+python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine \
+  ${AUG1/--augment-noise 0.12/--augment-noise 0.16 --augment-noise-min 0.04} --val-perturb noise:0.04-0.16 \
+  --resume runs/period-plain.pt --no-calibration --out runs/period-v-share1range.pt
+E4="--checkpoint ens4=runs/period-aug.pt+runs/period-v-share1.pt+runs/period-v-range.pt+runs/period-v-share1range.pt"
+for p in noise:0.04 noise:0.06 noise:0.08 noise:0.12 noise:0.18; do
+  $B ${DEV/--samples 2/--samples 4} --perturb $p --models cv,ens4:ddim10+mu,share1range:ddim10+mu $E4 \
+    --checkpoint share1range=runs/period-v-share1range.pt --json $R/period-dev-ens4-${p/:/}.json
+done
 # ens-all won, 0.661 against 0.676 (period-dev-ens*-*.json). As trained without the period, each
 # member with its band fitted the same way and the pooled factors on top (12 samples, 4 a member),
 # scored after the choice on every held-out window with the noise of a typical raw window, the
