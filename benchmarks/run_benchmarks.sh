@@ -198,7 +198,7 @@ done
 # A fourth member: every window perturbed at a noise level drawn from 0.04-0.16 m (share1 and the
 # range together), trained without the period the same way. Rule, written before its scores: the
 # four-member ensemble replaces ens-all if its mean over the five noise views beats 0.661 by 0.005
-# (period-dev-ens4-*.json; 4 samples, one a member).
+# (period-dev-ens4-*.json; 4 samples, one a member). It did not: 0.662, ens-all stays.
 python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine \
   ${AUG1/--augment-noise 0.12/--augment-noise 0.16 --augment-noise-min 0.04} --val-perturb noise:0.04-0.16 \
   --resume runs/period-plain.pt --no-calibration --out runs/period-v-share1range.pt
