@@ -370,6 +370,22 @@ def test_the_json_names_each_checkpoint_it_scored_and_its_hash(tmp_path):
     assert forecast_digest(model.save(tmp_path / "rescaled.pt")) != forecast_digest(ckpt)
 
 
+def test_an_ensemble_scored_with_too_few_samples_for_its_bands_says_so(tmp_path, capsys):
+    from tests.test_model import _fitted
+
+    paths = [_fitted()[0].save(tmp_path / f"m{k}.pt") for k in range(2)]
+    data = save_platoons(cv_platoons(n=30), tmp_path / "p.npz")
+    run = ["--data", str(data), "--models", "cv,ens", "--checkpoint", f"ens={paths[0]}+{paths[1]}",
+           "--split", "all", "--seed", "0", "--no-progress"]
+    for samples, warned in (("3", True), ("4", False)):
+        out = tmp_path / f"r{samples}.json"
+        assert main(run + ["--samples", samples, "--json", str(out)]) == 0
+        err = capsys.readouterr().err
+        entry = json.loads(out.read_text())["models"]["ens"]
+        assert ("band_warning" in entry) == warned
+        assert ("warning: ens: 3 samples among 2 members: under 2 a member" in err) == warned
+
+
 def test_target_spread_reports_what_a_frame_shift_weighs(tmp_path, capsys, monkeypatch):
     monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
     main = importlib.import_module("target_spread").main

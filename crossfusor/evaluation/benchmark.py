@@ -346,6 +346,11 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
     for w in dict.fromkeys(warnings):
         entry.setdefault("split_warning", []).append(w)
         print(f"warning: {name}: {w}", file=sys.stderr)
+    if model.stochastic and len(members) > 1 and n_samples < 2 * len(members):
+        entry["band_warning"] = (f"{n_samples} samples among {len(members)} members: under 2 a member, the "
+                                 "members' bands do not apply and the 90% band is not calibrated (ask for at "
+                                 f"least {2 * len(members)})")
+        print(f"warning: {name}: {entry['band_warning']}", file=sys.stderr)
     if hasattr(model, "sampler") and model.stochastic:
         entry["sampler"] = (f"{model.sampler}, {model.sampler_steps if model.sampler == 'ddim' else model.config.steps} steps"
                             + (", centred on mu" if getattr(model, "centre", "samples") == "prior-mean" else ""))
