@@ -146,7 +146,7 @@ class Augmentation(DictConfig):
                     kw["smooth"], kw["smooth_alpha"] = 1.0, float(value)
                 except ValueError:
                     raise ConfigError(f"perturbation {part!r}: {value!r} is not a number") from None
-            elif name == "noise" and "-" in value.strip("-") and not _is_number(value):
+            elif name == "noise" and "-" in value and not _is_number(value):  # a range A-B
                 low, _, high = value.partition("-")
                 try:
                     kw["noise_min_m"], kw["noise_m"] = float(low), float(high)

@@ -150,15 +150,17 @@ def train_config(args: argparse.Namespace) -> TrainConfig:
         raise flag_error(exc) from None
 
 
-AUGMENT_FLAGS = {"noise_m": "--augment-noise", "noise_min_m": "--augment-noise-min", "length_m": "--augment-length",
-                 "drop_follower": "--augment-drop-follower", "share": "--augment-share"}
+AUGMENT_FLAGS = {"noise_m": "--augment-noise", "noise_min_m": "--augment-noise-min",
+                 "length_m": "--augment-length", "drop_follower": "--augment-drop-follower",
+                 "share": "--augment-share"}
 
 
 def augmentation(args: argparse.Namespace) -> Augmentation:
     """The training perturbations from their flags (ConfigError naming the flag)."""
     try:
-        return Augmentation(noise_m=args.augment_noise, noise_min_m=args.augment_noise_min, length_m=args.augment_length,
-                            drop_follower=args.augment_drop_follower, share=args.augment_share)
+        return Augmentation(noise_m=args.augment_noise, noise_min_m=args.augment_noise_min,
+                            length_m=args.augment_length, drop_follower=args.augment_drop_follower,
+                            share=args.augment_share)
     except ConfigError as exc:
         raise flag_error(exc, AUGMENT_FLAGS) from None
 
