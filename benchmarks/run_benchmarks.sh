@@ -300,6 +300,24 @@ $B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,crossf
 NE=runs/ngsim-ens/crossfusor-ngsim
 $B $D --pair-data $I --pair-data $U --split test --samples 21 --models cv,crossfusor-ngsim \
   --checkpoint crossfusor-ngsim=$NE.pt+$NE-every-window.pt+$NE-noise-range.pt --json $R/headline-ens-test.json
+# The band recalibrated online (crossfusor.diffusion.online, --online-window): per recording, in
+# time order, each forecast stretched by the conformal quantile of the latest N outcomes known at
+# its frame. N is chosen on val-type views by a rule written before their scores: of N = 300, 1000
+# and 3000 (100 outcomes before a frame leaves the offline band), the one with the most (view,
+# horizon) pairs within 85-95% wins (a tie: the least mean |coverage - 0.90|) and becomes the
+# flag's default. The views: every source of the five files below. crossfusor-ngsim (21 samples)
+# on both sources' val as recorded, with noise:0.06, with noise:0.12 and with a tracker's
+# smoothing (smooth:0.1, which no member trained on); and the I-80-only model of the cross-source
+# check (its band fitted on I-80) on every US-101 window, a source it never saw. Then the US-101
+# test block once with the chosen N: the headline command again, whose point forecasts and
+# offline band are headline-ens-test.json's (the same seed), for the online band's coverage.
+for p in none noise:0.06 noise:0.12 smooth:0.1; do
+  $B $D --split val --samples 21 --perturb $p --models cv,crossfusor-ngsim --online-window 300,1000,3000 \
+    --json $R/online-val-${p/:/}.json
+done
+$B --data $U --split all --stride 5 --samples 10 --models cv,std-band --checkpoint std-band=runs/only-I80-std-band.pt \
+  --online-window 300,1000,3000 --json $R/online-cross-i80-to-us101.json
+python benchmarks/online_rule.py $R/online-val-*.json $R/online-cross-i80-to-us101.json
 # The shipped crossfusor-ngsim's band on val, as recorded and with raw-level noise (the same 2,000
 # windows as cal-band-val-*.json; its band was fitted on them, so this is close to in-sample)
 for p in none noise:0.12; do

@@ -208,6 +208,9 @@ def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):
     (["--perturb", "blur:3"], "--perturb: perturbation 'blur:3': expected noise:M, noise:A-B, length:M, smooth:A, assume-length:L or no-follower"),
     (["--device", "bogus"], "--device must be auto, cpu, cuda or cuda:N, got 'bogus'"),
     (["--by-speed", "5,2"], "--by-speed: '5,2' must be rising numbers >= 0"),
+    (["--online-window", "100,many"], "--online-window takes whole numbers joined by ',', got '100,many'"),
+    (["--online-window", "50", "--online-min", "60"], "--online-min: min_outcomes must be from 1 to window (50), got 60"),
+    (["--online-min", "5"], "--online-min: min_outcomes 5 is too few for a 0.9 band"),
     (["--split", "dev"], "--split dev scores the train block of --data: fit the learned baselines on other data with --fit-data"),
 ])
 def test_a_bad_flag_is_one_line_with_exit_code_2_and_nothing_written(tmp_path, capsys, flags, fragment):
@@ -227,7 +230,7 @@ def test_the_help_names_the_command_it_was_run_as(monkeypatch, capsys):
     assert done.value.code == 0 and capsys.readouterr().out.startswith("usage: crossfusor-benchmark ")
 
 
-@pytest.mark.parametrize("script", ["tables", "acc_table"])
+@pytest.mark.parametrize("script", ["tables", "acc_table", "online_rule"])
 def test_the_table_scripts_print_usage_and_refuse_a_missing_file_in_one_line(script, tmp_path, capsys,
                                                                             monkeypatch):
     monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
@@ -384,6 +387,52 @@ def test_an_ensemble_scored_with_too_few_samples_for_its_bands_says_so(tmp_path,
         entry = json.loads(out.read_text())["models"]["ens"]
         assert ("band_warning" in entry) == warned
         assert ("warning: ens: 3 samples among 2 members: under 2 a member" in err) == warned
+
+
+def test_a_sampling_model_gets_its_band_recalibrated_online_per_window_size(tmp_path, capsys):
+    from tests.test_model import _fitted
+
+    ckpt = _fitted()[0].save(tmp_path / "m.pt")
+    data = save_platoons(cv_platoons(n=30), tmp_path / "p.npz")
+    run = ["--data", str(data), "--models", "cv,m", "--checkpoint", f"m={ckpt}", "--split", "all",
+           "--samples", "4", "--seed", "0", "--no-progress"]
+    out = tmp_path / "r.json"
+    assert main(run + ["--online-window", "10,40", "--online-min", "10", "--json", str(out)]) == 0
+    assert "| m | 10 |" in capsys.readouterr().out
+    r = json.loads(out.read_text())["models"]
+    assert "online_band" not in r["cv"]
+    sizes = r["m"]["online_band"]
+    assert [o["window"] for o in sizes] == [10, 40] and all(o["min_outcomes"] == 10 for o in sizes)
+    for o in sizes + r["m"]["by_source"]["synthetic"]["online_band"]:
+        assert all(0 <= c <= 1 for c in o["coverage90"]) and all(0 < w <= 1 for w in o["warm"])
+        assert o["factor"] != [1.0] * 5  # past the offline band
+    assert main(run + ["--online-window", "0", "--json", str(out)]) == 0
+    assert "online_band" not in json.loads(out.read_text())["models"]["m"]
+
+
+def test_the_online_band_rule_counts_pairs_in_range_and_breaks_a_tie_by_the_distance(tmp_path, capsys,
+                                                                                 monkeypatch):
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    rule = importlib.import_module("online_rule").main
+
+    def scored(path, online, offline=(0.8,) * 5):
+        part = {"coverage90": list(offline),
+                "online_band": [{"window": n, "coverage90": c} for n, c in online.items()]}
+        path.write_text(json.dumps({"models": {"cv": {"coverage90": None}, "m": {
+            "online_band": [{"window": n} for n in online], "by_source": {"data/src-a": part}}}}))
+        return path
+
+    a = scored(tmp_path / "a.json", {10: [0.9, 0.9, 0.9, 0.96, 0.96], 20: [0.86, 0.86, 0.86, 0.86, 0.86]})
+    b = scored(tmp_path / "b.json", {10: [0.9] * 5, 20: [0.91] * 5}, offline=(0.9,) * 5)
+    assert rule([str(a), str(b)]) == 0
+    out = capsys.readouterr().out
+    assert "offline band 5; online, last 10: 8 (" in out and "online, last 20: 10 (" in out
+    assert out.strip().endswith("chosen: the latest 20 outcomes")
+    tie = scored(tmp_path / "t.json", {10: [0.9] * 5, 20: [0.94] * 5})
+    assert rule([str(tie)]) == 0 and capsys.readouterr().out.strip().endswith("the latest 10 outcomes")
+    other = scored(tmp_path / "o.json", {10: [0.9] * 5})
+    assert rule([str(a), str(other)]) == 2
+    assert "online band sizes [10], where the others have [10, 20]" in capsys.readouterr().err
 
 
 def test_target_spread_reports_what_a_frame_shift_weighs(tmp_path, capsys, monkeypatch):

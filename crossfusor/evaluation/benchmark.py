@@ -35,14 +35,15 @@ from crossfusor.data.filters import filter_history, parse_filter
 from crossfusor.data.loading import describe_source, load_leader_study_runs, load_platoons
 from crossfusor.data.ngsim import SPEEDS
 from crossfusor.data.platoon import PlatoonSet
-from crossfusor.data.windows import (HORIZONS_S, SPLIT_NOTES, SPLIT_SCHEME, SPLITS, PlatoonWindows,
+from crossfusor.data.windows import (HIST, HORIZONS_S, SPLIT_NOTES, SPLIT_SCHEME, SPLITS, PlatoonWindows,
                                      extra_train_windows, make_windows, shared_vehicle_frames, split_windows,
                                      time_blocks)
 from crossfusor.dictconfig import parse_rising
 from crossfusor.diffusion.bands import roughness
 from crossfusor.diffusion.calibration import parse_spec
+from crossfusor.diffusion.online import MIN_OUTCOMES, WINDOW, check_settings, replay_coverage
 from crossfusor.errors import CheckpointError, ConfigError, DataError
-from crossfusor.evaluation.metrics import sample_errors, to_feet
+from crossfusor.evaluation.metrics import HORIZON_INDEX, sample_errors, to_feet
 from crossfusor.registry import SHIPPED_NAMES, available, checkpoint_paths, make_predictor
 from crossfusor.training.loop import check_device
 
@@ -111,6 +112,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="also report every model per bin of the study vehicle's speed at the last "
                         "observed frame, as the models see it (after --perturb), split at these "
                         "speeds [m/s] (e.g. 2,5,10)")
+    p.add_argument("--online-window", default=str(WINDOW), metavar="N[,N...]",
+                   help="also score each sampling model's 90%% band recalibrated online on its latest N "
+                        "outcomes per future frame, per recording in time order, each forecast using only "
+                        "the outcomes known at its frame (crossfusor.diffusion.online); several: one "
+                        "score each; 0: none")
+    p.add_argument("--online-min", type=int, default=MIN_OUTCOMES, metavar="M",
+                   help="outcomes a frame needs before the online band leaves the offline one")
     p.add_argument("--device", default="auto")
     p.add_argument("--threads", type=int, default=1,
                    help="CPU threads for torch (1 is fastest for these small networks on 2 cores)")
@@ -141,6 +149,12 @@ def validate(args: argparse.Namespace) -> None:
         raise ConfigError(f"--input-filter: {exc}") from exc
     Augmentation.from_flag("--perturb", args.perturb)
     parse_rising("--by-speed", args.by_speed)
+    for n in online_windows(args.online_window):
+        try:
+            check_settings(0.9, n, args.online_min)
+        except ConfigError as exc:
+            flag = "--online-window" if exc.field == "window" else "--online-min"
+            raise ConfigError(f"{flag}: {exc}") from exc
     if args.plot and args.plot.suffix.lower() not in PLOT_SUFFIXES:
         raise ConfigError(f"--plot {args.plot}: the file must end in one of {', '.join(PLOT_SUFFIXES)}")
     check_device("--device", args.device)
@@ -160,6 +174,19 @@ def validate(args: argparse.Namespace) -> None:
                 parse_spec(spec, 200)
             except ValueError as exc:
                 raise ConfigError(f"--models {m}: {exc}") from exc
+
+
+def online_windows(flag: str) -> list[int]:
+    """The window sizes of --online-window ('0': none).
+
+    Raises:
+        ConfigError: naming the value that is not a whole number.
+    """
+    try:
+        sizes = [int(x) for x in flag.split(",")]
+    except ValueError:
+        raise ConfigError(f"--online-window takes whole numbers joined by ',', got {flag!r}") from None
+    return [] if sizes == [0] else sizes
 
 
 def _model_names(args: argparse.Namespace) -> list[str]:
@@ -343,6 +370,8 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
         for src, part in entry["by_source"].items():
             mask = data.source == src
             part["by_speed"] = by_speed(samples[mask], truth[mask], speed[mask], speed_edges)
+    if n_samples > 1:
+        online_band(entry, samples, truth, data, online_windows(args.online_window), args.online_min)
     for w in dict.fromkeys(warnings):
         entry.setdefault("split_warning", []).append(w)
         print(f"warning: {name}: {w}", file=sys.stderr)
@@ -355,6 +384,29 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
         entry["sampler"] = (f"{model.sampler}, {model.sampler_steps if model.sampler == 'ddim' else model.config.steps} steps"
                             + (", centred on mu" if getattr(model, "centre", "samples") == "prior-mean" else ""))
     return entry, samples
+
+
+def online_band(entry: dict, samples: np.ndarray, truth: np.ndarray, data: Scoring,
+                sizes: list[int], min_outcomes: int) -> None:
+    """Add to `entry` (and each of its sources) the online band's coverage at the horizons, per
+    window size: ``online_band``, a list of {window, min_outcomes, coverage90, factor (the mean
+    stretch the windows got), warm (the share of windows past the offline band)}."""
+    if not sizes:
+        return
+    first = np.array([p.first_frame for p in data.platoons], np.int64)
+    stream = np.array([p.location for p in data.platoons])[data.test.platoon]
+    origin = first[data.test.platoon] + data.test.start + HIST - 1
+    for n in sizes:
+        r = replay_coverage(samples, truth, stream, origin, HORIZON_INDEX, window=n, min_outcomes=min_outcomes)
+
+        def summary(mask: np.ndarray) -> dict:
+            return {"window": n, "min_outcomes": min_outcomes,
+                    **{k: [float(x) for x in r[key][mask].mean(axis=0)]
+                       for k, key in (("coverage90", "inside"), ("factor", "factor"), ("warm", "warm"))}}
+
+        entry.setdefault("online_band", []).append(summary(np.ones(len(truth), bool)))
+        for src, part in entry["by_source"].items():
+            part.setdefault("online_band", []).append(summary(data.source == src))
 
 
 def _shown(path: Path) -> str:
@@ -494,6 +546,13 @@ def markdown_table(models: dict[str, dict], horizons: list, timing: bool = True)
                   "|---|---:|---:|---:|" + "---:|" * len(horizons)]
         lines += [f"| {name} | {m['samples']} | {m['min_ade']:.2f} | {m['min_fde']:.2f} | "
                   + " | ".join(f"{c:.2f}" for c in m["coverage90"]) + " |" for name, m in sampled.items()]
+    online = {n: m["online_band"] for n, m in sampled.items() if m.get("online_band")}
+    if online:
+        lines += ["", f"| the band recalibrated online | last outcomes kept | 90% band covers at {hs} | "
+                      f"mean stretch at {hs} |", "|---|---:|" + "---:|" * 2 * len(horizons)]
+        lines += [f"| {name} | {o['window']} | " + " | ".join(f"{c:.2f}" for c in o["coverage90"]) + " | "
+                  + " | ".join(f"{f:.2f}" for f in o["factor"]) + " |"
+                  for name, runs in online.items() for o in runs]
     return lines
 
 

@@ -1,0 +1,197 @@
+"""A 90% band that recalibrates itself as the truth comes in: conformal prediction over a
+sliding window of the latest outcomes.
+
+A band fitted offline holds where the errors look like those of its calibration windows and
+nowhere else: the shipped ensemble's covers 80-86% of the later US-101 test block at 3-5 s and
+95-97% of a recording period its members never saw (benchmarks/RESULTS.md, "Samplers and
+calibration"). In use, a forecast's truth at future frame t is known t + 1 frames after it was
+made. `OnlineBand` keeps, per future frame, the latest `window` of those outcomes as the
+stretch each would have needed (`needed_stretch`: the least factor by which the forecast's own
+central band, stretched about the samples' mean, holds the truth) and stretches new forecasts
+by the conformal quantile of them, the ceil((n + 1) * level)-th smallest of the n kept. Where
+the kept outcomes and the new one are exchangeable, that covers `level`; a sliding window lets
+it follow a source that drifts (Barber, Candès, Ramdas and Tibshirani, "Conformal prediction
+beyond exchangeability", Annals of Statistics 51, 2023, with equal weights on the latest
+outcomes). Until `min_outcomes` outcomes of a frame are in, that frame keeps the offline band
+(factor 1). The point forecast, the samples' mean, never moves.
+
+`replay_coverage` scores such a band on recorded windows as it would have run: per recording,
+in the order of the windows' last observed frames, each forecast using only the outcomes known
+at its frame.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+
+from crossfusor.data.windows import FUT
+from crossfusor.errors import ConfigError
+
+LEVEL = 0.9
+#: The defaults of `OnlineBand` and of the benchmark's online band (chosen on val, RESULTS.md).
+WINDOW = 1000
+MIN_OUTCOMES = 100
+
+
+def _central(samples: np.ndarray, level: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(mean, lo, hi), each [N, 50]: the samples' mean and central `level` band."""
+    if samples.ndim != 3 or samples.shape[2] != FUT or samples.shape[1] < 2:
+        raise ValueError(f"samples must be [N, S >= 2, {FUT}], got {samples.shape}")
+    lo, hi = np.quantile(samples, [(1 - level) / 2, (1 + level) / 2], axis=1)
+    return samples.mean(axis=1), lo, hi
+
+
+def needed_stretch(samples: np.ndarray, truth: np.ndarray, level: float = LEVEL) -> np.ndarray:
+    """[N, 50] the least factor by which each window's central band, stretched about the
+    samples' mean, holds the truth (exact where the mean lies inside the band; inf where the
+    band has no width on the truth's side). NaN in `truth` (a frame not yet known) stays NaN."""
+    mean, lo, hi = _central(samples, level)
+    if truth.shape != mean.shape:
+        raise ValueError(f"truth must be {mean.shape}, got {truth.shape}")
+    d = truth - mean
+    side = np.where(d >= 0, hi - mean, mean - lo)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        need = np.where(side > 0, np.abs(d) / np.where(side > 0, side, 1.0), np.where(d == 0, 0.0, np.inf))
+    return np.where(np.isnan(truth), np.nan, need)
+
+
+def stretch(samples: np.ndarray, factor: np.ndarray) -> np.ndarray:
+    """samples [N, S, 50] stretched about their mean by `factor` ([50] or [N, 50])."""
+    factor = np.asarray(factor, dtype=np.float64)
+    mean = samples.mean(axis=1, keepdims=True)
+    f = factor[None, None, :] if factor.ndim == 1 else factor[:, None, :]
+    return (mean + f * (samples - mean)).astype(samples.dtype)
+
+
+def inside(samples: np.ndarray, truth: np.ndarray, factor: np.ndarray, level: float = LEVEL) -> np.ndarray:
+    """[N, 50] whether the truth lies in each window's central band stretched by `factor`
+    ([50] or [N, 50]), as `stretch` would give it (a stretch keeps the samples' order)."""
+    return _held(*_central(samples, level), truth, factor)
+
+
+def _held(mean: np.ndarray, lo: np.ndarray, hi: np.ndarray, truth: np.ndarray, factor: np.ndarray) -> np.ndarray:
+    return (truth >= mean + factor * (lo - mean)) & (truth <= mean + factor * (hi - mean))
+
+
+def conformal_rank(n: int, level: float) -> int:
+    """The rank, from 1, of the conformal quantile of n outcomes: ceil((n + 1) * level), with
+    no float rounding past a whole number (0.9 * 110 is 99.00000000000001)."""
+    return math.ceil((n + 1) * level - 1e-9)
+
+
+def check_settings(level: float, window: int, min_outcomes: int) -> None:
+    """Raises ConfigError naming the setting out of range."""
+    if not 0 < level < 1:
+        raise ConfigError(f"level must be in (0, 1), got {level}", field="level")
+    if window < 1:
+        raise ConfigError(f"window must be >= 1 outcome, got {window}", field="window")
+    if not 1 <= min_outcomes <= window:
+        raise ConfigError(f"min_outcomes must be from 1 to window ({window}), got {min_outcomes}",
+                          field="min_outcomes")
+    if conformal_rank(min_outcomes, level) > min_outcomes:
+        raise ConfigError(f"min_outcomes {min_outcomes} is too few for a {level:g} band: its conformal "
+                          f"quantile needs at least {math.ceil(level / (1 - level) - 1e-9)}", field="min_outcomes")
+
+
+class OnlineBand:
+    """The band of a sampling forecaster, recalibrated on its latest outcomes (module docstring).
+
+    Args:
+        level: the band's coverage (0.9: the central 90% of the samples).
+        window: outcomes kept per future frame, the latest.
+        min_outcomes: a frame keeps the offline band (factor 1) until this many are in.
+
+    Raises:
+        ConfigError: on a setting out of range.
+    """
+
+    def __init__(self, level: float = LEVEL, window: int = WINDOW, min_outcomes: int = MIN_OUTCOMES) -> None:
+        check_settings(level, window, min_outcomes)
+        self.level, self.window, self.min_outcomes = level, window, min_outcomes
+        self._kept = [deque(maxlen=window) for _ in range(FUT)]
+
+    def observe(self, samples: np.ndarray, truth: np.ndarray) -> None:
+        """Take in outcomes: forecasts `samples` [N, S, 50] as they were made (before `apply`)
+        and what came true, `truth` [N, 50] (m), NaN where a frame is not yet known."""
+        self.observe_stretch(needed_stretch(samples, truth, self.level))
+
+    def observe_stretch(self, need: np.ndarray) -> None:
+        """Take in outcomes as `needed_stretch` gives them, [N, 50], NaN where not yet known."""
+        if need.ndim != 2 or need.shape[1] != FUT:
+            raise ValueError(f"outcomes must be [N, {FUT}], got {need.shape}")
+        for t in range(FUT):
+            col = need[:, t]
+            self._kept[t].extend(col[~np.isnan(col)].tolist())
+
+    def counts(self) -> np.ndarray:
+        """[50] outcomes kept per future frame."""
+        return np.array([len(k) for k in self._kept])
+
+    def factors(self, frames: list[int] | None = None) -> np.ndarray:
+        """The stretch per future frame (`frames`: only those, in that order): the conformal
+        quantile of the kept outcomes, 1 (the offline band) where fewer than `min_outcomes`."""
+        out = []
+        for t in range(FUT) if frames is None else frames:
+            kept = self._kept[t]
+            n = len(kept)
+            if n < self.min_outcomes:
+                out.append(1.0)
+                continue
+            k = conformal_rank(n, self.level)  # <= n: check_settings
+            out.append(float(np.partition(np.fromiter(kept, float, n), k - 1)[k - 1]))
+        return np.array(out)
+
+    def apply(self, samples: np.ndarray) -> np.ndarray:
+        """samples [N, S, 50] stretched about their mean by the current `factors`."""
+        return stretch(samples, self.factors())
+
+
+def replay_coverage(samples: np.ndarray, truth: np.ndarray, stream: np.ndarray, origin: np.ndarray,
+                    frames: list[int], level: float = LEVEL, window: int = WINDOW,
+                    min_outcomes: int = MIN_OUTCOMES) -> dict[str, np.ndarray]:
+    """An `OnlineBand` run over recorded windows as it would have run live.
+
+    Each stream (a recording) gets a band of its own; its windows are taken in the order of
+    `origin`, their last observed frame, and window j's truth at future frame t becomes known
+    at frame origin[j] + t + 1, so each forecast uses only the outcomes known at its own frame.
+
+    Args:
+        samples: [N, S, 50] the forecasts (m); truth [N, 50].
+        stream: [N] the recording of each window; origin: [N] its last observed frame.
+        frames: the future frames to score (e.g. the horizons' 9, 19, 29, 39, 49).
+
+    Returns:
+        ``inside`` [N, F] bool, ``factor`` [N, F] the stretch each window got, and ``warm``
+        [N, F] whether it came from at least `min_outcomes` outcomes (else the offline band's 1).
+    """
+    check_settings(level, window, min_outcomes)
+    n = len(truth)
+    need = needed_stretch(samples, truth, level)
+    factor = np.ones((n, len(frames)))
+    warm = np.zeros((n, len(frames)), bool)
+    origin = np.asarray(origin, np.int64)
+    for s in np.unique(stream):
+        idx = np.flatnonzero(stream == s)
+        idx = idx[np.argsort(origin[idx], kind="stable")]
+        band = OnlineBand(level, window, min_outcomes)
+        shown = origin[idx][0] - FUT - 1  # every outcome known at frames <= shown is in
+        order = origin[idx]
+        for t in np.unique(order):
+            # reveal what became known in (shown, t]: frame k of window j at origin[j] + k + 1
+            lo = np.searchsorted(order, shown - FUT, side="left")
+            hi = np.searchsorted(order, t, side="left")
+            if hi > lo:
+                j = idx[lo:hi]
+                known_at = origin[j][:, None] + np.arange(1, FUT + 1)[None]
+                new = (known_at > shown) & (known_at <= t)
+                band.observe_stretch(np.where(new, need[j], np.nan))
+            shown = t
+            now = idx[hi:np.searchsorted(order, t, side="right")]
+            counts = band.counts()[frames]
+            factor[now] = band.factors(frames)[None]
+            warm[now] = (counts >= min_outcomes)[None]
+    mean, lo, hi = (a[:, frames] for a in _central(samples, level))
+    return {"inside": _held(mean, lo, hi, truth[:, frames], factor), "factor": factor, "warm": warm}

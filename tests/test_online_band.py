@@ -1,0 +1,117 @@
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+
+import numpy as np
+import pytest
+
+from crossfusor.diffusion.online import OnlineBand, inside, needed_stretch, replay_coverage, stretch
+from crossfusor.errors import ConfigError
+
+FRAMES = [9, 19, 29, 39, 49]
+
+
+def _forecasts(n, spread_error, seed=0, s=21):
+    """Samples of unit spread about 0, and truths `spread_error` times as spread."""
+    rng = np.random.default_rng(seed)
+    return rng.normal(size=(n, s, 50)), spread_error * rng.normal(size=(n, 50))
+
+
+def test_the_needed_stretch_is_the_least_that_holds_the_truth():
+    samples, truth = _forecasts(200, 2.0)
+    need = needed_stretch(samples, truth)
+    assert np.all(need > 0) and np.isfinite(need).all()
+    assert inside(samples, truth, need * (1 + 1e-9)).all()
+    assert not inside(samples, truth, need * (1 - 1e-6)).any()
+    # stretched samples' own band is the stretched band, and their mean does not move
+    wide = stretch(samples, need[:, :] * (1 + 1e-9))
+    lo, hi = np.quantile(wide, [0.05, 0.95], axis=1)
+    assert np.all((truth >= lo - 1e-9) & (truth <= hi + 1e-9))
+    assert np.allclose(wide.mean(axis=1), samples.mean(axis=1))
+    truth[3, 7] = np.nan  # a frame not yet known stays unknown
+    assert np.isnan(needed_stretch(samples, truth)[3, 7])
+
+
+@pytest.mark.parametrize("spread_error", [0.3, 2.0])
+def test_the_band_widens_or_narrows_to_cover_ninety_percent(spread_error):
+    """Samples too narrow (truths twice as spread) or too wide: the offline band covers far from
+    90%, the recalibrated one of new forecasts from the same source 90% within sampling error."""
+    past, past_truth = _forecasts(2000, spread_error, seed=1)
+    band = OnlineBand(window=2000, min_outcomes=100)
+    assert np.all(band.factors() == 1.0)
+    band.observe(past, past_truth)
+    assert band.counts().tolist() == [2000] * 50
+    new, truth = _forecasts(4000, spread_error, seed=2)
+    offline = inside(new, truth, np.ones(50)).mean()
+    assert abs(offline - 0.9) > 0.09
+    online = inside(band.apply(new), truth, np.ones(50)).mean()
+    assert online == pytest.approx(0.9, abs=0.02)
+    assert np.all(band.factors() > 1) if spread_error > 1 else np.all(band.factors() < 1)
+
+
+def test_the_window_keeps_the_latest_outcomes_and_the_offline_band_holds_until_enough():
+    band = OnlineBand(window=100, min_outcomes=50)
+    wide, wide_truth = _forecasts(49, 3.0)
+    band.observe(wide, wide_truth)
+    assert np.all(band.factors() == 1.0)  # 49 outcomes: not yet
+    band.observe(*_forecasts(1, 3.0))
+    assert np.all(band.factors() > 1.5)
+    band.observe(*_forecasts(100, 0.3, seed=4))  # the source turns calm: the old ones leave
+    assert band.counts().tolist() == [100] * 50 and np.all(band.factors() < 1)
+    partial = wide_truth[:2].copy()
+    partial[:, 10:] = np.nan  # only the first ten frames known
+    band.observe(wide[:2], partial)
+    assert band.counts()[9] == 100 and band.counts()[10] == 100
+
+
+def test_the_replay_uses_only_outcomes_known_at_each_forecasts_frame():
+    """window 1, min 1: window j at frame t is stretched by the outcome of the latest window whose
+    truth at that future frame was known by t, that is whose last frame is at most t - k - 1."""
+    n = 120
+    samples, truth = _forecasts(n, 1.0, seed=5)
+    origin = np.arange(n)
+    r = replay_coverage(samples, truth, np.zeros(n, int), origin, FRAMES, window=10, min_outcomes=9)
+    need = needed_stretch(samples, truth)
+    for col, k in enumerate(FRAMES):
+        for j in (k + 5, k + 30, n - 1):
+            known = need[: j - k, k][-10:]  # windows 0 .. j-k-1 are known at frame j
+            if len(known) < 9:
+                assert r["factor"][j, col] == 1.0 and not r["warm"][j, col]
+                continue
+            expect = np.sort(known)[math.ceil(Fraction(9, 10) * (len(known) + 1)) - 1]
+            assert r["factor"][j, col] == pytest.approx(expect), (k, j)
+            assert r["warm"][j, col]
+    # every window at one frame: nothing known before any of them, so the offline band throughout
+    same = replay_coverage(samples, truth, np.zeros(n, int), np.zeros(n, int), FRAMES)
+    assert np.all(same["factor"] == 1.0)
+    assert same["inside"].tolist() == inside(samples, truth, np.ones(50))[:, FRAMES].tolist()
+
+
+def test_each_recording_gets_a_band_of_its_own():
+    samples, truth = _forecasts(400, 3.0, seed=6)
+    calm, calm_truth = _forecasts(400, 0.3, seed=7)
+    both = replay_coverage(np.concatenate([samples, calm]), np.concatenate([truth, calm_truth]),
+                           np.repeat(["a", "b"], 400), np.tile(np.arange(400) // 2, 2), FRAMES,
+                           window=200, min_outcomes=20)
+    assert np.all(both["factor"][399] > 1.5) and np.all(both["factor"][799] < 1)
+
+
+@pytest.mark.parametrize("kwargs, fragment", [
+    ({"level": 1.0}, "level must be in (0, 1), got 1.0"),
+    ({"window": 0}, "window must be >= 1 outcome, got 0"),
+    ({"window": 10, "min_outcomes": 20}, "min_outcomes must be from 1 to window (10), got 20"),
+    ({"min_outcomes": 5}, "min_outcomes 5 is too few for a 0.9 band: its conformal quantile needs at least 9"),
+])
+def test_settings_out_of_range_are_refused(kwargs, fragment):
+    with pytest.raises(ConfigError) as err:
+        OnlineBand(**kwargs)
+    assert fragment in str(err.value)
+
+
+def test_outcomes_of_the_wrong_shape_are_refused():
+    band = OnlineBand()
+    with pytest.raises(ValueError, match=r"samples must be \[N, S >= 2, 50\]"):
+        band.observe(np.zeros((3, 1, 50)), np.zeros((3, 50)))
+    with pytest.raises(ValueError, match="truth must be"):
+        band.observe(np.zeros((3, 4, 50)), np.zeros((2, 50)))
