@@ -101,6 +101,29 @@ python -m crossfusor.diffusion.calibration --checkpoint runs/only-I80-std-band.p
 $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,std,std-band \
   --checkpoint std=runs/only-I80-std.pt --checkpoint std-band=runs/only-I80-std-band.pt \
   --by-speed 2,5,10 --json $R/cross-std-i80-to-us101.json
+# The same I-80 model as an ensemble of three seeds (0, the model above, and 1 and 2 trained the same
+# way: its annealed epochs were not kept, so its 3 epochs), each with its band as above and the pool
+# with factors of its own (crossfusor.diffusion.calibration on the three, 21 samples). Rule, written
+# before its scores: it replaces the I-80 model of the cross-source check if its mean RMSE / CV over
+# 1-5 s and over I-80 val as recorded and with noise:0.12 (12 samples: cross-ens-i80-val-*.json) is
+# lower; then it is scored across (cross-ens-i80-to-us101.json), the baselines being the table's
+for seed in 1 2; do
+  python train_predictor.py --data $I --pair-data $I --seed $seed --no-progress --epochs 3 $AUG \
+    --val-perturb noise:0.12 --out runs/only-I80-std-s$seed.pt
+  python -m crossfusor.diffusion.calibration --checkpoint runs/only-I80-std-s$seed.pt --data $I --samplers ddim10 \
+    --samples 10 --seed 0 --also-perturbed noise:0.12 --floor --rough-edges 0.7 --windows 2000
+done
+IE=runs/only-I80-std-band.pt+runs/only-I80-std-s1.pt+runs/only-I80-std-s2.pt
+python -m crossfusor.diffusion.calibration --checkpoint $IE --data $I --samplers ddim10 --samples 21 --seed 0 \
+  --also-perturbed noise:0.12 --windows 2000
+for p in none noise:0.12; do
+  $B --data $I --split val --samples 12 --perturb $p --models cv,std,ens --checkpoint std=runs/only-I80-std-band.pt \
+    --checkpoint ens=$IE --json $R/cross-ens-i80-val-${p/:/}.json
+done
+python benchmarks/ship_forecaster.py --view $R/cross-ens-i80-val-none.json:i80-pairs \
+  --view $R/cross-ens-i80-val-noise0.12.json:i80-pairs --candidate ens --incumbent std
+$B --data $U --split all --stride 5 --samples 21 --models cv,ens --checkpoint ens=$IE --by-speed 2,5,10 \
+  --json $R/cross-ens-i80-to-us101.json
 # The same I-80 model with its targets standardised half-way (--spread-blend 0.5 in the code of
 # commit 6fa9a43, since removed) lost the rule above to it, written before its scores: 0.583
 # against 0.551 (blend-recipe-i80-val-*.json), so it was not scored across
