@@ -15,9 +15,15 @@ beyond exchangeability", Annals of Statistics 51, 2023, with equal weights on th
 outcomes). Until `min_outcomes` outcomes of a frame are in, that frame keeps the offline band
 (factor 1). The point forecast, the samples' mean, never moves.
 
+    >>> band = OnlineBand()                              # 90%, the latest 1000 outcomes a frame
+    >>> samples = model.predict(history, num_samples=21)  # [N, 21, 50] (m)
+    >>> shown = band.apply(samples)                      # the band to act on; the mean as it was
+    >>> band.observe(samples, truth)  # later: [N, 50] what came true, NaN where not yet known
+
+Feed `observe` each frame's truth once (outcomes already taken in count again otherwise).
 `replay_coverage` scores such a band on recorded windows as it would have run: per recording,
 in the order of the windows' last observed frames, each forecast using only the outcomes known
-at its frame.
+at its frame (the benchmark's ``--online-window``).
 """
 
 from __future__ import annotations

@@ -5,7 +5,8 @@
         --seed 0 --json out.json --plot out.png
 
 Prints one section per source, raw NGSIM rows first (RMSE at 1-5 s, ADE, FDE in feet,
-the paper's unit; RMSE / CV; the 90% band's coverage), then the pooled figure as a
+the paper's unit; RMSE / CV; the 90% band's coverage, as calibrated offline and as recalibrated
+online on the outcomes known at each window's frame), then the pooled figure as a
 secondary one; with --json, the full metrics in feet and metres. Learned baselines
 (KF, IDM, V-LSTM) are fitted on the same train windows as the models they meet:
 give `--pair-data` as the model's training had it, or `--fit-data` for another
