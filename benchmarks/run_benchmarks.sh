@@ -341,6 +341,10 @@ done
 $B --data $U --split all --stride 5 --samples 10 --models cv,std-band --checkpoint std-band=runs/only-I80-std-band.pt \
   --online-window 300,1000,3000 --json $R/online-cross-i80-to-us101.json
 python benchmarks/online_rule.py $R/online-val-*.json $R/online-cross-i80-to-us101.json
+# (the latest 1000 won: 38 pairs of 45, against 37 for 300 and 27 for the offline band); the test
+# block, once, with the shipped files (the same sha256 as headline-ens-test.json's)
+$B $D --pair-data $I --pair-data $U --split test --samples 21 --models cv,crossfusor-ngsim \
+  --json $R/headline-ens-online-test.json
 # The shipped crossfusor-ngsim's band on val, as recorded and with raw-level noise (the same 2,000
 # windows as cal-band-val-*.json; its band was fitted on them, so this is close to in-sample)
 for p in none noise:0.12; do
