@@ -124,6 +124,12 @@ python benchmarks/ship_forecaster.py --view $R/cross-ens-i80-val-none.json:i80-p
   --view $R/cross-ens-i80-val-noise0.12.json:i80-pairs --candidate ens --incumbent std
 $B --data $U --split all --stride 5 --samples 21 --models cv,ens --checkpoint ens=$IE --by-speed 2,5,10 \
   --json $R/cross-ens-i80-to-us101.json
+# (it won, 0.520 against 0.522); seeds 1 and 2 alone across, for the spread of the seeds (seed 0
+# alone across: online-cross-i80-to-us101.json, below)
+for seed in 1 2; do
+  $B --data $U --split all --stride 5 --samples 10 --models cv,s$seed --checkpoint s$seed=runs/only-I80-std-s$seed.pt \
+    --json $R/cross-seed$seed-i80-to-us101.json
+done
 # The same I-80 model with its targets standardised half-way (--spread-blend 0.5 in the code of
 # commit 6fa9a43, since removed) lost the rule above to it, written before its scores: 0.583
 # against 0.551 (blend-recipe-i80-val-*.json), so it was not scored across
