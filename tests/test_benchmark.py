@@ -209,8 +209,11 @@ def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):
     (["--device", "bogus"], "--device must be auto, cpu, cuda or cuda:N, got 'bogus'"),
     (["--by-speed", "5,2"], "--by-speed: '5,2' must be rising numbers >= 0"),
     (["--online-window", "100,many"], "--online-window takes whole numbers joined by ',', got '100,many'"),
-    (["--online-window", "50", "--online-min", "60"], "--online-min: min_outcomes must be from 1 to window (50), got 60"),
-    (["--online-min", "5"], "--online-min: min_outcomes 5 is too few for a 0.9 band"),
+    (["--online-window", "50", "--online-min", "60"], "--online-window 50 is below --online-min 60: a band of the latest 50 outcomes needs --online-min 50 or less"),
+    (["--online-window", "50"], "--online-window 50 is below --online-min 100"),
+    (["--online-window", "300,300"], "--online-window names a size twice: '300,300'"),
+    (["--online-window", "0,300"], "--online-window 0: window must be >= 1 outcome, got 0"),
+    (["--online-min", "5"], "--online-min 5: min_outcomes 5 is too few for a 0.9 band"),
     (["--split", "dev"], "--split dev scores the train block of --data: fit the learned baselines on other data with --fit-data"),
 ])
 def test_a_bad_flag_is_one_line_with_exit_code_2_and_nothing_written(tmp_path, capsys, flags, fragment):
@@ -408,6 +411,27 @@ def test_a_sampling_model_gets_its_band_recalibrated_online_per_window_size(tmp_
         assert o["factor"] != [1.0] * 5  # past the offline band
     assert main(run + ["--online-window", "0", "--json", str(out)]) == 0
     assert "online_band" not in json.loads(out.read_text())["models"]["m"]
+
+
+def test_the_online_band_runs_on_each_windows_own_clock():
+    """A window's stream is its source and recording; its origin the recording's frame of its last
+    observed position, so its future's first frame is the next one of that clock."""
+    import dataclasses
+
+    from crossfusor.data.windows import HIST, make_windows
+    from crossfusor.evaluation.benchmark import window_clock
+
+    a = cv_platoons(n=6, seed=1)
+    b = PlatoonSet([dataclasses.replace(p, source="other") for p in cv_platoons(n=4, seed=2)])
+    platoons = PlatoonSet.concat([a, b])
+    w = make_windows(platoons, stride=7)
+    stream, origin = window_clock(w, platoons)
+    assert len(set(stream)) == 2  # one location, two sources: two streams
+    for i in range(0, len(w), 5):
+        p = platoons[w.platoon[i]]
+        k = origin[i] - p.first_frame  # the platoon's own index of the last observed frame
+        assert k == w.start[i] + HIST - 1
+        assert w.future[i, 0] == pytest.approx(p.x[1, k + 1] - p.x[1, k], abs=1e-4)
 
 
 def test_the_online_band_rule_counts_pairs_in_range_and_breaks_a_tie_by_the_distance(tmp_path, capsys,

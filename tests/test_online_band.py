@@ -59,10 +59,11 @@ def test_the_window_keeps_the_latest_outcomes_and_the_offline_band_holds_until_e
     assert np.all(band.factors() > 1.5)
     band.observe(*_forecasts(100, 0.3, seed=4))  # the source turns calm: the old ones leave
     assert band.counts().tolist() == [100] * 50 and np.all(band.factors() < 1)
+    fresh = OnlineBand(window=100, min_outcomes=50)
     partial = wide_truth[:2].copy()
     partial[:, 10:] = np.nan  # only the first ten frames known
-    band.observe(wide[:2], partial)
-    assert band.counts()[9] == 100 and band.counts()[10] == 100
+    fresh.observe(wide[:2], partial)
+    assert fresh.counts().tolist() == [2] * 10 + [0] * 40
 
 
 def test_the_replay_uses_only_outcomes_known_at_each_forecasts_frame():
@@ -86,6 +87,46 @@ def test_the_replay_uses_only_outcomes_known_at_each_forecasts_frame():
     same = replay_coverage(samples, truth, np.zeros(n, int), np.zeros(n, int), FRAMES)
     assert np.all(same["factor"] == 1.0)
     assert same["inside"].tolist() == inside(samples, truth, np.ones(50))[:, FRAMES].tolist()
+
+
+def _replay_by_hand(samples, truth, stream, origin, window, min_outcomes):
+    """The replay's factors the slow way: per window, the outcomes of its stream known at its frame."""
+    need = needed_stretch(samples, truth)
+    out = np.ones((len(truth), len(FRAMES)))
+    for i in range(len(truth)):
+        for col, k in enumerate(FRAMES):
+            known = [j for j in range(len(truth)) if stream[j] == stream[i] and origin[j] + k + 1 <= origin[i]]
+            known.sort(key=lambda j: origin[j] + k + 1)  # in the order they became known
+            kept = need[known, k][-window:]
+            if len(kept) >= min_outcomes:
+                out[i, col] = np.sort(kept)[math.ceil(Fraction(9, 10) * (len(kept) + 1)) - 1]
+    return out
+
+
+def test_the_replay_matches_a_replay_by_hand_with_ties_and_gaps():
+    rng = np.random.default_rng(8)
+    n = 150
+    samples, truth = _forecasts(n, 1.5, seed=9)
+    origin = np.sort(rng.choice(np.r_[0:40, 120:160, 300:310], n))  # ties, and gaps over 50 frames
+    stream = rng.choice(["a", "b"], n)
+    for window in (30, 10_000):  # the latest 30 outcomes, and every one
+        r = replay_coverage(samples, truth, stream, origin, FRAMES, window=window, min_outcomes=9)
+        hand = _replay_by_hand(samples, truth, stream, origin, window, 9)
+        assert np.array_equal(r["factor"], hand) and 0.3 < np.mean(hand != 1.0) < 0.9
+
+
+def test_an_infinite_stretch_moves_no_sample_on_the_mean():
+    samples = np.zeros((3, 4, 50))
+    truth = np.ones((3, 50))  # a band of no width: no stretch holds these
+    assert np.isinf(needed_stretch(samples, truth)).all()
+    band = OnlineBand(window=20, min_outcomes=10)
+    for _ in range(4):
+        band.observe(samples, truth)
+    assert np.isinf(band.factors()).all()
+    assert np.array_equal(band.apply(samples), samples)
+    assert not inside(samples, truth, band.factors()).any() and inside(samples, 0 * truth, band.factors()).all()
+    with pytest.raises(ValueError, match="samples hold non-finite values"):
+        band.observe(np.full((2, 4, 50), np.nan), truth[:2])
 
 
 def test_each_recording_gets_a_band_of_its_own():

@@ -46,6 +46,9 @@ def _central(samples: np.ndarray, level: float) -> tuple[np.ndarray, np.ndarray,
     """(mean, lo, hi), each [N, 50]: the samples' mean and central `level` band."""
     if samples.ndim != 3 or samples.shape[2] != FUT or samples.shape[1] < 2:
         raise ValueError(f"samples must be [N, S >= 2, {FUT}], got {samples.shape}")
+    if not np.isfinite(samples).all():
+        bad = int(np.argwhere(~np.isfinite(samples))[0][0])
+        raise ValueError(f"samples hold non-finite values (first in window {bad})")
     lo, hi = np.quantile(samples, [(1 - level) / 2, (1 + level) / 2], axis=1)
     return samples.mean(axis=1), lo, hi
 
@@ -64,12 +67,19 @@ def needed_stretch(samples: np.ndarray, truth: np.ndarray, level: float = LEVEL)
     return np.where(np.isnan(truth), np.nan, need)
 
 
+def _scaled(factor: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    """factor * offset, 0 where the offset is 0 (an infinite factor stretches no sample that sits
+    on the mean)."""
+    with np.errstate(invalid="ignore"):
+        return np.where(offset == 0, 0.0, factor * offset)
+
+
 def stretch(samples: np.ndarray, factor: np.ndarray) -> np.ndarray:
     """samples [N, S, 50] stretched about their mean by `factor` ([50] or [N, 50])."""
     factor = np.asarray(factor, dtype=np.float64)
     mean = samples.mean(axis=1, keepdims=True)
     f = factor[None, None, :] if factor.ndim == 1 else factor[:, None, :]
-    return (mean + f * (samples - mean)).astype(samples.dtype)
+    return (mean + _scaled(f, samples - mean)).astype(samples.dtype)
 
 
 def inside(samples: np.ndarray, truth: np.ndarray, factor: np.ndarray, level: float = LEVEL) -> np.ndarray:
@@ -79,7 +89,7 @@ def inside(samples: np.ndarray, truth: np.ndarray, factor: np.ndarray, level: fl
 
 
 def _held(mean: np.ndarray, lo: np.ndarray, hi: np.ndarray, truth: np.ndarray, factor: np.ndarray) -> np.ndarray:
-    return (truth >= mean + factor * (lo - mean)) & (truth <= mean + factor * (hi - mean))
+    return (truth >= mean + _scaled(factor, lo - mean)) & (truth <= mean + _scaled(factor, hi - mean))
 
 
 def conformal_rank(n: int, level: float) -> int:

@@ -42,7 +42,7 @@ from crossfusor.data.windows import (HIST, HORIZONS_S, SPLIT_NOTES, SPLIT_SCHEME
 from crossfusor.dictconfig import parse_rising
 from crossfusor.diffusion.bands import roughness
 from crossfusor.diffusion.calibration import parse_spec
-from crossfusor.diffusion.online import MIN_OUTCOMES, WINDOW, check_settings, replay_coverage
+from crossfusor.diffusion.online import LEVEL, MIN_OUTCOMES, WINDOW, check_settings, replay_coverage
 from crossfusor.errors import CheckpointError, ConfigError, DataError
 from crossfusor.evaluation.metrics import HORIZON_INDEX, sample_errors, to_feet
 from crossfusor.registry import SHIPPED_NAMES, available, checkpoint_paths, make_predictor
@@ -151,11 +151,14 @@ def validate(args: argparse.Namespace) -> None:
     Augmentation.from_flag("--perturb", args.perturb)
     parse_rising("--by-speed", args.by_speed)
     for n in online_windows(args.online_window):
+        if 1 <= n < args.online_min:
+            raise ConfigError(f"--online-window {n} is below --online-min {args.online_min}: a band of the "
+                              f"latest {n} outcomes needs --online-min {n} or less")
         try:
-            check_settings(0.9, n, args.online_min)
+            check_settings(LEVEL, n, args.online_min)
         except ConfigError as exc:
             flag = "--online-window" if exc.field == "window" else "--online-min"
-            raise ConfigError(f"{flag}: {exc}") from exc
+            raise ConfigError(f"{flag} {n if flag == '--online-window' else args.online_min}: {exc}") from exc
     if args.plot and args.plot.suffix.lower() not in PLOT_SUFFIXES:
         raise ConfigError(f"--plot {args.plot}: the file must end in one of {', '.join(PLOT_SUFFIXES)}")
     check_device("--device", args.device)
@@ -187,6 +190,8 @@ def online_windows(flag: str) -> list[int]:
         sizes = [int(x) for x in flag.split(",")]
     except ValueError:
         raise ConfigError(f"--online-window takes whole numbers joined by ',', got {flag!r}") from None
+    if len(set(sizes)) < len(sizes):
+        raise ConfigError(f"--online-window names a size twice: {flag!r}")
     return [] if sizes == [0] else sizes
 
 
@@ -394,9 +399,7 @@ def online_band(entry: dict, samples: np.ndarray, truth: np.ndarray, data: Scori
     stretch the windows got), warm (the share of windows past the offline band)}."""
     if not sizes:
         return
-    first = np.array([p.first_frame for p in data.platoons], np.int64)
-    stream = np.array([p.location for p in data.platoons])[data.test.platoon]
-    origin = first[data.test.platoon] + data.test.start + HIST - 1
+    stream, origin = window_clock(data.test, data.platoons)
     for n in sizes:
         r = replay_coverage(samples, truth, stream, origin, HORIZON_INDEX, window=n, min_outcomes=min_outcomes)
 
@@ -408,6 +411,14 @@ def online_band(entry: dict, samples: np.ndarray, truth: np.ndarray, data: Scori
         entry.setdefault("online_band", []).append(summary(np.ones(len(truth), bool)))
         for src, part in entry["by_source"].items():
             part.setdefault("online_band", []).append(summary(data.source == src))
+
+
+def window_clock(windows: PlatoonWindows, platoons: PlatoonSet) -> tuple[np.ndarray, np.ndarray]:
+    """([N] the stream of each window, [N] its last observed frame): a stream is one recording
+    of one source file, on whose frame clock the window's future comes true."""
+    first = np.array([p.first_frame for p in platoons], np.int64)
+    stream = np.array([f"{p.source}\x1f{p.location}" for p in platoons])[windows.platoon]
+    return stream, first[windows.platoon] + windows.start + HIST - 1
 
 
 def _shown(path: Path) -> str:
