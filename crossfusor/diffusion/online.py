@@ -192,20 +192,20 @@ def replay_coverage(samples: np.ndarray, truth: np.ndarray, stream: np.ndarray, 
     for s in np.unique(stream):
         idx = np.flatnonzero(stream == s)
         idx = idx[np.argsort(origin[idx], kind="stable")]
-        band = OnlineBand(level, window, min_outcomes)
-        shown = origin[idx][0] - FUT - 1  # every outcome known at frames <= shown is in
         order = origin[idx]
+        band = OnlineBand(level, window, min_outcomes)
+        shown = order[0] - FUT - 1  # every outcome known at frames <= shown is in
         for t in np.unique(order):
             # reveal what became known in (shown, t]: frame k of window j at origin[j] + k + 1
-            lo = np.searchsorted(order, shown - FUT, side="left")
-            hi = np.searchsorted(order, t, side="left")
-            if hi > lo:
-                j = idx[lo:hi]
+            first = np.searchsorted(order, shown - FUT, side="left")
+            before = np.searchsorted(order, t, side="left")  # the windows made before t
+            if before > first:
+                j = idx[first:before]
                 known_at = origin[j][:, None] + np.arange(1, FUT + 1)[None]
                 new = (known_at > shown) & (known_at <= t)
                 band.observe_stretch(np.where(new, need[j], np.nan))
             shown = t
-            now = idx[hi:np.searchsorted(order, t, side="right")]
+            now = idx[before:np.searchsorted(order, t, side="right")]
             counts = band.counts()[frames]
             factor[now] = band.factors(frames)[None]
             warm[now] = (counts >= min_outcomes)[None]
