@@ -345,9 +345,10 @@ for p in none noise:0.06 noise:0.12 smooth:0.1; do
     --json $R/online-val-${p/:/}.json
 done
 $B --data $U --split all --stride 5 --samples 10 --models cv,std-band --checkpoint std-band=runs/only-I80-std-band.pt \
-  --online-window 300,1000,3000 --json $R/online-cross-i80-to-us101.json
+  --online-window 1000,300,3000 --json $R/online-cross-i80-to-us101.json --online-plot $R/online-cross-i80-to-us101.png
 python benchmarks/online_rule.py $R/online-val-*.json $R/online-cross-i80-to-us101.json
-# (the latest 1000 won: 38 pairs of 45, against 37 for 300 and 27 for the offline band); the test
+# (the latest 1000 won: 38 pairs of 45, against 37 for 300 and 27 for the offline band; the figure
+# of the cross-source view, which draws the first size, was drawn after the choice); the test
 # block, once, with the shipped files (the same sha256 as headline-ens-test.json's)
 $B $D --pair-data $I --pair-data $U --split test --samples 21 --models cv,crossfusor-ngsim \
   --json $R/headline-ens-online-test.json

@@ -214,6 +214,9 @@ def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):
     (["--online-window", "300,300"], "--online-window names a size twice: '300,300'"),
     (["--online-window", "0,300"], "--online-window 0: window must be >= 1 outcome, got 0"),
     (["--online-min", "5"], "--online-min 5: min_outcomes 5 is too few for a 0.9 band"),
+    (["--online-plot", "{out}/o.txt"], "--online-plot {out}/o.txt: the file must end in one of .png"),
+    (["--online-plot", "{out}/o.png", "--online-window", "0"], "--online-plot draws the band recalibrated online: give --online-window N, not 0"),
+    (["--models", "cv", "--online-plot", "{out}/o.png"], "--online-plot needs a sampling model among --models cv"),
     (["--split", "dev"], "--split dev scores the train block of --data: fit the learned baselines on other data with --fit-data"),
 ])
 def test_a_bad_flag_is_one_line_with_exit_code_2_and_nothing_written(tmp_path, capsys, flags, fragment):
@@ -400,8 +403,10 @@ def test_a_sampling_model_gets_its_band_recalibrated_online_per_window_size(tmp_
     run = ["--data", str(data), "--models", "cv,m", "--checkpoint", f"m={ckpt}", "--split", "all",
            "--samples", "4", "--seed", "0", "--no-progress"]
     out = tmp_path / "r.json"
-    assert main(run + ["--online-window", "10,40", "--online-min", "10", "--json", str(out)]) == 0
-    assert "| m | 10 |" in capsys.readouterr().out
+    png = tmp_path / "online.png"
+    assert main(run + ["--online-window", "10,40", "--online-min", "10", "--json", str(out),
+                       "--online-plot", str(png)]) == 0
+    assert "| m | 10 |" in capsys.readouterr().out and png.stat().st_size > 10_000
     r = json.loads(out.read_text())["models"]
     assert "online_band" not in r["cv"]
     sizes = r["m"]["online_band"]

@@ -120,6 +120,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         "score each; 0: none")
     p.add_argument("--online-min", type=int, default=MIN_OUTCOMES, metavar="M",
                    help="outcomes a frame needs before the online band leaves the offline one")
+    p.add_argument("--online-plot", type=Path, default=None, metavar="OUT.png",
+                   help="a figure of the first sampling model's 90%% band coverage along each "
+                        "recording's time, offline and recalibrated online (the first --online-window)")
     p.add_argument("--device", default="auto")
     p.add_argument("--threads", type=int, default=1,
                    help="CPU threads for torch (1 is fastest for these small networks on 2 cores)")
@@ -159,8 +162,11 @@ def validate(args: argparse.Namespace) -> None:
         except ConfigError as exc:
             flag = "--online-window" if exc.field == "window" else "--online-min"
             raise ConfigError(f"{flag} {n if flag == '--online-window' else args.online_min}: {exc}") from exc
-    if args.plot and args.plot.suffix.lower() not in PLOT_SUFFIXES:
-        raise ConfigError(f"--plot {args.plot}: the file must end in one of {', '.join(PLOT_SUFFIXES)}")
+    for flag, path in (("--plot", args.plot), ("--online-plot", args.online_plot)):
+        if path and path.suffix.lower() not in PLOT_SUFFIXES:
+            raise ConfigError(f"{flag} {path}: the file must end in one of {', '.join(PLOT_SUFFIXES)}")
+    if args.online_plot and not online_windows(args.online_window):
+        raise ConfigError("--online-plot draws the band recalibrated online: give --online-window N, not 0")
     check_device("--device", args.device)
     if args.split == "dev" and not args.fit_data:
         raise ConfigError("--split dev scores the train block of --data: fit the learned baselines "
@@ -296,6 +302,8 @@ def run(args: argparse.Namespace) -> dict:
         result["models"][name] = entry
         forecasts[name] = samples
     _add_ratios(result)
+    if args.online_plot:
+        online_plot(args, data, result, forecasts)
     if args.plot:
         from crossfusor.evaluation.plots import benchmark_figure
 
@@ -411,6 +419,26 @@ def online_band(entry: dict, samples: np.ndarray, truth: np.ndarray, data: Scori
         entry.setdefault("online_band", []).append(summary(np.ones(len(truth), bool)))
         for src, part in entry["by_source"].items():
             part.setdefault("online_band", []).append(summary(data.source == src))
+
+
+def online_plot(args: argparse.Namespace, data: Scoring, result: dict, forecasts: dict[str, np.ndarray]) -> None:
+    """--online-plot: the first sampling model's band along each recording's time.
+
+    Raises:
+        ConfigError: if no model of --models samples.
+    """
+    from crossfusor.diffusion.online import inside
+    from crossfusor.evaluation.plots import online_band_figure
+
+    name = next((n for n, m in result["models"].items() if m.get("online_band")), None)
+    if name is None:
+        raise ConfigError(f"--online-plot needs a sampling model among --models {args.models} (and --samples 2 or more)")
+    size = online_windows(args.online_window)[0]
+    samples, truth = forecasts[name], data.test.future
+    stream, origin = window_clock(data.test, data.platoons)
+    r = replay_coverage(samples, truth, stream, origin, HORIZON_INDEX, window=size, min_outcomes=args.online_min)
+    offline = inside(samples, truth, np.ones(truth.shape[1]))[:, HORIZON_INDEX]
+    online_band_figure(args.online_plot, name, stream, origin, offline, r["inside"], r["factor"], size)
 
 
 def window_clock(windows: PlatoonWindows, platoons: PlatoonSet) -> tuple[np.ndarray, np.ndarray]:

@@ -56,3 +56,45 @@ def benchmark_figure(path: str | Path, windows: PlatoonWindows, forecasts: dict[
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+def online_band_figure(path: str | Path, model: str, stream: np.ndarray, origin: np.ndarray,
+                       offline: np.ndarray, online: np.ndarray, factor: np.ndarray, window: int,
+                       horizons: tuple[int, ...] = (1, 3, 5), columns: tuple[int, ...] = (0, 2, 4)) -> Path:
+    """The 90% band's coverage along each recording's time, offline and recalibrated online.
+
+    Args:
+        stream, origin: [N] each window's recording and last observed frame.
+        offline, online: [N, H] whether the truth lay in the band at each horizon; factor [N, H]
+            the online stretch each window got; `columns` pick the horizons shown.
+    """
+    names = sorted(set(stream))
+    fig, axes = plt.subplots(2, len(columns), figsize=(5 * len(columns), 7), sharex=True, squeeze=False,
+                             constrained_layout=True)
+    for s_i, s in enumerate(names):
+        idx = np.flatnonzero(stream == s)
+        idx = idx[np.argsort(origin[idx], kind="stable")]
+        t = (origin[idx] - origin[idx][0]) * FRAME_DT
+        k = max(20, len(idx) // 20)  # a trailing mean over this many windows
+        label = s.split("\x1f")[-1]
+        for c, (col, h) in enumerate(zip(columns, horizons)):
+            for held, style, what in ((offline, ":", "offline"), (online, "-", "online")):
+                run = np.convolve(held[idx, col].astype(float), np.ones(k) / k, mode="valid")
+                axes[0, c].plot(t[k - 1:], run, style, color=f"C{s_i}", label=f"{label}, {what}")
+            axes[1, c].plot(t, factor[idx, col], color=f"C{s_i}", label=label)
+    for c, h in enumerate(horizons):
+        axes[0, c].axhspan(0.85, 0.95, color="g", alpha=0.1)
+        axes[0, c].axhline(0.9, color="g", lw=0.8)
+        axes[0, c].set_title(f"{h} s ahead")
+        axes[0, c].set_ylim(0, 1)
+        axes[1, c].axhline(1.0, color="k", lw=0.8)
+        axes[1, c].set_xlabel("time since the recording's first scored window [s]")
+    axes[0, 0].set_ylabel("90% band covers (trailing mean over windows)")
+    axes[1, 0].set_ylabel(f"online stretch (latest {window} outcomes)")
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(f"{model}: the band calibrated offline (dotted) and recalibrated online (solid)")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
