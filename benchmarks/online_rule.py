@@ -78,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     offline = np.array([o for _, o, _ in scored])
     print(f"\npairs within {LOW:.0%}-{HIGH:.0%} of {pairs}: offline band "
           f"{int(((offline >= LOW) & (offline <= HIGH)).sum())}; "
-          + "; ".join(f"online, last {n}: {score[n][0]} (mean |coverage - 0.90| {score[n][1]:.3f})" for n in sizes))
+          + "; ".join(f"online, last {n}: {score[n][0]} (mean |coverage - 0.90| {score[n][1]:.4f})" for n in sizes))
     print(f"chosen: the latest {best} outcomes")
     return 0
 
