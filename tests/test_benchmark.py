@@ -213,7 +213,10 @@ def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):
     (["--online-window", "50"], "--online-window 50 is below --online-min 100"),
     (["--online-window", "300,300"], "--online-window names a size twice: '300,300'"),
     (["--online-window", "0,300"], "--online-window 0: window must be >= 1 outcome, got 0"),
-    (["--online-min", "5"], "--online-min 5: min_outcomes 5 is too few for a 0.9 band"),
+    (["--online-min", "5"], "--online-min 5: a 0.9 band's conformal quantile needs at least 9 outcomes"),
+    (["--online-window", "0", "--online-min", "5"], "--online-min 5: a 0.9 band's conformal quantile needs at least 9"),
+    (["--online-window", "5"], "--online-window 5 is below the 9 outcomes a 0.9 band needs"),
+    (["--online-plot", "{out}/o.png", "--samples", "1"], "--online-plot draws a sampling model's band: give --samples 2 or more, got 1"),
     (["--online-plot", "{out}/o.txt"], "--online-plot {out}/o.txt: the file must end in one of .png"),
     (["--online-plot", "{out}/o.png", "--online-window", "0"], "--online-plot draws the band recalibrated online: give --online-window N, not 0"),
     (["--models", "cv", "--online-plot", "{out}/o.png"], "--online-plot needs a sampling model among --models cv"),
@@ -407,6 +410,10 @@ def test_a_sampling_model_gets_its_band_recalibrated_online_per_window_size(tmp_
     assert main(run + ["--online-window", "10,40", "--online-min", "10", "--json", str(out),
                        "--online-plot", str(png)]) == 0
     assert "| m | 10 |" in capsys.readouterr().out and png.stat().st_size > 10_000
+    few = save_platoons(cv_platoons(n=5), tmp_path / "few.npz")  # a stream shorter than the trailing mean
+    assert main([*run[:1], str(few), *run[2:], "--online-window", "10", "--online-min", "10",
+                 "--online-plot", str(tmp_path / "few.png")]) == 0
+    assert (tmp_path / "few.png").stat().st_size > 10_000
     r = json.loads(out.read_text())["models"]
     assert "online_band" not in r["cv"]
     sizes = r["m"]["online_band"]
@@ -428,10 +435,12 @@ def test_the_online_band_runs_on_each_windows_own_clock():
 
     a = cv_platoons(n=6, seed=1)
     b = PlatoonSet([dataclasses.replace(p, source="other") for p in cv_platoons(n=4, seed=2)])
-    platoons = PlatoonSet.concat([a, b])
+    c = PlatoonSet([dataclasses.replace(p, location="later") for p in cv_platoons(n=4, seed=3)])
+    platoons = PlatoonSet.concat([a, b, c])
     w = make_windows(platoons, stride=7)
     stream, origin = window_clock(w, platoons)
-    assert len(set(stream)) == 2  # one location, two sources: two streams
+    # a source's two recordings, and one recording's name in two sources: three streams
+    assert len(set(stream)) == 3
     for i in range(0, len(w), 5):
         p = platoons[w.platoon[i]]
         k = origin[i] - p.first_frame  # the platoon's own index of the last observed frame

@@ -125,6 +125,9 @@ def test_an_infinite_stretch_moves_no_sample_on_the_mean():
     assert np.isinf(band.factors()).all()
     assert np.array_equal(band.apply(samples), samples)
     assert not inside(samples, truth, band.factors()).any() and inside(samples, 0 * truth, band.factors()).all()
+    level = np.full((3, 4, 50), 0.1)  # samples all alike, their float mean not quite 0.1
+    assert np.array_equal(stretch(level, np.full(50, np.inf)), level)
+    assert inside(level, level[:, 0], np.full(50, np.inf)).all()
     with pytest.raises(ValueError, match="samples hold non-finite values"):
         band.observe(np.full((2, 4, 50), np.nan), truth[:2])
 

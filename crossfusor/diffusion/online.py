@@ -37,6 +37,8 @@ from crossfusor.data.windows import FUT
 from crossfusor.errors import ConfigError
 
 LEVEL = 0.9
+#: Offsets from the samples' mean below this [m] count as none (a band of no width).
+EPS = 1e-6
 #: The defaults of `OnlineBand` and of the benchmark's online band (chosen on val, RESULTS.md).
 WINDOW = 1000
 MIN_OUTCOMES = 100
@@ -63,15 +65,16 @@ def needed_stretch(samples: np.ndarray, truth: np.ndarray, level: float = LEVEL)
     d = truth - mean
     side = np.where(d >= 0, hi - mean, mean - lo)
     with np.errstate(divide="ignore", invalid="ignore"):
-        need = np.where(side > 0, np.abs(d) / np.where(side > 0, side, 1.0), np.where(d == 0, 0.0, np.inf))
+        need = np.where(side > EPS, np.abs(d) / np.where(side > EPS, side, 1.0),
+                        np.where(np.abs(d) <= EPS, 0.0, np.inf))
     return np.where(np.isnan(truth), np.nan, need)
 
 
 def _scaled(factor: np.ndarray, offset: np.ndarray) -> np.ndarray:
-    """factor * offset, 0 where the offset is 0 (an infinite factor stretches no sample that sits
-    on the mean)."""
+    """factor * offset, 0 where the offset is under `EPS` (an infinite factor stretches no sample
+    that sits on the mean)."""
     with np.errstate(invalid="ignore"):
-        return np.where(offset == 0, 0.0, factor * offset)
+        return np.where(np.abs(offset) <= EPS, 0.0, factor * offset)
 
 
 def stretch(samples: np.ndarray, factor: np.ndarray) -> np.ndarray:
@@ -98,6 +101,11 @@ def conformal_rank(n: int, level: float) -> int:
     return math.ceil((n + 1) * level - 1e-9)
 
 
+def least_outcomes(level: float) -> int:
+    """The fewest outcomes whose conformal quantile at `level` exists (9 for 0.9)."""
+    return math.ceil(level / (1 - level) - 1e-9)
+
+
 def check_settings(level: float, window: int, min_outcomes: int) -> None:
     """Raises ConfigError naming the setting out of range."""
     if not 0 < level < 1:
@@ -109,7 +117,7 @@ def check_settings(level: float, window: int, min_outcomes: int) -> None:
                           field="min_outcomes")
     if conformal_rank(min_outcomes, level) > min_outcomes:
         raise ConfigError(f"min_outcomes {min_outcomes} is too few for a {level:g} band: its conformal "
-                          f"quantile needs at least {math.ceil(level / (1 - level) - 1e-9)}", field="min_outcomes")
+                          f"quantile needs at least {least_outcomes(level)}", field="min_outcomes")
 
 
 class OnlineBand:

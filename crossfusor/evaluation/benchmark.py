@@ -42,7 +42,7 @@ from crossfusor.data.windows import (HIST, HORIZONS_S, SPLIT_NOTES, SPLIT_SCHEME
 from crossfusor.dictconfig import parse_rising
 from crossfusor.diffusion.bands import roughness
 from crossfusor.diffusion.calibration import parse_spec
-from crossfusor.diffusion.online import LEVEL, MIN_OUTCOMES, WINDOW, check_settings, replay_coverage
+from crossfusor.diffusion.online import LEVEL, MIN_OUTCOMES, WINDOW, check_settings, least_outcomes, replay_coverage
 from crossfusor.errors import CheckpointError, ConfigError, DataError
 from crossfusor.evaluation.metrics import HORIZON_INDEX, sample_errors, to_feet
 from crossfusor.registry import SHIPPED_NAMES, available, checkpoint_paths, make_predictor
@@ -153,7 +153,13 @@ def validate(args: argparse.Namespace) -> None:
         raise ConfigError(f"--input-filter: {exc}") from exc
     Augmentation.from_flag("--perturb", args.perturb)
     parse_rising("--by-speed", args.by_speed)
+    least = least_outcomes(LEVEL)
+    if args.online_min < least:
+        raise ConfigError(f"--online-min {args.online_min}: a {LEVEL:g} band's conformal quantile needs at "
+                          f"least {least} outcomes")
     for n in online_windows(args.online_window):
+        if 1 <= n < least:
+            raise ConfigError(f"--online-window {n} is below the {least} outcomes a {LEVEL:g} band needs")
         if 1 <= n < args.online_min:
             raise ConfigError(f"--online-window {n} is below --online-min {args.online_min}: a band of the "
                               f"latest {n} outcomes needs --online-min {n} or less")
@@ -167,6 +173,8 @@ def validate(args: argparse.Namespace) -> None:
             raise ConfigError(f"{flag} {path}: the file must end in one of {', '.join(PLOT_SUFFIXES)}")
     if args.online_plot and not online_windows(args.online_window):
         raise ConfigError("--online-plot draws the band recalibrated online: give --online-window N, not 0")
+    if args.online_plot and args.samples < 2:
+        raise ConfigError(f"--online-plot draws a sampling model's band: give --samples 2 or more, got {args.samples}")
     check_device("--device", args.device)
     if args.split == "dev" and not args.fit_data:
         raise ConfigError("--split dev scores the train block of --data: fit the learned baselines "

@@ -75,7 +75,7 @@ def online_band_figure(path: str | Path, model: str, stream: np.ndarray, origin:
         idx = np.flatnonzero(stream == s)
         idx = idx[np.argsort(origin[idx], kind="stable")]
         t = (origin[idx] - origin[idx][0]) * FRAME_DT
-        k = max(20, len(idx) // 20)  # a trailing mean over this many windows
+        k = min(max(20, len(idx) // 20), len(idx))  # a trailing mean over this many windows
         label = s.split("\x1f")[-1]
         for c, (col, h) in enumerate(zip(columns, horizons)):
             for held, style, what in ((offline, ":", "offline"), (online, "-", "online")):
