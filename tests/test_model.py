@@ -148,6 +148,26 @@ def test_same_seed_same_samples_and_checkpoint_round_trip(tmp_path):
     assert model.predict(h, 2, seed=0).shape == (len(w), 2, 50)
 
 
+def test_the_same_seed_trains_the_same_weights_with_perturbed_histories():
+    """Same data, config and seed: the same weights, perturbations (a noise range, length errors,
+    a virtual follower) included, so a retrained model differs only where the code does."""
+    from crossfusor.data.augment import Augmentation
+
+    w = make_windows(cv_platoons(n=6))
+    augment = Augmentation(noise_m=0.16, noise_min_m=0.04, length_m=0.5, drop_follower=0.1, share=0.5)
+    weights = []
+    for _ in range(2):
+        model = Crossfusor(tiny(), device="cpu")
+        model.fit(w, w, TrainConfig(epochs=1, batch_size=64, val_windows=20, val_samples=2, seed=5),
+                  progress=False, verbose=False, augment=augment, val_perturb=Augmentation(noise_m=0.12))
+        weights.append({k: v.clone() for k, v in model.net.state_dict().items()})
+    assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
+    other = Crossfusor(tiny(), device="cpu")
+    other.fit(w, w, TrainConfig(epochs=1, batch_size=64, val_windows=20, val_samples=2, seed=6),
+              progress=False, verbose=False, augment=augment)
+    assert not all(torch.equal(weights[0][k], v) for k, v in other.net.state_dict().items())
+
+
 def test_a_progress_bar_over_prediction_batches_changes_no_sample(capsys):
     model, w = _fitted()
     h = w.history()
