@@ -19,9 +19,10 @@ from pathlib import Path
 import numpy as np
 from tables import read_result
 
+from crossfusor.diffusion.online import LEVEL
 from crossfusor.errors import DataError
 
-LOW, HIGH, LEVEL = 0.85, 0.95, 0.90
+LOW, HIGH = 0.85, 0.95
 
 
 def views(paths: list[Path]) -> list[tuple[str, list[float], dict[int, list[float]]]]:

@@ -42,7 +42,7 @@ from crossfusor.data.windows import (HIST, HORIZONS_S, SPLIT_NOTES, SPLIT_SCHEME
 from crossfusor.dictconfig import parse_rising
 from crossfusor.diffusion.bands import roughness
 from crossfusor.diffusion.calibration import parse_spec
-from crossfusor.diffusion.online import LEVEL, MIN_OUTCOMES, WINDOW, check_settings, least_outcomes, replay_coverage
+from crossfusor.diffusion.online import LEVEL, MIN_OUTCOMES, WINDOW, inside, least_outcomes, replay_coverage
 from crossfusor.errors import CheckpointError, ConfigError, DataError
 from crossfusor.evaluation.metrics import HORIZON_INDEX, sample_errors, to_feet
 from crossfusor.registry import SHIPPED_NAMES, available, checkpoint_paths, make_predictor
@@ -158,16 +158,13 @@ def validate(args: argparse.Namespace) -> None:
         raise ConfigError(f"--online-min {args.online_min}: a {LEVEL:g} band's conformal quantile needs at "
                           f"least {least} outcomes")
     for n in online_windows(args.online_window):
-        if 1 <= n < least:
+        if n < 1:
+            raise ConfigError(f"--online-window {n}: window must be >= 1 outcome, got {n}")
+        if n < least:
             raise ConfigError(f"--online-window {n} is below the {least} outcomes a {LEVEL:g} band needs")
-        if 1 <= n < args.online_min:
+        if n < args.online_min:
             raise ConfigError(f"--online-window {n} is below --online-min {args.online_min}: a band of the "
                               f"latest {n} outcomes needs --online-min {n} or less")
-        try:
-            check_settings(LEVEL, n, args.online_min)
-        except ConfigError as exc:
-            flag = "--online-window" if exc.field == "window" else "--online-min"
-            raise ConfigError(f"{flag} {n if flag == '--online-window' else args.online_min}: {exc}") from exc
     for flag, path in (("--plot", args.plot), ("--online-plot", args.online_plot)):
         if path and path.suffix.lower() not in PLOT_SUFFIXES:
             raise ConfigError(f"{flag} {path}: the file must end in one of {', '.join(PLOT_SUFFIXES)}")
@@ -304,14 +301,16 @@ def run(args: argparse.Namespace) -> dict:
     t0 = time.perf_counter()
     data = load_scoring(args, progress)
     result = _header(args, data, time.perf_counter() - t0)
-    forecasts = {}
+    forecasts, replays = {}, {}
     for name in tqdm(_model_names(args), desc="models", disable=not progress, leave=False):
-        entry, samples = score_model(name, args, ckpts, data, progress, speed_edges)
+        entry, samples, replay = score_model(name, args, ckpts, data, progress, speed_edges)
         result["models"][name] = entry
         forecasts[name] = samples
+        if replay is not None:
+            replays[name] = replay
     _add_ratios(result)
     if args.online_plot:
-        online_plot(args, data, result, forecasts)
+        online_plot(args, data, forecasts, replays)
     if args.plot:
         from crossfusor.evaluation.plots import benchmark_figure
 
@@ -348,8 +347,9 @@ def history_roughness(data: Scoring) -> dict[str, dict[str, float]]:
 
 
 def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data: Scoring,
-                progress: bool, speed_edges: tuple[float, ...] = ()) -> tuple[dict, np.ndarray]:
-    """One model's metrics [ft, and m] on the scored windows, pooled and per source."""
+                progress: bool, speed_edges: tuple[float, ...] = ()) -> tuple[dict, np.ndarray, dict | None]:
+    """One model's metrics [ft, and m] on the scored windows, pooled and per source; its samples;
+    and the replay of its online band at the first --online-window (None for a point forecaster)."""
     base, _, sampler = name.partition(":")
     model = make_predictor(base, ckpts.get(base), args.device)
     if sampler:
@@ -392,8 +392,8 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
         for src, part in entry["by_source"].items():
             mask = data.source == src
             part["by_speed"] = by_speed(samples[mask], truth[mask], speed[mask], speed_edges)
-    if n_samples > 1:
-        online_band(entry, samples, truth, data, online_windows(args.online_window), args.online_min)
+    replay = online_band(entry, samples, truth, data, online_windows(args.online_window),
+                         args.online_min) if n_samples > 1 else None
     for w in dict.fromkeys(warnings):
         entry.setdefault("split_warning", []).append(w)
         print(f"warning: {name}: {w}", file=sys.stderr)
@@ -405,19 +405,27 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
     if hasattr(model, "sampler") and model.stochastic:
         entry["sampler"] = (f"{model.sampler}, {model.sampler_steps if model.sampler == 'ddim' else model.config.steps} steps"
                             + (", centred on mu" if getattr(model, "centre", "samples") == "prior-mean" else ""))
-    return entry, samples
+    return entry, samples, replay
 
 
 def online_band(entry: dict, samples: np.ndarray, truth: np.ndarray, data: Scoring,
-                sizes: list[int], min_outcomes: int) -> None:
+                sizes: list[int], min_outcomes: int) -> dict | None:
     """Add to `entry` (and each of its sources) the online band's coverage at the horizons, per
     window size: ``online_band``, a list of {window, min_outcomes, coverage90, factor (the mean
-    stretch the windows got), warm (the share of windows past the offline band)}."""
+    stretch the windows got), warm (the share of windows past the offline band)}.
+
+    Returns:
+        the first size's `replay_coverage`, with the windows' ``stream`` and ``origin`` (None
+        without sizes).
+    """
     if not sizes:
-        return
+        return None
     stream, origin = window_clock(data.test, data.platoons)
+    first = None
     for n in sizes:
         r = replay_coverage(samples, truth, stream, origin, HORIZON_INDEX, window=n, min_outcomes=min_outcomes)
+        if first is None:
+            first = {**r, "stream": stream, "origin": origin, "window": n}
 
         def summary(mask: np.ndarray) -> dict:
             return {"window": n, "min_outcomes": min_outcomes,
@@ -427,26 +435,26 @@ def online_band(entry: dict, samples: np.ndarray, truth: np.ndarray, data: Scori
         entry.setdefault("online_band", []).append(summary(np.ones(len(truth), bool)))
         for src, part in entry["by_source"].items():
             part.setdefault("online_band", []).append(summary(data.source == src))
+    return first
 
 
-def online_plot(args: argparse.Namespace, data: Scoring, result: dict, forecasts: dict[str, np.ndarray]) -> None:
-    """--online-plot: the first sampling model's band along each recording's time.
+def online_plot(args: argparse.Namespace, data: Scoring, forecasts: dict[str, np.ndarray],
+                replays: dict[str, dict]) -> None:
+    """--online-plot: the first sampling model's band along each recording's time, from the
+    replay its scoring made.
 
     Raises:
         ConfigError: if no model of --models samples.
     """
-    from crossfusor.diffusion.online import inside
     from crossfusor.evaluation.plots import online_band_figure
 
-    name = next((n for n, m in result["models"].items() if m.get("online_band")), None)
-    if name is None:
+    if not replays:
         raise ConfigError(f"--online-plot needs a sampling model among --models {args.models} (and --samples 2 or more)")
-    size = online_windows(args.online_window)[0]
-    samples, truth = forecasts[name], data.test.future
-    stream, origin = window_clock(data.test, data.platoons)
-    r = replay_coverage(samples, truth, stream, origin, HORIZON_INDEX, window=size, min_outcomes=args.online_min)
-    offline = inside(samples, truth, np.ones(truth.shape[1]))[:, HORIZON_INDEX]
-    online_band_figure(args.online_plot, name, stream, origin, offline, r["inside"], r["factor"], size)
+    name, r = next(iter(replays.items()))
+    truth = data.test.future
+    offline = inside(forecasts[name], truth, np.ones(truth.shape[1]))[:, HORIZON_INDEX]
+    online_band_figure(args.online_plot, name, r["stream"], r["origin"], offline, r["inside"], r["factor"],
+                       r["window"])
 
 
 def window_clock(windows: PlatoonWindows, platoons: PlatoonSet) -> tuple[np.ndarray, np.ndarray]:

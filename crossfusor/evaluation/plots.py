@@ -77,7 +77,7 @@ def online_band_figure(path: str | Path, model: str, stream: np.ndarray, origin:
         t = (origin[idx] - origin[idx][0]) * FRAME_DT
         k = min(max(20, len(idx) // 20), len(idx))  # a trailing mean over this many windows
         label = s.split("\x1f")[-1]
-        for c, (col, h) in enumerate(zip(columns, horizons)):
+        for c, col in enumerate(columns):
             for held, style, what in ((offline, ":", "offline"), (online, "-", "online")):
                 run = np.convolve(held[idx, col].astype(float), np.ones(k) / k, mode="valid")
                 axes[0, c].plot(t[k - 1:], run, style, color=f"C{s_i}", label=f"{label}, {what}")
