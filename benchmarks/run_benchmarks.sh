@@ -352,6 +352,26 @@ python benchmarks/online_rule.py $R/online-val-*.json $R/online-cross-i80-to-us1
 # block, once, with the shipped files (the same sha256 as headline-ens-test.json's)
 $B $D --pair-data $I --pair-data $U --split test --samples 21 --models cv,crossfusor-ngsim \
   --json $R/headline-ens-online-test.json
+# The forecast leaned online toward IDM (crossfusor.diffusion.online.OnlineBlend, --online-blend
+# idm): per recording, in time order, each forecast moved toward IDM's (fitted on the model's own
+# train windows) by the least-squares weight in [0, 1] of the latest outcomes known at its frame.
+# Its window and start are the online band's (1000 outcomes, 100), not chosen again. Rule, written
+# before the test part was scored with it (after a look at the views below): it is recommended for
+# data from a source the model did not see if across data sets it gains at 3 or more horizons and on
+# the in-source val views below it gives up no more than 0.01 of CV at any horizon of either source.
+# The headline stays the model's own forecast; the test part is scored once with the blend.
+$B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 21 --models cv,idm,ens \
+  --checkpoint ens=$IE --online-blend idm --by-speed 2,5,10 --json $R/blend-cross-i80-to-us101.json
+for p in none noise:0.12; do
+  $B $D --pair-data $I --pair-data $U --split val --samples 12 --perturb $p --models cv,idm,crossfusor-ngsim \
+    --online-blend idm --json $R/blend-val-${p/:/}.json
+done
+# The other direction with the US-101 model of cross-aug-us101-to-i80.json's commands above, trained
+# again under today's code (runs/only-US101-aug.pt)
+$B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 --models cv,idm,aug \
+  --checkpoint aug=runs/only-US101-aug.pt --online-blend idm --by-speed 2,5,10 --json $R/blend-cross-us101-to-i80.json
+$B $D --pair-data $I --pair-data $U --split test --samples 21 --models cv,idm,crossfusor-ngsim \
+  --online-blend idm --json $R/headline-blend-test.json
 # The shipped crossfusor-ngsim's band on val, as recorded and with raw-level noise (the same 2,000
 # windows as cal-band-val-*.json; its band was fitted on them, so this is close to in-sample)
 for p in none noise:0.12; do

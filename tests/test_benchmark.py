@@ -220,6 +220,9 @@ def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):
     (["--online-plot", "{out}/o.txt"], "--online-plot {out}/o.txt: the file must end in one of .png"),
     (["--online-plot", "{out}/o.png", "--online-window", "0"], "--online-plot draws the band recalibrated online: give --online-window N, not 0"),
     (["--models", "cv", "--online-plot", "{out}/o.png"], "--online-plot needs a sampling model among --models cv"),
+    (["--models", "cv,ca", "--online-blend", "idm"], "--online-blend idm: not among --models cv,ca"),
+    (["--models", "cv,idm", "--online-blend", "idm"], "--online-blend idm: no other model but cv among --models cv,idm to lean toward it"),
+    (["--models", "ca,idm", "--online-blend", "idm", "--online-window", "0"], "--online-blend fits its weights on the latest outcomes: give --online-window N, not 0"),
     (["--split", "dev"], "--split dev scores the train block of --data: fit the learned baselines on other data with --fit-data"),
 ])
 def test_a_bad_flag_is_one_line_with_exit_code_2_and_nothing_written(tmp_path, capsys, flags, fragment):
@@ -423,6 +426,35 @@ def test_a_sampling_model_gets_its_band_recalibrated_online_per_window_size(tmp_
         assert o["factor"] != [1.0] * 5  # past the offline band
     assert main(run + ["--online-window", "0", "--json", str(out)]) == 0
     assert "online_band" not in json.loads(out.read_text())["models"]["m"]
+
+
+def test_every_other_model_is_leaned_online_toward_the_named_one(tmp_path, capsys):
+    from tests.test_model import _fitted
+
+    ckpt = _fitted()[0].save(tmp_path / "m.pt")
+    data = save_platoons(cv_platoons(n=30), tmp_path / "p.npz")
+    out = tmp_path / "r.json"
+    run = ["--data", str(data), "--models", "cv,ca,m,kf", "--checkpoint", f"m={ckpt}", "--split", "all",
+           "--samples", "4", "--seed", "0", "--no-progress", "--online-blend", "kf", "--json", str(out)]
+    assert main(run + ["--online-window", "10", "--online-min", "10"]) == 0
+    assert "| leaning on kf online (latest 10) |" in capsys.readouterr().out
+    r = json.loads(out.read_text())["models"]
+    assert not {"cv", "kf"} & {n for n, e in r.items() if "online_blend" in e}
+    for name in ("ca", "m"):
+        for o in (r[name]["online_blend"], r[name]["by_source"]["synthetic"]["online_blend"]):
+            assert o["with"] == "kf" and o["window"] == 10 and o["min_outcomes"] == 10
+            assert all(0 <= w <= 1 for w in o["weight"]) and all(0 < w <= 1 for w in o["warm"])
+            assert len(o["rmse_ratio_cv"]) == 5
+    # on constant-velocity platoons the Kalman filter is exact: a warm blend leans on it and gains
+    blend = r["m"]["online_blend"]
+    assert all(w > 0.8 * warm for w, warm in zip(blend["weight"], blend["warm"]))
+    assert all(b < 0.5 * a for a, b in zip(r["m"]["rmse"], blend["rmse"]))
+    assert "online_coverage90" in r["m"]["online_blend"] and "online_coverage90" not in r["ca"]["online_blend"]
+    # never warm: every forecast as it was
+    assert main(run + ["--online-window", "5000", "--online-min", "5000"]) == 0
+    cold = json.loads(out.read_text())["models"]["m"]
+    assert cold["online_blend"]["weight"] == [0.0] * 5
+    assert cold["online_blend"]["rmse"] == pytest.approx(cold["rmse"], rel=1e-6)
 
 
 def test_the_online_band_runs_on_each_windows_own_clock():

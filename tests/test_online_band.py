@@ -6,7 +6,8 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from crossfusor.diffusion.online import OnlineBand, inside, needed_stretch, replay_coverage, stretch
+from crossfusor.diffusion.online import (OnlineBand, OnlineBlend, inside, needed_stretch, replay_blend,
+                                         replay_coverage, stretch)
 from crossfusor.errors import ConfigError
 
 FRAMES = [9, 19, 29, 39, 49]
@@ -159,3 +160,102 @@ def test_outcomes_of_the_wrong_shape_are_refused():
         band.observe(np.zeros((3, 1, 50)), np.zeros((3, 50)))
     with pytest.raises(ValueError, match="truth must be"):
         band.observe(np.zeros((3, 4, 50)), np.zeros((2, 50)))
+
+
+def _two_forecasts(n, weight, seed=0, s=6, noise=0.2):
+    """Samples about a mean, an anchor 1 m away on average, and truths `weight` of the way from the
+    mean to the anchor, with noise."""
+    rng = np.random.default_rng(seed)
+    mean = rng.normal(size=(n, 1, 50))
+    samples = mean + 0.3 * rng.normal(size=(n, s, 50))
+    samples -= samples.mean(axis=1, keepdims=True) - mean  # the samples' mean is `mean`
+    anchor = mean[:, 0] + rng.normal(size=(n, 50))
+    truth = mean[:, 0] + weight * (anchor - mean[:, 0]) + noise * rng.normal(size=(n, 50))
+    return samples, anchor, truth
+
+
+def test_the_blend_leans_on_the_anchor_as_far_as_the_outcomes_say():
+    samples, anchor, truth = _two_forecasts(3000, 0.4)
+    blend = OnlineBlend(window=3000, min_outcomes=100)
+    assert np.all(blend.weights() == 0.0)
+    blend.observe(samples, anchor, truth)
+    assert blend.weights() == pytest.approx(np.full(50, 0.4), abs=0.03)
+    new, new_anchor, new_truth = _two_forecasts(2000, 0.4, seed=1)
+    shown = blend.apply(new, new_anchor)
+    moved = shown.mean(axis=1) - new.mean(axis=1)
+    assert np.allclose(moved, blend.weights() * (new_anchor - new.mean(axis=1)), atol=1e-6)
+    assert np.allclose(shown - shown.mean(axis=1, keepdims=True), new - new.mean(axis=1, keepdims=True), atol=1e-6)
+    before = np.sqrt(((new.mean(axis=1) - new_truth) ** 2).mean())
+    after = np.sqrt(((shown.mean(axis=1) - new_truth) ** 2).mean())
+    assert after < 0.7 * before
+    for weight, expect in ((1.6, 1.0), (-0.5, 0.0)):  # past the anchor, or away from it: clipped
+        far = OnlineBlend(window=500, min_outcomes=100)
+        far.observe(*_two_forecasts(500, weight, seed=2))
+        assert np.all(far.weights() == expect)
+
+
+def test_the_blend_keeps_the_latest_outcomes_and_the_forecast_holds_until_enough():
+    blend = OnlineBlend(window=200, min_outcomes=50)
+    blend.observe(*_two_forecasts(49, 0.8))
+    assert np.all(blend.weights() == 0.0)  # 49 outcomes: not yet
+    blend.observe(*_two_forecasts(1, 0.8, seed=1))
+    assert np.all(blend.weights() > 0.5)
+    blend.observe(*_two_forecasts(200, 0.1, seed=3))  # the model turns right: the old outcomes leave
+    assert blend.counts().tolist() == [200] * 50 and np.all(blend.weights() < 0.3)
+    samples, anchor, truth = _two_forecasts(2, 0.5, seed=4)
+    truth[:, 10:] = np.nan  # only the first ten frames known
+    fresh = OnlineBlend(window=10, min_outcomes=1)
+    fresh.observe(samples, anchor, truth)
+    assert fresh.counts().tolist() == [2] * 10 + [0] * 40
+    same = OnlineBlend(window=10, min_outcomes=1)  # an anchor that never leaves the mean: no weight
+    same.observe(samples, samples.mean(axis=1), truth)
+    assert np.all(same.weights() == 0.0)
+
+
+def _blend_by_hand(samples, anchor, truth, stream, origin, window, min_outcomes):
+    """The replay's weights the slow way: per window, its stream's outcomes known at its frame."""
+    mean = samples.mean(axis=1)
+    gap, miss = anchor - mean, truth - mean
+    out, warm = np.zeros((len(truth), 50)), np.zeros((len(truth), 50), bool)
+    for i in range(len(truth)):
+        for k in range(50):
+            known = [j for j in range(len(truth)) if stream[j] == stream[i] and origin[j] + k + 1 <= origin[i]]
+            known.sort(key=lambda j: origin[j] + k + 1)  # in the order they became known
+            g, m = gap[known, k][-window:], miss[known, k][-window:]
+            if len(g) >= min_outcomes:
+                out[i, k], warm[i, k] = np.clip(g @ m / (g @ g), 0, 1), True
+    return out, warm
+
+
+def test_the_blends_replay_matches_a_replay_by_hand_with_ties_and_gaps():
+    rng = np.random.default_rng(8)
+    n = 120
+    samples, anchor, truth = _two_forecasts(n, 0.5, seed=9, noise=1.0)
+    origin = np.sort(rng.choice(np.r_[0:40, 120:160, 300:310], n))  # ties, and gaps over 50 frames
+    stream = rng.choice(["a", "b"], n)
+    for window in (20, 10_000):
+        r = replay_blend(samples, anchor, truth, stream, origin, window=window, min_outcomes=5)
+        hand, warm = _blend_by_hand(samples, anchor, truth, stream, origin, window, 5)
+        assert np.allclose(r["weight"], hand, atol=1e-9) and np.array_equal(r["warm"], warm)
+        assert 0.3 < warm.mean() < 0.9
+        assert np.allclose(r["samples"].mean(axis=1), samples.mean(axis=1) + hand * (anchor - samples.mean(axis=1)),
+                           atol=1e-5)
+    # two recordings, one where the anchor is right and one where the model is: a weight each
+    right, right_anchor, right_truth = _two_forecasts(300, 1.0, seed=10)
+    wrong, wrong_anchor, wrong_truth = _two_forecasts(300, 0.0, seed=11)
+    both = replay_blend(np.concatenate([right, wrong]), np.concatenate([right_anchor, wrong_anchor]),
+                        np.concatenate([right_truth, wrong_truth]), np.repeat(["a", "b"], 300),
+                        np.tile(np.arange(300), 2), window=200, min_outcomes=20)
+    assert np.all(both["weight"][299] > 0.9) and np.all(both["weight"][599] < 0.1)
+
+
+def test_blend_settings_and_shapes_out_of_range_are_refused():
+    for kwargs, fragment in (({"window": 0}, "window must be >= 1 outcome, got 0"),
+                             ({"window": 10, "min_outcomes": 20}, "min_outcomes must be from 1 to window (10), got 20")):
+        with pytest.raises(ConfigError) as err:
+            OnlineBlend(**kwargs)
+        assert fragment in str(err.value)
+    with pytest.raises(ValueError, match=r"samples must be \[N, S, 50\] and the anchor \[N, 50\]"):
+        OnlineBlend().observe(np.zeros((3, 2, 50)), np.zeros((2, 50)), np.zeros((3, 50)))
+    with pytest.raises(ValueError, match=r"offsets must be two \[N, 50\] arrays"):
+        OnlineBlend().observe_offsets(np.zeros((3, 50)), np.zeros((2, 50)))

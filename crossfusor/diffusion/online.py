@@ -1,5 +1,6 @@
-"""A 90% band that recalibrates itself as the truth comes in: conformal prediction over a
-sliding window of the latest outcomes.
+"""Forecasts that recalibrate themselves as the truth comes in, from a sliding window of the
+latest outcomes: a 90% band (conformal prediction) and a lean toward a physics model (a
+combination of forecasts).
 
 A band fitted offline holds where the errors look like those of its calibration windows and
 nowhere else: the shipped ensemble's covers 80-86% of the later US-101 test block at 3-5 s and
@@ -20,10 +21,23 @@ outcomes). Until `min_outcomes` outcomes of a frame are in, that frame keeps the
     >>> shown = band.apply(samples)                      # the band to act on; the mean as it was
     >>> band.observe(samples, truth)  # later: [N, 50] what came true, NaN where not yet known
 
+A model trained on one source leans on what it learned there; on another its point forecast
+can fall behind a physics model fitted on the same data (a model trained on the I-80 pairs
+alone trails IDM on the raw US-101 rows at 4-5 s). `OnlineBlend` moves the forecast toward such
+an anchor, per future frame by the least-squares weight in [0, 1] of its latest outcomes, 0
+until `min_outcomes` are in: where the model is right it stays as it was, where the anchor is
+it follows the anchor.
+
+    >>> blend = OnlineBlend()
+    >>> anchor = idm.predict(history)[:, 0]           # [N, 50] (m), IDM fitted on the same data
+    >>> blended = blend.apply(samples, anchor)        # every sample moved alike
+    >>> shown = band.apply(blended)                   # a band about the blended mean
+    >>> blend.observe(samples, anchor, truth)         # later, and band.observe(blended, truth)
+
 Feed `observe` each frame's truth once (outcomes already taken in count again otherwise).
-`replay_coverage` scores such a band on recorded windows as it would have run: per recording,
-in the order of the windows' last observed frames, each forecast using only the outcomes known
-at its frame (the benchmark's ``--online-window``).
+`replay_coverage` and `replay_blend` score them on recorded windows as they would have run: per
+recording, in the order of the windows' last observed frames, each forecast using only the
+outcomes known at its frame (the benchmark's ``--online-window`` and ``--online-blend``).
 """
 
 from __future__ import annotations
@@ -173,6 +187,114 @@ class OnlineBand:
         return stretch(samples, self.factors())
 
 
+class OnlineBlend:
+    """A forecast leaned toward a second forecaster's (a physics model's, IDM fitted on the same
+    data) by as much as the latest outcomes say it should.
+
+    Per future frame, the weight is the least-squares one of ``truth - mean`` on ``anchor -
+    mean`` over the latest `window` outcomes, clipped to [0, 1]: the combination
+    ``mean + w (anchor - mean)`` of two forecasts with the least squared error on them (Bates and
+    Granger, "The combination of forecasts", Operational Research Quarterly 20, 1969; the weight
+    from a regression on past outcomes, Granger and Ramanathan, Journal of Forecasting 3, 1984).
+    Until `min_outcomes` outcomes of a frame are in, its weight is 0: the forecast as it was.
+    Every sample moves by the same ``w (anchor - mean)``, so the band keeps its width.
+
+        >>> blend = OnlineBlend()
+        >>> shown = blend.apply(samples, anchor)         # [N, S, 50], anchor [N, 50] (m)
+        >>> blend.observe(samples, anchor, truth)        # later, NaN where not yet known
+
+    Raises:
+        ConfigError: on a setting out of range.
+    """
+
+    def __init__(self, window: int = WINDOW, min_outcomes: int = MIN_OUTCOMES) -> None:
+        if window < 1:
+            raise ConfigError(f"window must be >= 1 outcome, got {window}", field="window")
+        if not 1 <= min_outcomes <= window:
+            raise ConfigError(f"min_outcomes must be from 1 to window ({window}), got {min_outcomes}",
+                              field="min_outcomes")
+        self.window, self.min_outcomes = window, min_outcomes
+        self._kept = [deque(maxlen=window) for _ in range(FUT)]  # (anchor - mean, truth - mean)
+
+    def observe(self, samples: np.ndarray, anchor: np.ndarray, truth: np.ndarray) -> None:
+        """Take in outcomes: forecasts `samples` [N, S, 50] as they were made (before `apply`), the
+        anchor's [N, 50] and what came true, `truth` [N, 50] (m), NaN where a frame is not yet known."""
+        mean = _mean(samples, anchor)
+        self.observe_offsets(anchor - mean, truth - mean)
+
+    def observe_offsets(self, gap: np.ndarray, miss: np.ndarray) -> None:
+        """Take in outcomes as offsets from the forecast's mean: the anchor's `gap` and the
+        truth's `miss`, each [N, 50] (m), `miss` NaN where not yet known."""
+        if gap.shape != miss.shape or gap.ndim != 2 or gap.shape[1] != FUT:
+            raise ValueError(f"offsets must be two [N, {FUT}] arrays, got {gap.shape} and {miss.shape}")
+        for t in range(FUT):
+            known = ~np.isnan(miss[:, t])
+            self._kept[t].extend(zip(gap[known, t].tolist(), miss[known, t].tolist()))
+
+    def counts(self) -> np.ndarray:
+        """[50] outcomes kept per future frame."""
+        return np.array([len(k) for k in self._kept])
+
+    def weights(self, frames: list[int] | None = None) -> np.ndarray:
+        """The weight on the anchor per future frame (`frames`: only those, in that order); 0
+        where fewer than `min_outcomes` outcomes, or where the anchor never left the mean."""
+        out = []
+        for t in range(FUT) if frames is None else frames:
+            kept = self._kept[t]
+            if len(kept) < self.min_outcomes:
+                out.append(0.0)
+                continue
+            gap, miss = np.array(kept).T
+            energy = float(gap @ gap)
+            out.append(float(np.clip(gap @ miss / energy, 0.0, 1.0)) if energy > EPS ** 2 * len(kept) else 0.0)
+        return np.array(out)
+
+    def apply(self, samples: np.ndarray, anchor: np.ndarray) -> np.ndarray:
+        """samples [N, S, 50] moved toward `anchor` [N, 50] by the current `weights`."""
+        return shifted(samples, anchor, self.weights())
+
+
+def _mean(samples: np.ndarray, anchor: np.ndarray) -> np.ndarray:
+    if samples.ndim != 3 or samples.shape[2] != FUT or anchor.shape != (samples.shape[0], FUT):
+        raise ValueError(f"samples must be [N, S, {FUT}] and the anchor [N, {FUT}], got {samples.shape} "
+                         f"and {anchor.shape}")
+    return samples.mean(axis=1)
+
+
+def shifted(samples: np.ndarray, anchor: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """samples [N, S, 50] moved by ``weight (anchor - mean)`` (`weight` [50] or [N, 50])."""
+    w = np.asarray(weight, dtype=np.float64)
+    w = w[None, :] if w.ndim == 1 else w
+    return (samples + (w * (anchor - _mean(samples, anchor)))[:, None, :]).astype(samples.dtype)
+
+
+def _replay(stream: np.ndarray, origin: np.ndarray):
+    """Recorded windows as they would have come live: per stream (a recording), in the order of
+    `origin`, their last observed frame, where window j's truth at future frame t becomes known
+    at frame origin[j] + t + 1.
+
+    Yields:
+        (first, j, new, now) per distinct frame of a stream: `first` whether it opens a stream (a
+        fresh state), `j` the windows with outcomes that became known since the stream's previous
+        frame, `new` [len(j), 50] which of their frames did, and `now` the windows made at this one.
+    """
+    origin = np.asarray(origin, np.int64)
+    for s in np.unique(stream):
+        idx = np.flatnonzero(stream == s)
+        idx = idx[np.argsort(origin[idx], kind="stable")]
+        order = origin[idx]
+        shown = order[0] - FUT - 1  # every outcome known at frames <= shown is in
+        for t in np.unique(order):
+            # what became known in (shown, t]: frame k of window j at origin[j] + k + 1
+            lo = np.searchsorted(order, shown - FUT, side="left")
+            before = np.searchsorted(order, t, side="left")  # the windows made before t
+            j = idx[lo:before]
+            known_at = origin[j][:, None] + np.arange(1, FUT + 1)[None]
+            new = (known_at > shown) & (known_at <= t)
+            yield shown == order[0] - FUT - 1, j, new, idx[before:np.searchsorted(order, t, side="right")]
+            shown = t
+
+
 def replay_coverage(samples: np.ndarray, truth: np.ndarray, stream: np.ndarray, origin: np.ndarray,
                     frames: list[int], level: float = LEVEL, window: int = WINDOW,
                     min_outcomes: int = MIN_OUTCOMES) -> dict[str, np.ndarray]:
@@ -196,26 +318,38 @@ def replay_coverage(samples: np.ndarray, truth: np.ndarray, stream: np.ndarray, 
     need = needed_stretch(samples, truth, level)
     factor = np.ones((n, len(frames)))
     warm = np.zeros((n, len(frames)), bool)
-    origin = np.asarray(origin, np.int64)
-    for s in np.unique(stream):
-        idx = np.flatnonzero(stream == s)
-        idx = idx[np.argsort(origin[idx], kind="stable")]
-        order = origin[idx]
-        band = OnlineBand(level, window, min_outcomes)
-        shown = order[0] - FUT - 1  # every outcome known at frames <= shown is in
-        for t in np.unique(order):
-            # reveal what became known in (shown, t]: frame k of window j at origin[j] + k + 1
-            first = np.searchsorted(order, shown - FUT, side="left")
-            before = np.searchsorted(order, t, side="left")  # the windows made before t
-            if before > first:
-                j = idx[first:before]
-                known_at = origin[j][:, None] + np.arange(1, FUT + 1)[None]
-                new = (known_at > shown) & (known_at <= t)
-                band.observe_stretch(np.where(new, need[j], np.nan))
-            shown = t
-            now = idx[before:np.searchsorted(order, t, side="right")]
-            counts = band.counts()[frames]
-            factor[now] = band.factors(frames)[None]
-            warm[now] = (counts >= min_outcomes)[None]
+    band = None
+    for first, j, new, now in _replay(stream, origin):
+        if first:
+            band = OnlineBand(level, window, min_outcomes)
+        if len(j):
+            band.observe_stretch(np.where(new, need[j], np.nan))
+        factor[now] = band.factors(frames)[None]
+        warm[now] = (band.counts()[frames] >= min_outcomes)[None]
     mean, lo, hi = (a[:, frames] for a in _central(samples, level))
     return {"inside": _held(mean, lo, hi, truth[:, frames], factor), "factor": factor, "warm": warm}
+
+
+def replay_blend(samples: np.ndarray, anchor: np.ndarray, truth: np.ndarray, stream: np.ndarray,
+                 origin: np.ndarray, window: int = WINDOW, min_outcomes: int = MIN_OUTCOMES) -> dict[str, np.ndarray]:
+    """An `OnlineBlend` run over recorded windows as it would have run live (as `replay_coverage`:
+    a blend per stream, each window using only the outcomes known at its own frame).
+
+    Returns:
+        ``samples`` [N, S, 50] as blended, ``weight`` [N, 50] the weight each window got and
+        ``warm`` [N, 50] whether it came from at least `min_outcomes` outcomes (else 0).
+    """
+    n = len(truth)
+    mean = _mean(samples, anchor)
+    gap, miss = anchor - mean, truth - mean
+    weight = np.zeros((n, FUT))
+    warm = np.zeros((n, FUT), bool)
+    blend = None
+    for first, j, new, now in _replay(stream, origin):
+        if first:
+            blend = OnlineBlend(window, min_outcomes)
+        if len(j):
+            blend.observe_offsets(gap[j], np.where(new, miss[j], np.nan))
+        weight[now] = blend.weights()[None]
+        warm[now] = (blend.counts() >= min_outcomes)[None]
+    return {"samples": shifted(samples, anchor, weight), "weight": weight, "warm": warm}

@@ -42,7 +42,8 @@ from crossfusor.data.windows import (HIST, HORIZONS_S, SPLIT_NOTES, SPLIT_SCHEME
 from crossfusor.dictconfig import parse_rising
 from crossfusor.diffusion.bands import roughness
 from crossfusor.diffusion.calibration import parse_spec
-from crossfusor.diffusion.online import LEVEL, MIN_OUTCOMES, WINDOW, inside, least_outcomes, replay_coverage
+from crossfusor.diffusion.online import (LEVEL, MIN_OUTCOMES, WINDOW, inside, least_outcomes, replay_blend,
+                                         replay_coverage)
 from crossfusor.errors import CheckpointError, ConfigError, DataError
 from crossfusor.evaluation.metrics import HORIZON_INDEX, sample_errors, to_feet
 from crossfusor.registry import SHIPPED_NAMES, available, checkpoint_paths, make_predictor
@@ -120,6 +121,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         "score each; 0: none")
     p.add_argument("--online-min", type=int, default=MIN_OUTCOMES, metavar="M",
                    help="outcomes a frame needs before the online band leaves the offline one")
+    p.add_argument("--online-blend", default="", metavar="MODEL",
+                   help="also score every other model but cv leaned online toward MODEL's forecast (one of "
+                        "--models, e.g. idm, fitted on the same data): per future frame, the least-squares "
+                        "weight in [0, 1] over its latest outcomes (the first --online-window, "
+                        "--online-min), each forecast using only the outcomes known at its frame "
+                        "(crossfusor.diffusion.online.OnlineBlend)")
     p.add_argument("--online-plot", type=Path, default=None, metavar="OUT.png",
                    help="a figure of the first sampling model's 90%% band coverage along each "
                         "recording's time, offline and recalibrated online (the first --online-window)")
@@ -170,6 +177,15 @@ def validate(args: argparse.Namespace) -> None:
             raise ConfigError(f"{flag} {path}: the file must end in one of {', '.join(PLOT_SUFFIXES)}")
     if args.online_plot and not online_windows(args.online_window):
         raise ConfigError("--online-plot draws the band recalibrated online: give --online-window N, not 0")
+    if args.online_blend:
+        names = [m.partition(":")[0] for m in _model_names(args)]
+        if args.online_blend not in names:
+            raise ConfigError(f"--online-blend {args.online_blend}: not among --models {args.models}")
+        if not [n for n in names if n not in (args.online_blend, "cv")]:
+            raise ConfigError(f"--online-blend {args.online_blend}: no other model but cv among --models "
+                              f"{args.models} to lean toward it")
+        if not online_windows(args.online_window):
+            raise ConfigError("--online-blend fits its weights on the latest outcomes: give --online-window N, not 0")
     if args.online_plot and args.samples < 2:
         raise ConfigError(f"--online-plot draws a sampling model's band: give --samples 2 or more, got {args.samples}")
     check_device("--device", args.device)
@@ -308,6 +324,8 @@ def run(args: argparse.Namespace) -> dict:
         forecasts[name] = samples
         if replay is not None:
             replays[name] = replay
+    if args.online_blend:
+        add_online_blend(result, args, data, forecasts)
     _add_ratios(result)
     if args.online_plot:
         online_plot(args, data, forecasts, replays)
@@ -438,6 +456,38 @@ def online_band(entry: dict, samples: np.ndarray, truth: np.ndarray, data: Scori
     return first
 
 
+def add_online_blend(result: dict, args: argparse.Namespace, data: Scoring,
+                     forecasts: dict[str, np.ndarray]) -> None:
+    """--online-blend: every other model but cv leaned toward the named one's mean forecast as an
+    `OnlineBlend` would have done live (`replay_blend`), into each entry's ``online_blend``: its
+    errors [ft] and, per horizon, the mean weight and the share of windows past the 100-outcome
+    start; with samples, its 90% band recalibrated online on the blended samples."""
+    anchor_name = next(m for m in forecasts if m.partition(":")[0] == args.online_blend)
+    anchor = forecasts[anchor_name].mean(axis=1)
+    truth, window, least = data.test.future, online_windows(args.online_window)[0], args.online_min
+    stream, origin = window_clock(data.test, data.platoons)
+    for name, samples in forecasts.items():
+        if name == anchor_name or name.partition(":")[0] == "cv":
+            continue
+        r = replay_blend(samples, anchor, truth, stream, origin, window=window, min_outcomes=least)
+        band = replay_coverage(r["samples"], truth, stream, origin, HORIZON_INDEX, window=window,
+                               min_outcomes=least) if samples.shape[1] > 1 else None
+
+        def summary(mask: np.ndarray) -> dict:
+            out = {"with": args.online_blend, "window": window, "min_outcomes": least,
+                   **to_feet(sample_errors(r["samples"][mask], truth[mask])),
+                   "weight": [float(x) for x in r["weight"][mask][:, HORIZON_INDEX].mean(axis=0)],
+                   "warm": [float(x) for x in r["warm"][mask][:, HORIZON_INDEX].mean(axis=0)]}
+            if band is not None:
+                out["online_coverage90"] = [float(x) for x in band["inside"][mask].mean(axis=0)]
+            return out
+
+        entry = result["models"][name]
+        entry["online_blend"] = summary(np.ones(len(truth), bool))
+        for src, part in entry["by_source"].items():
+            part["online_blend"] = summary(data.source == src)
+
+
 def online_plot(args: argparse.Namespace, data: Scoring, forecasts: dict[str, np.ndarray],
                 replays: dict[str, dict]) -> None:
     """--online-plot: the first sampling model's band along each recording's time, from the
@@ -490,9 +540,14 @@ def _add_ratios(result: dict) -> None:
     cv = result["models"]["cv"]
     for entry in result["models"].values():
         entry["rmse_ratio_cv"] = ratio(entry["rmse"], cv["rmse"])
+        if "online_blend" in entry:
+            entry["online_blend"]["rmse_ratio_cv"] = ratio(entry["online_blend"]["rmse"], cv["rmse"])
         for key in ("by_source", "by_speed"):
             for part_name, part in entry.get(key, {}).items():
                 part["rmse_ratio_cv"] = ratio(part["rmse"], cv[key][part_name]["rmse"])
+                if "online_blend" in part:
+                    part["online_blend"]["rmse_ratio_cv"] = ratio(part["online_blend"]["rmse"],
+                                                                  cv[key][part_name]["rmse"])
         for src, part in entry.get("by_source", {}).items():
             for bin_name, piece in part.get("by_speed", {}).items():
                 piece["rmse_ratio_cv"] = ratio(piece["rmse"], cv["by_source"][src]["by_speed"][bin_name]["rmse"])
@@ -609,6 +664,19 @@ def markdown_table(models: dict[str, dict], horizons: list, timing: bool = True)
         lines += [f"| {name} | {o['window']} | " + " | ".join(f"{c:.2f}" for c in o["coverage90"]) + " | "
                   + " | ".join(f"{f:.2f}" for f in o["factor"]) + " |"
                   for name, runs in online.items() for o in runs]
+    blended = {n: m["online_blend"] for n, m in models.items() if m.get("online_blend")}
+    if blended:
+        b = next(iter(blended.values()))
+        lines += ["", f"| leaning on {b['with']} online (latest {b['window']}) | RMSE [ft] at {hs} | RMSE / CV at {hs} | "
+                      f"mean weight at {hs} | band covers online at {hs} |",
+                  "|---|" + "---:|" * 4 * len(horizons)]
+        for name, o in blended.items():
+            cover = o.get("online_coverage90")
+            cells = ([f"{x:.2f}" for x in o["rmse"]]
+                     + ["n/a" if x is None else f"{x:.3f}" for x in o.get("rmse_ratio_cv", [None] * len(horizons))]
+                     + [f"{w:.2f}" for w in o["weight"]]
+                     + (["-"] * len(horizons) if cover is None else [f"{c:.2f}" for c in cover]))
+            lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return lines
 
 
