@@ -361,17 +361,17 @@ $B $D --pair-data $I --pair-data $U --split test --samples 21 --models cv,crossf
 # the in-source val views below it gives up no more than 0.01 of CV at any horizon of either source.
 # The headline stays the model's own forecast; the test part is scored once with the blend.
 $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 21 --models cv,idm,ens \
-  --checkpoint ens=$IE --online-blend idm --by-speed 2,5,10 --json $R/blend-cross-i80-to-us101.json
+  --checkpoint ens=$IE --online-blend idm --by-speed 2,5,10 --json $R/lean-cross-i80-to-us101.json
 for p in none noise:0.12; do
   $B $D --pair-data $I --pair-data $U --split val --samples 12 --perturb $p --models cv,idm,crossfusor-ngsim \
-    --online-blend idm --json $R/blend-val-${p/:/}.json
+    --online-blend idm --json $R/lean-val-${p/:/}.json
 done
 # The other direction with the US-101 model of cross-aug-us101-to-i80.json's commands above, trained
 # again under today's code (runs/only-US101-aug.pt)
 $B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 --models cv,idm,aug \
-  --checkpoint aug=runs/only-US101-aug.pt --online-blend idm --by-speed 2,5,10 --json $R/blend-cross-us101-to-i80.json
+  --checkpoint aug=runs/only-US101-aug.pt --online-blend idm --by-speed 2,5,10 --json $R/lean-cross-us101-to-i80.json
 $B $D --pair-data $I --pair-data $U --split test --samples 21 --models cv,idm,crossfusor-ngsim \
-  --online-blend idm --json $R/headline-blend-test.json
+  --online-blend idm --json $R/headline-lean-test.json
 # The shipped crossfusor-ngsim's band on val, as recorded and with raw-level noise (the same 2,000
 # windows as cal-band-val-*.json; its band was fitted on them, so this is close to in-sample)
 for p in none noise:0.12; do
