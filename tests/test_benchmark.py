@@ -450,6 +450,20 @@ def test_every_other_model_is_leaned_online_toward_the_named_one(tmp_path, capsy
     assert all(w > 0.8 * warm for w, warm in zip(blend["weight"], blend["warm"]))
     assert all(b < 0.5 * a for a, b in zip(r["m"]["rmse"], blend["rmse"]))
     assert "online_coverage90" in r["m"]["online_blend"] and "online_coverage90" not in r["ca"]["online_blend"]
+    # --by-speed splits the blend too: its bins add up to the whole, in errors and in weights
+    assert main(run + ["--online-window", "10", "--online-min", "10", "--by-speed", "15"]) == 0
+    assert "| leaning on kf online (latest 10) |" in capsys.readouterr().out.split("study vehicle's speed [15, inf)")[1]
+    res = json.loads(out.read_text())
+    m = res["models"]["m"]
+    for whole, parts in ((m, m["by_speed"]), (m["by_source"]["synthetic"], m["by_source"]["synthetic"]["by_speed"])):
+        n = np.array([p["n_windows"] for p in parts.values()])
+        assert list(parts) == ["[0, 15) m/s", "[15, inf) m/s"] and n.sum() == res["n_windows"]
+        pieces = [p["online_blend"] for p in parts.values()]
+        pooled = np.sqrt(sum(k * np.square(o["rmse"]) for k, o in zip(n, pieces)) / n.sum())
+        np.testing.assert_allclose(pooled, whole["online_blend"]["rmse"], rtol=1e-6)
+        np.testing.assert_allclose(sum(k * np.array(o["weight"]) for k, o in zip(n, pieces)) / n.sum(),
+                                   whole["online_blend"]["weight"], rtol=1e-6)
+        assert all(len(o["rmse_ratio_cv"]) == 5 and "online_coverage90" in o for o in pieces)
     # never warm: every forecast as it was
     assert main(run + ["--online-window", "5000", "--online-min", "5000"]) == 0
     cold = json.loads(out.read_text())["models"]["m"]

@@ -325,7 +325,7 @@ def run(args: argparse.Namespace) -> dict:
         if replay is not None:
             replays[name] = replay
     if args.online_blend:
-        add_online_blend(result, args, data, forecasts)
+        add_online_blend(result, args, data, forecasts, speed_edges)
     _add_ratios(result)
     if args.online_plot:
         online_plot(args, data, forecasts, replays)
@@ -457,11 +457,12 @@ def online_band(entry: dict, samples: np.ndarray, truth: np.ndarray, data: Scori
 
 
 def add_online_blend(result: dict, args: argparse.Namespace, data: Scoring,
-                     forecasts: dict[str, np.ndarray]) -> None:
+                     forecasts: dict[str, np.ndarray], speed_edges: tuple[float, ...] = ()) -> None:
     """--online-blend: every other model but cv leaned toward the named one's mean forecast as an
-    `OnlineBlend` would have done live (`replay_blend`), into each entry's ``online_blend``: its
-    errors [ft] and, per horizon, the mean weight and the share of windows past the 100-outcome
-    start; with samples, its 90% band recalibrated online on the blended samples."""
+    `OnlineBlend` would have done live (`replay_blend`), into each entry's ``online_blend`` (and
+    each source's and, with --by-speed, each speed bin's): its errors [ft] and, per horizon, the
+    mean weight and the share of windows past the 100-outcome start; with samples, its 90% band
+    recalibrated online on the blended samples."""
     anchor_name = next(m for m in forecasts if m.partition(":")[0] == args.online_blend)
     anchor = forecasts[anchor_name].mean(axis=1)
     truth, window, least = data.test.future, online_windows(args.online_window)[0], args.online_min
@@ -486,6 +487,13 @@ def add_online_blend(result: dict, args: argparse.Namespace, data: Scoring,
         entry["online_blend"] = summary(np.ones(len(truth), bool))
         for src, part in entry["by_source"].items():
             part["online_blend"] = summary(data.source == src)
+        if speed_edges:  # the bins of by_speed, pooled and per source
+            bins = speed_bins(data.test.history().v[:, 1, -1], speed_edges)
+            for label, mask in bins.items():
+                entry["by_speed"][label]["online_blend"] = summary(mask)
+                for src, part in entry["by_source"].items():
+                    if (mask & (data.source == src)).any():
+                        part["by_speed"][label]["online_blend"] = summary(mask & (data.source == src))
 
 
 def online_plot(args: argparse.Namespace, data: Scoring, forecasts: dict[str, np.ndarray],
@@ -524,14 +532,19 @@ def _shown(path: Path) -> str:
         return str(path)
 
 
-def by_speed(samples: np.ndarray, truth: np.ndarray, speed: np.ndarray, edges: tuple[float, ...]) -> dict:
-    """The errors of the windows in each bin of the study vehicle's last observed speed
-    (m/s, bins split at `edges`), in feet; an empty bin is left out."""
+def speed_bins(speed: np.ndarray, edges: tuple[float, ...]) -> dict[str, np.ndarray]:
+    """{label: mask} of the windows in each bin of the study vehicle's last observed speed (m/s,
+    bins split at `edges`); an empty bin is left out."""
     b = np.searchsorted(np.asarray(edges), speed, side="right")
     bounds = (0.0, *edges, float("inf"))
-    return {f"[{bounds[k]:g}, {bounds[k + 1]:g}) m/s": {"n_windows": int(mask.sum()),
-                                                        **to_feet(sample_errors(samples[mask], truth[mask]))}
+    return {f"[{bounds[k]:g}, {bounds[k + 1]:g}) m/s": mask
             for k in range(len(edges) + 1) for mask in [b == k] if mask.any()}
+
+
+def by_speed(samples: np.ndarray, truth: np.ndarray, speed: np.ndarray, edges: tuple[float, ...]) -> dict:
+    """The errors of the windows in each of the `speed_bins`, in feet."""
+    return {label: {"n_windows": int(mask.sum()), **to_feet(sample_errors(samples[mask], truth[mask]))}
+            for label, mask in speed_bins(speed, edges).items()}
 
 
 def _add_ratios(result: dict) -> None:
@@ -550,7 +563,10 @@ def _add_ratios(result: dict) -> None:
                                                                   cv[key][part_name]["rmse"])
         for src, part in entry.get("by_source", {}).items():
             for bin_name, piece in part.get("by_speed", {}).items():
-                piece["rmse_ratio_cv"] = ratio(piece["rmse"], cv["by_source"][src]["by_speed"][bin_name]["rmse"])
+                cv_rmse = cv["by_source"][src]["by_speed"][bin_name]["rmse"]
+                piece["rmse_ratio_cv"] = ratio(piece["rmse"], cv_rmse)
+                if "online_blend" in piece:
+                    piece["online_blend"]["rmse_ratio_cv"] = ratio(piece["online_blend"]["rmse"], cv_rmse)
 
 
 def ratio(rmse: list[float], cv: list[float]) -> list[float | None]:
