@@ -360,6 +360,8 @@ $B $D --pair-data $I --pair-data $U --split test --samples 21 --models cv,crossf
 # data from a source the model did not see if across data sets it gains at 3 or more horizons and on
 # the in-source val views below it gives up no more than 0.01 of CV at any horizon of either source.
 # The headline stays the model's own forecast; the test part is scored once with the blend.
+# (lean-cross-i80-to-us101.json was written by code that did not yet split the blend by speed: its
+# speed bins hold the model's own errors only; this command now adds the blend's)
 $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 21 --models cv,idm,ens \
   --checkpoint ens=$IE --online-blend idm --by-speed 2,5,10 --json $R/lean-cross-i80-to-us101.json
 for p in none noise:0.12; do

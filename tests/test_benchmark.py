@@ -450,25 +450,38 @@ def test_every_other_model_is_leaned_online_toward_the_named_one(tmp_path, capsy
     assert all(w > 0.8 * warm for w, warm in zip(blend["weight"], blend["warm"]))
     assert all(b < 0.5 * a for a, b in zip(r["m"]["rmse"], blend["rmse"]))
     assert "online_coverage90" in r["m"]["online_blend"] and "online_coverage90" not in r["ca"]["online_blend"]
-    # --by-speed splits the blend too: its bins add up to the whole, in errors and in weights
-    assert main(run + ["--online-window", "10", "--online-min", "10", "--by-speed", "15"]) == 0
+    # with two sources and --by-speed, the blend is split per source and per speed bin: the parts add
+    # up to the whole, in errors and in weights, and each part's ratio is to CV's on the same windows
+    other = save_platoons(PlatoonSet([dataclasses.replace(p, source="other") for p in cv_platoons(n=20, seed=3)]),
+                          tmp_path / "q.npz")
+    assert main(run + ["--data", str(other), "--online-window", "10", "--online-min", "10", "--by-speed", "15",
+                       "--perturb", "noise:0.3"]) == 0  # noisy histories: CV is no longer exact
     assert "| leaning on kf online (latest 10) |" in capsys.readouterr().out.split("study vehicle's speed [15, inf)")[1]
     res = json.loads(out.read_text())
-    m = res["models"]["m"]
-    for whole, parts in ((m, m["by_speed"]), (m["by_source"]["synthetic"], m["by_source"]["synthetic"]["by_speed"])):
+    m, cv = res["models"]["m"], res["models"]["cv"]
+    views = [(m, cv, res["n_windows"], m["by_source"])]
+    views += [(m, cv, res["n_windows"], m["by_speed"])]
+    views += [(m["by_source"][src], cv["by_source"][src], m["by_source"][src]["n_windows"],
+               m["by_source"][src]["by_speed"]) for src in ("other", "synthetic")]
+    for whole, cv_whole, total, parts in views:
         n = np.array([p["n_windows"] for p in parts.values()])
-        assert list(parts) == ["[0, 15) m/s", "[15, inf) m/s"] and n.sum() == res["n_windows"]
+        assert n.sum() == total and len(parts) == 2
         pieces = [p["online_blend"] for p in parts.values()]
         pooled = np.sqrt(sum(k * np.square(o["rmse"]) for k, o in zip(n, pieces)) / n.sum())
         np.testing.assert_allclose(pooled, whole["online_blend"]["rmse"], rtol=1e-6)
         np.testing.assert_allclose(sum(k * np.array(o["weight"]) for k, o in zip(n, pieces)) / n.sum(),
                                    whole["online_blend"]["weight"], rtol=1e-6)
-        assert all(len(o["rmse_ratio_cv"]) == 5 and "online_coverage90" in o for o in pieces)
+        cv_parts = cv_whole["by_speed"] if parts is whole.get("by_speed") else cv_whole["by_source"]
+        for label, o in zip(parts, pieces):
+            assert min(cv_parts[label]["rmse"]) > 0
+            np.testing.assert_allclose(o["rmse_ratio_cv"], np.divide(o["rmse"], cv_parts[label]["rmse"]), rtol=1e-6)
+            assert "online_coverage90" in o
     # never warm: every forecast as it was
     assert main(run + ["--online-window", "5000", "--online-min", "5000"]) == 0
     cold = json.loads(out.read_text())["models"]["m"]
     assert cold["online_blend"]["weight"] == [0.0] * 5
     assert cold["online_blend"]["rmse"] == pytest.approx(cold["rmse"], rel=1e-6)
+    assert cold["online_blend"]["online_coverage90"] == pytest.approx(cold["online_band"][0]["coverage90"])
 
 
 def test_the_online_band_runs_on_each_windows_own_clock():

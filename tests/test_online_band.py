@@ -259,3 +259,16 @@ def test_blend_settings_and_shapes_out_of_range_are_refused():
         OnlineBlend().observe(np.zeros((3, 2, 50)), np.zeros((2, 50)), np.zeros((3, 50)))
     with pytest.raises(ValueError, match=r"offsets must be two \[N, 50\] arrays"):
         OnlineBlend().observe_offsets(np.zeros((3, 50)), np.zeros((2, 50)))
+    # a non-finite forecast would leave the weight silently at 0: refused, naming the window
+    samples, anchor, truth = _two_forecasts(3, 0.5)
+    blend = OnlineBlend(window=10, min_outcomes=1)
+    for bad, what in ((samples, "samples"), (anchor, "the anchor")):
+        broken = bad.copy()
+        broken[2, ..., 7] = np.nan
+        with pytest.raises(ValueError, match=f"{what} hold non-finite values \\(first in window 2\\)"):
+            blend.apply(*((broken, anchor) if what == "samples" else (samples, broken)))
+    with pytest.raises(ValueError, match=r"the outcomes hold non-finite values \(first in window 1\)"):
+        blend.observe(samples, anchor, np.where(np.arange(3)[:, None] == 1, np.inf, truth))
+    truth[:, 20:] = np.nan  # a frame not yet known is not an error
+    blend.observe(samples, anchor, truth)
+    assert blend.counts().tolist() == [3] * 20 + [0] * 30

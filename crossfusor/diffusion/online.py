@@ -227,6 +227,8 @@ class OnlineBlend:
         truth's `miss`, each [N, 50] (m), `miss` NaN where not yet known."""
         if gap.shape != miss.shape or gap.ndim != 2 or gap.shape[1] != FUT:
             raise ValueError(f"offsets must be two [N, {FUT}] arrays, got {gap.shape} and {miss.shape}")
+        _check_finite("the anchor's offsets", gap)
+        _check_finite("the outcomes", np.where(np.isnan(miss), 0.0, miss))
         for t in range(FUT):
             known = ~np.isnan(miss[:, t])
             self._kept[t].extend(zip(gap[known, t].tolist(), miss[known, t].tolist()))
@@ -258,7 +260,16 @@ def _mean(samples: np.ndarray, anchor: np.ndarray) -> np.ndarray:
     if samples.ndim != 3 or samples.shape[2] != FUT or anchor.shape != (samples.shape[0], FUT):
         raise ValueError(f"samples must be [N, S, {FUT}] and the anchor [N, {FUT}], got {samples.shape} "
                          f"and {anchor.shape}")
+    _check_finite("samples", samples)
+    _check_finite("the anchor", anchor)
     return samples.mean(axis=1)
+
+
+def _check_finite(what: str, a: np.ndarray) -> None:
+    """Raises ValueError naming the first window of `a` [N, ...] with a non-finite value."""
+    bad = ~np.isfinite(a.reshape(len(a), -1)).all(axis=1)
+    if bad.any():
+        raise ValueError(f"{what} hold non-finite values (first in window {int(np.flatnonzero(bad)[0])})")
 
 
 def shifted(samples: np.ndarray, anchor: np.ndarray, weight: np.ndarray) -> np.ndarray:

@@ -461,8 +461,8 @@ def add_online_blend(result: dict, args: argparse.Namespace, data: Scoring,
     """--online-blend: every other model but cv leaned toward the named one's mean forecast as an
     `OnlineBlend` would have done live (`replay_blend`), into each entry's ``online_blend`` (and
     each source's and, with --by-speed, each speed bin's): its errors [ft] and, per horizon, the
-    mean weight and the share of windows past the 100-outcome start; with samples, its 90% band
-    recalibrated online on the blended samples."""
+    mean weight and the share of windows past the start (--online-min outcomes); with samples,
+    its 90% band recalibrated online on the blended samples."""
     anchor_name = next(m for m in forecasts if m.partition(":")[0] == args.online_blend)
     anchor = forecasts[anchor_name].mean(axis=1)
     truth, window, least = data.test.future, online_windows(args.online_window)[0], args.online_min
