@@ -52,6 +52,7 @@ from gymnasium import spaces
 
 from crossfusor.data.platoon import FRAME_DT
 from crossfusor.data.windows import History
+from crossfusor.diffusion.online import TrackBand
 from crossfusor.predictor import Predictor
 from crossfusor.registry import make_predictor
 from envs.errors import EnvConfigError
@@ -104,9 +105,11 @@ class Forecaster:
                  horizons_s: tuple[float, ...] = DEFAULT_HORIZONS, num_samples: int = 8,
                  sampler_steps: int | None = 1, forecast_leader: bool = False,
                  virtual_gap: float = DEFAULT_VIRTUAL_GAP, device: str = "cpu", seed: int | None = None,
-                 refresh_every: int = 3, threads: int | None = 1, runtime: str = "torch") -> None:
+                 refresh_every: int = 3, threads: int | None = 1, runtime: str = "torch",
+                 online_window: int | None = None, online_min: int = 100) -> None:
         self.settings = ForecastSettings(predictor, horizons_s, num_samples, sampler_steps, forecast_leader,
-                                         virtual_gap, device, seed, refresh_every, threads, runtime)
+                                         virtual_gap, device, seed, refresh_every, threads, runtime,
+                                         online_window, online_min)
         self.refresh_every = refresh_every
         self.threads = threads
         self._cache: dict[str, Any] | None = None
@@ -123,6 +126,11 @@ class Forecaster:
                 raise EnvConfigError(f"runtime {runtime!r}: {getattr(self.predictor, 'name', predictor)} "
                                      "runs in torch only")
             self.predictor.set_runtime(runtime, threads or 1)
+        if online_window is not None and not self.predictor.stochastic:
+            raise EnvConfigError(f"online_window: {getattr(self.predictor, 'name', predictor)} gives one forecast, "
+                                 "no band to recalibrate")
+        # the band recalibrated on the ego's own outcomes (kept across episodes), and its record
+        self.online = None if online_window is None else TrackBand(online_window, online_min)
         self.num_samples = num_samples
         self.forecast_leader = forecast_leader
         self.virtual_gap = float(virtual_gap)
@@ -164,6 +172,8 @@ class Forecaster:
         self.base = base_env
         self._recorder = RoadRecorder(base_env.road)
         self._cache = None
+        if self.online is not None:
+            self.online.new_track()
 
     def detach(self) -> None:
         """Stop recording the road it records (a new one is attached at the next reset)."""
@@ -234,9 +244,14 @@ class Forecaster:
                               "forecast_seed": seed}
             return np.repeat(FORECAST_LOW, h)
         lead_now = facts["s_now"] + facts["gap"]  # the leader's rear bumper on the ego's lane [m]
+        frame = int(round(facts["time"] / FRAME_DT))
+        if self.online is not None:
+            self.online.observe(frame, facts["s_now"])
         samples, lead_disp = self._stale(facts, lead_now)
         if samples is None:
             samples = self.predict(hist, seed)[0]
+            if self.online is not None:
+                samples = self.online.shown(frame, facts["s_now"], samples)
             lead_disp = (self._leader_forecast(facts, seed)
                          if self.forecast_leader and facts["has_leader"] else None)
             self._cache = {"samples": samples, "s": facts["s_now"], "time": facts["time"],
@@ -328,21 +343,32 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
             (`crossfusor.diffusion.runtime`; CPU; the same samples to float
             rounding, in a fraction of the time: benchmarks/RESULTS.md, "The
             environment"; needs ``.[onnx]``).
+        online_window: None (default), or recalibrate the band on the ego's own outcomes: each
+            new forecast's samples are stretched about their mean (the point forecast stays)
+            by the conformal factor of the latest `online_window` outcomes per future frame
+            (`crossfusor.diffusion.online.TrackBand`, kept across episodes; row 3 and
+            ``info["forecast_samples"]`` carry the stretched samples).
+            ``forecaster.online.report(frames)`` gives how often the truth fell in the band
+            as shown and in the offline one. Needs a sampling predictor.
+        online_min: outcomes of a future frame before its band moves off the offline one.
     """
 
     def __init__(self, env: gym.Env, predictor: str | Path | Predictor = "crossfusor",
                  horizons_s: tuple[float, ...] = DEFAULT_HORIZONS, num_samples: int = 8,
                  sampler_steps: int | None = 1, forecast_leader: bool = False,
                  virtual_gap: float = DEFAULT_VIRTUAL_GAP, device: str = "cpu", seed: int | None = None,
-                 refresh_every: int = 3, threads: int | None = 1, runtime: str = "torch") -> None:
+                 refresh_every: int = 3, threads: int | None = 1, runtime: str = "torch",
+                 online_window: int | None = None, online_min: int = 100) -> None:
         gym.utils.RecordConstructorArgs.__init__(
             self, predictor=str(predictor) if not isinstance(predictor, Predictor) else predictor.name,
             horizons_s=horizons_s, num_samples=num_samples, sampler_steps=sampler_steps,
             forecast_leader=forecast_leader, virtual_gap=virtual_gap, device=device, seed=seed,
-            refresh_every=refresh_every, threads=threads, runtime=runtime)
+            refresh_every=refresh_every, threads=threads, runtime=runtime, online_window=online_window,
+            online_min=online_min)
         gym.ObservationWrapper.__init__(self, env)
         self.forecaster = Forecaster(predictor, horizons_s, num_samples, sampler_steps, forecast_leader,
-                                     virtual_gap, device, seed, refresh_every, threads, runtime)
+                                     virtual_gap, device, seed, refresh_every, threads, runtime,
+                                     online_window, online_min)
         self.observation_space = spaces.Dict({"base": env.observation_space,
                                               "forecast": self.forecaster.space})
 

@@ -14,6 +14,8 @@ from typing import Any, Callable, Iterable, Mapping
 import numpy as np
 
 from crossfusor.data.platoon import FRAME_DT, VIRTUAL_GAP
+from crossfusor.diffusion.online import LEVEL, check_settings
+from crossfusor.errors import ConfigError
 from envs.errors import EnvConfigError
 
 DEFAULT_HORIZONS = tuple(round(0.5 * i, 1) for i in range(1, 11))  # [s]
@@ -136,6 +138,8 @@ class ForecastSettings:
     refresh_every: int = 3
     threads: int | None = 1
     runtime: str = "torch"
+    online_window: int | None = None
+    online_min: int = 100
 
     def __post_init__(self) -> None:
         idx = self.horizon_index  # raises on bad horizons
@@ -150,11 +154,24 @@ class ForecastSettings:
                 ("threads", self.threads is None or (is_integer(self.threads) and self.threads >= 1),
                  "None (torch's own setting) or an integer >= 1"),
                 ("forecast_leader", isinstance(self.forecast_leader, bool), "True or False"),
-                ("runtime", self.runtime in ("torch", "onnx"), "'torch' or 'onnx' (ONNX Runtime, CPU)")):
+                ("runtime", self.runtime in ("torch", "onnx"), "'torch' or 'onnx' (ONNX Runtime, CPU)"),
+                ("online_window", self.online_window is None
+                 or (is_integer(self.online_window) and self.online_window >= 1),
+                 "None (no online band) or an integer >= 1 outcome"),
+                ("online_min", is_integer(self.online_min) and self.online_min >= 1, "an integer >= 1")):
             if not ok:
                 raise EnvConfigError(f"{name} must be {allowed}, got {getattr(self, name)!r}")
         if self.deferred and self.forecast_leader:
             raise EnvConfigError("forecast_leader is not available with predictor='defer' (batched)")
+        if self.online_window is not None:
+            if self.deferred:
+                raise EnvConfigError("online_window is not available with predictor='defer' (batched)")
+            if self.num_samples < 2:
+                raise EnvConfigError(f"online_window needs num_samples >= 2 (a band), got {self.num_samples}")
+            try:
+                check_settings(LEVEL, self.online_window, self.online_min)
+            except ConfigError as exc:
+                raise EnvConfigError(f"online_window {self.online_window}, online_min {self.online_min}: {exc}") from exc
 
     @property
     def horizon_index(self) -> np.ndarray:

@@ -645,3 +645,52 @@ def test_the_env_forecasts_on_onnx_runtime_as_it_does_in_torch():
         gym.make("CrossfusorHighway-v0", config=QUICK, forecast={"predictor": "cv", "runtime": "tvm"})
     with pytest.raises(EnvConfigError, match="runs in torch only"):
         gym.make("CrossfusorHighway-v0", config=QUICK, forecast={"predictor": "cv", "runtime": "onnx"})
+
+
+def test_the_online_band_stretches_each_fresh_forecast_by_the_egos_own_outcomes():
+    """Twin envs, the same traffic and forecast seeds, one with the online band: every forecast
+    keeps its mean and is stretched by the band's factor of its step; the band has taken in the
+    ego's outcomes, and is kept across episodes."""
+    from crossfusor.diffusion.online import stretch
+    from envs.drivers import idm_action
+
+    plain = make("crossfusor", num_samples=4, refresh_every=1)
+    online = make("crossfusor", num_samples=4, refresh_every=1, online_window=30, online_min=10)
+    track = online.unwrapped.forecaster.online
+    stretched = 0
+    for seed in (0, 1):
+        _, a = plain.reset(seed=seed)
+        _, b = online.reset(seed=seed)
+        for _ in range(100):
+            raw, shown = a["forecast_samples"], b["forecast_samples"]
+            factor = track.band.factors()
+            np.testing.assert_allclose(shown, stretch(raw[None], factor)[0], rtol=1e-5, atol=1e-5)
+            np.testing.assert_allclose(shown.mean(axis=0), raw.mean(axis=0), atol=1e-4)
+            stretched += bool((factor != 1.0).any())
+            act = idm_action(plain.unwrapped)
+            assert np.array_equal(act, idm_action(online.unwrapped))  # the same ego in both
+            *_, ta, tra, a = plain.step(act)
+            *_, tb, trb, b = online.step(act)
+            if ta or tra:
+                assert tb or trb
+                break
+        if seed == 0:
+            first = track.known.copy()
+    assert stretched > 50 and (track.known > first).all() and (first > 10).all()  # kept across episodes
+    r = track.report([9, 49])
+    assert r["outcomes"] == track.known[[9, 49]].tolist() and all(0 <= x <= 1 for x in r["inside_shown"])
+
+
+@pytest.mark.parametrize("forecast, fragment", [
+    ({"predictor": "cv", "online_window": 100}, "online_window: cv gives one forecast, no band to recalibrate"),
+    ({"predictor": "crossfusor", "online_window": 0}, "online_window must be None (no online band) or an integer"),
+    ({"predictor": "crossfusor", "online_window": 100, "online_min": 5}, "min_outcomes 5 is too few for a 0.9 band"),
+    ({"predictor": "crossfusor", "online_window": 100, "num_samples": 1}, "online_window needs num_samples >= 2"),
+    ({"predictor": "defer", "online_window": 100}, "online_window is not available with predictor='defer'"),
+])
+def test_a_bad_online_band_setting_is_an_error_naming_it(forecast, fragment):
+    from envs.errors import EnvConfigError
+
+    with pytest.raises(EnvConfigError) as made:
+        gym.make("CrossfusorHighway-v0", config=FAST, forecast=forecast)
+    assert fragment in str(made.value)

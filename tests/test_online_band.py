@@ -272,3 +272,62 @@ def test_blend_settings_and_shapes_out_of_range_are_refused():
     truth[:, 20:] = np.nan  # a frame not yet known is not an error
     blend.observe(samples, anchor, truth)
     assert blend.counts().tolist() == [3] * 20 + [0] * 30
+
+
+def test_a_track_band_scores_each_forecast_as_its_future_comes_in_once():
+    """A vehicle at 10 m/s with noise, forecast every 3 frames; by hand: an `OnlineBand` fed
+    each forecast's whole future at once, in the order the futures were made."""
+    from crossfusor.diffusion.online import TrackBand
+
+    rng = np.random.default_rng(12)
+    pos = np.cumsum(1.0 + 0.05 * rng.normal(size=400))  # m, one per frame
+    made = list(range(0, 300, 3))
+    forecasts = {f: np.arange(1, 51)[None] * 1.0 + 0.3 * rng.normal(size=(6, 50)) for f in made}
+    track = TrackBand(window=10_000, min_outcomes=20)
+    shown, factors = {}, {}
+    for frame in range(400):
+        track.observe(frame, pos[frame])
+        if frame in forecasts:
+            factors[frame] = track.band.factors()
+            shown[frame] = track.shown(frame, pos[frame], forecasts[frame])
+    truth = np.stack([pos[f + 1:f + 51] - pos[f] for f in made])
+    samples = np.stack([forecasts[f] for f in made])
+    # every outcome in once, and the band is the one fed them all by hand
+    assert track.known.tolist() == [len(made)] * 50
+    by_hand = OnlineBand(window=10_000, min_outcomes=20)
+    by_hand.observe(samples, truth)
+    np.testing.assert_allclose(track.band.factors(), by_hand.factors())
+    # each forecast shown with the band of its own frame, its mean as it was
+    for f in made:
+        np.testing.assert_allclose(shown[f], stretch(forecasts[f][None], factors[f])[0], rtol=1e-6)
+        np.testing.assert_allclose(shown[f].mean(axis=0), forecasts[f].mean(axis=0), atol=1e-9)
+    assert factors[made[0]].tolist() == [1.0] * 50 and (factors[made[-1]] != 1.0).any()
+    # the counts: inside the band as shown and inside the offline one
+    as_shown = np.stack([inside(forecasts[f][None], truth[i][None], factors[f])[0] for i, f in enumerate(made)])
+    offline = inside(samples, truth, np.ones(50))
+    assert track.inside_shown.tolist() == as_shown.sum(axis=0).tolist()
+    assert track.inside_offline.tolist() == offline.sum(axis=0).tolist()
+    r = track.report([9, 49])
+    assert r["outcomes"] == [len(made)] * 2 and r["inside_offline"] == pytest.approx(offline.mean(axis=0)[[9, 49]])
+    assert r["factor"] == pytest.approx(by_hand.factors([9, 49]).tolist())
+
+
+def test_a_new_track_keeps_the_band_and_what_came_in_and_drops_the_rest():
+    from crossfusor.diffusion.online import TrackBand
+
+    track = TrackBand(window=100, min_outcomes=10)
+    assert track.report([0])["inside_shown"] == [None]  # nothing in yet
+    track.observe(0, 0.0)
+    track.shown(0, 0.0, np.arange(1, 51)[None] + np.zeros((4, 1)) + np.arange(4)[:, None] * 0.1)
+    for frame in range(1, 11):
+        track.observe(frame, float(frame))
+    assert track.known.tolist() == [1] * 10 + [0] * 40  # the first 10 frames of its future
+    track.new_track()  # the episode ended: its last 40 frames never come
+    track.observe(0, 500.0)
+    for frame in range(1, 60):
+        track.observe(frame, 500.0 + frame)
+    assert track.known.tolist() == [1] * 10 + [0] * 40 and track.pending == 0
+    with pytest.raises(ValueError, match="position at frame 3 is not finite: nan"):
+        track.observe(3, float("nan"))
+    with pytest.raises(ConfigError, match="min_outcomes 5 is too few"):
+        TrackBand(window=100, min_outcomes=5)

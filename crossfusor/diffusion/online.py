@@ -187,6 +187,90 @@ class OnlineBand:
         return stretch(samples, self.factors())
 
 
+class TrackBand:
+    """An `OnlineBand` on one vehicle's live track: forecasts of its displacement made at frames
+    of a 10 Hz clock, and its position seen at each frame, from which each forecast's truth at
+    future frame k comes in at frame ``made + k + 1``, once. It also counts how often the truth
+    fell inside the band as shown and inside the offline one (`report`), so a live user sees how
+    well calibrated the forecasts have been. The driving env's ``online_window`` runs one on the
+    ego (`envs.ForecastObservation`).
+
+        >>> track = TrackBand()
+        >>> track.observe(frame, position)                 # every frame, first
+        >>> shown = track.shown(frame, position, samples)  # a new forecast [S, 50] (m from position)
+        >>> track.report([9, 19, 29, 39, 49])              # coverage so far, per future frame
+        >>> track.new_track()                              # a new episode: the band kept, the track not
+
+    Raises:
+        ConfigError: on a setting out of range.
+    """
+
+    def __init__(self, window: int = WINDOW, min_outcomes: int = MIN_OUTCOMES, level: float = LEVEL) -> None:
+        self.band = OnlineBand(level, window, min_outcomes)
+        self._seen: dict[int, float] = {}  # frame -> position, this track
+        self._pending: list[list] = []  # [frame made, position then, samples [1, S, 50], factor [50], known [50]]
+        self.known = np.zeros(FUT, np.int64)  # outcomes in, per future frame
+        self.inside_shown = np.zeros(FUT, np.int64)  # of them, inside the band as shown
+        self.inside_offline = np.zeros(FUT, np.int64)  # inside the offline band (factor 1)
+
+    def new_track(self) -> None:
+        """Forget the track (a new episode); the band and the counts are kept. A forecast whose
+        future had not all come in keeps only the outcomes it had."""
+        self._seen.clear()
+        self._pending.clear()
+
+    def observe(self, frame: int, position: float) -> None:
+        """The vehicle's `position` (m, along its lane) at `frame`: every pending forecast's
+        outcomes known by now go into the band and the counts."""
+        if not math.isfinite(position):
+            raise ValueError(f"position at frame {frame} is not finite: {position}")
+        self._seen[int(frame)] = float(position)
+        keep = []
+        for item in self._pending:
+            made, x0, samples, factor, known = item
+            at = made + np.arange(1, FUT + 1)
+            truth = np.array([self._seen.get(int(f), np.nan) for f in at]) - x0
+            new = ~known & ~np.isnan(truth)
+            if new.any():
+                truth = np.where(new, truth, np.nan)[None]
+                self.band.observe(samples, truth)
+                self.known += new
+                self.inside_shown += new & inside(samples, truth, factor, self.band.level)[0]
+                self.inside_offline += new & inside(samples, truth, np.ones(FUT), self.band.level)[0]
+                known |= new
+            if at[-1] > frame:  # some of its future is still to come
+                keep.append(item)
+        self._pending = keep
+        oldest = min((item[0] for item in self._pending), default=frame)
+        for f in [f for f in self._seen if f < oldest]:
+            del self._seen[f]
+
+    @property
+    def pending(self) -> int:
+        """Forecasts of this track whose future has not all come in."""
+        return len(self._pending)
+
+    def shown(self, frame: int, position: float, samples: np.ndarray) -> np.ndarray:
+        """samples [S, 50] of a forecast made at `frame` (displacements from `position`, m),
+        stretched by the band as it stands; remembered, to be scored as its future comes in."""
+        samples = np.asarray(samples)[None]
+        factor = self.band.factors()
+        self._pending.append([int(frame), float(position), samples, factor, np.zeros(FUT, bool)])
+        return stretch(samples, factor)[0]
+
+    def report(self, frames: list[int] | None = None) -> dict[str, list]:
+        """Per future frame (`frames`: only those): ``outcomes`` in, the share ``inside_shown`` of
+        them inside the band as shown and ``inside_offline`` inside the offline band (None before
+        any outcome), and the ``factor`` the band stands at now."""
+        idx = np.arange(FUT) if frames is None else np.asarray(frames)
+
+        def share(hits: np.ndarray) -> list:
+            return [float(h / n) if n else None for h, n in zip(hits[idx], self.known[idx])]
+
+        return {"outcomes": self.known[idx].tolist(), "inside_shown": share(self.inside_shown),
+                "inside_offline": share(self.inside_offline), "factor": self.band.factors(list(idx)).tolist()}
+
+
 class OnlineBlend:
     """A forecast leaned toward a second forecaster's (a physics model's, IDM fitted on the same
     data) by as much as the latest outcomes say it should.
