@@ -421,6 +421,9 @@ python benchmarks/env_speed.py --seed 0 --steps 300 --sampler-steps 1 --refresh 
 for p in crossfusor-ngsim crossfusor; do
   python benchmarks/env_speed.py --seed 0 --steps 300 --sampler-steps 1 --refresh 1,3 --runtime torch --predictor $p
 done  # > env-speed-ngsim.txt, env-speed-default-beside-ngsim.txt
+# The env's forecast band on the ego's own future, offline and recalibrated online (IDM ego)
+python benchmarks/env_band.py --predictor crossfusor,crossfusor-ngsim --episodes 20 --seed 100 \
+  --no-progress --json $R/env-band.json
 # ACC on the fresh range, seeds 5000-5499, once per driver
 for a in idm-lagged pretrained idm; do
   python -m agents.evaluate --agent $a --episodes 500 --seed 5000 --no-progress --json $R/acc-fresh-$a.json
