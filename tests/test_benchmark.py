@@ -546,3 +546,27 @@ def test_target_spread_reports_what_a_frame_shift_weighs(tmp_path, capsys, monke
     assert f"target spread {rs[0] * 1000:.1f} mm at 0.1 s" in out
     assert main([str(tmp_path / "gone.pt")]) == 2
     assert capsys.readouterr().err.strip() == f"error: {tmp_path / 'gone.pt'}: no such file"
+
+
+def test_the_env_band_script_counts_the_egos_outcomes_and_refuses_bad_flags_before_writing(tmp_path, capsys,
+                                                                                          monkeypatch):
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    main = importlib.import_module("env_band").main
+    out = tmp_path / "band.json"
+    for flags, fragment in ((["--predictor", "cv"], "online_window: cv gives one forecast"),
+                            (["--episodes", "1"], "--episodes must be >= 2"),
+                            (["--min-outcomes", "5"], "min_outcomes 5 is too few")):
+        assert main(flags + ["--json", str(out), "--no-progress"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("error: ") and fragment in err[0], err
+        assert not out.exists()
+    flags = ["--predictor", "crossfusor", "--episodes", "2", "--duration", "3", "--samples", "4", "--window", "30",
+             "--min-outcomes", "10", "--seed", "3", "--json", str(out), "--no-progress"]
+    assert main(flags) == 0
+    (record,) = json.loads(out.read_text())["records"]
+    n, late = record["outcomes"], record["outcomes_second_half"]
+    # 3 s episodes: the 1 s outcomes of both come in, none at 5 s, each once
+    assert n[0] > late[0] > 0 and n[-1] == 0 and record["inside_shown"][-1] is None
+    assert all(0 <= x <= 1 for x in record["inside_shown"][:1] + record["inside_offline"][:1])
+    assert record["steps"] == 60 and record["seeds"] == [3, 4]
+    assert "| crossfusor | online |" in capsys.readouterr().out
