@@ -28,6 +28,8 @@ import torch
 from tqdm import tqdm
 
 import envs  # noqa: F401  (registers CrossfusorHighway-v0)
+from crossfusor.diffusion.online import LEVEL, check_settings
+from crossfusor.errors import ConfigError
 from envs.drivers import idm_action
 from envs.errors import EnvConfigError
 
@@ -95,6 +97,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.episodes < 2:
             raise EnvConfigError(f"--episodes must be >= 2 (a first and a second half), got {args.episodes}")
+        try:
+            check_settings(LEVEL, args.window, args.min_outcomes)
+        except ConfigError as exc:  # named as this command's flags are
+            raise EnvConfigError(str(exc).replace("min_outcomes", "--min-outcomes").replace("window", "--window")
+                                 ) from exc
         names = [n for n in args.predictor.split(",") if n]
         if not names:
             raise EnvConfigError(f"--predictor: no predictor in {args.predictor!r}")

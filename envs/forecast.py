@@ -131,6 +131,7 @@ class Forecaster:
                                  "no band to recalibrate")
         # the band recalibrated on the ego's own outcomes (kept across episodes), and its record
         self.online = None if online_window is None else TrackBand(online_window, online_min)
+        self._track_segment, self._track_lane = None, None
         self.num_samples = num_samples
         self.forecast_leader = forecast_leader
         self.virtual_gap = float(virtual_gap)
@@ -172,6 +173,7 @@ class Forecaster:
         self.base = base_env
         self._recorder = RoadRecorder(base_env.road)
         self._cache = None
+        self._track_segment, self._track_lane = None, None
         if self.online is not None:
             self.online.new_track()
 
@@ -244,14 +246,14 @@ class Forecaster:
                               "forecast_seed": seed}
             return np.repeat(FORECAST_LOW, h)
         lead_now = facts["s_now"] + facts["gap"]  # the leader's rear bumper on the ego's lane [m]
-        frame = int(round(facts["time"] / FRAME_DT))
         if self.online is not None:
-            self.online.observe(frame, facts["s_now"])
+            s_track = self._track_position(facts)
+            self.online.observe(facts["time"], s_track)
         samples, lead_disp = self._stale(facts, lead_now)
         if samples is None:
             samples = self.predict(hist, seed)[0]
             if self.online is not None:
-                samples = self.online.shown(frame, facts["s_now"], samples)
+                samples = self.online.shown(facts["time"], s_track, samples)
             lead_disp = (self._leader_forecast(facts, seed)
                          if self.forecast_leader and facts["has_leader"] else None)
             self._cache = {"samples": samples, "s": facts["s_now"], "time": facts["time"],
@@ -261,6 +263,16 @@ class Forecaster:
                            "has_leader": facts["has_leader"], "has_follower": facts["has_follower"],
                            "forecast_samples": samples}
         return out
+
+    def _track_position(self, facts: dict[str, Any]) -> float:
+        """The ego's position [m] for the online band's track: along the lane it was on when it
+        entered its road segment (parallel lanes share it), a new track at a new segment."""
+        segment = facts["key"][0][:2]
+        if segment != self._track_segment:
+            self.online.new_track()
+            self._track_segment = segment
+            self._track_lane = self.base.road.network.get_lane(facts["key"][0])
+        return float(self._track_lane.local_coordinates(self.base.vehicle.position)[0])
 
     def _stale(self, facts: dict[str, Any], lead_now: float) -> tuple[np.ndarray | None, np.ndarray | None]:
         """The last forecast (the ego's samples, and the leader's mean displacement
@@ -349,7 +361,10 @@ class ForecastObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArg
             (`crossfusor.diffusion.online.TrackBand`, kept across episodes; row 3 and
             ``info["forecast_samples"]`` carry the stretched samples).
             ``forecaster.online.report(frames)`` gives how often the truth fell in the band
-            as shown and in the offline one. Needs a sampling predictor.
+            as shown and in the offline one. The truth is the ego's position along the lane
+            it entered its road segment on, at any step length; a new segment or episode
+            starts a new track, the outcomes still to come then uncounted. A forecast re-based
+            between refreshes keeps its stretch. Needs a sampling predictor.
         online_min: outcomes of a future frame before its band moves off the offline one.
     """
 

@@ -170,8 +170,9 @@ class ForecastSettings:
                 raise EnvConfigError(f"online_window needs num_samples >= 2 (a band), got {self.num_samples}")
             try:
                 check_settings(LEVEL, self.online_window, self.online_min)
-            except ConfigError as exc:
-                raise EnvConfigError(f"online_window {self.online_window}, online_min {self.online_min}: {exc}") from exc
+            except ConfigError as exc:  # named as the env's settings are
+                raise EnvConfigError(str(exc).replace("min_outcomes", "online_min").replace("window", "online_window")
+                                     ) from exc
 
     @property
     def horizon_index(self) -> np.ndarray:

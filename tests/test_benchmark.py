@@ -555,7 +555,7 @@ def test_the_env_band_script_counts_the_egos_outcomes_and_refuses_bad_flags_befo
     out = tmp_path / "band.json"
     for flags, fragment in ((["--predictor", "cv"], "online_window: cv gives one forecast"),
                             (["--episodes", "1"], "--episodes must be >= 2"),
-                            (["--min-outcomes", "5"], "min_outcomes 5 is too few")):
+                            (["--min-outcomes", "5"], "--min-outcomes 5 is too few")):
         assert main(flags + ["--json", str(out), "--no-progress"]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("error: ") and fragment in err[0], err

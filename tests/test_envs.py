@@ -684,7 +684,7 @@ def test_the_online_band_stretches_each_fresh_forecast_by_the_egos_own_outcomes(
 @pytest.mark.parametrize("forecast, fragment", [
     ({"predictor": "cv", "online_window": 100}, "online_window: cv gives one forecast, no band to recalibrate"),
     ({"predictor": "crossfusor", "online_window": 0}, "online_window must be None (no online band) or an integer"),
-    ({"predictor": "crossfusor", "online_window": 100, "online_min": 5}, "min_outcomes 5 is too few for a 0.9 band"),
+    ({"predictor": "crossfusor", "online_window": 100, "online_min": 5}, "online_min 5 is too few for a 0.9 band"),
     ({"predictor": "crossfusor", "online_window": 100, "num_samples": 1}, "online_window needs num_samples >= 2"),
     ({"predictor": "defer", "online_window": 100}, "online_window is not available with predictor='defer'"),
 ])
@@ -694,3 +694,72 @@ def test_a_bad_online_band_setting_is_an_error_naming_it(forecast, fragment):
     with pytest.raises(EnvConfigError) as made:
         gym.make("CrossfusorHighway-v0", config=FAST, forecast=forecast)
     assert fragment in str(made.value)
+
+
+def test_the_online_band_scores_each_fresh_forecast_against_the_egos_own_track():
+    """Refreshed every 3rd step (the default), over two episodes: by hand, from the ego's
+    positions read off the road after each step and the forecasts as the predictor made them,
+    each fresh forecast's outcomes in once, at the moments 0.1-5 s after it, until its episode
+    ended; the offline band's hits the same."""
+    from crossfusor.diffusion.online import inside
+    from envs.drivers import idm_action
+
+    env = make("crossfusor", num_samples=4, online_window=30, online_min=10)
+    track = env.unwrapped.forecaster.online
+    made, shown = [], track.shown
+
+    def spy(time, position, samples):  # the forecast as the predictor made it
+        made.append((time, np.array(samples)))
+        return shown(time, position, samples)
+
+    track.shown = spy
+    known, hits = np.zeros(50, int), np.zeros(50, int)
+    for seed in (4, 5):
+        first = len(made)
+        env.reset(seed=seed)
+        base = env.unwrapped
+        times, s = [], []
+        for _ in range(60):
+            times.append(base.time)
+            s.append(base.road.network.get_lane(base.vehicle.lane_index).local_coordinates(base.vehicle.position)[0])
+            *_, term, trunc, _ = env.step(idm_action(base))
+            if term or trunc:
+                break
+        times.append(base.time)
+        s.append(base.road.network.get_lane(base.vehicle.lane_index).local_coordinates(base.vehicle.position)[0])
+        for t0, samples in made[first:]:
+            due = t0 + 0.1 * np.arange(1, 51)
+            came = due <= times[-1] + 1e-6
+            truth = np.where(came, np.interp(due, times, s) - np.interp(t0, times, s), np.nan)
+            known += came
+            hits += came & inside(samples[None], truth[None], np.ones(50))[0]
+        assert 0.3 * len(times) < len(made) - first < 0.4 * len(times) + 1  # a fresh one every 3rd step
+    assert track.known.tolist() == known.tolist() and known[0] > known[-1] > 0
+    assert track.inside_offline.tolist() == hits.tolist()
+
+
+def test_the_online_band_starts_a_new_track_on_a_new_road_segment():
+    """merge-v0 at its own 1 Hz: the ego's lane position restarts at each road segment, so the
+    band's track does too, and within a track the positions it is fed run on, step by step."""
+    from envs import ForecastObservation
+
+    env = ForecastObservation(gym.make("merge-v0"), predictor="crossfusor", num_samples=4, online_window=30,
+                              online_min=10)
+    track = env.forecaster.online
+    fed, observe, new_track = [[]], track.observe, track.new_track
+    track.observe = lambda time, position: (fed[-1].append((time, position)), observe(time, position))
+    track.new_track = lambda: (fed.append([]), new_track())
+    env.reset(seed=2)
+    segments = [env.unwrapped.vehicle.lane_index[:2]]
+    for _ in range(15):
+        *_, term, trunc, _ = env.step(1)
+        segments.append(env.unwrapped.vehicle.lane_index[:2])
+        if term or trunc:
+            break
+    assert ("a", "b") in segments and ("b", "c") in segments  # the ego crossed into a new segment
+    tracks = [t for t in fed if t]
+    assert len(tracks) == len(dict.fromkeys(segments))
+    for t in tracks:
+        steps = np.diff([p for _, p in t])
+        assert ((steps > 0) & (steps < 45)).all(), steps  # at most 45 m in a 1 s step
+    assert track.known[0] > 0

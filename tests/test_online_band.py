@@ -67,6 +67,26 @@ def test_the_window_keeps_the_latest_outcomes_and_the_offline_band_holds_until_e
     assert fresh.counts().tolist() == [2] * 10 + [0] * 40
 
 
+def test_the_band_is_the_conformal_quantile_of_the_latest_outcomes_however_they_come():
+    """Against a band by hand (a list per frame, the latest `window` kept): batches of every
+    size, more than a window at once among them, with frames not yet known."""
+    from collections import deque
+
+    rng = np.random.default_rng(8)
+    band = OnlineBand(window=37, min_outcomes=12)
+    kept = [deque(maxlen=37) for _ in range(50)]
+    for rows in (1, 5, 60, 3, 0, 20, 41, 2, 7):
+        need = rng.exponential(size=(rows, 50))
+        need[rng.random(size=need.shape) < 0.3] = np.nan
+        band.observe_stretch(need)
+        for t in range(50):
+            kept[t].extend(x for x in need[:, t] if not np.isnan(x))
+        by_hand = [sorted(k)[math.ceil((len(k) + 1) * 0.9 - 1e-9) - 1] if len(k) >= 12 else 1.0 for k in kept]
+        assert band.counts().tolist() == [len(k) for k in kept]
+        np.testing.assert_array_equal(band.factors(), by_hand)
+        np.testing.assert_array_equal(band.factors([49, 3]), [by_hand[49], by_hand[3]])
+
+
 def test_the_replay_uses_only_outcomes_known_at_each_forecasts_frame():
     """window 1, min 1: window j at frame t is stretched by the outcome of the latest window whose
     truth at that future frame was known by t, that is whose last frame is at most t - k - 1."""
@@ -286,10 +306,10 @@ def test_a_track_band_scores_each_forecast_as_its_future_comes_in_once():
     track = TrackBand(window=10_000, min_outcomes=20)
     shown, factors = {}, {}
     for frame in range(400):
-        track.observe(frame, pos[frame])
+        track.observe(frame * 0.1, pos[frame])
         if frame in forecasts:
             factors[frame] = track.band.factors()
-            shown[frame] = track.shown(frame, pos[frame], forecasts[frame])
+            shown[frame] = track.shown(frame * 0.1, pos[frame], forecasts[frame])
     truth = np.stack([pos[f + 1:f + 51] - pos[f] for f in made])
     samples = np.stack([forecasts[f] for f in made])
     # every outcome in once, and the band is the one fed them all by hand
@@ -317,17 +337,46 @@ def test_a_new_track_keeps_the_band_and_what_came_in_and_drops_the_rest():
 
     track = TrackBand(window=100, min_outcomes=10)
     assert track.report([0])["inside_shown"] == [None]  # nothing in yet
-    track.observe(0, 0.0)
-    track.shown(0, 0.0, np.arange(1, 51)[None] + np.zeros((4, 1)) + np.arange(4)[:, None] * 0.1)
+    track.observe(0.0, 0.0)
+    track.shown(0.0, 0.0, np.arange(1, 51)[None] + np.zeros((4, 1)) + np.arange(4)[:, None] * 0.1)
     for frame in range(1, 11):
-        track.observe(frame, float(frame))
+        track.observe(frame * 0.1, float(frame))
     assert track.known.tolist() == [1] * 10 + [0] * 40  # the first 10 frames of its future
     track.new_track()  # the episode ended: its last 40 frames never come
-    track.observe(0, 500.0)
+    track.observe(0.0, 500.0)
     for frame in range(1, 60):
-        track.observe(frame, 500.0 + frame)
+        track.observe(frame * 0.1, 500.0 + frame)
     assert track.known.tolist() == [1] * 10 + [0] * 40 and track.pending == 0
-    with pytest.raises(ValueError, match="position at frame 3 is not finite: nan"):
-        track.observe(3, float("nan"))
+    with pytest.raises(ValueError, match=r"position nan at time 6.0 s is not finite"):
+        track.observe(6.0, float("nan"))
+    with pytest.raises(ValueError, match=r"time 1.0 s is before the track's last step \(5.9"):
+        track.observe(1.0, 0.0)
+    with pytest.raises(ValueError, match="a forecast made at 7.0 s needs the track observed then first"):
+        track.shown(7.0, 0.0, np.zeros((4, 50)))
+    with pytest.raises(ValueError, match=r"frames must be future frames 0-49, got \[50, -1\]"):
+        track.report([3, 50, -1])
     with pytest.raises(ConfigError, match="min_outcomes 5 is too few"):
         TrackBand(window=100, min_outcomes=5)
+
+
+@pytest.mark.parametrize("step", [1 / 15, 0.2, 1.0])
+def test_a_track_band_takes_the_truth_between_steps_of_any_length(step):
+    """A vehicle at 12 m/s seen every `step` s (15 Hz, 5 Hz, 1 Hz): every future frame of every
+    forecast gets its outcome once, at the frame's own moment (interpolated: exact at constant
+    speed), and the counts are those of the exact truth."""
+    from crossfusor.diffusion.online import TrackBand
+
+    rng = np.random.default_rng(3)
+    times = np.arange(0, 30, step)
+    made = times[times < 20][::2]
+    forecasts = [12.0 * np.arange(1, 51)[None] * 0.1 + rng.normal(size=(5, 50)) * 0.1 * np.sqrt(np.arange(1, 51))
+                 for _ in made]
+    track = TrackBand(window=10_000, min_outcomes=10_000)  # the offline band all along
+    for t in times:
+        track.observe(t, 7.0 + 12.0 * t)
+        if t in made:
+            track.shown(t, 7.0 + 12.0 * t, forecasts[int(np.flatnonzero(made == t)[0])])
+    truth = np.tile(12.0 * np.arange(1, 51) * 0.1, (len(made), 1))
+    assert track.known.tolist() == [len(made)] * 50 and track.pending == 0
+    assert track.inside_offline.tolist() == inside(np.stack(forecasts), truth, np.ones(50)).sum(axis=0).tolist()
+    assert 0 < track.inside_offline.sum() < 50 * len(made)

@@ -47,6 +47,7 @@ from collections import deque
 
 import numpy as np
 
+from crossfusor.data.platoon import FRAME_DT
 from crossfusor.data.windows import FUT
 from crossfusor.errors import ConfigError
 
@@ -56,6 +57,8 @@ EPS = 1e-6
 #: The defaults of `OnlineBand` and of the benchmark's online band (chosen on val, RESULTS.md).
 WINDOW = 1000
 MIN_OUTCOMES = 100
+#: Times closer than this [s] are the same moment (a track's clock sums its steps in floats).
+TIME_EPS = 1e-6
 
 
 def _central(samples: np.ndarray, level: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -76,6 +79,10 @@ def needed_stretch(samples: np.ndarray, truth: np.ndarray, level: float = LEVEL)
     mean, lo, hi = _central(samples, level)
     if truth.shape != mean.shape:
         raise ValueError(f"truth must be {mean.shape}, got {truth.shape}")
+    return _need(mean, lo, hi, truth)
+
+
+def _need(mean: np.ndarray, lo: np.ndarray, hi: np.ndarray, truth: np.ndarray) -> np.ndarray:
     d = truth - mean
     side = np.where(d >= 0, hi - mean, mean - lo)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -149,7 +156,9 @@ class OnlineBand:
     def __init__(self, level: float = LEVEL, window: int = WINDOW, min_outcomes: int = MIN_OUTCOMES) -> None:
         check_settings(level, window, min_outcomes)
         self.level, self.window, self.min_outcomes = level, window, min_outcomes
-        self._kept = [deque(maxlen=window) for _ in range(FUT)]
+        self._kept = np.full((FUT, window), np.inf)  # per future frame, a ring of the latest
+        self._count = np.zeros(FUT, np.int64)  # outcomes taken in so far, per future frame
+        self._factors: np.ndarray | None = None  # factors() of every frame, until new outcomes
 
     def observe(self, samples: np.ndarray, truth: np.ndarray) -> None:
         """Take in outcomes: forecasts `samples` [N, S, 50] as they were made (before `apply`)
@@ -160,27 +169,38 @@ class OnlineBand:
         """Take in outcomes as `needed_stretch` gives them, [N, 50], NaN where not yet known."""
         if need.ndim != 2 or need.shape[1] != FUT:
             raise ValueError(f"outcomes must be [N, {FUT}], got {need.shape}")
-        for t in range(FUT):
-            col = need[:, t]
-            self._kept[t].extend(col[~np.isnan(col)].tolist())
+        known = ~np.isnan(need)
+        if not known.any():
+            return
+        order = np.cumsum(known, axis=0) - 1  # each outcome's place among its frame's new ones
+        total = known.sum(axis=0)
+        latest = known & (order >= total - self.window)  # more than a window at once: the latest
+        rows, frames = np.nonzero(latest)
+        self._kept[frames, (self._count[frames] + order[rows, frames]) % self.window] = need[rows, frames]
+        self._count += total
+        self._factors = None
 
     def counts(self) -> np.ndarray:
         """[50] outcomes kept per future frame."""
-        return np.array([len(k) for k in self._kept])
+        return np.minimum(self._count, self.window)
 
     def factors(self, frames: list[int] | None = None) -> np.ndarray:
         """The stretch per future frame (`frames`: only those, in that order): the conformal
         quantile of the kept outcomes, 1 (the offline band) where fewer than `min_outcomes`."""
-        out = []
-        for t in range(FUT) if frames is None else frames:
-            kept = self._kept[t]
-            n = len(kept)
-            if n < self.min_outcomes:
-                out.append(1.0)
-                continue
-            k = conformal_rank(n, self.level)  # <= n: check_settings
-            out.append(float(np.partition(np.fromiter(kept, float, n), k - 1)[k - 1]))
-        return np.array(out)
+        if frames is None:
+            if self._factors is None:
+                self._factors = self.factors(list(range(FUT)))
+            return self._factors.copy()
+        idx = np.asarray(frames, dtype=int)
+        n = self.counts()[idx]
+        out = np.ones(len(idx))
+        warm = n >= self.min_outcomes
+        if warm.any():
+            rank = np.ceil((n[warm] + 1) * self.level - 1e-9).astype(int)  # conformal_rank; <= n: check_settings
+            # the empty slots hold inf, past every outcome: the rank-th smallest is the outcomes' own
+            kept = np.partition(self._kept[idx[warm]], np.unique(rank - 1), axis=1)
+            out[warm] = kept[np.arange(len(rank)), rank - 1]
+        return out
 
     def apply(self, samples: np.ndarray) -> np.ndarray:
         """samples [N, S, 50] stretched about their mean by the current `factors`."""
@@ -188,18 +208,23 @@ class OnlineBand:
 
 
 class TrackBand:
-    """An `OnlineBand` on one vehicle's live track: forecasts of its displacement made at frames
-    of a 10 Hz clock, and its position seen at each frame, from which each forecast's truth at
-    future frame k comes in at frame ``made + k + 1``, once. It also counts how often the truth
-    fell inside the band as shown and inside the offline one (`report`), so a live user sees how
-    well calibrated the forecasts have been. The driving env's ``online_window`` runs one on the
-    ego (`envs.ForecastObservation`).
+    """An `OnlineBand` on one vehicle's live track: forecasts of its displacement at the 50
+    future frames (0.1 s apart) of the moment they are made, and its position seen at each
+    step, whatever the step's length. A forecast's truth at a future frame comes in once the
+    track has passed that moment: the position there, interpolated linearly between the steps
+    on either side (exact at 10 Hz, where the steps fall on the frames), taken in once. It also
+    counts how often the truth fell inside the band as shown and inside the offline one
+    (`report`), so a live user sees how well calibrated the forecasts have been. The driving
+    env's ``online_window`` runs one on the ego (`envs.ForecastObservation`).
 
         >>> track = TrackBand()
-        >>> track.observe(frame, position)                 # every frame, first
-        >>> shown = track.shown(frame, position, samples)  # a new forecast [S, 50] (m from position)
-        >>> track.report([9, 19, 29, 39, 49])              # coverage so far, per future frame
-        >>> track.new_track()                              # a new episode: the band kept, the track not
+        >>> track.observe(time, position)                 # every step, first [s], [m]
+        >>> shown = track.shown(time, position, samples)  # a new forecast [S, 50] (m from position)
+        >>> track.report([9, 19, 29, 39, 49])             # coverage so far, per future frame
+        >>> track.new_track()                             # a new episode: the band kept, the track not
+
+    A track ends with `new_track`; the outcomes of its last forecasts that had not come in by
+    then are never counted (at an episode's end, a crash's, its longest horizons).
 
     Raises:
         ConfigError: on a setting out of range.
@@ -207,62 +232,101 @@ class TrackBand:
 
     def __init__(self, window: int = WINDOW, min_outcomes: int = MIN_OUTCOMES, level: float = LEVEL) -> None:
         self.band = OnlineBand(level, window, min_outcomes)
-        self._seen: dict[int, float] = {}  # frame -> position, this track
-        self._pending: list[list] = []  # [frame made, position then, samples [1, S, 50], factor [50], known [50]]
         self.known = np.zeros(FUT, np.int64)  # outcomes in, per future frame
         self.inside_shown = np.zeros(FUT, np.int64)  # of them, inside the band as shown
         self.inside_offline = np.zeros(FUT, np.int64)  # inside the offline band (factor 1)
+        self.new_track()
 
     def new_track(self) -> None:
         """Forget the track (a new episode); the band and the counts are kept. A forecast whose
         future had not all come in keeps only the outcomes it had."""
-        self._seen.clear()
-        self._pending.clear()
+        self._times: list[float] = []  # the track's steps [s], rising
+        self._positions: list[float] = []  # [m]
+        self._made = np.zeros(0)  # per pending forecast: when made [s]
+        self._x0 = np.zeros(0)  # its position then [m]
+        self._central = np.zeros((3, 0, FUT))  # its mean, lo, hi [m]
+        self._factor = np.zeros((0, FUT))  # the stretch it was shown with
+        self._known = np.zeros((0, FUT), bool)  # its outcomes in so far
 
-    def observe(self, frame: int, position: float) -> None:
-        """The vehicle's `position` (m, along its lane) at `frame`: every pending forecast's
-        outcomes known by now go into the band and the counts."""
-        if not math.isfinite(position):
-            raise ValueError(f"position at frame {frame} is not finite: {position}")
-        self._seen[int(frame)] = float(position)
-        keep = []
-        for item in self._pending:
-            made, x0, samples, factor, known = item
-            at = made + np.arange(1, FUT + 1)
-            truth = np.array([self._seen.get(int(f), np.nan) for f in at]) - x0
-            new = ~known & ~np.isnan(truth)
-            if new.any():
-                truth = np.where(new, truth, np.nan)[None]
-                self.band.observe(samples, truth)
-                self.known += new
-                self.inside_shown += new & inside(samples, truth, factor, self.band.level)[0]
-                self.inside_offline += new & inside(samples, truth, np.ones(FUT), self.band.level)[0]
-                known |= new
-            if at[-1] > frame:  # some of its future is still to come
-                keep.append(item)
-        self._pending = keep
-        oldest = min((item[0] for item in self._pending), default=frame)
-        for f in [f for f in self._seen if f < oldest]:
-            del self._seen[f]
+    def observe(self, time: float, position: float) -> None:
+        """The vehicle's `position` (m, along its lane) at `time` (s; a second call at the same
+        time replaces the first): every pending forecast's outcomes known by now go into the
+        band and the counts.
+
+        Raises:
+            ValueError: on a non-finite position, or a time before the last one.
+        """
+        time, position = float(time), float(position)
+        if not (math.isfinite(position) and math.isfinite(time)):
+            raise ValueError(f"position {position} at time {time} s is not finite")
+        if self._times and time < self._times[-1]:
+            raise ValueError(f"time {time} s is before the track's last step ({self._times[-1]} s): "
+                             "a new track needs new_track()")
+        if self._times and time == self._times[-1]:
+            self._positions[-1] = position
+        else:
+            self._times.append(time)
+            self._positions.append(position)
+        if not len(self._made):
+            del self._times[:-1], self._positions[:-1]
+            return
+        due_at = self._made[:, None] + FRAME_DT * np.arange(1, FUT + 1)  # [P, 50]
+        new = ~self._known & (due_at <= time + TIME_EPS)
+        if new.any():
+            truth = np.full(due_at.shape, np.nan)
+            truth[new] = np.interp(due_at[new], self._times, self._positions) - np.broadcast_to(
+                self._x0[:, None], due_at.shape)[new]
+            mean, lo, hi = self._central
+            self.band.observe_stretch(_need(mean, lo, hi, truth))
+            self.known += new.sum(axis=0)
+            self.inside_shown += (new & _held(mean, lo, hi, truth, self._factor)).sum(axis=0)
+            self.inside_offline += (new & _held(mean, lo, hi, truth, np.ones(FUT))).sum(axis=0)
+            self._known |= new
+        keep = ~self._known.all(axis=1)
+        self._made, self._x0, self._factor, self._known = (
+            self._made[keep], self._x0[keep], self._factor[keep], self._known[keep])
+        self._central = self._central[:, keep]
+        oldest = self._made.min() if len(self._made) else time  # steps before it are needed no more
+        first = max(0, int(np.searchsorted(self._times, oldest + TIME_EPS, side="right")) - 1)
+        del self._times[:first], self._positions[:first]
 
     @property
     def pending(self) -> int:
         """Forecasts of this track whose future has not all come in."""
-        return len(self._pending)
+        return len(self._made)
 
-    def shown(self, frame: int, position: float, samples: np.ndarray) -> np.ndarray:
-        """samples [S, 50] of a forecast made at `frame` (displacements from `position`, m),
-        stretched by the band as it stands; remembered, to be scored as its future comes in."""
+    def shown(self, time: float, position: float, samples: np.ndarray) -> np.ndarray:
+        """samples [S, 50] of a forecast made at `time` (displacements from `position`, m; the
+        track observed at `time` first), stretched by the band as it stands; remembered, to be
+        scored as its future comes in.
+
+        Raises:
+            ValueError: before the track was observed at `time`, or on samples not [S >= 2, 50].
+        """
+        if not self._times or abs(float(time) - self._times[-1]) > TIME_EPS:
+            raise ValueError(f"a forecast made at {time} s needs the track observed then first")
         samples = np.asarray(samples)[None]
+        central = np.stack(_central(samples, self.band.level))  # [3, 1, 50]
         factor = self.band.factors()
-        self._pending.append([int(frame), float(position), samples, factor, np.zeros(FUT, bool)])
+        self._made = np.append(self._made, float(time))
+        self._x0 = np.append(self._x0, float(position))
+        self._central = np.concatenate([self._central, central], axis=1)
+        self._factor = np.vstack([self._factor, factor])
+        self._known = np.vstack([self._known, np.zeros(FUT, bool)])
         return stretch(samples, factor)[0]
 
     def report(self, frames: list[int] | None = None) -> dict[str, list]:
-        """Per future frame (`frames`: only those): ``outcomes`` in, the share ``inside_shown`` of
-        them inside the band as shown and ``inside_offline`` inside the offline band (None before
-        any outcome), and the ``factor`` the band stands at now."""
-        idx = np.arange(FUT) if frames is None else np.asarray(frames)
+        """Per future frame (`frames`, 0-49: only those): ``outcomes`` in, the share
+        ``inside_shown`` of them inside the band as shown and ``inside_offline`` inside the
+        offline band (None before any outcome), and the ``factor`` the band stands at now.
+
+        Raises:
+            ValueError: on a frame outside 0-49.
+        """
+        idx = np.arange(FUT) if frames is None else np.asarray(frames, dtype=int)
+        bad = [int(f) for f in idx if not 0 <= f < FUT]
+        if bad:
+            raise ValueError(f"frames must be future frames 0-{FUT - 1}, got {bad}")
 
         def share(hits: np.ndarray) -> list:
             return [float(h / n) if n else None for h, n in zip(hits[idx], self.known[idx])]
