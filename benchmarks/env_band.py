@@ -9,7 +9,7 @@ The IDM reference driver drives the ego (`envs.drivers.idm_action`) through epis
 across the episodes (`crossfusor.diffusion.online.TrackBand`). At 1-5 s it prints how often the
 ego's position fell inside the central 90% band, over every outcome and over those of the
 second half of the episodes (the band warm by then), beside the offline band on the same
-forecasts.
+forecasts, and the time the band's own work took per step.
 """
 
 from __future__ import annotations
@@ -44,6 +44,15 @@ def measure(predictor: str, episodes: int, seed: int, window: int, min_outcomes:
                    forecast={"predictor": predictor, "num_samples": samples, "online_window": window,
                              "online_min": min_outcomes, "seed": seed})
     track = env.unwrapped.forecaster.online
+    spent = [0.0]  # s in the band's own work (its observe and shown)
+    for name in ("observe", "shown"):
+        def timed(*args, _call=getattr(track, name)):
+            start = time.perf_counter()
+            try:
+                return _call(*args)
+            finally:
+                spent[0] += time.perf_counter() - start
+        setattr(track, name, timed)
     half, t0, steps = None, time.perf_counter(), 0
     for i in tqdm(range(episodes), desc=predictor, disable=not progress, leave=False):
         if i == episodes // 2:
@@ -58,7 +67,7 @@ def measure(predictor: str, episodes: int, seed: int, window: int, min_outcomes:
     idx = np.array(FRAMES)
     late_n = (track.known - half["known"])[idx]
     out = {"predictor": predictor, "episodes": episodes, "seeds": [seed, seed + episodes - 1], "steps": steps,
-           "wall_s": time.perf_counter() - t0, **report}
+           "wall_s": time.perf_counter() - t0, "band_ms_per_step": 1e3 * spent[0] / steps, **report}
     for key, name in (("shown", "inside_shown"), ("offline", "inside_offline")):
         hits = (getattr(track, name) - half[key])[idx]
         out[f"{name}_second_half"] = [float(h / n) if n else None for h, n in zip(hits, late_n)]
@@ -98,10 +107,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.episodes < 2:
             raise EnvConfigError(f"--episodes must be >= 2 (a first and a second half), got {args.episodes}")
         try:
-            check_settings(LEVEL, args.window, args.min_outcomes)
-        except ConfigError as exc:  # named as this command's flags are
-            raise EnvConfigError(str(exc).replace("min_outcomes", "--min-outcomes").replace("window", "--window")
-                                 ) from exc
+            check_settings(LEVEL, args.window, args.min_outcomes,
+                           names={"window": "--window", "min_outcomes": "--min-outcomes"})
+        except ConfigError as exc:
+            raise EnvConfigError(str(exc), field=exc.field) from exc
         names = [n for n in args.predictor.split(",") if n]
         if not names:
             raise EnvConfigError(f"--predictor: no predictor in {args.predictor!r}")
@@ -120,6 +129,9 @@ def main(argv: list[str] | None = None) -> int:
     print(table(records))
     print("\noutcomes per horizon: " + "; ".join(f"{r['predictor']} {r['outcomes'][0]}-{r['outcomes'][-1]}"
                                                for r in records))
+    print("the band's own work per step: " + "; ".join(f"{r['predictor']} {r['band_ms_per_step']:.2f} ms, of "
+                                                       f"{1e3 * r['wall_s'] / r['steps']:.1f} ms a step in all"
+                                                       for r in records))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"args": {k: str(v) if isinstance(v, Path) else v

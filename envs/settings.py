@@ -169,10 +169,10 @@ class ForecastSettings:
             if self.num_samples < 2:
                 raise EnvConfigError(f"online_window needs num_samples >= 2 (a band), got {self.num_samples}")
             try:
-                check_settings(LEVEL, self.online_window, self.online_min)
-            except ConfigError as exc:  # named as the env's settings are
-                raise EnvConfigError(str(exc).replace("min_outcomes", "online_min").replace("window", "online_window")
-                                     ) from exc
+                check_settings(LEVEL, self.online_window, self.online_min,
+                               names={"window": "online_window", "min_outcomes": "online_min"})
+            except ConfigError as exc:
+                raise EnvConfigError(str(exc), field=exc.field) from exc
 
     @property
     def horizon_index(self) -> np.ndarray:

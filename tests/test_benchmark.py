@@ -569,4 +569,5 @@ def test_the_env_band_script_counts_the_egos_outcomes_and_refuses_bad_flags_befo
     assert n[0] > late[0] > 0 and n[-1] == 0 and record["inside_shown"][-1] is None
     assert all(0 <= x <= 1 for x in record["inside_shown"][:1] + record["inside_offline"][:1])
     assert record["steps"] == 60 and record["seeds"] == [3, 4]
+    assert 0 < record["band_ms_per_step"] < 1e3 * record["wall_s"] / 60  # a part of each step's time
     assert "| crossfusor | online |" in capsys.readouterr().out

@@ -739,11 +739,11 @@ def test_the_online_band_scores_each_fresh_forecast_against_the_egos_own_track()
 
 
 def test_the_online_band_starts_a_new_track_on_a_new_road_segment():
-    """merge-v0 at its own 1 Hz: the ego's lane position restarts at each road segment, so the
+    """merge-v1 at its own 1 Hz: the ego's lane position restarts at each road segment, so the
     band's track does too, and within a track the positions it is fed run on, step by step."""
     from envs import ForecastObservation
 
-    env = ForecastObservation(gym.make("merge-v0"), predictor="crossfusor", num_samples=4, online_window=30,
+    env = ForecastObservation(gym.make("merge-v1"), predictor="crossfusor", num_samples=4, online_window=30,
                               online_min=10)
     track = env.forecaster.online
     fed, observe, new_track = [[]], track.observe, track.new_track
