@@ -29,7 +29,6 @@ from tqdm import tqdm
 
 import envs  # noqa: F401  (registers CrossfusorHighway-v0)
 from crossfusor.diffusion.online import LEVEL, check_settings
-from crossfusor.errors import ConfigError
 from envs.drivers import idm_action
 from envs.errors import EnvConfigError
 
@@ -106,11 +105,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.episodes < 2:
             raise EnvConfigError(f"--episodes must be >= 2 (a first and a second half), got {args.episodes}")
-        try:
-            check_settings(LEVEL, args.window, args.min_outcomes,
-                           names={"window": "--window", "min_outcomes": "--min-outcomes"})
-        except ConfigError as exc:
-            raise EnvConfigError(str(exc), field=exc.field) from exc
+        check_settings(LEVEL, args.window, args.min_outcomes, error=EnvConfigError,
+                       names={"window": "--window", "min_outcomes": "--min-outcomes"})
         names = [n for n in args.predictor.split(",") if n]
         if not names:
             raise EnvConfigError(f"--predictor: no predictor in {args.predictor!r}")

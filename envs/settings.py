@@ -15,7 +15,6 @@ import numpy as np
 
 from crossfusor.data.platoon import FRAME_DT, VIRTUAL_GAP
 from crossfusor.diffusion.online import LEVEL, check_settings
-from crossfusor.errors import ConfigError
 from envs.errors import EnvConfigError
 
 DEFAULT_HORIZONS = tuple(round(0.5 * i, 1) for i in range(1, 11))  # [s]
@@ -168,11 +167,8 @@ class ForecastSettings:
                 raise EnvConfigError("online_window is not available with predictor='defer' (batched)")
             if self.num_samples < 2:
                 raise EnvConfigError(f"online_window needs num_samples >= 2 (a band), got {self.num_samples}")
-            try:
-                check_settings(LEVEL, self.online_window, self.online_min,
-                               names={"window": "online_window", "min_outcomes": "online_min"})
-            except ConfigError as exc:
-                raise EnvConfigError(str(exc), field=exc.field) from exc
+            check_settings(LEVEL, self.online_window, self.online_min, error=EnvConfigError,
+                           names={"window": "online_window", "min_outcomes": "online_min"})
 
     @property
     def horizon_index(self) -> np.ndarray:

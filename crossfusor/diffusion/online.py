@@ -127,23 +127,24 @@ def least_outcomes(level: float) -> int:
     return math.ceil(level / (1 - level) - 1e-9)
 
 
-def check_settings(level: float, window: int, min_outcomes: int, names: dict[str, str] | None = None) -> None:
-    """Raises ConfigError naming the setting out of range.
+def check_settings(level: float, window: int, min_outcomes: int, names: dict[str, str] | None = None,
+                   error: type[ConfigError] = ConfigError) -> None:
+    """Raises `error` (a ConfigError) naming the setting out of range.
 
     `names` renames the settings in the message and the error's field, as a caller's own flags or
     keys are spelled (e.g. {"window": "--window"}).
     """
     name = {"level": "level", "window": "window", "min_outcomes": "min_outcomes", **(names or {})}
     if not 0 < level < 1:
-        raise ConfigError(f"{name['level']} must be in (0, 1), got {level}", field=name["level"])
+        raise error(f"{name['level']} must be in (0, 1), got {level}", field=name["level"])
     if window < 1:
-        raise ConfigError(f"{name['window']} must be >= 1 outcome, got {window}", field=name["window"])
+        raise error(f"{name['window']} must be >= 1 outcome, got {window}", field=name["window"])
     if not 1 <= min_outcomes <= window:
-        raise ConfigError(f"{name['min_outcomes']} must be from 1 to {name['window']} ({window}), got "
-                          f"{min_outcomes}", field=name["min_outcomes"])
+        raise error(f"{name['min_outcomes']} must be from 1 to {name['window']} ({window}), got "
+                    f"{min_outcomes}", field=name["min_outcomes"])
     if conformal_rank(min_outcomes, level) > min_outcomes:
-        raise ConfigError(f"{name['min_outcomes']} {min_outcomes} is too few for a {level:g} band: its "
-                          f"conformal quantile needs at least {least_outcomes(level)}", field=name["min_outcomes"])
+        raise error(f"{name['min_outcomes']} {min_outcomes} is too few for a {level:g} band: its "
+                    f"conformal quantile needs at least {least_outcomes(level)}", field=name["min_outcomes"])
 
 
 class OnlineBand:
