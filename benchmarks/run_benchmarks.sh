@@ -262,6 +262,29 @@ for p in noise:0.06 noise:0.12; do
   $B ${DEV/--samples 2/--samples 12} --perturb $p --models cv,factors:ddim10+mu,band:ddim10+mu \
     --checkpoint factors=$PE --checkpoint band=$PB --json $R/period-dev-band-${p/:/}.json
 done
+# An average of the weights (--ema 0.998, the decay per optimiser step) for the ensemble's first
+# member, trained without the period under today's code beside the recipe without it (retrained
+# alongside: the same code and seed, the same weights up to the candidate's change): ema-last, the
+# average in the last phase only; ema-all, in every phase (its own 3 + 2 plain epochs). View: the
+# held-out period's train and val blocks at the five noise levels, mu. Rule, written before their
+# scores: the lower mean over the five views of the mean RMSE / CV over 1-5 s wins if it beats the
+# recipe without the average by 0.005; a winner is then to be trained on all data for every member
+# of the shipped ensemble, which must win train_all.sh's rule (period-dev-ema-*.json)
+python train_predictor.py $PD --epochs 3 --ema 0.998 --no-calibration --out runs/period-ema-3.pt
+python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine --ema 0.998 --resume runs/period-ema-3.pt \
+  --no-calibration --out runs/period-ema-plain.pt
+python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG --val-perturb noise:0.12 \
+  --resume runs/period-plain.pt --no-calibration --out runs/period-noema.pt
+for v in last all; do
+  if [ $v = last ]; then from=runs/period-plain.pt; else from=runs/period-ema-plain.pt; fi
+  python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG --val-perturb noise:0.12 --ema 0.998 \
+    --resume $from --no-calibration --out runs/period-ema-$v.pt
+done
+for p in noise:0.04 noise:0.06 noise:0.08 noise:0.12 noise:0.18; do
+  $B $DEV --perturb $p --models cv,noema:ddim10+mu,ema-last:ddim10+mu,ema-all:ddim10+mu \
+    --checkpoint noema=runs/period-noema.pt --checkpoint ema-last=runs/period-ema-last.pt \
+    --checkpoint ema-all=runs/period-ema-all.pt --json $R/period-dev-ema-${p/:/}.json
+done
 # How raw the val histories look, as recorded and with raw-level noise (the reports' roughness line)
 for p in none noise:0.12; do
   $B $D --split val --models cv --perturb $p --json $R/roughness-val-${p/:/}.json
