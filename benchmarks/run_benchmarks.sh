@@ -269,7 +269,9 @@ done
 # held-out period's train and val blocks at the five noise levels, mu. Rule, written before their
 # scores: the lower mean over the five views of the mean RMSE / CV over 1-5 s wins if it beats the
 # recipe without the average by 0.005; a winner is then to be trained on all data for every member
-# of the shipped ensemble, which must win train_all.sh's rule (period-dev-ema-*.json)
+# of the shipped ensemble, which must win train_all.sh's rule (period-dev-ema-*.json). Neither won:
+# 0.701 (last) and 0.770 (all) against 0.676. --ema is a flag of the code of commit 0b977bb, removed
+# after it lost.
 python train_predictor.py $PD --epochs 3 --ema 0.998 --no-calibration --out runs/period-ema-3.pt
 python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine --ema 0.998 --resume runs/period-ema-3.pt \
   --no-calibration --out runs/period-ema-plain.pt

@@ -196,7 +196,6 @@ def test_pair_data_takes_an_ngsim_file(tmp_path, capsys):
     (["--stride", "0"], "--stride must be >= 1, got 0"),
     (["--smooth", "-3"], "--smooth must be >= 0, got -3"),
     (["--val-samples", "0"], "--val-samples must be an integer >= 1, got 0"),
-    (["--ema", "1"], "--ema must be a decay in [0, 1) (0 = off), got 1.0"),
     (["--calibrate-samplers", "ddim0x"], "--calibrate-samplers: sampler spec must be ddpm or ddimN"),
     (["--model", "gru", "--resume", "{tmp}/missing.pt"], "--resume continues Crossfusor or regressor "
                                                          "checkpoints, not --model gru"),

@@ -1,4 +1,4 @@
-"""The shared training loop: best-weight keeping and the weight average."""
+"""The shared training loop: best-weight keeping, the schedule, the config."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ from crossfusor.errors import ConfigError, flag_error
 from crossfusor.training import TrainConfig, train_loop
 
 
-def _run(ema: float, epochs: int = 2):
+def _run(epochs: int = 2):
     """A one-weight model pulled towards 3.0; records the weight each loss call
-    sees (the raw weights) and each validation sees."""
+    sees and each validation sees."""
     torch.manual_seed(0)
     module = torch.nn.Linear(1, 1, bias=False)
     seen, validated = [], []
@@ -27,34 +27,16 @@ def _run(ema: float, epochs: int = 2):
         return -len(validated)  # every epoch "improves": the last one is kept
 
     data = (torch.zeros(8, 1),)
-    config = TrainConfig(epochs=epochs, batch_size=2, lr=0.1, weight_decay=0.0, ema=ema)
+    config = TrainConfig(epochs=epochs, batch_size=2, lr=0.1, weight_decay=0.0)
     train_loop(module, loss_fn, data, validate, config, progress=False, verbose=False)
     return module, seen, validated
 
 
-def test_ema_validates_and_keeps_the_average_while_training_goes_on_raw():
-    decay = 0.5
-    module, seen, validated = _run(decay)
-    steps = 4  # 8 rows, batch 2
-    raw_after = seen[1:steps + 1]  # raw weight after each step of epoch 1
-    ema = raw_after[0]
-    for r in raw_after[1:]:
-        ema = decay * ema + (1 - decay) * r
-    assert validated[0] == pytest.approx(ema, abs=1e-6)
-    assert validated[0] != pytest.approx(raw_after[-1], abs=1e-4)
-    assert seen[steps] == pytest.approx(raw_after[-1])  # epoch 2 trains on the raw weights
+def test_validation_sees_the_weights_trained_so_far_and_the_best_are_kept():
+    module, seen, validated = _run()
+    assert validated[0] == pytest.approx(seen[4], abs=1e-6)  # after the 4 steps of epoch 1
+    assert validated[0] != pytest.approx(seen[0], abs=1e-4)
     assert module.weight.item() == pytest.approx(validated[-1], abs=1e-6)
-
-
-def test_without_ema_validation_sees_the_raw_weights():
-    module, seen, validated = _run(0.0)
-    assert validated[0] == pytest.approx(seen[4], abs=1e-6)
-    assert module.weight.item() == pytest.approx(validated[-1], abs=1e-6)
-
-
-def test_bad_ema_decay():
-    with pytest.raises(ConfigError, match="ema must be a decay"):
-        _run(1.0)
 
 
 def test_cosine_schedule_falls_from_lr_to_zero_per_step():
@@ -95,7 +77,7 @@ def test_bad_train_config_names_its_field_and_the_cli_flag(field, value):
 
 
 def test_train_config_round_trips_through_a_dict():
-    config = TrainConfig(epochs=3, lr=3e-4, lr_schedule="cosine", ema=0.99, patience=None, seed=7)
+    config = TrainConfig(epochs=3, lr=3e-4, lr_schedule="cosine", patience=None, seed=7)
     assert TrainConfig.from_dict(config.to_dict()) == config
     with pytest.raises(ConfigError, match="dropout"):
         TrainConfig.from_dict({**config.to_dict(), "dropout": 0.1})

@@ -121,9 +121,6 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--calibrate-samplers", default="ddim10,ddim5,ddim2,ddim1",
                    help="samplers whose spread is calibrated on val after training")
     p.add_argument("--no-calibration", action="store_true")
-    p.add_argument("--ema", type=float, default=DEFAULTS.ema,
-                   help="keep an exponential moving average of the weights with this decay per step "
-                        "(e.g. 0.999) and validate/save it; 0 = off")
     p.add_argument("--lr-schedule", choices=LR_SCHEDULES, default=DEFAULTS.lr_schedule,
                    help="cosine: the learning rate falls to 0 along half a cosine over --epochs")
     p.add_argument("--resume", type=Path, default=None,
@@ -144,7 +141,7 @@ def train_config(args: argparse.Namespace) -> TrainConfig:
     """The run's `TrainConfig` from its flags (ConfigError naming the flag)."""
     try:
         return TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
-                           patience=args.patience, ema=args.ema, lr_schedule=args.lr_schedule,
+                           patience=args.patience, lr_schedule=args.lr_schedule,
                            seed=args.seed, val_windows=args.val_windows, val_samples=args.val_samples)
     except ConfigError as exc:
         raise flag_error(exc) from None

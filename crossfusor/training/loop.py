@@ -70,9 +70,6 @@ class TrainConfig(DictConfig):
         batch_size: windows per optimiser step.
         lr: AdamW's learning rate; weight_decay: its decoupled weight decay.
         patience: stop after this many epochs without a better val score (None: never).
-        ema: decay per optimiser step of an exponential moving average of the weights
-            (torch's `AveragedModel`); 0 is off. When on, validation, checkpoints and the
-            returned weights use the average, the optimiser goes on with the raw ones.
         lr_schedule: "constant", or "cosine": the learning rate falls from `lr` to 0 along
             half a cosine over `epochs` (per optimiser step).
         seed: the shuffling, the noise draws and the validation subset.
@@ -85,7 +82,6 @@ class TrainConfig(DictConfig):
     lr: float = 1e-3
     weight_decay: float = 1e-2
     patience: int | None = 4
-    ema: float = 0.0
     lr_schedule: str = "constant"
     seed: int = 0
     val_windows: int = 1000
@@ -100,8 +96,6 @@ class TrainConfig(DictConfig):
             raise ConfigError(f"lr must be a finite number > 0, got {self.lr}", field="lr")
         if not (isinstance(self.weight_decay, (int, float)) and self.weight_decay >= 0):
             raise ConfigError(f"weight_decay must be >= 0, got {self.weight_decay}", field="weight_decay")
-        if not 0.0 <= self.ema < 1.0:
-            raise ConfigError(f"ema must be a decay in [0, 1) (0 = off), got {self.ema}", field="ema")
         if self.lr_schedule not in LR_SCHEDULES:
             raise ConfigError(f"lr_schedule must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}",
                               field="lr_schedule")
@@ -145,7 +139,7 @@ class _Loss(torch.nn.Module):
 
 
 class _Run:
-    """One call of `train_loop`: the optimiser, the weight average, the schedule and, under
+    """One call of `train_loop`: the optimiser, the schedule and, under
     torchrun, this rank's share of each batch and the gradient averaging."""
 
     def __init__(self, module: torch.nn.Module, loss_fn: Loss, config: TrainConfig, n: int,
@@ -163,9 +157,6 @@ class _Run:
                 static_graph=True)  # the same parameters every step (the regressor leaves the U-Net out)
         self.opt = optimizer or torch.optim.AdamW(module.parameters(), lr=config.lr,
                                                   weight_decay=config.weight_decay)
-        self.averaged = (torch.optim.swa_utils.AveragedModel(
-            module, multi_avg_fn=torch.optim.swa_utils.get_ema_multi_avg_fn(config.ema),
-            use_buffers=True) if config.ema > 0 else None)
         self.per_epoch = math.ceil(n // self.world.size / self.local_batch)
         self.base_lrs = [g.get("initial_lr", g["lr"]) for g in self.opt.param_groups]
         for g, base in zip(self.opt.param_groups, self.base_lrs):
@@ -183,8 +174,6 @@ class _Run:
         loss.backward()
         torch.nn.utils.clip_grad_norm_(self.module.parameters(), 1.0)
         self.opt.step()
-        if self.averaged is not None:
-            self.averaged.update_parameters(self.module)
 
     def shard(self, perm: torch.Tensor) -> torch.Tensor:
         """This rank's windows of an epoch's shuffle: every `size`-th one from its rank on, so
@@ -192,14 +181,6 @@ class _Run:
         windows than ranks is left out of the epoch)."""
         w = self.world
         return perm[: len(perm) // w.size * w.size][w.rank::w.size] if w.active else perm
-
-    def swap_in_average(self) -> dict[str, torch.Tensor] | None:
-        """Load the averaged weights (for validation); returns the raw ones to put back."""
-        if self.averaged is None:
-            return None
-        raw = copy.deepcopy(self.module.state_dict())
-        self.module.load_state_dict(self.averaged.module.state_dict())
-        return raw
 
 
 def _epoch(run: _Run, data: tuple[torch.Tensor, ...], epoch: int,
@@ -234,7 +215,7 @@ def train_loop(module: torch.nn.Module, loss_fn: Loss, data: tuple[torch.Tensor,
         loss_fn: (batch tensors, generator) -> scalar loss.
         data: tensors sharing their first dimension, already on the device.
         validate: lower is better; called once per epoch in eval mode.
-        config: epochs, batch size, learning rate and schedule, patience, EMA, seed.
+        config: epochs, batch size, learning rate and schedule, patience, seed.
         on_epoch: called (epoch, log, improved) after each epoch, e.g. to save.
         verbose: print one line per epoch (even without progress bars).
         optimizer, start_epoch, log: to resume a run.
@@ -260,7 +241,6 @@ def train_loop(module: torch.nn.Module, loss_fn: Loss, data: tuple[torch.Tensor,
         count *= world.size
         train_time = time.perf_counter() - t0
         distributed.check_in_step(module)
-        raw_state = run.swap_in_average()
         module.eval()
         with torch.no_grad():
             score = distributed.on_main(validate)
@@ -279,8 +259,6 @@ def train_loop(module: torch.nn.Module, loss_fn: Loss, data: tuple[torch.Tensor,
             log.write_csv(log_csv)
         if on_epoch is not None and world.main:
             on_epoch(epoch, log, improved)
-        if raw_state is not None:
-            module.load_state_dict(raw_state)
         if config.patience is not None and epoch - log.best_epoch >= config.patience:
             break
     module.load_state_dict(best_state)
