@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from crossfusor.baselines import IDM, ConstantAcceleration, ConstantVelocity, KalmanCV, PlainGRU, VanillaLSTM
-from crossfusor.errors import CheckpointError
+from crossfusor.errors import CheckpointError, ConfigError
 from crossfusor.predictor import Predictor
 
 PRETRAINED_DIR = Path(__file__).parent / "pretrained"
@@ -129,15 +129,14 @@ def make_predictor(name: str, checkpoint: str | None = None, device: str = "auto
     """A predictor by name; learned ones load `checkpoint` when given.
 
     Raises:
-        ValueError: for an unknown name.
+        ConfigError: for an unknown name (a ValueError), naming the known ones.
     """
     if checkpoint and (name not in FACTORIES or "+" in checkpoint):
         # any label for a checkpoint of a known kind (ablations, variants), or members joined
         # by "+" for an ensemble under any name, a shipped one included
         return load_any(checkpoint, device, label=name)
     if name not in FACTORIES:
-        raise ValueError(f"unknown model '{name}'; known: {', '.join(available())} "
-                         f"(or any name with --checkpoint NAME=PATH)")
+        raise ConfigError(f"unknown model '{name}'; known: {', '.join(available())}", field="predictor")
     return FACTORIES[name](checkpoint, device)
 
 

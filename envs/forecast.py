@@ -54,7 +54,7 @@ from crossfusor.data.platoon import FRAME_DT
 from crossfusor.data.windows import History
 from crossfusor.diffusion.online import TrackBand
 from crossfusor.predictor import Predictor
-from crossfusor.registry import make_predictor
+from crossfusor.registry import available, make_predictor
 from envs.errors import EnvConfigError
 from envs.history import RoadRecorder
 from envs.settings import DEFAULT_HORIZONS, DEFAULT_VIRTUAL_GAP, ForecastSettings
@@ -81,7 +81,11 @@ def torch_threads(threads: int | None) -> Iterator[None]:
 
 
 def resolve_predictor(predictor: str | Path | Predictor, device: str = "cpu") -> Predictor:
-    """A Predictor, a registry name ("crossfusor", "cv", "idm", ...) or a checkpoint path."""
+    """A Predictor, a registry name ("crossfusor", "cv", "idm", ...) or a checkpoint path.
+
+    Raises:
+        EnvConfigError: for a name that is neither known nor a file.
+    """
     if isinstance(predictor, Predictor):
         return predictor
     name = str(predictor)
@@ -89,6 +93,9 @@ def resolve_predictor(predictor: str | Path | Predictor, device: str = "cpu") ->
         from crossfusor.registry import load_any
 
         return load_any(name, device)
+    if name not in available():
+        raise EnvConfigError(f"predictor {name!r} is neither a known name ({', '.join(available())}) "
+                             "nor a checkpoint file", field="predictor")
     return make_predictor(name, None, device)
 
 

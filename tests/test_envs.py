@@ -763,3 +763,14 @@ def test_the_online_band_starts_a_new_track_on_a_new_road_segment():
         steps = np.diff([p for _, p in t])
         assert ((steps > 0) & (steps < 45)).all(), steps  # at most 45 m in a 1 s step
     assert track.known[0] > 0
+
+
+def test_an_unknown_predictor_is_an_env_error_naming_it_and_the_known_names(tmp_path):
+    from envs.errors import EnvConfigError
+
+    with pytest.raises(EnvConfigError, match=r"^predictor 'bogus' is neither a known name \(cv, .*crossfusor.*\) "
+                                             r"nor a checkpoint file$") as info:
+        gym.make("CrossfusorHighway-v0", config=QUICK, forecast={"predictor": "bogus"})
+    assert info.value.field == "predictor"
+    with pytest.raises(EnvConfigError, match="neither a known name"):
+        envs.ForecastObservation(gym.make("highway-fast-v0"), predictor=str(tmp_path / "missing"))
