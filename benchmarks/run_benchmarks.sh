@@ -250,9 +250,10 @@ for p in noise:0.08 noise:0.12 none; do
   $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split all --samples 12 --perturb $p \
     --models cv,ens-band --checkpoint ens-band=$PE --by-speed 2,5,10 --json $R/period-heldout-ens-${p/:/}.json
 done
-# The same, its members retrained under today's code by the commands above (period-aug.pt as
-# period-noema.pt below), with the band recalibrated online and the forecast leaned online toward
-# IDM (period-heldout-online-*.json): a measurement of the two online options on a new period
+# The same, its members retrained under today's code by the commands above (period-aug.pt's
+# command is period-noema.pt's below), with the band recalibrated online and the forecast leaned
+# online toward IDM (period-heldout-online-*.json): a measurement of the two online options on a
+# new period
 for p in noise:0.08 noise:0.12; do
   $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split all --samples 12 --perturb $p \
     --models cv,idm,ens-band --checkpoint ens-band=$PE --online-blend idm --by-speed 2,5,10 \

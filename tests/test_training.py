@@ -11,9 +11,9 @@ from crossfusor.errors import ConfigError, flag_error
 from crossfusor.training import TrainConfig, train_loop
 
 
-def _run(epochs: int = 2):
-    """A one-weight model pulled towards 3.0; records the weight each loss call
-    sees and each validation sees."""
+def _run():
+    """Two epochs of a one-weight model pulled towards 3.0; records the weight each loss
+    call sees and each validation sees."""
     torch.manual_seed(0)
     module = torch.nn.Linear(1, 1, bias=False)
     seen, validated = [], []
@@ -27,7 +27,7 @@ def _run(epochs: int = 2):
         return -len(validated)  # every epoch "improves": the last one is kept
 
     data = (torch.zeros(8, 1),)
-    config = TrainConfig(epochs=epochs, batch_size=2, lr=0.1, weight_decay=0.0)
+    config = TrainConfig(epochs=2, batch_size=2, lr=0.1, weight_decay=0.0)
     train_loop(module, loss_fn, data, validate, config, progress=False, verbose=False)
     return module, seen, validated
 
