@@ -259,6 +259,23 @@ for p in noise:0.08 noise:0.12; do
     --models cv,idm,ens-band --checkpoint ens-band=$PE --online-blend idm --by-speed 2,5,10 \
     --json $R/period-heldout-online-${p/:/}.json
 done
+# A weight per bin of the study vehicle's speed for that lean (--online-blend-speeds 2,5,10, the bins
+# of --by-speed; a bin short of --online-min outcomes takes the weight over every speed), against
+# one weight a frame for every speed, on the same ensemble. View: the period's train and val blocks
+# (--split dev) with 0.08 and 0.12 m of noise. Rule, written before its scores: the weight per bin
+# replaces one weight a frame if its mean leaned RMSE / CV over 1-5 s is lower by 0.002 or more at
+# both noise levels and higher by more than 0.002 at no horizon (period-dev-blend-*.json). A winner
+# is then scored once on the period's test block (period-test-blend-*.json) and on the in-source val
+# views (lean-speeds-val-*.json), where it may give up no more than 0.01 of CV at any horizon
+# against one weight a frame.
+for p in noise:0.08 noise:0.12; do
+  for w in frame speed; do
+    S=""; [ $w = speed ] && S="--online-blend-speeds 2,5,10"
+    $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split dev --samples 12 --perturb $p \
+      --models cv,idm,ens-band --checkpoint ens-band=$PE --online-blend idm $S --by-speed 2,5,10 \
+      --json $R/period-dev-blend-$w-${p/:/}.json
+  done
+done
 # The ensemble's band: its pooled factors, or a scale and a floor per roughness bin fitted to the
 # pooled samples the same way (copies under runs/period-ens-band/, the members' names kept), on the
 # period's train and val blocks, for the rule of train_all.sh ("Its band"; the calibration needs the
