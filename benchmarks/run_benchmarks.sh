@@ -419,6 +419,11 @@ for p in none noise:0.12; do
   $B $D --pair-data $I --pair-data $U --split val --samples 12 --perturb $p --models cv,idm,crossfusor-ngsim \
     --online-blend idm --json $R/lean-val-${p/:/}.json
 done
+# ... and with a weight per speed bin (the rule of period-dev-blend-*.json above)
+for p in none noise:0.12; do
+  $B $D --pair-data $I --pair-data $U --split val --samples 12 --perturb $p --models cv,idm,crossfusor-ngsim \
+    --online-blend idm --online-blend-speeds 2,5,10 --json $R/lean-speeds-val-${p/:/}.json
+done
 # The other direction with the US-101 model of cross-aug-us101-to-i80.json's commands above, trained
 # again under today's code (runs/only-US101-aug.pt)
 $B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 --models cv,idm,aug \
