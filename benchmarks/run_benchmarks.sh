@@ -267,7 +267,9 @@ done
 # both noise levels and higher by more than 0.002 at no horizon (period-dev-blend-*.json). A winner
 # is then scored once on the period's test block (period-test-blend-*.json) and on the in-source val
 # views (lean-speeds-val-*.json), where it may give up no more than 0.01 of CV at any horizon
-# against one weight a frame.
+# against one weight a frame. It did not win: 0.6538 against 0.6533 with 0.08 m, 0.6493 against
+# 0.6493 with 0.12 m. --online-blend-speeds is a flag of the code of commit 3659d49, removed after
+# it lost.
 for p in noise:0.08 noise:0.12; do
   for w in frame speed; do
     S=""; [ $w = speed ] && S="--online-blend-speeds 2,5,10"
@@ -419,7 +421,8 @@ for p in none noise:0.12; do
   $B $D --pair-data $I --pair-data $U --split val --samples 12 --perturb $p --models cv,idm,crossfusor-ngsim \
     --online-blend idm --json $R/lean-val-${p/:/}.json
 done
-# ... and with a weight per speed bin (the rule of period-dev-blend-*.json above)
+# ... and with a weight per speed bin (the rule of period-dev-blend-*.json above; the flag of the
+# code of commit 3659d49)
 for p in none noise:0.12; do
   $B $D --pair-data $I --pair-data $U --split val --samples 12 --perturb $p --models cv,idm,crossfusor-ngsim \
     --online-blend idm --online-blend-speeds 2,5,10 --json $R/lean-speeds-val-${p/:/}.json

@@ -223,8 +223,6 @@ def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):
     (["--models", "cv,ca", "--online-blend", "idm"], "--online-blend idm: not among --models cv,ca"),
     (["--models", "cv,idm", "--online-blend", "idm"], "--online-blend idm: no other model but cv among --models cv,idm to lean toward it"),
     (["--models", "ca,idm", "--online-blend", "idm", "--online-window", "0"], "--online-blend fits its weights on the latest outcomes: give --online-window N, not 0"),
-    (["--models", "ca,idm", "--online-blend-speeds", "2"], "--online-blend-speeds sets the weights of --online-blend: give --online-blend MODEL too"),
-    (["--models", "ca,idm", "--online-blend", "idm", "--online-blend-speeds", "5,2"], "--online-blend-speeds: '5,2' must be rising numbers >= 0"),
     (["--split", "dev"], "--split dev scores the train block of --data: fit the learned baselines on other data with --fit-data"),
 ])
 def test_a_bad_flag_is_one_line_with_exit_code_2_and_nothing_written(tmp_path, capsys, flags, fragment):
@@ -478,12 +476,6 @@ def test_every_other_model_is_leaned_online_toward_the_named_one(tmp_path, capsy
             assert min(cv_parts[label]["rmse"]) > 0
             np.testing.assert_allclose(o["rmse_ratio_cv"], np.divide(o["rmse"], cv_parts[label]["rmse"]), rtol=1e-6)
             assert "online_coverage90" in o
-    # a weight per speed bin: the JSON names the bins and the share of windows on their own bin's weight
-    assert main(run + ["--online-window", "10", "--online-min", "10", "--online-blend-speeds", "15"]) == 0
-    assert "| leaning on kf online (latest 10, a weight per speed bin split at 15 m/s) |" in capsys.readouterr().out
-    per = json.loads(out.read_text())["models"]["m"]["online_blend"]
-    assert per["speed_edges"] == [15.0] and all(0 <= s <= w for s, w in zip(per["own_bin"], per["warm"]))
-    assert sum(per["own_bin"]) > 0 and "speed_edges" not in blend
     # never warm: every forecast as it was
     assert main(run + ["--online-window", "5000", "--online-min", "5000"]) == 0
     cold = json.loads(out.read_text())["models"]["m"]

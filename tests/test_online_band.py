@@ -1,7 +1,6 @@
 from __future__ import annotations
 
 import math
-import re
 from fractions import Fraction
 
 import numpy as np
@@ -231,26 +230,29 @@ def test_the_blend_keeps_the_latest_outcomes_and_the_forecast_holds_until_enough
     same = OnlineBlend(window=10, min_outcomes=1)  # an anchor that never leaves the mean: no weight
     same.observe(samples, samples.mean(axis=1), truth)
     assert np.all(same.weights() == 0.0)
+    # more than a window at once, past the ring's end: the fit is the latest window's, by hand
+    samples, anchor, truth = _two_forecasts(25, 0.5, seed=5, noise=1.0)
+    ring = OnlineBlend(window=10, min_outcomes=1)
+    ring.observe(samples[:7], anchor[:7], truth[:7])
+    ring.observe(samples[7:], anchor[7:], truth[7:])
+    gap, miss = (a[-10:] - samples[-10:].mean(axis=1) for a in (anchor, truth))
+    assert np.allclose(ring.weights(), np.clip((gap * miss).sum(axis=0) / (gap * gap).sum(axis=0), 0, 1))
+    assert ring.weights([49, 0]).tolist() == ring.weights()[[49, 0]].tolist()
 
 
-def _blend_by_hand(samples, anchor, truth, stream, origin, window, min_outcomes, bins=None):
-    """The replay's weights the slow way: per window, its stream's outcomes known at its frame
-    (with `bins`, those of its own bin where there are enough, else every bin's)."""
+def _blend_by_hand(samples, anchor, truth, stream, origin, window, min_outcomes):
+    """The replay's weights the slow way: per window, its stream's outcomes known at its frame."""
     mean = samples.mean(axis=1)
     gap, miss = anchor - mean, truth - mean
     out, warm = np.zeros((len(truth), 50)), np.zeros((len(truth), 50), bool)
-    own = np.zeros((len(truth), 50), bool)
     for i in range(len(truth)):
         for k in range(50):
             known = [j for j in range(len(truth)) if stream[j] == stream[i] and origin[j] + k + 1 <= origin[i]]
-            known.sort(key=lambda j: (origin[j] + k + 1, j))  # in the order they became known
-            mine = [] if bins is None else [j for j in known if bins[j] == bins[i]]
-            if len(mine[-window:]) >= min_outcomes:
-                known, own[i, k] = mine, True
+            known.sort(key=lambda j: origin[j] + k + 1)  # in the order they became known
             g, m = gap[known, k][-window:], miss[known, k][-window:]
             if len(g) >= min_outcomes:
                 out[i, k], warm[i, k] = np.clip(g @ m / (g @ g), 0, 1), True
-    return (out, warm) if bins is None else (out, warm, own)
+    return out, warm
 
 
 def test_the_blends_replay_matches_a_replay_by_hand_with_ties_and_gaps():
@@ -273,66 +275,6 @@ def test_the_blends_replay_matches_a_replay_by_hand_with_ties_and_gaps():
                         np.concatenate([right_truth, wrong_truth]), np.repeat(["a", "b"], 300),
                         np.tile(np.arange(300), 2), window=200, min_outcomes=20)
     assert np.all(both["weight"][299] > 0.9) and np.all(both["weight"][599] < 0.1)
-
-
-def test_a_weight_per_speed_bin_leans_where_the_anchor_is_right_and_falls_back_while_cold():
-    """Slow forecasts whose truth is the anchor's, fast ones whose truth is the model's: one
-    weight for every speed lands between, a weight per bin finds each; a bin short of outcomes
-    takes the weight over every speed."""
-    slow, slow_anchor, slow_truth = _two_forecasts(400, 1.0, seed=20, noise=0.05)
-    fast, fast_anchor, fast_truth = _two_forecasts(400, 0.0, seed=21, noise=0.05)
-    speed = np.r_[np.full(400, 1.0), np.full(400, 20.0)]
-    samples, anchor, truth = (np.concatenate(p) for p in ((slow, fast), (slow_anchor, fast_anchor),
-                                                          (slow_truth, fast_truth)))
-    pooled = OnlineBlend(window=1000, min_outcomes=100)
-    pooled.observe(samples, anchor, truth)
-    assert np.all((pooled.weights() > 0.3) & (pooled.weights() < 0.7))
-    blend = OnlineBlend(window=1000, min_outcomes=100, speed_edges=(2, 5, 10))
-    blend.observe(samples, anchor, truth, speed)
-    assert np.allclose(blend.weights(), pooled.weights())  # over every speed: the same fit
-    assert np.all(blend.weights(speed_bin=0) > 0.95) and np.all(blend.weights(speed_bin=3) < 0.05)
-    assert blend.counts(speed_bin=0).tolist() == [400] * 50 and blend.counts(speed_bin=1).tolist() == [0] * 50
-    assert np.array_equal(blend.weights(speed_bin=2), pooled.weights())  # no outcomes at 5-10 m/s: pooled
-    weight, warm, own = blend.state(np.array([1.0, 7.0, 30.0]))
-    assert np.array_equal(weight, np.stack([blend.weights(speed_bin=b) for b in (0, 2, 3)]))
-    assert warm.all() and own[[0, 2]].all() and not own[1].any()
-    new, new_anchor, _ = _two_forecasts(2, 0.5, seed=22)
-    shown = blend.apply(new, new_anchor, np.array([1.0, 20.0]))
-    moved = shown.mean(axis=1) - new.mean(axis=1)
-    assert np.allclose(moved, weight[[0, 2]] * (new_anchor - new.mean(axis=1)), atol=1e-6)
-    for kwargs, fragment in (({"speed_edges": (5, 2)}, "speed_edges must be rising speeds >= 0 (m/s), got [5, 2]"),
-                             ({"speed_edges": (-1,)}, "speed_edges must be rising speeds >= 0 (m/s), got [-1]")):
-        with pytest.raises(ConfigError, match=re.escape(fragment)):
-            OnlineBlend(**kwargs)
-    with pytest.raises(ValueError, match=r"a weight per speed bin \(\[2.0, 5.0, 10.0\] m/s\): give each forecast's speed"):
-        blend.observe(samples, anchor, truth)
-    with pytest.raises(ValueError, match=r"speed must be \[2\], one per forecast, got 3"):
-        blend.apply(new, new_anchor, np.ones(3))
-    with pytest.raises(ValueError, match=r"speeds hold non-finite values \(first in window 1\)"):
-        blend.state(np.array([1.0, np.nan]))
-    with pytest.raises(ValueError, match=r"speed_bin 4 is not a bin of speed_edges \[2.0, 5.0, 10.0\]"):
-        blend.weights(speed_bin=4)
-
-
-def test_the_per_speed_replay_matches_a_replay_by_hand():
-    rng = np.random.default_rng(12)
-    n = 150
-    samples, anchor, truth = _two_forecasts(n, 0.5, seed=13, noise=1.0)
-    truth[: n // 2] = anchor[: n // 2]  # the anchor right in one bin, more than elsewhere
-    origin = np.sort(rng.choice(np.r_[0:60, 200:230], n))
-    stream = rng.choice(["a", "b"], n)
-    speed = rng.choice([1.0, 3.0, 12.0], n)
-    bins = np.searchsorted([2.0, 5.0], speed, side="right")
-    r = replay_blend(samples, anchor, truth, stream, origin, window=15, min_outcomes=4, speed=speed,
-                     speed_edges=(2.0, 5.0))
-    hand, warm, own = _blend_by_hand(samples, anchor, truth, stream, origin, 15, 4, bins=bins)
-    assert np.allclose(r["weight"], hand, atol=1e-9)
-    assert np.array_equal(r["warm"], warm) and np.array_equal(r["own"], own)
-    assert 0.2 < own.mean() < warm.mean() < 1  # some windows on their own bin's weight, some pooled
-    plain = replay_blend(samples, anchor, truth, stream, origin, window=15, min_outcomes=4)
-    assert not plain["own"].any() and not np.allclose(plain["weight"], r["weight"])
-    with pytest.raises(ValueError, match="give each forecast's speed"):
-        replay_blend(samples, anchor, truth, stream, origin, speed_edges=(2.0,))
 
 
 def test_blend_settings_and_shapes_out_of_range_are_refused():

@@ -43,7 +43,6 @@ outcomes known at its frame (the benchmark's ``--online-window`` and ``--online-
 from __future__ import annotations
 
 import math
-from collections import deque
 
 import numpy as np
 
@@ -147,6 +146,16 @@ def check_settings(level: float, window: int, min_outcomes: int, names: dict[str
                     f"conformal quantile needs at least {least_outcomes(level)}", field=name["min_outcomes"])
 
 
+def _ring_slots(known: np.ndarray, count: np.ndarray, window: int) -> tuple[np.ndarray, ...]:
+    """Where new outcomes go in rings of the latest `window` per future frame, `count` [50]
+    taken in before: (rows, frames, slots) of the outcomes kept, in the order they came (more than
+    a window at once: the latest), and `total` [50] the new outcomes per frame (`known` [N, 50])."""
+    order = np.cumsum(known, axis=0) - 1  # each outcome's place among its frame's new ones
+    total = known.sum(axis=0)
+    rows, frames = np.nonzero(known & (order >= total - window))
+    return rows, frames, (count[frames] + order[rows, frames]) % window, total
+
+
 class OnlineBand:
     """The band of a sampling forecaster, recalibrated on its latest outcomes (module docstring).
 
@@ -178,11 +187,8 @@ class OnlineBand:
         known = ~np.isnan(need)
         if not known.any():
             return
-        order = np.cumsum(known, axis=0) - 1  # each outcome's place among its frame's new ones
-        total = known.sum(axis=0)
-        latest = known & (order >= total - self.window)  # more than a window at once: the latest
-        rows, frames = np.nonzero(latest)
-        self._kept[frames, (self._count[frames] + order[rows, frames]) % self.window] = need[rows, frames]
+        rows, frames, slot, total = _ring_slots(known, self._count, self.window)
+        self._kept[frames, slot] = need[rows, frames]
         self._count += total
         self._factors = None
 
@@ -353,148 +359,68 @@ class OnlineBlend:
     Until `min_outcomes` outcomes of a frame are in, its weight is 0: the forecast as it was.
     Every sample moves by the same ``w (anchor - mean)``, so the band keeps its width.
 
-    With `speed_edges` (m/s), a forecast's weight is fitted on the outcomes of forecasts made at
-    speeds in its own bin (the study vehicle's at the last observed frame), `window` of them per
-    bin; a bin with fewer than `min_outcomes` takes the weight over every speed.
-
         >>> blend = OnlineBlend()
         >>> shown = blend.apply(samples, anchor)         # [N, S, 50], anchor [N, 50] (m)
         >>> blend.observe(samples, anchor, truth)        # later, NaN where not yet known
-        >>> by_speed = OnlineBlend(speed_edges=(2, 5, 10))
-        >>> shown = by_speed.apply(samples, anchor, speed)   # speed [N] (m/s)
-        >>> by_speed.observe(samples, anchor, truth, speed)
 
     Raises:
         ConfigError: on a setting out of range.
     """
 
-    def __init__(self, window: int = WINDOW, min_outcomes: int = MIN_OUTCOMES,
-                 speed_edges: tuple[float, ...] = ()) -> None:
+    def __init__(self, window: int = WINDOW, min_outcomes: int = MIN_OUTCOMES) -> None:
         if window < 1:
             raise ConfigError(f"window must be >= 1 outcome, got {window}", field="window")
         if not 1 <= min_outcomes <= window:
             raise ConfigError(f"min_outcomes must be from 1 to window ({window}), got {min_outcomes}",
                               field="min_outcomes")
-        edges = tuple(float(e) for e in speed_edges)
-        if any(not math.isfinite(e) or e < 0 for e in edges) or list(edges) != sorted(set(edges)):
-            raise ConfigError(f"speed_edges must be rising speeds >= 0 (m/s), got {list(speed_edges)}",
-                              field="speed_edges")
-        self.window, self.min_outcomes, self.speed_edges = window, min_outcomes, edges
-        groups = 1 + (len(edges) + 1 if edges else 0)  # every speed, then each bin
-        # per group and future frame, a ring of the latest (anchor - mean, truth - mean); an empty
-        # slot holds 0 and adds nothing to the fit's sums
-        self._gap = np.zeros((groups, FUT, window))
-        self._miss = np.zeros((groups, FUT, window))
-        self._count = np.zeros((groups, FUT), np.int64)  # outcomes taken in so far
-        self._fits: tuple[np.ndarray, np.ndarray] | None = None  # (weight, warm) [groups, 50]
+        self.window, self.min_outcomes = window, min_outcomes
+        # per future frame, a ring of the latest (anchor - mean, truth - mean); an empty slot
+        # holds 0 and adds nothing to the fit's sums
+        self._gap = np.zeros((FUT, window))
+        self._miss = np.zeros((FUT, window))
+        self._count = np.zeros(FUT, np.int64)  # outcomes taken in so far, per future frame
+        self._weights: np.ndarray | None = None  # weights() of every frame, until new outcomes
 
-    def speed_bin(self, speed: np.ndarray) -> np.ndarray:
-        """[N] the bin (0 to len(speed_edges)) of each forecast's speed [N] (m/s).
-
-        Raises:
-            ValueError: on speeds not [N] or not finite.
-        """
-        speed = np.asarray(speed, dtype=np.float64)
-        if speed.ndim != 1:
-            raise ValueError(f"speed must be [N] (m/s), got {speed.shape}")
-        _check_finite("speeds", speed[:, None])
-        return np.searchsorted(np.asarray(self.speed_edges), speed, side="right")
-
-    def observe(self, samples: np.ndarray, anchor: np.ndarray, truth: np.ndarray,
-                speed: np.ndarray | None = None) -> None:
+    def observe(self, samples: np.ndarray, anchor: np.ndarray, truth: np.ndarray) -> None:
         """Take in outcomes: forecasts `samples` [N, S, 50] as they were made (before `apply`), the
-        anchor's [N, 50] and what came true, `truth` [N, 50] (m), NaN where a frame is not yet known;
-        with `speed_edges`, the speed [N] (m/s) each was made at."""
+        anchor's [N, 50] and what came true, `truth` [N, 50] (m), NaN where a frame is not yet known."""
         mean = _mean(samples, anchor)
-        self.observe_offsets(anchor - mean, truth - mean, speed)
+        self.observe_offsets(anchor - mean, truth - mean)
 
-    def observe_offsets(self, gap: np.ndarray, miss: np.ndarray, speed: np.ndarray | None = None) -> None:
+    def observe_offsets(self, gap: np.ndarray, miss: np.ndarray) -> None:
         """Take in outcomes as offsets from the forecast's mean: the anchor's `gap` and the
-        truth's `miss`, each [N, 50] (m), `miss` NaN where not yet known (and `speed`, as `observe`)."""
+        truth's `miss`, each [N, 50] (m), `miss` NaN where not yet known."""
         if gap.shape != miss.shape or gap.ndim != 2 or gap.shape[1] != FUT:
             raise ValueError(f"offsets must be two [N, {FUT}] arrays, got {gap.shape} and {miss.shape}")
         _check_finite("the anchor's offsets", gap)
         _check_finite("the outcomes", np.where(np.isnan(miss), 0.0, miss))
-        self._push(0, gap, miss)
-        if self.speed_edges:
-            group = 1 + self._bins_of(speed, len(gap))
-            for g in np.unique(group):
-                self._push(int(g), gap[group == g], miss[group == g])
-
-    def _bins_of(self, speed: np.ndarray | None, n: int | None = None) -> np.ndarray:
-        if speed is None:
-            raise ValueError(f"this blend has a weight per speed bin ({list(self.speed_edges)} m/s): "
-                             "give each forecast's speed")
-        bins = self.speed_bin(speed)
-        if n is not None and len(bins) != n:
-            raise ValueError(f"speed must be [{n}], one per forecast, got {len(bins)}")
-        return bins
-
-    def _push(self, g: int, gap: np.ndarray, miss: np.ndarray) -> None:
-        """Outcomes into group g's rings, in order, the latest `window` kept (as `OnlineBand`)."""
         known = ~np.isnan(miss)
         if not known.any():
             return
-        order = np.cumsum(known, axis=0) - 1  # each outcome's place among its frame's new ones
-        total = known.sum(axis=0)
-        latest = known & (order >= total - self.window)
-        rows, frames = np.nonzero(latest)
-        slot = (self._count[g, frames] + order[rows, frames]) % self.window
-        self._gap[g, frames, slot] = gap[rows, frames]
-        self._miss[g, frames, slot] = miss[rows, frames]
-        self._count[g] += total
-        self._fits = None
+        rows, frames, slot, total = _ring_slots(known, self._count, self.window)
+        self._gap[frames, slot] = gap[rows, frames]
+        self._miss[frames, slot] = miss[rows, frames]
+        self._count += total
+        self._weights = None
 
-    def _fit(self) -> tuple[np.ndarray, np.ndarray]:
-        """(weight, warm), each [groups, 50]: each group's own fit, 0 where cold."""
-        if self._fits is None:
-            n = np.minimum(self._count, self.window)
-            energy = np.einsum("gtk,gtk->gt", self._gap, self._gap)
-            fit = np.einsum("gtk,gtk->gt", self._gap, self._miss) / np.where(energy > 0, energy, 1.0)
-            warm = n >= self.min_outcomes
-            self._fits = np.where(warm & (energy > EPS ** 2 * n), np.clip(fit, 0.0, 1.0), 0.0), warm
-        return self._fits
+    def counts(self) -> np.ndarray:
+        """[50] outcomes kept per future frame."""
+        return np.minimum(self._count, self.window)
 
-    def counts(self, speed_bin: int | None = None) -> np.ndarray:
-        """[50] outcomes kept per future frame: over every speed, or in one speed bin's ring."""
-        return np.minimum(self._count[0 if speed_bin is None else 1 + self._check_bin(speed_bin)], self.window)
+    def weights(self, frames: list[int] | None = None) -> np.ndarray:
+        """The weight on the anchor per future frame (`frames`: only those, in that order); 0
+        where fewer than `min_outcomes` outcomes, or where the anchor never left the mean."""
+        if self._weights is None:
+            n = self.counts()
+            energy = np.einsum("tk,tk->t", self._gap, self._gap)
+            fit = np.einsum("tk,tk->t", self._gap, self._miss) / np.where(energy > 0, energy, 1.0)
+            fitted = (n >= self.min_outcomes) & (energy > EPS ** 2 * n)
+            self._weights = np.where(fitted, np.clip(fit, 0.0, 1.0), 0.0)
+        return self._weights.copy() if frames is None else self._weights[np.asarray(frames, dtype=int)]
 
-    def _check_bin(self, speed_bin: int) -> int:
-        if not 0 <= speed_bin <= len(self.speed_edges) or not self.speed_edges:
-            raise ValueError(f"speed_bin {speed_bin} is not a bin of speed_edges {list(self.speed_edges)}")
-        return speed_bin
-
-    def weights(self, frames: list[int] | None = None, speed_bin: int | None = None) -> np.ndarray:
-        """The weight on the anchor per future frame (`frames`: only those, in that order): over
-        every speed, or for one speed bin (its own fit where warm, else the one over every speed);
-        0 where fewer than `min_outcomes` outcomes, or where the anchor never left the mean."""
-        idx = slice(None) if frames is None else np.asarray(frames, dtype=int)
-        weight, warm = self._fit()
-        if speed_bin is None:
-            return weight[0][idx].copy()
-        g = 1 + self._check_bin(speed_bin)
-        return np.where(warm[g], weight[g], weight[0])[idx]
-
-    def state(self, speed: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(weight, warm, own) [N, 50] for forecasts made now at `speed` [N] (m/s; without
-        `speed_edges`, N = 1 when no speed is given): the weight each gets, whether it came from
-        `min_outcomes` outcomes or more, and whether from its own speed bin's."""
-        weight, warm = self._fit()
-        if not self.speed_edges:
-            n = 1 if speed is None else len(np.asarray(speed))
-            return (np.repeat(weight[:1], n, axis=0), np.repeat(warm[:1], n, axis=0),
-                    np.zeros((n, FUT), bool))
-        g = 1 + self._bins_of(speed)
-        own = warm[g]
-        return np.where(own, weight[g], weight[0][None]), own | warm[0][None], own
-
-    def apply(self, samples: np.ndarray, anchor: np.ndarray, speed: np.ndarray | None = None) -> np.ndarray:
-        """samples [N, S, 50] moved toward `anchor` [N, 50] by the current weights (with
-        `speed_edges`, each forecast's speed bin's, `speed` [N] m/s)."""
-        if not self.speed_edges:
-            return shifted(samples, anchor, self.weights())
-        self._bins_of(speed, len(samples))
-        return shifted(samples, anchor, self.state(speed)[0])
+    def apply(self, samples: np.ndarray, anchor: np.ndarray) -> np.ndarray:
+        """samples [N, S, 50] moved toward `anchor` [N, 50] by the current `weights`."""
+        return shifted(samples, anchor, self.weights())
 
 
 def _mean(samples: np.ndarray, anchor: np.ndarray) -> np.ndarray:
@@ -583,32 +509,25 @@ def replay_coverage(samples: np.ndarray, truth: np.ndarray, stream: np.ndarray, 
 
 
 def replay_blend(samples: np.ndarray, anchor: np.ndarray, truth: np.ndarray, stream: np.ndarray,
-                 origin: np.ndarray, window: int = WINDOW, min_outcomes: int = MIN_OUTCOMES,
-                 speed: np.ndarray | None = None, speed_edges: tuple[float, ...] = ()) -> dict[str, np.ndarray]:
+                 origin: np.ndarray, window: int = WINDOW, min_outcomes: int = MIN_OUTCOMES) -> dict[str, np.ndarray]:
     """An `OnlineBlend` run over recorded windows as it would have run live (as `replay_coverage`:
-    a blend per stream, each window using only the outcomes known at its own frame); with
-    `speed_edges`, a weight per bin of `speed` [N] (m/s), each window's speed as it was made.
+    a blend per stream, each window using only the outcomes known at its own frame).
 
     Returns:
-        ``samples`` [N, S, 50] as blended, ``weight`` [N, 50] the weight each window got, ``warm``
-        [N, 50] whether it came from at least `min_outcomes` outcomes (else 0) and ``own`` [N, 50]
-        whether from its own speed bin's (all False without `speed_edges`).
+        ``samples`` [N, S, 50] as blended, ``weight`` [N, 50] the weight each window got and
+        ``warm`` [N, 50] whether it came from at least `min_outcomes` outcomes (else 0).
     """
     n = len(truth)
     mean = _mean(samples, anchor)
     gap, miss = anchor - mean, truth - mean
     weight = np.zeros((n, FUT))
     warm = np.zeros((n, FUT), bool)
-    own = np.zeros((n, FUT), bool)
-    blend = OnlineBlend(window, min_outcomes, speed_edges)  # settings checked before the replay
-    if speed_edges:
-        blend._bins_of(speed, n)
-    else:
-        speed = None  # one weight for every speed
+    blend = None
     for first, j, new, now in _replay(stream, origin):
         if first:
-            blend = OnlineBlend(window, min_outcomes, speed_edges)
+            blend = OnlineBlend(window, min_outcomes)
         if len(j):
-            blend.observe_offsets(gap[j], np.where(new, miss[j], np.nan), None if speed is None else speed[j])
-        weight[now], warm[now], own[now] = blend.state(None if speed is None else speed[now])
-    return {"samples": shifted(samples, anchor, weight), "weight": weight, "warm": warm, "own": own}
+            blend.observe_offsets(gap[j], np.where(new, miss[j], np.nan))
+        weight[now] = blend.weights()[None]
+        warm[now] = (blend.counts() >= min_outcomes)[None]
+    return {"samples": shifted(samples, anchor, weight), "weight": weight, "warm": warm}

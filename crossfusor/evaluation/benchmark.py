@@ -127,11 +127,6 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         "weight in [0, 1] over its latest outcomes (the first --online-window, "
                         "--online-min), each forecast using only the outcomes known at its frame "
                         "(crossfusor.diffusion.online.OnlineBlend)")
-    p.add_argument("--online-blend-speeds", default="", metavar="E[,E...]",
-                   help="with --online-blend: a weight per bin of the study vehicle's speed at the last "
-                        "observed frame, split at these speeds [m/s] (e.g. 2,5,10), each fitted on the "
-                        "outcomes of its own bin; a bin with fewer than --online-min takes the weight "
-                        "over every speed")
     p.add_argument("--online-plot", type=Path, default=None, metavar="OUT.png",
                    help="a figure of the first sampling model's 90%% band coverage along each "
                         "recording's time, offline and recalibrated online (the first --online-window)")
@@ -191,9 +186,6 @@ def validate(args: argparse.Namespace) -> None:
                               f"{args.models} to lean toward it")
         if not online_windows(args.online_window):
             raise ConfigError("--online-blend fits its weights on the latest outcomes: give --online-window N, not 0")
-    parse_rising("--online-blend-speeds", args.online_blend_speeds)
-    if args.online_blend_speeds and not args.online_blend:
-        raise ConfigError("--online-blend-speeds sets the weights of --online-blend: give --online-blend MODEL too")
     if args.online_plot and args.samples < 2:
         raise ConfigError(f"--online-plot draws a sampling model's band: give --samples 2 or more, got {args.samples}")
     check_device("--device", args.device)
@@ -475,13 +467,10 @@ def add_online_blend(result: dict, args: argparse.Namespace, data: Scoring,
     anchor = forecasts[anchor_name].mean(axis=1)
     truth, window, least = data.test.future, online_windows(args.online_window)[0], args.online_min
     stream, origin = window_clock(data.test, data.platoons)
-    edges = parse_rising("--online-blend-speeds", args.online_blend_speeds)
-    speed = data.test.history().v[:, 1, -1]  # as the models see it, after --perturb
     for name, samples in forecasts.items():
         if name == anchor_name or name.partition(":")[0] == "cv":
             continue
-        r = replay_blend(samples, anchor, truth, stream, origin, window=window, min_outcomes=least,
-                         speed=speed, speed_edges=edges)
+        r = replay_blend(samples, anchor, truth, stream, origin, window=window, min_outcomes=least)
         band = replay_coverage(r["samples"], truth, stream, origin, HORIZON_INDEX, window=window,
                                min_outcomes=least) if samples.shape[1] > 1 else None
 
@@ -490,9 +479,6 @@ def add_online_blend(result: dict, args: argparse.Namespace, data: Scoring,
                    **to_feet(sample_errors(r["samples"][mask], truth[mask])),
                    "weight": [float(x) for x in r["weight"][mask][:, HORIZON_INDEX].mean(axis=0)],
                    "warm": [float(x) for x in r["warm"][mask][:, HORIZON_INDEX].mean(axis=0)]}
-            if edges:  # the bins, and the share of windows whose weight is their own bin's
-                out["speed_edges"] = list(edges)
-                out["own_bin"] = [float(x) for x in r["own"][mask][:, HORIZON_INDEX].mean(axis=0)]
             if band is not None:
                 out["online_coverage90"] = [float(x) for x in band["inside"][mask].mean(axis=0)]
             return out
@@ -502,7 +488,7 @@ def add_online_blend(result: dict, args: argparse.Namespace, data: Scoring,
         for src, part in entry["by_source"].items():
             part["online_blend"] = summary(data.source == src)
         if speed_edges:  # the bins of by_speed, pooled and per source
-            bins = speed_bins(speed, speed_edges)
+            bins = speed_bins(data.test.history().v[:, 1, -1], speed_edges)
             for label, mask in bins.items():
                 entry["by_speed"][label]["online_blend"] = summary(mask)
                 for src, part in entry["by_source"].items():
@@ -697,9 +683,7 @@ def markdown_table(models: dict[str, dict], horizons: list, timing: bool = True)
     blended = {n: m["online_blend"] for n, m in models.items() if m.get("online_blend")}
     if blended:
         b = next(iter(blended.values()))
-        per = f", a weight per speed bin split at {', '.join(f'{e:g}' for e in b['speed_edges'])} m/s" \
-            if b.get("speed_edges") else ""
-        lines += ["", f"| leaning on {b['with']} online (latest {b['window']}{per}) | RMSE [ft] at {hs} | RMSE / CV at {hs} | "
+        lines += ["", f"| leaning on {b['with']} online (latest {b['window']}) | RMSE [ft] at {hs} | RMSE / CV at {hs} | "
                       f"mean weight at {hs} | band covers online at {hs} |",
                   "|---|" + "---:|" * 4 * len(horizons)]
         for name, o in blended.items():
