@@ -270,6 +270,10 @@ done
 # against one weight a frame. It did not win: 0.6538 against 0.6533 with 0.08 m, 0.6493 against
 # 0.6493 with 0.12 m. --online-blend-speeds is a flag of the code of commit 3659d49, removed after
 # it lost.
+# The same view with the lean toward the GRU fitted alike instead of IDM (a probe, nothing chosen)
+$B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split dev --samples 12 --perturb noise:0.08 \
+  --models cv,gru,ens-band --checkpoint ens-band=$PE --online-blend gru --by-speed 2,5,10 \
+  --json $R/period-dev-blendgru-noise0.08.json
 for p in noise:0.08 noise:0.12; do
   for w in frame speed; do
     S=""; [ $w = speed ] && S="--online-blend-speeds 2,5,10"
