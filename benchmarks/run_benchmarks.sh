@@ -437,6 +437,24 @@ $B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 --
   --checkpoint aug=runs/only-US101-aug.pt --online-blend idm --by-speed 2,5,10 --json $R/lean-cross-us101-to-i80.json
 $B $D --pair-data $I --pair-data $U --split test --samples 21 --models cv,idm,crossfusor-ngsim \
   --online-blend idm --json $R/headline-lean-test.json
+# The anchor's forecast while the blend is cold (--online-blend-cold 1: weight 1 until --online-min
+# outcomes are in) against the forecast as it was (0, the default). Views: the US-101 model on the
+# I-80 pairs, as lean-cross-us101-to-i80.json, and the held-out I-80 period's train and val blocks
+# with 0.08 and 0.12 m of noise, as period-dev-blend-frame-*.json (the ensemble trained without the
+# period, its commands above). Rule, written before its scores: it is recommended with
+# --online-blend for a source the model did not see if across it gains at 3 or more horizons and
+# on the held-out blocks it gives up no more than 0.002 of CV at any horizon at either noise level
+# (lean-cold-*.json)
+$B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 --models cv,idm,aug \
+  --checkpoint aug=runs/only-US101-aug.pt --online-blend idm --online-blend-cold 1 --by-speed 2,5,10 \
+  --json $R/lean-cold-us101-to-i80.json
+H=runs/i80-0515pm-0530pm; A=runs/i80-0500pm-0515pm
+PE=runs/period-aug-band.pt+runs/period-share1-band.pt+runs/period-range-band.pt
+for p in noise:0.08 noise:0.12; do
+  $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split dev --samples 12 --perturb $p \
+    --models cv,idm,ens-band --checkpoint ens-band=$PE --online-blend idm --online-blend-cold 1 --by-speed 2,5,10 \
+    --json $R/lean-cold-period-dev-${p/:/}.json
+done
 # The shipped crossfusor-ngsim's band on val, as recorded and with raw-level noise (the same 2,000
 # windows as cal-band-val-*.json; its band was fitted on them, so this is close to in-sample)
 for p in none noise:0.12; do

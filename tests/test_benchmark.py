@@ -223,6 +223,8 @@ def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):
     (["--models", "cv,ca", "--online-blend", "idm"], "--online-blend idm: not among --models cv,ca"),
     (["--models", "cv,idm", "--online-blend", "idm"], "--online-blend idm: no other model but cv among --models cv,idm to lean toward it"),
     (["--models", "ca,idm", "--online-blend", "idm", "--online-window", "0"], "--online-blend fits its weights on the latest outcomes: give --online-window N, not 0"),
+    (["--models", "ca,idm", "--online-blend", "idm", "--online-blend-cold", "1.5"], "--online-blend-cold 1.5: a weight must be in [0, 1]"),
+    (["--models", "ca,idm", "--online-blend-cold", "1"], "--online-blend-cold sets the weight of --online-blend while cold: give --online-blend MODEL too"),
     (["--split", "dev"], "--split dev scores the train block of --data: fit the learned baselines on other data with --fit-data"),
 ])
 def test_a_bad_flag_is_one_line_with_exit_code_2_and_nothing_written(tmp_path, capsys, flags, fragment):
@@ -482,6 +484,14 @@ def test_every_other_model_is_leaned_online_toward_the_named_one(tmp_path, capsy
     assert cold["online_blend"]["weight"] == [0.0] * 5
     assert cold["online_blend"]["rmse"] == pytest.approx(cold["rmse"], rel=1e-6)
     assert cold["online_blend"]["online_coverage90"] == pytest.approx(cold["online_band"][0]["coverage90"])
+    # never warm, the anchor's weight while cold: every forecast is the anchor's, its band the model's
+    assert main(run + ["--online-window", "5000", "--online-min", "5000", "--online-blend-cold", "1",
+                       "--perturb", "noise:0.3"]) == 0
+    assert "| leaning on kf online (latest 5000, weight 1 while cold) |" in capsys.readouterr().out
+    res = json.loads(out.read_text())["models"]
+    anchored = res["m"]["online_blend"]
+    assert anchored["weight"] == [1.0] * 5 and anchored["cold_weight"] == 1.0 and anchored["warm"] == [0.0] * 5
+    assert min(res["kf"]["rmse"]) > 0.01 and anchored["rmse"] == pytest.approx(res["kf"]["rmse"], rel=1e-5)
 
 
 def test_the_online_band_runs_on_each_windows_own_clock():

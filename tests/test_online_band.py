@@ -218,6 +218,11 @@ def test_the_blend_keeps_the_latest_outcomes_and_the_forecast_holds_until_enough
     blend = OnlineBlend(window=200, min_outcomes=50)
     blend.observe(*_two_forecasts(49, 0.8))
     assert np.all(blend.weights() == 0.0)  # 49 outcomes: not yet
+    anchored = OnlineBlend(window=200, min_outcomes=50, cold_weight=0.7)  # or the anchor, part way
+    anchored.observe(*_two_forecasts(49, 0.1))
+    assert np.all(anchored.weights() == 0.7)
+    anchored.observe(*_two_forecasts(1, 0.1, seed=1))
+    assert np.all(anchored.weights() < 0.3)  # warm: the fit, whatever it was while cold
     blend.observe(*_two_forecasts(1, 0.8, seed=1))
     assert np.all(blend.weights() > 0.5)
     blend.observe(*_two_forecasts(200, 0.1, seed=3))  # the model turns right: the old outcomes leave
@@ -265,6 +270,8 @@ def test_the_blends_replay_matches_a_replay_by_hand_with_ties_and_gaps():
         r = replay_blend(samples, anchor, truth, stream, origin, window=window, min_outcomes=5)
         hand, warm = _blend_by_hand(samples, anchor, truth, stream, origin, window, 5)
         assert np.allclose(r["weight"], hand, atol=1e-9) and np.array_equal(r["warm"], warm)
+        anchored = replay_blend(samples, anchor, truth, stream, origin, window=window, min_outcomes=5, cold_weight=1)
+        assert np.allclose(anchored["weight"], np.where(warm, hand, 1.0), atol=1e-9)
         assert 0.3 < warm.mean() < 0.9
         assert np.allclose(r["samples"].mean(axis=1), samples.mean(axis=1) + hand * (anchor - samples.mean(axis=1)),
                            atol=1e-5)
@@ -279,7 +286,8 @@ def test_the_blends_replay_matches_a_replay_by_hand_with_ties_and_gaps():
 
 def test_blend_settings_and_shapes_out_of_range_are_refused():
     for kwargs, fragment in (({"window": 0}, "window must be >= 1 outcome, got 0"),
-                             ({"window": 10, "min_outcomes": 20}, "min_outcomes must be from 1 to window (10), got 20")):
+                             ({"window": 10, "min_outcomes": 20}, "min_outcomes must be from 1 to window (10), got 20"),
+                             ({"cold_weight": -0.1}, "cold_weight must be in [0, 1], got -0.1")):
         with pytest.raises(ConfigError) as err:
             OnlineBlend(**kwargs)
         assert fragment in str(err.value)

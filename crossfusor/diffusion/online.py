@@ -356,8 +356,9 @@ class OnlineBlend:
     ``mean + w (anchor - mean)`` of two forecasts with the least squared error on them (Bates and
     Granger, "The combination of forecasts", Operational Research Quarterly 20, 1969; the weight
     from a regression on past outcomes, Granger and Ramanathan, Journal of Forecasting 3, 1984).
-    Until `min_outcomes` outcomes of a frame are in, its weight is 0: the forecast as it was.
-    Every sample moves by the same ``w (anchor - mean)``, so the band keeps its width.
+    Until `min_outcomes` outcomes of a frame are in, its weight is `cold_weight`: 0, the
+    forecast as it was; 1, the anchor's. Every sample moves by the same ``w (anchor - mean)``, so
+    the band keeps its width.
 
         >>> blend = OnlineBlend()
         >>> shown = blend.apply(samples, anchor)         # [N, S, 50], anchor [N, 50] (m)
@@ -367,13 +368,15 @@ class OnlineBlend:
         ConfigError: on a setting out of range.
     """
 
-    def __init__(self, window: int = WINDOW, min_outcomes: int = MIN_OUTCOMES) -> None:
+    def __init__(self, window: int = WINDOW, min_outcomes: int = MIN_OUTCOMES, cold_weight: float = 0.0) -> None:
         if window < 1:
             raise ConfigError(f"window must be >= 1 outcome, got {window}", field="window")
         if not 1 <= min_outcomes <= window:
             raise ConfigError(f"min_outcomes must be from 1 to window ({window}), got {min_outcomes}",
                               field="min_outcomes")
-        self.window, self.min_outcomes = window, min_outcomes
+        if not 0 <= cold_weight <= 1:
+            raise ConfigError(f"cold_weight must be in [0, 1], got {cold_weight}", field="cold_weight")
+        self.window, self.min_outcomes, self.cold_weight = window, min_outcomes, float(cold_weight)
         # per future frame, a ring of the latest (anchor - mean, truth - mean); an empty slot
         # holds 0 and adds nothing to the fit's sums
         self._gap = np.zeros((FUT, window))
@@ -408,14 +411,16 @@ class OnlineBlend:
         return np.minimum(self._count, self.window)
 
     def weights(self, frames: list[int] | None = None) -> np.ndarray:
-        """The weight on the anchor per future frame (`frames`: only those, in that order); 0
-        where fewer than `min_outcomes` outcomes, or where the anchor never left the mean."""
+        """The weight on the anchor per future frame (`frames`: only those, in that order):
+        `cold_weight` where fewer than `min_outcomes` outcomes, 0 where the anchor never left the
+        mean."""
         if self._weights is None:
             n = self.counts()
             energy = np.einsum("tk,tk->t", self._gap, self._gap)
             fit = np.einsum("tk,tk->t", self._gap, self._miss) / np.where(energy > 0, energy, 1.0)
-            fitted = (n >= self.min_outcomes) & (energy > EPS ** 2 * n)
-            self._weights = np.where(fitted, np.clip(fit, 0.0, 1.0), 0.0)
+            warm = n >= self.min_outcomes
+            self._weights = np.where(warm, np.where(energy > EPS ** 2 * n, np.clip(fit, 0.0, 1.0), 0.0),
+                                     self.cold_weight)
         return self._weights.copy() if frames is None else self._weights[np.asarray(frames, dtype=int)]
 
     def apply(self, samples: np.ndarray, anchor: np.ndarray) -> np.ndarray:
@@ -509,23 +514,24 @@ def replay_coverage(samples: np.ndarray, truth: np.ndarray, stream: np.ndarray, 
 
 
 def replay_blend(samples: np.ndarray, anchor: np.ndarray, truth: np.ndarray, stream: np.ndarray,
-                 origin: np.ndarray, window: int = WINDOW, min_outcomes: int = MIN_OUTCOMES) -> dict[str, np.ndarray]:
+                 origin: np.ndarray, window: int = WINDOW, min_outcomes: int = MIN_OUTCOMES,
+                 cold_weight: float = 0.0) -> dict[str, np.ndarray]:
     """An `OnlineBlend` run over recorded windows as it would have run live (as `replay_coverage`:
     a blend per stream, each window using only the outcomes known at its own frame).
 
     Returns:
         ``samples`` [N, S, 50] as blended, ``weight`` [N, 50] the weight each window got and
-        ``warm`` [N, 50] whether it came from at least `min_outcomes` outcomes (else 0).
+        ``warm`` [N, 50] whether it came from at least `min_outcomes` outcomes (else `cold_weight`).
     """
     n = len(truth)
     mean = _mean(samples, anchor)
     gap, miss = anchor - mean, truth - mean
     weight = np.zeros((n, FUT))
     warm = np.zeros((n, FUT), bool)
-    blend = None
+    blend = OnlineBlend(window, min_outcomes, cold_weight)  # settings checked before the replay
     for first, j, new, now in _replay(stream, origin):
         if first:
-            blend = OnlineBlend(window, min_outcomes)
+            blend = OnlineBlend(window, min_outcomes, cold_weight)
         if len(j):
             blend.observe_offsets(gap[j], np.where(new, miss[j], np.nan))
         weight[now] = blend.weights()[None]

@@ -127,6 +127,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         "weight in [0, 1] over its latest outcomes (the first --online-window, "
                         "--online-min), each forecast using only the outcomes known at its frame "
                         "(crossfusor.diffusion.online.OnlineBlend)")
+    p.add_argument("--online-blend-cold", type=float, default=0.0, metavar="W",
+                   help="with --online-blend: the weight on MODEL before --online-min outcomes are in "
+                        "(0: each forecast as it was; 1: MODEL's)")
     p.add_argument("--online-plot", type=Path, default=None, metavar="OUT.png",
                    help="a figure of the first sampling model's 90%% band coverage along each "
                         "recording's time, offline and recalibrated online (the first --online-window)")
@@ -186,6 +189,10 @@ def validate(args: argparse.Namespace) -> None:
                               f"{args.models} to lean toward it")
         if not online_windows(args.online_window):
             raise ConfigError("--online-blend fits its weights on the latest outcomes: give --online-window N, not 0")
+    if not 0 <= args.online_blend_cold <= 1:
+        raise ConfigError(f"--online-blend-cold {args.online_blend_cold:g}: a weight must be in [0, 1]")
+    if args.online_blend_cold and not args.online_blend:
+        raise ConfigError("--online-blend-cold sets the weight of --online-blend while cold: give --online-blend MODEL too")
     if args.online_plot and args.samples < 2:
         raise ConfigError(f"--online-plot draws a sampling model's band: give --samples 2 or more, got {args.samples}")
     check_device("--device", args.device)
@@ -470,12 +477,14 @@ def add_online_blend(result: dict, args: argparse.Namespace, data: Scoring,
     for name, samples in forecasts.items():
         if name == anchor_name or name.partition(":")[0] == "cv":
             continue
-        r = replay_blend(samples, anchor, truth, stream, origin, window=window, min_outcomes=least)
+        r = replay_blend(samples, anchor, truth, stream, origin, window=window, min_outcomes=least,
+                         cold_weight=args.online_blend_cold)
         band = replay_coverage(r["samples"], truth, stream, origin, HORIZON_INDEX, window=window,
                                min_outcomes=least) if samples.shape[1] > 1 else None
 
         def summary(mask: np.ndarray) -> dict:
             out = {"with": args.online_blend, "window": window, "min_outcomes": least,
+                   "cold_weight": args.online_blend_cold,
                    **to_feet(sample_errors(r["samples"][mask], truth[mask])),
                    "weight": [float(x) for x in r["weight"][mask][:, HORIZON_INDEX].mean(axis=0)],
                    "warm": [float(x) for x in r["warm"][mask][:, HORIZON_INDEX].mean(axis=0)]}
@@ -683,7 +692,8 @@ def markdown_table(models: dict[str, dict], horizons: list, timing: bool = True)
     blended = {n: m["online_blend"] for n, m in models.items() if m.get("online_blend")}
     if blended:
         b = next(iter(blended.values()))
-        lines += ["", f"| leaning on {b['with']} online (latest {b['window']}) | RMSE [ft] at {hs} | RMSE / CV at {hs} | "
+        cold = f", weight {b['cold_weight']:g} while cold" if b.get("cold_weight") else ""
+        lines += ["", f"| leaning on {b['with']} online (latest {b['window']}{cold}) | RMSE [ft] at {hs} | RMSE / CV at {hs} | "
                       f"mean weight at {hs} | band covers online at {hs} |",
                   "|---|" + "---:|" * 4 * len(horizons)]
         for name, o in blended.items():
