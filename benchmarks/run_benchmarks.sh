@@ -266,8 +266,8 @@ done
 # replaces one weight a frame if its mean leaned RMSE / CV over 1-5 s is lower by 0.002 or more at
 # both noise levels and higher by more than 0.002 at no horizon (period-dev-blend-*.json). A winner
 # is then scored once on the period's test block (period-test-blend-*.json) and on the in-source val
-# views (lean-speeds-val-*.json), where it may give up no more than 0.01 of CV at any horizon
-# against one weight a frame. It did not win: 0.6538 against 0.6533 with 0.08 m, 0.6493 against
+# views (lean-speeds-val-*.json, scored before the blocks above were), where it may give up no
+# more than 0.01 of CV at any horizon against one weight a frame. It did not win: 0.6538 against 0.6533 with 0.08 m, 0.6493 against
 # 0.6493 with 0.12 m. --online-blend-speeds is a flag of the code of commit 3659d49, removed after
 # it lost.
 # The same view with the lean toward the GRU fitted alike instead of IDM (a probe, nothing chosen)
@@ -444,12 +444,11 @@ $B $D --pair-data $I --pair-data $U --split test --samples 21 --models cv,idm,cr
 # period, its commands above). Rule, written before its scores: it is recommended with
 # --online-blend for a source the model did not see if across it gains at 3 or more horizons and
 # on the held-out blocks it gives up no more than 0.002 of CV at any horizon at either noise level
-# (lean-cold-*.json)
+# (lean-cold-*.json). The cross view is one where the model fails, so there the first part is
+# all but sure: the rule rests on the held-out blocks, where the model is right.
 $B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 --models cv,idm,aug \
   --checkpoint aug=runs/only-US101-aug.pt --online-blend idm --online-blend-cold 1 --by-speed 2,5,10 \
   --json $R/lean-cold-us101-to-i80.json
-H=runs/i80-0515pm-0530pm; A=runs/i80-0500pm-0515pm
-PE=runs/period-aug-band.pt+runs/period-share1-band.pt+runs/period-range-band.pt
 for p in noise:0.08 noise:0.12; do
   $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split dev --samples 12 --perturb $p \
     --models cv,idm,ens-band --checkpoint ens-band=$PE --online-blend idm --online-blend-cold 1 --by-speed 2,5,10 \

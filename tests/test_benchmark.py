@@ -224,6 +224,7 @@ def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):
     (["--models", "cv,idm", "--online-blend", "idm"], "--online-blend idm: no other model but cv among --models cv,idm to lean toward it"),
     (["--models", "ca,idm", "--online-blend", "idm", "--online-window", "0"], "--online-blend fits its weights on the latest outcomes: give --online-window N, not 0"),
     (["--models", "ca,idm", "--online-blend", "idm", "--online-blend-cold", "1.5"], "--online-blend-cold 1.5: a weight must be in [0, 1]"),
+    (["--models", "ca,idm", "--online-blend", "idm", "--online-blend-cold", "nan"], "--online-blend-cold nan: a weight must be in [0, 1]"),
     (["--models", "ca,idm", "--online-blend-cold", "1"], "--online-blend-cold sets the weight of --online-blend while cold: give --online-blend MODEL too"),
     (["--split", "dev"], "--split dev scores the train block of --data: fit the learned baselines on other data with --fit-data"),
 ])
@@ -444,7 +445,7 @@ def test_every_other_model_is_leaned_online_toward_the_named_one(tmp_path, capsy
     assert not {"cv", "kf"} & {n for n, e in r.items() if "online_blend" in e}
     for name in ("ca", "m"):
         for o in (r[name]["online_blend"], r[name]["by_source"]["synthetic"]["online_blend"]):
-            assert o["with"] == "kf" and o["window"] == 10 and o["min_outcomes"] == 10
+            assert o["with"] == "kf" and o["window"] == 10 and o["min_outcomes"] == 10 and o["cold_weight"] == 0.0
             assert all(0 <= w <= 1 for w in o["weight"]) and all(0 < w <= 1 for w in o["warm"])
             assert len(o["rmse_ratio_cv"]) == 5
     # on constant-velocity platoons the Kalman filter is exact: a warm blend leans on it and gains
@@ -484,7 +485,7 @@ def test_every_other_model_is_leaned_online_toward_the_named_one(tmp_path, capsy
     assert cold["online_blend"]["weight"] == [0.0] * 5
     assert cold["online_blend"]["rmse"] == pytest.approx(cold["rmse"], rel=1e-6)
     assert cold["online_blend"]["online_coverage90"] == pytest.approx(cold["online_band"][0]["coverage90"])
-    # never warm, the anchor's weight while cold: every forecast is the anchor's, its band the model's
+    # never warm, the anchor's weight while cold: every forecast is the anchor's
     assert main(run + ["--online-window", "5000", "--online-min", "5000", "--online-blend-cold", "1",
                        "--perturb", "noise:0.3"]) == 0
     assert "| leaning on kf online (latest 5000, weight 1 while cold) |" in capsys.readouterr().out

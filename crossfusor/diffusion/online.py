@@ -24,9 +24,9 @@ outcomes). Until `min_outcomes` outcomes of a frame are in, that frame keeps the
 A model trained on one source leans on what it learned there; on another its point forecast
 can fall behind a physics model fitted on the same data (a model trained on the I-80 pairs
 alone trails IDM on the raw US-101 rows at 4-5 s). `OnlineBlend` moves the forecast toward such
-an anchor, per future frame by the least-squares weight in [0, 1] of its latest outcomes, 0
-until `min_outcomes` are in: where the model is right it stays as it was, where the anchor is
-it follows the anchor.
+an anchor, per future frame by the least-squares weight in [0, 1] of its latest outcomes,
+`cold_weight` (0 by default) until `min_outcomes` are in: where the model is right it stays as
+it was, where the anchor is it follows the anchor.
 
     >>> blend = OnlineBlend()
     >>> anchor = idm.predict(history)[:, 0]           # [N, 50] (m), IDM fitted on the same data
@@ -364,6 +364,11 @@ class OnlineBlend:
         >>> shown = blend.apply(samples, anchor)         # [N, S, 50], anchor [N, 50] (m)
         >>> blend.observe(samples, anchor, truth)        # later, NaN where not yet known
 
+    Args:
+        window: outcomes kept per future frame, the latest.
+        min_outcomes: a frame's weight is `cold_weight` until this many are in.
+        cold_weight: the weight until then (0: the forecast as it was; 1: the anchor's).
+
     Raises:
         ConfigError: on a setting out of range.
     """
@@ -382,7 +387,6 @@ class OnlineBlend:
         self._gap = np.zeros((FUT, window))
         self._miss = np.zeros((FUT, window))
         self._count = np.zeros(FUT, np.int64)  # outcomes taken in so far, per future frame
-        self._weights: np.ndarray | None = None  # weights() of every frame, until new outcomes
 
     def observe(self, samples: np.ndarray, anchor: np.ndarray, truth: np.ndarray) -> None:
         """Take in outcomes: forecasts `samples` [N, S, 50] as they were made (before `apply`), the
@@ -395,6 +399,8 @@ class OnlineBlend:
         truth's `miss`, each [N, 50] (m), `miss` NaN where not yet known."""
         if gap.shape != miss.shape or gap.ndim != 2 or gap.shape[1] != FUT:
             raise ValueError(f"offsets must be two [N, {FUT}] arrays, got {gap.shape} and {miss.shape}")
+        if not len(gap):
+            return
         _check_finite("the anchor's offsets", gap)
         _check_finite("the outcomes", np.where(np.isnan(miss), 0.0, miss))
         known = ~np.isnan(miss)
@@ -404,7 +410,6 @@ class OnlineBlend:
         self._gap[frames, slot] = gap[rows, frames]
         self._miss[frames, slot] = miss[rows, frames]
         self._count += total
-        self._weights = None
 
     def counts(self) -> np.ndarray:
         """[50] outcomes kept per future frame."""
@@ -414,14 +419,12 @@ class OnlineBlend:
         """The weight on the anchor per future frame (`frames`: only those, in that order):
         `cold_weight` where fewer than `min_outcomes` outcomes, 0 where the anchor never left the
         mean."""
-        if self._weights is None:
-            n = self.counts()
-            energy = np.einsum("tk,tk->t", self._gap, self._gap)
-            fit = np.einsum("tk,tk->t", self._gap, self._miss) / np.where(energy > 0, energy, 1.0)
-            warm = n >= self.min_outcomes
-            self._weights = np.where(warm, np.where(energy > EPS ** 2 * n, np.clip(fit, 0.0, 1.0), 0.0),
-                                     self.cold_weight)
-        return self._weights.copy() if frames is None else self._weights[np.asarray(frames, dtype=int)]
+        n = self.counts()
+        energy = np.einsum("tk,tk->t", self._gap, self._gap)
+        fit = np.einsum("tk,tk->t", self._gap, self._miss) / np.where(energy > 0, energy, 1.0)
+        weight = np.where(n >= self.min_outcomes,
+                          np.where(energy > EPS ** 2 * n, np.clip(fit, 0.0, 1.0), 0.0), self.cold_weight)
+        return weight if frames is None else weight[np.asarray(frames, dtype=int)]
 
     def apply(self, samples: np.ndarray, anchor: np.ndarray) -> np.ndarray:
         """samples [N, S, 50] moved toward `anchor` [N, 50] by the current `weights`."""
