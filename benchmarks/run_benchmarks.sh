@@ -445,7 +445,9 @@ $B $D --pair-data $I --pair-data $U --split test --samples 21 --models cv,idm,cr
 # --online-blend for a source the model did not see if across it gains at 3 or more horizons and
 # on the held-out blocks it gives up no more than 0.002 of CV at any horizon at either noise level
 # (lean-cold-*.json). The cross view is one where the model fails, so there the first part is
-# all but sure: the rule rests on the held-out blocks, where the model is right.
+# all but sure: the rule rests on the held-out blocks, where the model is right. It is not
+# recommended: across, IDM's figures (every weight 1); on the held-out blocks 0.003 worse at 2-4 s
+# with 0.08 m, 0.0022 at 3 s with 0.12 m.
 $B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 --models cv,idm,aug \
   --checkpoint aug=runs/only-US101-aug.pt --online-blend idm --online-blend-cold 1 --by-speed 2,5,10 \
   --json $R/lean-cold-us101-to-i80.json
