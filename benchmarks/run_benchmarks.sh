@@ -456,6 +456,16 @@ for p in noise:0.08 noise:0.12; do
     --models cv,idm,ens-band --checkpoint ens-band=$PE --online-blend idm --online-blend-cold 1 --by-speed 2,5,10 \
     --json $R/lean-cold-period-dev-${p/:/}.json
 done
+# A longer window of outcomes for the lean (--online-window 3000; the band's too) against 1000: one
+# platoon's windows overlap, so 1000 outcomes hold far fewer independent ones. View: the held-out
+# period's blocks as above. Rule, written before its scores: 3000 replaces 1000 for the lean if its
+# mean leaned RMSE / CV over 1-5 s is lower by 0.002 or more at both noise levels and worse by more
+# than 0.002 at no horizon (lean-window3000-period-dev-*.json)
+for p in noise:0.08 noise:0.12; do
+  $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split dev --samples 12 --perturb $p \
+    --models cv,idm,ens-band --checkpoint ens-band=$PE --online-blend idm --online-window 3000 --by-speed 2,5,10 \
+    --json $R/lean-window3000-period-dev-${p/:/}.json
+done
 # The shipped crossfusor-ngsim's band on val, as recorded and with raw-level noise (the same 2,000
 # windows as cal-band-val-*.json; its band was fitted on them, so this is close to in-sample)
 for p in none noise:0.12; do
