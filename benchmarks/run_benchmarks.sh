@@ -460,7 +460,8 @@ done
 # platoon's windows overlap, so 1000 outcomes hold far fewer independent ones. View: the held-out
 # period's blocks as above. Rule, written before its scores: 3000 replaces 1000 for the lean if its
 # mean leaned RMSE / CV over 1-5 s is lower by 0.002 or more at both noise levels and worse by more
-# than 0.002 at no horizon (lean-window3000-period-dev-*.json)
+# than 0.002 at no horizon (lean-window3000-period-dev-*.json). It did not: 0.6519 against 0.6533
+# with 0.08 m, 0.6480 against 0.6493 with 0.12 m; 1000 stays.
 for p in noise:0.08 noise:0.12; do
   $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split dev --samples 12 --perturb $p \
     --models cv,idm,ens-band --checkpoint ens-band=$PE --online-blend idm --online-window 3000 --by-speed 2,5,10 \
