@@ -241,8 +241,8 @@ def test_the_blend_keeps_the_latest_outcomes_and_the_forecast_holds_until_enough
     ring.observe(samples[:7], anchor[:7], truth[:7])
     ring.observe(samples[7:], anchor[7:], truth[7:])
     gap, miss = (a[-10:] - samples[-10:].mean(axis=1) for a in (anchor, truth))
-    assert np.allclose(ring.weights(), np.clip((gap * miss).sum(axis=0) / (gap * gap).sum(axis=0), 0, 1))
     by_hand = np.clip((gap * miss).sum(axis=0) / (gap * gap).sum(axis=0), 0, 1)
+    assert np.allclose(ring.weights(), by_hand)
     assert np.allclose(ring.weights([49, 0]), by_hand[[49, 0]])
     ring.observe_offsets(np.zeros((0, 50)), np.zeros((0, 50)))  # nothing new: nothing changes
     assert np.allclose(ring.weights(), by_hand) and ring.counts().tolist() == [10] * 50

@@ -399,8 +399,6 @@ class OnlineBlend:
         truth's `miss`, each [N, 50] (m), `miss` NaN where not yet known."""
         if gap.shape != miss.shape or gap.ndim != 2 or gap.shape[1] != FUT:
             raise ValueError(f"offsets must be two [N, {FUT}] arrays, got {gap.shape} and {miss.shape}")
-        if not len(gap):
-            return
         _check_finite("the anchor's offsets", gap)
         _check_finite("the outcomes", np.where(np.isnan(miss), 0.0, miss))
         known = ~np.isnan(miss)
@@ -441,8 +439,9 @@ def _mean(samples: np.ndarray, anchor: np.ndarray) -> np.ndarray:
 
 
 def _check_finite(what: str, a: np.ndarray) -> None:
-    """Raises ValueError naming the first window of `a` [N, ...] with a non-finite value."""
-    bad = ~np.isfinite(a.reshape(len(a), -1)).all(axis=1)
+    """Raises ValueError naming the first window of `a` [N, ...] with a non-finite value (none
+    for N = 0)."""
+    bad = ~np.isfinite(a).all(axis=tuple(range(1, a.ndim)))
     if bad.any():
         raise ValueError(f"{what} hold non-finite values (first in window {int(np.flatnonzero(bad)[0])})")
 
@@ -524,7 +523,8 @@ def replay_blend(samples: np.ndarray, anchor: np.ndarray, truth: np.ndarray, str
 
     Returns:
         ``samples`` [N, S, 50] as blended, ``weight`` [N, 50] the weight each window got and
-        ``warm`` [N, 50] whether it came from at least `min_outcomes` outcomes (else `cold_weight`).
+        ``warm`` [N, 50] whether it came from at least `min_outcomes` outcomes (else the weight is
+        `cold_weight`).
     """
     n = len(truth)
     mean = _mean(samples, anchor)
