@@ -250,6 +250,34 @@ for p in noise:0.08 noise:0.12 none; do
   $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split all --samples 12 --perturb $p \
     --models cv,ens-band --checkpoint ens-band=$PE --by-speed 2,5,10 --json $R/period-heldout-ens-${p/:/}.json
 done
+# A second seed of each member (seed 1, the same commands otherwise), for an ensemble of six, each
+# member with its band fitted the same way and the pooled factors on top. Rule, written before their
+# scores: the six replace ens-all if on the held-out period's train and val blocks (--split dev) with
+# noise:0.08 and with noise:0.12 (12 samples, 2 a member for the six, 4 for the three beside it) the
+# mean RMSE / CV over 1-5 s is lower by 0.003 or more at both and worse by more than 0.002 at no
+# horizon (period-dev-ens6-*.json); the new members are then trained on all data (train_all.sh) and
+# the six must also beat the shipped three on the mean over ens-val's three val views
+S1="--seed 1"
+python train_predictor.py $PD $S1 --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG --val-perturb noise:0.12 \
+  --resume runs/period-plain.pt --no-calibration --out runs/period-aug-s1.pt
+python train_predictor.py $PD $S1 --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG1 --val-perturb noise:0.12 \
+  --resume runs/period-plain.pt --no-calibration --out runs/period-share1-s1.pt
+python train_predictor.py $PD $S1 --epochs 2 --lr 3e-4 --lr-schedule cosine \
+  ${AUG/--augment-noise 0.12/--augment-noise 0.16 --augment-noise-min 0.04} --val-perturb noise:0.04-0.16 \
+  --resume runs/period-plain.pt --no-calibration --out runs/period-range-s1.pt
+for m in aug share1 range; do
+  cp runs/period-$m-s1.pt runs/period-$m-s1-band.pt
+  python -m crossfusor.diffusion.calibration --checkpoint runs/period-$m-s1-band.pt --data $U --data $A --seed 0 \
+    --also-perturbed noise:0.12 --floor --rough-edges 0.7 --windows 2000 --samplers ddim10+mu --samples 20 --centre prior-mean
+done
+PE6=$PE+runs/period-aug-s1-band.pt+runs/period-share1-s1-band.pt+runs/period-range-s1-band.pt
+python -m crossfusor.diffusion.calibration --checkpoint $PE6 --data $U --data $A --seed 0 \
+  --also-perturbed noise:0.12 --windows 2000 --samplers ddim10+mu --samples 12
+for p in noise:0.08 noise:0.12; do
+  $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split dev --samples 12 --perturb $p \
+    --models cv,ens-band,ens6 --checkpoint ens-band=$PE --checkpoint ens6=$PE6 --by-speed 2,5,10 \
+    --json $R/period-dev-ens6-${p/:/}.json
+done
 # The same, its members retrained under today's code by the commands above (period-aug.pt's
 # command is period-noema.pt's below), with the band recalibrated online and the forecast leaned
 # online toward IDM (period-heldout-online-*.json): a measurement of the two online options on a
