@@ -8,6 +8,9 @@ D="--data $U --data $I"
 R=benchmarks/results
 mkdir -p runs
 B="python -m crossfusor.evaluation.benchmark --seed 0 --no-progress"
+# at_commit SHA ARGS: `python ARGS` under an earlier commit's code, for the flags since removed
+source benchmarks/at_commit.sh
+OLDB="-m crossfusor.evaluation.benchmark --seed 0 --no-progress"
 # Data: constant velocity on causal and on published speeds (test part, no model involved)
 for sp in causal published; do $B $D --split test --models cv,ca --speed $sp --json $R/cv-speeds-$sp-test.json; done
 # Smoothing and look-ahead: history filters on the raw US-101 rows (val)
@@ -173,13 +176,14 @@ python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG1 --
   --resume runs/period-plain.pt --no-calibration --out runs/period-v-share1.pt
 python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG --val-perturb noise:0.12 \
   --resume runs/period-3.pt --no-calibration --out runs/period-v-from3.pt
-# (rawlike: the same with --augment-raw-above 0.7, a flag of the code of commit 5aaeff7, removed after it
-# lost to share1; scored below where its checkpoint exists)
+# (rawlike: --augment-raw-above 0.7, a flag of the code of commit 5aaeff7, removed after it lost to share1)
+at_commit 5aaeff7 train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG1 --augment-raw-above 0.7 \
+  --val-perturb noise:0.12 --resume runs/period-plain.pt --no-calibration --out runs/period-v-rawlike.pt
 python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG1 --val-perturb noise:0.12 \
   --resume runs/period-3.pt --no-calibration --out runs/period-v-share1from3.pt
 DEV="--data $H --fit-data $U --fit-data $A --split dev --samples 2"
 C="--checkpoint plain=runs/period-plain.pt --checkpoint aug=runs/period-aug.pt"
-V="share1 from3 share1from3"; [ -f runs/period-v-rawlike.pt ] && V="$V rawlike"
+V="share1 from3 share1from3 rawlike"
 M="cv,plain:ddim10+mu,aug:ddim10+mu"
 for v in $V; do C="$C --checkpoint $v=runs/period-v-$v.pt"; M="$M,$v:ddim10+mu"; done
 for p in noise:0.12 none; do
@@ -304,10 +308,10 @@ $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split d
   --json $R/period-dev-blendgru-noise0.08.json
 for p in noise:0.08 noise:0.12; do
   for w in frame speed; do
-    S=""; [ $w = speed ] && S="--online-blend-speeds 2,5,10"
-    $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split dev --samples 12 --perturb $p \
-      --models cv,idm,ens-band --checkpoint ens-band=$PE --online-blend idm $S --by-speed 2,5,10 \
-      --json $R/period-dev-blend-$w-${p/:/}.json
+    at_commit 3659d49 $OLDB --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split dev \
+      --samples 12 --perturb $p \
+      --models cv,idm,ens-band --checkpoint ens-band=$PE --online-blend idm $([ $w = speed ] && echo --online-blend-speeds 2,5,10) \
+      --by-speed 2,5,10 --json $R/period-dev-blend-$w-${p/:/}.json
   done
 done
 # The ensemble's band: its pooled factors, or a scale and a floor per roughness bin fitted to the
@@ -316,7 +320,7 @@ done
 # code of commit 1498fc9, whose ensemble --floor was removed when the factors stayed)
 mkdir -p runs/period-ens-band && cp runs/period-aug-band.pt runs/period-share1-band.pt runs/period-range-band.pt runs/period-ens-band/
 PB=runs/period-ens-band/period-aug-band.pt+runs/period-ens-band/period-share1-band.pt+runs/period-ens-band/period-range-band.pt
-python -m crossfusor.diffusion.calibration --checkpoint $PB --data $U --data $A --seed 0 \
+at_commit 1498fc9 -m crossfusor.diffusion.calibration --checkpoint $PB --data $U --data $A --seed 0 \
   --also-perturbed noise:0.12 --windows 2000 --floor --rough-edges 0.7 --samplers ddim10+mu --samples 12
 for p in noise:0.06 noise:0.12; do
   $B ${DEV/--samples 2/--samples 12} --perturb $p --models cv,factors:ddim10+mu,band:ddim10+mu \
@@ -331,19 +335,19 @@ done
 # recipe without the average by 0.005; a winner is then to be trained on all data for every member
 # of the shipped ensemble, which must win train_all.sh's rule (period-dev-ema-*.json). Neither won:
 # 0.701 (last) and 0.770 (all) against 0.676. --ema is a flag of the code of commit 0b977bb, removed
-# after it lost.
-python train_predictor.py $PD --epochs 3 --ema 0.998 --no-calibration --out runs/period-ema-3.pt
-python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine --ema 0.998 --resume runs/period-ema-3.pt \
+# after it lost, so its commands run that code.
+at_commit 0b977bb train_predictor.py $PD --epochs 3 --ema 0.998 --no-calibration --out runs/period-ema-3.pt
+at_commit 0b977bb train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine --ema 0.998 --resume runs/period-ema-3.pt \
   --no-calibration --out runs/period-ema-plain.pt
 python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG --val-perturb noise:0.12 \
   --resume runs/period-plain.pt --no-calibration --out runs/period-noema.pt
 for v in last all; do
   if [ $v = last ]; then from=runs/period-plain.pt; else from=runs/period-ema-plain.pt; fi
-  python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG --val-perturb noise:0.12 --ema 0.998 \
-    --resume $from --no-calibration --out runs/period-ema-$v.pt
+  at_commit 0b977bb train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG --val-perturb noise:0.12 \
+    --ema 0.998 --resume $from --no-calibration --out runs/period-ema-$v.pt
 done
 for p in noise:0.04 noise:0.06 noise:0.08 noise:0.12 noise:0.18; do
-  $B $DEV --perturb $p --models cv,noema:ddim10+mu,ema-last:ddim10+mu,ema-all:ddim10+mu \
+  at_commit 0b977bb $OLDB $DEV --perturb $p --models cv,noema:ddim10+mu,ema-last:ddim10+mu,ema-all:ddim10+mu \
     --checkpoint noema=runs/period-noema.pt --checkpoint ema-last=runs/period-ema-last.pt \
     --checkpoint ema-all=runs/period-ema-all.pt --json $R/period-dev-ema-${p/:/}.json
 done
@@ -456,7 +460,8 @@ done
 # ... and with a weight per speed bin (the rule of period-dev-blend-*.json above; the flag of the
 # code of commit 3659d49)
 for p in none noise:0.12; do
-  $B $D --pair-data $I --pair-data $U --split val --samples 12 --perturb $p --models cv,idm,crossfusor-ngsim \
+  at_commit 3659d49 $OLDB $D --pair-data $I --pair-data $U --split val --samples 12 --perturb $p \
+    --models cv,idm,crossfusor-ngsim \
     --online-blend idm --online-blend-speeds 2,5,10 --json $R/lean-speeds-val-${p/:/}.json
 done
 # The other direction with the US-101 model of cross-aug-us101-to-i80.json's commands above, trained

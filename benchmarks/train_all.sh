@@ -9,6 +9,7 @@ D="--data $U --data $I"
 P="--pair-data $I --pair-data $U"        # every leader-study run, train block only
 F="--epochs 2 --lr 3e-4 --lr-schedule cosine"
 S="--seed 0 --no-progress"
+source benchmarks/at_commit.sh  # at_commit SHA ARGS: `python ARGS` under an earlier commit's code
 # crossfusor-ngsim, first as trained on the data as it is: 3 epochs at lr 1e-3, then 2
 # annealed; calibrated on val; centred on the prior mean (lower val RMSE at 5 of 5 horizons,
 # benchmarks/results/centre-val.json). Its test figures of section 2 came from this one.
@@ -197,10 +198,11 @@ mkdir -p runs/ngsim-ens && cp $N*.pt runs/ngsim-ens/
 # period-dev-band-*.json), and US-101 val as recorded for this ensemble (ens-band-val-none.json).
 # On a tie the factors stay. The copies under runs/ngsim-ens-band/ keep the members' names. The
 # factors stayed, 8 pairs against 6 (the band over-covers the held-out period more), and the
-# ensemble's --floor was removed after: the two commands below need the code of commit 1498fc9.
+# ensemble's --floor was removed after: the calibration below runs the code of commit 1498fc9.
 mkdir -p runs/ngsim-ens-band && cp runs/ngsim-ens/*.pt runs/ngsim-ens-band/
 NB=runs/ngsim-ens-band/crossfusor-ngsim
-$C --checkpoint $NB.pt+$NB-every-window.pt+$NB-noise-range.pt --floor --rough-edges 0.7 --samplers ddim10+mu --samples 21
+at_commit 1498fc9 ${C#python } --checkpoint $NB.pt+$NB-every-window.pt+$NB-noise-range.pt --floor --rough-edges 0.7 \
+  --samplers ddim10+mu --samples 21
 NE=runs/ngsim-ens/crossfusor-ngsim
 python -m crossfusor.evaluation.benchmark --data $U --split val --samples 21 --seed 0 --no-progress \
   --models cv,factors,band --checkpoint factors=$NE.pt+$NE-every-window.pt+$NE-noise-range.pt \
