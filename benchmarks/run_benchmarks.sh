@@ -282,6 +282,32 @@ for p in noise:0.08 noise:0.12; do
     --models cv,ens-band,ens6 --checkpoint ens-band=$PE --checkpoint ens6=$PE6 --by-speed 2,5,10 \
     --json $R/period-dev-ens6-${p/:/}.json
 done
+# A common speed offset of the whole platoon in the last phase (--augment-speed-offset 15: every
+# vehicle of half the windows, history and future, given the same extra speed from [-15, 15] m/s,
+# raised to keep observed speeds >= 0; crossfusor.data.augment), so that a model does not
+# extrapolate in speed alone. First the US-101 model of cross-aug-us101-to-i80.json (fast traffic
+# only), its last phase with the offset beside the one without, then the shipped recipe's first
+# member trained without the held-out period. Rule, written before their scores: the offset earns
+# its flag if, across (US-101 model on the I-80 pairs, cross-speed-us101-to-i80.json), it is lower
+# than the model without it at 3 or more horizons and on US-101 val as recorded
+# (cross-speed-us101-val.json) it gives up no more than 0.01 of CV at any horizon; it then joins the
+# ensemble's recipe if on the held-out period's train and val blocks (period-dev-speed-*.json) with
+# noise:0.08 and with noise:0.12 its mean RMSE / CV over 1-5 s is lower than period-aug's by 0.003 or
+# more at both and worse by more than 0.002 at no horizon. Otherwise the flag is removed.
+SPEED="--augment-speed-offset 15"
+python train_predictor.py --data $U --pair-data $U --seed 0 --no-progress --epochs 2 --lr 3e-4 --lr-schedule cosine \
+  $AUG $SPEED --val-perturb smooth:0.1 --resume runs/only-US101-3.pt --out runs/only-US101-speed.pt
+$B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 --models cv,idm,aug,speed \
+  --checkpoint aug=runs/only-US101-aug.pt --checkpoint speed=runs/only-US101-speed.pt --by-speed 2,5,10 \
+  --json $R/cross-speed-us101-to-i80.json
+$B --data $U --split val --samples 10 --models cv,aug,speed --checkpoint aug=runs/only-US101-aug.pt \
+  --checkpoint speed=runs/only-US101-speed.pt --json $R/cross-speed-us101-val.json
+python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG $SPEED --val-perturb noise:0.12 \
+  --resume runs/period-plain.pt --no-calibration --out runs/period-speed.pt
+for p in noise:0.08 noise:0.12; do
+  $B $DEV --perturb $p --models cv,aug:ddim10+mu,speed:ddim10+mu --checkpoint aug=runs/period-aug.pt \
+    --checkpoint speed=runs/period-speed.pt --by-speed 2,5,10 --json $R/period-dev-speed-${p/:/}.json
+done
 # The same, its members retrained under today's code by the commands above (period-aug.pt's
 # command is period-noema.pt's below), with the band recalibrated online and the forecast leaned
 # online toward IDM (period-heldout-online-*.json): a measurement of the two online options on a

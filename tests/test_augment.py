@@ -138,6 +138,31 @@ def test_perturbed_windows_keep_their_futures_in_the_frame_the_model_sees():
     assert np.abs(perturb_history(w.history(), Augmentation(noise_m=0.3), seed=0)[1]).max() > 0.1
 
 
+def test_a_speed_offset_moves_the_whole_platoon_and_its_future_by_frame():
+    from crossfusor.data.augment import perturb_scored, perturb_windows
+
+    w = make_windows(cv_platoons(n=6, frames=120))
+    aug = Augmentation(speed_offset=8.0, speed_share=0.5)
+    p = perturb_windows(w, aug, seed=0)
+    c = p.v[:, 1, -1] - w.v[:, 1, -1]  # each window's offset, read off its last study speed
+    assert 0 < np.mean(c != 0) < 1 and np.abs(c).max() <= 8.0 + 1e-4  # a share of the windows
+    t = (np.arange(80) - 29) * 0.1  # s from the last observed frame, the future's too
+    np.testing.assert_allclose(p.v - w.v, np.broadcast_to(c[:, None, None], w.v.shape), atol=1e-4)
+    np.testing.assert_allclose(p.x - w.x, np.broadcast_to(c[:, None, None] * t, w.x.shape), atol=1e-4)  # origin kept
+    np.testing.assert_array_equal(p.gap, w.gap)  # spacings and relative speeds as recorded
+    assert p.v[:, :, :30].min() >= -1e-5  # raised where it would have made an observed speed negative
+    assert (c < -1).any() and (c > 1).any()
+    seen, future = perturb_scored(w.history(), w.future, aug, seed=0)
+    np.testing.assert_allclose(future, p.x[:, 1, 30:], atol=1e-4)
+    np.testing.assert_allclose(seen.x, p.x[:, :, :30], atol=1e-4)
+    with pytest.raises(ConfigError, match="moves the future by frame"):
+        perturb_history(w.history(), aug, seed=0)
+    for bad in ({"speed_offset": -1.0}, {"speed_share": 1.5}, {"speed_offset": float("nan")}):
+        with pytest.raises(ConfigError):
+            Augmentation(**bad)
+    assert not Augmentation(speed_offset=5.0).active and Augmentation(speed_offset=5.0, speed_share=0.1).active
+
+
 def test_share_and_seed():
     h = _history()
     untouched, shift = perturb_history(h, Augmentation(noise_m=0.5, length_m=0.5, share=0.0), seed=0)
@@ -224,10 +249,17 @@ def test_training_with_augmentation_records_it_and_the_command_takes_its_flags(t
                  "--augment-drop-follower", "0.1", "--seed", "0", "--no-progress", "--out", str(plain)]) == 0
     chosen = Crossfusor.load(plain, device="cpu").meta
     assert chosen["val_perturb"] is None and chosen["val_rmse_5s_m"] != meta["val_rmse_5s_m"]
-    for flag, value in (("--augment-share", "2"), ("--augment-noise", "-1"), ("--val-perturb", "blur:1"),
-                        ("--augment-noise-min", "0.5")):
-        assert main(["--data", str(data), flag, value, "--out", str(tmp_path / "x.pt")]) == 2
+    for bad in (["--augment-share", "2"], ["--augment-noise", "-1"], ["--val-perturb", "blur:1"],
+                ["--augment-noise-min", "0.5"], ["--augment-speed-offset", "-2"], ["--augment-speed-share", "0.3"],
+                ["--augment-speed-offset", "5", "--augment-speed-share", "1.5"]):
+        assert main(["--data", str(data), *bad, "--out", str(tmp_path / "x.pt")]) == 2
         assert not (tmp_path / "x.pt").exists()
+    shifted = tmp_path / "shifted.pt"
+    assert main(["--data", str(data), "--epochs", "1", "--max-train-windows", "64", "--val-windows", "8",
+                 "--val-samples", "1", "--no-calibration", "--augment-speed-offset", "5", "--seed", "0",
+                 "--no-progress", "--out", str(shifted)]) == 0
+    assert Augmentation.from_dict(Crossfusor.load(shifted, device="cpu").meta["augment"]) == Augmentation(
+        speed_offset=5.0, speed_share=0.5, share=0.5)
 
 
 def test_training_from_scratch_on_perturbed_windows_standardises_by_their_spread():

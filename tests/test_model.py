@@ -568,12 +568,12 @@ def test_training_on_perturbed_histories_targets_the_anchor_the_model_will_see()
     recorded = model._future_tensor(w)
     seen = History(*(a.numpy().astype(np.float64) for a in after[:3]))
     future = w.future + after.shift.numpy()[:, None]  # the recorded future in the frame the model sees
-    for target, exact in ((model._target_batch(*after[:3], recorded, after.shift), True), (y, False)):
+    for target, exact in ((model._target_batch(*after[:3], after.seen_future(recorded)), True), (y, False)):
         back = model._positions(target.numpy()[:, None].astype(np.float64), seen)[:, 0]
         assert np.allclose(back, future, atol=1e-4) == exact  # the old target missed by the speed noise
     # a perturbation that keeps the study vehicle's positions keeps its target's frame
     lengths = perturb(*before, Augmentation(length_m=0.3), torch.Generator().manual_seed(0))
-    torch.testing.assert_close(model._target_batch(*lengths[:3], recorded, lengths.shift), y)
+    torch.testing.assert_close(model._target_batch(*lengths[:3], lengths.seen_future(recorded)), y)
 
 
 def test_an_idm_anchored_target_follows_the_perturbed_history_too():
@@ -587,9 +587,23 @@ def test_an_idm_anchored_target_follows_the_perturbed_history_too():
     before = tuple(torch.as_tensor(a, dtype=torch.float32) for a in (h.x, h.v, h.gap))
     after = perturb(*before, Augmentation(noise_m=0.3, length_m=0.5), torch.Generator().manual_seed(1))
     seen = History(*(a.numpy().astype(np.float64) for a in after[:3]))
-    target = model._target_batch(*after[:3], model._future_tensor(w), after.shift)
+    target = model._target_batch(*after[:3], after.seen_future(model._future_tensor(w)))
     back = model._positions(target.numpy()[:, None].astype(np.float64), seen)[:, 0]
     np.testing.assert_allclose(back, w.future + after.shift.numpy()[:, None], atol=1e-3)
+
+
+def test_a_speed_offset_leaves_the_target_over_constant_velocity_as_it_was():
+    from crossfusor.data.augment import Augmentation, perturb
+
+    model, w = _fitted()
+    h = w.history()
+    before = tuple(torch.as_tensor(a, dtype=torch.float32) for a in (h.x, h.v, h.gap))
+    after = perturb(*before, Augmentation(speed_offset=5.0, speed_share=1.0), torch.Generator().manual_seed(0))
+    assert after.speed_offset.abs().min() > 0 and torch.allclose(after.v - before[1], after.speed_offset[:, None, None].expand_as(after.v), atol=1e-5)
+    recorded = model._future_tensor(w)
+    std = torch.as_tensor(model.stats["resid_std"])  # compared in metres: float32 positions of 100 m and more
+    torch.testing.assert_close(model._target_batch(*after[:3], after.seen_future(recorded)) * std,
+                               model._targets(w) * std, atol=1e-4, rtol=0)
 
 
 def test_calibration_and_epoch_choice_score_perturbed_copies_against_futures_in_their_frame(monkeypatch):

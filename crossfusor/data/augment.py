@@ -1,6 +1,6 @@
 """Perturbations of a history that real sources make: sensor noise on positions (and the
 speeds derived from them), a tracker's causal smoothing, errors in vehicle lengths, and a
-missing follower.
+missing follower; and, for training only, a common speed offset of the whole platoon.
 
 Used two ways with one implementation:
 
@@ -39,6 +39,16 @@ straight-line trend. Alpha is drawn per window from `smooth_alpha` to 0.5: at 0.
 difference of raw-level noisy positions falls from 2.4 to 0.44 m/s^2, below the I-80 pair files'
 0.55; at 0.5 to 2.2.
 The spacings follow the positions.
+
+**The speed offset** (training only). Every vehicle of a window, history and future alike, gets
+the same extra speed c (positions move by c t, t counted from the last observed frame, so the
+origin stays): spacings and relative speeds are unchanged, and so is the future's residual over
+constant velocity. It shows a model its sources' car following at speeds they were not recorded
+at, so that it does not extrapolate in speed alone (a model trained on fast traffic reading slow
+traffic). Not a physical symmetry (the gap a driver keeps grows with speed), hence a share of the
+windows. c is drawn uniformly from [-A, A] and raised where needed so that no observed speed
+falls below 0. It moves the future by frame (c t), not by a constant, so `perturb_history` refuses
+it; `perturb_scored` and `perturb_windows` carry it into the future.
 """
 
 from __future__ import annotations
@@ -52,7 +62,7 @@ import torch
 
 from crossfusor.data.platoon import FRAME_DT as DT
 from crossfusor.data.platoon import VIRTUAL_GAP
-from crossfusor.data.windows import HIST, History, PlatoonWindows
+from crossfusor.data.windows import HIST, History, PlatoonWindows, future_times
 from crossfusor.dictconfig import DictConfig
 from crossfusor.errors import ConfigError
 
@@ -92,6 +102,10 @@ class Augmentation(DictConfig):
             recomputed from the positions, as the reader of a source without lengths must
             (a radar track; NGSIM-layout files whose `v_Length` is a placeholder); 0 keeps the
             lengths as recorded. A virtual follower keeps its spacing.
+        speed_offset: the largest common speed offset A [m/s] (the module's docstring; 0:
+            none), drawn from [-A, A] for a share `speed_share` of the windows, apart from
+            `share`.
+        speed_share: share of windows that get the speed offset.
     """
 
     noise_m: float = 0.0
@@ -103,9 +117,11 @@ class Augmentation(DictConfig):
     smooth: float = 0.0
     smooth_alpha: float = 0.1
     assumed_length: float = 0.0
+    speed_offset: float = 0.0
+    speed_share: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("noise_m", "noise_min_m", "noise_frames", "length_m", "assumed_length"):
+        for name in ("noise_m", "noise_min_m", "noise_frames", "length_m", "assumed_length", "speed_offset"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ConfigError(f"{name} must be a finite number >= 0, got {value!r}", field=name)
@@ -115,7 +131,7 @@ class Augmentation(DictConfig):
         if not (isinstance(self.smooth_alpha, (int, float)) and 0 < self.smooth_alpha <= MAX_SMOOTH_ALPHA):
             raise ConfigError(f"smooth_alpha must be in (0, {MAX_SMOOTH_ALPHA}], got {self.smooth_alpha!r}",
                               field="smooth_alpha")
-        for name in ("drop_follower", "share", "smooth"):
+        for name in ("drop_follower", "share", "smooth", "speed_share"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and 0.0 <= value <= 1.0):
                 raise ConfigError(f"{name} must be a share in [0, 1], got {value!r}", field=name)
@@ -123,7 +139,12 @@ class Augmentation(DictConfig):
     @property
     def active(self) -> bool:
         return ((self.noise_m > 0 or self.length_m > 0) and self.share > 0 or self.drop_follower > 0
-                or self.smooth > 0 or self.assumed_length > 0)
+                or self.smooth > 0 or self.assumed_length > 0 or self.moves_speed)
+
+    @property
+    def moves_speed(self) -> bool:
+        """Whether it gives windows a speed offset (which moves their future by frame)."""
+        return self.speed_offset > 0 and self.speed_share > 0
 
     @classmethod
     def parse(cls, spec: str) -> Augmentation:
@@ -209,15 +230,23 @@ def _smooth_noise(shape: tuple[int, ...], aug: Augmentation, gen: torch.Generato
 
 
 class Perturbed(NamedTuple):
-    """Perturbed histories in `History`'s layout, and `shift` [B] (m): what was added to every
+    """Perturbed histories in `History`'s layout; `shift` [B] (m): what was added to every
     position so that the study vehicle's last observed position is what it was (0, the future's
-    origin, in every window). A window's future must get it too (`perturb_windows` does), to stay
-    in the frame the model sees."""
+    origin, in every window); and `speed_offset` [B] (m/s), the common speed offset (0 without
+    one). A window's future must get both, ``future + shift + speed_offset * t`` at t s after the
+    last observed frame (`seen_future`), to stay in the frame the model sees."""
 
     x: torch.Tensor
     v: torch.Tensor
     gap: torch.Tensor
     shift: torch.Tensor
+    speed_offset: torch.Tensor
+
+    def seen_future(self, future: torch.Tensor) -> torch.Tensor:
+        """[B, 50] the study vehicle's `future` positions (m) in the perturbed window's frame."""
+        t = torch.as_tensor(future_times(), dtype=future.dtype, device=future.device)
+        return (future + self.shift[:, None].to(future.dtype)
+                + self.speed_offset[:, None].to(future.dtype) * t[None])
 
 
 def perturb(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentation,
@@ -228,6 +257,12 @@ def perturb(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentati
     b, device = x.shape[0], x.device
     origin = x[:, 1, -1].clone()
     x, v, gap = x.clone(), v.clone(), gap.clone()
+    offset = torch.zeros(b, dtype=x.dtype, device=device)
+    if aug.moves_speed:
+        offset = _speed_offset(v, aug, gen)
+        t = (torch.arange(x.shape[-1], device=device, dtype=x.dtype) - (x.shape[-1] - 1)) * DT
+        x = x + offset[:, None, None] * t
+        v = v + offset[:, None, None]
     if aug.drop_follower > 0:
         drop = torch.rand(b, generator=gen, device=device) < aug.drop_follower
         study_length = (x[:, 1, -1] - x[:, 2, -1] - gap[:, 1, -1])[:, None]
@@ -251,7 +286,17 @@ def perturb(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentati
     if aug.smooth > 0:
         x, v, gap = _smooth(x, v, gap, aug, gen)
     shift = origin - x[:, 1, -1]  # the spacings and speeds are unchanged by a common shift
-    return Perturbed(x + shift[:, None, None], v, gap, shift)
+    return Perturbed(x + shift[:, None, None], v, gap, shift, offset)
+
+
+def _speed_offset(v: torch.Tensor, aug: Augmentation, gen: torch.Generator) -> torch.Tensor:
+    """[B] (m/s) a share `aug.speed_share` of the windows get an offset drawn from
+    [-aug.speed_offset, aug.speed_offset], raised to keep every observed speed at 0 or more."""
+    b, device = v.shape[0], v.device
+    draw = (2 * torch.rand(b, generator=gen, device=device, dtype=v.dtype) - 1) * aug.speed_offset
+    hit = torch.rand(b, generator=gen, device=device) < aug.speed_share
+    floor = -v.amin(dim=(1, 2)).clamp(min=0)
+    return torch.where(hit, torch.maximum(draw, floor), torch.zeros_like(draw))
 
 
 def _smooth(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentation,
@@ -278,29 +323,43 @@ def _smooth(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentati
     return xs, vs, gap
 
 
+def _perturb_once(h: History, aug: Augmentation, seed: int) -> tuple[History, Perturbed]:
+    gen = torch.Generator().manual_seed(seed)
+    p = perturb(*(torch.as_tensor(a, dtype=torch.float64) for a in (h.x, h.v, h.gap)), aug, gen)
+    return History(*(np.ascontiguousarray(a.numpy()) for a in (p.x, p.v, p.gap))), p
+
+
 def perturb_history(h: History, aug: Augmentation, seed: int) -> tuple[History, np.ndarray]:
     """`h` perturbed once (seeded), the evaluation side of `perturb`, and its `shift` [N] (m):
-    a future in the frame of the perturbed history is ``future + shift[:, None]``."""
-    gen = torch.Generator().manual_seed(seed)
-    t = [torch.as_tensor(a, dtype=torch.float64) for a in (h.x, h.v, h.gap)]
-    x, v, gap, shift = (a.numpy() for a in perturb(*t, aug, gen))
-    return History(np.ascontiguousarray(x), np.ascontiguousarray(v), np.ascontiguousarray(gap)), shift
+    a future in the frame of the perturbed history is ``future + shift[:, None]``.
+
+    Raises:
+        ConfigError: for a speed offset, which moves a future by frame (`perturb_scored`).
+    """
+    if aug.moves_speed:
+        raise ConfigError("a speed offset moves the future by frame, not by a shift: perturb the "
+                          "history with its future (perturb_scored, perturb_windows)", field="speed_offset")
+    seen, p = _perturb_once(h, aug, seed)
+    return seen, p.shift.numpy()
 
 
 def perturb_scored(h: History, future: np.ndarray, aug: Augmentation, seed: int) -> tuple[History, np.ndarray]:
     """`h` perturbed once (seeded) and the study vehicle's `future` [N, 50] (m) seen from it."""
-    seen, shift = perturb_history(h, aug, seed)
-    return seen, future + shift[:, None]
+    seen, p = _perturb_once(h, aug, seed)
+    return seen, p.seen_future(torch.as_tensor(future, dtype=torch.float64)).numpy().astype(future.dtype)
 
 
 def perturb_windows(windows: PlatoonWindows, aug: Augmentation, seed: int) -> PlatoonWindows:
-    """`windows` with perturbed histories (`perturb_history`), every future frame's positions
-    shifted with them (`Perturbed.shift`), speeds and spacings of the future as recorded."""
+    """`windows` with perturbed histories (`perturb_scored`), every vehicle's future positions
+    moved with them (`Perturbed.shift`, and ``speed_offset * t``), the future's speeds by the
+    speed offset, its spacings as recorded."""
     if len(windows) == 0 or not aug.active:
         return windows
-    p, shift = perturb_history(windows.history(), aug, seed)
+    seen, p = _perturb_once(windows.history(), aug, seed)
     dtype = windows.x.dtype
     joined = [np.concatenate([new.astype(dtype), old[:, :, HIST:]], axis=2)
-              for new, old in ((p.x, windows.x), (p.v, windows.v), (p.gap, windows.gap))]
-    joined[0][:, :, HIST:] += shift.astype(dtype)[:, None, None]
+              for new, old in ((seen.x, windows.x), (seen.v, windows.v), (seen.gap, windows.gap))]
+    offset = p.speed_offset.numpy()[:, None, None]
+    joined[0][:, :, HIST:] += (p.shift.numpy()[:, None, None] + offset * future_times()[None, None]).astype(dtype)
+    joined[1][:, :, HIST:] += offset.astype(dtype)
     return PlatoonWindows(*joined, windows.platoon, windows.start)

@@ -190,11 +190,11 @@ class Crossfusor(Predictor):
     def _future_tensor(self, w: PlatoonWindows) -> torch.Tensor:
         return torch.as_tensor(w.future, dtype=torch.float32, device=self.device)
 
-    def _target_batch(self, x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, future: torch.Tensor,
-                      shift: torch.Tensor | None = None) -> torch.Tensor:
+    def _target_batch(self, x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, future: torch.Tensor
+                      ) -> torch.Tensor:
         """Standardised residuals of the futures `future` (m) over the anchor of the histories
-        (x, v, gap) the model sees. Where those are perturbed, `shift` (`Perturbed.shift`) moves
-        the future into their frame, and the anchor is theirs: it is what the model sees at
+        (x, v, gap) the model sees. Where those are perturbed, `future` is in their frame
+        (`Perturbed.seen_future`), and the anchor is theirs: it is what the model sees at
         prediction, so a perturbed speed or last position must move the target too."""
         if self.config.anchor == "cv":
             t = torch.as_tensor(future_times(), dtype=future.dtype, device=future.device)
@@ -202,8 +202,6 @@ class Crossfusor(Predictor):
         else:
             h = History(*(np.ascontiguousarray(u.detach().cpu().numpy(), dtype=np.float64) for u in (x, v, gap)))
             anchor = torch.as_tensor(self._anchor(h), dtype=future.dtype, device=future.device)
-        if shift is not None:
-            future = future + shift[:, None].to(future.dtype)
         std = torch.as_tensor(self.stats["resid_std"], dtype=future.dtype, device=future.device)
         return (future - anchor) / std
 
@@ -262,8 +260,9 @@ class Crossfusor(Predictor):
         def loss_fn(batch, gen):
             x, v, gap, y = batch
             if augment is not None:
-                x, v, gap, shift = perturb(x, v, gap, augment, gen)
-                y = self._target_batch(x, v, gap, y, shift)
+                p = perturb(x, v, gap, augment, gen)
+                x, v, gap = p.x, p.v, p.gap
+                y = self._target_batch(x, v, gap, p.seen_future(y))
             stu, lea, fol = self._standardise(x, v, gap)
             if self.config.mode == "regressor":
                 return regression_loss(self.net, stu, lea, fol, y)

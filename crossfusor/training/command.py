@@ -71,6 +71,14 @@ def add_model_flags(p: argparse.ArgumentParser) -> None:
                    help="share of windows whose follower is replaced by a virtual one")
     p.add_argument("--augment-share", type=float, default=0.5, metavar="P",
                    help="share of windows given the noise and length errors, drawn per batch")
+    p.add_argument("--augment-speed-offset", type=float, default=0.0, metavar="A",
+                   help="give a share --augment-speed-share of the windows a common speed offset "
+                        "drawn from [-A, A] m/s, every vehicle's history and future alike, raised "
+                        "to keep observed speeds >= 0 (spacings and the residual over constant "
+                        "velocity unchanged: the sources' car following at other speeds); 0 = off")
+    p.add_argument("--augment-speed-share", type=float, default=None, metavar="P",
+                   help="share of windows given the speed offset, drawn per batch apart from "
+                        "--augment-share (default 0.5 with --augment-speed-offset)")
     p.add_argument("--val-perturb", default="none", metavar="none|noise:M|noise:A-B|length:M|smooth:A|assume-length:L|no-follower",
                    help="choose the epoch on the val windows as recorded and with their histories "
                         "perturbed so, futures seen from the perturbed last position (the mean of the "
@@ -149,15 +157,21 @@ def train_config(args: argparse.Namespace) -> TrainConfig:
 
 AUGMENT_FLAGS = {"noise_m": "--augment-noise", "noise_min_m": "--augment-noise-min",
                  "length_m": "--augment-length", "drop_follower": "--augment-drop-follower",
-                 "share": "--augment-share"}
+                 "share": "--augment-share", "speed_offset": "--augment-speed-offset",
+                 "speed_share": "--augment-speed-share"}
 
 
 def augmentation(args: argparse.Namespace) -> Augmentation:
     """The training perturbations from their flags (ConfigError naming the flag)."""
+    if args.augment_speed_share is not None and not args.augment_speed_offset > 0:
+        raise ConfigError("--augment-speed-share: needs --augment-speed-offset A > 0")
+    speed_share = 0.0 if not args.augment_speed_offset > 0 else (
+        0.5 if args.augment_speed_share is None else args.augment_speed_share)
     try:
         return Augmentation(noise_m=args.augment_noise, noise_min_m=args.augment_noise_min,
                             length_m=args.augment_length, drop_follower=args.augment_drop_follower,
-                            share=args.augment_share)
+                            share=args.augment_share, speed_offset=args.augment_speed_offset,
+                            speed_share=speed_share)
     except ConfigError as exc:
         raise flag_error(exc, AUGMENT_FLAGS) from None
 
