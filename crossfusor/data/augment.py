@@ -346,7 +346,7 @@ def perturb_history(h: History, aug: Augmentation, seed: int) -> tuple[History, 
 def perturb_scored(h: History, future: np.ndarray, aug: Augmentation, seed: int) -> tuple[History, np.ndarray]:
     """`h` perturbed once (seeded) and the study vehicle's `future` [N, 50] (m) seen from it."""
     seen, p = _perturb_once(h, aug, seed)
-    return seen, p.seen_future(torch.as_tensor(future, dtype=torch.float64)).numpy().astype(future.dtype)
+    return seen, p.seen_future(torch.as_tensor(future, dtype=torch.float64)).numpy()
 
 
 def perturb_windows(windows: PlatoonWindows, aug: Augmentation, seed: int) -> PlatoonWindows:
