@@ -282,6 +282,8 @@ for p in noise:0.08 noise:0.12; do
     --models cv,ens-band,ens6 --checkpoint ens-band=$PE --checkpoint ens6=$PE6 --by-speed 2,5,10 \
     --json $R/period-dev-ens6-${p/:/}.json
 done
+# It did not win: mean 0.6547 against 0.6550 with noise:0.08 and 0.6513 against 0.6534 with
+# noise:0.12, and up to 0.005 worse at 3-5 s (better at 1-2 s by 0.005-0.009); the three stay
 # A common speed offset of the whole platoon in the last phase (--augment-speed-offset 15: every
 # vehicle of half the windows, history and future, given the same extra speed from [-15, 15] m/s,
 # raised to keep observed speeds >= 0; crossfusor.data.augment), so that a model does not
@@ -307,6 +309,31 @@ python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG $SP
 for p in noise:0.08 noise:0.12; do
   $B $DEV --perturb $p --models cv,aug:ddim10+mu,speed:ddim10+mu --checkpoint aug=runs/period-aug.pt \
     --checkpoint speed=runs/period-speed.pt --by-speed 2,5,10 --json $R/period-dev-speed-${p/:/}.json
+done
+# It earned its flag (across 1.249 / 0.994 / 0.936 / 0.946 / 0.977 against 10.69 / 6.24 / 4.39 / 3.92 /
+# 3.41; on US-101 val 0.003-0.009 better at 1-4 s and 0.001 worse at 5 s) and did not join the
+# ensemble's recipe: on the held-out blocks mean 0.6694 against 0.6699 with noise:0.08 (0.010 and
+# 0.008 worse at 1 and 2 s) and 0.6615 against 0.6710 with noise:0.12. The lean toward IDM on the
+# US-101 model with the offset across (a probe of an existing option, nothing chosen on it)
+$B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 --models cv,idm,speed \
+  --checkpoint speed=runs/only-US101-speed.pt --online-blend idm --by-speed 2,5,10 \
+  --json $R/lean-cross-speed-us101-to-i80.json
+# The other direction: the I-80 model of the cross-source check (only-I80-std.pt's command, seed 0)
+# with the offset, beside the same command without it, retrained under the same code. Rule, written
+# before their scores: the offset replaces it in the check if across (I-80 pairs model on raw US-101,
+# cross-speed-i80-to-us101.json) it is lower at 3 or more horizons and on I-80 val as recorded and
+# with noise:0.12 (cross-speed-i80-val-*.json) it gives up no more than 0.01 of CV at any horizon
+for v in std speed; do
+  X=""; [ $v = speed ] && X="$SPEED"
+  python train_predictor.py --data $I --pair-data $I --seed 0 --no-progress --epochs 3 $AUG $X \
+    --val-perturb noise:0.12 --out runs/only-I80-$v-s0.pt
+done
+$B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,idm,std,speed \
+  --checkpoint std=runs/only-I80-std-s0.pt --checkpoint speed=runs/only-I80-speed-s0.pt --by-speed 2,5,10 \
+  --json $R/cross-speed-i80-to-us101.json
+for p in none noise:0.12; do
+  $B --data $I --split val --samples 10 --perturb $p --models cv,std,speed --checkpoint std=runs/only-I80-std-s0.pt \
+    --checkpoint speed=runs/only-I80-speed-s0.pt --json $R/cross-speed-i80-val-${p/:/}.json
 done
 # The same, its members retrained under today's code by the commands above (period-aug.pt's
 # command is period-noema.pt's below), with the band recalibrated online and the forecast leaned
