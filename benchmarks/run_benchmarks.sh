@@ -311,7 +311,7 @@ for p in noise:0.08 noise:0.12; do
     --checkpoint speed=runs/period-speed.pt --by-speed 2,5,10 --json $R/period-dev-speed-${p/:/}.json
 done
 # It earned its flag (across 1.249 / 0.994 / 0.936 / 0.946 / 0.977 against 10.69 / 6.24 / 4.39 / 3.92 /
-# 3.41; on US-101 val 0.003-0.009 better at 1-4 s and 0.001 worse at 5 s) and did not join the
+# 3.41; on US-101 val 0.006-0.009 better at 1-4 s and 0.001 worse at 5 s) and did not join the
 # ensemble's recipe: on the held-out blocks mean 0.6694 against 0.6699 with noise:0.08 (0.010 and
 # 0.008 worse at 1 and 2 s) and 0.6615 against 0.6710 with noise:0.12. The lean toward IDM on the
 # US-101 model with the offset across (a probe of an existing option, nothing chosen on it)
