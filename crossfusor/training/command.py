@@ -71,14 +71,10 @@ def add_model_flags(p: argparse.ArgumentParser) -> None:
                    help="share of windows whose follower is replaced by a virtual one")
     p.add_argument("--augment-share", type=float, default=0.5, metavar="P",
                    help="share of windows given the noise and length errors, drawn per batch")
-    p.add_argument("--augment-speed-offset", type=float, default=0.0, metavar="A",
-                   help="give a share --augment-speed-share of the windows a common speed offset "
-                        "drawn from [-A, A] m/s, every vehicle's history and future alike, raised "
-                        "to keep observed speeds >= 0 (spacings and the residual over constant "
-                        "velocity unchanged: the sources' car following at other speeds); 0 = off")
-    p.add_argument("--augment-speed-share", type=float, default=None, metavar="P",
-                   help="share of windows given the speed offset, drawn per batch apart from "
-                        "--augment-share (default 0.5 with --augment-speed-offset)")
+    speed = ("one extra speed from [-A, A] m/s for every vehicle of a share --augment-speed-share (default "
+             "0.5) of the windows, history and future (crossfusor.data.augment); 0 = off")
+    p.add_argument("--augment-speed-offset", type=float, default=0.0, metavar="A", help=speed)
+    p.add_argument("--augment-speed-share", type=float, default=None, metavar="P", help="see --augment-speed-offset")
     p.add_argument("--val-perturb", default="none", metavar="none|noise:M|noise:A-B|length:M|smooth:A|assume-length:L|no-follower",
                    help="choose the epoch on the val windows as recorded and with their histories "
                         "perturbed so, futures seen from the perturbed last position (the mean of the "
