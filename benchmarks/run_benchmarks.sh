@@ -335,6 +335,8 @@ for p in none noise:0.12; do
   $B --data $I --split val --samples 10 --perturb $p --models cv,std,speed --checkpoint std=runs/only-I80-std-s0.pt \
     --checkpoint speed=runs/only-I80-speed-s0.pt --json $R/cross-speed-i80-val-${p/:/}.json
 done
+# It did not pass: across 0.906 / 0.784 / 0.721 / 0.702 / 0.705 against 0.930 .. 0.809 (ahead of the
+# fitted IDM at every horizon), but on I-80 val 0.04-0.13 of CV worse; the check keeps its I-80 model
 # The same, its members retrained under today's code by the commands above (period-aug.pt's
 # command is period-noema.pt's below), with the band recalibrated online and the forecast leaned
 # online toward IDM (period-heldout-online-*.json): a measurement of the two online options on a
