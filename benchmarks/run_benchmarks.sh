@@ -313,12 +313,12 @@ done
 # It earned its flag (across 1.249 / 0.994 / 0.936 / 0.946 / 0.977 against 10.69 / 6.24 / 4.39 / 3.92 /
 # 3.41; on US-101 val 0.006-0.009 better at 1-4 s and 0.001 worse at 5 s) and did not join the
 # ensemble's recipe: on the held-out blocks mean 0.6694 against 0.6699 with noise:0.08 (0.010 and
-# 0.008 worse at 1 and 2 s) and 0.6615 against 0.6710 with noise:0.12. The lean toward IDM on the
+# 0.008 worse at 1 and 2 s), though 0.6615 against 0.6710 with noise:0.12. The lean toward IDM on the
 # US-101 model with the offset across (a probe of an existing option, nothing chosen on it)
 $B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 --models cv,idm,speed \
   --checkpoint speed=runs/only-US101-speed.pt --online-blend idm --by-speed 2,5,10 \
   --json $R/lean-cross-speed-us101-to-i80.json
-# The other direction: the I-80 model of the cross-source check (only-I80-std.pt's command, seed 0)
+# The other direction: the I-80 model of the cross-source check (only-I80-std-3.pt's command, seed 0)
 # with the offset, beside the same command without it, retrained under the same code. Rule, written
 # before their scores: the offset replaces it in the check if across (I-80 pairs model on raw US-101,
 # cross-speed-i80-to-us101.json) it is lower at 3 or more horizons and on I-80 val as recorded and

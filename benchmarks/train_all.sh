@@ -15,6 +15,8 @@ source benchmarks/at_commit.sh  # at_commit SHA ARGS: `python ARGS` under an ear
 # benchmarks/results/centre-val.json). Its test figures of section 2 came from this one.
 python train_predictor.py $D $P $S --epochs 3 --out runs/crossfusor-ngsim-3.pt
 python train_predictor.py $D $P $S $F --resume runs/crossfusor-ngsim-3.pt --out runs/crossfusor-ngsim.pt
+# (every later last phase starts from these weights; commit 8b7368d shipped them, so without runs/:
+#  git show 8b7368d:crossfusor/pretrained/crossfusor-ngsim.pt > runs/crossfusor-ngsim.pt)
 python -m crossfusor.diffusion.calibration --checkpoint runs/crossfusor-ngsim.pt $D --samplers ddim10+mu,ddim1+mu \
   --centre prior-mean --seed 0
 # regressor-ngsim: the same encoders, data and recipe, 4 + 2 epochs
@@ -207,34 +209,12 @@ NE=runs/ngsim-ens/crossfusor-ngsim
 python -m crossfusor.evaluation.benchmark --data $U --split val --samples 21 --seed 0 --no-progress \
   --models cv,factors,band --checkpoint factors=$NE.pt+$NE-every-window.pt+$NE-noise-range.pt \
   --checkpoint band=$NB.pt+$NB-every-window.pt+$NB-noise-range.pt --json benchmarks/results/ens-band-val-none.json
-# The same three last phases with a common speed offset of the platoon (--augment-speed-offset 15;
-# run_benchmarks.sh, cross-speed-*.json and period-dev-speed-*.json, where it must first win its rule
-# on the held-out period). Rule, written before their val scores: the three with the offset replace
-# crossfusor-ngsim if their mean RMSE / CV over 1-5 s and over ens-val's three val views (US-101 as
-# recorded, I-80 with noise:0.06 and noise:0.12; speed-ens-val-*.json, 12 samples) is lower than the
-# shipped ensemble's; each keeps a band fitted as its member's, the pool its own factors, and the
-# test part is then scored once (headline-speed-test.json)
-SPEED="--augment-speed-offset 15"
-# (the plain 3 + 2 epochs, crossfusor-ngsim as first trained, as commit 8b7368d shipped it)
-[ -f runs/crossfusor-ngsim.pt ] || git show 8b7368d:crossfusor/pretrained/crossfusor-ngsim.pt > runs/crossfusor-ngsim.pt
-python train_predictor.py $D $P $S $F $A $SPEED --val-perturb noise:0.12 --resume runs/crossfusor-ngsim.pt \
-  --no-calibration --out runs/speed-origin.pt
-python train_predictor.py $D $P $S $F ${A/--augment-share 0.5/--augment-share 1.0} $SPEED --val-perturb noise:0.12 \
-  --resume runs/crossfusor-ngsim.pt --no-calibration --out runs/speed-share1.pt
-python train_predictor.py $D $P $S $F ${A/--augment-noise 0.12/--augment-noise 0.16 --augment-noise-min 0.04} $SPEED \
-  --val-perturb noise:0.04-0.16 --resume runs/crossfusor-ngsim.pt --no-calibration --out runs/speed-range.pt
-for m in origin share1 range; do
-  $B --checkpoint runs/speed-$m.pt --samplers ddim10+mu --samples 20 --centre prior-mean
-done
-SE=runs/speed-origin.pt+runs/speed-share1.pt+runs/speed-range.pt
-$C --checkpoint $SE --samplers ddim10+mu --samples 12
-for p in none noise:0.06 noise:0.12; do
-  python -m crossfusor.evaluation.benchmark $D --split val --samples 12 --perturb $p --seed 0 --no-progress \
-    --models cv,crossfusor-ngsim,speed --checkpoint speed=$SE --json benchmarks/results/speed-ens-val-${p/:/}.json
-done
-python benchmarks/ship_forecaster.py --view benchmarks/results/speed-ens-val-none.json:us101 \
-  --view benchmarks/results/speed-ens-val-noise0.06.json:i80-pairs \
-  --view benchmarks/results/speed-ens-val-noise0.12.json:i80-pairs --candidate speed --incumbent crossfusor-ngsim
+# The same three last phases with a common speed offset of the platoon (--augment-speed-offset 15)
+# were to be trained on all data if the offset first won its rule on the held-out period
+# (run_benchmarks.sh, period-dev-speed-*.json). Their rule, written before any of those scores: the
+# three with the offset replace crossfusor-ngsim if their mean RMSE / CV over 1-5 s and over ens-val's
+# three val views is lower than the shipped ensemble's, the test part then scored once. The offset
+# lost on the held-out period (0.6694 against 0.6699 with noise:0.08), so they were not trained.
 # The plain GRU as a checkpoint (the benchmark's `gru`, fitted the same way), for the views that
 # filter or perturb the histories it must not be fitted on (run_benchmarks.sh, proxy-*.json)
 python train_predictor.py $D $P $S --model gru --epochs 2 --batch-size 128 --patience 2 --out runs/gru-ngsim.pt

@@ -163,6 +163,29 @@ def test_a_speed_offset_moves_the_whole_platoon_and_its_future_by_frame():
     assert not Augmentation(speed_offset=5.0).active and Augmentation(speed_offset=5.0, speed_share=0.1).active
 
 
+def test_a_speed_offset_with_noise_keeps_the_future_in_the_frame_the_model_sees():
+    """The recipe as trained: noise (a shift of the origin) and a speed offset together."""
+    from crossfusor.data.augment import perturb_scored, perturb_windows
+
+    w = make_windows(cv_platoons(n=6, frames=120))
+    w.v[:3, :, :30] = np.linspace(0.3, 0.05, 30)  # three slow windows: an offset below -0.05 m/s is raised
+    aug = Augmentation(noise_m=0.3, speed_offset=10.0, speed_share=1.0)
+    h = w.history()
+    p = perturb(*(torch.as_tensor(a, dtype=torch.float64) for a in (h.x, h.v, h.gap)), aug,
+                torch.Generator().manual_seed(0))
+    c, shift = p.speed_offset.numpy(), p.shift.numpy()
+    assert np.abs(shift).max() > 0.05 and (c[:3] >= -h.v[:3].min(axis=(1, 2)) - 1e-12).all()
+    assert np.isclose(c[:3], -h.v[:3].min(axis=(1, 2))).any()  # a draw was raised to the floor
+    expect = w.future + shift[:, None] + c[:, None] * np.arange(1, 51) * 0.1
+    np.testing.assert_allclose(p.seen_future(torch.as_tensor(w.future, dtype=torch.float64)).numpy(), expect,
+                               atol=1e-9)
+    seen, future = perturb_scored(h, w.future, aug, seed=0)
+    np.testing.assert_allclose(future, expect, atol=1e-9)
+    np.testing.assert_allclose(seen.x[:, 1, -1], h.x[:, 1, -1], atol=1e-9)  # the origin kept
+    windows = perturb_windows(w, aug, seed=0)
+    np.testing.assert_allclose(windows.x[:, 1, 30:], expect, atol=1e-3)  # float32 windows
+
+
 def test_share_and_seed():
     h = _history()
     untouched, shift = perturb_history(h, Augmentation(noise_m=0.5, length_m=0.5, share=0.0), seed=0)
