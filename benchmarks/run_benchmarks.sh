@@ -337,13 +337,15 @@ for p in none noise:0.12; do
 done
 # It did not pass: across 0.906 / 0.784 / 0.721 / 0.702 / 0.705 against 0.930 .. 0.809 (ahead of the
 # fitted IDM at every horizon), but on I-80 val 0.04-0.13 of CV worse; the check keeps its I-80 model
-# The same with the offset left out of the input and target statistics (Crossfusor._fit_stats, in
-# the code from here on; the run above is the code of commit 0f81f17), the likely cause of that
+# The same with the offset left out of the input and target statistics (Crossfusor._fit_stats in
+# the code of commit 3019c2d), the likely cause of that
 # loss. Rule, written before its scores: the same as above, against the model without the offset
 # (cross-speed-i80-*.json): lower across at 3 or more horizons, no more than 0.01 of CV worse at any
 # horizon on I-80 val as recorded and with noise:0.12 (cross-speedstats-i80-*.json); if it passes it
-# replaces the check's I-80 model, and _fit_stats keeps the offset out; otherwise it is put back
-python train_predictor.py --data $I --pair-data $I --seed 0 --no-progress --epochs 3 $AUG $SPEED \
+# replaces the check's I-80 model, and _fit_stats keeps the offset out; otherwise it is put back.
+# It was put back (these commands need the code of commit 3019c2d): across 0.904 / 0.798 / 0.733 /
+# 0.715 / 0.725, but on I-80 val 0.018-0.023 worse at 4-5 s as recorded and 0.03-0.05 with noise
+at_commit 3019c2d train_predictor.py --data $I --pair-data $I --seed 0 --no-progress --epochs 3 $AUG $SPEED \
   --val-perturb noise:0.12 --out runs/only-I80-speedstats-s0.pt
 $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,idm,speedstats \
   --checkpoint speedstats=runs/only-I80-speedstats-s0.pt --by-speed 2,5,10 --json $R/cross-speedstats-i80-to-us101.json

@@ -20,7 +20,6 @@ way the spread is the samples' own, calibrated per sampler and centre.
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -146,10 +145,7 @@ class Crossfusor(Predictor):
                    seed: int = 0) -> None:
         """Input and target standardisation. With `augment`, of the windows as training perturbs
         them (one seeded draw): a perturbation that moves the future's frame (`Perturbed.shift`)
-        widens the target's spread at the first frames far beyond the clean residuals'. A speed
-        offset is left out: it shows the model speeds its data lacks, not the data's spread."""
-        if augment is not None and augment.moves_speed:
-            augment = dataclasses.replace(augment, speed_offset=0.0, speed_share=0.0)
+        widens the target's spread at the first frames far beyond the clean residuals'."""
         seen = perturb_windows(train, augment, seed) if augment is not None else train
         h = seen.history()
         f = raw_features(h).reshape(-1, 8).astype(np.float64)
