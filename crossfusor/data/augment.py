@@ -324,6 +324,7 @@ def _smooth(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentati
 
 
 def _perturb_once(h: History, aug: Augmentation, seed: int) -> tuple[History, Perturbed]:
+    """`h` perturbed once (seeded, in float64), and the `Perturbed` its futures are moved by."""
     gen = torch.Generator().manual_seed(seed)
     p = perturb(*(torch.as_tensor(a, dtype=torch.float64) for a in (h.x, h.v, h.gap)), aug, gen)
     return History(*(np.ascontiguousarray(a.numpy()) for a in (p.x, p.v, p.gap))), p

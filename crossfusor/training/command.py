@@ -159,10 +159,11 @@ AUGMENT_FLAGS = {"noise_m": "--augment-noise", "noise_min_m": "--augment-noise-m
 
 def augmentation(args: argparse.Namespace) -> Augmentation:
     """The training perturbations from their flags (ConfigError naming the flag)."""
-    if args.augment_speed_share is not None and not args.augment_speed_offset > 0:
+    speed_share = args.augment_speed_share
+    if speed_share is None:  # half the windows with an offset, none without
+        speed_share = 0.5 if args.augment_speed_offset > 0 else 0.0
+    elif not args.augment_speed_offset > 0:
         raise ConfigError("--augment-speed-share: needs --augment-speed-offset A > 0")
-    speed_share = 0.0 if not args.augment_speed_offset > 0 else (
-        0.5 if args.augment_speed_share is None else args.augment_speed_share)
     try:
         return Augmentation(noise_m=args.augment_noise, noise_min_m=args.augment_noise_min,
                             length_m=args.augment_length, drop_follower=args.augment_drop_follower,
