@@ -353,6 +353,26 @@ for p in none noise:0.12; do
   $B --data $I --split val --samples 10 --perturb $p --models cv,speedstats \
     --checkpoint speedstats=runs/only-I80-speedstats-s0.pt --json $R/cross-speedstats-i80-val-${p/:/}.json
 done
+# The offset in the I-80 model's last phase only, the route of the US-101 model above (its 3 epochs
+# without it, then 2 annealed epochs with it), beside the same last phase without it. Rule, written
+# before their scores: the offset's last phase replaces the check's I-80 model if across (raw US-101,
+# cross-speedlast-i80-to-us101.json) it is lower than the last phase without it at 3 or more horizons
+# and on I-80 val as recorded and with noise:0.12 (cross-speedlast-i80-val-*.json) it gives up no more
+# than 0.01 of CV at any horizon against it
+for v in std speed; do
+  X=""; [ $v = speed ] && X="$SPEED"
+  python train_predictor.py --data $I --pair-data $I --seed 0 --no-progress --epochs 2 --lr 3e-4 \
+    --lr-schedule cosine $AUG $X --val-perturb noise:0.12 --resume runs/only-I80-std-s0.pt \
+    --out runs/only-I80-${v}last-s0.pt
+done
+$B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,idm,stdlast,speedlast \
+  --checkpoint stdlast=runs/only-I80-stdlast-s0.pt --checkpoint speedlast=runs/only-I80-speedlast-s0.pt \
+  --by-speed 2,5,10 --json $R/cross-speedlast-i80-to-us101.json
+for p in none noise:0.12; do
+  $B --data $I --split val --samples 10 --perturb $p --models cv,stdlast,speedlast \
+    --checkpoint stdlast=runs/only-I80-stdlast-s0.pt --checkpoint speedlast=runs/only-I80-speedlast-s0.pt \
+    --json $R/cross-speedlast-i80-val-${p/:/}.json
+done
 # The same, its members retrained under today's code by the commands above (period-aug.pt's
 # command is period-noema.pt's below), with the band recalibrated online and the forecast leaned
 # online toward IDM (period-heldout-online-*.json): a measurement of the two online options on a
