@@ -373,6 +373,23 @@ for p in none noise:0.12; do
     --checkpoint stdlast=runs/only-I80-stdlast-s0.pt --checkpoint speedlast=runs/only-I80-speedlast-s0.pt \
     --json $R/cross-speedlast-i80-val-${p/:/}.json
 done
+# The offset in all three of the ensemble's last phases (period-speed.pt above, and the other two
+# members' commands with $SPEED), trained without the held-out period. Rule, written before their
+# scores: the three with the offset replace the three in the ensemble's recipe if on the period's train
+# and val blocks with noise:0.08 and with noise:0.12 (mu, 3 samples, as ens-all was chosen) the mean
+# RMSE / CV over 1-5 s is lower by 0.003 or more at both and worse by more than 0.002 at no horizon
+# (period-dev-ens-speed-*.json); they would then be trained on all data and must win train_all.sh's rule
+python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG1 $SPEED --val-perturb noise:0.12 \
+  --resume runs/period-plain.pt --no-calibration --out runs/period-share1-speed.pt
+python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $SPEED \
+  ${AUG/--augment-noise 0.12/--augment-noise 0.16 --augment-noise-min 0.04} --val-perturb noise:0.04-0.16 \
+  --resume runs/period-plain.pt --no-calibration --out runs/period-range-speed.pt
+ES="--checkpoint ens-all=runs/period-aug.pt+runs/period-v-share1.pt+runs/period-v-range.pt"
+ES="$ES --checkpoint ens-speed=runs/period-speed.pt+runs/period-share1-speed.pt+runs/period-range-speed.pt"
+for p in noise:0.08 noise:0.12; do
+  $B ${DEV/--samples 2/--samples 3} --perturb $p --models cv,ens-all:ddim10+mu,ens-speed:ddim10+mu $ES \
+    --by-speed 2,5,10 --json $R/period-dev-ens-speed-${p/:/}.json
+done
 # The same, its members retrained under today's code by the commands above (period-aug.pt's
 # command is period-noema.pt's below), with the band recalibrated online and the forecast leaned
 # online toward IDM (period-heldout-online-*.json): a measurement of the two online options on a
