@@ -365,14 +365,10 @@ for v in std speed; do
     --lr-schedule cosine $AUG $X --val-perturb noise:0.12 --resume runs/only-I80-std-s0.pt \
     --out runs/only-I80-${v}last-s0.pt
 done
-$B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,idm,stdlast,speedlast \
-  --checkpoint stdlast=runs/only-I80-stdlast-s0.pt --checkpoint speedlast=runs/only-I80-speedlast-s0.pt \
-  --by-speed 2,5,10 --json $R/cross-speedlast-i80-to-us101.json
-for p in none noise:0.12; do
-  $B --data $I --split val --samples 10 --perturb $p --models cv,stdlast,speedlast \
-    --checkpoint stdlast=runs/only-I80-stdlast-s0.pt --checkpoint speedlast=runs/only-I80-speedlast-s0.pt \
-    --json $R/cross-speedlast-i80-val-${p/:/}.json
-done
+# Not scored: neither last phase beat its starting weights on the training's own val (the mean of the
+# val RMSE at 5 s as recorded and with noise:0.12: 2.533 m without the offset and 2.576 m with it at
+# best, against 2.392 m), so both checkpoints kept only-I80-std-s0.pt's weights (best_epoch 0, the
+# state dicts equal) and the rule's comparison is empty. On I-80 a warm start does not carry the offset
 # The offset in all three of the ensemble's last phases (period-speed.pt above, and the other two
 # members' commands with $SPEED), trained without the held-out period. Rule, written before their
 # scores: the three with the offset replace the three in the ensemble's recipe if on the period's train
