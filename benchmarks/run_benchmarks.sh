@@ -386,6 +386,8 @@ for p in noise:0.08 noise:0.12; do
   $B ${DEV/--samples 2/--samples 3} --perturb $p --models cv,ens-all:ddim10+mu,ens-speed:ddim10+mu $ES \
     --by-speed 2,5,10 --json $R/period-dev-ens-speed-${p/:/}.json
 done
+# They did not win: mean 0.6629 against 0.6550 with noise:0.08 (worse at every horizon, 0.017 at 1 s)
+# and 0.6540 against 0.6534 with noise:0.12, so they were not trained on all data
 # The same, its members retrained under today's code by the commands above (period-aug.pt's
 # command is period-noema.pt's below), with the band recalibrated online and the forecast leaned
 # online toward IDM (period-heldout-online-*.json): a measurement of the two online options on a
