@@ -284,6 +284,14 @@ for p in noise:0.08 noise:0.12; do
 done
 # It did not win: mean 0.6547 against 0.6550 with noise:0.08 and 0.6513 against 0.6534 with
 # noise:0.12, and up to 0.005 worse at 3-5 s (better at 1-2 s by 0.005-0.009); the three stay
+# The seed-1 members as an ensemble of three on their own, beside seed 0's (a measurement of how far
+# a training seed moves the ensemble's figures; nothing is chosen on it): period-dev-seeds-*.json
+ES1="--checkpoint ens-s0=runs/period-aug.pt+runs/period-v-share1.pt+runs/period-v-range.pt"
+ES1="$ES1 --checkpoint ens-s1=runs/period-aug-s1.pt+runs/period-share1-s1.pt+runs/period-range-s1.pt"
+for p in noise:0.08 noise:0.12; do
+  $B ${DEV/--samples 2/--samples 3} --perturb $p --models cv,ens-s0:ddim10+mu,ens-s1:ddim10+mu $ES1 \
+    --by-speed 2,5,10 --json $R/period-dev-seeds-${p/:/}.json
+done
 # A common speed offset of the whole platoon in the last phase (--augment-speed-offset 15: every
 # vehicle of half the windows, history and future, given the same extra speed from [-15, 15] m/s,
 # raised to keep observed speeds >= 0; crossfusor.data.augment), so that a model does not
