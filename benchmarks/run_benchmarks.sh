@@ -374,7 +374,7 @@ for v in std speed; do
     --out runs/only-I80-${v}last-s0.pt
 done
 # Not scored: neither last phase beat its starting weights on the training's own val (the mean of the
-# val RMSE at 5 s as recorded and with noise:0.12: 2.533 m without the offset and 2.576 m with it at
+# val RMSE at 5 s as recorded and with noise:0.12: 2.576 m without the offset and 2.533 m with it at
 # best, against 2.392 m), so both checkpoints kept only-I80-std-s0.pt's weights (best_epoch 0, the
 # state dicts equal) and the rule's comparison is empty. On I-80 a warm start does not carry the offset
 # The offset in all three of the ensemble's last phases (period-speed.pt above, and the other two
@@ -394,7 +394,7 @@ for p in noise:0.08 noise:0.12; do
   $B ${DEV/--samples 2/--samples 3} --perturb $p --models cv,ens-all:ddim10+mu,ens-speed:ddim10+mu $ES \
     --by-speed 2,5,10 --json $R/period-dev-ens-speed-${p/:/}.json
 done
-# They did not win: mean 0.6629 against 0.6550 with noise:0.08 (worse at every horizon, 0.017 at 1 s)
+# They did not win: mean 0.6629 against 0.6550 with noise:0.08 (worse at every horizon, 0.016 at 1 s)
 # and 0.6540 against 0.6534 with noise:0.12, so they were not trained on all data
 # The same, its members retrained under today's code by the commands above (period-aug.pt's
 # command is period-noema.pt's below), with the band recalibrated online and the forecast leaned
