@@ -242,6 +242,8 @@ done
 python benchmarks/ship_forecaster.py --view benchmarks/results/ens6-val-none.json:us101 \
   --view benchmarks/results/ens6-val-noise0.06.json:i80-pairs --view benchmarks/results/ens6-val-noise0.12.json:i80-pairs \
   --candidate ens6 --incumbent crossfusor-ngsim
+# It did not win: 0.621 against 0.620 (0.6208 against 0.6197). The six are 0.002-0.008 better at 1 s
+# on noisy I-80 and up to 0.006 worse at 3-5 s on every view; crossfusor-ngsim stays the three
 # The same three last phases with a common speed offset of the platoon (--augment-speed-offset 15)
 # were to be trained on all data if the offset first won its rule on the held-out period
 # (run_benchmarks.sh, period-dev-speed-*.json). Their rule, written before any of those scores: the
