@@ -292,6 +292,15 @@ for p in noise:0.08 noise:0.12; do
   $B ${DEV/--samples 2/--samples 3} --perturb $p --models cv,ens-s0:ddim10+mu,ens-s1:ddim10+mu $ES1 \
     --by-speed 2,5,10 --json $R/period-dev-seeds-${p/:/}.json
 done
+# ... and each member alone, seed 0 beside seed 1 (period-dev-seeds-single-*.json), the same measurement
+# for one model
+SS="--checkpoint aug-s0=runs/period-aug.pt --checkpoint share1-s0=runs/period-v-share1.pt"
+SS="$SS --checkpoint range-s0=runs/period-v-range.pt --checkpoint aug-s1=runs/period-aug-s1.pt"
+SS="$SS --checkpoint share1-s1=runs/period-share1-s1.pt --checkpoint range-s1=runs/period-range-s1.pt"
+for p in noise:0.08 noise:0.12; do
+  $B $DEV --perturb $p $SS --json $R/period-dev-seeds-single-${p/:/}.json --models \
+    cv,aug-s0:ddim10+mu,aug-s1:ddim10+mu,share1-s0:ddim10+mu,share1-s1:ddim10+mu,range-s0:ddim10+mu,range-s1:ddim10+mu
+done
 # A common speed offset of the whole platoon in the last phase (--augment-speed-offset 15: every
 # vehicle of half the windows, history and future, given the same extra speed from [-15, 15] m/s,
 # raised to keep observed speeds >= 0; crossfusor.data.augment), so that a model does not
