@@ -244,6 +244,16 @@ python benchmarks/ship_forecaster.py --view benchmarks/results/ens6-val-none.jso
   --candidate ens6 --incumbent crossfusor-ngsim
 # It did not win: 0.621 against 0.620 (0.6208 against 0.6197). The six are 0.002-0.008 better at 1 s
 # on noisy I-80 and up to 0.006 worse at 3-5 s on every view; crossfusor-ngsim stays the three
+# Each member alone, seed 0 (shipped) beside seed 1, on two of those views (a measurement of the seed's
+# spread on all data, nothing chosen on it): ens6-single-val-*.json
+SV="--checkpoint origin-s0=$N.pt --checkpoint share1-s0=$N-every-window.pt --checkpoint range-s0=$N-noise-range.pt"
+SV="$SV --checkpoint origin-s1=runs/ens6/origin-s1.pt --checkpoint share1-s1=runs/ens6/share1-s1.pt"
+SV="$SV --checkpoint range-s1=runs/ens6/range-s1.pt"
+for p in none noise:0.12; do
+  python -m crossfusor.evaluation.benchmark $D --split val --samples 2 --perturb $p --seed 0 --no-progress $SV \
+    --models cv,origin-s0:ddim10+mu,origin-s1:ddim10+mu,share1-s0:ddim10+mu,share1-s1:ddim10+mu,range-s0:ddim10+mu,range-s1:ddim10+mu \
+    --json benchmarks/results/ens6-single-val-${p/:/}.json
+done
 # The same three last phases with a common speed offset of the platoon (--augment-speed-offset 15)
 # were to be trained on all data if the offset first won its rule on the held-out period
 # (run_benchmarks.sh, period-dev-speed-*.json). Their rule, written before any of those scores: the
