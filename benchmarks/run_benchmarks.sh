@@ -146,11 +146,24 @@ for p in 0500pm-0515pm 0515pm-0530pm; do
 done
 A=runs/i80-0500pm-0515pm; H=runs/i80-0515pm-0530pm
 PD="--data $U --data $A --pair-data $A --pair-data $U --seed 0 --no-progress"
+# The ensemble's three last phases, from the plain weights below: last_phase MEMBER OUT [FLAGS...]
+# (aug: half the windows perturbed at 0.12 m; share1: every window; range: the noise level drawn
+# from 0.04-0.16 m; FLAGS, such as another seed or the speed offset, are added to the member's own)
+last_phase() {
+  local m=$1 out=$2
+  shift 2
+  case $m in
+    aug) set -- $AUG --val-perturb noise:0.12 "$@" ;;
+    share1) set -- $AUG1 --val-perturb noise:0.12 "$@" ;;
+    range) set -- ${AUG/--augment-noise 0.12/--augment-noise 0.16 --augment-noise-min 0.04} --val-perturb noise:0.04-0.16 "$@" ;;
+  esac
+  python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine "$@" --resume runs/period-plain.pt \
+    --no-calibration --out $out
+}
 python train_predictor.py $PD --epochs 3 --no-calibration --out runs/period-3.pt
 python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine --resume runs/period-3.pt --no-calibration \
   --out runs/period-plain.pt
-python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG --val-perturb noise:0.12 \
-  --resume runs/period-plain.pt --no-calibration --out runs/period-aug.pt
+last_phase aug runs/period-aug.pt
 cp runs/period-aug.pt runs/period-aug-band.pt
 python -m crossfusor.diffusion.calibration --checkpoint runs/period-aug-band.pt --data $U --data $A --seed 0 \
   --also-perturbed noise:0.12 --floor --rough-edges 0.7 --windows 2000 --samplers ddim10+mu --samples 20 --centre prior-mean
@@ -172,8 +185,7 @@ $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split a
 # beats the shipped recipe by 0.005 (rawlike and share1from3 were added later, to beat share1 by as
 # much); the winner is trained on all data and must win train_all.sh's rule too.
 AUG1="--augment-noise 0.12 --augment-length 0.5 --augment-drop-follower 0.1 --augment-share 1.0"
-python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG1 --val-perturb noise:0.12 \
-  --resume runs/period-plain.pt --no-calibration --out runs/period-v-share1.pt
+last_phase share1 runs/period-v-share1.pt
 python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG --val-perturb noise:0.12 \
   --resume runs/period-3.pt --no-calibration --out runs/period-v-from3.pt
 # (rawlike: --augment-raw-above 0.7, a flag of the code of commit 5aaeff7, removed after it lost to share1)
@@ -182,6 +194,7 @@ at_commit 5aaeff7 train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosi
 python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG1 --val-perturb noise:0.12 \
   --resume runs/period-3.pt --no-calibration --out runs/period-v-share1from3.pt
 DEV="--data $H --fit-data $U --fit-data $A --split dev --samples 2"
+DEV3=${DEV/--samples 2/--samples 3}  # an ensemble of three: one sample a member, mu averaged
 C="--checkpoint plain=runs/period-plain.pt --checkpoint aug=runs/period-aug.pt"
 V="share1 from3 share1from3 rawlike"
 M="cv,plain:ddim10+mu,aug:ddim10+mu"
@@ -196,9 +209,7 @@ done
 # Each window's noise level drawn log-uniformly from 0.04 to 0.16 m in the last phase (half the
 # windows, as shipped), chosen against alone by a rule written before its scores: the mean over the
 # five views above (period-dev-range-*.json). It is a member of the ensemble below.
-python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine \
-  ${AUG/--augment-noise 0.12/--augment-noise 0.16 --augment-noise-min 0.04} --val-perturb noise:0.04-0.16 \
-  --resume runs/period-plain.pt --no-calibration --out runs/period-v-range.pt
+last_phase range runs/period-v-range.pt
 for p in noise:0.04 noise:0.06 noise:0.08 noise:0.12 noise:0.18; do
   $B $DEV --perturb $p --models cv,range:ddim10+mu --checkpoint range=runs/period-v-range.pt \
     --json $R/period-dev-range-${p/:/}.json
@@ -213,10 +224,11 @@ done
 # (the point forecast is the members' mu averaged at any sample count: 2 for a pair, 3 for the three)
 E="--checkpoint ens-share1=runs/period-aug.pt+runs/period-v-share1.pt"
 E="$E --checkpoint ens-range=runs/period-aug.pt+runs/period-v-range.pt"
-E3="--checkpoint ens-all=runs/period-aug.pt+runs/period-v-share1.pt+runs/period-v-range.pt"
+ENS3=runs/period-aug.pt+runs/period-v-share1.pt+runs/period-v-range.pt  # the three last phases, as the ensemble
+E3="--checkpoint ens-all=$ENS3"
 for p in noise:0.04 noise:0.06 noise:0.08 noise:0.12 noise:0.18; do
   $B $DEV --perturb $p --models cv,ens-share1:ddim10+mu,ens-range:ddim10+mu $E --json $R/period-dev-ens-${p/:/}.json
-  $B ${DEV/--samples 2/--samples 3} --perturb $p --models cv,ens-all:ddim10+mu $E3 \
+  $B $DEV3 --perturb $p --models cv,ens-all:ddim10+mu $E3 \
     --json $R/period-dev-ens3-${p/:/}.json
 done
 # The winner as trained without the period, with its band fitted the same way, on every held-out window
@@ -235,7 +247,7 @@ done
 python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine \
   ${AUG1/--augment-noise 0.12/--augment-noise 0.16 --augment-noise-min 0.04} --val-perturb noise:0.04-0.16 \
   --resume runs/period-plain.pt --no-calibration --out runs/period-v-share1range.pt
-E4="--checkpoint ens4=runs/period-aug.pt+runs/period-v-share1.pt+runs/period-v-range.pt+runs/period-v-share1range.pt"
+E4="--checkpoint ens4=$ENS3+runs/period-v-share1range.pt"
 for p in noise:0.04 noise:0.06 noise:0.08 noise:0.12 noise:0.18; do
   $B ${DEV/--samples 2/--samples 4} --perturb $p --models cv,ens4:ddim10+mu,share1range:ddim10+mu $E4 \
     --checkpoint share1range=runs/period-v-share1range.pt --json $R/period-dev-ens4-${p/:/}.json
@@ -261,14 +273,9 @@ done
 # mean RMSE / CV over 1-5 s is lower by 0.003 or more at both and worse by more than 0.002 at no
 # horizon (period-dev-ens6-*.json); the new members are then trained on all data (train_all.sh) and
 # the six must also beat the shipped three on the mean over ens-val's three val views
-S1="--seed 1"
-python train_predictor.py $PD $S1 --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG --val-perturb noise:0.12 \
-  --resume runs/period-plain.pt --no-calibration --out runs/period-aug-s1.pt
-python train_predictor.py $PD $S1 --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG1 --val-perturb noise:0.12 \
-  --resume runs/period-plain.pt --no-calibration --out runs/period-share1-s1.pt
-python train_predictor.py $PD $S1 --epochs 2 --lr 3e-4 --lr-schedule cosine \
-  ${AUG/--augment-noise 0.12/--augment-noise 0.16 --augment-noise-min 0.04} --val-perturb noise:0.04-0.16 \
-  --resume runs/period-plain.pt --no-calibration --out runs/period-range-s1.pt
+for m in aug share1 range; do
+  last_phase $m runs/period-$m-s1.pt --seed 1
+done
 for m in aug share1 range; do
   cp runs/period-$m-s1.pt runs/period-$m-s1-band.pt
   python -m crossfusor.diffusion.calibration --checkpoint runs/period-$m-s1-band.pt --data $U --data $A --seed 0 \
@@ -286,10 +293,10 @@ done
 # noise:0.12, and up to 0.005 worse at 3-5 s (better at 1-2 s by 0.005-0.009); the three stay
 # The seed-1 members as an ensemble of three on their own, beside seed 0's (a measurement of how far
 # a training seed moves the ensemble's figures; nothing is chosen on it): period-dev-seeds-*.json
-ES1="--checkpoint ens-s0=runs/period-aug.pt+runs/period-v-share1.pt+runs/period-v-range.pt"
+ES1="--checkpoint ens-s0=$ENS3"
 ES1="$ES1 --checkpoint ens-s1=runs/period-aug-s1.pt+runs/period-share1-s1.pt+runs/period-range-s1.pt"
 for p in noise:0.08 noise:0.12; do
-  $B ${DEV/--samples 2/--samples 3} --perturb $p --models cv,ens-s0:ddim10+mu,ens-s1:ddim10+mu $ES1 \
+  $B $DEV3 --perturb $p --models cv,ens-s0:ddim10+mu,ens-s1:ddim10+mu $ES1 \
     --by-speed 2,5,10 --json $R/period-dev-seeds-${p/:/}.json
 done
 # ... and each member alone, seed 0 beside seed 1 (period-dev-seeds-single-*.json), the same measurement
@@ -321,8 +328,7 @@ $B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 --
   --json $R/cross-speed-us101-to-i80.json
 $B --data $U --split val --samples 10 --models cv,aug,speed --checkpoint aug=runs/only-US101-aug.pt \
   --checkpoint speed=runs/only-US101-speed.pt --json $R/cross-speed-us101-val.json
-python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG $SPEED --val-perturb noise:0.12 \
-  --resume runs/period-plain.pt --no-calibration --out runs/period-speed.pt
+last_phase aug runs/period-speed.pt $SPEED
 for p in noise:0.08 noise:0.12; do
   $B $DEV --perturb $p --models cv,aug:ddim10+mu,speed:ddim10+mu --checkpoint aug=runs/period-aug.pt \
     --checkpoint speed=runs/period-speed.pt --by-speed 2,5,10 --json $R/period-dev-speed-${p/:/}.json
@@ -392,15 +398,12 @@ done
 # and val blocks with noise:0.08 and with noise:0.12 (mu, 3 samples, as ens-all was chosen) the mean
 # RMSE / CV over 1-5 s is lower by 0.003 or more at both and worse by more than 0.002 at no horizon
 # (period-dev-ens-speed-*.json); they would then be trained on all data and must win train_all.sh's rule
-python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG1 $SPEED --val-perturb noise:0.12 \
-  --resume runs/period-plain.pt --no-calibration --out runs/period-share1-speed.pt
-python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $SPEED \
-  ${AUG/--augment-noise 0.12/--augment-noise 0.16 --augment-noise-min 0.04} --val-perturb noise:0.04-0.16 \
-  --resume runs/period-plain.pt --no-calibration --out runs/period-range-speed.pt
-ES="--checkpoint ens-all=runs/period-aug.pt+runs/period-v-share1.pt+runs/period-v-range.pt"
+last_phase share1 runs/period-share1-speed.pt $SPEED
+last_phase range runs/period-range-speed.pt $SPEED
+ES="--checkpoint ens-all=$ENS3"
 ES="$ES --checkpoint ens-speed=runs/period-speed.pt+runs/period-share1-speed.pt+runs/period-range-speed.pt"
 for p in noise:0.08 noise:0.12; do
-  $B ${DEV/--samples 2/--samples 3} --perturb $p --models cv,ens-all:ddim10+mu,ens-speed:ddim10+mu $ES \
+  $B $DEV3 --perturb $p --models cv,ens-all:ddim10+mu,ens-speed:ddim10+mu $ES \
     --by-speed 2,5,10 --json $R/period-dev-ens-speed-${p/:/}.json
 done
 # They did not win: mean 0.6629 against 0.6550 with noise:0.08 (worse at every horizon, 0.016 at 1 s)
@@ -462,8 +465,7 @@ done
 at_commit 0b977bb train_predictor.py $PD --epochs 3 --ema 0.998 --no-calibration --out runs/period-ema-3.pt
 at_commit 0b977bb train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine --ema 0.998 --resume runs/period-ema-3.pt \
   --no-calibration --out runs/period-ema-plain.pt
-python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG --val-perturb noise:0.12 \
-  --resume runs/period-plain.pt --no-calibration --out runs/period-noema.pt
+last_phase aug runs/period-noema.pt
 for v in last all; do
   if [ $v = last ]; then from=runs/period-plain.pt; else from=runs/period-ema-plain.pt; fi
   at_commit 0b977bb train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine $AUG --val-perturb noise:0.12 \

@@ -33,6 +33,19 @@ python train_predictor.py $D $P $S $F --model regressor --resume runs/regressor-
 # dc84e85, whose target kept the recorded history's anchor; this code trains the re-anchored recipe
 # below, whose checkpoint replaced the first)
 A="--augment-noise 0.12 --augment-length 0.5 --augment-drop-follower 0.1 --augment-share 0.5"
+# The shipped ensemble's three last phases, from the plain weights: last_phase MEMBER OUT [FLAGS...]
+# (origin: half the windows perturbed at 0.12 m; share1: every window; range: the noise level drawn
+# from 0.04-0.16 m; FLAGS, such as another seed, are added to the member's own)
+last_phase() {
+  local m=$1 out=$2
+  shift 2
+  case $m in
+    origin) set -- $A --val-perturb noise:0.12 "$@" ;;
+    share1) set -- ${A/--augment-share 0.5/--augment-share 1.0} --val-perturb noise:0.12 "$@" ;;
+    range) set -- ${A/--augment-noise 0.12/--augment-noise 0.16 --augment-noise-min 0.04} --val-perturb noise:0.04-0.16 "$@" ;;
+  esac
+  python train_predictor.py $D $P $S $F "$@" --resume runs/crossfusor-ngsim.pt --no-calibration --out $out
+}
 python train_predictor.py $D $P $S $F $A --resume runs/crossfusor-ngsim.pt --no-calibration \
   --out runs/crossfusor-ngsim-aug.pt
 python -m crossfusor.diffusion.calibration --checkpoint runs/crossfusor-ngsim-aug.pt $D --samplers ddim10+mu \
@@ -95,8 +108,7 @@ $B --checkpoint crossfusor/pretrained/crossfusor-ngsim.pt --samplers ddim1+mu --
 # Crossfusor that wins is given the band above, fitted anew (its perturbed copies are perturbed now),
 # and the test part is scored once.
 [ -f runs/regressor-ngsim.pt ] || git show dc84e85^:crossfusor/pretrained/regressor-ngsim.pt > runs/regressor-ngsim.pt
-python train_predictor.py $D $P $S $F $A --val-perturb noise:0.12 --resume runs/crossfusor-ngsim.pt \
-  --no-calibration --out runs/crossfusor-ngsim-origin.pt
+last_phase origin runs/crossfusor-ngsim-origin.pt
 python train_predictor.py $D $P $S $F $A --val-perturb noise:0.12 --model regressor --resume runs/regressor-ngsim.pt \
   --no-calibration --out runs/regressor-ngsim-origin.pt
 for p in none noise:0.12; do  # the rule's views, the shipped models beside the new ones
@@ -149,8 +161,7 @@ python benchmarks/ship_forecaster.py $V --candidate std --incumbent crossfusor-n
 # was then withdrawn, on the held-out period at the noise levels of raw rows (period-dev-noise*.json:
 # 0.06-0.11 of CV worse at 1 s; RESULTS.md, "Generalisation"), and runs/cal-band-origin.pt ships
 # again, so the ship step below only prints the rule's verdict.
-python train_predictor.py $D $P $S $F ${A/--augment-share 0.5/--augment-share 1.0} --val-perturb noise:0.12 \
-  --resume runs/crossfusor-ngsim.pt --no-calibration --out runs/crossfusor-ngsim-share1.pt
+last_phase share1 runs/crossfusor-ngsim-share1.pt
 cp runs/crossfusor-ngsim-share1.pt runs/cal-band-share1.pt
 $B --checkpoint runs/cal-band-share1.pt --samplers ddim10+mu --samples 20 --centre prior-mean
 $B --checkpoint runs/cal-band-share1.pt --samplers ddim1+mu --samples 8
@@ -169,8 +180,7 @@ python benchmarks/ship_forecaster.py --view benchmarks/results/share1-val-none.j
 # recorded, I-80 with noise:0.06 and with noise:0.12: ens-val-*.json) is lower than the shipped
 # model's. Each member keeps its own band; the ensemble's factors are fitted on the pooled samples.
 # 12 samples in the val views: 4 a member, so the point forecast is the members' mu averaged.
-python train_predictor.py $D $P $S $F ${A/--augment-noise 0.12/--augment-noise 0.16 --augment-noise-min 0.04} \
-  --val-perturb noise:0.04-0.16 --resume runs/crossfusor-ngsim.pt --no-calibration --out runs/crossfusor-ngsim-range.pt
+last_phase range runs/crossfusor-ngsim-range.pt
 cp runs/crossfusor-ngsim-range.pt runs/cal-band-range.pt
 $B --checkpoint runs/cal-band-range.pt --samplers ddim10+mu --samples 20 --centre prior-mean
 $B --checkpoint runs/cal-band-range.pt --samplers ddim1+mu --samples 8
@@ -219,15 +229,9 @@ python -m crossfusor.evaluation.benchmark --data $U --split val --samples 21 --s
 # ens-val's three val views (12 samples, 2 a member: ens6-val-*.json) is lower than the shipped
 # three's; the test part is then scored once. The copies under runs/ens6/ keep the shipped files'
 # factors apart.
-S1="--seed 1 --no-progress"
-python train_predictor.py $D $P $S1 $F $A --val-perturb noise:0.12 --resume runs/crossfusor-ngsim.pt \
-  --no-calibration --out runs/crossfusor-ngsim-origin-s1.pt
-python train_predictor.py $D $P $S1 $F ${A/--augment-share 0.5/--augment-share 1.0} --val-perturb noise:0.12 \
-  --resume runs/crossfusor-ngsim.pt --no-calibration --out runs/crossfusor-ngsim-share1-s1.pt
-python train_predictor.py $D $P $S1 $F ${A/--augment-noise 0.12/--augment-noise 0.16 --augment-noise-min 0.04} \
-  --val-perturb noise:0.04-0.16 --resume runs/crossfusor-ngsim.pt --no-calibration --out runs/crossfusor-ngsim-range-s1.pt
 mkdir -p runs/ens6 && cp $N.pt $N-every-window.pt $N-noise-range.pt runs/ens6/
 for m in origin share1 range; do
+  last_phase $m runs/crossfusor-ngsim-$m-s1.pt --seed 1
   cp runs/crossfusor-ngsim-$m-s1.pt runs/ens6/$m-s1.pt
   $B --checkpoint runs/ens6/$m-s1.pt --samplers ddim10+mu --samples 20 --centre prior-mean
   $B --checkpoint runs/ens6/$m-s1.pt --samplers ddim1+mu --samples 8
