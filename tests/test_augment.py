@@ -300,3 +300,54 @@ def test_training_from_scratch_on_perturbed_windows_standardises_by_their_spread
     # speed noise times t and the origin's shift
     assert spread[True][0] == pytest.approx(1e-3, abs=1e-6)
     assert spread[False][0] > 0.03 and np.all(spread[False] > spread[True])
+
+
+def test_a_noisy_future_carries_the_historys_noise_on_and_leaves_the_history_as_it_was():
+    from crossfusor.data.augment import SPEED_LAG, perturb_scored, perturb_windows
+
+    w = make_windows(cv_platoons(n=40, frames=120))
+    h = w.history()
+    for spec in ("noise:0.1", "noise:0.04-0.16"):
+        plain, noisy = (Augmentation.parse(s) for s in (spec, spec + "+noisy-future"))
+        a, b = perturb_windows(w, plain, seed=2), perturb_windows(w, noisy, seed=2)
+        # the same history draws, so a model's forecasts are the same: only the future moves
+        for old, new in ((a.x, b.x), (a.v, b.v), (a.gap, b.gap)):
+            np.testing.assert_array_equal(old[:, :, :30], new[:, :, :30])
+        n = b.x[:, :, 30:] - a.x[:, :, 30:]
+        assert 0.05 < n.std() < 0.2
+        np.testing.assert_allclose(b.gap[:, 0, 30:] - a.gap[:, 0, 30:], n[:, 0] - n[:, 1], atol=1e-4)
+        np.testing.assert_allclose((b.v - a.v)[:, :, 34:], (n[..., 4:] - n[..., :-4]) / 0.4, atol=1e-3)
+        seen, future = perturb_scored(h, w.future, noisy, seed=2)
+        np.testing.assert_allclose(future, b.x[:, 1, 30:], atol=1e-3)
+        np.testing.assert_array_equal(seen.x, perturb_scored(h, w.future, plain, seed=2)[0].x)
+    # one process through the last observed frame: the future's noise starts SPEED_LAG frames
+    # before its first frame, on the history's own noise there
+    aug = Augmentation(noise_m=0.1, noisy_future=True)
+    x, v, gap = (torch.as_tensor(a, dtype=torch.float64) for a in (h.x, h.v, h.gap))
+    p = perturb(x, v, gap, aug, torch.Generator().manual_seed(0))
+    seen_noise = p.x - x - p.shift[:, None, None]
+    np.testing.assert_allclose(p.future_noise[..., :SPEED_LAG].numpy(), seen_noise[..., -SPEED_LAG:].numpy(),
+                               atol=1e-12)
+    lag1 = np.corrcoef(p.future_noise[..., SPEED_LAG - 1].ravel(), p.future_noise[..., SPEED_LAG].ravel())[0, 1]
+    assert lag1 > 0.8  # the 2-frame kernel: exp(-1/16) = 0.94 between neighbouring frames
+
+
+def test_a_noisy_future_is_refused_where_it_cannot_apply():
+    with pytest.raises(ConfigError, match="give its level too"):
+        Augmentation.parse("noisy-future")
+    with pytest.raises(ConfigError, match="tracker"):
+        Augmentation.parse("noise:0.1+smooth:0.2+noisy-future")
+    with pytest.raises(ConfigError, match="moves the future by frame"):
+        perturb_history(_history(), Augmentation.parse("noise:0.1+noisy-future"), seed=0)
+    assert not Augmentation.parse("noise:0.1").noisy_future
+
+
+def test_training_refuses_a_noisy_future():
+    from crossfusor.diffusion.model import Crossfusor
+    from crossfusor.training import TrainConfig
+    from tests.test_model import tiny
+
+    w = make_windows(cv_platoons(n=4, frames=120))
+    with pytest.raises(ConfigError, match="not a training input"):
+        Crossfusor(tiny(), device="cpu").fit(w, w, TrainConfig(epochs=1), progress=False, verbose=False,
+                                             augment=Augmentation(noise_m=0.1, noisy_future=True))

@@ -12,8 +12,11 @@ Used two ways with one implementation:
 * in evaluation (``crossfusor-benchmark --perturb ...``): every scored history is
   perturbed once (seeded), to measure how a model degrades under each perturbation.
 
-A future is never perturbed: a forecast is scored against what happened. But every window is
-scored in the frame its model sees. On any source the study vehicle's last observed position is
+A future is not perturbed unless asked: a forecast is scored against what happened. A raw
+source's recorded future is noisy too, though, and that noise is in every error measured there:
+``noisy-future`` (evaluation only) continues each vehicle's noise process through the future
+(`Perturbed.future_noise`). The history's draws are the same with it as without, so a model's
+forecasts are too, and only the targets move. Every window is scored in the frame its model sees. On any source the study vehicle's last observed position is
 the future's origin by construction; a perturbation that moves that position (noise, a tracker)
 would leave it off 0, a tell that no real window has. So every position of the window, the
 future's too, is shifted alike to put the perturbed last position back at the origin (`Perturbed.shift`):
@@ -62,7 +65,7 @@ import torch
 
 from crossfusor.data.platoon import FRAME_DT as DT
 from crossfusor.data.platoon import VIRTUAL_GAP
-from crossfusor.data.windows import HIST, History, PlatoonWindows, future_times
+from crossfusor.data.windows import FUT, HIST, History, PlatoonWindows, future_times
 from crossfusor.dictconfig import DictConfig
 from crossfusor.errors import ConfigError
 
@@ -106,6 +109,8 @@ class Augmentation(DictConfig):
             none), drawn from [-A, A] for a share `speed_share` of the windows, apart from
             `share`.
         speed_share: share of windows that get the speed offset.
+        noisy_future: evaluation only: the position noise goes on through the future (the
+            module's docstring), as a raw source's recorded future carries it.
     """
 
     noise_m: float = 0.0
@@ -119,6 +124,7 @@ class Augmentation(DictConfig):
     assumed_length: float = 0.0
     speed_offset: float = 0.0
     speed_share: float = 0.0
+    noisy_future: bool = False
 
     def __post_init__(self) -> None:
         for name in ("noise_m", "noise_min_m", "noise_frames", "length_m", "assumed_length", "speed_offset"):
@@ -135,6 +141,14 @@ class Augmentation(DictConfig):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and 0.0 <= value <= 1.0):
                 raise ConfigError(f"{name} must be a share in [0, 1], got {value!r}", field=name)
+        if not isinstance(self.noisy_future, bool):
+            raise ConfigError(f"noisy_future must be true or false, got {self.noisy_future!r}", field="noisy_future")
+        if self.noisy_future and self.smooth > 0:
+            raise ConfigError("noisy-future is a raw source's future: it does not go with smooth:A (a "
+                              "tracker's future is its own output)", field="noisy_future")
+        if self.noisy_future and self.noise_m == 0:
+            raise ConfigError("noisy-future continues the position noise into the future: give its "
+                              "level too (noise:M)", field="noisy_future")
 
     @property
     def active(self) -> bool:
@@ -162,6 +176,8 @@ class Augmentation(DictConfig):
             key = {"noise": "noise_m", "length": "length_m", "assume-length": "assumed_length"}.get(name)
             if part == "no-follower":
                 kw["drop_follower"] = 1.0
+            elif part == "noisy-future":
+                kw["noisy_future"] = True
             elif name == "smooth" and value:
                 try:
                     kw["smooth"], kw["smooth_alpha"] = 1.0, float(value)
@@ -184,7 +200,7 @@ class Augmentation(DictConfig):
                     raise ConfigError(f"perturbation {part!r}: {name} must be a finite number > 0")
             else:
                 raise ConfigError(f"perturbation {part!r}: expected noise:M, noise:A-B, length:M, smooth:A, "
-                                  "assume-length:L or no-follower")
+                                  "assume-length:L, no-follower or noisy-future")
         return cls(**kw)
 
     @classmethod
@@ -209,44 +225,70 @@ def _is_number(text: str) -> bool:
 
 
 def _smooth_noise(shape: tuple[int, ...], aug: Augmentation, gen: torch.Generator,
-                  device: torch.device) -> torch.Tensor:
+                  device: torch.device) -> tuple[torch.Tensor, torch.Tensor]:
     """[..., HIST + SPEED_LAG] noise of standard deviation `aug.noise_m` (or, with
     `aug.noise_min_m`, a level per window drawn log-uniformly between the two), smoothed over
-    `aug.noise_frames` frames."""
+    `aug.noise_frames` frames; and the white draws [..., HIST + SPEED_LAG + 2 half] and the
+    level [B, 1, ...] it was made from, for `_future_noise`."""
     n = HIST + SPEED_LAG
     half = int(math.ceil(3 * aug.noise_frames))
     white = torch.randn((*shape, n + 2 * half), generator=gen, device=device)
-    if aug.noise_frames > 0:
-        t = torch.arange(-half, half + 1, device=device, dtype=white.dtype)
-        kernel = torch.exp(-0.5 * (t / aug.noise_frames) ** 2)
-        kernel = kernel / kernel.norm()  # unit variance out for unit variance in
-        white = torch.nn.functional.conv1d(white.reshape(-1, 1, white.shape[-1]),
-                                           kernel.view(1, 1, -1)).reshape(*shape, n)
     if aug.noise_min_m > 0:
         lo, hi = math.log(aug.noise_min_m), math.log(aug.noise_m)
         u = torch.rand((shape[0], *(1,) * len(shape)), generator=gen, device=device, dtype=white.dtype)
-        return torch.exp(lo + (hi - lo) * u) * white
-    return aug.noise_m * white
+        level = torch.exp(lo + (hi - lo) * u)
+    else:
+        level = torch.full((shape[0], *(1,) * len(shape)), aug.noise_m, device=device, dtype=white.dtype)
+    return level * _smoothed(white, aug), white, level
+
+
+def _smoothed(white: torch.Tensor, aug: Augmentation) -> torch.Tensor:
+    """White draws [..., T] through the noise's Gaussian kernel (unit variance out for unit
+    variance in): [..., T - 2 half]."""
+    if aug.noise_frames <= 0:
+        return white
+    half = int(math.ceil(3 * aug.noise_frames))
+    t = torch.arange(-half, half + 1, device=white.device, dtype=white.dtype)
+    kernel = torch.exp(-0.5 * (t / aug.noise_frames) ** 2)
+    kernel = kernel / kernel.norm()
+    out = torch.nn.functional.conv1d(white.reshape(-1, 1, white.shape[-1]), kernel.view(1, 1, -1))
+    return out.reshape(*white.shape[:-1], out.shape[-1])
+
+
+def _future_noise(white: torch.Tensor, level: torch.Tensor, aug: Augmentation,
+                  gen: torch.Generator) -> torch.Tensor:
+    """[..., SPEED_LAG + FUT] the history's noise process (`_smooth_noise`'s white draws and
+    level) carried on over the future's frames, from SPEED_LAG frames before the first: drawn
+    after everything else, so that the history's perturbation is the same with it as without."""
+    extra = torch.randn((*white.shape[:-1], FUT), generator=gen, device=white.device, dtype=white.dtype)
+    n = level * _smoothed(torch.cat([white, extra], dim=-1), aug)
+    return n[..., HIST:]
 
 
 class Perturbed(NamedTuple):
     """Perturbed histories in `History`'s layout; `shift` [B] (m): what was added to every
     position so that the study vehicle's last observed position is what it was (0, the future's
-    origin, in every window); and `speed_offset` [B] (m/s), the common speed offset (0 without
-    one). A window's future must get both, ``future + shift + speed_offset * t`` at t s after the
-    last observed frame (`seen_future`), to stay in the frame the model sees."""
+    origin, in every window); `speed_offset` [B] (m/s), the common speed offset (0 without
+    one); and, with `Augmentation.noisy_future`, `future_noise` [B, 3, SPEED_LAG + FUT] (m), each
+    vehicle's position noise over the future's frames and the SPEED_LAG frames before them (None
+    without). A window's future must get them all, ``future + shift + speed_offset * t + noise``
+    at t s after the last observed frame (`seen_future`), to stay in the frame the model sees."""
 
     x: torch.Tensor
     v: torch.Tensor
     gap: torch.Tensor
     shift: torch.Tensor
     speed_offset: torch.Tensor
+    future_noise: torch.Tensor | None = None
 
     def seen_future(self, future: torch.Tensor) -> torch.Tensor:
         """[B, 50] the study vehicle's `future` positions (m) in the perturbed window's frame."""
         t = torch.as_tensor(future_times(), dtype=future.dtype, device=future.device)
-        return (future + self.shift[:, None].to(future.dtype)
+        seen = (future + self.shift[:, None].to(future.dtype)
                 + self.speed_offset[:, None].to(future.dtype) * t[None])
+        if self.future_noise is not None:
+            seen = seen + self.future_noise[:, 1, SPEED_LAG:].to(future.dtype)
+        return seen
 
 
 def perturb(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentation,
@@ -275,8 +317,10 @@ def perturb(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentati
         gap = torch.stack([x[:, 0] - x[:, 1], x[:, 1] - x[:, 2]], dim=1) - aug.assumed_length
         gap[virtual, 1] = VIRTUAL_GAP
     hit = (torch.rand(b, generator=gen, device=device) < aug.share).to(x.dtype)[:, None, None]
+    future_noise = None
     if aug.noise_m > 0:
-        n = _smooth_noise((b, 3), aug, gen, device) * hit
+        n, white, level = _smooth_noise((b, 3), aug, gen, device)
+        n = n * hit
         x = x + n[..., SPEED_LAG:]
         v = v + (n[..., SPEED_LAG:] - n[..., :-SPEED_LAG]) / (SPEED_LAG * DT)
         gap = gap + torch.stack([n[:, 0] - n[:, 1], n[:, 1] - n[:, 2]], dim=1)[..., SPEED_LAG:]
@@ -285,8 +329,10 @@ def perturb(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentati
         gap = gap - err  # err[:, 0]: the leader's length, err[:, 1]: the study vehicle's
     if aug.smooth > 0:
         x, v, gap = _smooth(x, v, gap, aug, gen)
+    if aug.noisy_future:
+        future_noise = _future_noise(white, level, aug, gen) * hit
     shift = origin - x[:, 1, -1]  # the spacings and speeds are unchanged by a common shift
-    return Perturbed(x + shift[:, None, None], v, gap, shift, offset)
+    return Perturbed(x + shift[:, None, None], v, gap, shift, offset, future_noise)
 
 
 def _speed_offset(v: torch.Tensor, aug: Augmentation, gen: torch.Generator) -> torch.Tensor:
@@ -335,11 +381,15 @@ def perturb_history(h: History, aug: Augmentation, seed: int) -> tuple[History, 
     a future in the frame of the perturbed history is ``future + shift[:, None]``.
 
     Raises:
-        ConfigError: for a speed offset, which moves a future by frame (`perturb_scored`).
+        ConfigError: for a speed offset or a noisy future, which move a future by frame
+            (`perturb_scored`).
     """
     if aug.moves_speed:
         raise ConfigError("a speed offset moves the future by frame, not by a shift: perturb the "
                           "history with its future (perturb_scored, perturb_windows)", field="speed_offset")
+    if aug.noisy_future:
+        raise ConfigError("a noisy future moves the future by frame, not by a shift: perturb the "
+                          "history with its future (perturb_scored, perturb_windows)", field="noisy_future")
     seen, p = _perturb_once(h, aug, seed)
     return seen, p.shift.numpy()
 
@@ -353,7 +403,8 @@ def perturb_scored(h: History, future: np.ndarray, aug: Augmentation, seed: int)
 def perturb_windows(windows: PlatoonWindows, aug: Augmentation, seed: int) -> PlatoonWindows:
     """`windows` with perturbed histories (`perturb_scored`), every vehicle's future positions
     moved with them (`Perturbed.shift`, and ``speed_offset * t``), the future's speeds by the
-    speed offset, its spacings as recorded."""
+    speed offset, its spacings as recorded; with `Augmentation.noisy_future`, the future's
+    positions, speeds and spacings get the noise as the history's do."""
     if len(windows) == 0 or not aug.active:
         return windows
     seen, p = _perturb_once(windows.history(), aug, seed)
@@ -363,4 +414,9 @@ def perturb_windows(windows: PlatoonWindows, aug: Augmentation, seed: int) -> Pl
     offset = p.speed_offset.numpy()[:, None, None]
     joined[0][:, :, HIST:] += (p.shift.numpy()[:, None, None] + offset * future_times()[None, None]).astype(dtype)
     joined[1][:, :, HIST:] += offset.astype(dtype)
+    if p.future_noise is not None:
+        n = p.future_noise.numpy()
+        joined[0][:, :, HIST:] += n[..., SPEED_LAG:].astype(dtype)
+        joined[1][:, :, HIST:] += ((n[..., SPEED_LAG:] - n[..., :-SPEED_LAG]) / (SPEED_LAG * DT)).astype(dtype)
+        joined[2][:, :, HIST:] += np.stack([n[:, 0] - n[:, 1], n[:, 1] - n[:, 2]], axis=1)[..., SPEED_LAG:].astype(dtype)
     return PlatoonWindows(*joined, windows.platoon, windows.start)

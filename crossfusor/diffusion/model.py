@@ -239,6 +239,9 @@ class Crossfusor(Predictor):
         self.set_runtime("torch")  # a stale export would sample the old weights
         augment = augment if augment is not None and augment.active else None
         val_perturb = val_perturb if val_perturb is not None and val_perturb.active else None
+        if augment is not None and augment.noisy_future:
+            raise ConfigError("augment: noisy_future perturbs the scored future, not a training input; "
+                              "use it in val_perturb or a benchmark's --perturb", field="noisy_future")
         seed = config.seed
         seed_everything(seed)
         self.spread_scale, self.spread_band = {}, {}  # fitted to the old weights: calibrate anew

@@ -75,14 +75,16 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="filter each window's history (the future stays raw): causal:N fits a line "
                         "through the last N frames; centred:N is an N-frame centred average, "
                         "which looks N//2 frames ahead (crossfusor.data.filters)")
-    p.add_argument("--perturb", default="none", metavar="none|noise:M|noise:A-B|length:M|smooth:A|assume-length:L|no-follower",
+    p.add_argument("--perturb", default="none",
+                   metavar="none|noise:M|noise:A-B|length:M|smooth:A|assume-length:L|no-follower|noisy-future",
                    help="perturb each scored history once (seeded; the future as recorded, seen from "
                         "the perturbed last position; the fit windows as they are): position noise of "
                         "M metres (the raw NGSIM rows' level is 0.12; A-B: each window's level drawn "
                         "between A and B), errors of M metres in vehicle "
                         "lengths, a tracker's smoothing (alpha from A to 0.5), every vehicle taken as L m "
                         "long (a source without lengths), or a virtual follower; several joined by '+' "
-                        "(crossfusor.data.augment)")
+                        "(crossfusor.data.augment). With noise, noisy-future carries the noise on through "
+                        "the scored future, as a raw source's recorded future has it")
     p.add_argument("--models", default="cv,kf,ca,idm,lstm,gru",
                    help=f"comma-separated, from: {', '.join(available())}; a diffusion model "
                         f"takes a sampler after a colon: crossfusor:ddpm, crossfusor:ddim5, "
