@@ -148,7 +148,8 @@ A=runs/i80-0500pm-0515pm; H=runs/i80-0515pm-0530pm
 PD="--data $U --data $A --pair-data $A --pair-data $U --seed 0 --no-progress"
 # The ensemble's three last phases, from the plain weights below: last_phase MEMBER OUT [FLAGS...]
 # (aug: half the windows perturbed at 0.12 m; share1: every window; range: the noise level drawn
-# from 0.04-0.16 m; FLAGS, such as another seed or the speed offset, are added to the member's own)
+# from 0.04-0.16 m; FLAGS, such as another seed or the speed offset, are added to the member's own;
+# FROM, if set, names other starting weights)
 last_phase() {
   local m=$1 out=$2
   shift 2
@@ -157,8 +158,8 @@ last_phase() {
     share1) set -- $AUG1 --val-perturb noise:0.12 "$@" ;;
     range) set -- ${AUG/--augment-noise 0.12/--augment-noise 0.16 --augment-noise-min 0.04} --val-perturb noise:0.04-0.16 "$@" ;;
   esac
-  python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine "$@" --resume runs/period-plain.pt \
-    --no-calibration --out $out
+  python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine "$@" \
+    --resume ${FROM:-runs/period-plain.pt} --no-calibration --out $out
 }
 python train_predictor.py $PD --epochs 3 --no-calibration --out runs/period-3.pt
 python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine --resume runs/period-3.pt --no-calibration \
@@ -308,6 +309,24 @@ for p in noise:0.08 noise:0.12; do
   $B $DEV --perturb $p $SS --json $R/period-dev-seeds-single-${p/:/}.json --models \
     cv,aug-s0:ddim10+mu,aug-s1:ddim10+mu,share1-s0:ddim10+mu,share1-s1:ddim10+mu,range-s0:ddim10+mu,range-s1:ddim10+mu
 done
+# The smaller encoder (--no-history-encoding: no GRU, location attention or FFT on the study
+# history), which did better on little data (RESULTS section 5): does it generalise better to a period
+# it never saw? The first member's recipe (3 + 2 plain epochs, then the half-perturbed last phase,
+# its seeds 0 and 1), trained without the period with the smaller network. Rule, written before its
+# scores: it generalises better if, on the period's train and val blocks with 0.08 and with 0.12 m
+# of noise (mu, 2 samples; period-dev-small-*.json), the mean RMSE / CV over 1-5 s and its two seeds
+# is lower than the mean of period-aug.pt's and period-aug-s1.pt's (period-dev-seeds-single-*.json)
+# by 0.01 or more at both levels. Then an ensemble of smaller encoders is the next recipe to try on
+# all data; nothing is shipped on this view
+python train_predictor.py $PD --epochs 3 --no-history-encoding --no-calibration --out runs/period-small-3.pt
+python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine --resume runs/period-small-3.pt \
+  --no-calibration --out runs/period-small-plain.pt
+FROM=runs/period-small-plain.pt last_phase aug runs/period-small-aug.pt
+FROM=runs/period-small-plain.pt last_phase aug runs/period-small-aug-s1.pt --seed 1
+for p in noise:0.08 noise:0.12; do
+  $B $DEV --perturb $p --models cv,small-s0:ddim10+mu,small-s1:ddim10+mu --checkpoint small-s0=runs/period-small-aug.pt \
+    --checkpoint small-s1=runs/period-small-aug-s1.pt --json $R/period-dev-small-${p/:/}.json
+done
 # A common speed offset of the whole platoon in the last phase (--augment-speed-offset 15: every
 # vehicle of half the windows, history and future, given the same extra speed from [-15, 15] m/s,
 # raised to keep observed speeds >= 0; crossfusor.data.augment), so that a model does not
@@ -416,6 +435,16 @@ for p in noise:0.08 noise:0.12; do
   $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split all --samples 12 --perturb $p \
     --models cv,idm,ens-band --checkpoint ens-band=$PE --online-blend idm --by-speed 2,5,10 \
     --json $R/period-heldout-online-${p/:/}.json
+done
+# The same ensemble with the scored futures as noisy as the histories (noisy-future: the noise
+# process carried on through the future, as a raw recording's future has it; the histories, and so
+# the forecasts, are the ones above), at the two levels and with each window's level drawn from
+# 0.04-0.16 m, beside every baseline and leaned toward IDM (period-heldout-future-*.json): a
+# measurement of what the targets' own noise does to the stand-in, nothing chosen on it
+for p in noise:0.08 noise:0.12 noise:0.04-0.16; do
+  $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split all --samples 12 \
+    --perturb $p+noisy-future --models cv,ca,idm,gru,ens-band --checkpoint ens-band=$PE --online-blend idm \
+    --by-speed 2,5,10 --json $R/period-heldout-future-${p/:/}.json
 done
 # A weight per bin of the study vehicle's speed for that lean (--online-blend-speeds 2,5,10, the bins
 # of --by-speed; a bin short of --online-min outcomes takes the weight over every speed), against
