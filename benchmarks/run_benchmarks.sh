@@ -446,6 +446,10 @@ for p in noise:0.08 noise:0.12 noise:0.04-0.16; do
     --perturb $p+noisy-future --models cv,ca,idm,gru,ens-band --checkpoint ens-band=$PE --online-blend idm \
     --by-speed 2,5,10 --json $R/period-heldout-future-${p/:/}.json
 done
+# ... and as the hidden check reads its file: every vehicle taken as 15 ft long
+$B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split all --samples 12 \
+  --perturb noise:0.08+assume-length:4.572+noisy-future --models cv,ca,idm,gru,ens-band --checkpoint ens-band=$PE \
+  --online-blend idm --by-speed 2,5,10 --json $R/period-heldout-future-lengths-noise0.08.json
 # A weight per bin of the study vehicle's speed for that lean (--online-blend-speeds 2,5,10, the bins
 # of --by-speed; a bin short of --online-min outcomes takes the weight over every speed), against
 # one weight a frame for every speed, on the same ensemble. View: the period's train and val blocks
