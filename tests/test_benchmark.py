@@ -37,7 +37,7 @@ def test_benchmark_writes_table_json_and_plot(tmp_path, capsys):
 def test_perturbed_histories_are_scored_against_the_recorded_futures(tmp_path, capsys):
     data = save_platoons(cv_platoons(n=30), tmp_path / "p.npz")
     runs = {}
-    for spec in ("none", "noise:0.3", "length:1.0"):
+    for spec in ("none", "noise:0.3", "length:1.0", "noise:0.3+noisy-future"):
         out = tmp_path / f"{spec.replace(':', '')}.json"
         assert main(["--data", str(data), "--models", "cv", "--perturb", spec, "--seed", "0",
                      "--json", str(out), "--no-progress"]) == 0
@@ -52,6 +52,11 @@ def test_perturbed_histories_are_scored_against_the_recorded_futures(tmp_path, c
     assert np.allclose(rmse["none"], 0, atol=1e-2) and np.all(rmse["noise:0.3"] > 0.1)  # noisy last speeds
     assert np.allclose(rmse["length:1.0"], 0, atol=1e-2)  # CV reads no spacing
     assert runs["noise:0.3"]["perturb"] == "noise:0.3" and runs["noise:0.3"]["n_windows"] == runs["none"]["n_windows"]
+    # a noisy future: the same histories, and the future's own noise (0.3 m, in feet) added to the
+    # errors' variance (at 1 s, where CV's own error is small beside it)
+    assert runs["noise:0.3+noisy-future"]["roughness"] == runs["noise:0.3"]["roughness"]
+    added = rmse["noise:0.3+noisy-future"][0] ** 2 - rmse["noise:0.3"][0] ** 2
+    assert added == pytest.approx((0.3 / 0.3048) ** 2, rel=0.25)
 
 
 def test_benchmark_breaks_rmse_down_by_the_study_vehicles_speed(tmp_path, capsys):
@@ -205,7 +210,7 @@ def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):
     (["--plot", "{out}/r.jpgx"], "--plot {out}/r.jpgx: the file must end in one of .png, .pdf, .svg, .jpg"),
     (["--max-test-windows", "0"], "--max-test-windows must be >= 1, got 0"),
     (["--smooth", "-3"], "--smooth must be >= 0, got -3"),
-    (["--perturb", "blur:3"], "--perturb: perturbation 'blur:3': expected noise:M, noise:A-B, length:M, smooth:A, assume-length:L or no-follower"),
+    (["--perturb", "blur:3"], "--perturb: perturbation 'blur:3': expected noise:M, noise:A-B, length:M, smooth:A, assume-length:L, no-follower or noisy-future"),
     (["--device", "bogus"], "--device must be auto, cpu, cuda or cuda:N, got 'bogus'"),
     (["--by-speed", "5,2"], "--by-speed: '5,2' must be rising numbers >= 0"),
     (["--online-window", "100,many"], "--online-window takes whole numbers joined by ',', got '100,many'"),
