@@ -16,12 +16,14 @@ A future is not perturbed unless asked: a forecast is scored against what happen
 source's recorded future is noisy too, though, and that noise is in every error measured there:
 ``noisy-future`` (evaluation only) continues each vehicle's noise process through the future
 (`Perturbed.future_noise`). The history's draws are the same with it as without, so a model's
-forecasts are too, and only the targets move. Every window is scored in the frame its model sees. On any source the study vehicle's last observed position is
-the future's origin by construction; a perturbation that moves that position (noise, a tracker)
-would leave it off 0, a tell that no real window has. So every position of the window, the
-future's too, is shifted alike to put the perturbed last position back at the origin (`Perturbed.shift`):
-the target becomes the recorded future seen from the perturbed origin, what a real noisy source's
-future is apart from its own noise.
+forecasts are too, and only the targets move.
+
+Every window is scored in the frame its model sees. On any source the study vehicle's last
+observed position is the future's origin by construction; a perturbation that moves that
+position (noise, a tracker) would leave it off 0, a tell that no real window has. So every
+position of the window, the future's too, is shifted alike to put the perturbed last position
+back at the origin (`Perturbed.shift`): the target becomes the recorded future seen from the
+perturbed origin, what a real noisy source's future is apart from its own noise.
 
 **The noise model.** On the raw US-101 rows a study vehicle's speed departs from its own
 11-frame moving average by 0.27 m/s (standard deviation), and the second difference of its
@@ -225,7 +227,7 @@ def _is_number(text: str) -> bool:
 
 
 def _smooth_noise(shape: tuple[int, ...], aug: Augmentation, gen: torch.Generator,
-                  device: torch.device) -> tuple[torch.Tensor, torch.Tensor]:
+                  device: torch.device) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """[..., HIST + SPEED_LAG] noise of standard deviation `aug.noise_m` (or, with
     `aug.noise_min_m`, a level per window drawn log-uniformly between the two), smoothed over
     `aug.noise_frames` frames; and the white draws [..., HIST + SPEED_LAG + 2 half] and the
