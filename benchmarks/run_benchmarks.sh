@@ -327,6 +327,8 @@ for p in noise:0.08 noise:0.12; do
   $B $DEV --perturb $p --models cv,small-s0:ddim10+mu,small-s1:ddim10+mu --checkpoint small-s0=runs/period-small-aug.pt \
     --checkpoint small-s1=runs/period-small-aug-s1.pt --json $R/period-dev-small-${p/:/}.json
 done
+# It does not: 0.6925 against 0.6657 with noise:0.08 and 0.6888 against 0.6669 with noise:0.12 (worse
+# at 3-5 s by 0.02-0.05 at both), so the recipe keeps the full network
 # A common speed offset of the whole platoon in the last phase (--augment-speed-offset 15: every
 # vehicle of half the windows, history and future, given the same extra speed from [-15, 15] m/s,
 # raised to keep observed speeds >= 0; crossfusor.data.augment), so that a model does not
