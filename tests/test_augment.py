@@ -303,7 +303,7 @@ def test_training_from_scratch_on_perturbed_windows_standardises_by_their_spread
 
 
 def test_a_noisy_future_carries_the_historys_noise_on_and_leaves_the_history_as_it_was():
-    from crossfusor.data.augment import SPEED_LAG, perturb_scored, perturb_windows
+    from crossfusor.data.augment import SPEED_LAG, _perturb_once, perturb_scored, perturb_windows
 
     w = make_windows(cv_platoons(n=40, frames=120))
     h = w.history()
@@ -317,6 +317,10 @@ def test_a_noisy_future_carries_the_historys_noise_on_and_leaves_the_history_as_
         assert 0.05 < n.std() < 0.2
         np.testing.assert_allclose(b.gap[:, 0, 30:] - a.gap[:, 0, 30:], n[:, 0] - n[:, 1], atol=1e-4)
         np.testing.assert_allclose((b.v - a.v)[:, :, 34:], (n[..., 4:] - n[..., :-4]) / 0.4, atol=1e-3)
+        # the first four future speeds reach back into the history's own noise
+        _, p = _perturb_once(h, noisy, seed=2)
+        fn = p.future_noise.numpy()
+        np.testing.assert_allclose((b.v - a.v)[:, :, 30:34], (fn[..., 4:8] - fn[..., 0:4]) / 0.4, atol=1e-3)
         seen, future = perturb_scored(h, w.future, noisy, seed=2)
         np.testing.assert_allclose(future, b.x[:, 1, 30:], atol=1e-3)
         np.testing.assert_array_equal(seen.x, perturb_scored(h, w.future, plain, seed=2)[0].x)
@@ -339,6 +343,8 @@ def test_a_noisy_future_is_refused_where_it_cannot_apply():
         Augmentation.parse("noise:0.1+smooth:0.2+noisy-future")
     with pytest.raises(ConfigError, match="moves the future by frame"):
         perturb_history(_history(), Augmentation.parse("noise:0.1+noisy-future"), seed=0)
+    with pytest.raises(ConfigError, match="true or false"):
+        Augmentation(noise_m=0.1, noisy_future=1)
     assert not Augmentation.parse("noise:0.1").noisy_future
 
 

@@ -166,8 +166,9 @@ class Augmentation(DictConfig):
     def parse(cls, spec: str) -> Augmentation:
         """A command-line spec: "noise:0.12", "noise:0.04-0.16" (each window's level drawn
         log-uniformly between the two), "length:0.5", "smooth:A" (a tracker, alpha drawn
-        from A to 0.5), "no-follower", "assume-length:L" (every vehicle taken as L m long), or
-        several joined by "+" ("noise:0.12+smooth:0.1"); every window is perturbed.
+        from A to 0.5), "no-follower", "assume-length:L" (every vehicle taken as L m long),
+        "noisy-future" (with noise:M, the noise goes on through the scored future), or several
+        joined by "+" ("noise:0.12+smooth:0.1"); every window is perturbed.
 
         Raises:
             ConfigError: naming the part that is not understood.
@@ -406,7 +407,8 @@ def perturb_windows(windows: PlatoonWindows, aug: Augmentation, seed: int) -> Pl
     """`windows` with perturbed histories (`perturb_scored`), every vehicle's future positions
     moved with them (`Perturbed.shift`, and ``speed_offset * t``), the future's speeds by the
     speed offset, its spacings as recorded; with `Augmentation.noisy_future`, the future's
-    positions, speeds and spacings get the noise as the history's do."""
+    positions, speeds and spacings get the noise as the history's do (length errors stay in the
+    history: the future's spacings keep the recorded lengths)."""
     if len(windows) == 0 or not aug.active:
         return windows
     seen, p = _perturb_once(windows.history(), aug, seed)

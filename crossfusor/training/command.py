@@ -75,7 +75,8 @@ def add_model_flags(p: argparse.ArgumentParser) -> None:
              "0.5) of the windows, history and future (crossfusor.data.augment); 0 = off")
     p.add_argument("--augment-speed-offset", type=float, default=0.0, metavar="A", help=speed)
     p.add_argument("--augment-speed-share", type=float, default=None, metavar="P", help="see --augment-speed-offset")
-    p.add_argument("--val-perturb", default="none", metavar="none|noise:M|noise:A-B|length:M|smooth:A|assume-length:L|no-follower",
+    p.add_argument("--val-perturb", default="none",
+                   metavar="none|noise:M|noise:A-B|length:M|smooth:A|assume-length:L|no-follower|noisy-future",
                    help="choose the epoch on the val windows as recorded and with their histories "
                         "perturbed so, futures seen from the perturbed last position (the mean of the "
                         "two RMSEs at 5 s), e.g. noise:0.12 where the val part is a smoothed source and "
