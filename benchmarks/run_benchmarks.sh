@@ -346,6 +346,8 @@ for p in noise:0.08 noise:0.12; do
     --checkpoint no-noise-scaling=runs/period-no-noise-scaling.pt \
     --checkpoint no-cross-attention=runs/period-no-cross-attention.pt --json $R/period-dev-ablations-${p/:/}.json
 done
+# Neither does: 0.6797 and 0.6670 without noise scaling, 0.7676 and 0.7336 without cross-attention,
+# against 0.6657 and 0.6669; the recipe keeps the full network
 # A common speed offset of the whole platoon in the last phase (--augment-speed-offset 15: every
 # vehicle of half the windows, history and future, given the same extra speed from [-15, 15] m/s,
 # raised to keep observed speeds >= 0; crossfusor.data.augment), so that a model does not
