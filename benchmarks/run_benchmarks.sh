@@ -161,9 +161,17 @@ last_phase() {
   python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine "$@" \
     --resume ${FROM:-runs/period-plain.pt} --no-calibration --out $out
 }
-python train_predictor.py $PD --epochs 3 --no-calibration --out runs/period-3.pt
-python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine --resume runs/period-3.pt --no-calibration \
-  --out runs/period-plain.pt
+# The plain epochs, trained without the period: plain_phase NAME [FLAGS...] writes runs/NAME-3.pt
+# (3 epochs) and runs/NAME-plain.pt (2 annealed epochs from it); FLAGS, such as an ablation, go to both
+# through the first's checkpoint
+plain_phase() {
+  local name=$1
+  shift
+  python train_predictor.py $PD --epochs 3 "$@" --no-calibration --out runs/$name-3.pt
+  python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine --resume runs/$name-3.pt \
+    --no-calibration --out runs/$name-plain.pt
+}
+plain_phase period
 last_phase aug runs/period-aug.pt
 cp runs/period-aug.pt runs/period-aug-band.pt
 python -m crossfusor.diffusion.calibration --checkpoint runs/period-aug-band.pt --data $U --data $A --seed 0 \
@@ -318,9 +326,7 @@ done
 # is lower than the mean of period-aug.pt's and period-aug-s1.pt's (period-dev-seeds-single-*.json)
 # by 0.01 or more at both levels. Then an ensemble of smaller encoders is the next recipe to try on
 # all data; nothing is shipped on this view
-python train_predictor.py $PD --epochs 3 --no-history-encoding --no-calibration --out runs/period-small-3.pt
-python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine --resume runs/period-small-3.pt \
-  --no-calibration --out runs/period-small-plain.pt
+plain_phase period-small --no-history-encoding
 FROM=runs/period-small-plain.pt last_phase aug runs/period-small-aug.pt
 FROM=runs/period-small-plain.pt last_phase aug runs/period-small-aug-s1.pt --seed 1
 for p in noise:0.08 noise:0.12; do
@@ -336,9 +342,7 @@ done
 # than the mean of period-aug.pt's and period-aug-s1.pt's by 0.01 or more with 0.08 and with 0.12 m
 # of noise (period-dev-ablations-*.json); a measurement for the ablation table, nothing shipped on it
 for a in noise-scaling cross-attention; do
-  python train_predictor.py $PD --epochs 3 --no-$a --no-calibration --out runs/period-no-$a-3.pt
-  python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine --resume runs/period-no-$a-3.pt \
-    --no-calibration --out runs/period-no-$a-plain.pt
+  plain_phase period-no-$a --no-$a
   FROM=runs/period-no-$a-plain.pt last_phase aug runs/period-no-$a.pt
 done
 for p in noise:0.08 noise:0.12; do
@@ -462,15 +466,14 @@ done
 # the forecasts, are the ones above), at the two levels and with each window's level drawn from
 # 0.04-0.16 m, beside every baseline and leaned toward IDM (period-heldout-future-*.json): a
 # measurement of what the targets' own noise does to the stand-in, nothing chosen on it
-for p in noise:0.08 noise:0.12 noise:0.04-0.16; do
+future_view() {  # future_view NAME PERTURBATION: period-heldout-future-NAME.json
   $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split all --samples 12 \
-    --perturb $p+noisy-future --models cv,ca,idm,gru,ens-band --checkpoint ens-band=$PE --online-blend idm \
-    --by-speed 2,5,10 --json $R/period-heldout-future-${p/:/}.json
-done
+    --perturb $2+noisy-future --models cv,ca,idm,gru,ens-band --checkpoint ens-band=$PE --online-blend idm \
+    --by-speed 2,5,10 --json $R/period-heldout-future-$1.json
+}
+for p in noise:0.08 noise:0.12 noise:0.04-0.16; do future_view ${p/:/} $p; done
 # ... and as a file without lengths is read: every vehicle taken as 15 ft long
-$B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split all --samples 12 \
-  --perturb noise:0.08+assume-length:4.572+noisy-future --models cv,ca,idm,gru,ens-band --checkpoint ens-band=$PE \
-  --online-blend idm --by-speed 2,5,10 --json $R/period-heldout-future-lengths-noise0.08.json
+future_view lengths-noise0.08 noise:0.08+assume-length:4.572
 # A weight per bin of the study vehicle's speed for that lean (--online-blend-speeds 2,5,10, the bins
 # of --by-speed; a bin short of --online-min outcomes takes the weight over every speed), against
 # one weight a frame for every speed, on the same ensemble. View: the period's train and val blocks

@@ -268,6 +268,13 @@ def _future_noise(white: torch.Tensor, level: torch.Tensor, aug: Augmentation,
     return n[..., HIST:]
 
 
+def _noise_moves(n: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """What position noise [B, 3, SPEED_LAG + T] (m) adds to T frames of positions, speeds (the
+    causal 4-frame difference) and the two spacings: [B, 3, T], [B, 3, T], [B, 2, T]."""
+    return (n[..., SPEED_LAG:], (n[..., SPEED_LAG:] - n[..., :-SPEED_LAG]) / (SPEED_LAG * DT),
+            torch.stack([n[:, 0] - n[:, 1], n[:, 1] - n[:, 2]], dim=1)[..., SPEED_LAG:])
+
+
 class Perturbed(NamedTuple):
     """Perturbed histories in `History`'s layout; `shift` [B] (m): what was added to every
     position so that the study vehicle's last observed position is what it was (0, the future's
@@ -323,10 +330,8 @@ def perturb(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentati
     future_noise = None
     if aug.noise_m > 0:
         n, white, level = _smooth_noise((b, 3), aug, gen, device)
-        n = n * hit
-        x = x + n[..., SPEED_LAG:]
-        v = v + (n[..., SPEED_LAG:] - n[..., :-SPEED_LAG]) / (SPEED_LAG * DT)
-        gap = gap + torch.stack([n[:, 0] - n[:, 1], n[:, 1] - n[:, 2]], dim=1)[..., SPEED_LAG:]
+        dx, dv, dgap = _noise_moves(n * hit)
+        x, v, gap = x + dx, v + dv, gap + dgap
     if aug.length_m > 0:
         err = aug.length_m * torch.randn((b, 2, 1), generator=gen, device=device) * hit
         gap = gap - err  # err[:, 0]: the leader's length, err[:, 1]: the study vehicle's
@@ -419,8 +424,6 @@ def perturb_windows(windows: PlatoonWindows, aug: Augmentation, seed: int) -> Pl
     joined[0][:, :, HIST:] += (p.shift.numpy()[:, None, None] + offset * future_times()[None, None]).astype(dtype)
     joined[1][:, :, HIST:] += offset.astype(dtype)
     if p.future_noise is not None:
-        n = p.future_noise.numpy()
-        joined[0][:, :, HIST:] += n[..., SPEED_LAG:].astype(dtype)
-        joined[1][:, :, HIST:] += ((n[..., SPEED_LAG:] - n[..., :-SPEED_LAG]) / (SPEED_LAG * DT)).astype(dtype)
-        joined[2][:, :, HIST:] += np.stack([n[:, 0] - n[:, 1], n[:, 1] - n[:, 2]], axis=1)[..., SPEED_LAG:].astype(dtype)
+        for part, moved in zip(joined, _noise_moves(p.future_noise)):
+            part[:, :, HIST:] += moved.numpy().astype(dtype)
     return PlatoonWindows(*joined, windows.platoon, windows.start)
