@@ -317,6 +317,26 @@ for p in noise:0.08 noise:0.12; do
   $B $DEV --perturb $p $SS --json $R/period-dev-seeds-single-${p/:/}.json --models \
     cv,aug-s0:ddim10+mu,aug-s1:ddim10+mu,share1-s0:ddim10+mu,share1-s1:ddim10+mu,range-s0:ddim10+mu,range-s1:ddim10+mu
 done
+# Members from other plain weights: every member above starts from the same plain epochs, so the
+# plain phase again with seed 1 (period-p1-3.pt, period-p1-plain.pt), and the three last phases from
+# those weights (their own commands, seed 0). Does an ensemble over plain weights, not only over last
+# phases, read a new period better? Rule, written before their scores: the six (seed 0's three and
+# the three from the seed-1 plain weights) replace ens-all in the recipe if, on the held-out period's
+# train and val blocks with noise:0.08 and with noise:0.12 (mu, 6 samples, one a member of the six;
+# period-dev-plainseed-*.json), their mean RMSE / CV over 1-5 s is lower than the three's by 0.003 or
+# more at both levels and higher by more than 0.002 at no horizon; a winner is then trained on all data
+# and must also win train_all.sh's rule. The seed-1 plain weights' three alone are scored beside them:
+# how far the plain phase's seed moves the ensemble (a measurement, nothing chosen on it)
+plain_phase period-p1 --seed 1
+for m in aug share1 range; do
+  FROM=runs/period-p1-plain.pt last_phase $m runs/period-p1-$m.pt
+done
+EP1=runs/period-p1-aug.pt+runs/period-p1-share1.pt+runs/period-p1-range.pt
+for p in noise:0.08 noise:0.12; do
+  $B ${DEV/--samples 2/--samples 6} --perturb $p --models cv,ens-s0:ddim10+mu,ens-p1:ddim10+mu,six:ddim10+mu \
+    --checkpoint ens-s0=$ENS3 --checkpoint ens-p1=$EP1 --checkpoint six=$ENS3+$EP1 --by-speed 2,5,10 \
+    --json $R/period-dev-plainseed-${p/:/}.json
+done
 # The smaller encoder (--no-history-encoding: no GRU, location attention or FFT on the study
 # history), which did better on little data (RESULTS section 5): does it generalise better to a period
 # it never saw? The first member's recipe (3 + 2 plain epochs, then the half-perturbed last phase,
