@@ -334,7 +334,7 @@ done
 EP1=runs/period-p1-aug.pt+runs/period-p1-share1.pt+runs/period-p1-range.pt
 for p in noise:0.08 noise:0.12; do
   $B ${DEV/--samples 2/--samples 6} --perturb $p --models cv,ens-s0:ddim10+mu,ens-p1:ddim10+mu,six:ddim10+mu \
-    --checkpoint ens-s0=$ENS3 --checkpoint ens-p1=$EP1 --checkpoint six=$ENS3+$EP1 --by-speed 2,5,10 \
+    --checkpoint ens-s0=$ENS3 --checkpoint ens-p1=$EP1 --checkpoint six=$ENS3+$EP1 --by-speed 2,5,10 --bootstrap 1000 \
     --json $R/period-dev-plainseed-${p/:/}.json
 done
 # The smaller encoder (--no-history-encoding: no GRU, location attention or FFT on the study
@@ -485,11 +485,12 @@ done
 # process carried on through the future, as a raw recording's future has it; the histories, and so
 # the forecasts, are the ones above), at the two levels and with each window's level drawn from
 # 0.04-0.16 m, beside every baseline and leaned toward IDM (period-heldout-future-*.json): a
-# measurement of what the targets' own noise does to the stand-in, nothing chosen on it
+# measurement of what the targets' own noise does to the stand-in, nothing chosen on it; with the 90%
+# interval of every ratio over the period's platoons drawn 1,000 times (--bootstrap)
 future_view() {  # future_view NAME PERTURBATION: period-heldout-future-NAME.json
   $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split all --samples 12 \
     --perturb $2+noisy-future --models cv,ca,idm,gru,ens-band --checkpoint ens-band=$PE --online-blend idm \
-    --by-speed 2,5,10 --json $R/period-heldout-future-$1.json
+    --by-speed 2,5,10 --bootstrap 1000 --json $R/period-heldout-future-$1.json
 }
 for p in noise:0.08 noise:0.12 noise:0.04-0.16; do future_view ${p/:/} $p; done
 # ... and as a file without lengths is read: every vehicle taken as 15 ft long

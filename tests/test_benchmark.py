@@ -231,6 +231,7 @@ def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):
     (["--models", "ca,idm", "--online-blend", "idm", "--online-blend-cold", "1.5"], "--online-blend-cold 1.5: a weight must be in [0, 1]"),
     (["--models", "ca,idm", "--online-blend", "idm", "--online-blend-cold", "nan"], "--online-blend-cold nan: a weight must be in [0, 1]"),
     (["--models", "ca,idm", "--online-blend-cold", "1"], "--online-blend-cold sets the weight of --online-blend while cold: give --online-blend MODEL too"),
+    (["--bootstrap", "5"], "--bootstrap 5: give 0 (no bootstrap) or at least 20 draws"),
     (["--split", "dev"], "--split dev scores the train block of --data: fit the learned baselines on other data with --fit-data"),
 ])
 def test_a_bad_flag_is_one_line_with_exit_code_2_and_nothing_written(tmp_path, capsys, flags, fragment):
@@ -498,6 +499,33 @@ def test_every_other_model_is_leaned_online_toward_the_named_one(tmp_path, capsy
     anchored = res["m"]["online_blend"]
     assert anchored["weight"] == [1.0] * 5 and anchored["cold_weight"] == 1.0 and anchored["warm"] == [0.0] * 5
     assert min(res["kf"]["rmse"]) > 0.01 and anchored["rmse"] == pytest.approx(res["kf"]["rmse"], rel=1e-5)
+
+
+def test_the_bootstrap_gives_every_ratio_an_interval_over_platoons_per_source_and_leaned(tmp_path, capsys):
+    data = save_platoons(cv_platoons(n=30), tmp_path / "p.npz")
+    other = save_platoons(PlatoonSet([dataclasses.replace(p, source="other") for p in cv_platoons(n=20, seed=3)]),
+                          tmp_path / "q.npz")
+    out = tmp_path / "r.json"
+    run = ["--data", str(data), "--data", str(other), "--models", "cv,ca,kf", "--split", "all", "--seed", "0",
+           "--perturb", "noise:0.3", "--no-progress", "--online-blend", "kf", "--online-window", "10",
+           "--online-min", "10", "--json", str(out)]
+    assert main(run + ["--bootstrap", "100"]) == 0
+    text = capsys.readouterr().out
+    assert text.count("| RMSE / CV, 90% interval, ") == 3 and "| ca, leaned on kf |" in text
+    r = json.loads(out.read_text())
+    for name, m in r["models"].items():
+        for part, n in [(m, r["n_platoons"]), (m["by_source"]["synthetic"], 30), (m["by_source"]["other"], 20)]:
+            b = part["bootstrap"]
+            assert b["resamples"] == 100 and b["unit"] == "platoon" and b["clusters"] == n
+            assert name not in b["versus"] and len(b["versus"]) == 3  # every other model, ca leaned among them
+            if name != "cv":  # each interval holds the ratio to CV on every window (noisy CV: no zero)
+                for (lo, hi), x in zip(b["versus"]["cv"], part["rmse_ratio_cv"]):
+                    assert lo <= x <= hi
+    assert "cv" in r["models"]["ca"]["online_blend"]["bootstrap"]["versus"]
+    assert r["models"]["cv"]["bootstrap"]["versus"]["ca leaned"]
+    boots = lambda res: [(m["bootstrap"], m["by_source"]) for m in res["models"].values()]  # noqa: E731
+    assert main(run + ["--bootstrap", "100"]) == 0 and boots(json.loads(out.read_text())) == boots(r)  # seeded
+    assert main(run) == 0 and "bootstrap" not in json.loads(out.read_text())["models"]["ca"]  # off by default
 
 
 def test_the_online_band_runs_on_each_windows_own_clock():

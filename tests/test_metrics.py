@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 
 from crossfusor.data.platoon import FEET
+from crossfusor.errors import ConfigError
+from crossfusor.evaluation.bootstrap import cluster_intervals
 from crossfusor.evaluation.metrics import point_errors, sample_errors, to_feet
 
 
@@ -48,3 +50,55 @@ def test_to_feet_converts_lengths_only():
 def test_bad_shapes():
     with pytest.raises(ValueError, match=r"\[N, 50\]"):
         point_errors(np.zeros((2, 40)), np.zeros((2, 40)))
+
+
+def _two_models(clusters=20, per=15, seed=0):
+    rng = np.random.default_rng(seed)
+    truth = rng.normal(size=(clusters * per, 50))
+    noise = rng.normal(size=truth.shape)
+    return truth, np.repeat(np.arange(clusters), per), noise
+
+
+def test_a_bootstrap_draws_whole_platoons_and_pairs_the_models():
+    truth, clusters, noise = _two_models()
+    other = np.random.default_rng(9).normal(size=truth.shape) * np.linspace(0.5, 1.5, 50)
+    points = {"a": truth + noise, "b": truth + 2 * noise, "c": truth + other}
+    r = cluster_intervals(points, truth, clusters, resamples=200, seed=0)
+    assert r["clusters"] == 20 and r["resamples"] == 200 and r["unit"] == "platoon" and r["level"] == 0.9
+    # the same draws for every model: b's errors are a's doubled in every window, so in every draw
+    assert np.allclose(r["versus"]["a"]["b"], 0.5) and np.allclose(r["versus"]["b"]["a"], 2.0)
+    assert set(r["versus"]["a"]) == {"b", "c"}
+    # c's errors are drawn apart from a's, growing along the horizon: each interval holds the ratio on
+    # all windows
+    for h, idx in enumerate((9, 19, 29, 39, 49)):
+        lo, hi = r["versus"]["c"]["a"][h]
+        point = np.sqrt(((points["c"] - truth)[:, idx] ** 2).mean() / ((points["a"] - truth)[:, idx] ** 2).mean())
+        assert lo < point < hi and hi - lo < 0.3
+    assert r == cluster_intervals(points, truth, clusters, resamples=200, seed=0)  # seeded
+    assert r != cluster_intervals(points, truth, clusters, resamples=200, seed=1)
+
+
+def test_a_bootstrap_over_platoons_is_wider_than_over_windows_when_platoons_differ():
+    truth, clusters, noise = _two_models()
+    scale = np.random.default_rng(5).uniform(0.3, 3.0, size=20)[clusters][:, None]  # a's error by platoon
+    points = {"a": truth + scale * noise, "b": truth + noise}
+
+    def width(labels):
+        iv = np.array(cluster_intervals(points, truth, labels, resamples=300, seed=0)["versus"]["a"]["b"])
+        return (iv[:, 1] - iv[:, 0]).mean()
+
+    assert width(clusters) > 2 * width(np.arange(len(truth)))
+
+
+def test_a_bootstrap_of_one_platoon_says_it_has_no_interval_and_refuses_few_draws():
+    truth, clusters, noise = _two_models(clusters=1)
+    r = cluster_intervals({"a": truth + noise, "b": truth}, truth, clusters, resamples=50)
+    assert r["versus"] == {} and "one platoon" in r["note"]
+    # a model with no error at all: no ratio to it, and a ratio of 0 over it
+    truth, clusters, noise = _two_models()
+    r = cluster_intervals({"a": truth + noise, "exact": truth.copy()}, truth, clusters, resamples=50)
+    assert r["versus"]["a"]["exact"] == [[None, None]] * 5 and r["versus"]["exact"]["a"] == [[0.0, 0.0]] * 5
+    with pytest.raises(ConfigError, match="at least 20 resamples, got 5"):
+        cluster_intervals({"a": truth}, truth, clusters, resamples=5)
+    with pytest.raises(ValueError, match="clusters must be"):
+        cluster_intervals({"a": truth}, truth, clusters[:-1], resamples=50)

@@ -45,6 +45,7 @@ from crossfusor.diffusion.calibration import parse_spec
 from crossfusor.diffusion.online import (LEVEL, MIN_OUTCOMES, WINDOW, inside, least_outcomes, replay_blend,
                                          replay_coverage)
 from crossfusor.errors import CheckpointError, ConfigError, DataError
+from crossfusor.evaluation.bootstrap import LEAST_RESAMPLES, cluster_intervals
 from crossfusor.evaluation.metrics import HORIZON_INDEX, sample_errors, to_feet
 from crossfusor.registry import SHIPPED_NAMES, available, checkpoint_paths, make_predictor
 from crossfusor.training.loop import check_device
@@ -135,6 +136,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--online-plot", type=Path, default=None, metavar="OUT.png",
                    help="a figure of the first sampling model's 90%% band coverage along each "
                         "recording's time, offline and recalibrated online (the first --online-window)")
+    p.add_argument("--bootstrap", type=int, default=0, metavar="N",
+                   help="N draws of whole platoons with replacement: the 90%% interval of every ratio of two "
+                        "models' RMSEs, the ratio to CV among them, per source and pooled (0: none; "
+                        f"at least {LEAST_RESAMPLES}; crossfusor.evaluation.bootstrap)")
     p.add_argument("--device", default="auto")
     p.add_argument("--threads", type=int, default=1,
                    help="CPU threads for torch (1 is fastest for these small networks on 2 cores)")
@@ -197,6 +202,8 @@ def validate(args: argparse.Namespace) -> None:
         raise ConfigError("--online-blend-cold sets the weight of --online-blend while cold: give --online-blend MODEL too")
     if args.online_plot and args.samples < 2:
         raise ConfigError(f"--online-plot draws a sampling model's band: give --samples 2 or more, got {args.samples}")
+    if args.bootstrap and args.bootstrap < LEAST_RESAMPLES:
+        raise ConfigError(f"--bootstrap {args.bootstrap}: give 0 (no bootstrap) or at least {LEAST_RESAMPLES} draws")
     check_device("--device", args.device)
     if args.split == "dev" and not args.fit_data:
         raise ConfigError("--split dev scores the train block of --data: fit the learned baselines "
@@ -333,9 +340,10 @@ def run(args: argparse.Namespace) -> dict:
         forecasts[name] = samples
         if replay is not None:
             replays[name] = replay
-    if args.online_blend:
-        add_online_blend(result, args, data, forecasts, speed_edges)
+    leaned = add_online_blend(result, args, data, forecasts, speed_edges) if args.online_blend else {}
     _add_ratios(result)
+    if args.bootstrap:
+        add_bootstrap(result, args, data, forecasts, leaned)
     if args.online_plot:
         online_plot(args, data, forecasts, replays)
     if args.plot:
@@ -472,6 +480,7 @@ def add_online_blend(result: dict, args: argparse.Namespace, data: Scoring,
     each source's and, with --by-speed, each speed bin's): its errors [ft] and, per horizon, the
     mean weight and the share of windows past the start (--online-min outcomes); with samples,
     its 90% band recalibrated online on the blended samples."""
+    leaned = {}
     anchor_name = next(m for m in forecasts if m.partition(":")[0] == args.online_blend)
     anchor = forecasts[anchor_name].mean(axis=1)
     truth, window, least = data.test.future, online_windows(args.online_window)[0], args.online_min
@@ -494,6 +503,7 @@ def add_online_blend(result: dict, args: argparse.Namespace, data: Scoring,
                 out["online_coverage90"] = [float(x) for x in band["inside"][mask].mean(axis=0)]
             return out
 
+        leaned[name] = r["samples"].mean(axis=1)
         entry = result["models"][name]
         entry["online_blend"] = summary(np.ones(len(truth), bool))
         for src, part in entry["by_source"].items():
@@ -505,6 +515,28 @@ def add_online_blend(result: dict, args: argparse.Namespace, data: Scoring,
                 for src, part in entry["by_source"].items():
                     if (mask & (data.source == src)).any():
                         part["by_speed"][label]["online_blend"] = summary(mask & (data.source == src))
+    return leaned
+
+
+def add_bootstrap(result: dict, args: argparse.Namespace, data: Scoring, forecasts: dict[str, np.ndarray],
+                  leaned: dict[str, np.ndarray]) -> None:
+    """--bootstrap: into each entry's ``bootstrap`` (pooled, and each source's), the 90% intervals
+    of its RMSE over every other model's at the horizons, platoons drawn with replacement
+    (`cluster_intervals`; the same draws for every model); a leaned forecast's (--online-blend) into
+    its ``online_blend``, and compared as "NAME leaned"."""
+    points = {name: samples.mean(axis=1) for name, samples in forecasts.items()}
+    points.update({f"{name} leaned": p for name, p in leaned.items()})
+    truth = data.test.future
+    views = [(None, np.ones(len(truth), bool))] + [(src, data.source == src) for src in sorted(set(data.source))]
+    for src, mask in views:
+        boot = cluster_intervals({n: p[mask] for n, p in points.items()}, truth[mask], data.test.platoon[mask],
+                                 args.bootstrap, seed=args.seed)
+        versus = boot.pop("versus")
+        for name in points:
+            base, is_leaned = name.removesuffix(" leaned"), name.endswith(" leaned")
+            entry = result["models"][base] if src is None else result["models"][base]["by_source"][src]
+            home = entry["online_blend"] if is_leaned else entry
+            home["bootstrap"] = {**boot, "versus": versus.get(name, {})}
 
 
 def online_plot(args: argparse.Namespace, data: Scoring, forecasts: dict[str, np.ndarray],
@@ -678,6 +710,7 @@ def markdown_table(models: dict[str, dict], horizons: list, timing: bool = True)
         lines += [f"| {name} | " + " | ".join("n/a" if x is None else f"{x:.3f}"
                                               for x in m.get("rmse_ratio_cv", [None] * len(horizons))) + " |"
                   for name, m in models.items()]
+    lines += _interval_table(models, hs)
     sampled = {n: m for n, m in models.items() if m.get("min_ade") is not None}
     if sampled:
         lines += ["", f"| sampling model | samples | minADE | minFDE | 90% band covers at {hs} |",
@@ -706,6 +739,26 @@ def markdown_table(models: dict[str, dict], horizons: list, timing: bool = True)
                      + (["-"] * len(horizons) if cover is None else [f"{c:.2f}" for c in cover]))
             lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return lines
+
+
+def _interval_table(models: dict[str, dict], hs: str) -> list[str]:
+    """--bootstrap: each model's RMSE / CV as an interval over platoons drawn (its leaned forecast's
+    too), or the note of why there is none."""
+    boots = [(name, m["bootstrap"]) for name, m in models.items() if "bootstrap" in m]
+    boots += [(f"{name}, leaned on {m['online_blend']['with']}", m["online_blend"]["bootstrap"])
+              for name, m in models.items() if "bootstrap" in m.get("online_blend", {})]
+    if not boots:
+        return []
+    b = boots[0][1]
+    if "note" in b:
+        return ["", f"bootstrap over platoons: {b['note']}"]
+    rows = [(name, bs["versus"]["cv"]) for name, bs in boots if "cv" in bs["versus"]]
+    if not rows:
+        return []
+    lines = ["", f"| RMSE / CV, {b['level']:.0%} interval, {b['clusters']} platoons drawn "
+                 f"{b['resamples']} times | {hs} |", "|---|" + "---:|" * len(rows[0][1])]
+    return lines + [f"| {name} | " + " | ".join("n/a" if lo is None else f"{lo:.3f}-{hi:.3f}" for lo, hi in iv) + " |"
+                    for name, iv in rows]
 
 
 def source_order(r: dict) -> list[str]:
