@@ -512,6 +512,8 @@ def test_the_bootstrap_gives_every_ratio_an_interval_over_platoons_per_source_an
     assert main(run + ["--bootstrap", "100"]) == 0
     text = capsys.readouterr().out
     assert text.count("| RMSE / CV, 90% interval, ") == 3 and "| ca, leaned on kf |" in text
+    assert text.count("| paired RMSE ratio, 90% interval, ") == 3 and "| kf / ca |" in text
+    assert "| ca leaned / ca |" in text
     r = json.loads(out.read_text())
     for name, m in r["models"].items():
         for part, n in [(m, r["n_platoons"]), (m["by_source"]["synthetic"], 30), (m["by_source"]["other"], 20)]:
@@ -521,11 +523,20 @@ def test_the_bootstrap_gives_every_ratio_an_interval_over_platoons_per_source_an
             if name != "cv":  # each interval holds the ratio to CV on every window (noisy CV: no zero)
                 for (lo, hi), x in zip(b["versus"]["cv"], part["rmse_ratio_cv"]):
                     assert lo <= x <= hi
-    assert "cv" in r["models"]["ca"]["online_blend"]["bootstrap"]["versus"]
+                lo, hi = b["mean_ratio_cv"]  # the mean over the horizons, as a shipping rule averages them
+                assert lo <= np.mean(part["rmse_ratio_cv"]) <= hi and set(b["mean_ratio_cv_less"]) == {
+                    "ca", "kf", "ca leaned"} - {name}
+    leaned = r["models"]["ca"]["online_blend"]
+    for (lo, hi), x in zip(leaned["bootstrap"]["versus"]["cv"], leaned["rmse_ratio_cv"]):
+        assert lo <= x <= hi  # the leaned forecast's own interval, not the unleaned one's
+    assert all(hi < 1 for _, hi in leaned["bootstrap"]["versus"]["ca"][:2])  # leaning on kf gains here
     assert r["models"]["cv"]["bootstrap"]["versus"]["ca leaned"]
     boots = lambda res: [(m["bootstrap"], m["by_source"]) for m in res["models"].values()]  # noqa: E731
     assert main(run + ["--bootstrap", "100"]) == 0 and boots(json.loads(out.read_text())) == boots(r)  # seeded
     assert main(run) == 0 and "bootstrap" not in json.loads(out.read_text())["models"]["ca"]  # off by default
+    assert main(run[2:] + ["--bootstrap", "100"]) == 0  # one source: its figures are the pooled ones
+    ca = json.loads(out.read_text())["models"]["ca"]
+    assert ca["by_source"]["other"]["bootstrap"] == ca["bootstrap"] and ca["bootstrap"]["clusters"] == 20
 
 
 def test_the_online_band_runs_on_each_windows_own_clock():

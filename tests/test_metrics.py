@@ -52,28 +52,43 @@ def test_bad_shapes():
         point_errors(np.zeros((2, 40)), np.zeros((2, 40)))
 
 
-def _two_models(clusters=20, per=15, seed=0):
+def _two_models(clusters=20, seed=0):
+    """Truth, each window's platoon (platoons of 5 to 29 windows) and unit noise."""
     rng = np.random.default_rng(seed)
-    truth = rng.normal(size=(clusters * per, 50))
-    noise = rng.normal(size=truth.shape)
-    return truth, np.repeat(np.arange(clusters), per), noise
+    sizes = rng.integers(5, 30, size=clusters)
+    truth = rng.normal(size=(sizes.sum(), 50))
+    return truth, np.repeat(np.arange(clusters), sizes), rng.normal(size=truth.shape)
 
 
 def test_a_bootstrap_draws_whole_platoons_and_pairs_the_models():
     truth, clusters, noise = _two_models()
     other = np.random.default_rng(9).normal(size=truth.shape) * np.linspace(0.5, 1.5, 50)
-    points = {"a": truth + noise, "b": truth + 2 * noise, "c": truth + other}
+    points = {"a": truth + noise, "b": truth + 2 * noise, "c": truth + other, "cv": truth + 3 * other}
     r = cluster_intervals(points, truth, clusters, resamples=200, seed=0)
     assert r["clusters"] == 20 and r["resamples"] == 200 and r["unit"] == "platoon" and r["level"] == 0.9
-    # the same draws for every model: b's errors are a's doubled in every window, so in every draw
+    # the same resamples for every model: b's errors are a's doubled in every window, so in every one
     assert np.allclose(r["versus"]["a"]["b"], 0.5) and np.allclose(r["versus"]["b"]["a"], 2.0)
-    assert set(r["versus"]["a"]) == {"b", "c"}
-    # c's errors are drawn apart from a's, growing along the horizon: each interval holds the ratio on
-    # all windows
+    assert set(r["versus"]["a"]) == {"b", "c", "cv"}
+    # against a brute-force bootstrap: the same resamples, the drawn platoons' windows stacked
+    draws = np.random.default_rng(0).multinomial(20, np.full(20, 1 / 20), size=200)
     for h, idx in enumerate((9, 19, 29, 39, 49)):
-        lo, hi = r["versus"]["c"]["a"][h]
+        ratios = []
+        for d in draws:
+            rows = np.concatenate([np.flatnonzero(clusters == k) for k in range(20) for _ in range(d[k])])
+            rmse = {m: np.sqrt(((points[m][rows] - truth[rows])[:, idx] ** 2).mean()) for m in ("a", "c")}
+            ratios.append(rmse["c"] / rmse["a"])
+        np.testing.assert_allclose(r["versus"]["c"]["a"][h], np.percentile(ratios, [5, 95]), rtol=1e-9)
         point = np.sqrt(((points["c"] - truth)[:, idx] ** 2).mean() / ((points["a"] - truth)[:, idx] ** 2).mean())
-        assert lo < point < hi and hi - lo < 0.3
+        lo, hi = r["versus"]["c"]["a"][h]
+        assert lo < point < hi
+    # a narrower level lies inside; the mean over the horizons of the ratio to the reference (cv)
+    half = cluster_intervals(points, truth, clusters, resamples=200, seed=0, level=0.5)
+    for (lo, hi), (lo2, hi2) in zip(r["versus"]["c"]["a"], half["versus"]["c"]["a"]):
+        assert lo < lo2 < hi2 < hi
+    assert set(r["mean_versus_reference"]) == {"a", "b", "c"} and set(r["mean_difference"]["a"]) == {"b", "c"}
+    lo, hi = r["mean_difference"]["a"]["b"]
+    assert lo < 0 and hi < 0  # a is ahead of b in every resample
+    assert r["mean_difference"]["b"]["a"] == pytest.approx([-hi, -lo])
     assert r == cluster_intervals(points, truth, clusters, resamples=200, seed=0)  # seeded
     assert r != cluster_intervals(points, truth, clusters, resamples=200, seed=1)
 
@@ -93,12 +108,19 @@ def test_a_bootstrap_over_platoons_is_wider_than_over_windows_when_platoons_diff
 def test_a_bootstrap_of_one_platoon_says_it_has_no_interval_and_refuses_few_draws():
     truth, clusters, noise = _two_models(clusters=1)
     r = cluster_intervals({"a": truth + noise, "b": truth}, truth, clusters, resamples=50)
-    assert r["versus"] == {} and "one platoon" in r["note"]
+    assert r["versus"] == {} and "1 platoon(s)" in r["note"]
     # a model with no error at all: no ratio to it, and a ratio of 0 over it
     truth, clusters, noise = _two_models()
     r = cluster_intervals({"a": truth + noise, "exact": truth.copy()}, truth, clusters, resamples=50)
     assert r["versus"]["a"]["exact"] == [[None, None]] * 5 and r["versus"]["exact"]["a"] == [[0.0, 0.0]] * 5
+    # exact on 19 of 20 platoons: a third of the resamples miss the 20th, no ratio; on 10 of 20, nearly all hit
+    for exact_on, finite in ((19, False), (10, True)):
+        b = truth + noise * (clusters >= exact_on)[:, None]
+        iv = cluster_intervals({"a": truth + noise, "b": b}, truth, clusters, resamples=200)["versus"]["a"]["b"]
+        assert all((lo is not None) == finite for lo, _ in iv)
     with pytest.raises(ConfigError, match="at least 20 resamples, got 5"):
         cluster_intervals({"a": truth}, truth, clusters, resamples=5)
     with pytest.raises(ValueError, match="clusters must be"):
         cluster_intervals({"a": truth}, truth, clusters[:-1], resamples=50)
+    with pytest.raises(ValueError, match="do not match the truth"):
+        cluster_intervals({"a": truth[:, :10]}, truth, clusters, resamples=50)

@@ -137,9 +137,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="a figure of the first sampling model's 90%% band coverage along each "
                         "recording's time, offline and recalibrated online (the first --online-window)")
     p.add_argument("--bootstrap", type=int, default=0, metavar="N",
-                   help="N draws of whole platoons with replacement: the 90%% interval of every ratio of two "
-                        "models' RMSEs, the ratio to CV among them, per source and pooled (0: none; "
-                        f"at least {LEAST_RESAMPLES}; crossfusor.evaluation.bootstrap)")
+                   help="N resamples, each drawing as many platoons as scored with replacement (seeded by "
+                        "--seed): the 90%% interval of every ratio of two models' RMSEs, paired, the ratio to "
+                        "CV among them, leaned forecasts too, per source and pooled (0: none; at least "
+                        f"{LEAST_RESAMPLES}; crossfusor.evaluation.bootstrap)")
     p.add_argument("--device", default="auto")
     p.add_argument("--threads", type=int, default=1,
                    help="CPU threads for torch (1 is fastest for these small networks on 2 cores)")
@@ -474,12 +475,13 @@ def online_band(entry: dict, samples: np.ndarray, truth: np.ndarray, data: Scori
 
 
 def add_online_blend(result: dict, args: argparse.Namespace, data: Scoring,
-                     forecasts: dict[str, np.ndarray], speed_edges: tuple[float, ...] = ()) -> None:
+                     forecasts: dict[str, np.ndarray], speed_edges: tuple[float, ...] = ()) -> dict[str, np.ndarray]:
     """--online-blend: every other model but cv leaned toward the named one's mean forecast as an
     `OnlineBlend` would have done live (`replay_blend`), into each entry's ``online_blend`` (and
     each source's and, with --by-speed, each speed bin's): its errors [ft] and, per horizon, the
     mean weight and the share of windows past the start (--online-min outcomes); with samples,
-    its 90% band recalibrated online on the blended samples."""
+    its 90% band recalibrated online on the blended samples. Returns {model: [N, 50] its leaned
+    point forecast (m)}."""
     leaned = {}
     anchor_name = next(m for m in forecasts if m.partition(":")[0] == args.online_blend)
     anchor = forecasts[anchor_name].mean(axis=1)
@@ -521,22 +523,29 @@ def add_online_blend(result: dict, args: argparse.Namespace, data: Scoring,
 def add_bootstrap(result: dict, args: argparse.Namespace, data: Scoring, forecasts: dict[str, np.ndarray],
                   leaned: dict[str, np.ndarray]) -> None:
     """--bootstrap: into each entry's ``bootstrap`` (pooled, and each source's), the 90% intervals
-    of its RMSE over every other model's at the horizons, platoons drawn with replacement
-    (`cluster_intervals`; the same draws for every model); a leaned forecast's (--online-blend) into
-    its ``online_blend``, and compared as "NAME leaned"."""
+    of its RMSE over every other model's at the horizons and of its mean RMSE / CV over them, whole
+    platoons drawn with replacement (`cluster_intervals`, the same resamples for every model); a
+    leaned forecast's (--online-blend) into its ``online_blend``, compared with the others as
+    "NAME leaned". With one source, its figures are the pooled ones."""
     points = {name: samples.mean(axis=1) for name, samples in forecasts.items()}
     points.update({f"{name} leaned": p for name, p in leaned.items()})
     truth = data.test.future
-    views = [(None, np.ones(len(truth), bool))] + [(src, data.source == src) for src in sorted(set(data.source))]
-    for src, mask in views:
-        boot = cluster_intervals({n: p[mask] for n, p in points.items()}, truth[mask], data.test.platoon[mask],
-                                 args.bootstrap, seed=args.seed)
-        versus = boot.pop("versus")
+    pooled = cluster_intervals(points, truth, data.test.platoon, args.bootstrap, seed=args.seed)
+    sources = sorted(set(data.source))
+    for src in [None, *sources]:
+        mask = data.source == src
+        boot = pooled if src is None or len(sources) == 1 else cluster_intervals(
+            {n: p[mask] for n, p in points.items()}, truth[mask], data.test.platoon[mask], args.bootstrap,
+            seed=args.seed)
+        shared = {k: v for k, v in boot.items() if k not in ("versus", "mean_versus_reference", "mean_difference")}
         for name in points:
             base, is_leaned = name.removesuffix(" leaned"), name.endswith(" leaned")
             entry = result["models"][base] if src is None else result["models"][base]["by_source"][src]
             home = entry["online_blend"] if is_leaned else entry
-            home["bootstrap"] = {**boot, "versus": versus.get(name, {})}
+            home["bootstrap"] = {**shared, "versus": boot["versus"].get(name, {})}
+            if name in boot.get("mean_versus_reference", {}):
+                home["bootstrap"]["mean_ratio_cv"] = boot["mean_versus_reference"][name]
+                home["bootstrap"]["mean_ratio_cv_less"] = boot["mean_difference"][name]
 
 
 def online_plot(args: argparse.Namespace, data: Scoring, forecasts: dict[str, np.ndarray],
@@ -743,22 +752,34 @@ def markdown_table(models: dict[str, dict], horizons: list, timing: bool = True)
 
 def _interval_table(models: dict[str, dict], hs: str) -> list[str]:
     """--bootstrap: each model's RMSE / CV as an interval over platoons drawn (its leaned forecast's
-    too), or the note of why there is none."""
+    too); then, paired, the last model's RMSE over each other's and each leaned forecast's over its
+    own; or the note of why there is none."""
     boots = [(name, m["bootstrap"]) for name, m in models.items() if "bootstrap" in m]
-    boots += [(f"{name}, leaned on {m['online_blend']['with']}", m["online_blend"]["bootstrap"])
-              for name, m in models.items() if "bootstrap" in m.get("online_blend", {})]
     if not boots:
         return []
     b = boots[0][1]
     if "note" in b:
-        return ["", f"bootstrap over platoons: {b['note']}"]
+        return ["", f"no bootstrap interval: {b['note']}"]
+    cells = lambda iv: " | ".join("n/a" if lo is None else f"{lo:.3f}-{hi:.3f}" for lo, hi in iv)  # noqa: E731
+    head = f"{b['level']:.0%} interval, {b['clusters']} platoons drawn {b['resamples']} times"
+    leaned = [(name, m["online_blend"]) for name, m in models.items() if "bootstrap" in m.get("online_blend", {})]
     rows = [(name, bs["versus"]["cv"]) for name, bs in boots if "cv" in bs["versus"]]
-    if not rows:
-        return []
-    lines = ["", f"| RMSE / CV, {b['level']:.0%} interval, {b['clusters']} platoons drawn "
-                 f"{b['resamples']} times | {hs} |", "|---|" + "---:|" * len(rows[0][1])]
-    return lines + [f"| {name} | " + " | ".join("n/a" if lo is None else f"{lo:.3f}-{hi:.3f}" for lo, hi in iv) + " |"
-                    for name, iv in rows]
+    rows += [(f"{name}, leaned on {o['with']}", o["bootstrap"]["versus"]["cv"]) for name, o in leaned
+             if "cv" in o["bootstrap"]["versus"]]
+    lines = []
+    if rows:
+        lines += ["", f"| RMSE / CV, {head} | {hs} |", "|---|" + "---:|" * len(rows[0][1])]
+        lines += [f"| {name} | {cells(iv)} |" for name, iv in rows]
+    last, last_boot = boots[-1]
+    paired = [(f"{last} / {other}", iv) for other, iv in last_boot["versus"].items()
+              if other != "cv" and not other.endswith(" leaned")]
+    paired += [(f"{name} leaned / {name}", o["bootstrap"]["versus"][name]) for name, o in leaned]
+    if paired:
+        lines += ["", f"| paired RMSE ratio, {head} | {hs} |", "|---|" + "---:|" * len(paired[0][1])]
+        lines += [f"| {name} | {cells(iv)} |" for name, iv in paired]
+        lines += ["", "Two intervals against CV may overlap while the paired one excludes 1: the same "
+                      "platoons are drawn for every model. Every pair is in the JSON."]
+    return lines
 
 
 def source_order(r: dict) -> list[str]:

@@ -1,15 +1,20 @@
 """How far a benchmark's ratios could move with other platoons: a cluster bootstrap.
 
 Windows cut from one platoon overlap and share its vehicles, so they are not independent draws:
-a recording of 20 platoons says less than its 10,000 windows suggest. The bootstrap here draws
-whole platoons with replacement (every window of a drawn platoon, as often as it was drawn),
-recomputes every model's RMSE at each horizon on the same draws, and reports the central
-interval of each ratio of two models' RMSEs (the ratio to CV among them). The draws are shared
-by all models, so an interval of a ratio between two models is a paired one.
+a recording of 20 platoons says less than its 10,000 windows suggest. Each resample here draws as
+many platoons as were scored, with replacement (every window of a drawn platoon, as often as it
+was drawn), recomputes every model's RMSE at each horizon on that draw, and the central interval
+of each ratio of two models' RMSEs over the resamples is reported (the ratio to CV among them).
+The resamples are shared by all models, so an interval of a ratio between two models is a paired
+one: two models' intervals against CV may overlap while their paired interval excludes 1.
 
-Platoons are taken as independent. On US-101, platoons chain (one platoon's leader is the next
-one's study vehicle) and platoons of one period share its traffic, so the intervals are, if
-anything, too narrow.
+Read the intervals as a lower bound of the spread:
+
+* platoons are taken as independent, but in raw NGSIM rows platoons chain (one platoon's leader
+  is the next one's study vehicle) and the platoons of one period share its traffic;
+* a forecast leaned online (`--online-blend`) has weights fitted on earlier outcomes of the same
+  recording, other platoons' among them, and is resampled as it was scored;
+* with a few dozen platoons or fewer, a percentile interval covers less than its level.
 """
 
 from __future__ import annotations
@@ -20,27 +25,40 @@ from crossfusor.errors import ConfigError
 from crossfusor.evaluation.metrics import HORIZON_INDEX
 
 LEAST_RESAMPLES = 20
+UNUSABLE = 0.1  # the share of resamples without a ratio (the other model's RMSE 0) past which none is given
 
 
 def cluster_intervals(points: dict[str, np.ndarray], truth: np.ndarray, clusters: np.ndarray,
-                      resamples: int, seed: int = 0, level: float = 0.9) -> dict:
+                      resamples: int, seed: int = 0, level: float = 0.9, reference: str = "cv") -> dict:
     """The `level` intervals of every ratio of two models' RMSEs at the horizons, over
-    `resamples` draws of whole clusters with replacement.
+    `resamples` resamples of whole clusters with replacement.
 
     Args:
         points: {model: [N, 50] point forecasts} (m).
         truth: [N, 50] (m).
         clusters: [N] the cluster (platoon) of each window.
-        resamples: how many draws; at least `LEAST_RESAMPLES`.
-        seed: the draws' seed.
+        resamples: how many resamples; at least `LEAST_RESAMPLES`.
+        seed: the resamples' seed.
+        level: the central share of the resamples an interval spans, in (0, 1).
+        reference: the model whose ratios are averaged over the horizons (a shipping rule's mean
+            RMSE / CV over 1-5 s), if it is among `points`.
 
     Returns:
-        {"resamples", "clusters", "level", "unit": "platoon",
-         "versus": {model: {other: [[low, high] per horizon]}}}; with one cluster, no draw can
-        differ from the data, and "versus" is empty with a "note" saying so.
+        {"resamples", "clusters", "level", "unit": "platoon", "versus", and with `reference`
+        among `points`, "mean_versus_reference" and "mean_difference"}:
+
+        * ``versus[a][b]``: [low, high] of RMSE(a) / RMSE(b) per horizon; [None, None] where
+          RMSE(b) is 0 (or a forecast not finite) in more than a tenth of the resamples (with
+          fewer, the interval is taken over the other resamples);
+        * ``mean_versus_reference[a]``: [low, high] of a's RMSE / the reference's averaged over the
+          horizons;
+        * ``mean_difference[a][b]``: [low, high] of that mean of a's less b's.
+
+        With fewer than two clusters no resample can differ from the data: "versus" is empty and
+        a "note" says so.
 
     Raises:
-        ConfigError: for fewer than `LEAST_RESAMPLES` draws, or a level outside (0, 1).
+        ConfigError: for fewer than `LEAST_RESAMPLES` resamples, or a level outside (0, 1).
         ValueError: for shapes that do not match.
     """
     if resamples < LEAST_RESAMPLES:
@@ -50,41 +68,50 @@ def cluster_intervals(points: dict[str, np.ndarray], truth: np.ndarray, clusters
     clusters = np.asarray(clusters)
     if clusters.shape != (len(truth),):
         raise ValueError(f"clusters must be [N] for the {len(truth)} windows, got {clusters.shape}")
+    for name, pred in points.items():
+        if pred.shape != truth.shape:
+            raise ValueError(f"{name}: forecasts {pred.shape} do not match the truth {truth.shape}")
     labels, index = np.unique(clusters, return_inverse=True)
     out = {"resamples": int(resamples), "clusters": int(len(labels)), "level": level, "unit": "platoon",
            "versus": {}}
     if len(labels) < 2:
-        out["note"] = "one platoon: every draw is the data itself, so no interval"
+        out["note"] = f"{len(labels)} platoon(s): every resample is the data itself, so no interval"
         return out
     counts = np.bincount(index, minlength=len(labels)).astype(np.float64)  # windows per cluster
-    sse = {}
-    for name, pred in points.items():
-        if pred.shape != truth.shape:
-            raise ValueError(f"{name}: forecasts {pred.shape} do not match the truth {truth.shape}")
-        sq = (pred[:, HORIZON_INDEX].astype(np.float64) - truth[:, HORIZON_INDEX]) ** 2
-        sse[name] = np.stack([np.bincount(index, weights=sq[:, h], minlength=len(labels))
-                              for h in range(len(HORIZON_INDEX))], axis=1)  # [clusters, horizons]
     rng = np.random.default_rng(seed)
     draws = rng.multinomial(len(labels), np.full(len(labels), 1 / len(labels)), size=resamples)
-    n = draws @ counts  # [resamples] windows in each draw
-    rmse = {name: np.sqrt((draws @ s) / n[:, None]) for name, s in sse.items()}  # [resamples, horizons]
+    n = draws @ counts  # [resamples] windows in each resample
+    rmse = {}  # {model: [resamples, horizons]}
+    for name, pred in points.items():
+        sq = (pred[:, HORIZON_INDEX].astype(np.float64) - truth[:, HORIZON_INDEX]) ** 2
+        sse = np.stack([np.bincount(index, weights=sq[:, h], minlength=len(labels))
+                        for h in range(len(HORIZON_INDEX))], axis=1)  # [clusters, horizons]
+        rmse[name] = np.sqrt((draws @ sse) / n[:, None])
     q = [(1 - level) / 2 * 100, (1 + level) / 2 * 100]
     for name, r in rmse.items():
-        out["versus"][name] = {}
-        for other, base in rmse.items():
-            if other == name:
-                continue
-            with np.errstate(divide="ignore", invalid="ignore"):
-                ratio = np.where(base > 0, r / np.where(base > 0, base, 1.0), np.nan)
-            out["versus"][name][other] = [_interval(ratio[:, h], q) for h in range(ratio.shape[1])]
+        out["versus"][name] = {other: [_interval(ratio[:, h], q) for h in range(ratio.shape[1])]
+                               for other, base in rmse.items() if other != name
+                               for ratio in [_ratio(r, base)]}
+    if reference in rmse:
+        mean = {name: _ratio(r, rmse[reference]).mean(axis=1) for name, r in rmse.items()}
+        out["mean_versus_reference"] = {name: _interval(m, q) for name, m in mean.items() if name != reference}
+        out["mean_difference"] = {name: {other: _interval(m - mean[other], q) for other in mean
+                                         if other not in (name, reference)}
+                                  for name, m in mean.items() if name != reference}
     return out
 
 
-def _interval(ratios: np.ndarray, q: list[float]) -> list[float | None]:
-    """[low, high] of the draws' ratios; [None, None] where the other model's RMSE was 0 in more
-    than a tenth of the draws (no ratio to speak of)."""
-    ok = ratios[np.isfinite(ratios)]
-    if len(ok) < 0.9 * len(ratios):
+def _ratio(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a / b, NaN where b is 0."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(b > 0, a / np.where(b > 0, b, 1.0), np.nan)
+
+
+def _interval(values: np.ndarray, q: list[float]) -> list[float | None]:
+    """[low, high] of the resamples' finite values; [None, None] where more than `UNUSABLE` of
+    them are not finite (no ratio to speak of)."""
+    ok = values[np.isfinite(values)]
+    if len(ok) < (1 - UNUSABLE) * len(values):
         return [None, None]
     lo, hi = np.percentile(ok, q)
     return [float(lo), float(hi)]
