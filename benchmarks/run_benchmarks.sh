@@ -355,6 +355,12 @@ for p in noise:0.08 noise:0.12; do
 done
 # It does not: 0.6925 against 0.6657 with noise:0.08 and 0.6888 against 0.6669 with noise:0.12 (worse
 # at 3-5 s by 0.02-0.05 at both), so the recipe keeps the full network
+# ... and how far that comparison can be trusted: the four models on the same blocks with 0.08 m,
+# paired intervals over the period's platoons (--bootstrap; a measurement, nothing chosen on it)
+$B $DEV --perturb noise:0.08 --models cv,aug-s0:ddim10+mu,aug-s1:ddim10+mu,small-s0:ddim10+mu,small-s1:ddim10+mu \
+  --checkpoint aug-s0=runs/period-aug.pt --checkpoint aug-s1=runs/period-aug-s1.pt \
+  --checkpoint small-s0=runs/period-small-aug.pt --checkpoint small-s1=runs/period-small-aug-s1.pt \
+  --bootstrap 1000 --json $R/period-dev-small-boot-noise0.08.json
 # The paper's other two ablations on the same period, one seed each (the last phase's seed 0):
 # without the history-derived noise scale (--no-noise-scaling) and without cross-attention
 # (--no-cross-attention), the same recipe otherwise. Rule, written before their scores: an ablation
