@@ -337,6 +337,9 @@ for p in noise:0.08 noise:0.12; do
     --checkpoint ens-s0=$ENS3 --checkpoint ens-p1=$EP1 --checkpoint six=$ENS3+$EP1 --by-speed 2,5,10 --bootstrap 1000 \
     --json $R/period-dev-plainseed-${p/:/}.json
 done
+# They did not win: 0.6614 against 0.6550 with noise:0.08, 0.6500 against 0.6534 with noise:0.12
+# (the paired intervals of the difference straddle 0); the seed-1 plain weights' three alone were
+# 0.7136 and 0.6885. The three stay
 # The smaller encoder (--no-history-encoding: no GRU, location attention or FFT on the study
 # history), which did better on little data (RESULTS section 5): does it generalise better to a period
 # it never saw? The first member's recipe (3 + 2 plain epochs, then the half-perturbed last phase,
