@@ -340,6 +340,14 @@ done
 # They did not win: 0.6614 against 0.6550 with noise:0.08, 0.6500 against 0.6534 with noise:0.12
 # (the paired intervals of the difference straddle 0); the seed-1 plain weights' three alone were
 # 0.7136 and 0.6885. The three stay
+# ... and those three members each alone, as the members of seed 0 and seed 1 were
+# (period-dev-seeds-single-*.json): does the trainings' own val rank single models as the new period
+# does? (period-dev-plainseed-single-*.json; a measurement, nothing chosen on it)
+for p in noise:0.08 noise:0.12; do
+  $B $DEV --perturb $p --models cv,aug-p1:ddim10+mu,share1-p1:ddim10+mu,range-p1:ddim10+mu \
+    --checkpoint aug-p1=runs/period-p1-aug.pt --checkpoint share1-p1=runs/period-p1-share1.pt \
+    --checkpoint range-p1=runs/period-p1-range.pt --json $R/period-dev-plainseed-single-${p/:/}.json
+done
 # The smaller encoder (--no-history-encoding: no GRU, location attention or FFT on the study
 # history), which did better on little data (RESULTS section 5): does it generalise better to a period
 # it never saw? The first member's recipe (3 + 2 plain epochs, then the half-perturbed last phase,
