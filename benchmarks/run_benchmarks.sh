@@ -348,6 +348,17 @@ for p in noise:0.08 noise:0.12; do
     --checkpoint aug-p1=runs/period-p1-aug.pt --checkpoint share1-p1=runs/period-p1-share1.pt \
     --checkpoint range-p1=runs/period-p1-range.pt --json $R/period-dev-plainseed-single-${p/:/}.json
 done
+# How far the plain phase's draw moves the recipe's first member on the new period: two more draws
+# of the plain phase (its 3 epochs with seeds 2 and 3), the half-perturbed last phase from each, on the
+# same blocks (period-dev-plainseed-more-*.json; a measurement, nothing chosen on it)
+for k in 2 3; do
+  plain_phase period-p$k --seed $k
+  FROM=runs/period-p$k-plain.pt last_phase aug runs/period-p$k-aug.pt
+done
+for p in noise:0.08 noise:0.12; do
+  $B $DEV --perturb $p --models cv,aug-p2:ddim10+mu,aug-p3:ddim10+mu --checkpoint aug-p2=runs/period-p2-aug.pt \
+    --checkpoint aug-p3=runs/period-p3-aug.pt --json $R/period-dev-plainseed-more-${p/:/}.json
+done
 # The smaller encoder (--no-history-encoding: no GRU, location attention or FFT on the study
 # history), which did better on little data (RESULTS section 5): does it generalise better to a period
 # it never saw? The first member's recipe (3 + 2 plain epochs, then the half-perturbed last phase,
