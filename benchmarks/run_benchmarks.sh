@@ -359,6 +359,8 @@ for p in noise:0.08 noise:0.12; do
   $B $DEV --perturb $p --models cv,aug-p2:ddim10+mu,aug-p3:ddim10+mu --checkpoint aug-p2=runs/period-p2-aug.pt \
     --checkpoint aug-p3=runs/period-p3-aug.pt --json $R/period-dev-plainseed-more-${p/:/}.json
 done
+# Seed 0's plain weights were the best of the four there (first member alone, mean over 1-5 s:
+# 0.6699, 0.7437, 0.7002, 0.7243 with noise:0.08 for seeds 0-3)
 # The smaller encoder (--no-history-encoding: no GRU, location attention or FFT on the study
 # history), which did better on little data (RESULTS section 5): does it generalise better to a period
 # it never saw? The first member's recipe (3 + 2 plain epochs, then the half-perturbed last phase,
