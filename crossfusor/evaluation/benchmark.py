@@ -528,24 +528,27 @@ def add_bootstrap(result: dict, args: argparse.Namespace, data: Scoring, forecas
     leaned forecast's (--online-blend) into its ``online_blend``, compared with the others as
     "NAME leaned". With one source, its figures are the pooled ones."""
     points = {name: samples.mean(axis=1) for name, samples in forecasts.items()}
-    points.update({f"{name} leaned": p for name, p in leaned.items()})
+    homes = {name: (name, False) for name in forecasts}  # {key in points: (model, leaned?)}
+    for name, p in leaned.items():
+        points[f"{name} leaned"], homes[f"{name} leaned"] = p, (name, True)
     truth = data.test.future
-    pooled = cluster_intervals(points, truth, data.test.platoon, args.bootstrap, seed=args.seed)
     sources = sorted(set(data.source))
+    pooled = cluster_intervals(points, truth, data.test.platoon, args.bootstrap, seed=args.seed)
     for src in [None, *sources]:
-        mask = data.source == src
-        boot = pooled if src is None or len(sources) == 1 else cluster_intervals(
-            {n: p[mask] for n, p in points.items()}, truth[mask], data.test.platoon[mask], args.bootstrap,
-            seed=args.seed)
+        if src is None or len(sources) == 1:
+            boot = pooled
+        else:
+            mask = data.source == src
+            boot = cluster_intervals({n: p[mask] for n, p in points.items()}, truth[mask], data.test.platoon[mask],
+                                     args.bootstrap, seed=args.seed)
         shared = {k: v for k, v in boot.items() if k not in ("versus", "mean_versus_reference", "mean_difference")}
-        for name in points:
-            base, is_leaned = name.removesuffix(" leaned"), name.endswith(" leaned")
+        for key, (base, is_leaned) in homes.items():
             entry = result["models"][base] if src is None else result["models"][base]["by_source"][src]
             home = entry["online_blend"] if is_leaned else entry
-            home["bootstrap"] = {**shared, "versus": boot["versus"].get(name, {})}
-            if name in boot.get("mean_versus_reference", {}):
-                home["bootstrap"]["mean_ratio_cv"] = boot["mean_versus_reference"][name]
-                home["bootstrap"]["mean_ratio_cv_less"] = boot["mean_difference"][name]
+            home["bootstrap"] = {**shared, "versus": boot["versus"].get(key, {})}
+            if key in boot.get("mean_versus_reference", {}):
+                home["bootstrap"]["mean_ratio_cv"] = boot["mean_versus_reference"][key]
+                home["bootstrap"]["mean_ratio_cv_less"] = boot["mean_difference"][key]
 
 
 def online_plot(args: argparse.Namespace, data: Scoring, forecasts: dict[str, np.ndarray],
