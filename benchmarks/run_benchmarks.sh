@@ -525,6 +525,16 @@ future_view() {  # future_view NAME PERTURBATION: period-heldout-future-NAME.jso
 for p in noise:0.08 noise:0.12 noise:0.04-0.16; do future_view ${p/:/} $p; done
 # ... and as a file without lengths is read: every vehicle taken as 15 ft long
 future_view lengths-noise0.08 noise:0.08+assume-length:4.572
+# The traffic's fingerprint: what the forecasters that nothing fits make of each stand-in (CV's
+# RMSE in feet, CA and IDM with its default parameters as ratios to CV), to set beside the same
+# three measured on the hidden data (the table); by the study vehicle's speed too, and over
+# every window of the raw US-101 file (fingerprint-*.json; nothing chosen on it)
+for p in none noise:0.08 noise:0.12 noise:0.04-0.16; do
+  X=""; [ $p != none ] && X="--perturb $p+noisy-future"
+  $B --data $H --split all --models cv,ca,idm $X --by-speed 2,5,10 --bootstrap 1000 \
+    --json $R/fingerprint-period-${p/:/}.json
+done
+$B --data $U --split all --models cv,ca,idm --by-speed 2,5,10 --bootstrap 1000 --json $R/fingerprint-us101.json
 # A weight per bin of the study vehicle's speed for that lean (--online-blend-speeds 2,5,10, the bins
 # of --by-speed; a bin short of --online-min outcomes takes the weight over every speed), against
 # one weight a frame for every speed, on the same ensemble. View: the period's train and val blocks
