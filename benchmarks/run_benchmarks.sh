@@ -517,12 +517,16 @@ done
 # 0.04-0.16 m, beside every baseline and leaned toward IDM (period-heldout-future-*.json): a
 # measurement of what the targets' own noise does to the stand-in, nothing chosen on it; with the 90%
 # interval of every ratio over the period's platoons drawn 1,000 times (--bootstrap)
-future_view() {  # future_view NAME PERTURBATION: period-heldout-future-NAME.json
+future_view() {  # future_view NAME PERTURBATION [FLAGS]: period-heldout-future-NAME.json
   $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split all --samples 12 \
     --perturb $2+noisy-future --models cv,ca,idm,gru,ens-band --checkpoint ens-band=$PE --online-blend idm \
-    --by-speed 2,5,10 --bootstrap 1000 --json $R/period-heldout-future-$1.json
+    --by-speed 2,5,10 --bootstrap 1000 "${@:3}" --json $R/period-heldout-future-$1.json
 }
 for p in noise:0.08 noise:0.12 noise:0.04-0.16; do future_view ${p/:/} $p; done
+# ... the same, the bootstrap drawing stretches of the recording's time instead of platoons (60 s
+# blocks at both levels, 30 s with 0.08 m; the point figures are the ones above)
+for p in noise:0.08 noise:0.12; do future_view time60-${p/:/} $p --bootstrap-by time:60; done
+future_view time30-noise0.08 noise:0.08 --bootstrap-by time:30
 # ... and as a file without lengths is read: every vehicle taken as 15 ft long
 future_view lengths-noise0.08 noise:0.08+assume-length:4.572
 # The traffic's fingerprint: what the forecasters that nothing fits make of each stand-in (CV's

@@ -5,7 +5,7 @@ import pytest
 
 from crossfusor.data.platoon import FEET
 from crossfusor.errors import ConfigError
-from crossfusor.evaluation.bootstrap import cluster_intervals
+from crossfusor.evaluation.bootstrap import cluster_intervals, time_clusters
 from crossfusor.evaluation.metrics import point_errors, sample_errors, to_feet
 
 
@@ -103,6 +103,38 @@ def test_a_bootstrap_over_platoons_is_wider_than_over_windows_when_platoons_diff
         return (iv[:, 1] - iv[:, 0]).mean()
 
     assert width(clusters) > 2 * width(np.arange(len(truth)))
+
+
+def test_time_clusters_are_blocks_of_each_sources_clock():
+    frame = np.array([0, 59, 60, 119, 120, 5, 70])
+    source = np.array(["a", "a", "a", "a", "a", "b", "b"])
+    labels = time_clusters(frame, source, seconds=6.0)  # 60 frames a block
+    assert labels[0] == labels[1] != labels[2] == labels[3] != labels[4]
+    assert len(set(labels[:5])) == 3 and not set(labels[:5]) & set(labels[5:])  # sources never share
+    assert labels[5] != labels[6]
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ConfigError, match="longer than 0 s"):
+            time_clusters(frame, source, seconds=bad)
+
+
+def test_a_bootstrap_over_time_blocks_is_wider_when_a_stretch_of_traffic_hits_every_platoon():
+    """Ten platoons side by side in time: a's error is large in some stretches of the clock, for
+    every platoon in them at once. Drawn by platoon, each draw holds every stretch; by time block,
+    the stretches themselves are drawn."""
+    rng = np.random.default_rng(0)
+    frame = np.tile(np.arange(600), 10)  # 10 platoons, one window a frame, on one clock
+    platoon = np.repeat(np.arange(10), 600)
+    truth = rng.normal(size=(len(frame), 50))
+    stretch = rng.uniform(0.3, 3.0, size=10)[frame // 60][:, None]  # a's error by 6 s stretch
+    points = {"a": truth + stretch * rng.normal(size=truth.shape), "b": truth + rng.normal(size=truth.shape)}
+
+    def width(labels):
+        iv = np.array(cluster_intervals(points, truth, labels, resamples=300, seed=0)["versus"]["a"]["b"])
+        return (iv[:, 1] - iv[:, 0]).mean()
+
+    blocks = time_clusters(frame, np.zeros(len(frame)), seconds=6.0)
+    assert len(np.unique(blocks)) == 10
+    assert width(blocks) > 3 * width(platoon)
 
 
 def test_a_bootstrap_of_one_platoon_says_it_has_no_interval_and_refuses_few_draws():

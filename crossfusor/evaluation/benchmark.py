@@ -45,7 +45,7 @@ from crossfusor.diffusion.calibration import parse_spec
 from crossfusor.diffusion.online import (LEVEL, MIN_OUTCOMES, WINDOW, inside, least_outcomes, replay_blend,
                                          replay_coverage)
 from crossfusor.errors import CheckpointError, ConfigError, DataError
-from crossfusor.evaluation.bootstrap import LEAST_RESAMPLES, cluster_intervals
+from crossfusor.evaluation.bootstrap import LEAST_RESAMPLES, cluster_intervals, time_clusters
 from crossfusor.evaluation.metrics import HORIZON_INDEX, sample_errors, to_feet
 from crossfusor.registry import SHIPPED_NAMES, available, checkpoint_paths, make_predictor
 from crossfusor.training.loop import check_device
@@ -141,6 +141,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         "--seed): the 90%% interval of every ratio of two models' RMSEs, paired, the ratio to "
                         "CV among them, leaned forecasts too, per source and pooled (0: none; at least "
                         f"{LEAST_RESAMPLES}; crossfusor.evaluation.bootstrap)")
+    p.add_argument("--bootstrap-by", default="platoon", metavar="platoon|time:S",
+                   help="what --bootstrap draws: whole platoons, or time:S, blocks of S seconds of each "
+                        "recording (every window whose last observed frame falls in the block, whichever "
+                        "platoon it is from: a stretch of traffic shared by its platoons)")
     p.add_argument("--device", default="auto")
     p.add_argument("--threads", type=int, default=1,
                    help="CPU threads for torch (1 is fastest for these small networks on 2 cores)")
@@ -205,6 +209,9 @@ def validate(args: argparse.Namespace) -> None:
         raise ConfigError(f"--online-plot draws a sampling model's band: give --samples 2 or more, got {args.samples}")
     if args.bootstrap and args.bootstrap < LEAST_RESAMPLES:
         raise ConfigError(f"--bootstrap {args.bootstrap}: give 0 (no bootstrap) or at least {LEAST_RESAMPLES} draws")
+    bootstrap_block(args.bootstrap_by)
+    if args.bootstrap_by != "platoon" and not args.bootstrap:
+        raise ConfigError(f"--bootstrap-by {args.bootstrap_by} needs --bootstrap N (N >= {LEAST_RESAMPLES})")
     check_device("--device", args.device)
     if args.split == "dev" and not args.fit_data:
         raise ConfigError("--split dev scores the train block of --data: fit the learned baselines "
@@ -520,27 +527,51 @@ def add_online_blend(result: dict, args: argparse.Namespace, data: Scoring,
     return leaned
 
 
+def bootstrap_block(flag: str) -> float:
+    """--bootstrap-by: 0 for whole platoons, else the time block's length [s].
+
+    Raises:
+        ConfigError: for anything but platoon or time:S with S > 0.
+    """
+    if flag == "platoon":
+        return 0.0
+    kind, _, value = flag.partition(":")
+    try:
+        seconds = float(value) if kind == "time" else float("nan")
+    except ValueError:
+        seconds = float("nan")
+    if not seconds > 0 or not np.isfinite(seconds):
+        raise ConfigError(f"--bootstrap-by {flag}: give platoon, or time:S with S seconds > 0 (e.g. time:60)")
+    return seconds
+
+
 def add_bootstrap(result: dict, args: argparse.Namespace, data: Scoring, forecasts: dict[str, np.ndarray],
                   leaned: dict[str, np.ndarray]) -> None:
     """--bootstrap: into each entry's ``bootstrap`` (pooled, and each source's), the 90% intervals
     of its RMSE over every other model's at the horizons and of its mean RMSE / CV over them, whole
-    platoons drawn with replacement (`cluster_intervals`, the same resamples for every model); a
-    leaned forecast's (--online-blend) into its ``online_blend``, compared with the others as
-    "NAME leaned". With one source, its figures are the pooled ones."""
+    platoons (or --bootstrap-by time blocks) drawn with replacement (`cluster_intervals`, the same
+    resamples for every model); a leaned forecast's (--online-blend) into its ``online_blend``,
+    compared with the others as "NAME leaned". With one source, its figures are the pooled ones."""
     points = {name: samples.mean(axis=1) for name, samples in forecasts.items()}
     homes = {name: (name, False) for name in forecasts}  # {key in points: (model, leaned?)}
     for name, p in leaned.items():
         points[f"{name} leaned"], homes[f"{name} leaned"] = p, (name, True)
     truth = data.test.future
     sources = sorted(set(data.source))
-    pooled = cluster_intervals(points, truth, data.test.platoon, args.bootstrap, seed=args.seed)
+    seconds = bootstrap_block(args.bootstrap_by)
+    if seconds:
+        stream, last_seen = window_clock(data.test, data.platoons)
+        clusters, unit = time_clusters(last_seen, stream, seconds), f"{seconds:g} s block"
+    else:
+        clusters, unit = data.test.platoon, "platoon"
+    boot_of = lambda pts, tr, cl: cluster_intervals(pts, tr, cl, args.bootstrap, seed=args.seed, unit=unit)  # noqa: E731
+    pooled = boot_of(points, truth, clusters)
     for src in [None, *sources]:
         if src is None or len(sources) == 1:
             boot = pooled
         else:
             mask = data.source == src
-            boot = cluster_intervals({n: p[mask] for n, p in points.items()}, truth[mask], data.test.platoon[mask],
-                                     args.bootstrap, seed=args.seed)
+            boot = boot_of({n: p[mask] for n, p in points.items()}, truth[mask], clusters[mask])
         shared = {k: v for k, v in boot.items() if k not in ("versus", "mean_versus_reference", "mean_difference")}
         for key, (base, is_leaned) in homes.items():
             entry = result["models"][base] if src is None else result["models"][base]["by_source"][src]
@@ -754,7 +785,7 @@ def markdown_table(models: dict[str, dict], horizons: list, timing: bool = True)
 
 
 def _interval_table(models: dict[str, dict], hs: str) -> list[str]:
-    """--bootstrap: each model's RMSE / CV as an interval over platoons drawn (its leaned forecast's
+    """--bootstrap: each model's RMSE / CV as an interval over clusters drawn (its leaned forecast's
     too); then, paired, the last model's RMSE over each other's and each leaned forecast's over its
     own; or the note of why there is none."""
     boots = [(name, m["bootstrap"]) for name, m in models.items() if "bootstrap" in m]
@@ -764,7 +795,7 @@ def _interval_table(models: dict[str, dict], hs: str) -> list[str]:
     if "note" in b:
         return ["", f"no bootstrap interval: {b['note']}"]
     cells = lambda iv: " | ".join("n/a" if lo is None else f"{lo:.3f}-{hi:.3f}" for lo, hi in iv)  # noqa: E731
-    head = f"{b['level']:.0%} interval, {b['clusters']} platoons drawn {b['resamples']} times"
+    head = f"{b['level']:.0%} interval, {b['clusters']} {b['unit']}s drawn {b['resamples']} times"
     leaned = [(name, m["online_blend"]) for name, m in models.items() if "bootstrap" in m.get("online_blend", {})]
     rows = [(name, bs["versus"]["cv"]) for name, bs in boots if "cv" in bs["versus"]]
     rows += [(f"{name}, leaned on {o['with']}", o["bootstrap"]["versus"]["cv"]) for name, o in leaned
@@ -781,7 +812,7 @@ def _interval_table(models: dict[str, dict], hs: str) -> list[str]:
         lines += ["", f"| paired RMSE ratio, {head} | {hs} |", "|---|" + "---:|" * len(paired[0][1])]
         lines += [f"| {name} | {cells(iv)} |" for name, iv in paired]
         lines += ["", "Two intervals against CV may overlap while the paired one excludes 1: the same "
-                      "platoons are drawn for every model. Every pair is in the JSON."]
+                      f"{b['unit']}s are drawn for every model. Every pair is in the JSON."]
     return lines
 
 

@@ -11,7 +11,11 @@ one: two models' intervals against CV may overlap while their paired interval ex
 Read the intervals as a lower bound of the spread:
 
 * platoons are taken as independent, but in raw NGSIM rows platoons chain (one platoon's leader
-  is the next one's study vehicle) and the platoons of one period share its traffic;
+  is the next one's study vehicle) and the platoons of one period share its traffic. The other
+  cluster, `time_clusters`, draws stretches of the recording's time instead: every window whose
+  last observed frame falls in one block of S seconds of one source, whichever platoon it is
+  from. It keeps together what a stretch of traffic (a jam wave, a stop) does to every platoon in
+  it, and leaves the dependence between neighbouring blocks (a platoon that spans two);
 * a forecast leaned online (`--online-blend`) has weights fitted on earlier outcomes of the same
   recording, other platoons' among them, and is resampled as it was scored;
 * with a few dozen platoons or fewer, a percentile interval covers less than its level.
@@ -21,6 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from crossfusor.data.platoon import FRAME_DT
 from crossfusor.errors import ConfigError
 from crossfusor.evaluation.metrics import HORIZON_INDEX
 
@@ -28,23 +33,43 @@ LEAST_RESAMPLES = 20
 UNUSABLE = 0.1  # the share of resamples without a ratio (the other model's RMSE 0) past which none is given
 
 
+def time_clusters(frame: np.ndarray, source: np.ndarray, seconds: float) -> np.ndarray:
+    """[N] cluster labels for `cluster_intervals`: windows share one where their last observed
+    frames (`frame` [N], the recording's frame ids, 10 Hz) fall in one block of `seconds` of one
+    `source` ([N]); blocks start at frame 0 of each source's clock.
+
+    Raises:
+        ConfigError: for a block of 0 s or less.
+    """
+    if not seconds > 0:
+        raise ConfigError(f"a time block must be longer than 0 s, got {seconds:g}")
+    frame, source = np.asarray(frame), np.asarray(source)
+    if frame.shape != source.shape or frame.ndim != 1:
+        raise ValueError(f"frame and source must be two [N] arrays, got {frame.shape} and {source.shape}")
+    block = np.floor(frame / (seconds / FRAME_DT)).astype(np.int64)
+    _, src = np.unique(source, return_inverse=True)
+    return src.astype(np.int64) * (int(block.max(initial=0)) + 1) + block
+
+
 def cluster_intervals(points: dict[str, np.ndarray], truth: np.ndarray, clusters: np.ndarray,
-                      resamples: int, seed: int = 0, level: float = 0.9, reference: str = "cv") -> dict:
+                      resamples: int, seed: int = 0, level: float = 0.9, reference: str = "cv",
+                      unit: str = "platoon") -> dict:
     """The `level` intervals of every ratio of two models' RMSEs at the horizons, over
     `resamples` resamples of whole clusters with replacement.
 
     Args:
         points: {model: [N, 50] point forecasts} (m).
         truth: [N, 50] (m).
-        clusters: [N] the cluster (platoon) of each window.
+        clusters: [N] the cluster of each window (its platoon, or its `time_clusters` block).
         resamples: how many resamples; at least `LEAST_RESAMPLES`.
         seed: the resamples' seed.
         level: the central share of the resamples an interval spans, in (0, 1).
         reference: the model whose ratios are averaged over the horizons (a shipping rule's mean
             RMSE / CV over 1-5 s), if it is among `points`.
+        unit: what a cluster is, for the output ("platoon", "60 s block").
 
     Returns:
-        {"resamples", "clusters", "level", "unit": "platoon", "versus", and with `reference`
+        {"resamples", "clusters", "level", "unit", "versus", and with `reference`
         among `points`, "mean_versus_reference" and "mean_difference"}:
 
         * ``versus[a][b]``: [low, high] of RMSE(a) / RMSE(b) per horizon; [None, None] where
@@ -72,10 +97,10 @@ def cluster_intervals(points: dict[str, np.ndarray], truth: np.ndarray, clusters
         if pred.shape != truth.shape:
             raise ValueError(f"{name}: forecasts {pred.shape} do not match the truth {truth.shape}")
     labels, index = np.unique(clusters, return_inverse=True)
-    out = {"resamples": int(resamples), "clusters": int(len(labels)), "level": level, "unit": "platoon",
+    out = {"resamples": int(resamples), "clusters": int(len(labels)), "level": level, "unit": unit,
            "versus": {}}
     if len(labels) < 2:
-        out["note"] = f"{len(labels)} platoon(s): every resample is the data itself, so no interval"
+        out["note"] = f"{len(labels)} {unit}(s): every resample is the data itself, so no interval"
         return out
     counts = np.bincount(index, minlength=len(labels)).astype(np.float64)  # windows per cluster
     rng = np.random.default_rng(seed)
