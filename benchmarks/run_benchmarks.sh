@@ -539,6 +539,9 @@ for p in none noise:0.08 noise:0.12 noise:0.04-0.16; do
     --json $R/fingerprint-period-${p/:/}.json
 done
 $B --data $U --split all --models cv,ca,idm --by-speed 2,5,10 --bootstrap 1000 --json $R/fingerprint-us101.json
+# ... and with its speeds read as published (v_Vel as released, two frames of look-ahead)
+$B --data $U --split all --models cv,ca,idm --speed published --by-speed 2,5,10 --bootstrap 1000 \
+  --json $R/fingerprint-us101-published.json
 # A weight per bin of the study vehicle's speed for that lean (--online-blend-speeds 2,5,10, the bins
 # of --by-speed; a bin short of --online-min outcomes takes the weight over every speed), against
 # one weight a frame for every speed, on the same ensemble. View: the period's train and val blocks
