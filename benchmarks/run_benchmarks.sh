@@ -531,7 +531,7 @@ future_view time30-noise0.08 noise:0.08 --bootstrap-by time:30
 future_view lengths-noise0.08 noise:0.08+assume-length:4.572
 # The traffic's fingerprint: what the forecasters that nothing fits make of each stand-in (CV's
 # RMSE in feet, CA and IDM with its default parameters as ratios to CV), to set beside the same
-# three measured on the hidden data (the table); by the study vehicle's speed too, and over
+# three measured on the hidden data (quoted in RESULTS.md); by the study vehicle's speed too, and over
 # every window of the raw US-101 file (fingerprint-*.json; nothing chosen on it)
 for p in none noise:0.08 noise:0.12 noise:0.04-0.16; do
   X=""; [ $p != none ] && X="--perturb $p+noisy-future"

@@ -232,8 +232,9 @@ def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):
     (["--models", "ca,idm", "--online-blend", "idm", "--online-blend-cold", "nan"], "--online-blend-cold nan: a weight must be in [0, 1]"),
     (["--models", "ca,idm", "--online-blend-cold", "1"], "--online-blend-cold sets the weight of --online-blend while cold: give --online-blend MODEL too"),
     (["--bootstrap", "5"], "--bootstrap 5: give 0 (no bootstrap) or at least 20 draws"),
-    (["--bootstrap", "20", "--bootstrap-by", "time:0"], "--bootstrap-by time:0: give platoon, or time:S with S seconds > 0"),
-    (["--bootstrap", "20", "--bootstrap-by", "lane"], "--bootstrap-by lane: give platoon, or time:S with S seconds > 0"),
+    (["--bootstrap", "20", "--bootstrap-by", "time:0"], "--bootstrap-by time:0: give platoon, or time:S with S seconds of at least one frame (0.1 s"),
+    (["--bootstrap", "20", "--bootstrap-by", "time:0.05"], "--bootstrap-by time:0.05: give platoon, or time:S"),
+    (["--bootstrap", "20", "--bootstrap-by", "lane"], "--bootstrap-by lane: give platoon, or time:S"),
     (["--bootstrap", "20", "--bootstrap-by", "time:inf"], "--bootstrap-by time:inf: give platoon, or time:S"),
     (["--bootstrap-by", "time:60"], "--bootstrap-by time:60 needs --bootstrap N (N >= 20)"),
     (["--split", "dev"], "--split dev scores the train block of --data: fit the learned baselines on other data with --fit-data"),
@@ -545,22 +546,31 @@ def test_the_bootstrap_gives_every_ratio_an_interval_over_platoons_per_source_an
 
 def test_the_bootstrap_by_time_draws_blocks_of_each_recordings_clock(tmp_path, capsys):
     """--bootstrap-by time:S: a cluster is every window whose last observed frame falls in one
-    S-second block of one recording, whichever platoon it is from."""
+    S-second block of one recording, whichever platoon it is from; each source keeps its own."""
     data = save_platoons(cv_platoons(n=30), tmp_path / "p.npz")  # platoon i starts at frame 30 i
+    other = save_platoons(PlatoonSet([dataclasses.replace(p, source="other") for p in cv_platoons(n=20, seed=3)]),
+                          tmp_path / "q.npz")
     out = tmp_path / "r.json"
     run = ["--data", str(data), "--models", "cv,idm,ca", "--split", "all", "--seed", "0", "--perturb", "noise:0.3",
            "--no-progress", "--bootstrap", "100", "--json", str(out)]
-    assert main(run + ["--bootstrap-by", "time:6"]) == 0
+    assert main(run + ["--bootstrap-by", "time:3"]) == 0
     text = capsys.readouterr().out
-    assert "| RMSE / CV, 90% interval, 16 6 s blocks drawn 100 times |" in text
-    assert "the same 6 s blocks are drawn for every model" in text
+    assert "| RMSE / CV, 90% interval, 32 blocks of 3 s drawn 100 times |" in text
+    assert "the same blocks of 3 s are drawn for every model" in text
     b = json.loads(out.read_text())["models"]["ca"]["bootstrap"]
-    # last observed frames 30 i + 29 .. 30 i + 69 for i < 30: frames 29 .. 939, blocks of 60 frames
-    assert b["unit"] == "6 s block" and b["clusters"] == 939 // 60 + 1
+    # last observed frames 30 i + 29 .. 30 i + 69 for i < 30: frames 29 .. 939, blocks of 30 frames
+    # from frame 0 (the windows' first frames, 0 .. 910, would make 31)
+    assert b["unit"] == "block of 3 s" and b["clusters"] == 939 // 30 + 1
     assert main(run + ["--bootstrap-by", "platoon"]) == 0
     assert json.loads(out.read_text())["models"]["ca"]["bootstrap"]["clusters"] == 30
     assert main(run + ["--bootstrap-by", "time:1000"]) == 0  # one block: the note, no interval
-    assert "no bootstrap interval: 1 1000 s block(s)" in capsys.readouterr().out
+    assert "no bootstrap interval: 1 cluster (block of 1000 s)" in capsys.readouterr().out
+    # two sources: each is drawn by its own blocks, and pooled they never share one
+    assert main(run[:2] + ["--data", str(other)] + run[2:] + ["--bootstrap-by", "time:3"]) == 0
+    ca = json.loads(out.read_text())["models"]["ca"]
+    mine, theirs = ca["by_source"]["synthetic"]["bootstrap"], ca["by_source"]["other"]["bootstrap"]
+    assert mine["clusters"] == 32 and theirs["clusters"] == (19 * 30 + 69) // 30 + 1
+    assert ca["bootstrap"]["clusters"] == 32 + theirs["clusters"] and theirs["unit"] == "block of 3 s"
 
 
 def test_the_online_band_runs_on_each_windows_own_clock():

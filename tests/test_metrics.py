@@ -106,15 +106,16 @@ def test_a_bootstrap_over_platoons_is_wider_than_over_windows_when_platoons_diff
 
 
 def test_time_clusters_are_blocks_of_each_sources_clock():
-    frame = np.array([0, 59, 60, 119, 120, 5, 70])
-    source = np.array(["a", "a", "a", "a", "a", "b", "b"])
-    labels = time_clusters(frame, source, seconds=6.0)  # 60 frames a block
+    frame = np.array([0, 59, 60, 119, 120, 50, 70])
+    stream = np.array(["a", "a", "a", "a", "a", "b", "b"])
+    labels = time_clusters(frame, stream, seconds=6.0)  # 60 frames a block
     assert labels[0] == labels[1] != labels[2] == labels[3] != labels[4]
-    assert len(set(labels[:5])) == 3 and not set(labels[:5]) & set(labels[5:])  # sources never share
-    assert labels[5] != labels[6]
-    for bad in (0.0, -1.0, float("nan")):
-        with pytest.raises(ConfigError, match="longer than 0 s"):
-            time_clusters(frame, source, seconds=bad)
+    assert len(set(labels[:5])) == 3 and not set(labels[:5]) & set(labels[5:])  # recordings never share
+    assert labels[5] != labels[6]  # blocks start at frame 0 of the clock, not at a recording's first frame
+    assert len(set(time_clusters(frame, stream, seconds=0.1))) == 7  # one frame a block
+    for bad in (0.0, 0.05, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ConfigError, match="at least one frame"):
+            time_clusters(frame, stream, seconds=bad)
 
 
 def test_a_bootstrap_over_time_blocks_is_wider_when_a_stretch_of_traffic_hits_every_platoon():
@@ -140,7 +141,7 @@ def test_a_bootstrap_over_time_blocks_is_wider_when_a_stretch_of_traffic_hits_ev
 def test_a_bootstrap_of_one_platoon_says_it_has_no_interval_and_refuses_few_draws():
     truth, clusters, noise = _two_models(clusters=1)
     r = cluster_intervals({"a": truth + noise, "b": truth}, truth, clusters, resamples=50)
-    assert r["versus"] == {} and "1 platoon(s)" in r["note"]
+    assert r["versus"] == {} and "1 cluster (platoon)" in r["note"]
     # a model with no error at all: no ratio to it, and a ratio of 0 over it
     truth, clusters, noise = _two_models()
     r = cluster_intervals({"a": truth + noise, "exact": truth.copy()}, truth, clusters, resamples=50)

@@ -23,6 +23,7 @@ import platform
 import sys
 import time
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +36,7 @@ from crossfusor.data.augment import Augmentation, perturb_windows
 from crossfusor.data.filters import filter_history, parse_filter
 from crossfusor.data.loading import describe_source, load_leader_study_runs, load_platoons
 from crossfusor.data.ngsim import SPEEDS
-from crossfusor.data.platoon import PlatoonSet
+from crossfusor.data.platoon import FRAME_DT, PlatoonSet
 from crossfusor.data.windows import (HIST, HORIZONS_S, SPLIT_NOTES, SPLIT_SCHEME, SPLITS, PlatoonWindows,
                                      extra_train_windows, make_windows, shared_vehicle_frames, split_windows,
                                      time_blocks)
@@ -137,7 +138,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="a figure of the first sampling model's 90%% band coverage along each "
                         "recording's time, offline and recalibrated online (the first --online-window)")
     p.add_argument("--bootstrap", type=int, default=0, metavar="N",
-                   help="N resamples, each drawing as many platoons as scored with replacement (seeded by "
+                   help="N resamples, each drawing as many clusters (platoons, or --bootstrap-by blocks) as scored "
+                        "with replacement (seeded by "
                         "--seed): the 90%% interval of every ratio of two models' RMSEs, paired, the ratio to "
                         "CV among them, leaned forecasts too, per source and pooled (0: none; at least "
                         f"{LEAST_RESAMPLES}; crossfusor.evaluation.bootstrap)")
@@ -540,8 +542,9 @@ def bootstrap_block(flag: str) -> float:
         seconds = float(value) if kind == "time" else float("nan")
     except ValueError:
         seconds = float("nan")
-    if not seconds > 0 or not np.isfinite(seconds):
-        raise ConfigError(f"--bootstrap-by {flag}: give platoon, or time:S with S seconds > 0 (e.g. time:60)")
+    if not FRAME_DT <= seconds < np.inf:
+        raise ConfigError(f"--bootstrap-by {flag}: give platoon, or time:S with S seconds of at least one frame "
+                          f"({FRAME_DT:g} s; e.g. time:60)")
     return seconds
 
 
@@ -561,17 +564,17 @@ def add_bootstrap(result: dict, args: argparse.Namespace, data: Scoring, forecas
     seconds = bootstrap_block(args.bootstrap_by)
     if seconds:
         stream, last_seen = window_clock(data.test, data.platoons)
-        clusters, unit = time_clusters(last_seen, stream, seconds), f"{seconds:g} s block"
+        clusters, unit = time_clusters(last_seen, stream, seconds), f"block of {seconds:g} s"
     else:
         clusters, unit = data.test.platoon, "platoon"
-    boot_of = lambda pts, tr, cl: cluster_intervals(pts, tr, cl, args.bootstrap, seed=args.seed, unit=unit)  # noqa: E731
-    pooled = boot_of(points, truth, clusters)
+    draw = partial(cluster_intervals, resamples=args.bootstrap, seed=args.seed, unit=unit)
+    pooled = draw(points, truth, clusters)
     for src in [None, *sources]:
         if src is None or len(sources) == 1:
             boot = pooled
         else:
             mask = data.source == src
-            boot = boot_of({n: p[mask] for n, p in points.items()}, truth[mask], clusters[mask])
+            boot = draw({n: p[mask] for n, p in points.items()}, truth[mask], clusters[mask])
         shared = {k: v for k, v in boot.items() if k not in ("versus", "mean_versus_reference", "mean_difference")}
         for key, (base, is_leaned) in homes.items():
             entry = result["models"][base] if src is None else result["models"][base]["by_source"][src]
@@ -795,7 +798,8 @@ def _interval_table(models: dict[str, dict], hs: str) -> list[str]:
     if "note" in b:
         return ["", f"no bootstrap interval: {b['note']}"]
     cells = lambda iv: " | ".join("n/a" if lo is None else f"{lo:.3f}-{hi:.3f}" for lo, hi in iv)  # noqa: E731
-    head = f"{b['level']:.0%} interval, {b['clusters']} {b['unit']}s drawn {b['resamples']} times"
+    units = _plural(b["unit"])
+    head = f"{b['level']:.0%} interval, {b['clusters']} {units} drawn {b['resamples']} times"
     leaned = [(name, m["online_blend"]) for name, m in models.items() if "bootstrap" in m.get("online_blend", {})]
     rows = [(name, bs["versus"]["cv"]) for name, bs in boots if "cv" in bs["versus"]]
     rows += [(f"{name}, leaned on {o['with']}", o["bootstrap"]["versus"]["cv"]) for name, o in leaned
@@ -812,8 +816,14 @@ def _interval_table(models: dict[str, dict], hs: str) -> list[str]:
         lines += ["", f"| paired RMSE ratio, {head} | {hs} |", "|---|" + "---:|" * len(paired[0][1])]
         lines += [f"| {name} | {cells(iv)} |" for name, iv in paired]
         lines += ["", "Two intervals against CV may overlap while the paired one excludes 1: the same "
-                      f"{b['unit']}s are drawn for every model. Every pair is in the JSON."]
+                      f"{units} are drawn for every model. Every pair is in the JSON."]
     return lines
+
+
+def _plural(unit: str) -> str:
+    """A bootstrap's cluster, plural: "platoon" -> "platoons", "block of 60 s" -> "blocks of 60 s"."""
+    head, _, tail = unit.partition(" ")
+    return f"{head}s {tail}".rstrip()
 
 
 def source_order(r: dict) -> list[str]:

@@ -2,9 +2,10 @@
 
 Windows cut from one platoon overlap and share its vehicles, so they are not independent draws:
 a recording of 20 platoons says less than its 10,000 windows suggest. Each resample here draws as
-many platoons as were scored, with replacement (every window of a drawn platoon, as often as it
-was drawn), recomputes every model's RMSE at each horizon on that draw, and the central interval
-of each ratio of two models' RMSEs over the resamples is reported (the ratio to CV among them).
+many clusters (platoons, or blocks of time: below) as were scored, with replacement (every window
+of a drawn cluster, as often as it was drawn), recomputes every model's RMSE at each horizon on
+that draw, and the central interval of each ratio of two models' RMSEs over the resamples is
+reported (the ratio to CV among them).
 The resamples are shared by all models, so an interval of a ratio between two models is a paired
 one: two models' intervals against CV may overlap while their paired interval excludes 1.
 
@@ -13,12 +14,12 @@ Read the intervals as a lower bound of the spread:
 * platoons are taken as independent, but in raw NGSIM rows platoons chain (one platoon's leader
   is the next one's study vehicle) and the platoons of one period share its traffic. The other
   cluster, `time_clusters`, draws stretches of the recording's time instead: every window whose
-  last observed frame falls in one block of S seconds of one source, whichever platoon it is
+  last observed frame falls in one block of S seconds of one recording, whichever platoon it is
   from. It keeps together what a stretch of traffic (a jam wave, a stop) does to every platoon in
   it, and leaves the dependence between neighbouring blocks (a platoon that spans two);
 * a forecast leaned online (`--online-blend`) has weights fitted on earlier outcomes of the same
   recording, other platoons' among them, and is resampled as it was scored;
-* with a few dozen platoons or fewer, a percentile interval covers less than its level.
+* with a few dozen clusters or fewer, a percentile interval covers less than its level.
 """
 
 from __future__ import annotations
@@ -33,22 +34,23 @@ LEAST_RESAMPLES = 20
 UNUSABLE = 0.1  # the share of resamples without a ratio (the other model's RMSE 0) past which none is given
 
 
-def time_clusters(frame: np.ndarray, source: np.ndarray, seconds: float) -> np.ndarray:
+def time_clusters(frame: np.ndarray, stream: np.ndarray, seconds: float) -> np.ndarray:
     """[N] cluster labels for `cluster_intervals`: windows share one where their last observed
-    frames (`frame` [N], the recording's frame ids, 10 Hz) fall in one block of `seconds` of one
-    `source` ([N]); blocks start at frame 0 of each source's clock.
+    frames (`frame` [N], frame ids of a 10 Hz clock) fall in one block of `seconds` of one
+    recording (`stream` [N], a label per recording: each has its own clock); blocks start at
+    frame 0 of each recording's clock.
 
     Raises:
-        ConfigError: for a block of 0 s or less.
+        ConfigError: for a block shorter than one frame (0.1 s), or not finite.
     """
-    if not seconds > 0:
-        raise ConfigError(f"a time block must be longer than 0 s, got {seconds:g}")
-    frame, source = np.asarray(frame), np.asarray(source)
-    if frame.shape != source.shape or frame.ndim != 1:
-        raise ValueError(f"frame and source must be two [N] arrays, got {frame.shape} and {source.shape}")
-    block = np.floor(frame / (seconds / FRAME_DT)).astype(np.int64)
-    _, src = np.unique(source, return_inverse=True)
-    return src.astype(np.int64) * (int(block.max(initial=0)) + 1) + block
+    if not FRAME_DT <= seconds < np.inf:
+        raise ConfigError(f"a time block must be at least one frame ({FRAME_DT:g} s) and finite, got {seconds:g} s")
+    frame, stream = np.asarray(frame), np.asarray(stream)
+    if frame.shape != stream.shape or frame.ndim != 1:
+        raise ValueError(f"frame and stream must be two [N] arrays, got {frame.shape} and {stream.shape}")
+    block = np.floor(frame / round(seconds / FRAME_DT, 9)).astype(np.int64)
+    _, rec = np.unique(stream, return_inverse=True)
+    return rec.astype(np.int64) * (int(block.max(initial=0)) + 1) + block
 
 
 def cluster_intervals(points: dict[str, np.ndarray], truth: np.ndarray, clusters: np.ndarray,
@@ -66,7 +68,7 @@ def cluster_intervals(points: dict[str, np.ndarray], truth: np.ndarray, clusters
         level: the central share of the resamples an interval spans, in (0, 1).
         reference: the model whose ratios are averaged over the horizons (a shipping rule's mean
             RMSE / CV over 1-5 s), if it is among `points`.
-        unit: what a cluster is, for the output ("platoon", "60 s block").
+        unit: what a cluster is, for the output ("platoon", "block of 60 s").
 
     Returns:
         {"resamples", "clusters", "level", "unit", "versus", and with `reference`
@@ -100,7 +102,7 @@ def cluster_intervals(points: dict[str, np.ndarray], truth: np.ndarray, clusters
     out = {"resamples": int(resamples), "clusters": int(len(labels)), "level": level, "unit": unit,
            "versus": {}}
     if len(labels) < 2:
-        out["note"] = f"{len(labels)} {unit}(s): every resample is the data itself, so no interval"
+        out["note"] = f"{len(labels)} cluster ({unit}): every resample is the data itself, so no interval"
         return out
     counts = np.bincount(index, minlength=len(labels)).astype(np.float64)  # windows per cluster
     rng = np.random.default_rng(seed)
