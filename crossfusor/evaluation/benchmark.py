@@ -533,7 +533,7 @@ def bootstrap_block(flag: str) -> float:
     """--bootstrap-by: 0 for whole platoons, else the time block's length [s].
 
     Raises:
-        ConfigError: for anything but platoon or time:S with S > 0.
+        ConfigError: for anything but platoon or time:S with S of at least one frame (0.1 s).
     """
     if flag == "platoon":
         return 0.0
