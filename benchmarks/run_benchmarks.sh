@@ -539,6 +539,8 @@ for p in none noise:0.08 noise:0.12 noise:0.04-0.16; do
     --json $R/fingerprint-period-${p/:/}.json
 done
 $B --data $U --split all --models cv,ca,idm --by-speed 2,5,10 --bootstrap 1000 --json $R/fingerprint-us101.json
+# ... and of the I-80 period in training (17:00-17:15), as reconstructed
+$B --data $A --split all --models cv,ca,idm --by-speed 2,5,10 --bootstrap 1000 --json $R/fingerprint-trainperiod-none.json
 # ... and with its speeds read as published (v_Vel as released, two frames of look-ahead)
 $B --data $U --split all --models cv,ca,idm --speed published --by-speed 2,5,10 --bootstrap 1000 \
   --json $R/fingerprint-us101-published.json

@@ -74,6 +74,14 @@ def test_benchmark_breaks_rmse_down_by_the_study_vehicles_speed(tmp_path, capsys
     assert all(len(p["rmse_ratio_cv"]) == 5 for p in parts.values())
     pooled = np.sqrt(sum(p["n_windows"] * np.square(p["rmse"]) for p in parts.values()) / r["n_windows"])
     np.testing.assert_allclose(pooled, r["models"]["ca"]["rmse"], rtol=1e-6)  # the bins add up
+    # as recorded, each platoon's study speed is one constant: a bin holds the platoons whose speed is in it
+    assert main(["--data", str(data), "--models", "cv,ca", "--split", "all", "--by-speed", "2,15", "--seed", "0",
+                 "--json", str(out), "--no-progress"]) == 0
+    slow = sum(p.v[1, 0] < 15 for p in cv_platoons(n=30))
+    parts = json.loads(out.read_text())["models"]["ca"]["by_speed"]
+    assert 0 < slow < 30 and [p["n_platoons"] for p in parts.values()] == [slow, 30 - slow]
+    assert f"[2, 15) m/s at the last observed frame: {parts['[2, 15) m/s']['n_windows']} windows from {slow} platoons" \
+        in capsys.readouterr().out
     # with two sources, each source is broken down on its own too
     other = save_platoons(PlatoonSet([dataclasses.replace(p, source="other") for p in cv_platoons(n=10, seed=3)]),
                           tmp_path / "q.npz")

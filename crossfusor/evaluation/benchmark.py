@@ -433,10 +433,10 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
         for src in sorted(set(data.source)) for mask in [data.source == src]}
     if speed_edges:  # every source pooled, and each source's own
         speed = history.v[:, 1, -1]
-        entry["by_speed"] = by_speed(samples, truth, speed, speed_edges)
+        entry["by_speed"] = by_speed(samples, truth, speed, speed_edges, data.test.platoon)
         for src, part in entry["by_source"].items():
             mask = data.source == src
-            part["by_speed"] = by_speed(samples[mask], truth[mask], speed[mask], speed_edges)
+            part["by_speed"] = by_speed(samples[mask], truth[mask], speed[mask], speed_edges, data.test.platoon[mask])
     replay = online_band(entry, samples, truth, data, online_windows(args.online_window),
                          args.online_min) if n_samples > 1 else None
     for w in dict.fromkeys(warnings):
@@ -630,9 +630,12 @@ def speed_bins(speed: np.ndarray, edges: tuple[float, ...]) -> dict[str, np.ndar
             for k in range(len(edges) + 1) for mask in [b == k] if mask.any()}
 
 
-def by_speed(samples: np.ndarray, truth: np.ndarray, speed: np.ndarray, edges: tuple[float, ...]) -> dict:
-    """The errors of the windows in each of the `speed_bins`, in feet."""
-    return {label: {"n_windows": int(mask.sum()), **to_feet(sample_errors(samples[mask], truth[mask]))}
+def by_speed(samples: np.ndarray, truth: np.ndarray, speed: np.ndarray, edges: tuple[float, ...],
+             platoon: np.ndarray) -> dict:
+    """The errors of the windows in each of the `speed_bins`, in feet, with how many windows and
+    how many platoons (`platoon` [N], each window's) the bin holds."""
+    return {label: {"n_windows": int(mask.sum()), "n_platoons": int(len(np.unique(platoon[mask]))),
+                    **to_feet(sample_errors(samples[mask], truth[mask]))}
             for label, mask in speed_bins(speed, edges).items()}
 
 
@@ -869,8 +872,9 @@ def _speed_tables(models: dict, horizons: list, source: str) -> list[str]:
     """The report's tables per bin of the study vehicle's speed (`--by-speed`), of one source."""
     lines = []
     for label, part in next(iter(models.values()), {}).get("by_speed", {}).items():
+        platoons = f" from {part['n_platoons']} platoons" if "n_platoons" in part else ""  # older files lack it
         lines += ["", f"#### {source}, study vehicle's speed {label} at the last observed frame: "
-                      f"{part['n_windows']} windows", ""]
+                      f"{part['n_windows']} windows{platoons}", ""]
         lines += markdown_table({n: m["by_speed"][label] for n, m in models.items()}, horizons, timing=False)
     return lines
 
