@@ -434,7 +434,7 @@ done
 # US-101 model with the offset across (a probe of an existing option, nothing chosen on it)
 $B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 --models cv,idm,speed \
   --checkpoint speed=runs/only-US101-speed.pt --online-blend idm --by-speed 2,5,10 --bootstrap 1000 \
-  --json $R/lean-cross-speed-us101-to-i80.json  # (the intervals added later: every other figure as before)
+  --json $R/lean-cross-speed-us101-to-i80.json
 # The other direction: the I-80 model of the cross-source check (only-I80-std-3.pt's command, seed 0)
 # with the offset, beside the same command without it, retrained under the same code. Rule, written
 # before their scores: the offset replaces it in the check if across (I-80 pairs model on raw US-101,

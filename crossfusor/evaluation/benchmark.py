@@ -138,9 +138,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="a figure of the first sampling model's 90%% band coverage along each "
                         "recording's time, offline and recalibrated online (the first --online-window)")
     p.add_argument("--bootstrap", type=int, default=0, metavar="N",
-                   help="N resamples, each drawing as many clusters (platoons, or --bootstrap-by blocks) as scored "
-                        "with replacement (seeded by "
-                        "--seed): the 90%% interval of every ratio of two models' RMSEs, paired, the ratio to "
+                   help="N resamples, each drawing as many clusters (platoons, or --bootstrap-by blocks) as "
+                        "scored with replacement (seeded by --seed): the 90%% interval of every ratio of two models' RMSEs, paired, the ratio to "
                         "CV among them, leaned forecasts too, per source and pooled (0: none; at least "
                         f"{LEAST_RESAMPLES}; crossfusor.evaluation.bootstrap)")
     p.add_argument("--bootstrap-by", default="platoon", metavar="platoon|time:S",
