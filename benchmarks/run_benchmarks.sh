@@ -670,6 +670,20 @@ $B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,crossf
 NE=runs/ngsim-ens/crossfusor-ngsim
 $B $D --pair-data $I --pair-data $U --split test --samples 21 --models cv,crossfusor-ngsim \
   --checkpoint crossfusor-ngsim=$NE.pt+$NE-every-window.pt+$NE-noise-range.pt --json $R/headline-ens-test.json
+# The env's default `crossfusor` (NGSIM plus 20 rollout episodes, train_all.sh): its test part,
+# scored once, with the rollouts (runs/rollouts-train.npz of train_all.sh) as a third source
+$B $D --data runs/rollouts-train.npz --pair-data $I --pair-data $U --split test --samples 20 \
+  --models cv,kf,ca,idm,crossfusor --json $R/mixed-test.json
+# Where each shipped forecaster wins: the env's traffic. `crossfusor` trained on the rollouts' train
+# blocks, `crossfusor-ngsim` on NGSIM alone; both on the rollouts' val blocks, with the env's sampler
+# (DDIM-1, 8 samples) and the benchmark's (DDIM-10, 21), beside IDM fitted on the rollouts' train
+# blocks. Rule, written before the scores: `crossfusor` stays the env's default if its RMSE is the
+# lower at 3 or more of the 5 horizons with the env's sampler; otherwise crossfusor-ngsim should
+# replace it there (a change this file does not make).
+for s in ddim1:8 ddim10:21; do
+  $B --data runs/rollouts-train.npz --split val --samples ${s#*:} \
+    --models cv,idm,crossfusor:${s%:*}+mu,crossfusor-ngsim:${s%:*}+mu --json $R/env-val-${s%:*}.json
+done
 # The band recalibrated online (crossfusor.diffusion.online, --online-window): per recording, in
 # time order, each forecast stretched by the conformal quantile of the latest N outcomes known at
 # its frame. N is chosen on val-type views by a rule written before their scores: of N = 300, 1000

@@ -191,6 +191,35 @@ def test_benchmark_dev_split_scores_train_and_val_and_warns_of_a_model_trained_t
     assert "train+val: " in capsys.readouterr().out
 
 
+def test_a_model_trained_on_no_perturbed_histories_is_named_when_scored_on_raw_rows(tmp_path, capsys):
+    """On raw NGSIM rows, a checkpoint none of whose training perturbed its histories (the env's
+    default) is named as reading their noise as motion; one trained with noise is not, and on a
+    source that is not raw rows neither is."""
+    from tests.synth import platoon_rows, write_release
+    from tests.test_model import _fitted
+
+    raw = write_release(tmp_path / "raw.txt", platoon_rows(120))
+    smooth = save_platoons(cv_platoons(n=6, frames=100), tmp_path / "p.npz")
+    model, _ = _fitted()
+    base = {"split": "test", "split_scheme": "time-blocks", "speed": "causal"}
+    model.meta = base
+    clean = model.save(tmp_path / "clean.pt")
+    model.meta = {**base, "augment": {"noise_m": 0.12, "share": 0.5}}
+    noisy = model.save(tmp_path / "noisy.pt")
+    for data, warned in ((raw, True), (smooth, False)):
+        out = tmp_path / f"{data.stem}.json"
+        assert main(["--data", str(data), "--split", "all", "--models", "cv,clean,noisy",
+                     "--checkpoint", f"clean={clean}", "--checkpoint", f"noisy={noisy}", "--samples", "2",
+                     "--seed", "0", "--json", str(out), "--no-progress"]) == 0
+        models = json.loads(out.read_text())["models"]
+        assert ("raw_warning" in models["clean"]) == warned
+        assert "raw_warning" not in models["noisy"] and "raw_warning" not in models["cv"]
+        err = capsys.readouterr().err
+        assert ("clean: trained on no histories perturbed" in err) == warned and "noisy: trained on no" not in err
+        if warned:
+            assert "raw.txt" in models["clean"]["raw_warning"]
+
+
 def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):
     """`NAME:ddimN+mu` centres the samples on the prior mean, and the output says so."""
     from tests.test_model import _fitted

@@ -400,6 +400,7 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
         set_sampler(model, sampler)
     members = getattr(model, "members", [model])
     warnings = [w for m in members for w in checkpoint_warnings(getattr(m, "meta", None), args)]
+    raw = raw_warning([getattr(m, "meta", None) for m in members], data)
     fit_s, fitted = 0.0, "checkpoint" if base in ckpts else "none"
     if base in SHIPPED_NAMES and base not in ckpts:
         fitted = "shipped checkpoint"
@@ -441,6 +442,9 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
     for w in dict.fromkeys(warnings):
         entry.setdefault("split_warning", []).append(w)
         print(f"warning: {name}: {w}", file=sys.stderr)
+    if raw:
+        entry["raw_warning"] = raw
+        print(f"warning: {name}: {raw}", file=sys.stderr)
     if model.stochastic and len(members) > 1 and n_samples < 2 * len(members):
         entry["band_warning"] = (f"{n_samples} samples among {len(members)} members: under 2 a member, the "
                                  "members' bands do not apply and the 90% band is not calibrated (ask for at "
@@ -694,6 +698,24 @@ def checkpoint_warnings(meta: dict | None, args: argparse.Namespace) -> list[str
     if trained_speed != args.speed:
         out.append(f"trained on {trained_speed} NGSIM speeds, scored on {args.speed} ones")
     return out
+
+
+def raw_warning(metas: list[dict | None], data: Scoring) -> str | None:
+    """Why a checkpoint's forecasts on raw rows are not what it was built for: every member was
+    trained on histories as recorded, none perturbed as raw sources are (`meta["augment"]`
+    with noise), and a scored source is raw NGSIM rows. Such a model reads their noise as motion
+    (RESULTS.md section 4), as the env's default `crossfusor`, trained for the env's exact
+    histories, does on raw US-101 (section 2)."""
+    if not metas or not all(isinstance(m, dict) for m in metas):
+        return None
+    if any((m.get("augment") or {}).get("noise_m", 0) > 0 for m in metas):
+        return None
+    raw = [s for s, info in data.sources.items() if info.get("raw")]
+    if not raw:
+        return None
+    return (f"trained on no histories perturbed as raw sources are (no --augment-noise), scored on "
+            f"raw NGSIM rows ({', '.join(map(str, raw[:3]))}{', ...' if len(raw) > 3 else ''}): it "
+            "reads their noise as motion; crossfusor-ngsim is the shipped forecaster for raw recordings")
 
 
 def set_sampler(model, spec: str) -> None:
