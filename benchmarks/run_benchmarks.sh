@@ -684,6 +684,12 @@ for s in ddim1:8 ddim10:21; do
   $B --data runs/rollouts-train.npz --split val --samples ${s#*:} \
     --models cv,idm,crossfusor:${s%:*}+mu,crossfusor-ngsim:${s%:*}+mu --json $R/env-val-${s%:*}.json
 done
+# The candidate default robust to raw rows (train_all.sh, its rule there): on the rollouts' val
+# blocks with the env's sampler, and on US-101 val as recorded, beside the default
+$B --data runs/rollouts-train.npz --split val --samples 8 --models cv,crossfusor:ddim1+mu,robust:ddim1+mu \
+  --checkpoint robust=runs/mixed-robust.pt --json $R/env-val-robust-ddim1.json
+$B --data $U --split val --samples 8 --models cv,crossfusor:ddim1+mu,robust:ddim1+mu \
+  --checkpoint robust=runs/mixed-robust.pt --json $R/robust-default-val-none.json
 # The band recalibrated online (crossfusor.diffusion.online, --online-window): per recording, in
 # time order, each forecast stretched by the conformal quantile of the latest N outcomes known at
 # its frame. N is chosen on val-type views by a rule written before their scores: of N = 300, 1000
