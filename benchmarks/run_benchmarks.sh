@@ -275,6 +275,11 @@ for p in noise:0.08 noise:0.12 none; do
   $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split all --samples 12 --perturb $p \
     --models cv,ens-band --checkpoint ens-band=$PE --by-speed 2,5,10 --json $R/period-heldout-ens-${p/:/}.json
 done
+# A probe, no rule written for it (RESULTS section 10): member weights per future frame and roughness
+# bin, fitted on the period's train and val blocks and scored on its test block (code of a72c360)
+git show a72c360:benchmarks/member_weights.py > runs/member_weights.py
+python runs/member_weights.py --members $PE --fit "--data $H --fit-data $A --split dev" \
+  --score "--data $H --fit-data $A --split test" --perturb noise:0.04-0.16+noisy-future --seed 0
 # A second seed of each member (seed 1, the same commands otherwise), for an ensemble of six, each
 # member with its band fitted the same way and the pooled factors on top. Rule, written before their
 # scores: the six replace ens-all if on the held-out period's train and val blocks (--split dev) with
@@ -674,8 +679,8 @@ $B $D --pair-data $I --pair-data $U --split test --samples 21 --models cv,crossf
 # scored once, with the rollouts (runs/rollouts-train.npz of train_all.sh) as a third source
 $B $D --data runs/rollouts-train.npz --pair-data $I --pair-data $U --split test --samples 20 \
   --models cv,kf,ca,idm,crossfusor --json $R/mixed-test.json
-# Where each shipped forecaster wins: the env's traffic. `crossfusor` trained on the rollouts' train
-# blocks, `crossfusor-ngsim` on NGSIM alone; both on the rollouts' val blocks, with the env's sampler
+# Where each shipped forecaster wins: the env's traffic. `crossfusor` trained on NGSIM plus the
+# rollouts' train blocks, `crossfusor-ngsim` on NGSIM alone; both on the rollouts' val blocks, with the env's sampler
 # (DDIM-1, 8 samples) and the benchmark's (DDIM-10, 21), beside IDM fitted on the rollouts' train
 # blocks. Rule, written before the scores: `crossfusor` stays the env's default if its RMSE is the
 # lower at 3 or more of the 5 horizons with the env's sampler; otherwise crossfusor-ngsim should

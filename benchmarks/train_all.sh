@@ -299,10 +299,10 @@ python -m agents.evaluate --agent pretrained --episodes 100 --seed 100 --json ru
 # (perturbation-trained) warm-started on NGSIM plus the same rollouts for 2 annealed epochs, half
 # the windows perturbed as that member's were, its epoch chosen on val as recorded. Rule, written
 # before its scores (run_benchmarks.sh, env-val-robust-ddim1.json and robust-default-val-none.json):
-# it becomes the candidate that the agent's development-episode rule above is run with if (1) on the
-# rollouts' val blocks with the env's sampler (DDIM-1, 8 samples) its RMSE is within 2% of the
-# default's at every horizon, and (2) on US-101 val as recorded its mean RMSE / CV over 1-5 s is
-# lower than the default's by 0.02 or more. It ships only through that rule.
+# the agent's development-episode rule above is then applied to it if (1) on the rollouts' val
+# blocks with the env's sampler (DDIM-1, 8 samples) its RMSE is within 2% of the default's at every
+# horizon, and (2) on US-101 val as recorded its mean RMSE / CV over 1-5 s is lower than the
+# default's by 0.02 or more. It ships only through that rule.
 python train_predictor.py $D $R $P $S $F $A --resume crossfusor/pretrained/crossfusor-ngsim.pt \
   --no-calibration --out runs/mixed-robust.pt
 # The ACC agent's recipe (agents/pretrained/acc-sac-crossfusor.zip and its JSON), and its

@@ -192,9 +192,10 @@ def test_benchmark_dev_split_scores_train_and_val_and_warns_of_a_model_trained_t
 
 
 def test_a_model_trained_on_no_perturbed_histories_is_named_when_scored_on_raw_rows(tmp_path, capsys):
-    """On raw NGSIM rows, a checkpoint none of whose training perturbed its histories (the env's
-    default) is named as reading their noise as motion; one trained with noise is not, and on a
-    source that is not raw rows neither is."""
+    """On raw NGSIM rows, a checkpoint none of whose members' training record names perturbed
+    histories (the env's default) is named as reading their noise as motion; one trained with
+    noise is not, nor an ensemble with such a member, nor any model on a source that is not raw
+    rows, or on raw rows filtered."""
     from tests.synth import platoon_rows, write_release
     from tests.test_model import _fitted
 
@@ -206,18 +207,35 @@ def test_a_model_trained_on_no_perturbed_histories_is_named_when_scored_on_raw_r
     clean = model.save(tmp_path / "clean.pt")
     model.meta = {**base, "augment": {"noise_m": 0.12, "share": 0.5}}
     noisy = model.save(tmp_path / "noisy.pt")
-    for data, warned in ((raw, True), (smooth, False)):
-        out = tmp_path / f"{data.stem}.json"
-        assert main(["--data", str(data), "--split", "all", "--models", "cv,clean,noisy",
-                     "--checkpoint", f"clean={clean}", "--checkpoint", f"noisy={noisy}", "--samples", "2",
-                     "--seed", "0", "--json", str(out), "--no-progress"]) == 0
+    ckpts = ["--checkpoint", f"clean={clean}", "--checkpoint", f"noisy={noisy}",
+             "--checkpoint", f"mixed={clean}+{noisy}", "--checkpoint", f"cleans={clean}+{clean}"]
+    for data, flags, warned in ((raw, [], True), (smooth, [], False), (raw, ["--input-filter", "causal:5"], False)):
+        out = tmp_path / f"{data.stem}{len(flags)}.json"
+        assert main(["--data", str(data), "--split", "all", "--models", "cv,clean,noisy,mixed,cleans", *ckpts,
+                     *flags, "--samples", "4", "--seed", "0", "--json", str(out), "--no-progress"]) == 0
         models = json.loads(out.read_text())["models"]
-        assert ("raw_warning" in models["clean"]) == warned
-        assert "raw_warning" not in models["noisy"] and "raw_warning" not in models["cv"]
+        assert ("raw_warning" in models["clean"]) == warned and ("raw_warning" in models["cleans"]) == warned
+        assert not any("raw_warning" in models[m] for m in ("noisy", "mixed", "cv"))
         err = capsys.readouterr().err
-        assert ("clean: trained on no histories perturbed" in err) == warned and "noisy: trained on no" not in err
+        assert ("clean: its training record names no histories perturbed" in err) == warned
         if warned:
             assert "raw.txt" in models["clean"]["raw_warning"]
+
+
+def test_of_the_shipped_forecasters_only_the_envs_default_is_named_on_raw_rows():
+    """The env's default was trained on no perturbed histories; every member of crossfusor-ngsim
+    and the regressor was."""
+    from types import SimpleNamespace
+
+    import torch
+
+    from crossfusor.evaluation.benchmark import raw_warning
+    from crossfusor.registry import SHIPPED
+
+    raw = SimpleNamespace(sources={"us101.txt": {"raw": True}})
+    for key, shipped in SHIPPED.items():
+        metas = [torch.load(p, map_location="cpu", weights_only=True)["meta"] for p in shipped.paths]
+        assert (raw_warning(metas, raw) is not None) == (key == "mixed"), key
 
 
 def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):

@@ -400,7 +400,7 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
         set_sampler(model, sampler)
     members = getattr(model, "members", [model])
     warnings = [w for m in members for w in checkpoint_warnings(getattr(m, "meta", None), args)]
-    raw = raw_warning([getattr(m, "meta", None) for m in members], data)
+    raw = raw_warning([getattr(m, "meta", None) for m in members], data) if args.input_filter == "none" else None
     fit_s, fitted = 0.0, "checkpoint" if base in ckpts else "none"
     if base in SHIPPED_NAMES and base not in ckpts:
         fitted = "shipped checkpoint"
@@ -701,21 +701,24 @@ def checkpoint_warnings(meta: dict | None, args: argparse.Namespace) -> list[str
 
 
 def raw_warning(metas: list[dict | None], data: Scoring) -> str | None:
-    """Why a checkpoint's forecasts on raw rows are not what it was built for: every member was
-    trained on histories as recorded, none perturbed as raw sources are (`meta["augment"]`
-    with noise), and a scored source is raw NGSIM rows. Such a model reads their noise as motion
-    (RESULTS.md section 4), as the env's default `crossfusor`, trained for the env's exact
-    histories, does on raw US-101 (section 2)."""
-    if not metas or not all(isinstance(m, dict) for m in metas):
+    """Why a Crossfusor checkpoint's forecasts on raw rows are not what it was built for: the
+    record of every member's training (its `meta`) names no histories perturbed as raw sources
+    are (`meta["augment"]` with noise), and a scored source is raw NGSIM rows, unfiltered. Such a
+    model reads their noise as motion (RESULTS.md section 4), as the env's default `crossfusor`
+    does on raw US-101 (section 2): it was trained on raw rows among its sources, but none
+    perturbed. The record is of the last phase: a model resumed from a perturbed checkpoint and
+    trained on without noise is named too. A checkpoint without a record, or a baseline fitted
+    here, is not judged."""
+    if not metas or not all(isinstance(m, dict) and m for m in metas):
         return None
     if any((m.get("augment") or {}).get("noise_m", 0) > 0 for m in metas):
         return None
     raw = [s for s, info in data.sources.items() if info.get("raw")]
     if not raw:
         return None
-    return (f"trained on no histories perturbed as raw sources are (no --augment-noise), scored on "
-            f"raw NGSIM rows ({', '.join(map(str, raw[:3]))}{', ...' if len(raw) > 3 else ''}): it "
-            "reads their noise as motion; crossfusor-ngsim is the shipped forecaster for raw recordings")
+    return (f"its training record names no histories perturbed as raw sources are (no --augment-noise), "
+            f"scored on raw NGSIM rows ({', '.join(map(str, raw[:3]))}{', ...' if len(raw) > 3 else ''}): "
+            "it reads their noise as motion; crossfusor-ngsim is the shipped forecaster for raw recordings")
 
 
 def set_sampler(model, spec: str) -> None:
