@@ -703,9 +703,9 @@ def checkpoint_warnings(meta: dict | None, args: argparse.Namespace) -> list[str
 def raw_warning(metas: list[dict | None], data: Scoring) -> str | None:
     """Why a Crossfusor checkpoint's forecasts on raw rows are not what it was built for: the
     record of every member's training (its `meta`) names no histories perturbed as raw sources
-    are (`meta["augment"]` with noise), and a scored source is raw NGSIM rows, unfiltered. Such a
-    model reads their noise as motion (RESULTS.md section 4), as the env's default `crossfusor`
-    does on raw US-101 (section 2): it was trained on raw rows among its sources, but none
+    are (`meta["augment"]` with noise), and a scored source is raw NGSIM rows, unfiltered. Such
+    models break down on noisier histories than their training's (RESULTS.md section 4); the
+    env's default `crossfusor` is one (section 2): raw rows were among its sources, none
     perturbed. The record is of the last phase: a model resumed from a perturbed checkpoint and
     trained on without noise is named too. A checkpoint without a record, or a baseline fitted
     here, is not judged."""
@@ -718,7 +718,8 @@ def raw_warning(metas: list[dict | None], data: Scoring) -> str | None:
         return None
     return (f"its training record names no histories perturbed as raw sources are (no --augment-noise), "
             f"scored on raw NGSIM rows ({', '.join(map(str, raw[:3]))}{', ...' if len(raw) > 3 else ''}): "
-            "it reads their noise as motion; crossfusor-ngsim is the shipped forecaster for raw recordings")
+            "it was not trained for their noise; crossfusor-ngsim, trained on perturbed histories, is the "
+            "shipped forecaster for raw recordings (RESULTS.md section 2)")
 
 
 def set_sampler(model, spec: str) -> None:
