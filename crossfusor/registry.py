@@ -34,7 +34,8 @@ class ShippedModel:
 SHIPPED = {
     "mixed": ShippedModel("crossfusor", ("crossfusor-mixed.pt",), env=True, about=(
         "the default and the env's: NGSIM (both shared sources, with their leader-study runs) "
-        "plus highway-env rollout platoons; the shipped agent drives with it")),
+        "plus highway-env rollout platoons, none perturbed; the shipped agent drives with it. Ahead "
+        "of crossfusor-ngsim on the env's traffic, behind it on raw recordings (RESULTS.md section 2)")),
     "ngsim": ShippedModel("crossfusor-ngsim", (
         "crossfusor-ngsim.pt", "crossfusor-ngsim-every-window.pt", "crossfusor-ngsim-noise-range.pt"),
         env=True, about=(
@@ -60,9 +61,9 @@ def checkpoint_paths(name: str, checkpoint: str | None = None) -> list[Path]:
 
 
 def load_pretrained(device: str = "auto", which: str = "mixed", **kwargs: Any) -> Predictor:
-    """A forecaster shipped with the package, by its `SHIPPED` key: ``"mixed"`` (default),
-    ``"ngsim"`` or ``"regressor-ngsim"``. Keyword arguments go to every member's
-    `Crossfusor.load`.
+    """A forecaster shipped with the package, by its `SHIPPED` key: ``"mixed"`` (default, the
+    env's), ``"ngsim"`` (for raw recordings and radar tracks: trained on perturbed histories) or
+    ``"regressor-ngsim"``. Keyword arguments go to every member's `Crossfusor.load`.
 
     Raises:
         ValueError: an unknown key; CheckpointError: a file missing from this install.
