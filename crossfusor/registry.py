@@ -62,7 +62,7 @@ def checkpoint_paths(name: str, checkpoint: str | None = None) -> list[Path]:
 
 def load_pretrained(device: str = "auto", which: str = "mixed", **kwargs: Any) -> Predictor:
     """A forecaster shipped with the package, by its `SHIPPED` key: ``"mixed"`` (default, the
-    env's), ``"ngsim"`` (for raw recordings and radar tracks: trained on perturbed histories) or
+    env's), ``"ngsim"`` (for raw recordings: trained on perturbed histories) or
     ``"regressor-ngsim"``. Keyword arguments go to every member's `Crossfusor.load`.
 
     Raises:
