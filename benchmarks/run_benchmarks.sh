@@ -457,29 +457,29 @@ for p in none noise:0.12; do
   $B --data $I --split val --samples 10 --perturb $p --models cv,std,speed --checkpoint std=runs/only-I80-std-s0.pt \
     --checkpoint speed=runs/only-I80-speed-s0.pt --json $R/cross-speed-i80-val-${p/:/}.json
 done
-# The check's I-80 ensemble under today's code. Its first member (only-I80-std-band.pt) was trained
-# by code since changed and is gone, so lean-cross-i80-to-us101.json cannot be rerun. Seeds 0
-# (only-I80-std-s0.pt, the command above), 1 and 2 of the same command, each with its band and the
-# pool with factors of its own, as for the first ensemble. Rule, written before any of its scores:
-# it takes that ensemble's place in the cross-source check whatever its scores, since the check's
-# figures must be reproducible; scored across with the lean toward IDM and its intervals. Seed 0 is
-# trained again beside it, to check that one command and seed give the same weights.
+# Can the check's I-80 ensemble be trained again from these commands? Its first member,
+# only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
+# that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
+# its band and the pool with factors of its own, as for that ensemble. Rule, written before any of
+# their scores: this ensemble takes that one's place in the cross-source check whatever its scores,
+# since the check's figures must be reproducible; it is scored across with the lean toward IDM and
+# its intervals (lean-cross-i80-to-us101.json, below).
 for seed in 1 2 0; do
   python train_predictor.py --data $I --pair-data $I --seed $seed --no-progress --epochs 3 $AUG \
-    --val-perturb noise:0.12 --out runs/i80-today-s$seed.pt
+    --val-perturb noise:0.12 --out runs/i80-repro-s$seed.pt
 done
 python -c "import sys, torch; a, b = (torch.load(p, weights_only=True)['state_dict'] for p in sys.argv[1:]); \
 print('same weights' if all(torch.equal(a[k], b[k]) for k in a) else 'other weights')" \
-  runs/only-I80-std-s0.pt runs/i80-today-s0.pt
+  runs/only-I80-std-s0.pt runs/i80-repro-s0.pt
 for seed in 0 1 2; do
-  python -m crossfusor.diffusion.calibration --checkpoint runs/i80-today-s$seed.pt --data $I --samplers ddim10 \
+  python -m crossfusor.diffusion.calibration --checkpoint runs/i80-repro-s$seed.pt --data $I --samplers ddim10 \
     --samples 10 --seed 0 --also-perturbed noise:0.12 --floor --rough-edges 0.7 --windows 2000
 done
-IT=runs/i80-today-s0.pt+runs/i80-today-s1.pt+runs/i80-today-s2.pt
-python -m crossfusor.diffusion.calibration --checkpoint $IT --data $I --samplers ddim10 --samples 21 --seed 0 \
+IR=runs/i80-repro-s0.pt+runs/i80-repro-s1.pt+runs/i80-repro-s2.pt
+python -m crossfusor.diffusion.calibration --checkpoint $IR --data $I --samplers ddim10 --samples 21 --seed 0 \
   --also-perturbed noise:0.12 --windows 2000
-$B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 21 --models cv,idm,gru,ens \
-  --checkpoint ens=$IT --online-blend idm --by-speed 2,5,10 --bootstrap 1000 --json $R/lean-cross-today-i80-to-us101.json
+# (same weights; across, every point figure of the earlier ensemble's files, lean included, again
+# to the last digit: it is the same model)
 # It did not pass: across 0.906 / 0.784 / 0.721 / 0.702 / 0.705 against 0.930 .. 0.809 (ahead of the
 # fitted IDM at every horizon), but on I-80 val 0.04-0.13 of CV worse; the check keeps its I-80 model
 # The same with the offset left out of the input and target statistics (Crossfusor._fit_stats in
@@ -749,10 +749,10 @@ $B $D --pair-data $I --pair-data $U --split test --samples 21 --models cv,crossf
 # data from a source the model did not see if across data sets it gains at 3 or more horizons and on
 # the in-source val views below it gives up no more than 0.01 of CV at any horizon of either source.
 # The headline stays the model's own forecast; the test part is scored once with the blend.
-# (lean-cross-i80-to-us101.json was written by code that did not yet split the blend by speed: its
-# speed bins hold the model's own errors only; this command now adds the blend's)
-$B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 21 --models cv,idm,ens \
-  --checkpoint ens=$IE --online-blend idm --by-speed 2,5,10 --json $R/lean-cross-i80-to-us101.json
+# (the ensemble trained again from the commands above, $IR; with the GRU fitted alike and intervals
+# over the platoons)
+$B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 21 --models cv,idm,gru,ens \
+  --checkpoint ens=$IR --online-blend idm --by-speed 2,5,10 --bootstrap 1000 --json $R/lean-cross-i80-to-us101.json
 for p in none noise:0.12; do
   $B $D --pair-data $I --pair-data $U --split val --samples 12 --perturb $p --models cv,idm,crossfusor-ngsim \
     --online-blend idm --json $R/lean-val-${p/:/}.json
