@@ -478,8 +478,8 @@ done
 IR=runs/i80-repro-s0.pt+runs/i80-repro-s1.pt+runs/i80-repro-s2.pt
 python -m crossfusor.diffusion.calibration --checkpoint $IR --data $I --samplers ddim10 --samples 21 --seed 0 \
   --also-perturbed noise:0.12 --windows 2000
-# (same weights; across, every point figure of the earlier ensemble's files, lean included, again
-# to the last digit: it is the same model)
+# (same weights; across, every point figure of lean-cross-i80-to-us101.json as the earlier ensemble
+# wrote it, lean included, again to the last digit: it is the same model)
 # It did not pass: across 0.906 / 0.784 / 0.721 / 0.702 / 0.705 against 0.930 .. 0.809 (ahead of the
 # fitted IDM at every horizon), but on I-80 val 0.04-0.13 of CV worse; the check keeps its I-80 model
 # The same with the offset left out of the input and target statistics (Crossfusor._fit_stats in
