@@ -440,6 +440,10 @@ done
 $B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 --models cv,idm,speed \
   --checkpoint speed=runs/only-US101-speed.pt --online-blend idm --by-speed 2,5,10 --bootstrap 1000 \
   --json $R/lean-cross-speed-us101-to-i80.json
+# ... drawn by 60 s blocks of each I-80 period instead of by its 27 platoons (the same point figures)
+$B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 --models cv,idm,speed \
+  --checkpoint speed=runs/only-US101-speed.pt --online-blend idm --by-speed 2,5,10 --bootstrap 1000 \
+  --bootstrap-by time:60 --json $R/lean-cross-speed-us101-to-i80-time60.json
 # The other direction: the I-80 model of the cross-source check (only-I80-std-3.pt's command, seed 0)
 # with the offset, beside the same command without it, retrained under the same code. Rule, written
 # before their scores: the offset replaces it in the check if across (I-80 pairs model on raw US-101,
