@@ -277,8 +277,7 @@ for p in noise:0.08 noise:0.12 none; do
 done
 # A probe, no rule written for it (RESULTS section 10): member weights per future frame and roughness
 # bin, fitted on the period's train and val blocks and scored on its test block (code of a72c360)
-git show a72c360:benchmarks/member_weights.py > runs/member_weights.py
-python runs/member_weights.py --members $PE --fit "--data $H --fit-data $A --split dev" \
+at_commit a72c360 runs/at-a72c360/benchmarks/member_weights.py --members $PE --fit "--data $H --fit-data $A --split dev" \
   --score "--data $H --fit-data $A --split test" --perturb noise:0.04-0.16+noisy-future --seed 0
 # A second seed of each member (seed 1, the same commands otherwise), for an ensemble of six, each
 # member with its band fitted the same way and the pooled factors on top. Rule, written before their

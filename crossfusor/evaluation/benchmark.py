@@ -400,7 +400,7 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
         set_sampler(model, sampler)
     members = getattr(model, "members", [model])
     warnings = [w for m in members for w in checkpoint_warnings(getattr(m, "meta", None), args)]
-    raw = raw_warning([getattr(m, "meta", None) for m in members], data) if args.input_filter == "none" else None
+    raw = raw_warning([getattr(m, "meta", None) for m in members], data, args.input_filter)
     fit_s, fitted = 0.0, "checkpoint" if base in ckpts else "none"
     if base in SHIPPED_NAMES and base not in ckpts:
         fitted = "shipped checkpoint"
@@ -700,16 +700,16 @@ def checkpoint_warnings(meta: dict | None, args: argparse.Namespace) -> list[str
     return out
 
 
-def raw_warning(metas: list[dict | None], data: Scoring) -> str | None:
+def raw_warning(metas: list[dict | None], data: Scoring, input_filter: str = "none") -> str | None:
     """Why a Crossfusor checkpoint's forecasts on raw rows are not what it was built for: the
     record of every member's training (its `meta`) names no histories perturbed as raw sources
-    are (`meta["augment"]` with noise), and a scored source is raw NGSIM rows, unfiltered. Such
-    models break down on noisier histories than their training's (RESULTS.md section 4); the
-    env's default `crossfusor` is one (section 2): raw rows were among its sources, none
-    perturbed. The record is of the last phase: a model resumed from a perturbed checkpoint and
+    are (`meta["augment"]` with noise), and a scored source is raw NGSIM rows, unfiltered
+    (`input_filter`, as --input-filter, is "none"). Such models break down on noisier histories
+    than their training's (RESULTS.md section 4); the env's default `crossfusor` is one (section
+    2): raw rows were among its sources, none perturbed. The record is of the last phase: a model resumed from a perturbed checkpoint and
     trained on without noise is named too. A checkpoint without a record, or a baseline fitted
     here, is not judged."""
-    if not metas or not all(isinstance(m, dict) and m for m in metas):
+    if input_filter != "none" or not metas or not all(isinstance(m, dict) and m for m in metas):
         return None
     if any((m.get("augment") or {}).get("noise_m", 0) > 0 for m in metas):
         return None
