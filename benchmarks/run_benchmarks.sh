@@ -533,6 +533,26 @@ for p in noise:0.08 noise:0.12; do
 done
 # They did not win: mean 0.6629 against 0.6550 with noise:0.08 (worse at every horizon, 0.016 at 1 s)
 # and 0.6540 against 0.6534 with noise:0.12, so they were not trained on all data
+# The offset with a stop speed (--augment-speed-stop 2: a window with a speed under 2 m/s keeps its
+# speeds, and no window's offset takes its slowest speed under 2 m/s, drawn uniformly from what is left
+# of [-15, 15]), to test the reading of RESULTS.md that the offset's cost at 2-5 m/s came from
+# stop-and-go lifted into moving traffic (and from slow windows lowered onto 0). Rule, written before
+# their scores: the three last phases with it replace the three in the ensemble's recipe if on the
+# period's train and val blocks with noise:0.08 and with noise:0.12 (mu, 3 samples) the mean RMSE / CV
+# over 1-5 s is lower by 0.003 or more at both and worse by more than 0.002 at no horizon
+# (period-dev-ens-stop-*.json); they would then be trained on all data and must win train_all.sh's
+# rule. Otherwise the flag is removed. The reading holds if with 0.08 m at 2-5 m/s the cost against
+# the three without any offset is under 0.01 at 1 s (0.034 with the offset alone)
+STOP="$SPEED --augment-speed-stop 2"
+last_phase aug runs/period-stop.pt $STOP
+last_phase share1 runs/period-share1-stop.pt $STOP
+last_phase range runs/period-range-stop.pt $STOP
+ES="--checkpoint ens-all=$ENS3"
+ES="$ES --checkpoint ens-stop=runs/period-stop.pt+runs/period-share1-stop.pt+runs/period-range-stop.pt"
+for p in noise:0.08 noise:0.12; do
+  $B $DEV3 --perturb $p --models cv,ens-all:ddim10+mu,ens-stop:ddim10+mu $ES \
+    --by-speed 2,5,10 --json $R/period-dev-ens-stop-${p/:/}.json
+done
 # The same, its members retrained under today's code by the commands above (period-aug.pt's
 # command is period-noema.pt's below), with the band recalibrated online and the forecast leaned
 # online toward IDM (period-heldout-online-*.json): a measurement of the two online options on a
