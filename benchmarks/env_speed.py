@@ -63,7 +63,8 @@ def floor_ms(samples: int, runtime: str, repeat: int = 200) -> float:
 
 def batched_cost(n_envs: int, predictor: str, steps: int, seed: int, samples: int,
                  runtime: str = "torch") -> float:
-    """ms of forecasting per env per step in BatchedForecastVecEnv (DummyVecEnv, one process)."""
+    """ms of forecasting per env per step in BatchedForecastVecEnv (DummyVecEnv, one process),
+    a forecast every step."""
     from stable_baselines3.common.env_util import make_vec_env
 
     from envs.batched import BatchedForecastVecEnv
@@ -71,7 +72,7 @@ def batched_cost(n_envs: int, predictor: str, steps: int, seed: int, samples: in
     venv = BatchedForecastVecEnv(make_vec_env(
         "CrossfusorHighway-v0", n_envs=n_envs, seed=seed,
         env_kwargs={"forecast": {"predictor": "defer", "num_samples": samples}}),
-        predictor=predictor, num_samples=samples, runtime=runtime)
+        predictor=predictor, num_samples=samples, runtime=runtime, refresh_every=1)
     plain = make_vec_env("CrossfusorHighway-v0", n_envs=n_envs, seed=seed,
                          env_kwargs={"forecast": {"predictor": "defer", "num_samples": samples}})
     acts = np.repeat(actions(steps, seed)[:, None], n_envs, 1)

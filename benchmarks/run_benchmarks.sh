@@ -568,7 +568,7 @@ for p in noise:0.08 noise:0.12; do
   $B $DEV3 --perturb $p --models cv,ens-all:ddim10+mu,ens-stop:ddim10+mu $ES \
     --by-speed 2,5,10 --json $R/period-dev-ens-stop-${p/:/}.json
 done
-# The same, its members retrained under today's code by the commands above (period-aug.pt's
+# The same, its members retrained by the commands above (period-aug.pt's
 # command is period-noema.pt's below), with the band recalibrated online and the forecast leaned
 # online toward IDM (period-heldout-online-*.json): a measurement of the two online options on a
 # new period
@@ -646,7 +646,7 @@ for p in noise:0.06 noise:0.12; do
     --checkpoint factors=$PE --checkpoint band=$PB --json $R/period-dev-band-${p/:/}.json
 done
 # An average of the weights (--ema 0.998, the decay per optimiser step) for the ensemble's first
-# member, trained without the period under today's code beside the recipe without it (retrained
+# member, trained without the period by the tree's code beside the recipe without it (retrained
 # alongside: the same code and seed, the same weights up to the candidate's change): ema-last, the
 # average in the last phase only; ema-all, in every phase (its own 3 + 2 plain epochs). View: the
 # held-out period's train and val blocks at the five noise levels, mu. Rule, written before their
@@ -803,7 +803,7 @@ for p in none noise:0.12; do
     --online-blend idm --online-blend-speeds 2,5,10 --json $R/lean-speeds-val-${p/:/}.json
 done
 # The other direction with the US-101 model of cross-aug-us101-to-i80.json's commands above, trained
-# again under today's code (runs/only-US101-aug.pt)
+# again by the tree's code (runs/only-US101-aug.pt)
 $B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 --models cv,idm,aug \
   --checkpoint aug=runs/only-US101-aug.pt --online-blend idm --by-speed 2,5,10 --json $R/lean-cross-us101-to-i80.json
 $B $D --pair-data $I --pair-data $U --split test --samples 21 --models cv,idm,crossfusor-ngsim \

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import tempfile
+from pathlib import Path
+
 
 class DataError(ValueError):
     """Input data that cannot be read as asked: the message says where and why."""
@@ -32,3 +36,26 @@ def flag_error(exc: ConfigError, flags: dict[str, str] | None = None) -> ConfigE
     text = str(exc)
     text = flag + text[len(exc.field):] if text.startswith(exc.field + " ") else f"{flag}: {text}"
     return ConfigError(text, field=exc.field)
+
+
+def check_writable(flag: str, path: str | os.PathLike | None) -> None:
+    """Refuse an output path that cannot be written, before any work is done: the nearest
+    existing folder above it must take a file (the folders between are made later).
+
+    Raises:
+        ConfigError: naming the flag and the path.
+    """
+    if path is None or str(path) == "":
+        return
+    target = Path(path)
+    if target.is_dir():
+        raise ConfigError(f"{flag} {target}: is a folder, not a file")
+    parent = target.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    try:  # a probe file, gone when closed: access bits say nothing for root or a read-only mount
+        if not parent.is_dir():
+            raise OSError(f"{parent} is not a folder")
+        tempfile.TemporaryFile(dir=parent).close()
+    except OSError as exc:
+        raise ConfigError(f"{flag} {target}: cannot write under {parent} ({exc.strerror or exc})") from None

@@ -33,6 +33,12 @@ class Predictor(ABC):
     #: show a progress bar over the batches of a long `predict` (the benchmark sets it)
     show_progress: bool = False
 
+    @property
+    def least_samples(self) -> int:
+        """The fewest samples a `predict` call may ask for (an ensemble shares them among its
+        members)."""
+        return 1
+
     def fit(self, train: PlatoonWindows, val: PlatoonWindows | None = None, seed: int = 0,
             progress: bool = True) -> Predictor:
         """Learn parameters from training windows; returns self."""

@@ -66,12 +66,12 @@ def load_pretrained(device: str = "auto", which: str = "mixed", **kwargs: Any) -
     ``"regressor-ngsim"``. Keyword arguments go to every member's `Crossfusor.load`.
 
     Raises:
-        ValueError: an unknown key; CheckpointError: a file missing from this install.
+        ConfigError: an unknown key; CheckpointError: a file missing from this install.
     """
     from crossfusor.diffusion.model import Crossfusor
 
     if which not in SHIPPED:
-        raise ValueError(f"which must be one of {sorted(SHIPPED)}, got {which!r}")
+        raise ConfigError(f"which must be one of {sorted(SHIPPED)}, got {which!r}", field="which")
     shipped = SHIPPED[which]
     for path in shipped.paths:
         if not path.is_file():

@@ -23,7 +23,7 @@ from tqdm.auto import tqdm
 
 from crossfusor.data.ngsim import VehicleRows, extract_platoons
 from crossfusor.data.platoon import PlatoonSet, save_platoons
-from crossfusor.errors import ConfigError
+from crossfusor.errors import ConfigError, check_writable
 from envs.drivers import idm_action
 from envs.highway import CrossfusorHighwayEnv
 
@@ -93,6 +93,11 @@ def main(argv: list[str] | None = None) -> int:
         if not ok:
             print(f"error: {flag} must be {allowed}, got {value}", file=sys.stderr)
             return 2
+    try:
+        check_writable("--out", args.out)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     config = {k: v for k, v in (("vehicles_count", args.vehicles), ("duration", args.duration),
                                 ("brake_rate", args.brake_rate), ("brake_ramp", args.brake_ramp))
               if v is not None}

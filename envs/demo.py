@@ -6,7 +6,7 @@ predictor's live forecasts against what the ego then really did.
 Needs no data and no training: it uses the Crossfusor checkpoint shipped in
 the package. Prints, per horizon, the RMSE of the forecast ego displacement
 (Crossfusor and constant velocity, same steps) and the share of outcomes
-inside the forecast's +-1.64 std band; writes ``demo/episode.png`` (speed, gap,
+inside the forecast's +-1.64 std band; writes ``OUT/episode.png`` (speed, gap,
 time headway, and forecast fans at a few moments) and, with ``--gif``, an
 animation of the rendered first episode with the forecast drawn on it.
 """
@@ -124,12 +124,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, default=2)
     p.add_argument("--steps", type=int, default=300, help="steps per episode at most (10 Hz)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--predictor", default="crossfusor", help="crossfusor, cv, idm or a checkpoint path")
+    p.add_argument("--predictor", default="crossfusor", help="crossfusor, crossfusor-ngsim, cv, idm or a checkpoint path")
     p.add_argument("--samples", type=int, default=8)
     p.add_argument("--sampler-steps", type=int, default=None, help="DDIM steps (default: the env's)")
     p.add_argument("--refresh-every", type=int, default=None, help="steps between predictor runs")
     p.add_argument("--out", type=Path, default=Path("demo"))
-    p.add_argument("--gif", action="store_true", help="also write demo/episode.gif (slower)")
+    p.add_argument("--gif", action="store_true", help="also write OUT/episode.gif (slower)")
     p.add_argument("--no-progress", action="store_true")
     return p
 

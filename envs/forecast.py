@@ -53,6 +53,7 @@ from gymnasium import spaces
 from crossfusor.data.platoon import FRAME_DT
 from crossfusor.data.windows import History
 from crossfusor.diffusion.online import TrackBand
+from crossfusor.errors import ConfigError
 from crossfusor.predictor import Predictor
 from crossfusor.registry import available, make_predictor
 from envs.errors import EnvConfigError
@@ -127,7 +128,14 @@ class Forecaster:
         with torch_threads(threads):
             self.predictor = None if self.deferred else resolve_predictor(predictor, device)
         if sampler_steps is not None and hasattr(self.predictor, "set_sampler"):
-            self.predictor.set_sampler("ddim", sampler_steps)
+            try:
+                self.predictor.set_sampler("ddim", sampler_steps)
+            except ConfigError as exc:
+                raise EnvConfigError(f"sampler_steps {sampler_steps}: {exc}") from None
+        if self.predictor is not None and self.predictor.stochastic and num_samples < self.predictor.least_samples:
+            raise EnvConfigError(f"num_samples {num_samples}: {getattr(self.predictor, 'name', predictor)} shares "
+                                 f"its samples among its {self.predictor.least_samples} members; give "
+                                 f"{self.predictor.least_samples} or more")
         if runtime != "torch":
             if not hasattr(self.predictor, "set_runtime"):
                 raise EnvConfigError(f"runtime {runtime!r}: {getattr(self.predictor, 'name', predictor)} "
@@ -249,7 +257,8 @@ class Forecaster:
             self.last_info = {"forecast_valid": True, "history_filled": facts["history_filled"],
                               "has_leader": facts["has_leader"], "has_follower": facts["has_follower"],
                               "platoon_window": (hist.x[0], hist.v[0], hist.gap[0]),
-                              "forecast_facts": {k: facts[k] for k in ("leader_speed", "gap", "has_leader")},
+                              "forecast_facts": {k: facts[k] for k in ("leader_speed", "gap", "has_leader",
+                                                                       "s_now", "time", "key")},
                               "forecast_seed": seed}
             return np.repeat(FORECAST_LOW, h)
         lead_now = facts["s_now"] + facts["gap"]  # the leader's rear bumper on the ego's lane [m]
@@ -287,12 +296,10 @@ class Forecaster:
         younger than `refresh_every` steps and the lane and leader are unchanged;
         else (None, None)."""
         c = self._cache
-        if self.refresh_every == 1 or c is None or c["key"] != facts["key"]:
+        samples = stale_samples(c, facts, self.refresh_every)
+        if samples is None:
             return None, None
         j = int(round((facts["time"] - c["time"]) / FRAME_DT))
-        if j <= 0 or j >= self.refresh_every:
-            return None, None
-        samples = _rebase(c["samples"], j, facts["s_now"] - c["s"])
         lead = None if c["lead"] is None else _rebase(c["lead"][None], j, lead_now - c["lead_s"])[0]
         return samples, lead
 
@@ -322,6 +329,18 @@ class Forecaster:
         front, _ = base.road.neighbour_vehicles(lead, lead.lane_index)
         hist, _, _ = self._window(lead, front, base.vehicle, lane)
         return self.predict(hist, seed)[0]
+
+
+def stale_samples(cache: dict[str, Any] | None, facts: dict[str, Any], refresh_every: int) -> np.ndarray | None:
+    """The ego's samples [S, 50] of the forecast in `cache` (its "samples", "s", "time" and
+    "key"), re-based on the current positions of `facts`, while it is younger than
+    `refresh_every` steps and the lane and leader are unchanged; else None."""
+    if refresh_every == 1 or cache is None or cache["key"] != facts["key"]:
+        return None
+    j = int(round((facts["time"] - cache["time"]) / FRAME_DT))
+    if j <= 0 or j >= refresh_every:
+        return None
+    return _rebase(cache["samples"], j, facts["s_now"] - cache["s"])
 
 
 def _rebase(old: np.ndarray, j: int, moved: float) -> np.ndarray:

@@ -263,7 +263,7 @@ class CrossfusorHighwayEnv(HighwayEnv):
             else:
                 merged[key] = value
         check_env_config(merged, self.default_config())
-        ACCReward.from_dict(merged["acc_reward"])  # unknown keys fail here, early
+        ACCReward.from_config(merged["acc_reward"])  # unknown keys and bad values fail here, early
         self.config = merged
 
     def define_spaces(self) -> None:
@@ -314,7 +314,7 @@ class CrossfusorHighwayEnv(HighwayEnv):
 
     @property
     def reward_config(self) -> ACCReward:
-        return ACCReward.from_dict(self.config["acc_reward"])
+        return ACCReward.from_config(self.config["acc_reward"])
 
     # -- scenario -------------------------------------------------------------------------
 

@@ -5,10 +5,13 @@ frozen dataclass."""
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
 
 from crossfusor.dictconfig import DictConfig
+from envs.errors import EnvConfigError
+from envs.settings import check_keys, is_number
 
 
 @dataclass(frozen=True)
@@ -53,14 +56,36 @@ class ACCReward(DictConfig):
     w_impact: float = 0.0
 
     def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            ok = (isinstance(value, (tuple, list)) and len(value) == 2 and all(is_number(v) for v in value)
+                  if f.name == "standstill_gap" else is_number(value))
+            if not ok:
+                allowed = "a pair of numbers (m)" if f.name == "standstill_gap" else "a finite number"
+                raise EnvConfigError(f"acc_reward.{f.name} must be {allowed}, got {value!r}")
+        object.__setattr__(self, "standstill_gap", tuple(float(v) for v in self.standstill_gap))
         if not 0 < self.headway_min < self.headway_max:
-            raise ValueError(f"need 0 < headway_min < headway_max, got {self.headway_min}, {self.headway_max}")
+            raise EnvConfigError(f"acc_reward: need 0 < headway_min < headway_max, got {self.headway_min}, "
+                                 f"{self.headway_max}")
         for f in fields(self):
             if f.name != "standstill_gap" and getattr(self, f.name) < 0:
-                raise ValueError(f"ACCReward.{f.name} must be >= 0")
+                raise EnvConfigError(f"acc_reward.{f.name} must be >= 0, got {getattr(self, f.name)!r}")
         if (self.desired_speed <= 0 or self.ttc_threshold <= 0 or self.jerk_scale <= 0
                 or self.impact_speed_scale <= 0):
-            raise ValueError("desired_speed, ttc_threshold, jerk_scale and impact_speed_scale must be > 0")
+            raise EnvConfigError("acc_reward: desired_speed, ttc_threshold, jerk_scale and impact_speed_scale must be > 0")
+
+    @classmethod
+    def from_config(cls, config: Any) -> ACCReward:
+        """The reward of the env config's ``acc_reward`` dict.
+
+        Raises:
+            EnvConfigError: on a config that is not a dict, an unknown key (naming the nearest
+                known one) or a bad value.
+        """
+        if not isinstance(config, dict):
+            raise EnvConfigError(f"config['acc_reward'] must be a dict of ACCReward fields, got {config!r}")
+        check_keys(config, [f.name for f in fields(cls)], "config['acc_reward']")
+        return cls(**config)
 
     def terms(self, speed: float, gap: float, leader_speed: float | None, jerk: float,
               crashed: bool) -> dict[str, float]:

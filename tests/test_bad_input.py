@@ -106,3 +106,16 @@ def test_split_that_ends_up_empty(tmp_path):
     with pytest.raises(DataError, match="too short for a train/val/test time split"):
         split_windows(w, ps, "test", seed=0)
     assert len(split_windows(w, ps, "all")["test"]) == len(w)
+
+
+def test_an_output_path_is_checked_before_any_work_and_nothing_is_left_behind(tmp_path):
+    from crossfusor.errors import ConfigError, check_writable
+
+    check_writable("--json", tmp_path / "new" / "deeper" / "r.json")  # folders made later
+    check_writable("--json", None)
+    assert not (tmp_path / "new").exists() and list(tmp_path.iterdir()) == []  # the probe is gone
+    (tmp_path / "file").write_text("")
+    with pytest.raises(ConfigError, match=r"--out .*file/x\.pt: cannot write under .*file \(.*is not a folder\)"):
+        check_writable("--out", tmp_path / "file" / "x.pt")
+    with pytest.raises(ConfigError, match="is a folder, not a file"):
+        check_writable("--out", tmp_path)

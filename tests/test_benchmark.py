@@ -191,6 +191,26 @@ def test_benchmark_dev_split_scores_train_and_val_and_warns_of_a_model_trained_t
     assert "train+val: " in capsys.readouterr().out
 
 
+def test_too_few_samples_for_an_ensemble_or_an_unwritable_json_is_one_line_and_nothing_written(tmp_path, capsys):
+    from tests.test_model import _fitted
+
+    data = save_platoons(cv_platoons(n=6, frames=100), tmp_path / "p.npz")
+    model, _ = _fitted()
+    a, b = model.save(tmp_path / "a.pt"), model.save(tmp_path / "b.pt")
+    out = tmp_path / "out" / "r.json"
+    base = ["--data", str(data), "--split", "all", "--models", "cv,ens", "--checkpoint", f"ens={a}+{b}", "--no-progress"]
+    assert main([*base, "--samples", "1", "--json", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["error: --samples 1: ens shares its samples among its 2 members; give --samples 2 or more"]
+    assert not out.parent.exists()
+    (tmp_path / "file").write_text("")
+    assert main([*base, "--samples", "2", "--json", str(tmp_path / "file" / "r.json")]) == 2
+    captured = capsys.readouterr()
+    assert captured.err.strip() == (f"error: --json {tmp_path / 'file' / 'r.json'}: cannot write under "
+                                    f"{tmp_path / 'file'} ({tmp_path / 'file'} is not a folder)")
+    assert captured.out == ""  # refused before anything was loaded or scored
+
+
 def test_a_model_trained_on_no_perturbed_histories_is_named_when_scored_on_raw_rows(tmp_path, capsys):
     """On raw NGSIM rows, a checkpoint none of whose members' training record names perturbed
     histories (the env's default) is named as reading their noise as motion; one trained with

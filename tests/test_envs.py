@@ -297,17 +297,18 @@ def test_collect_platoons_passes_the_braking_traffic_to_the_env(tmp_path, monkey
     assert isinstance(fake_collect(1, 0, {"brake_rate": 0.0}), PlatoonSet)
 
 
-def test_batched_vec_env_matches_per_env_forecasts():
+@pytest.mark.parametrize("refresh", [1, 3])
+def test_batched_vec_env_matches_per_env_forecasts(refresh):
     from stable_baselines3.common.env_util import make_vec_env
 
     from envs.batched import BatchedForecastVecEnv
 
     kw = {"config": FAST}
-    plain = make_vec_env("CrossfusorHighway-v0", n_envs=3, seed=5,  # batched forecasts are always fresh
-                         env_kwargs={**kw, "forecast": {"predictor": "cv", "refresh_every": 1}})
+    plain = make_vec_env("CrossfusorHighway-v0", n_envs=3, seed=5,
+                         env_kwargs={**kw, "forecast": {"predictor": "cv", "refresh_every": refresh}})
     batched = BatchedForecastVecEnv(
         make_vec_env("CrossfusorHighway-v0", n_envs=3, seed=5,
-                     env_kwargs={**kw, "forecast": {"predictor": "defer"}}), predictor="cv")
+                     env_kwargs={**kw, "forecast": {"predictor": "defer"}}), predictor="cv", refresh_every=refresh)
     a, b = plain.reset(), batched.reset()
     np.testing.assert_allclose(a["forecast"], b["forecast"], atol=1e-4)
     actions = np.full((3, 1), 0.4, dtype=np.float32)
@@ -500,6 +501,11 @@ def test_an_episode_lasts_the_configured_duration_beyond_the_default_40_s():
                                                          "did you mean 'num_samples'?"),
     ({"forecast": {"predictor": "cv", "threads": 0}}, "threads must be None (torch's own setting) or an integer >= 1"),
     ({"forecast": "cv"}, "config['forecast'] must be None (no forecasts) or a dict"),
+    ({"acc_reward": {"w_speed": -1}}, "acc_reward.w_speed must be >= 0, got -1"),
+    ({"acc_reward": {"headway_min": "x"}}, "acc_reward.headway_min must be a finite number, got 'x'"),
+    ({"acc_reward": {"headway_mn": 1.0}}, "config['acc_reward']['headway_mn'] is not a setting; did you mean"),
+    ({"acc_reward": 5}, "config['acc_reward'] must be a dict of ACCReward fields, got 5"),
+    ({"acc_reward": {"standstill_gap": (2.0,)}}, "acc_reward.standstill_gap must be a pair of numbers (m)"),
 ])
 def test_an_unknown_key_or_a_bad_value_is_an_error_naming_it(config, fragment):
     from envs.errors import EnvConfigError
@@ -763,6 +769,16 @@ def test_the_online_band_starts_a_new_track_on_a_new_road_segment():
         steps = np.diff([p for _, p in t])
         assert ((steps > 0) & (steps < 45)).all(), steps  # at most 45 m in a 1 s step
     assert track.known[0] > 0
+
+
+def test_a_sampler_or_a_sample_count_the_predictor_cannot_take_is_an_env_error_at_make():
+    from envs.errors import EnvConfigError
+
+    with pytest.raises(EnvConfigError, match=r"^sampler_steps 5000: sampler_steps must be in 1\.\.200"):
+        gym.make("CrossfusorHighway-v0", config=QUICK, forecast={"sampler_steps": 5000})
+    with pytest.raises(EnvConfigError, match="^num_samples 2: crossfusor-ngsim shares its samples among its 3 "
+                                             "members; give 3 or more$"):
+        gym.make("CrossfusorHighway-v0", config=QUICK, forecast={"predictor": "crossfusor-ngsim", "num_samples": 2})
 
 
 def test_an_unknown_predictor_is_an_env_error_naming_it_and_the_known_names(tmp_path):

@@ -402,8 +402,11 @@ def test_an_ensemble_pools_its_members_samples(tmp_path):
     np.testing.assert_allclose(even, np.concatenate([a.predict(h, 2, seed=3), b.predict(h, 2, seed=4)], axis=1),
                                atol=1e-5)
     np.testing.assert_array_equal(got, ens.predict(h, num_samples=5, seed=3))
-    with pytest.raises(ValueError, match="cannot be shared among 2"):
+    assert ens.least_samples == 2 and a.least_samples == 1
+    with pytest.raises(ConfigError, match="num_samples 1: ens's samples are shared among its 2 members"):
         ens.predict(h, num_samples=1)
+    with pytest.raises(ConfigError, match=r"sampler_steps must be in 1\.\.20"):
+        a.set_sampler("ddim", 21)
     reg = Crossfusor(tiny(mode="regressor"), device="cpu")
     with pytest.raises(ValueError, match="all be stochastic or all deterministic"):
         Ensemble([a, reg])

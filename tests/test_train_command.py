@@ -213,6 +213,17 @@ def test_a_bad_flag_is_one_line_with_exit_code_2_and_nothing_written(tmp_path, c
     assert not (tmp_path / "out").exists()
 
 
+def test_a_calibration_sampler_past_the_models_steps_is_refused_before_training(tmp_path, capsys):
+    data = save_platoons(cv_platoons(n=30, frames=100), tmp_path / "p.npz")
+    out = tmp_path / "out" / "cf.pt"
+    assert main(["--data", str(data), "--epochs", "1", "--max-train-windows", "16", "--val-windows", "8",
+                 "--val-samples", "1", "--calibrate-samplers", "ddim10,ddim500", "--out", str(out),
+                 "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == "error: --calibrate-samplers ddim500: the model has 200 diffusion steps", err
+    assert not out.parent.exists()
+
+
 @pytest.mark.parametrize("flags, says", [
     (["--device", "bogus"], "error: --device must be auto, cpu, cuda or cuda:N, got 'bogus'"),
     (["--pair-data", "{tmp}/pairs", "--split", "paper"], "error: --pair-data needs --split test"),

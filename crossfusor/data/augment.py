@@ -5,10 +5,9 @@ missing follower; and, for training only, a common speed offset of the whole pla
 Used two ways with one implementation:
 
 * in training (`Crossfusor.fit(..., augment=...)`, ``train_predictor.py --augment-*``: the
-  noise, length errors and a missing follower; training on a tracker's smoothing measured no
-  gain on val, benchmarks/RESULTS.md): each batch's histories are perturbed afresh, a random
-  share of windows each time, so that a model trained on smoothed reconstructions also meets
-  raw-looking inputs;
+  noise, length errors, a missing follower and the speed offset): each batch's histories are
+  perturbed afresh, a random share of windows each time, so that a model trained on smoothed
+  reconstructions also meets raw-looking inputs;
 * in evaluation (``crossfusor-benchmark --perturb ...``): every scored history is
   perturbed once (seeded), to measure how a model degrades under each perturbation.
 

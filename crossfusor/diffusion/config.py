@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from crossfusor.dictconfig import DictConfig
+from crossfusor.errors import ConfigError
 
 MODES = ("diffusion", "regressor")
 ANCHORS = ("cv", "idm")
@@ -64,21 +65,21 @@ class CrossfusorConfig(DictConfig):
     def __post_init__(self) -> None:
         object.__setattr__(self, "unet_channels", tuple(int(c) for c in self.unet_channels))
         if self.mode not in MODES:
-            raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
+            raise ConfigError(f"mode must be one of {MODES}, got {self.mode!r}")
         if self.anchor not in ANCHORS:
-            raise ValueError(f"anchor must be one of {ANCHORS}, got {self.anchor!r}")
+            raise ConfigError(f"anchor must be one of {ANCHORS}, got {self.anchor!r}")
         if self.embed % self.heads:
-            raise ValueError(f"embed ({self.embed}) must be a multiple of heads ({self.heads})")
+            raise ConfigError(f"embed ({self.embed}) must be a multiple of heads ({self.heads})")
         if not 0 < self.beta_start < self.beta_end < 1:
-            raise ValueError(f"need 0 < beta_start < beta_end < 1, got {self.beta_start}, {self.beta_end}")
+            raise ConfigError(f"need 0 < beta_start < beta_end < 1, got {self.beta_start}, {self.beta_end}")
         positive = ("gru_hidden", "gru_layers", "embed", "heads", "ff", "steps")
         for name in positive:
             if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
         if len(self.unet_channels) < 1 or min(self.unet_channels) < 1:
-            raise ValueError(f"unet_channels must be positive, got {self.unet_channels}")
+            raise ConfigError(f"unet_channels must be positive, got {self.unet_channels}")
         if self.sigma_weight < 0:
-            raise ValueError(f"sigma_weight must be >= 0, got {self.sigma_weight}")
+            raise ConfigError(f"sigma_weight must be >= 0, got {self.sigma_weight}")
 
     def to_dict(self) -> dict[str, Any]:
         d = super().to_dict()

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from crossfusor.data.windows import History
+from crossfusor.errors import ConfigError
 from crossfusor.predictor import Predictor
 
 #: Where a member's checkpoint meta keeps the factors of the ensembles it belongs to.
@@ -51,6 +52,10 @@ class Ensemble(Predictor):
         self.members, self.name = list(members), name
         self.stochastic = kinds.pop()
         self.spread_scale: dict[str, list[float]] = {}  # sampler spec -> [50], the pooled band
+
+    @property
+    def least_samples(self) -> int:  # type: ignore[override]
+        return len(self.members) if self.stochastic else 1
 
     @classmethod
     def from_files(cls, members: list[Predictor], paths: list[str | Path],
@@ -148,8 +153,8 @@ class Ensemble(Predictor):
                            axis=0)
         m = len(self.members)
         if num_samples < m:
-            raise ValueError(f"{self.name}: {num_samples} samples cannot be shared among {m} "
-                             f"members; ask for at least {m}")
+            raise ConfigError(f"num_samples {num_samples}: {self.name}'s samples are shared among its {m} "
+                              f"members; ask for at least {m}", field="num_samples")
         counts = [num_samples // m + (k < num_samples % m) for k in range(m)]
         draws = [member.predict(history, n, seed + k) for k, (member, n)
                  in enumerate(zip(self.members, counts))]

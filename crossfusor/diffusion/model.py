@@ -102,9 +102,9 @@ class Crossfusor(Predictor):
 
     def set_sampler(self, sampler: str, steps: int = 10) -> Crossfusor:
         if sampler not in SAMPLERS:
-            raise ValueError(f"sampler must be one of {SAMPLERS}, got {sampler!r}")
+            raise ConfigError(f"sampler must be one of {SAMPLERS}, got {sampler!r}", field="sampler")
         if not 1 <= steps <= self.config.steps:
-            raise ValueError(f"sampler_steps must be in 1..{self.config.steps}, got {steps}")
+            raise ConfigError(f"sampler_steps must be in 1..{self.config.steps}, got {steps}", field="sampler_steps")
         self.sampler, self.sampler_steps = sampler, steps
         return self
 
@@ -112,7 +112,7 @@ class Crossfusor(Predictor):
         """Centre each window's samples on their own mean ("samples") or on the prior mean
         mu ("prior-mean"); see the module's docstring."""
         if centre not in CENTRES:
-            raise ValueError(f"centre must be one of {CENTRES}, got {centre!r}")
+            raise ConfigError(f"centre must be one of {CENTRES}, got {centre!r}", field="centre")
         self.centre = centre
         return self
 

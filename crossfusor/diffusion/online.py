@@ -3,7 +3,7 @@ latest outcomes: a 90% band (conformal prediction) and a lean toward a physics m
 combination of forecasts).
 
 A band fitted offline holds where the errors look like those of its calibration windows and
-nowhere else: the shipped ensemble's covers 80-86% of the later US-101 test block at 3-5 s and
+nowhere else: the shipped ensemble's covers 80-85% of the later US-101 test block at 3-5 s and
 95-97% of a recording period its members never saw (benchmarks/RESULTS.md, "Samplers and
 calibration"). In use, a forecast's truth at future frame t is known t + 1 frames after it was
 made. `OnlineBand` keeps, per future frame, the latest `window` of those outcomes as the

@@ -8,7 +8,7 @@ Prints one section per source, raw NGSIM rows first (RMSE at 1-5 s, ADE, FDE in 
 the paper's unit; RMSE / CV; the 90% band's coverage, as calibrated offline and as recalibrated
 online on the outcomes known at each window's frame), then the pooled figure as a
 secondary one; with --json, the full metrics in feet and metres. Learned baselines
-(KF, IDM, V-LSTM) are fitted on the same train windows as the models they meet:
+(KF, IDM, V-LSTM, the plain GRU) are fitted on the same train windows as the models they meet:
 give `--pair-data` as the model's training had it, or `--fit-data` for another
 data set's train block (cross-dataset scoring with `--split all`). `--split dev` scores
 the train and val blocks together, for choices on a recording no model trained on while its
@@ -45,7 +45,7 @@ from crossfusor.diffusion.bands import roughness
 from crossfusor.diffusion.calibration import parse_spec
 from crossfusor.diffusion.online import (LEVEL, MIN_OUTCOMES, WINDOW, inside, least_outcomes, replay_blend,
                                          replay_coverage)
-from crossfusor.errors import CheckpointError, ConfigError, DataError
+from crossfusor.errors import CheckpointError, ConfigError, DataError, check_writable
 from crossfusor.evaluation.bootstrap import LEAST_RESAMPLES, cluster_intervals, time_clusters
 from crossfusor.evaluation.metrics import HORIZON_INDEX, sample_errors, to_feet
 from crossfusor.registry import SHIPPED_NAMES, available, checkpoint_paths, make_predictor
@@ -191,6 +191,8 @@ def validate(args: argparse.Namespace) -> None:
     for flag, path in (("--plot", args.plot), ("--online-plot", args.online_plot)):
         if path and path.suffix.lower() not in PLOT_SUFFIXES:
             raise ConfigError(f"{flag} {path}: the file must end in one of {', '.join(PLOT_SUFFIXES)}")
+    for flag, path in (("--json", args.json), ("--plot", args.plot), ("--online-plot", args.online_plot)):
+        check_writable(flag, path)
     if args.online_plot and not online_windows(args.online_window):
         raise ConfigError("--online-plot draws the band recalibrated online: give --online-window N, not 0")
     if args.online_blend:
@@ -398,6 +400,9 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
     model = make_predictor(base, ckpts.get(base), args.device)
     if sampler:
         set_sampler(model, sampler)
+    if model.stochastic and args.samples < model.least_samples:
+        raise ConfigError(f"--samples {args.samples}: {name} shares its samples among its {model.least_samples} "
+                          f"members; give --samples {model.least_samples} or more")
     members = getattr(model, "members", [model])
     warnings = [w for m in members for w in checkpoint_warnings(getattr(m, "meta", None), args)]
     raw = raw_warning([getattr(m, "meta", None) for m in members], data, args.input_filter)

@@ -39,7 +39,7 @@ from crossfusor.diffusion.calibration import (CALIBRATION_SAMPLES, CALIBRATION_W
                                               calibration_record, parse_spec)
 from crossfusor.diffusion.config import ANCHORS, CrossfusorConfig
 from crossfusor.diffusion.model import Crossfusor
-from crossfusor.errors import CheckpointError, ConfigError, DataError, flag_error
+from crossfusor.errors import CheckpointError, ConfigError, DataError, check_writable, flag_error
 from crossfusor.training import LR_SCHEDULES, TrainConfig, check_device, distributed, resolve_device
 
 DEFAULTS = TrainConfig()
@@ -199,6 +199,7 @@ def validate(args: argparse.Namespace) -> TrainConfig:
         raise ConfigError(f"--augment-* flags train Crossfusor or the regressor, not --model {args.model}")
     if Augmentation.from_flag("--val-perturb", args.val_perturb).active and args.model in ("lstm", "gru"):
         raise ConfigError(f"--val-perturb chooses epochs of Crossfusor or the regressor, not --model {args.model}")
+    check_writable("--out", args.out)
     for flag, name, least in AT_LEAST:
         value = getattr(args, name)
         if value is not None and value < least:
@@ -337,6 +338,19 @@ def join_ranks(args: argparse.Namespace) -> distributed.World:
     return world
 
 
+def check_calibration_steps(args: argparse.Namespace, resumed: Crossfusor | None) -> None:
+    """ConfigError for a --calibrate-samplers spec with more steps than the model to be trained
+    has (its own config when resumed), before the data is read or anything trained."""
+    if args.model in ("lstm", "gru") or args.no_calibration:
+        return
+    config = resumed.config if resumed is not None else model_config(args)
+    if config.mode != "diffusion":
+        return
+    for spec in args.calibrate_samplers.split(","):
+        if parse_spec(spec, config.steps)[1] > config.steps:
+            raise ConfigError(f"--calibrate-samplers {spec}: the model has {config.steps} diffusion steps")
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
         return _main(argv)
@@ -354,6 +368,7 @@ def _main(argv: list[str] | None = None) -> int:
         if resolve_device(args.device).type == "cpu":
             torch.set_num_threads(args.threads)
         resumed = load_resumed(args)
+        check_calibration_steps(args, resumed)
         platoons, train, val = load_split(args)
     except (ConfigError, DataError, CheckpointError) as exc:
         if distributed.current().main:
