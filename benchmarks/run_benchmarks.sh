@@ -540,12 +540,15 @@ done
 # (period-dev-ens-speed-*.json); they would then be trained on all data and must win train_all.sh's rule
 last_phase share1 runs/period-share1-speed.pt $SPEED
 last_phase range runs/period-range-speed.pt $SPEED
-ES="--checkpoint ens-all=$ENS3"
-ES="$ES --checkpoint ens-speed=runs/period-speed.pt+runs/period-share1-speed.pt+runs/period-range-speed.pt"
-for p in noise:0.08 noise:0.12; do
-  $B $DEV3 --perturb $p --models cv,ens-all:ddim10+mu,ens-speed:ddim10+mu $ES \
-    --by-speed 2,5,10 --json $R/period-dev-ens-speed-${p/:/}.json
-done
+# dev_vs_all NAME MEMBERS: the '+'-joined MEMBERS as ens-NAME beside ens-all on the period's train and
+# val blocks with noise:0.08 and noise:0.12 (mu, 3 samples), into period-dev-ens-NAME-*.json
+dev_vs_all() {
+  for p in noise:0.08 noise:0.12; do
+    $B $DEV3 --perturb $p --models cv,ens-all:ddim10+mu,ens-$1:ddim10+mu --checkpoint ens-all=$ENS3 \
+      --checkpoint ens-$1=$2 --by-speed 2,5,10 --json $R/period-dev-ens-$1-${p/:/}.json
+  done
+}
+dev_vs_all speed runs/period-speed.pt+runs/period-share1-speed.pt+runs/period-range-speed.pt
 # They did not win: mean 0.6629 against 0.6550 with noise:0.08 (worse at every horizon, 0.016 at 1 s)
 # and 0.6540 against 0.6534 with noise:0.12, so they were not trained on all data
 # The offset with a stop speed (--augment-speed-stop 2: a window with a speed under 2 m/s keeps its
@@ -562,13 +565,8 @@ STOP="$SPEED --augment-speed-stop 2"
 last_phase aug runs/period-stop.pt $STOP
 last_phase share1 runs/period-share1-stop.pt $STOP
 last_phase range runs/period-range-stop.pt $STOP
-ES="--checkpoint ens-all=$ENS3"
-ES="$ES --checkpoint ens-stop=runs/period-stop.pt+runs/period-share1-stop.pt+runs/period-range-stop.pt"
-for p in noise:0.08 noise:0.12; do
-  $B $DEV3 --perturb $p --models cv,ens-all:ddim10+mu,ens-stop:ddim10+mu $ES \
-    --by-speed 2,5,10 --json $R/period-dev-ens-stop-${p/:/}.json
-done
-# The same, its members retrained by the commands above (period-aug.pt's
+dev_vs_all stop runs/period-stop.pt+runs/period-share1-stop.pt+runs/period-range-stop.pt
+# The shipped recipe's three trained without the period ($PE), their members retrained by the commands above (period-aug.pt's
 # command is period-noema.pt's below), with the band recalibrated online and the forecast leaned
 # online toward IDM (period-heldout-online-*.json): a measurement of the two online options on a
 # new period
