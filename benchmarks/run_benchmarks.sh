@@ -453,13 +453,18 @@ for v in std speed; do
   python train_predictor.py --data $I --pair-data $I --seed 0 --no-progress --epochs 3 $AUG $X \
     --val-perturb noise:0.12 --out runs/only-I80-$v-s0.pt
 done
-$B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,idm,std,speed \
-  --checkpoint std=runs/only-I80-std-s0.pt --checkpoint speed=runs/only-I80-speed-s0.pt --by-speed 2,5,10 \
-  --json $R/cross-speed-i80-to-us101.json
-for p in none noise:0.12; do
-  $B --data $I --split val --samples 10 --perturb $p --models cv,std,speed --checkpoint std=runs/only-I80-std-s0.pt \
-    --checkpoint speed=runs/only-I80-speed-s0.pt --json $R/cross-speed-i80-val-${p/:/}.json
-done
+# i80_vs_std NAME: runs/only-I80-NAME-s0.pt beside only-I80-std-s0.pt, across (on raw US-101,
+# cross-NAME-i80-to-us101.json) and on I-80 val as recorded and with noise:0.12 (cross-NAME-i80-val-*.json)
+i80_vs_std() {
+  $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,idm,std,$1 \
+    --checkpoint std=runs/only-I80-std-s0.pt --checkpoint $1=runs/only-I80-$1-s0.pt --by-speed 2,5,10 \
+    --json $R/cross-$1-i80-to-us101.json
+  for p in none noise:0.12; do
+    $B --data $I --split val --samples 10 --perturb $p --models cv,std,$1 --checkpoint std=runs/only-I80-std-s0.pt \
+      --checkpoint $1=runs/only-I80-$1-s0.pt --json $R/cross-$1-i80-val-${p/:/}.json
+  done
+}
+i80_vs_std speed
 # The same with a stop speed (--augment-speed-stop 2, as for the ensemble's last phases below): slow
 # I-80 windows with a stop keep their speeds and no window is lowered into one. Rule, written before
 # its scores, the one above: it replaces only-I80-std-s0.pt's recipe in the check (its three seeds then
@@ -468,13 +473,7 @@ done
 # CV at any horizon; otherwise the flag goes
 python train_predictor.py --data $I --pair-data $I --seed 0 --no-progress --epochs 3 $AUG $SPEED \
   --augment-speed-stop 2 --val-perturb noise:0.12 --out runs/only-I80-stop-s0.pt
-$B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,idm,std,stop \
-  --checkpoint std=runs/only-I80-std-s0.pt --checkpoint stop=runs/only-I80-stop-s0.pt --by-speed 2,5,10 \
-  --json $R/cross-stop-i80-to-us101.json
-for p in none noise:0.12; do
-  $B --data $I --split val --samples 10 --perturb $p --models cv,std,stop --checkpoint std=runs/only-I80-std-s0.pt \
-    --checkpoint stop=runs/only-I80-stop-s0.pt --json $R/cross-stop-i80-val-${p/:/}.json
-done
+i80_vs_std stop
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
