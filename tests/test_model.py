@@ -493,6 +493,23 @@ def test_calibration_refuses_bad_input_in_one_line_with_exit_code_2(flags, says,
     assert (tmp_path / "m.pt").read_bytes() == before and not (tmp_path / "c.pt").exists()
 
 
+def test_calibration_refuses_a_sampler_past_the_models_steps_or_too_few_samples_for_an_ensemble(tmp_path, capsys):
+    """checked once the checkpoint is read, before the data is: one line, nothing rewritten."""
+    from crossfusor.diffusion.calibration import main as calibrate_main
+
+    model, _ = _fitted()  # 20 diffusion steps
+    paths = [model.save(tmp_path / f"m{k}.pt") for k in range(3)]
+    before = paths[0].read_bytes()
+    missing = str(tmp_path / "missing.txt")  # the data would be refused after these checks
+    for argv, says in ((["--checkpoint", str(paths[0]), "--samplers", "ddim10,ddim25"],
+                        "error: --samplers ddim25: the model has 20 diffusion steps"),
+                       (["--checkpoint", "+".join(map(str, paths)), "--samples", "2"],
+                        "error: --samples 2: the ensemble shares its samples among its 3 members; give 3 or more")):
+        assert calibrate_main([*argv, "--data", missing]) == 2
+        assert capsys.readouterr().err.strip() == says
+    assert paths[0].read_bytes() == before
+
+
 def test_an_idm_anchored_model_learns_the_residual_over_a_fitted_idm(tmp_path):
     """anchor="idm": the target is the future less an IDM rollout whose parameters are
     fitted on the train part and saved, so the forecast is that rollout plus what the

@@ -214,6 +214,13 @@ def _run(args: argparse.Namespace) -> int:
         model = Crossfusor.load(args.checkpoint, device="cpu")
     if not model.stochastic:
         raise ConfigError(f"--checkpoint {args.checkpoint}: a deterministic model has no spread to calibrate")
+    steps = (model.members[0] if len(paths) > 1 else model).config.steps
+    for spec in specs:  # the steps each sampler asks for, before the data is read
+        if parse_spec(spec, steps)[1] > steps:
+            raise ConfigError(f"--samplers {spec}: the model has {steps} diffusion steps")
+    if len(paths) > 1 and args.samples < model.least_samples:
+        raise ConfigError(f"--samples {args.samples}: the ensemble shares its samples among its "
+                          f"{model.least_samples} members; give {model.least_samples} or more")
     meta = model.members[0].meta if len(paths) > 1 else model.meta  # how it was trained
     speed = meta.get("speed", "published")  # the NGSIM speeds it was trained on
     sources = [load_platoons(d, speed=speed, progress=False) for d in args.data]
