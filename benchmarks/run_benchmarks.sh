@@ -158,7 +158,7 @@ last_phase() {
     share1) set -- $AUG1 --val-perturb noise:0.12 "$@" ;;
     range) set -- ${AUG/--augment-noise 0.12/--augment-noise 0.16 --augment-noise-min 0.04} --val-perturb noise:0.04-0.16 "$@" ;;
   esac
-  python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine "$@" \
+  ${RUN:-python} train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine "$@" \
     --resume ${FROM:-runs/period-plain.pt} --no-calibration --out $out
 }
 # The plain epochs, trained without the period: plain_phase NAME [FLAGS...] writes runs/NAME-3.pt
@@ -471,9 +471,12 @@ i80_vs_std speed
 # retrained with it) if across (cross-stop-i80-to-us101.json) it is lower at 3 or more horizons and on
 # I-80 val as recorded and with noise:0.12 (cross-stop-i80-val-*.json) it gives up no more than 0.01 of
 # CV at any horizon; otherwise the flag goes
-python train_predictor.py --data $I --pair-data $I --seed 0 --no-progress --epochs 3 $AUG $SPEED \
+at_commit 1777ae5 train_predictor.py --data $I --pair-data $I --seed 0 --no-progress --epochs 3 $AUG $SPEED \
   --augment-speed-stop 2 --val-perturb noise:0.12 --out runs/only-I80-stop-s0.pt
 i80_vs_std stop
+# It did not pass: across 0.891 / 0.780 / 0.724 / 0.709 / 0.713 against 0.930 / 0.816 / 0.774 / 0.780
+# / 0.809, but on I-80 val as recorded 0.755 / 0.672 / 0.612 / 0.560 / 0.526 against 0.481 / 0.460 /
+# 0.479 / 0.480 / 0.489 (0.27 worse at 1 s), and 0.05-0.08 worse with noise:0.12
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
@@ -561,10 +564,13 @@ dev_vs_all speed runs/period-speed.pt+runs/period-share1-speed.pt+runs/period-ra
 # rule. Otherwise the flag is removed. The reading holds if with 0.08 m at 2-5 m/s the cost against
 # the three without any offset is under 0.01 at 1 s (0.034 with the offset alone)
 STOP="$SPEED --augment-speed-stop 2"
-last_phase aug runs/period-stop.pt $STOP
-last_phase share1 runs/period-share1-stop.pt $STOP
-last_phase range runs/period-range-stop.pt $STOP
+RUN="at_commit 1777ae5" last_phase aug runs/period-stop.pt $STOP
+RUN="at_commit 1777ae5" last_phase share1 runs/period-share1-stop.pt $STOP
+RUN="at_commit 1777ae5" last_phase range runs/period-range-stop.pt $STOP
 dev_vs_all stop runs/period-stop.pt+runs/period-share1-stop.pt+runs/period-range-stop.pt
+# They did not win: mean 0.6676 against 0.6550 with noise:0.08 and 0.6573 against 0.6534 with
+# noise:0.12, worse at every horizon at both; at 2-5 m/s the cost at 1 s is 0.023, so the reading
+# does not hold. With the I-80 model's (above) the flag was removed; its commands run at 1777ae5
 # The shipped recipe's three trained without the period ($PE), their members retrained by the commands above (period-aug.pt's
 # command is period-noema.pt's below), with the band recalibrated online and the forecast leaned
 # online toward IDM (period-heldout-online-*.json): a measurement of the two online options on a

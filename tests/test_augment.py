@@ -163,28 +163,6 @@ def test_a_speed_offset_moves_the_whole_platoon_and_its_future_by_frame():
     assert not Augmentation(speed_offset=5.0).active and Augmentation(speed_offset=5.0, speed_share=0.1).active
 
 
-def test_a_stop_speed_leaves_stops_as_recorded_and_keeps_moving_traffic_moving():
-    """With speed_stop S: no offset where the slowest observed speed is under S; elsewhere
-    offsets spread over what is left of [-A, A], none piled at the bound."""
-    b = 400
-    v = torch.full((b, 3, 30), 12.0, dtype=torch.float64)
-    v[: b // 4, 1, 10:20] = 0.5  # a quarter of the windows hold a stop
-    v[b // 4: b // 2] = 3.0  # a quarter creep: at most 1 m/s lower before reaching S
-    x = torch.cumsum(v, dim=-1) * 0.1
-    gap = torch.full((b, 2, 30), 10.0, dtype=torch.float64)
-    aug = Augmentation(speed_offset=10.0, speed_share=1.0, speed_stop=2.0)
-    c = perturb(x, v, gap, aug, torch.Generator().manual_seed(0)).speed_offset.numpy()
-    np.testing.assert_array_equal(c[: b // 4], 0.0)
-    creep, fast = c[b // 4: b // 2], c[b // 2:]
-    assert creep.min() >= -1.0 - 1e-12 and np.mean(creep < -0.5) > 0.01 and np.mean(np.isclose(creep, -1.0)) == 0
-    assert fast.min() >= -10.0 and fast.max() <= 10.0 and (fast < -8).any() and (fast > 8).any()
-    old = perturb(x, v, gap, Augmentation(speed_offset=10.0, speed_share=1.0), torch.Generator().manual_seed(0))
-    assert np.isclose(old.speed_offset.numpy()[b // 4: b // 2], -3.0).mean() > 0.3  # without S: piled at the floor
-    for bad in ({"speed_stop": 2.0}, {"speed_offset": 5.0, "speed_share": 0.5, "speed_stop": -1.0}):
-        with pytest.raises(ConfigError, match="speed_stop"):
-            Augmentation(**bad)
-
-
 def test_a_speed_offset_with_noise_keeps_the_future_in_the_frame_the_model_sees():
     """The recipe as trained: noise (a shift of the origin) and a speed offset together."""
     from crossfusor.data.augment import perturb_scored, perturb_windows
@@ -296,7 +274,7 @@ def test_training_with_augmentation_records_it_and_the_command_takes_its_flags(t
     assert chosen["val_perturb"] is None and chosen["val_rmse_5s_m"] != meta["val_rmse_5s_m"]
     for bad in (["--augment-share", "2"], ["--augment-noise", "-1"], ["--val-perturb", "blur:1"],
                 ["--augment-noise-min", "0.5"], ["--augment-speed-offset", "-2"], ["--augment-speed-share", "0.3"],
-                ["--augment-speed-offset", "5", "--augment-speed-share", "1.5"], ["--augment-speed-stop", "2"]):
+                ["--augment-speed-offset", "5", "--augment-speed-share", "1.5"]):
         assert main(["--data", str(data), *bad, "--out", str(tmp_path / "x.pt")]) == 2
         assert not (tmp_path / "x.pt").exists()
     shifted = tmp_path / "shifted.pt"

@@ -51,11 +51,8 @@ constant velocity. It shows a model its sources' car following at speeds they we
 at, so that it does not extrapolate in speed alone (a model trained on fast traffic reading slow
 traffic). Not a physical symmetry (the gap a driver keeps grows with speed), hence a share of the
 windows. c is drawn uniformly from [-A, A] and raised where needed so that no observed speed
-falls below 0. With a stop speed S (`speed_stop`), a window whose slowest observed speed is under
-S keeps its speeds, and c is drawn uniformly from what is left of [-A, A] once the window's
-slowest observed speed stays at S or more: stop-and-go is never lifted into moving traffic, and
-moving traffic is never lowered into stops. It moves the future by frame (c t), not by a constant,
-so `perturb_history` refuses it; `perturb_scored` and `perturb_windows` carry it into the future.
+falls below 0. It moves the future by frame (c t), not by a constant, so `perturb_history` refuses
+it; `perturb_scored` and `perturb_windows` carry it into the future.
 """
 
 from __future__ import annotations
@@ -113,9 +110,6 @@ class Augmentation(DictConfig):
             none), drawn from [-A, A] for a share `speed_share` of the windows, apart from
             `share`.
         speed_share: share of windows that get the speed offset.
-        speed_stop: a stop speed S [m/s] for the offset (0: none): windows whose slowest
-            observed speed is under S get none, and no window's offset takes its slowest
-            observed speed under S.
         noisy_future: evaluation only: the position noise goes on through the future (the
             module's docstring), as a raw source's recorded future carries it.
     """
@@ -131,12 +125,10 @@ class Augmentation(DictConfig):
     assumed_length: float = 0.0
     speed_offset: float = 0.0
     speed_share: float = 0.0
-    speed_stop: float = 0.0
     noisy_future: bool = False
 
     def __post_init__(self) -> None:
-        for name in ("noise_m", "noise_min_m", "noise_frames", "length_m", "assumed_length", "speed_offset",
-                     "speed_stop"):
+        for name in ("noise_m", "noise_min_m", "noise_frames", "length_m", "assumed_length", "speed_offset"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ConfigError(f"{name} must be a finite number >= 0, got {value!r}", field=name)
@@ -150,8 +142,6 @@ class Augmentation(DictConfig):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and 0.0 <= value <= 1.0):
                 raise ConfigError(f"{name} must be a share in [0, 1], got {value!r}", field=name)
-        if self.speed_stop > 0 and not self.speed_offset > 0:
-            raise ConfigError(f"speed_stop ({self.speed_stop} m/s) needs a speed offset A > 0", field="speed_stop")
         if not isinstance(self.noisy_future, bool):
             raise ConfigError(f"noisy_future must be true or false, got {self.noisy_future!r}", field="noisy_future")
         if self.noisy_future and self.smooth > 0:
@@ -354,18 +344,12 @@ def perturb(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentati
 
 def _speed_offset(v: torch.Tensor, aug: Augmentation, gen: torch.Generator) -> torch.Tensor:
     """[B] (m/s) a share `aug.speed_share` of the windows get an offset drawn from
-    [-aug.speed_offset, aug.speed_offset], raised to keep every observed speed at 0 or more; with
-    `aug.speed_stop` S, none where the slowest observed speed is under S, and elsewhere drawn
-    uniformly from [max(-A, S - slowest), A]."""
+    [-aug.speed_offset, aug.speed_offset], raised to keep every observed speed at 0 or more."""
     b, device = v.shape[0], v.device
     draw = (2 * torch.rand(b, generator=gen, device=device, dtype=v.dtype) - 1) * aug.speed_offset
     hit = torch.rand(b, generator=gen, device=device) < aug.speed_share
-    slowest = v.amin(dim=(1, 2))
-    if aug.speed_stop > 0:
-        low = torch.clamp(aug.speed_stop - slowest, min=-aug.speed_offset)
-        draw = low + (draw + aug.speed_offset) / (2 * aug.speed_offset) * (aug.speed_offset - low)
-        return torch.where(hit & (slowest >= aug.speed_stop), draw, torch.zeros_like(draw))
-    return torch.where(hit, torch.maximum(draw, -slowest.clamp(min=0)), torch.zeros_like(draw))
+    floor = -v.amin(dim=(1, 2)).clamp(min=0)
+    return torch.where(hit, torch.maximum(draw, floor), torch.zeros_like(draw))
 
 
 def _smooth(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentation,
