@@ -50,6 +50,10 @@ $B $D --split val --samples 10 --models cv,full,no-noise-scaling,no-history-enco
   --checkpoint no-history-encoding=runs/platoons-small.pt --json $R/ablations-val.json
 $B $D --split val --samples 10 --models cv,no-cross-attention \
   --checkpoint no-cross-attention=runs/platoons-no-cross-attention.pt --json $R/ablation-no-cross-attention-val.json
+# The learned prior mean against the paper's zero-mean prior (--no-prior-mean), the full network
+# retrained beside it by its command: a measurement for the ablation table, nothing chosen on it
+$B $D --split val --samples 10 --models cv,full,no-prior-mean --checkpoint full=runs/platoons-cv.pt \
+  --checkpoint no-prior-mean=runs/platoons-no-prior-mean.pt --json $R/ablation-no-prior-mean-val.json
 # Across data sets: Crossfusor trained on one source alone, baselines fitted on its train
 # block, every model scored on the other source
 for src in US101 I80; do

@@ -275,6 +275,9 @@ python train_predictor.py $D $S --epochs 10 --anchor idm --out runs/platoons-idm
 python train_predictor.py $D $S --epochs 10 --no-noise-scaling --out runs/platoons-no-noise-scaling.pt
 python train_predictor.py $D $S --epochs 10 --no-history-encoding --out runs/platoons-small.pt
 python train_predictor.py $D $S --epochs 10 --no-cross-attention --out runs/platoons-no-cross-attention.pt
+# ... and the design's one addition to the paper's network, the learned prior mean (the paper's
+# zero-mean prior instead)
+python train_predictor.py $D $S --epochs 10 --no-prior-mean --out runs/platoons-no-prior-mean.pt
 # The default `crossfusor` (the env's, crossfusor/pretrained/crossfusor-mixed.pt): crossfusor-ngsim
 # as first trained (no perturbations: the env's histories are exact), warm-started on NGSIM plus 20 episodes of rollout platoons, 2 annealed epochs; calibrated for
 # the env's sampler (DDIM-1, 8 samples, centred on the prior mean) and the benchmark's (DDIM-10, 20).
