@@ -573,7 +573,7 @@ RUN="at_commit 1777ae5" last_phase share1 runs/period-share1-stop.pt $STOP
 RUN="at_commit 1777ae5" last_phase range runs/period-range-stop.pt $STOP
 dev_vs_all stop runs/period-stop.pt+runs/period-share1-stop.pt+runs/period-range-stop.pt
 # They did not win: mean 0.6676 against 0.6550 with noise:0.08 and 0.6573 against 0.6534 with
-# noise:0.12, worse at every horizon at both; at 2-5 m/s the cost at 1 s is 0.023, so the reading
+# noise:0.12, worse at every horizon at both; at 2-5 m/s the cost at 1 s is 0.022, so the reading
 # does not hold. With the I-80 model's (above) the flag was removed; its commands run at 1777ae5
 # The shipped recipe's three trained without the period ($PE), their members retrained by the commands above (period-aug.pt's
 # command is period-noema.pt's below), with the band recalibrated online and the forecast leaned
@@ -810,7 +810,7 @@ for p in none noise:0.12; do
     --online-blend idm --online-blend-speeds 2,5,10 --json $R/lean-speeds-val-${p/:/}.json
 done
 # The other direction with the US-101 model of cross-aug-us101-to-i80.json's commands above, trained
-# again by the tree's code (runs/only-US101-aug.pt)
+# again by its command (runs/only-US101-aug.pt)
 $B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 --models cv,idm,aug \
   --checkpoint aug=runs/only-US101-aug.pt --online-blend idm --by-speed 2,5,10 --json $R/lean-cross-us101-to-i80.json
 $B $D --pair-data $I --pair-data $U --split test --samples 21 --models cv,idm,crossfusor-ngsim \

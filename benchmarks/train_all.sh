@@ -311,7 +311,7 @@ python train_predictor.py $D $R $P $S $F $A --resume crossfusor/pretrained/cross
 # The ACC agent's recipe (agents/pretrained/acc-sac-crossfusor.zip and its JSON), and its
 # shipping rule: the run with the fewest collisions on validation episodes 50-99, then the
 # highest reward per step (benchmarks/ship_agent.py). The shipped agent is seed 0 of this recipe,
-# trained with the forecasts of the default forecaster as first trained (by-platoon split), picked against seed 1 of it and
+# trained with the forecasts of the default forecaster's by-platoon-split checkpoint, picked against seed 1 of it and
 # seed 2 of the same recipe without set speed, TTC features, impact term, demonstrations and
 # brake headroom (its JSON lists the three).
 for s in 0 1 2; do

@@ -24,7 +24,6 @@ from crossfusor.data.windows import History
 from crossfusor.predictor import Predictor
 from envs.errors import EnvConfigError
 from envs.forecast import DEFAULT_HORIZONS, Forecaster, stale_samples
-from envs.settings import is_integer
 
 
 class BatchedForecastVecEnv(VecEnvWrapper):
@@ -49,10 +48,8 @@ class BatchedForecastVecEnv(VecEnvWrapper):
                  sampler_steps: int | None = 1, device: str = "cpu", threads: int | None = 1,
                  runtime: str = "torch", refresh_every: int = 3) -> None:
         super().__init__(venv)
-        if not (is_integer(refresh_every) and refresh_every >= 1):
-            raise EnvConfigError(f"refresh_every must be an integer >= 1, got {refresh_every!r}")
         self.forecaster = Forecaster(predictor, horizons_s, num_samples, sampler_steps,
-                                     device=device, threads=threads, runtime=runtime)
+                                     device=device, refresh_every=refresh_every, threads=threads, runtime=runtime)
         if self.observation_space["forecast"].shape != self.forecaster.space.shape:
             raise EnvConfigError("sub-envs' forecast horizons differ from the wrapper's")
         self.refresh_every = refresh_every

@@ -58,10 +58,11 @@ class ACCReward(DictConfig):
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            ok = (isinstance(value, (tuple, list)) and len(value) == 2 and all(is_number(v) for v in value)
-                  if f.name == "standstill_gap" else is_number(value))
+            ok = (isinstance(value, (tuple, list, np.ndarray)) and len(value) == 2
+                  and all(is_number(v) for v in value)
+                  and 0 <= value[0] <= value[1] if f.name == "standstill_gap" else is_number(value))
             if not ok:
-                allowed = "a pair of numbers (m)" if f.name == "standstill_gap" else "a finite number"
+                allowed = "a pair of gaps 0 <= low <= high (m)" if f.name == "standstill_gap" else "a finite number"
                 raise EnvConfigError(f"acc_reward.{f.name} must be {allowed}, got {value!r}")
         object.__setattr__(self, "standstill_gap", tuple(float(v) for v in self.standstill_gap))
         if not 0 < self.headway_min < self.headway_max:

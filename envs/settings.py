@@ -160,6 +160,9 @@ class ForecastSettings:
                 ("online_min", is_integer(self.online_min) and self.online_min >= 1, "an integer >= 1")):
             if not ok:
                 raise EnvConfigError(f"{name} must be {allowed}, got {getattr(self, name)!r}")
+        if self.deferred and self.refresh_every != ForecastSettings.refresh_every:
+            raise EnvConfigError("refresh_every is not read with predictor='defer' (batched): give it to "
+                                 "BatchedForecastVecEnv")
         if self.deferred and self.forecast_leader:
             raise EnvConfigError("forecast_leader is not available with predictor='defer' (batched)")
         if self.online_window is not None:

@@ -505,7 +505,9 @@ def test_an_episode_lasts_the_configured_duration_beyond_the_default_40_s():
     ({"acc_reward": {"headway_min": "x"}}, "acc_reward.headway_min must be a finite number, got 'x'"),
     ({"acc_reward": {"headway_mn": 1.0}}, "config['acc_reward']['headway_mn'] is not a setting; did you mean"),
     ({"acc_reward": 5}, "config['acc_reward'] must be a dict of ACCReward fields, got 5"),
-    ({"acc_reward": {"standstill_gap": (2.0,)}}, "acc_reward.standstill_gap must be a pair of numbers (m)"),
+    ({"acc_reward": {"standstill_gap": (2.0,)}}, "acc_reward.standstill_gap must be a pair of gaps"),
+    ({"acc_reward": {"standstill_gap": (10.0, 2.0)}}, "acc_reward.standstill_gap must be a pair of gaps 0 <= low <= high"),
+    ({"forecast": {"predictor": "defer", "refresh_every": 1}}, "refresh_every is not read with predictor='defer'"),
 ])
 def test_an_unknown_key_or_a_bad_value_is_an_error_naming_it(config, fragment):
     from envs.errors import EnvConfigError
@@ -630,6 +632,16 @@ def test_an_env_command_refuses_a_bad_flag_in_one_line_with_exit_code_2_before_w
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and says in err[0], err
     assert not out.exists()
+
+
+def test_collect_refuses_an_output_it_cannot_write_before_collecting(tmp_path, capsys):
+    from envs.collect_platoons import main
+
+    (tmp_path / "file").write_text("")
+    assert main(["--episodes", "1", "--out", str(tmp_path / "file" / "x.npz"), "--no-progress"]) == 2
+    captured = capsys.readouterr()
+    assert captured.err.strip().startswith(f"error: --out {tmp_path / 'file' / 'x.npz'}: cannot write under")
+    assert "platoons" not in captured.out  # nothing was collected
 
 
 def test_the_env_forecasts_on_onnx_runtime_as_it_does_in_torch():
@@ -774,7 +786,7 @@ def test_the_online_band_starts_a_new_track_on_a_new_road_segment():
 def test_a_sampler_or_a_sample_count_the_predictor_cannot_take_is_an_env_error_at_make():
     from envs.errors import EnvConfigError
 
-    with pytest.raises(EnvConfigError, match=r"^sampler_steps 5000: sampler_steps must be in 1\.\.200"):
+    with pytest.raises(EnvConfigError, match=r"^sampler_steps must be in 1\.\.200, got 5000$"):
         gym.make("CrossfusorHighway-v0", config=QUICK, forecast={"sampler_steps": 5000})
     with pytest.raises(EnvConfigError, match="^num_samples 2: crossfusor-ngsim shares its samples among its 3 "
                                              "members; give 3 or more$"):

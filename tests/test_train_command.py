@@ -213,6 +213,14 @@ def test_a_bad_flag_is_one_line_with_exit_code_2_and_nothing_written(tmp_path, c
     assert not (tmp_path / "out").exists()
 
 
+def test_an_output_it_cannot_write_is_refused_before_the_data_is_read(tmp_path, capsys):
+    (tmp_path / "file").write_text("")
+    out = tmp_path / "file" / "cf.pt"
+    assert main(["--data", str(tmp_path / "missing.txt"), "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"error: --out {out}: cannot write under {tmp_path / 'file'} ({tmp_path / 'file'} is not a folder)"]
+
+
 def test_a_calibration_sampler_past_the_models_steps_is_refused_before_training(tmp_path, capsys):
     data = save_platoons(cv_platoons(n=30, frames=100), tmp_path / "p.npz")
     out = tmp_path / "out" / "cf.pt"

@@ -193,6 +193,13 @@ def validate(args: argparse.Namespace) -> None:
             raise ConfigError(f"{flag} {path}: the file must end in one of {', '.join(PLOT_SUFFIXES)}")
     for flag, path in (("--json", args.json), ("--plot", args.plot), ("--online-plot", args.online_plot)):
         check_writable(flag, path)
+    ckpts = parse_checkpoints(args.checkpoint)
+    for name in _model_names(args):  # a shipped ensemble samples; a '+'-joined one is checked once loaded
+        base = name.partition(":")[0]
+        members = len(checkpoint_paths(base)) if base in SHIPPED_NAMES and base not in ckpts else 1
+        if args.samples < members:
+            raise ConfigError(f"--samples {args.samples}: {base} shares its samples among its {members} "
+                              f"members; give --samples {members} or more")
     if args.online_plot and not online_windows(args.online_window):
         raise ConfigError("--online-plot draws the band recalibrated online: give --online-window N, not 0")
     if args.online_blend:
