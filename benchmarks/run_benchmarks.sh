@@ -54,6 +54,15 @@ $B $D --split val --samples 10 --models cv,no-cross-attention \
 # retrained beside it by its command: a measurement for the ablation table, nothing chosen on it
 $B $D --split val --samples 10 --models cv,full,no-prior-mean --checkpoint full=runs/platoons-cv.pt \
   --checkpoint no-prior-mean=runs/platoons-no-prior-mean.pt --json $R/ablation-no-prior-mean-val.json
+# The retrained full network differs from the table's (RESULTS section 5): 2 epochs of its command under
+# the table's code (bbcec27) and under this one, seeds 0 and 1, scored alike (probes, nothing chosen)
+for s in 0 1; do
+  at_commit bbcec27 train_predictor.py $D --seed $s --no-progress --epochs 2 --anchor cv --no-calibration \
+    --out runs/two-old-s$s.pt
+  python train_predictor.py $D --seed $s --no-progress --epochs 2 --anchor cv --no-calibration --out runs/two-new-s$s.pt
+  $B $D --split val --samples 4 --models cv,old,new --checkpoint old=runs/two-old-s$s.pt \
+    --checkpoint new=runs/two-new-s$s.pt --json $R/two-epochs-s$s-val.json
+done
 # Across data sets: Crossfusor trained on one source alone, baselines fitted on its train
 # block, every model scored on the other source
 for src in US101 I80; do
