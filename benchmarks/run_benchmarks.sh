@@ -490,6 +490,15 @@ i80_vs_std stop
 # It did not pass: across 0.891 / 0.780 / 0.724 / 0.709 / 0.713 against 0.930 / 0.816 / 0.774 / 0.780
 # / 0.809, but on I-80 val as recorded 0.755 / 0.672 / 0.612 / 0.560 / 0.526 against 0.481 / 0.460 /
 # 0.479 / 0.480 / 0.489 (0.27 worse at 1 s), and 0.05-0.08 worse with noise:0.12
+# The same with the offset drawn upward only (--augment-speed-upward: from [0, 15] m/s, so the slow
+# I-80 windows are only ever made faster, toward US-101's speeds, and none is lowered onto a stop).
+# Rule, written before its scores, the one above: it replaces only-I80-std-s0.pt's recipe in the check
+# if across (cross-upward-i80-to-us101.json) it is lower at 3 or more horizons and on I-80 val as
+# recorded and with noise:0.12 (cross-upward-i80-val-*.json) it gives up no more than 0.01 of CV at any
+# horizon; otherwise the flag goes
+python train_predictor.py --data $I --pair-data $I --seed 0 --no-progress --epochs 3 $AUG $SPEED \
+  --augment-speed-upward --val-perturb noise:0.12 --out runs/only-I80-upward-s0.pt
+i80_vs_std upward
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
