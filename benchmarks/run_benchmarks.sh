@@ -496,9 +496,12 @@ i80_vs_std stop
 # if across (cross-upward-i80-to-us101.json) it is lower at 3 or more horizons and on I-80 val as
 # recorded and with noise:0.12 (cross-upward-i80-val-*.json) it gives up no more than 0.01 of CV at any
 # horizon; otherwise the flag goes
-python train_predictor.py --data $I --pair-data $I --seed 0 --no-progress --epochs 3 $AUG $SPEED \
+at_commit 488e2ed train_predictor.py --data $I --pair-data $I --seed 0 --no-progress --epochs 3 $AUG $SPEED \
   --augment-speed-upward --val-perturb noise:0.12 --out runs/only-I80-upward-s0.pt
 i80_vs_std upward
+# It did not pass: across 0.907 / 0.785 / 0.719 / 0.697 / 0.697, but on I-80 val as recorded 0.676 /
+# 0.600 / 0.558 / 0.511 / 0.495 (0.195 worse at 1 s) and 0.016-0.058 worse with noise:0.12; the flag
+# was removed, its command runs at 488e2ed
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with

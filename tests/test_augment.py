@@ -163,21 +163,6 @@ def test_a_speed_offset_moves_the_whole_platoon_and_its_future_by_frame():
     assert not Augmentation(speed_offset=5.0).active and Augmentation(speed_offset=5.0, speed_share=0.1).active
 
 
-def test_an_upward_speed_offset_only_ever_makes_a_window_faster():
-    b = 400
-    v = torch.full((b, 3, 30), 3.0, dtype=torch.float64)
-    x = torch.cumsum(v, dim=-1) * 0.1
-    gap = torch.full((b, 2, 30), 10.0, dtype=torch.float64)
-    up = perturb(x, v, gap, Augmentation(speed_offset=10.0, speed_share=1.0, speed_upward=True),
-                 torch.Generator().manual_seed(0)).speed_offset.numpy()
-    both = perturb(x, v, gap, Augmentation(speed_offset=10.0, speed_share=1.0),
-                   torch.Generator().manual_seed(0)).speed_offset.numpy()
-    assert up.min() >= 0 and up.max() <= 10 and up.max() > 9 and np.mean(up < 5) > 0.3
-    assert both.min() < -2.9  # without it, lowered to the floor
-    with pytest.raises(ConfigError, match="speed_upward needs a speed offset"):
-        Augmentation(speed_upward=True)
-
-
 def test_a_speed_offset_with_noise_keeps_the_future_in_the_frame_the_model_sees():
     """The recipe as trained: noise (a shift of the origin) and a speed offset together."""
     from crossfusor.data.augment import perturb_scored, perturb_windows
@@ -289,7 +274,7 @@ def test_training_with_augmentation_records_it_and_the_command_takes_its_flags(t
     assert chosen["val_perturb"] is None and chosen["val_rmse_5s_m"] != meta["val_rmse_5s_m"]
     for bad in (["--augment-share", "2"], ["--augment-noise", "-1"], ["--val-perturb", "blur:1"],
                 ["--augment-noise-min", "0.5"], ["--augment-speed-offset", "-2"], ["--augment-speed-share", "0.3"],
-                ["--augment-speed-offset", "5", "--augment-speed-share", "1.5"], ["--augment-speed-upward"]):
+                ["--augment-speed-offset", "5", "--augment-speed-share", "1.5"]):
         assert main(["--data", str(data), *bad, "--out", str(tmp_path / "x.pt")]) == 2
         assert not (tmp_path / "x.pt").exists()
     shifted = tmp_path / "shifted.pt"

@@ -110,8 +110,6 @@ class Augmentation(DictConfig):
             none), drawn from [-A, A] for a share `speed_share` of the windows, apart from
             `share`.
         speed_share: share of windows that get the speed offset.
-        speed_upward: draw the offset from [0, A] only: a slow source's windows are only ever
-            made faster.
         noisy_future: evaluation only: the position noise goes on through the future (the
             module's docstring), as a raw source's recorded future carries it.
     """
@@ -127,7 +125,6 @@ class Augmentation(DictConfig):
     assumed_length: float = 0.0
     speed_offset: float = 0.0
     speed_share: float = 0.0
-    speed_upward: bool = False
     noisy_future: bool = False
 
     def __post_init__(self) -> None:
@@ -145,10 +142,6 @@ class Augmentation(DictConfig):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and 0.0 <= value <= 1.0):
                 raise ConfigError(f"{name} must be a share in [0, 1], got {value!r}", field=name)
-        if not isinstance(self.speed_upward, bool):
-            raise ConfigError(f"speed_upward must be true or false, got {self.speed_upward!r}", field="speed_upward")
-        if self.speed_upward and not self.speed_offset > 0:
-            raise ConfigError("speed_upward needs a speed offset A > 0", field="speed_upward")
         if not isinstance(self.noisy_future, bool):
             raise ConfigError(f"noisy_future must be true or false, got {self.noisy_future!r}", field="noisy_future")
         if self.noisy_future and self.smooth > 0:
@@ -351,11 +344,9 @@ def perturb(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentati
 
 def _speed_offset(v: torch.Tensor, aug: Augmentation, gen: torch.Generator) -> torch.Tensor:
     """[B] (m/s) a share `aug.speed_share` of the windows get an offset drawn from
-    [-aug.speed_offset, aug.speed_offset] ([0, aug.speed_offset] with `aug.speed_upward`), raised to
-    keep every observed speed at 0 or more."""
+    [-aug.speed_offset, aug.speed_offset], raised to keep every observed speed at 0 or more."""
     b, device = v.shape[0], v.device
-    u = torch.rand(b, generator=gen, device=device, dtype=v.dtype)
-    draw = (u if aug.speed_upward else 2 * u - 1) * aug.speed_offset
+    draw = (2 * torch.rand(b, generator=gen, device=device, dtype=v.dtype) - 1) * aug.speed_offset
     hit = torch.rand(b, generator=gen, device=device) < aug.speed_share
     floor = -v.amin(dim=(1, 2)).clamp(min=0)
     return torch.where(hit, torch.maximum(draw, floor), torch.zeros_like(draw))

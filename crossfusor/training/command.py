@@ -75,8 +75,6 @@ def add_model_flags(p: argparse.ArgumentParser) -> None:
              "0.5) of the windows, history and future (crossfusor.data.augment); 0 = off")
     p.add_argument("--augment-speed-offset", type=float, default=0.0, metavar="A", help=speed)
     p.add_argument("--augment-speed-share", type=float, default=None, metavar="P", help="see --augment-speed-offset")
-    p.add_argument("--augment-speed-upward", action="store_true",
-                   help="with --augment-speed-offset A: the offset from [0, A] only (a slow source made faster)")
     p.add_argument("--val-perturb", default="none",
                    metavar="none|noise:M|noise:A-B|length:M|smooth:A|assume-length:L|no-follower|noisy-future",
                    help="choose the epoch on the val windows as recorded and with their histories "
@@ -157,7 +155,7 @@ def train_config(args: argparse.Namespace) -> TrainConfig:
 AUGMENT_FLAGS = {"noise_m": "--augment-noise", "noise_min_m": "--augment-noise-min",
                  "length_m": "--augment-length", "drop_follower": "--augment-drop-follower",
                  "share": "--augment-share", "speed_offset": "--augment-speed-offset",
-                 "speed_share": "--augment-speed-share", "speed_upward": "--augment-speed-upward"}
+                 "speed_share": "--augment-speed-share"}
 
 
 def augmentation(args: argparse.Namespace) -> Augmentation:
@@ -171,7 +169,7 @@ def augmentation(args: argparse.Namespace) -> Augmentation:
         return Augmentation(noise_m=args.augment_noise, noise_min_m=args.augment_noise_min,
                             length_m=args.augment_length, drop_follower=args.augment_drop_follower,
                             share=args.augment_share, speed_offset=args.augment_speed_offset,
-                            speed_share=speed_share, speed_upward=args.augment_speed_upward)
+                            speed_share=speed_share)
     except ConfigError as exc:
         raise flag_error(exc, AUGMENT_FLAGS) from None
 
