@@ -322,6 +322,32 @@ def test_batched_vec_env_matches_per_env_forecasts(refresh):
                                            y["terminal_observation"]["forecast"], atol=1e-4)
 
 
+def test_the_batched_cache_keeps_a_forecast_through_an_off_road_step_and_drops_it_at_a_new_episode():
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from envs.batched import BatchedForecastVecEnv
+
+    venv = BatchedForecastVecEnv(make_vec_env("CrossfusorHighway-v0", n_envs=1, seed=0, env_kwargs={
+        "config": QUICK, "forecast": {"predictor": "defer"}}), predictor="cv")
+    venv.reset()
+    x = np.stack([np.arange(30) * 1.0 + 20, np.arange(30) * 1.0, np.arange(30) * 1.0 - 20]).astype(np.float32)
+    x = x - x[1, -1]
+    v, gap = np.full((3, 30), 10.0, np.float32), np.full((2, 30), 15.5, np.float32)
+    facts = {"leader_speed": 10.0, "gap": 15.5, "has_leader": True, "s_now": 100.0, "time": 5.0, "key": ("a", "b", 0)}
+    info = {"platoon_window": (x, v, gap), "forecast_facts": facts, "forecast_seed": 0}
+    out = np.zeros((1, venv.observation_space["forecast"].shape[0]), np.float32)
+    venv._fill([(out, 0, info, None, 0)])  # a new episode's first forecast, kept
+    kept = venv._cache[0]
+    assert kept is not None and kept["time"] == 5.0
+    venv._fill([(out, 0, {}, 0, 0)])  # the ego off the road mid-episode: the forecast is kept
+    assert venv._cache[0] is kept
+    later = {**info, "forecast_facts": {**facts, "time": 5.1, "s_now": 101.0}}
+    venv._fill([(out, 0, later, 0, 0)])  # one step on: re-based, not forecast again
+    assert venv._cache[0] is kept
+    venv._fill([(out, 0, {}, None, 0)])  # a new episode that starts off the road: none kept
+    assert venv._cache[0] is None
+
+
 def test_demo_runs_on_shipped_defaults(tmp_path, capsys):
     from envs.demo import main
 
