@@ -52,7 +52,6 @@ class BatchedForecastVecEnv(VecEnvWrapper):
                                      device=device, refresh_every=refresh_every, threads=threads, runtime=runtime)
         if self.observation_space["forecast"].shape != self.forecaster.space.shape:
             raise EnvConfigError("sub-envs' forecast horizons differ from the wrapper's")
-        self.refresh_every = refresh_every
         self._cache: list[dict[str, Any] | None] = [None] * self.num_envs  # each sub-env's last forecast
 
     def reset(self):
@@ -84,7 +83,8 @@ class BatchedForecastVecEnv(VecEnvWrapper):
                     self._cache[write] = None
                 continue
             facts = info["forecast_facts"]
-            stale = None if read is None else stale_samples(self._cache[read], facts, self.refresh_every)
+            stale = None if read is None else stale_samples(self._cache[read], facts,
+                                                                 self.forecaster.refresh_every)
             if stale is None:
                 fresh.append((target, row, info, write))
             else:

@@ -132,7 +132,7 @@ class Forecaster:
                 self.predictor.set_sampler("ddim", sampler_steps)
             except ConfigError as exc:
                 raise EnvConfigError(str(exc), field="sampler_steps") from None
-        if self.predictor is not None and self.predictor.stochastic and num_samples < self.predictor.least_samples:
+        if self.predictor is not None and num_samples < self.predictor.least_samples:
             raise EnvConfigError(f"num_samples {num_samples}: {getattr(self.predictor, 'name', predictor)} shares "
                                  f"its samples among its {self.predictor.least_samples} members; give "
                                  f"{self.predictor.least_samples} or more")

@@ -139,6 +139,14 @@ def parse_spec(spec: str, k_steps: int) -> tuple[str, int, str | None]:
     raise ConfigError(f"sampler spec must be ddpm or ddimN (optionally +mu or +samples), got {spec!r}")
 
 
+def check_steps(flag: str, specs: list[str], k_steps: int) -> None:
+    """ConfigError, naming `flag`, for a sampler spec asking for more steps than a model of
+    `k_steps` diffusion steps has (`parse_spec` checks the spec's form only)."""
+    for spec in specs:
+        if parse_spec(spec, k_steps)[1] > k_steps:
+            raise ConfigError(f"{flag} {spec}: the model has {k_steps} diffusion steps")
+
+
 def main(argv: list[str] | None = None) -> int:
     from crossfusor.diffusion.model import CENTRES
 
@@ -214,11 +222,8 @@ def _run(args: argparse.Namespace) -> int:
         model = Crossfusor.load(args.checkpoint, device="cpu")
     if not model.stochastic:
         raise ConfigError(f"--checkpoint {args.checkpoint}: a deterministic model has no spread to calibrate")
-    steps = (model.members[0] if len(paths) > 1 else model).config.steps
-    for spec in specs:  # the steps each sampler asks for, before the data is read
-        if parse_spec(spec, steps)[1] > steps:
-            raise ConfigError(f"--samplers {spec}: the model has {steps} diffusion steps")
-    if len(paths) > 1 and args.samples < model.least_samples:
+    check_steps("--samplers", specs, (model.members[0] if len(paths) > 1 else model).config.steps)
+    if args.samples < model.least_samples:
         raise ConfigError(f"--samples {args.samples}: the ensemble shares its samples among its "
                           f"{model.least_samples} members; give {model.least_samples} or more")
     meta = model.members[0].meta if len(paths) > 1 else model.meta  # how it was trained

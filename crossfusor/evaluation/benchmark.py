@@ -193,13 +193,6 @@ def validate(args: argparse.Namespace) -> None:
             raise ConfigError(f"{flag} {path}: the file must end in one of {', '.join(PLOT_SUFFIXES)}")
     for flag, path in (("--json", args.json), ("--plot", args.plot), ("--online-plot", args.online_plot)):
         check_writable(flag, path)
-    ckpts = parse_checkpoints(args.checkpoint)
-    for name in _model_names(args):  # a shipped ensemble samples; a '+'-joined one is checked once loaded
-        base = name.partition(":")[0]
-        members = len(checkpoint_paths(base)) if base in SHIPPED_NAMES and base not in ckpts else 1
-        if args.samples < members:
-            raise ConfigError(f"--samples {args.samples}: {base} shares its samples among its {members} "
-                              f"members; give --samples {members} or more")
     if args.online_plot and not online_windows(args.online_window):
         raise ConfigError("--online-plot draws the band recalibrated online: give --online-window N, not 0")
     if args.online_blend:
@@ -229,16 +222,27 @@ def validate(args: argparse.Namespace) -> None:
     if args.pair_data and args.split == "paper":
         raise ConfigError("--pair-data needs a time-block split (--split test, val or all): under "
                           "the paper's window split every vehicle is in the test part")
+    ckpts = parse_checkpoints(args.checkpoint)
     for m in _model_names(args):
         base, _, spec = m.partition(":")
-        if base not in available() and base not in parse_checkpoints(args.checkpoint):
+        if base not in available() and base not in ckpts:
             raise ConfigError(f"--models: unknown model '{base}'; known: {', '.join(available())} "
                               f"(or any name given --checkpoint NAME=PATH)")
+        if base in SHIPPED_NAMES and base not in ckpts:  # a shipped ensemble samples; a '+'-joined one
+            check_samples(base, len(checkpoint_paths(base)), args.samples)  # is checked once loaded
         if spec:
             try:
                 parse_spec(spec, 200)
             except ValueError as exc:
                 raise ConfigError(f"--models {m}: {exc}") from exc
+
+
+def check_samples(name: str, least: int, samples: int) -> None:
+    """ConfigError for --samples below what model `name` takes (`Predictor.least_samples`: an
+    ensemble shares its samples among its members)."""
+    if samples < least:
+        raise ConfigError(f"--samples {samples}: {name} shares its samples among its {least} members; "
+                          f"give --samples {least} or more")
 
 
 def online_windows(flag: str) -> list[int]:
@@ -407,9 +411,7 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
     model = make_predictor(base, ckpts.get(base), args.device)
     if sampler:
         set_sampler(model, sampler)
-    if model.stochastic and args.samples < model.least_samples:
-        raise ConfigError(f"--samples {args.samples}: {name} shares its samples among its {model.least_samples} "
-                          f"members; give --samples {model.least_samples} or more")
+    check_samples(name, model.least_samples, args.samples)
     members = getattr(model, "members", [model])
     warnings = [w for m in members for w in checkpoint_warnings(getattr(m, "meta", None), args)]
     raw = raw_warning([getattr(m, "meta", None) for m in members], data, args.input_filter)
@@ -718,9 +720,9 @@ def raw_warning(metas: list[dict | None], data: Scoring, input_filter: str = "no
     are (`meta["augment"]` with noise), and a scored source is raw NGSIM rows, unfiltered
     (`input_filter`, as --input-filter, is "none"). Such models break down on noisier histories
     than their training's (RESULTS.md section 4); the env's default `crossfusor` is one (section
-    2): raw rows were among its sources, none perturbed. The record is of the last phase: a model resumed from a perturbed checkpoint and
-    trained on without noise is named too. A checkpoint without a record, or a baseline fitted
-    here, is not judged."""
+    2): raw rows were among its sources, none perturbed. The record is of the last phase: a model
+    resumed from a perturbed checkpoint and trained on without noise is named too. A checkpoint
+    without a record, or a baseline fitted here, is not judged."""
     if input_filter != "none" or not metas or not all(isinstance(m, dict) and m for m in metas):
         return None
     if any((m.get("augment") or {}).get("noise_m", 0) > 0 for m in metas):

@@ -36,7 +36,7 @@ from crossfusor.data.loading import load_leader_study_runs, smooth_platoons
 from crossfusor.data.ngsim import SPEEDS
 from crossfusor.data.windows import SPLIT_SCHEME, extra_train_windows, time_blocks
 from crossfusor.diffusion.calibration import (CALIBRATION_SAMPLES, CALIBRATION_WINDOWS, calibrate,
-                                              calibration_record, parse_spec)
+                                              calibration_record, check_steps, parse_spec)
 from crossfusor.diffusion.config import ANCHORS, CrossfusorConfig
 from crossfusor.diffusion.model import Crossfusor
 from crossfusor.errors import CheckpointError, ConfigError, DataError, check_writable, flag_error
@@ -343,9 +343,7 @@ def check_calibration_steps(args: argparse.Namespace, resumed: Crossfusor | None
     config = resumed.config if resumed is not None else model_config(args)
     if config.mode != "diffusion":
         return
-    for spec in args.calibrate_samplers.split(","):
-        if parse_spec(spec, config.steps)[1] > config.steps:
-            raise ConfigError(f"--calibrate-samplers {spec}: the model has {config.steps} diffusion steps")
+    check_steps("--calibrate-samplers", args.calibrate_samplers.split(","), config.steps)
 
 
 def main(argv: list[str] | None = None) -> int:
