@@ -466,15 +466,18 @@ for v in std speed; do
   python train_predictor.py --data $I --pair-data $I --seed 0 --no-progress --epochs 3 $AUG $X \
     --val-perturb noise:0.12 --out runs/only-I80-$v-s0.pt
 done
-# i80_vs_std NAME: runs/only-I80-NAME-s0.pt beside only-I80-std-s0.pt, across (on raw US-101,
-# cross-NAME-i80-to-us101.json) and on I-80 val as recorded and with noise:0.12 (cross-NAME-i80-val-*.json)
+# i80_vs_std NAME [MORE...]: runs/only-I80-NAME-s0.pt (and the MORE models, only-I80-MORE-s0.pt) beside
+# only-I80-std-s0.pt, across (on raw US-101, cross-NAME-i80-to-us101.json) and on I-80 val as recorded
+# and with noise:0.12 (cross-NAME-i80-val-*.json)
 i80_vs_std() {
-  $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,idm,std,$1 \
-    --checkpoint std=runs/only-I80-std-s0.pt --checkpoint $1=runs/only-I80-$1-s0.pt --by-speed 2,5,10 \
-    --json $R/cross-$1-i80-to-us101.json
+  local names=(std "${@:2}" $1) models ckpts=()
+  models=$(IFS=,; echo "${names[*]}")
+  for n in "${names[@]}"; do ckpts+=(--checkpoint $n=runs/only-I80-$n-s0.pt); done
+  $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,idm,$models \
+    "${ckpts[@]}" --by-speed 2,5,10 --json $R/cross-$1-i80-to-us101.json
   for p in none noise:0.12; do
-    $B --data $I --split val --samples 10 --perturb $p --models cv,std,$1 --checkpoint std=runs/only-I80-std-s0.pt \
-      --checkpoint $1=runs/only-I80-$1-s0.pt --json $R/cross-$1-i80-val-${p/:/}.json
+    $B --data $I --split val --samples 10 --perturb $p --models cv,$models "${ckpts[@]}" \
+      --json $R/cross-$1-i80-val-${p/:/}.json
   done
 }
 i80_vs_std speed
@@ -502,6 +505,23 @@ i80_vs_std upward
 # It did not pass: across 0.907 / 0.785 / 0.719 / 0.697 / 0.697, but on I-80 val as recorded 0.676 /
 # 0.600 / 0.558 / 0.511 / 0.495 (0.195 worse at 1 s) and 0.016-0.058 worse with noise:0.12; the flag
 # was removed, its command runs at 488e2ed
+# Longer training, the one route for the offset not yet tried: the same command for 6 epochs instead
+# of 3, with the offset and without it (only-I80-speed6-s0.pt, only-I80-std6-s0.pt; with one seed and a
+# constant learning rate their first 3 epochs are those of the 3-epoch runs). The question is whether a
+# model trained longer holds I-80's own speeds with the offset's US-101 ones. Rule, written before
+# their scores: the offset's 6 epochs replace the check's I-80 recipe (its three seeds then retrained
+# so) if across (cross-speed6-i80-to-us101.json) they are lower than std6 at 3 or more horizons and on
+# I-80 val as recorded and with noise:0.12 (cross-speed6-i80-val-*.json) they give up no more than 0.01
+# of CV at any horizon against std6 and against only-I80-std-s0.pt. Longer training alone (std6 against
+# std) is recorded in the same files; it changes the check's recipe only if std6 is lower than std at 4
+# or more horizons of I-80 val as recorded and of noise:0.12 alike, and then only with its three seeds
+# retrained so
+for v in std speed; do
+  X=""; [ $v = speed ] && X="$SPEED"
+  python train_predictor.py --data $I --pair-data $I --seed 0 --no-progress --epochs 6 $AUG $X \
+    --val-perturb noise:0.12 --out runs/only-I80-${v}6-s0.pt
+done
+i80_vs_std speed6 std6
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
