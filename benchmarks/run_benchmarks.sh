@@ -522,6 +522,10 @@ for v in std speed; do
     --val-perturb noise:0.12 --out runs/only-I80-${v}6-s0.pt
 done
 i80_vs_std speed6 std6
+# It did not pass: std6 is only-I80-std-s0.pt weight for weight (its val picks epoch 3 again), and
+# speed6 is ahead across (0.876 / 0.800 / 0.760 / 0.747 / 0.753 against 0.930 .. 0.809) but on I-80
+# val as recorded 0.502 / 0.515 / 0.530 / 0.519 / 0.514 against 0.481 / 0.460 / 0.479 / 0.480 / 0.489
+# (0.055 worse at 2 s) and 0.010-0.033 worse at 2-5 s with noise:0.12; the check keeps its recipe
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
