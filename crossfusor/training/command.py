@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -54,6 +55,9 @@ def add_model_flags(p: argparse.ArgumentParser) -> None:
                    help="ablation: a linear layer instead of the cross-attention block")
     p.add_argument("--no-prior-mean", action="store_true",
                    help="the paper's zero-mean prior (no learned prior mean)")
+    p.add_argument("--width", type=float, default=1.0, metavar="F",
+                   help="scale the network's widths (GRU, embedding, feed-forward, U-Net "
+                        "channels) by F; 1 = the paper's Table I")
     p.add_argument("--anchor", choices=ANCHORS, default="cv",
                    help="the physical forecast the model learns a residual over: cv (constant "
                         "velocity) or idm (IDM fitted on the train part, leader at its last speed)")
@@ -175,9 +179,18 @@ def augmentation(args: argparse.Namespace) -> Augmentation:
 
 
 def model_config(args: argparse.Namespace) -> CrossfusorConfig:
-    """The network's config from the model and ablation flags."""
+    """The network's config from the model, width and ablation flags."""
+    if not (args.width > 0 and math.isfinite(args.width)):
+        raise ConfigError(f"--width must be a finite factor > 0, got {args.width:g}")
+    base = CrossfusorConfig()
+
+    def wide(n: int, multiple: int = 1) -> int:
+        return max(multiple, round(n * args.width / multiple) * multiple)
+
     return CrossfusorConfig(
         mode="regressor" if args.model == "regressor" else "diffusion",
+        gru_hidden=wide(base.gru_hidden), embed=wide(base.embed, base.heads), ff=wide(base.ff),
+        unet_channels=tuple(wide(c) for c in base.unet_channels),
         noise_scaling=not args.no_noise_scaling, history_encoding=not args.no_history_encoding,
         cross_attention=not args.no_cross_attention, prior_mean=not args.no_prior_mean,
         anchor=args.anchor)
@@ -196,6 +209,9 @@ def validate(args: argparse.Namespace) -> TrainConfig:
         raise ConfigError(f"--augment-* flags train Crossfusor or the regressor, not --model {args.model}")
     if Augmentation.from_flag("--val-perturb", args.val_perturb).active and args.model in ("lstm", "gru"):
         raise ConfigError(f"--val-perturb chooses epochs of Crossfusor or the regressor, not --model {args.model}")
+    if args.width != 1 and args.model in ("lstm", "gru"):
+        raise ConfigError(f"--width scales Crossfusor or the regressor, not --model {args.model}")
+    model_config(args)
     check_writable("--out", args.out)
     for flag, name, least in AT_LEAST:
         value = getattr(args, name)
