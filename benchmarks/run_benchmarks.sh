@@ -526,9 +526,10 @@ i80_vs_std speed6 std6
 # speed6 is ahead across (0.876 / 0.800 / 0.760 / 0.747 / 0.753 against 0.930 .. 0.809) but on I-80
 # val as recorded 0.502 / 0.515 / 0.530 / 0.519 / 0.514 against 0.481 / 0.460 / 0.479 / 0.480 / 0.489
 # (0.055 worse at 2 s) and 0.010-0.033 worse at 2-5 s with noise:0.12; the check keeps its recipe
-# A wider network, the other route not yet tried: the check's 3-epoch command with every width of the
-# network doubled (--width 2: GRU 100, embedding 100, feed-forward 200, U-Net 16..256 channels; about
-# half the training speed), with the offset and without it (only-I80-widespeed-s0.pt, only-I80-wide-s0.pt).
+# A wider network, the other route not yet tried: the check's 3-epoch command with the network's
+# widths doubled (--width 2: study GRU 100, embedding 100, feed-forward 200, U-Net 16..256 channels; the
+# U-Net's conditioning layer keeps its 64; 2.68 M parameters against 0.73 M; 149 training windows/s
+# against 280-300 here), with the offset and without it (only-I80-widespeed-s0.pt, only-I80-wide-s0.pt).
 # Rule, written before their scores: the wide model with the offset replaces the check's I-80 recipe
 # (its three seeds then retrained so) if across (cross-widespeed-i80-to-us101.json) it is lower than
 # only-I80-std-s0.pt at 3 or more horizons and on I-80 val as recorded and with noise:0.12

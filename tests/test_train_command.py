@@ -81,8 +81,10 @@ def test_width_scales_every_layer_and_reaches_the_checkpoint(tmp_path):
                  "--val-samples", "2", "--width", "1.5", "--out", str(out), "--no-progress"]) == 0
     model = Crossfusor.load(out, device="cpu")
     cfg = model.config
-    assert (cfg.gru_hidden, cfg.embed, cfg.ff, cfg.unet_channels) == (75, 75, 150, (12, 24, 48, 96, 192))
+    assert (cfg.gru_hidden, cfg.embed, cfg.ff, cfg.unet_channels) == (75, 75, 150, (16, 24, 48, 96, 192))
     assert cfg.embed % cfg.heads == 0
+    norms = [m for m in model.net.modules() if isinstance(m, torch.nn.GroupNorm)]
+    assert norms and all(m.num_groups == 8 for m in norms)
     narrow = Crossfusor(CrossfusorConfig(), device="cpu")
     count = lambda m: sum(p.numel() for p in m.net.parameters())  # noqa: E731
     assert count(model) > 1.5 * count(narrow)
@@ -214,8 +216,11 @@ def test_pair_data_takes_an_ngsim_file(tmp_path, capsys):
     (["--calibrate-samplers", "ddim0x"], "--calibrate-samplers: sampler spec must be ddpm or ddimN"),
     (["--model", "gru", "--resume", "{tmp}/missing.pt"], "--resume continues Crossfusor or regressor "
                                                          "checkpoints, not --model gru"),
-    (["--width", "0"], "--width must be a finite factor > 0, got 0"),
-    (["--width", "inf"], "--width must be a finite factor > 0, got inf"),
+    (["--width", "0"], "--width must be a factor in (0, 16], got 0"),
+    (["--width", "nan"], "--width must be a factor in (0, 16], got nan"),
+    (["--width", "1e20"], "--width must be a factor in (0, 16], got 1e+20"),
+    (["--width", "2", "--resume", "{tmp}/corrupt.pt"], "--width sizes a new network; --resume continues "
+                                                       "the checkpoint's own"),
     (["--model", "lstm", "--width", "2"], "--width scales Crossfusor or the regressor, not --model lstm"),
 ])
 def test_a_bad_flag_is_one_line_with_exit_code_2_and_nothing_written(tmp_path, capsys, flags, fragment):
