@@ -538,10 +538,15 @@ i80_vs_std speed6 std6
 # of I-80 val as recorded and of noise:0.12 alike. If neither passes, --width is removed
 for v in wide widespeed; do
   X=""; [ $v = widespeed ] && X="$SPEED"
-  python train_predictor.py --data $I --pair-data $I --seed 0 --no-progress --epochs 3 --width 2 $AUG $X \
-    --val-perturb noise:0.12 --out runs/only-I80-$v-s0.pt
+  at_commit 9d6b00e train_predictor.py --data $I --pair-data $I --seed 0 --no-progress --epochs 3 --width 2 \
+    $AUG $X --val-perturb noise:0.12 --out runs/only-I80-$v-s0.pt
 done
 i80_vs_std widespeed wide
+# Neither passed: the wide model without the offset is lower at 1-4 s on I-80 val as recorded (0.341 /
+# 0.348 / 0.416 / 0.464 / 0.519 against 0.481 / 0.460 / 0.479 / 0.480 / 0.489) but only at 1 s with
+# noise:0.12 (0.633 / 0.606 / 0.578 / 0.565 / 0.569 against 0.637 / 0.596 / 0.557 / 0.532 / 0.532);
+# with the offset it is 0.032 worse at 2 s as recorded and 0.04-0.07 worse with noise:0.12. --width was
+# removed; these commands run at 9d6b00e
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
