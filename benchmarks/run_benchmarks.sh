@@ -545,7 +545,8 @@ i80_vs_std widespeed wide
 # Neither passed: the wide model without the offset is lower at 1-4 s on I-80 val as recorded (0.341 /
 # 0.348 / 0.416 / 0.464 / 0.519 against 0.481 / 0.460 / 0.479 / 0.480 / 0.489) but only at 1 s with
 # noise:0.12 (0.633 / 0.606 / 0.578 / 0.565 / 0.569 against 0.637 / 0.596 / 0.557 / 0.532 / 0.532);
-# with the offset it is 0.032 worse at 2 s as recorded and 0.04-0.07 worse with noise:0.12. --width was
+# with the offset it is ahead across (0.896 / 0.772 / 0.704 / 0.680 / 0.678) but 0.032 worse at 2 s as
+# recorded and 0.04-0.07 worse with noise:0.12. --width was
 # removed; these commands run at 9d6b00e
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
