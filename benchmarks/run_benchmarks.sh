@@ -528,8 +528,8 @@ i80_vs_std speed6 std6
 # (0.055 worse at 2 s) and 0.010-0.033 worse at 2-5 s with noise:0.12; the check keeps its recipe
 # A wider network, the other route not yet tried: the check's 3-epoch command with the network's
 # widths doubled (--width 2: study GRU 100, embedding 100, feed-forward 200, U-Net 16..256 channels; the
-# U-Net's conditioning layer keeps its 64; 2.68 M parameters against 0.73 M; 149 training windows/s
-# against 280-300 here), with the offset and without it (only-I80-widespeed-s0.pt, only-I80-wide-s0.pt).
+# U-Net's conditioning layer keeps its 64; 2.68 M parameters against 0.73 M; about 152 training windows/s
+# against 290-298 here), with the offset and without it (only-I80-widespeed-s0.pt, only-I80-wide-s0.pt).
 # Rule, written before their scores: the wide model with the offset replaces the check's I-80 recipe
 # (its three seeds then retrained so) if across (cross-widespeed-i80-to-us101.json) it is lower than
 # only-I80-std-s0.pt at 3 or more horizons and on I-80 val as recorded and with noise:0.12
@@ -547,7 +547,8 @@ i80_vs_std widespeed wide
 # noise:0.12 (0.633 / 0.606 / 0.578 / 0.565 / 0.569 against 0.637 / 0.596 / 0.557 / 0.532 / 0.532);
 # with the offset it is ahead across (0.896 / 0.772 / 0.704 / 0.680 / 0.678) but 0.032 worse at 2 s as
 # recorded and 0.04-0.07 worse with noise:0.12. --width was
-# removed; these commands run at 9d6b00e
+# removed; these commands run at 9d6b00e (the models were trained at 35d8e51, whose width-2 network and
+# training are those of 9d6b00e: that commit changed only the rounding at other widths and the checks)
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
