@@ -324,6 +324,7 @@ class CrossfusorHighwayEnv(HighwayEnv):
         self._last_acc = 0.0
         self._jerk = 0.0
         self._acc_cache = None
+        self._reward_cache = None
         self._start = self.traffic.hard_start()
         if self.forecaster is not None:
             self.forecaster.attach(self)
@@ -380,13 +381,25 @@ class CrossfusorHighwayEnv(HighwayEnv):
                 "has_leader": lead is not None, "acceleration": float(getattr(self, "_last_acc", 0.0)),
                 "jerk": float(getattr(self, "_jerk", 0.0))}
 
+    def _reward_terms(self) -> tuple[ACCReward, dict[str, float]]:
+        """The reward config and its terms now. highway-env's step asks for them twice (``_reward``,
+        then ``_info``'s ``rewards``): they are worked out once per simulation step (cached on
+        ``self.steps``, as `acc_state` is), so a config edited between steps counts from the next."""
+        cached = getattr(self, "_reward_cache", None)
+        if cached is not None and cached[0] == self.steps:
+            return cached[1], cached[2]
+        config, s = self.reward_config, self.acc_state()
+        terms = config.terms(s["speed"], s["gap"], s["leader_speed"] if s["has_leader"] else None,
+                             s["jerk"], bool(self.vehicle.crashed))
+        self._reward_cache = (self.steps, config, terms)
+        return config, terms
+
     def _rewards(self, action) -> dict[str, float]:
-        s = self.acc_state()
-        return self.reward_config.terms(s["speed"], s["gap"], s["leader_speed"] if s["has_leader"] else None,
-                                        s["jerk"], bool(self.vehicle.crashed))
+        return dict(self._reward_terms()[1])
 
     def _reward(self, action) -> float:
-        return float(self.reward_config.total(self._rewards(action)))
+        config, terms = self._reward_terms()
+        return float(config.total(terms))
 
     def render(self):
         """highway-env's frame, with the ego's forecast drawn on it when there is one."""
