@@ -549,6 +549,39 @@ i80_vs_std widespeed wide
 # recorded and 0.04-0.07 worse with noise:0.12. --width was
 # removed; these commands run at 9d6b00e (the models were trained at 35d8e51, whose width-2 network and
 # training are those of 9d6b00e: that commit changed only the rounding at other widths and the checks)
+# Wider and longer together, the route neither alone settled: the wide model with the offset trained 6
+# epochs instead of 3 (only-I80-widespeed6-s0.pt, at 9d6b00e as above). Rule, written before its scores,
+# the width's: it replaces the check's I-80 recipe (its three seeds then retrained so) if across
+# (cross-widespeed6-i80-to-us101.json) it is lower than only-I80-std-s0.pt at 3 or more horizons and on
+# I-80 val as recorded and with noise:0.12 (cross-widespeed6-i80-val-*.json) it gives up no more than
+# 0.01 of CV at any horizon against it. Each model is sampled with its own seed, so only-I80-std-s0.pt's
+# figures are those of the files above (the same windows, seed and command) and it is not scored again
+at_commit 9d6b00e train_predictor.py --data $I --pair-data $I --seed 0 --no-progress --epochs 6 --width 2 \
+  $AUG $SPEED --val-perturb noise:0.12 --out runs/only-I80-widespeed6-s0.pt
+# Is the wide model's lead across with the offset (0.896 / 0.772 / 0.704 / 0.680 / 0.678 against the
+# narrow offset's 0.906 / 0.784 / 0.721 / 0.702 / 0.705) the width's or seed 0's? The same two 3-epoch
+# commands with --seed 1 (only-I80-widespeed-s1.pt, only-I80-speed-s1.pt). Nothing is chosen on these;
+# written before their scores: the lead counts as repeated if across (cross-seed1-i80-to-us101.json)
+# the wide one is lower than the narrow one at 4 or more horizons, and RESULTS says which
+at_commit 9d6b00e train_predictor.py --data $I --pair-data $I --seed 1 --no-progress --epochs 3 --width 2 \
+  $AUG $SPEED --val-perturb noise:0.12 --out runs/only-I80-widespeed-s1.pt
+python train_predictor.py --data $I --pair-data $I --seed 1 --no-progress --epochs 3 $AUG $SPEED \
+  --val-perturb noise:0.12 --out runs/only-I80-speed-s1.pt
+# i80_score NAME MODEL=CKPT...: those models alone, across and on I-80 val as i80_vs_std scores them
+i80_score() {
+  local name=$1 models=() ckpts=()
+  shift
+  for m in "$@"; do models+=(${m%%=*}); ckpts+=(--checkpoint $m); done
+  models=$(IFS=,; echo "${models[*]}")
+  $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,idm,$models \
+    "${ckpts[@]}" --by-speed 2,5,10 --json $R/cross-$name-i80-to-us101.json
+  for p in none noise:0.12; do
+    $B --data $I --split val --samples 10 --perturb $p --models cv,$models "${ckpts[@]}" \
+      --json $R/cross-$name-i80-val-${p/:/}.json
+  done
+}
+i80_score widespeed6 widespeed6=runs/only-I80-widespeed6-s0.pt
+i80_score seed1 widespeed=runs/only-I80-widespeed-s1.pt speed=runs/only-I80-speed-s1.pt
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
