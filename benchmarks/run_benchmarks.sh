@@ -561,7 +561,7 @@ at_commit 9d6b00e train_predictor.py --data $I --pair-data $I --seed 0 --no-prog
 # Is the wide model's lead across with the offset (0.896 / 0.772 / 0.704 / 0.680 / 0.678 against the
 # narrow offset's 0.906 / 0.784 / 0.721 / 0.702 / 0.705) the width's or seed 0's? The same two 3-epoch
 # commands with --seed 1 (only-I80-widespeed-s1.pt, only-I80-speed-s1.pt). Nothing is chosen on these;
-# written before their scores: the lead counts as repeated if across (cross-seed1-i80-to-us101.json)
+# written before their scores: the lead counts as repeated if across (cross-offsetseed1-i80-to-us101.json)
 # the wide one is lower than the narrow one at 4 or more horizons, and RESULTS says which
 at_commit 9d6b00e train_predictor.py --data $I --pair-data $I --seed 1 --no-progress --epochs 3 --width 2 \
   $AUG $SPEED --val-perturb noise:0.12 --out runs/only-I80-widespeed-s1.pt
@@ -581,7 +581,13 @@ i80_score() {
   done
 }
 i80_score widespeed6 widespeed6=runs/only-I80-widespeed6-s0.pt
-i80_score seed1 widespeed=runs/only-I80-widespeed-s1.pt speed=runs/only-I80-speed-s1.pt
+# It did not pass: across 0.876 / 0.787 / 0.737 / 0.726 / 0.730 against 0.930 / 0.816 / 0.774 / 0.780 /
+# 0.809, on I-80 val as recorded 0.314 / 0.331 / 0.361 / 0.378 / 0.393 against 0.481 / 0.460 / 0.479 /
+# 0.480 / 0.489, but with noise:0.12 0.589 / 0.592 / 0.576 / 0.555 / 0.548 against 0.637 / 0.596 / 0.557
+# / 0.532 / 0.532 (0.016-0.023 worse at 3-5 s); the check keeps its recipe
+i80_score offsetseed1 widespeed=runs/only-I80-widespeed-s1.pt speed=runs/only-I80-speed-s1.pt
+# The lead did not repeat: across the wide one is 0.903 / 0.799 / 0.743 / 0.725 / 0.735 and the narrow
+# one 0.896 / 0.790 / 0.724 / 0.703 / 0.710, lower at every horizon
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
