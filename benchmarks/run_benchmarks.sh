@@ -554,8 +554,9 @@ i80_vs_std widespeed wide
 # the width's: it replaces the check's I-80 recipe (its three seeds then retrained so) if across
 # (cross-widespeed6-i80-to-us101.json) it is lower than only-I80-std-s0.pt at 3 or more horizons and on
 # I-80 val as recorded and with noise:0.12 (cross-widespeed6-i80-val-*.json) it gives up no more than
-# 0.01 of CV at any horizon against it. Each model is sampled with its own seed, so only-I80-std-s0.pt's
-# figures are those of the files above (the same windows, seed and command) and it is not scored again
+# 0.01 of CV at any horizon against it. Each model's sampling is seeded afresh, whatever else is scored,
+# so only-I80-std-s0.pt's figures are those of the files above (the same windows, seed and command) and
+# it is not scored again
 at_commit 9d6b00e train_predictor.py --data $I --pair-data $I --seed 0 --no-progress --epochs 6 --width 2 \
   $AUG $SPEED --val-perturb noise:0.12 --out runs/only-I80-widespeed6-s0.pt
 # Is the wide model's lead across with the offset (0.896 / 0.772 / 0.704 / 0.680 / 0.678 against the
@@ -569,10 +570,10 @@ python train_predictor.py --data $I --pair-data $I --seed 1 --no-progress --epoc
   --val-perturb noise:0.12 --out runs/only-I80-speed-s1.pt
 # i80_score NAME MODEL=CKPT...: those models alone, across and on I-80 val as i80_vs_std scores them
 i80_score() {
-  local name=$1 models=() ckpts=()
+  local name=$1 names=() ckpts=() models
   shift
-  for m in "$@"; do models+=(${m%%=*}); ckpts+=(--checkpoint $m); done
-  models=$(IFS=,; echo "${models[*]}")
+  for m in "$@"; do names+=(${m%%=*}); ckpts+=(--checkpoint $m); done
+  models=$(IFS=,; echo "${names[*]}")
   $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,idm,$models \
     "${ckpts[@]}" --by-speed 2,5,10 --json $R/cross-$name-i80-to-us101.json
   for p in none noise:0.12; do
