@@ -589,6 +589,11 @@ i80_score widespeed6 widespeed6=runs/only-I80-widespeed6-s0.pt
 i80_score offsetseed1 widespeed=runs/only-I80-widespeed-s1.pt speed=runs/only-I80-speed-s1.pt
 # The lead did not repeat: across the wide one is 0.903 / 0.799 / 0.743 / 0.725 / 0.735 and the narrow
 # one 0.896 / 0.790 / 0.724 / 0.703 / 0.710, lower at every horizon
+# How far does the check's own recipe move on I-80 val between seeds? Its seeds 1 and 2 (i80-repro-s1.pt,
+# i80-repro-s2.pt, below; their bands stretch the samples about their mean, so no point forecast moves)
+# beside seed 0's figures above, to set the wide-and-long model's 0.016-0.023 against. Nothing is chosen
+# on them; written before their scores: RESULTS gives the three seeds' range at each horizon
+i80_score checkseeds s1=runs/i80-repro-s1.pt s2=runs/i80-repro-s2.pt
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
