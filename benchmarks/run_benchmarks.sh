@@ -595,7 +595,7 @@ i80_score offsetseed1 widespeed=runs/only-I80-widespeed-s1.pt speed=runs/only-I8
 # on them; written before their scores: RESULTS gives the three seeds' range at each horizon
 i80_score checkseeds s1=runs/i80-repro-s1.pt s2=runs/i80-repro-s2.pt
 # With seed 0 they span 0.054-0.064 of CV at every horizon on I-80 val with noise:0.12 (seed 0 the best at
-# 2-5 s); the wide model trained 6 epochs is below the three seeds' mean on every view at every horizon
+# 3-5 s); the wide model trained 6 epochs is below the three seeds' mean on every view at every horizon
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
