@@ -466,19 +466,26 @@ for v in std speed; do
   python train_predictor.py --data $I --pair-data $I --seed 0 --no-progress --epochs 3 $AUG $X \
     --val-perturb noise:0.12 --out runs/only-I80-$v-s0.pt
 done
-# i80_vs_std NAME [MORE...]: runs/only-I80-NAME-s0.pt (and the MORE models, only-I80-MORE-s0.pt) beside
-# only-I80-std-s0.pt, across (on raw US-101, cross-NAME-i80-to-us101.json) and on I-80 val as recorded
-# and with noise:0.12 (cross-NAME-i80-val-*.json)
-i80_vs_std() {
-  local names=(std "${@:2}" $1) models ckpts=()
+# i80_score NAME MODEL=CKPT...: those models, across (on raw US-101, cross-NAME-i80-to-us101.json) and on
+# I-80 val as recorded and with noise:0.12 (cross-NAME-i80-val-*.json)
+i80_score() {
+  local name=$1 names=() ckpts=() models m
+  shift
+  for m in "$@"; do names+=(${m%%=*}); ckpts+=(--checkpoint $m); done
   models=$(IFS=,; echo "${names[*]}")
-  for n in "${names[@]}"; do ckpts+=(--checkpoint $n=runs/only-I80-$n-s0.pt); done
   $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,idm,$models \
-    "${ckpts[@]}" --by-speed 2,5,10 --json $R/cross-$1-i80-to-us101.json
+    "${ckpts[@]}" --by-speed 2,5,10 --json $R/cross-$name-i80-to-us101.json
   for p in none noise:0.12; do
     $B --data $I --split val --samples 10 --perturb $p --models cv,$models "${ckpts[@]}" \
-      --json $R/cross-$1-i80-val-${p/:/}.json
+      --json $R/cross-$name-i80-val-${p/:/}.json
   done
+}
+# i80_vs_std NAME [MORE...]: runs/only-I80-NAME-s0.pt (and the MORE models, only-I80-MORE-s0.pt) beside
+# only-I80-std-s0.pt, scored so
+i80_vs_std() {
+  local n args=()
+  for n in std "${@:2}" $1; do args+=($n=runs/only-I80-$n-s0.pt); done
+  i80_score $1 "${args[@]}"
 }
 i80_vs_std speed
 # The same with a stop speed (--augment-speed-stop 2, as for the ensemble's last phases below): slow
@@ -568,19 +575,6 @@ at_commit 9d6b00e train_predictor.py --data $I --pair-data $I --seed 1 --no-prog
   $AUG $SPEED --val-perturb noise:0.12 --out runs/only-I80-widespeed-s1.pt
 python train_predictor.py --data $I --pair-data $I --seed 1 --no-progress --epochs 3 $AUG $SPEED \
   --val-perturb noise:0.12 --out runs/only-I80-speed-s1.pt
-# i80_score NAME MODEL=CKPT...: those models alone, across and on I-80 val as i80_vs_std scores them
-i80_score() {
-  local name=$1 names=() ckpts=() models
-  shift
-  for m in "$@"; do names+=(${m%%=*}); ckpts+=(--checkpoint $m); done
-  models=$(IFS=,; echo "${names[*]}")
-  $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,idm,$models \
-    "${ckpts[@]}" --by-speed 2,5,10 --json $R/cross-$name-i80-to-us101.json
-  for p in none noise:0.12; do
-    $B --data $I --split val --samples 10 --perturb $p --models cv,$models "${ckpts[@]}" \
-      --json $R/cross-$name-i80-val-${p/:/}.json
-  done
-}
 i80_score widespeed6 widespeed6=runs/only-I80-widespeed6-s0.pt
 # It did not pass: across 0.876 / 0.787 / 0.737 / 0.726 / 0.730 against 0.930 / 0.816 / 0.774 / 0.780 /
 # 0.809, on I-80 val as recorded 0.314 / 0.331 / 0.361 / 0.378 / 0.393 against 0.481 / 0.460 / 0.479 /
