@@ -10,7 +10,7 @@ randomness comes from the env's ``np_random``.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from gymnasium import spaces
@@ -323,8 +323,7 @@ class CrossfusorHighwayEnv(HighwayEnv):
         self.traffic = TrafficEvents(self)
         self._last_acc = 0.0
         self._jerk = 0.0
-        self._acc_cache = None
-        self._reward_cache = None
+        self._step_cache = {}
         self._start = self.traffic.hard_start()
         if self.forecaster is not None:
             self.forecaster.attach(self)
@@ -354,17 +353,21 @@ class CrossfusorHighwayEnv(HighwayEnv):
 
     # -- car-following state, reward, info -------------------------------------------------
 
-    def acc_state(self) -> dict[str, Any]:
-        """Speed, gap, leader speed, acceleration, jerk of the ego now.
+    def _once_per_step(self, key: str, compute: Callable[[], Any]) -> Any:
+        """`compute()`, worked out once per simulation step (cached on ``self.steps``, cleared at
+        reset): observation, reward and info each ask for the same state within a step."""
+        cache = getattr(self, "_step_cache", None)  # asked for before the first reset, too
+        if cache is None:
+            cache = self._step_cache = {}
+        hit = cache.get(key)
+        if hit is None or hit[0] != self.steps:
+            hit = cache[key] = (self.steps, compute())
+        return hit[1]
 
-        Observation, reward and info all ask for it each step; the neighbour
-        search runs once per simulation step (cached on ``self.steps``)."""
-        cached = getattr(self, "_acc_cache", None)
-        if cached is not None and cached[0] == self.steps:
-            return cached[1]
-        state = self._compute_acc_state()
-        self._acc_cache = (self.steps, state)
-        return state
+    def acc_state(self) -> dict[str, Any]:
+        """Speed, gap, leader speed, acceleration, jerk of the ego now (the neighbour search
+        runs once per simulation step)."""
+        return self._once_per_step("acc_state", self._compute_acc_state)
 
     def _compute_acc_state(self) -> dict[str, Any]:
         ego = self.vehicle
@@ -382,17 +385,15 @@ class CrossfusorHighwayEnv(HighwayEnv):
                 "jerk": float(getattr(self, "_jerk", 0.0))}
 
     def _reward_terms(self) -> tuple[ACCReward, dict[str, float]]:
-        """The reward config and its terms now. highway-env's step asks for them twice (``_reward``,
-        then ``_info``'s ``rewards``): they are worked out once per simulation step (cached on
-        ``self.steps``, as `acc_state` is), so a config edited between steps counts from the next."""
-        cached = getattr(self, "_reward_cache", None)
-        if cached is not None and cached[0] == self.steps:
-            return cached[1], cached[2]
+        """The reward config and its terms now, once per simulation step: highway-env's step asks
+        for them twice (``_reward``, then ``_info``'s ``rewards``); a config edited between steps
+        counts from the next."""
+        return self._once_per_step("reward_terms", self._compute_reward_terms)
+
+    def _compute_reward_terms(self) -> tuple[ACCReward, dict[str, float]]:
         config, s = self.reward_config, self.acc_state()
-        terms = config.terms(s["speed"], s["gap"], s["leader_speed"] if s["has_leader"] else None,
-                             s["jerk"], bool(self.vehicle.crashed))
-        self._reward_cache = (self.steps, config, terms)
-        return config, terms
+        return config, config.terms(s["speed"], s["gap"], s["leader_speed"] if s["has_leader"] else None,
+                                    s["jerk"], bool(self.vehicle.crashed))
 
     def _rewards(self, action) -> dict[str, float]:
         return dict(self._reward_terms()[1])
