@@ -590,6 +590,23 @@ i80_score offsetseed1 widespeed=runs/only-I80-widespeed-s1.pt speed=runs/only-I8
 i80_score checkseeds s1=runs/i80-repro-s1.pt s2=runs/i80-repro-s2.pt
 # With seed 0 they span 0.054-0.064 of CV at every horizon on I-80 val with noise:0.12 (seed 0 the best at
 # 3-5 s); the wide model trained 6 epochs is below the three seeds' mean on every view at every horizon
+# Is the wide-and-long model's standing its recipe's or seed 0's (its first 3 epochs are those of the
+# 3-epoch wide model, whose lead across was seed 0's)? Its command with --seed 1 and --seed 2
+# (only-I80-widespeed6-s1.pt, -s2.pt, at 9d6b00e as above), three seeds against the check's three.
+# Rule, written before their scores, the width's taken over three seeds: the recipe replaces the
+# check's I-80 recipe if the mean RMSE / CV of its three seeds across (cross-widespeed6-i80-to-us101.json
+# and cross-widespeed6seeds-i80-to-us101.json) is lower than the mean of the check's three seeds
+# (only-I80-std-s0.pt in cross-speed-i80-to-us101.json, s1 and s2 in cross-checkseeds-i80-to-us101.json)
+# at 3 or more horizons, and on I-80 val as recorded and with noise:0.12 (the same files' -val-none and
+# -val-noise0.12) its mean gives up no more than 0.01 of CV at any horizon against theirs. What ships if
+# it passes: --width comes back to train_predictor.py, and the check's I-80 command and its three-seed
+# ensemble (below) are retrained with --width 2 --epochs 6 and the offset and scored again; if it does
+# not, nothing changes and RESULTS gives both means
+for seed in 1 2; do
+  at_commit 9d6b00e train_predictor.py --data $I --pair-data $I --seed $seed --no-progress --epochs 6 --width 2 \
+    $AUG $SPEED --val-perturb noise:0.12 --out runs/only-I80-widespeed6-s$seed.pt
+done
+i80_score widespeed6seeds s1=runs/only-I80-widespeed6-s1.pt s2=runs/only-I80-widespeed6-s2.pt
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
