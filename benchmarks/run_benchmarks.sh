@@ -607,6 +607,11 @@ for seed in 1 2; do
     $AUG $SPEED --val-perturb noise:0.12 --out runs/only-I80-widespeed6-s$seed.pt
 done
 i80_score widespeed6seeds s1=runs/only-I80-widespeed6-s1.pt s2=runs/only-I80-widespeed6-s2.pt
+python benchmarks/horizon_rule.py --candidate $R/cross-widespeed6-i80-VIEW.json:widespeed6 \
+  --candidate $R/cross-widespeed6seeds-i80-VIEW.json:s1 --candidate $R/cross-widespeed6seeds-i80-VIEW.json:s2 \
+  --incumbent $R/cross-speed-i80-VIEW.json:std --incumbent $R/cross-checkseeds-i80-VIEW.json:s1 \
+  --incumbent $R/cross-checkseeds-i80-VIEW.json:s2 --lower 3 to-us101:us101 \
+  --within 0.01 val-none:i80-pairs --within 0.01 val-noise0.12:i80-pairs
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with

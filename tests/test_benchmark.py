@@ -450,6 +450,58 @@ def test_the_forecaster_shipping_rule_averages_views_and_copies_only_a_winner(tm
     assert main(views) == 2 and "different horizons" in capsys.readouterr().err
 
 
+def test_the_horizon_rule_compares_seed_means_view_by_view(tmp_path, capsys, monkeypatch):
+    """Each recipe is its seeds' mean; --lower counts horizons, --within bounds the worst one."""
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    main = importlib.import_module("horizon_rule").main
+    _rule_file(tmp_path / "new-far.json", {"s0": [0.5, 0.9, 0.7], "s1": [0.7, 0.9, 0.9]})  # mean 0.6 0.9 0.8
+    _rule_file(tmp_path / "old-far.json", {"i0": [0.7, 0.8, 0.9], "i1": [0.7, 0.8, 0.9]})
+    _rule_file(tmp_path / "new-near.json", {"s0": [0.5, 0.5, 0.5], "s1": [0.54, 0.5, 0.5]})  # 0.52 at 1 s
+    _rule_file(tmp_path / "old-near.json", {"i0": [0.5, 0.5, 0.5], "i1": [0.5, 0.5, 0.5]})
+    new, old = str(tmp_path / "new-VIEW.json"), str(tmp_path / "old-VIEW.json")
+    sides = ["--candidate", f"{new}:s0", "--candidate", f"{new}:s1",
+             "--incumbent", f"{old}:i0", "--incumbent", f"{old}:i1"]
+    assert main(sides + ["--lower", "2", "far:src-a", "--within", "0.03", "near:src-a"]) == 0
+    out = capsys.readouterr().out
+    assert "| **candidate, mean of 2** | 0.600 | 0.900 | 0.800 |" in out
+    assert "| candidate - incumbent | -0.100 | +0.100 | -0.100 |" in out
+    assert "lower at 2 of 3 horizons, 2 needed: met" in out
+    assert "most above the incumbent: +0.020 of CV, 0.03 allowed: met" in out
+    assert out.rstrip().endswith("the candidate passes: it replaces the incumbent")
+    # seed 0 alone is within 0.01 near; the mean of both is not
+    assert main(sides[:2] + sides[4:] + ["--within", "0.01", "near:src-a"]) == 0
+    assert capsys.readouterr().out.rstrip().endswith("the candidate passes: it replaces the incumbent")
+    assert main(sides + ["--lower", "2", "far:src-a", "--within", "0.01", "near:src-a"]) == 0
+    out = capsys.readouterr().out
+    assert "0.01 allowed: not met" in out and out.rstrip().endswith("the candidate fails: the incumbent stays")
+    assert main(sides + ["--lower", "3", "far:src-a"]) == 0
+    assert "lower at 2 of 3 horizons, 3 needed: not met" in capsys.readouterr().out
+    # what it refuses, each in one line before printing anything
+    bad = tmp_path / "old-odd.json"
+    _rule_file(bad, {"i0": [0.5] * 3, "i1": [0.5] * 3})
+    bad.write_text(json.dumps({**json.loads(bad.read_text()), "n_windows": 7}))
+    _rule_file(tmp_path / "new-odd.json", {"s0": [0.5] * 3, "s1": [0.5] * 3})
+    for args, says in [
+        (["--lower", "2", "odd:src-a"], f"{bad}: scored other windows than {tmp_path / 'new-odd.json'} "
+                                        "(n_windows None against 7)"),
+        (["--lower", "4", "far:src-a"], "--lower 4: more than the 3 horizons"),
+        (["--lower", "0", "far:src-a"], "--lower '0': must be 1 or more"),
+        (["--within", "x", "far:src-a"], "--within 'x': not a number"),
+        (["--lower", "2", "far"], "--lower 'far': expected NAME:SOURCE"),
+        (["--lower", "2", "gone:src-a"], f"{tmp_path / 'new-gone.json'}: no such file"),
+        (["--lower", "2", "far:src-c"], "'src-c' names 0 of its sources"),
+        ([], "no rule: give --lower K NAME:SOURCE or --within M NAME:SOURCE"),
+    ]:
+        assert main(sides + args) == 2, args
+        out, err = capsys.readouterr()
+        assert out == "" and len(err.strip().splitlines()) == 1 and says in err, (args, err)
+    for member, says in [(f"{tmp_path / 'new-far.json'}:s0", "the file's name must hold VIEW"),
+                         (f"{new}:s9", "no model 's9'"), (f"{new}:s1", "a member is named twice")]:
+        given = ["--candidate", f"{new}:s1", "--candidate", member] + sides[4:]
+        assert main(given + ["--lower", "1", "far:src-a"]) == 2
+        assert says in capsys.readouterr().err, member
+
+
 def test_the_json_names_each_checkpoint_it_scored_and_its_hash(tmp_path):
     import hashlib
 
