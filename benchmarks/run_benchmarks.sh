@@ -612,6 +612,12 @@ python benchmarks/horizon_rule.py --candidate $R/cross-widespeed6-i80-VIEW.json:
   --incumbent $R/cross-speed-i80-VIEW.json:std --incumbent $R/cross-checkseeds-i80-VIEW.json:s1 \
   --incumbent $R/cross-checkseeds-i80-VIEW.json:s2 --lower 3 to-us101:us101 \
   --within 0.01 val-none:i80-pairs --within 0.01 val-noise0.12:i80-pairs
+# It passed (seeds 1 and 2: 49 and 51 min on one thread each, run side by side; best epochs 5 and 6): the
+# three seeds' mean across is 0.919 / 0.846 / 0.790 / 0.767 / 0.765 against 0.921 / 0.855 / 0.831 /
+# 0.847 / 0.879 (lower at 5 of 5), and on I-80 val 0.047-0.082 of CV lower as recorded and 0.011-0.056
+# with noise:0.12. Seed 2 is behind the fitted IDM across at 2-5 s (0.987 / 0.942 / 0.891 / 0.856 /
+# 0.844). --width is back in train_predictor.py (this tree's 1-epoch wide training, 64 windows, the flags
+# above, gives 9d6b00e's weights, every tensor equal); the check's I-80 ensemble retrained with it is to come
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with

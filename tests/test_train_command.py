@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from crossfusor import save_platoons
+from crossfusor.diffusion.config import CrossfusorConfig
 from crossfusor.diffusion.model import Crossfusor
 from tests.test_baselines import cv_platoons
 from train_predictor import main
@@ -71,6 +72,22 @@ def test_train_command_ablation_flags_reach_the_config(tmp_path):
                  "--no-cross-attention", "--out", str(out), "--no-progress"]) == 0
     cfg = Crossfusor.load(out, device="cpu").config
     assert not cfg.noise_scaling and not cfg.cross_attention and cfg.history_encoding
+
+
+def test_width_scales_every_layer_and_reaches_the_checkpoint(tmp_path):
+    data = save_platoons(cv_platoons(n=30, frames=100), tmp_path / "p.npz")
+    out = tmp_path / "wide.pt"
+    assert main(["--data", str(data), "--epochs", "1", "--max-train-windows", "32", "--val-windows", "8",
+                 "--val-samples", "2", "--width", "1.5", "--out", str(out), "--no-progress"]) == 0
+    model = Crossfusor.load(out, device="cpu")
+    cfg = model.config
+    assert (cfg.gru_hidden, cfg.embed, cfg.ff, cfg.unet_channels) == (75, 75, 150, (16, 24, 48, 96, 192))
+    assert cfg.embed % cfg.heads == 0
+    norms = [m for m in model.net.modules() if isinstance(m, torch.nn.GroupNorm)]
+    assert norms and all(m.num_groups == 8 for m in norms)
+    narrow = Crossfusor(CrossfusorConfig(), device="cpu")
+    count = lambda m: sum(p.numel() for p in m.net.parameters())  # noqa: E731
+    assert count(model) > 1.5 * count(narrow)
 
 
 def test_train_command_lstm_and_gru(tmp_path):
@@ -199,6 +216,12 @@ def test_pair_data_takes_an_ngsim_file(tmp_path, capsys):
     (["--calibrate-samplers", "ddim0x"], "--calibrate-samplers: sampler spec must be ddpm or ddimN"),
     (["--model", "gru", "--resume", "{tmp}/missing.pt"], "--resume continues Crossfusor or regressor "
                                                          "checkpoints, not --model gru"),
+    (["--width", "0"], "--width must be a factor in (0, 16], got 0"),
+    (["--width", "nan"], "--width must be a factor in (0, 16], got nan"),
+    (["--width", "1e20"], "--width must be a factor in (0, 16], got 1e+20"),
+    (["--width", "2", "--resume", "{tmp}/corrupt.pt"], "--width sizes a new network; --resume continues "
+                                                       "the checkpoint's own"),
+    (["--model", "lstm", "--width", "2"], "--width scales Crossfusor or the regressor, not --model lstm"),
 ])
 def test_a_bad_flag_is_one_line_with_exit_code_2_and_nothing_written(tmp_path, capsys, flags, fragment):
     data = save_platoons(cv_platoons(n=30, frames=100), tmp_path / "p.npz")

@@ -43,6 +43,7 @@ from crossfusor.errors import CheckpointError, ConfigError, DataError, check_wri
 from crossfusor.training import LR_SCHEDULES, TrainConfig, check_device, distributed, resolve_device
 
 DEFAULTS = TrainConfig()
+MAX_WIDTH = 16
 
 
 def add_model_flags(p: argparse.ArgumentParser) -> None:
@@ -54,6 +55,12 @@ def add_model_flags(p: argparse.ArgumentParser) -> None:
                    help="ablation: a linear layer instead of the cross-attention block")
     p.add_argument("--no-prior-mean", action="store_true",
                    help="the paper's zero-mean prior (no learned prior mean)")
+    p.add_argument("--width", type=float, default=1.0, metavar="F",
+                   help="scale the network's widths by F, 0 < F <= 16: the study-history GRU, the "
+                        "embedding (rounded to a multiple of the heads), the feed-forward layer and "
+                        "the U-Net channels (rounded to multiples of 8, its norm's groups); "
+                        "Crossfusor and the regressor, new networks only (not with --resume); "
+                        "1 = the paper's Table I")
     p.add_argument("--anchor", choices=ANCHORS, default="cv",
                    help="the physical forecast the model learns a residual over: cv (constant "
                         "velocity) or idm (IDM fitted on the train part, leader at its last speed)")
@@ -175,9 +182,18 @@ def augmentation(args: argparse.Namespace) -> Augmentation:
 
 
 def model_config(args: argparse.Namespace) -> CrossfusorConfig:
-    """The network's config from the model and ablation flags."""
+    """The network's config from the model, width and ablation flags."""
+    if not 0 < args.width <= MAX_WIDTH:
+        raise ConfigError(f"--width must be a factor in (0, {MAX_WIDTH}], got {args.width:g}")
+    base = CrossfusorConfig()
+
+    def wide(n: int, multiple: int = 1) -> int:
+        return max(multiple, round(n * args.width / multiple) * multiple)
+
     return CrossfusorConfig(
         mode="regressor" if args.model == "regressor" else "diffusion",
+        gru_hidden=wide(base.gru_hidden), embed=wide(base.embed, base.heads), ff=wide(base.ff),
+        unet_channels=tuple(wide(c, 8) for c in base.unet_channels),
         noise_scaling=not args.no_noise_scaling, history_encoding=not args.no_history_encoding,
         cross_attention=not args.no_cross_attention, prior_mean=not args.no_prior_mean,
         anchor=args.anchor)
@@ -196,6 +212,11 @@ def validate(args: argparse.Namespace) -> TrainConfig:
         raise ConfigError(f"--augment-* flags train Crossfusor or the regressor, not --model {args.model}")
     if Augmentation.from_flag("--val-perturb", args.val_perturb).active and args.model in ("lstm", "gru"):
         raise ConfigError(f"--val-perturb chooses epochs of Crossfusor or the regressor, not --model {args.model}")
+    if args.width != 1 and args.model in ("lstm", "gru"):
+        raise ConfigError(f"--width scales Crossfusor or the regressor, not --model {args.model}")
+    if args.width != 1 and args.resume:
+        raise ConfigError("--width sizes a new network; --resume continues the checkpoint's own")
+    model_config(args)
     check_writable("--out", args.out)
     for flag, name, least in AT_LEAST:
         value = getattr(args, name)
