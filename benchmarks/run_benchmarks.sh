@@ -554,7 +554,7 @@ i80_vs_std widespeed wide
 # noise:0.12 (0.633 / 0.606 / 0.578 / 0.565 / 0.569 against 0.637 / 0.596 / 0.557 / 0.532 / 0.532);
 # with the offset it is ahead across (0.896 / 0.772 / 0.704 / 0.680 / 0.678) but 0.032 worse at 2 s as
 # recorded and 0.04-0.07 worse with noise:0.12. --width was
-# removed; these commands run at 9d6b00e (the models were trained at 35d8e51, whose width-2 network and
+# removed (and restored below); these commands run at 9d6b00e (the models were trained at 35d8e51, whose width-2 network and
 # training are those of 9d6b00e: that commit changed only the rounding at other widths and the checks)
 # Wider and longer together, the route neither alone settled: the wide model with the offset trained 6
 # epochs instead of 3 (only-I80-widespeed6-s0.pt, at 9d6b00e as above). Rule, written before its scores,
@@ -579,7 +579,8 @@ i80_score widespeed6 widespeed6=runs/only-I80-widespeed6-s0.pt
 # It did not pass: across 0.876 / 0.787 / 0.737 / 0.726 / 0.730 against 0.930 / 0.816 / 0.774 / 0.780 /
 # 0.809, on I-80 val as recorded 0.314 / 0.331 / 0.361 / 0.378 / 0.393 against 0.481 / 0.460 / 0.479 /
 # 0.480 / 0.489, but with noise:0.12 0.589 / 0.592 / 0.576 / 0.555 / 0.548 against 0.637 / 0.596 / 0.557
-# / 0.532 / 0.532 (0.016-0.023 worse at 3-5 s); the check keeps its recipe
+# / 0.532 / 0.532 (0.016-0.023 worse at 3-5 s); the check kept its recipe on this one seed, and gave way
+# on three seeds' means (below)
 i80_score offsetseed1 widespeed=runs/only-I80-widespeed-s1.pt speed=runs/only-I80-speed-s1.pt
 # The lead did not repeat: across the wide one is 0.903 / 0.799 / 0.743 / 0.725 / 0.735 and the narrow
 # one 0.896 / 0.790 / 0.724 / 0.703 / 0.710, lower at every horizon
@@ -616,8 +617,31 @@ python benchmarks/horizon_rule.py --candidate $R/cross-widespeed6-i80-VIEW.json:
 # three seeds' mean across is 0.919 / 0.846 / 0.790 / 0.767 / 0.765 against 0.921 / 0.855 / 0.831 /
 # 0.847 / 0.879 (lower at 5 of 5), and on I-80 val 0.047-0.082 of CV lower as recorded and 0.011-0.056
 # with noise:0.12. Seed 2 is behind the fitted IDM across at 2-5 s (0.987 / 0.942 / 0.891 / 0.856 /
-# 0.844). --width is back in train_predictor.py (this tree's 1-epoch wide training, 64 windows, the flags
-# above, gives 9d6b00e's weights, every tensor equal); the check's I-80 ensemble retrained with it is to come
+# 0.844). --width is back in train_predictor.py (this tree's 1-epoch wide training, 64 windows, the
+# flags above, gives 9d6b00e's weights, every tensor equal). The check's I-80 model is now this recipe's
+# (seed 0 above, the three seeds its ensemble's members); the ensemble, below, is to come
+# The check's I-80 ensemble by that recipe, as its rule asks: the three seeds above (seed 0 is
+# only-I80-widespeed6-s0.pt), each with its band, and the pool with factors of its own, as for the
+# check's ensemble ($IR below). Rule, written before any of its scores: it takes $IR's place in the
+# cross-source check whatever its scores (its recipe was chosen on val by the rule above), and is scored
+# across with the lean toward IDM and its intervals (lean-cross-widespeed6-i80-to-us101.json), as
+# lean-cross-i80-to-us101.json was; the README's I-80-only line then quotes it
+for seed in 0 1 2; do
+  python -m crossfusor.diffusion.calibration --checkpoint runs/only-I80-widespeed6-s$seed.pt --data $I \
+    --samplers ddim10 --samples 10 --seed 0 --also-perturbed noise:0.12 --floor --rough-edges 0.7 --windows 2000
+done
+IW=runs/only-I80-widespeed6-s0.pt+runs/only-I80-widespeed6-s1.pt+runs/only-I80-widespeed6-s2.pt
+python -m crossfusor.diffusion.calibration --checkpoint $IW --data $I --samplers ddim10 --samples 21 --seed 0 \
+  --also-perturbed noise:0.12 --windows 2000
+$B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 21 --models cv,idm,gru,ens \
+  --checkpoint ens=$IW --online-blend idm --by-speed 2,5,10 --bootstrap 1000 \
+  --json $R/lean-cross-widespeed6-i80-to-us101.json
+# Does the lean toward IDM hold up a seed that is behind IDM across (seed 2 above)? The same two seeds
+# across, leaned online, with intervals over the platoons; a measurement, nothing chosen on it (written
+# before its scores; the own forecasts are those of cross-widespeed6seeds-i80-to-us101.json, the same seed)
+$B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,idm,s1,s2 \
+  --checkpoint s1=runs/only-I80-widespeed6-s1.pt --checkpoint s2=runs/only-I80-widespeed6-s2.pt \
+  --online-blend idm --by-speed 2,5,10 --bootstrap 1000 --json $R/lean-cross-widespeed6seeds-i80-to-us101.json
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
