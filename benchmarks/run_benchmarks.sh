@@ -642,6 +642,8 @@ $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 21 --
 $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,idm,s1,s2 \
   --checkpoint s1=runs/only-I80-widespeed6-s1.pt --checkpoint s2=runs/only-I80-widespeed6-s2.pt \
   --online-blend idm --by-speed 2,5,10 --bootstrap 1000 --json $R/lean-cross-widespeed6seeds-i80-to-us101.json
+# It does: leaned, seed 2 is 0.921 / 0.845 / 0.790 / 0.764 / 0.755 (IDM 1.012 .. 0.763), ahead of IDM for
+# certain over the platoons at 1-4 s (at 5 s the paired interval reaches 0.999); seed 1 0.859 .. 0.707
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
