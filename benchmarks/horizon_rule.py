@@ -114,8 +114,8 @@ def main(argv: list[str] | None = None) -> int:
             horizons = {len(r) for side in rows.values() for _, r in side}
             if len(horizons) != 1:
                 raise DataError(f"view {view[0]}: the files have different horizons")
-            if flag == "--lower" and number > horizons.pop():
-                raise ConfigError(f"--lower {number}: more than the {len(rows['candidate'][0][1])} horizons")
+            if flag == "--lower" and number > (h := horizons.pop()):
+                raise ConfigError(f"--lower {number}: more than the {h} horizons")
     except (ConfigError, DataError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -124,8 +124,7 @@ def main(argv: list[str] | None = None) -> int:
         mean = {side: np.mean([r for _, r in side_rows], axis=0) for side, side_rows in rows.items()}
         diff = mean["candidate"] - mean["incumbent"]
         h = len(diff)
-        first = cache[Path(sides["candidate"][0][0].replace(PLACEHOLDER, name))]
-        seconds = first.get("horizons_s") or [f"h{k + 1}" for k in range(h)]
+        seconds = cache[first[name][0]].get("horizons_s") or [f"h{k + 1}" for k in range(h)]
         print(f"### {name}:{source}\n")
         labels = [f"{s:g} s" if isinstance(s, (int, float)) else s for s in seconds]
         print("| RMSE / CV | " + " | ".join(labels) + " |")

@@ -626,16 +626,27 @@ python benchmarks/horizon_rule.py --candidate $R/cross-widespeed6-i80-VIEW.json:
 # cross-source check whatever its scores (its recipe was chosen on val by the rule above), and is scored
 # across with the lean toward IDM and its intervals (lean-cross-widespeed6-i80-to-us101.json), as
 # lean-cross-i80-to-us101.json was; the README's I-80-only line then quotes it
-for seed in 0 1 2; do
-  python -m crossfusor.diffusion.calibration --checkpoint runs/only-I80-widespeed6-s$seed.pt --data $I \
-    --samplers ddim10 --samples 10 --seed 0 --also-perturbed noise:0.12 --floor --rough-edges 0.7 --windows 2000
-done
-IW=runs/only-I80-widespeed6-s0.pt+runs/only-I80-widespeed6-s1.pt+runs/only-I80-widespeed6-s2.pt
-python -m crossfusor.diffusion.calibration --checkpoint $IW --data $I --samplers ddim10 --samples 21 --seed 0 \
-  --also-perturbed noise:0.12 --windows 2000
-$B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 21 --models cv,idm,gru,ens \
-  --checkpoint ens=$IW --online-blend idm --by-speed 2,5,10 --bootstrap 1000 \
-  --json $R/lean-cross-widespeed6-i80-to-us101.json
+# band_pool PREFIX: the I-80 seeds runs/PREFIX0.pt, 1 and 2, each with its band, then their pool with
+# factors of its own (I-80 val as recorded and with noise:0.12); the '+'-joined members in $POOL
+band_pool() {
+  local seed
+  for seed in 0 1 2; do
+    python -m crossfusor.diffusion.calibration --checkpoint runs/$1$seed.pt --data $I --samplers ddim10 \
+      --samples 10 --seed 0 --also-perturbed noise:0.12 --floor --rough-edges 0.7 --windows 2000
+  done
+  POOL=runs/${1}0.pt+runs/${1}1.pt+runs/${1}2.pt
+  python -m crossfusor.diffusion.calibration --checkpoint $POOL --data $I --samplers ddim10 --samples 21 --seed 0 \
+    --also-perturbed noise:0.12 --windows 2000
+}
+# lean_across NAME ENSEMBLE: the I-80 ENSEMBLE on every raw US-101 window beside IDM and the GRU fitted
+# on I-80, leaned online toward IDM, with intervals over the platoons, into lean-cross-NAME-to-us101.json
+lean_across() {
+  $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 21 --models cv,idm,gru,ens \
+    --checkpoint ens=$2 --online-blend idm --by-speed 2,5,10 --bootstrap 1000 --json $R/lean-cross-$1-to-us101.json
+}
+band_pool only-I80-widespeed6-s
+IW=$POOL
+lean_across widespeed6-i80 $IW
 # Does the lean toward IDM hold up a seed that is behind IDM across (seed 2 above)? The same two seeds
 # across, leaned online, with intervals over the platoons; a measurement, nothing chosen on it (written
 # before its scores; the own forecasts are those of cross-widespeed6seeds-i80-to-us101.json, the same seed)
@@ -658,13 +669,8 @@ done
 python -c "import sys, torch; a, b = (torch.load(p, weights_only=True)['state_dict'] for p in sys.argv[1:]); \
 print('same weights' if all(torch.equal(a[k], b[k]) for k in a) else 'other weights')" \
   runs/only-I80-std-s0.pt runs/i80-repro-s0.pt
-for seed in 0 1 2; do
-  python -m crossfusor.diffusion.calibration --checkpoint runs/i80-repro-s$seed.pt --data $I --samplers ddim10 \
-    --samples 10 --seed 0 --also-perturbed noise:0.12 --floor --rough-edges 0.7 --windows 2000
-done
-IR=runs/i80-repro-s0.pt+runs/i80-repro-s1.pt+runs/i80-repro-s2.pt
-python -m crossfusor.diffusion.calibration --checkpoint $IR --data $I --samplers ddim10 --samples 21 --seed 0 \
-  --also-perturbed noise:0.12 --windows 2000
+band_pool i80-repro-s
+IR=$POOL
 # (same weights; across, every point figure of lean-cross-i80-to-us101.json as the earlier ensemble
 # wrote it, lean included, again to the last digit: it is the same model)
 # It did not pass: across 0.906 / 0.784 / 0.721 / 0.702 / 0.705 against 0.930 .. 0.809 (ahead of the
@@ -959,8 +965,7 @@ $B $D --pair-data $I --pair-data $U --split test --samples 21 --models cv,crossf
 # The headline stays the model's own forecast; the test part is scored once with the blend.
 # (the ensemble trained again from the commands above, $IR; with the GRU fitted alike and intervals
 # over the platoons)
-$B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 21 --models cv,idm,gru,ens \
-  --checkpoint ens=$IR --online-blend idm --by-speed 2,5,10 --bootstrap 1000 --json $R/lean-cross-i80-to-us101.json
+lean_across i80 $IR
 for p in none noise:0.12; do
   $B $D --pair-data $I --pair-data $U --split val --samples 12 --perturb $p --models cv,idm,crossfusor-ngsim \
     --online-blend idm --json $R/lean-val-${p/:/}.json
