@@ -644,6 +644,11 @@ lean_across() {
   $B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 21 --models cv,idm,gru,ens \
     --checkpoint ens=$2 --online-blend idm --by-speed 2,5,10 --bootstrap 1000 --json $R/lean-cross-$1-to-us101.json
 }
+# Seed 0's file is the command above retrained (the file scored above is gone). Does it give the same
+# weights? A measurement, nothing chosen on it (written before its scores): the retrained seed 0, before
+# its band below, scored as above (cross-widespeed6again-i80-*.json); if its epochs' val scores differ
+# from those recorded (RESULTS), it is another model of the same recipe and the ensemble's member
+i80_score widespeed6again s0=runs/only-I80-widespeed6-s0.pt
 band_pool only-I80-widespeed6-s
 IW=$POOL
 lean_across widespeed6-i80 $IW
