@@ -652,6 +652,12 @@ i80_score widespeed6again s0=runs/only-I80-widespeed6-s0.pt
 band_pool only-I80-widespeed6-s
 IW=$POOL
 lean_across widespeed6-i80 $IW
+# The same ensemble on its own val, as recorded and with noise:0.12, as the check's was (12 samples;
+# cross-widespeed6ens-i80-val-*.json): a measurement, nothing chosen on it (written before its scores)
+for p in none noise:0.12; do
+  $B --data $I --split val --samples 12 --perturb $p --models cv,ens --checkpoint ens=$IW \
+    --json $R/cross-widespeed6ens-i80-val-${p/:/}.json
+done
 # Does the lean toward IDM hold up a seed that is behind IDM across (seed 2 above)? The same two seeds
 # across, leaned online, with intervals over the platoons; a measurement, nothing chosen on it (written
 # before its scores; the own forecasts are those of cross-widespeed6seeds-i80-to-us101.json, the same seed)
