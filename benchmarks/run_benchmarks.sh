@@ -619,7 +619,7 @@ python benchmarks/horizon_rule.py --candidate $R/cross-widespeed6-i80-VIEW.json:
 # with noise:0.12. Seed 2 is behind the fitted IDM across at 2-5 s (0.987 / 0.942 / 0.891 / 0.856 /
 # 0.844). --width is back in train_predictor.py (this tree's 1-epoch wide training, 64 windows, the
 # flags above, gives 9d6b00e's weights, every tensor equal). The check's I-80 model is now this recipe's
-# (seed 0 above, the three seeds its ensemble's members); the ensemble, below, is to come
+# (seed 0 above, the three seeds its ensemble's members); the ensemble follows
 # The check's I-80 ensemble by that recipe, as its rule asks: the three seeds above (seed 0 is
 # only-I80-widespeed6-s0.pt), each with its band, and the pool with factors of its own, as for the
 # check's ensemble ($IR below). Rule, written before any of its scores: it takes $IR's place in the
@@ -649,6 +649,10 @@ lean_across() {
 # its band below, scored as above (cross-widespeed6again-i80-*.json); if its epochs' val scores differ
 # from those recorded (RESULTS), it is another model of the same recipe and the ensemble's member
 i80_score widespeed6again s0=runs/only-I80-widespeed6-s0.pt
+# They differ (best epoch 5 again, val score 2.211 m against 2.238 m; seed 1's first epoch retrained on
+# the same machine as seeds 1 and 2 gives their recorded 2.5655 m): across 0.910 / 0.811 / 0.742 / 0.731 /
+# 0.738, on I-80 val 0.323 .. 0.386 as recorded and 0.584 .. 0.540 with noise:0.12. The recipe's rule,
+# with this seed 0 in its mean, still passes (lower across at 2-5 s, by 0.002-0.111; within 0.01 on val)
 band_pool only-I80-widespeed6-s
 IW=$POOL
 lean_across widespeed6-i80 $IW
@@ -658,6 +662,9 @@ for p in none noise:0.12; do
   $B --data $I --split val --samples 12 --perturb $p --models cv,ens --checkpoint ens=$IW \
     --json $R/cross-widespeed6ens-i80-val-${p/:/}.json
 done
+# Across, its own forecast is 0.873 / 0.796 / 0.742 / 0.727 / 0.730 (IDM 1.012 .. 0.763), ahead of IDM for
+# certain over the platoons at every horizon (paired 0.798-0.922 at 1 s to 0.925-0.994 at 5 s); leaned
+# 0.857 / 0.773 / 0.725 / 0.713 / 0.716. On I-80 val 0.341 .. 0.419 as recorded, 0.543 .. 0.517 with noise
 # Does the lean toward IDM hold up a seed that is behind IDM across (seed 2 above)? The same two seeds
 # across, leaned online, with intervals over the platoons; a measurement, nothing chosen on it (written
 # before its scores; the own forecasts are those of cross-widespeed6seeds-i80-to-us101.json, the same seed)
