@@ -665,6 +665,19 @@ done
 # Across, its own forecast is 0.873 / 0.796 / 0.742 / 0.727 / 0.730 (IDM 1.012 .. 0.763), ahead of IDM for
 # certain over the platoons at every horizon (paired 0.798-0.922 at 1 s to 0.925-0.994 at 5 s); leaned
 # 0.857 / 0.773 / 0.725 / 0.713 / 0.716. On I-80 val 0.341 .. 0.419 as recorded, 0.543 .. 0.517 with noise
+# Does the recipe carry to the other direction? The check's US-101 model with the offset is behind
+# IDM across at 4-5 s on its own forecast (cross-speed-us101-to-i80.json). The wide-and-long recipe on
+# US-101 alone, seed 0: perturbations and the offset from the first epoch, 6 epochs, --width 2, the
+# epoch chosen on US-101 val as recorded and smoothed (as that model's last phase was). A probe on one
+# seed, nothing changes on it; written before its scores: seeds 1 and 2 are worth training if it
+# passes the I-80 recipe's rule against that model, lower across at 3 or more horizons and on US-101
+# val as recorded (cross-speed-us101-val.json, 10 samples) no more than 0.01 of CV worse at any horizon
+python train_predictor.py --data $U --pair-data $U --seed 0 --no-progress --epochs 6 --width 2 $AUG $SPEED \
+  --val-perturb smooth:0.1 --out runs/only-US101-widespeed6-s0.pt
+$B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 --models cv,idm,wide \
+  --checkpoint wide=runs/only-US101-widespeed6-s0.pt --by-speed 2,5,10 --json $R/cross-widespeed6-us101-to-i80.json
+$B --data $U --split val --samples 10 --models cv,wide --checkpoint wide=runs/only-US101-widespeed6-s0.pt \
+  --json $R/cross-widespeed6-us101-val.json
 # Does the lean toward IDM hold up a seed that is behind IDM across (seed 2 above)? The same two seeds
 # across, leaned online, with intervals over the platoons; a measurement, nothing chosen on it (written
 # before its scores; the own forecasts are those of cross-widespeed6seeds-i80-to-us101.json, the same seed)
