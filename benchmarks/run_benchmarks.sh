@@ -619,7 +619,7 @@ python benchmarks/horizon_rule.py --candidate $R/cross-widespeed6-i80-VIEW.json:
 # with noise:0.12. Seed 2 is behind the fitted IDM across at 2-5 s (0.987 / 0.942 / 0.891 / 0.856 /
 # 0.844). --width is back in train_predictor.py (this tree's 1-epoch wide training, 64 windows, the
 # flags above, gives 9d6b00e's weights, every tensor equal). The check's I-80 model is now this recipe's
-# (seed 0 above, the three seeds its ensemble's members); the ensemble follows
+# (seed 0 above, the three seeds its ensemble's members); the ensemble follows.
 # The check's I-80 ensemble by that recipe, as its rule asks: the three seeds above (seed 0 is
 # only-I80-widespeed6-s0.pt), each with its band, and the pool with factors of its own, as for the
 # check's ensemble ($IR below). Rule, written before any of its scores: it takes $IR's place in the
@@ -650,9 +650,11 @@ lean_across() {
 # from those recorded (RESULTS), it is another model of the same recipe and the ensemble's member
 i80_score widespeed6again s0=runs/only-I80-widespeed6-s0.pt
 # They differ (best epoch 5 again, val score 2.211 m against 2.238 m; seed 1's first epoch retrained on
-# the same machine as seeds 1 and 2 gives their recorded 2.5655 m): across 0.910 / 0.811 / 0.742 / 0.731 /
-# 0.738, on I-80 val 0.323 .. 0.386 as recorded and 0.584 .. 0.540 with noise:0.12. The recipe's rule,
-# with this seed 0 in its mean, still passes (lower across at 2-5 s, by 0.002-0.111; within 0.01 on val)
+# the same machine as seeds 1 and 2 gives its recorded 2.5655 m): across 0.910 / 0.811 / 0.742 / 0.731 /
+# 0.738, on I-80 val 0.323 .. 0.386 as recorded and 0.584 .. 0.540 with noise:0.12 (the files name
+# runs/only-I80-widespeed6-s0-trained.pt, a copy of this file taken before its band). The recipe's rule,
+# with this seed 0 in its mean, still passes (lower across at 2-5 s, by 0.002-0.111; lower on val at
+# every horizon, by 0.058-0.079 as recorded and 0.014-0.057 with noise)
 band_pool only-I80-widespeed6-s
 IW=$POOL
 lean_across widespeed6-i80 $IW
