@@ -680,6 +680,10 @@ $B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 --
   --checkpoint wide=runs/only-US101-widespeed6-s0.pt --by-speed 2,5,10 --json $R/cross-widespeed6-us101-to-i80.json
 $B --data $U --split val --samples 10 --models cv,wide --checkpoint wide=runs/only-US101-widespeed6-s0.pt \
   --json $R/cross-widespeed6-us101-val.json
+# It fails (benchmarks/horizon_rule.py with --lower 3 to-i80:i80-pairs --within 0.01 val:us101): across
+# 1.031 / 0.767 / 0.708 / 0.709 / 0.741, lower by 0.22-0.24 at every horizon and ahead of IDM at every one;
+# on US-101 val 0.869 / 0.780 / 0.745 / 0.736 / 0.745, 0.009 / 0.022 / 0.031 worse at 3-5 s. Seeds 1 and
+# 2 not trained
 # Does the lean toward IDM hold up a seed that is behind IDM across (seed 2 above)? The same two seeds
 # across, leaned online, with intervals over the platoons; a measurement, nothing chosen on it (written
 # before its scores; the own forecasts are those of cross-widespeed6seeds-i80-to-us101.json, the same seed)
