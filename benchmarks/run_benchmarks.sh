@@ -620,6 +620,15 @@ python benchmarks/horizon_rule.py --candidate $R/cross-widespeed6-i80-VIEW.json:
 # 0.844). --width is back in train_predictor.py (this tree's 1-epoch wide training, 64 windows, the
 # flags above, gives 9d6b00e's weights, every tensor equal). The check's I-80 model is now this recipe's
 # (seed 0 above, the three seeds its ensemble's members); the ensemble follows.
+# Does the lean toward IDM hold up a seed that is behind IDM across (seed 2 above)? The same two seeds
+# across, leaned online, with intervals over the platoons; a measurement, nothing chosen on it (written
+# before its scores; scored before the seeds' bands below; the own forecasts are those of
+# cross-widespeed6seeds-i80-to-us101.json, the same seeds)
+$B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,idm,s1,s2 \
+  --checkpoint s1=runs/only-I80-widespeed6-s1.pt --checkpoint s2=runs/only-I80-widespeed6-s2.pt \
+  --online-blend idm --by-speed 2,5,10 --bootstrap 1000 --json $R/lean-cross-widespeed6seeds-i80-to-us101.json
+# It does: leaned, seed 2 is 0.921 / 0.845 / 0.790 / 0.764 / 0.755 (IDM 1.012 .. 0.763), ahead of IDM for
+# certain over the platoons at 1-4 s (at 5 s the paired interval reaches 0.999); seed 1 0.859 .. 0.707
 # The check's I-80 ensemble by that recipe, as its rule asks: the three seeds above (seed 0 is
 # only-I80-widespeed6-s0.pt), each with its band, and the pool with factors of its own, as for the
 # check's ensemble ($IR below). Rule, written before any of its scores: it takes $IR's place in the
@@ -655,6 +664,11 @@ i80_score widespeed6again s0=runs/only-I80-widespeed6-s0.pt
 # runs/only-I80-widespeed6-s0-trained.pt, a copy of this file taken before its band). The recipe's rule,
 # with this seed 0 in its mean, still passes (lower across at 2-5 s, by 0.002-0.111; lower on val at
 # every horizon, by 0.058-0.079 as recorded and 0.014-0.057 with noise)
+python benchmarks/horizon_rule.py --candidate $R/cross-widespeed6again-i80-VIEW.json:s0 \
+  --candidate $R/cross-widespeed6seeds-i80-VIEW.json:s1 --candidate $R/cross-widespeed6seeds-i80-VIEW.json:s2 \
+  --incumbent $R/cross-speed-i80-VIEW.json:std --incumbent $R/cross-checkseeds-i80-VIEW.json:s1 \
+  --incumbent $R/cross-checkseeds-i80-VIEW.json:s2 --lower 3 to-us101:us101 \
+  --within 0.01 val-none:i80-pairs --within 0.01 val-noise0.12:i80-pairs
 band_pool only-I80-widespeed6-s
 IW=$POOL
 lean_across widespeed6-i80 $IW
@@ -680,18 +694,12 @@ $B --data $I --fit-data $U --pair-data $U --split all --stride 5 --samples 10 --
   --checkpoint wide=runs/only-US101-widespeed6-s0.pt --by-speed 2,5,10 --json $R/cross-widespeed6-us101-to-i80.json
 $B --data $U --split val --samples 10 --models cv,wide --checkpoint wide=runs/only-US101-widespeed6-s0.pt \
   --json $R/cross-widespeed6-us101-val.json
-# It fails (benchmarks/horizon_rule.py with --lower 3 to-i80:i80-pairs --within 0.01 val:us101): across
-# 1.031 / 0.767 / 0.708 / 0.709 / 0.741, lower by 0.22-0.24 at every horizon and ahead of IDM at every one;
+python benchmarks/horizon_rule.py --candidate $R/cross-widespeed6-us101-VIEW.json:wide \
+  --incumbent $R/cross-speed-us101-VIEW.json:speed --lower 3 to-i80:i80-pairs --within 0.01 val:us101
+# It fails: across 1.031 / 0.767 / 0.708 / 0.709 / 0.741, lower by 0.22-0.24 at every horizon and ahead
+# of IDM at every one;
 # on US-101 val 0.869 / 0.780 / 0.745 / 0.736 / 0.745, 0.009 / 0.022 / 0.031 worse at 3-5 s. Seeds 1 and
 # 2 not trained
-# Does the lean toward IDM hold up a seed that is behind IDM across (seed 2 above)? The same two seeds
-# across, leaned online, with intervals over the platoons; a measurement, nothing chosen on it (written
-# before its scores; the own forecasts are those of cross-widespeed6seeds-i80-to-us101.json, the same seed)
-$B --data $U --fit-data $I --pair-data $I --split all --stride 5 --samples 10 --models cv,idm,s1,s2 \
-  --checkpoint s1=runs/only-I80-widespeed6-s1.pt --checkpoint s2=runs/only-I80-widespeed6-s2.pt \
-  --online-blend idm --by-speed 2,5,10 --bootstrap 1000 --json $R/lean-cross-widespeed6seeds-i80-to-us101.json
-# It does: leaned, seed 2 is 0.921 / 0.845 / 0.790 / 0.764 / 0.755 (IDM 1.012 .. 0.763), ahead of IDM for
-# certain over the platoons at 1-4 s (at 5 s the paired interval reaches 0.999); seed 1 0.859 .. 0.707
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
