@@ -37,10 +37,12 @@ SAME_WINDOWS = ("data", "split", "seed", "split_seed", "stride", "perturb", "n_w
 
 
 def parse_member(spec: str, flag: str) -> tuple[str, str]:
-    """(FILE with VIEW in it, MODEL) from FILE:MODEL."""
-    path, sep, model = spec.rpartition(":")
+    """(FILE with VIEW in it, MODEL) from FILE:MODEL. FILE ends in .json, so a model named with its
+    sampler (`aug:ddim10+mu`) keeps its colon."""
+    path, sep, model = spec.partition(".json:")
+    path = path + ".json" if sep else ""
     if not sep or not path or not model:
-        raise ConfigError(f"{flag} {spec!r}: expected FILE:MODEL")
+        raise ConfigError(f"{flag} {spec!r}: expected FILE.json:MODEL")
     if PLACEHOLDER not in Path(path).name:
         raise ConfigError(f"{flag} {spec!r}: the file's name must hold {PLACEHOLDER}, for each view's name")
     return path, model

@@ -700,6 +700,31 @@ python benchmarks/horizon_rule.py --candidate $R/cross-widespeed6-us101-VIEW.jso
 # of IDM at every one;
 # on US-101 val 0.869 / 0.780 / 0.745 / 0.736 / 0.745, 0.009 / 0.022 / 0.031 worse at 3-5 s. Seeds 1 and
 # 2 not trained
+# Does the wide-and-long recipe carry to the shipped data and a period never seen? The stand-in for a new
+# recording is the I-80 period held out above; the recipe (--width 2, 6 epochs, perturbations and the
+# offset from the first epoch, the epoch chosen on val with noise:0.12) trained on the shipped recipe's
+# data without that period ($PD), seed 0, then scored on the period's train and val blocks ($DEV, its
+# test block untouched) with the five noise levels above, the point forecast mu. A probe on one seed,
+# nothing changes on it; written before its scores: seeds 1 and 2 are worth training (to set three
+# seeds against the shipped ensemble there) if, against one model of the shipped recipe trained
+# without the period (aug, seed 0, in period-dev-*.json), it is lower at 3 or more horizons with
+# noise:0.08 and noise:0.12 (a typical raw window, raw-level noise) and no more than 0.01 of CV above
+# at any horizon at every level. aug was scored by the code of its day: CV's RMSE in each pair of files
+# must agree, or the windows or the noise draws differ and the rule is not applied
+python train_predictor.py $PD --epochs 6 --width 2 $AUG $SPEED --val-perturb noise:0.12 --no-calibration \
+  --out runs/period-widespeed6.pt
+for p in noise:0.04 noise:0.06 noise:0.08 noise:0.12 noise:0.18; do
+  $B $DEV --perturb $p --models cv,wide:ddim10+mu --checkpoint wide=runs/period-widespeed6.pt \
+    --json $R/period-dev-widespeed6-${p/:/}.json
+done
+python -c "import json, sys; r = lambda f: json.load(open(f))['models']['cv']['rmse']; \
+a = [(v, r(f'$R/period-dev-{v}.json'), r(f'$R/period-dev-widespeed6-{v}.json')) for v in sys.argv[1:]]; \
+print('CV agrees' if all(x == y for _, x, y in a) else 'CV differs: ' + ', '.join(v for v, x, y in a if x != y))" \
+  noise0.04 noise0.06 noise0.08 noise0.12 noise0.18
+RULE=(); for v in noise0.04 noise0.06 noise0.08 noise0.12 noise0.18; do RULE+=(--within 0.01 $v:i80-0515pm); done
+python benchmarks/horizon_rule.py --candidate $R/period-dev-widespeed6-VIEW.json:wide:ddim10+mu \
+  --incumbent $R/period-dev-VIEW.json:aug:ddim10+mu --lower 3 noise0.08:i80-0515pm --lower 3 noise0.12:i80-0515pm \
+  "${RULE[@]}"
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with

@@ -476,6 +476,14 @@ def test_the_horizon_rule_compares_seed_means_view_by_view(tmp_path, capsys, mon
     assert "0.01 allowed: not met" in out and out.rstrip().endswith("the candidate fails: the incumbent stays")
     assert main(sides + ["--lower", "3", "far:src-a"]) == 0
     assert "lower at 2 of 3 horizons, 3 needed: not met" in capsys.readouterr().out
+    # a model named with its sampler keeps its colon
+    _rule_file(tmp_path / "new-samp.json", {"s0:ddim10+mu": [0.5, 0.5, 0.5]})
+    _rule_file(tmp_path / "old-samp.json", {"i0:ddim10+mu": [0.6, 0.6, 0.6]})
+    assert main(["--candidate", f"{new}:s0:ddim10+mu", "--incumbent", f"{old}:i0:ddim10+mu",
+                 "--lower", "3", "samp:src-a"]) == 0
+    out = capsys.readouterr().out
+    assert "| candidate: new-samp.json:s0:ddim10+mu | 0.500 | 0.500 | 0.500 |" in out
+    assert out.rstrip().endswith("the candidate passes: it replaces the incumbent")
     # what it refuses, each in one line before printing anything
     bad = tmp_path / "old-odd.json"
     _rule_file(bad, {"i0": [0.5] * 3, "i1": [0.5] * 3})
@@ -496,7 +504,8 @@ def test_the_horizon_rule_compares_seed_means_view_by_view(tmp_path, capsys, mon
         out, err = capsys.readouterr()
         assert out == "" and len(err.strip().splitlines()) == 1 and says in err, (args, err)
     for member, says in [(f"{tmp_path / 'new-far.json'}:s0", "the file's name must hold VIEW"),
-                         (f"{new}:s9", "no model 's9'"), (f"{new}:s1", "a member is named twice")]:
+                         (f"{new}:s9", "no model 's9'"), (f"{new}:s1", "a member is named twice"),
+                         (f"{new}", "expected FILE.json:MODEL"), (f"{new}:", "expected FILE.json:MODEL")]:
         given = ["--candidate", f"{new}:s1", "--candidate", member] + sides[4:]
         assert main(given + ["--lower", "1", "far:src-a"]) == 2
         assert says in capsys.readouterr().err, member
