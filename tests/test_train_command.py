@@ -22,6 +22,7 @@ def test_train_command_writes_checkpoint_log_and_resumes(tmp_path, capsys):
     assert main(args) == 0
     printed = capsys.readouterr().out
     assert "epoch 1:" in printed and "epoch 2:" in printed  # one line per epoch, even without bars
+    assert "split test (time blocks, no seed), seed 0" in printed  # the time blocks take no seed
     summary = json.loads(printed[printed.index("\n{") + 1:])
     assert summary["epochs_run"] == 2 and summary["size_bytes"] < 10_000_000
     rows = list(csv.DictReader(open(out.with_suffix(".csv"))))

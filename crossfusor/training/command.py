@@ -393,7 +393,9 @@ def _main(argv: list[str] | None = None) -> int:
     if world.main:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         print(f"training {args.model} on {len(train)} windows, validating on {len(val)} "
-              f"({len(platoons)} platoons; split {args.split}, split seed {args.split_seed}, seed {args.seed}"
+              f"({len(platoons)} platoons; split {args.split}"
+              + (f", split seed {args.split_seed}" if args.split == "paper" else " (time blocks, no seed)")
+              + f", seed {args.seed}"
               + (f"; {world.size} ranks" if world.active else "") + ")")
     meta = run_meta(args, platoons, train, val)
     t0 = time.perf_counter()
