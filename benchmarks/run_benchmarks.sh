@@ -725,6 +725,24 @@ RULE=(); for v in noise0.04 noise0.06 noise0.08 noise0.12 noise0.18; do RULE+=(-
 python benchmarks/horizon_rule.py --candidate $R/period-dev-widespeed6-VIEW.json:wide:ddim10+mu \
   --incumbent $R/period-dev-VIEW.json:aug:ddim10+mu --lower 3 noise0.08:i80-0515pm --lower 3 noise0.12:i80-0515pm \
   "${RULE[@]}"
+# If it passes, seeds 1 and 2 of the same command (period-widespeed6-s1.pt, -s2.pt; trained beside
+# seed 0, their scores read only if it passes) and the three as an ensemble, mu averaged (3 samples,
+# one a member), against the shipped ensemble trained without the period (ens-all in
+# period-dev-ens3-*.json). Rule, written before any of their scores (and before seed 0's): the recipe
+# is worth training on all data, three seeds against the shipped ensemble by train_all.sh's rule, if
+# its ensemble is lower than ens-all at 3 or more horizons with noise:0.08 and noise:0.12 and no more
+# than 0.01 of CV above at any horizon at every level; if not, nothing changes
+for seed in 1 2; do
+  python train_predictor.py ${PD/--seed 0/--seed $seed} --epochs 6 --width 2 $AUG $SPEED --val-perturb noise:0.12 \
+    --no-calibration --out runs/period-widespeed6-s$seed.pt
+done
+WENS=runs/period-widespeed6.pt+runs/period-widespeed6-s1.pt+runs/period-widespeed6-s2.pt
+for p in noise:0.04 noise:0.06 noise:0.08 noise:0.12 noise:0.18; do
+  $B $DEV3 --perturb $p --models cv,ens:ddim10+mu --checkpoint ens=$WENS --json $R/period-dev-widespeed6ens-${p/:/}.json
+done
+python benchmarks/horizon_rule.py --candidate $R/period-dev-widespeed6ens-VIEW.json:ens:ddim10+mu \
+  --incumbent $R/period-dev-ens3-VIEW.json:ens-all:ddim10+mu --lower 3 noise0.08:i80-0515pm \
+  --lower 3 noise0.12:i80-0515pm "${RULE[@]}"
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
