@@ -725,8 +725,19 @@ RULE=(); for v in noise0.04 noise0.06 noise0.08 noise0.12 noise0.18; do RULE+=(-
 python benchmarks/horizon_rule.py --candidate $R/period-dev-widespeed6-VIEW.json:wide:ddim10+mu \
   --incumbent $R/period-dev-VIEW.json:aug:ddim10+mu --lower 3 noise0.08:i80-0515pm --lower 3 noise0.12:i80-0515pm \
   "${RULE[@]}"
+# It fails: much lower at 1 s (by 0.053-0.128 of CV at every level) and at 2 s with 0.08-0.18 m, but
+# 0.02-0.04 above at 3-5 s with 0.04-0.08 m; lower at every horizon only with 0.18 m (CV agrees in every
+# pair of files). Where does its lead at 1-2 s lie? The same model by the study vehicle's speed with
+# noise:0.08 and noise:0.12, beside period-aug's and the shipped ensemble's figures by speed
+# (period-dev-speed-*.json, period-dev-ens-speed-*.json): a measurement, nothing chosen on it, written
+# before its scores (period-dev-widespeed6-speed-*.json)
+for p in noise:0.08 noise:0.12; do
+  $B $DEV --perturb $p --models cv,wide:ddim10+mu --checkpoint wide=runs/period-widespeed6.pt --by-speed 2,5,10 \
+    --json $R/period-dev-widespeed6-speed-${p/:/}.json
+done
 # If it passes, seeds 1 and 2 of the same command (period-widespeed6-s1.pt, -s2.pt; trained beside
-# seed 0, their scores read only if it passes) and the three as an ensemble, mu averaged (3 samples,
+# seed 0, their scores read only if it passes; it did not: seed 1's file was never scored, seed 2's
+# training was stopped, and none of the commands below were run) and the three as an ensemble, mu averaged (3 samples,
 # one a member), against the shipped ensemble trained without the period (ens-all in
 # period-dev-ens3-*.json). Rule, written before any of their scores (and before seed 0's): the recipe
 # is worth training on all data, three seeds against the shipped ensemble by train_all.sh's rule, if
