@@ -735,6 +735,9 @@ for p in noise:0.08 noise:0.12; do
   $B $DEV --perturb $p --models cv,wide:ddim10+mu --checkpoint wide=runs/period-widespeed6.pt --by-speed 2,5,10 \
     --json $R/period-dev-widespeed6-speed-${p/:/}.json
 done
+# The lead lies in the slow windows: under 2 m/s with 0.08 m, 0.616 / 0.586 at 1-2 s against the shipped
+# three's 0.724 / 0.626; at 5-10 m/s 0.792 / 0.717 / 0.657 / 0.619 / 0.608 against 0.841 / 0.705 / 0.616 /
+# 0.573 / 0.571, about 0.04 worse at 3-5 s
 # If it passes, seeds 1 and 2 of the same command (period-widespeed6-s1.pt, -s2.pt; trained beside
 # seed 0, their scores read only if it passes; it did not: seed 1's file was never scored, seed 2's
 # training was stopped, and none of the commands below were run) and the three as an ensemble, mu averaged (3 samples,
