@@ -11,7 +11,8 @@ to benchmark --json files.
         --lower 3 to-us101:us101 \\
         --within 0.01 val-none:i80-pairs --within 0.01 val-noise0.12:i80-pairs
 
-A member is FILE:MODEL, one seed of a recipe; VIEW in FILE stands for each view's name. A view
+A member is FILE.json:MODEL, one seed of a recipe (MODEL as the file names it, a sampler
+and all: `aug:ddim10+mu`); VIEW in FILE stands for each view's name. A view
 is NAME:SOURCE: the files with NAME for VIEW, and the one source of each whose --data path
 contains SOURCE. A recipe's figure in a view is its members' mean RMSE / CV at each horizon.
 The candidate passes if, in every --lower view, it is lower than the incumbent at K or more
@@ -79,9 +80,9 @@ def recipe_rows(members: list[tuple[str, str]], view: tuple[str, str], cache: di
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--candidate", action="append", required=True, metavar="FILE:MODEL",
+    p.add_argument("--candidate", action="append", required=True, metavar="FILE.json:MODEL",
                    help="one seed of the recipe that may replace the one in use (repeatable)")
-    p.add_argument("--incumbent", action="append", required=True, metavar="FILE:MODEL",
+    p.add_argument("--incumbent", action="append", required=True, metavar="FILE.json:MODEL",
                    help="one seed of the recipe in use (repeatable)")
     p.add_argument("--lower", nargs=2, action="append", default=[], metavar=("K", "NAME:SOURCE"),
                    help="the candidate must be lower at K or more horizons in this view (repeatable)")

@@ -707,10 +707,10 @@ python benchmarks/horizon_rule.py --candidate $R/cross-widespeed6-us101-VIEW.jso
 # test block untouched) with the five noise levels above, the point forecast mu. A probe on one seed,
 # nothing changes on it; written before its scores: seeds 1 and 2 are worth training (to set three
 # seeds against the shipped ensemble there) if, against one model of the shipped recipe trained
-# without the period (aug, seed 0, in period-dev-*.json), it is lower at 3 or more horizons with
+# without the period (aug, seed 0, in period-dev-noise*.json), it is lower at 3 or more horizons with
 # noise:0.08 and noise:0.12 (a typical raw window, raw-level noise) and no more than 0.01 of CV above
 # at any horizon at every level. aug was scored by the code of its day: CV's RMSE in each pair of files
-# must agree, or the windows or the noise draws differ and the rule is not applied
+# must agree, or the windows or the noise draws differ and the script stops before the rule
 python train_predictor.py $PD --epochs 6 --width 2 $AUG $SPEED --val-perturb noise:0.12 --no-calibration \
   --out runs/period-widespeed6.pt
 for p in noise:0.04 noise:0.06 noise:0.08 noise:0.12 noise:0.18; do
@@ -719,7 +719,8 @@ for p in noise:0.04 noise:0.06 noise:0.08 noise:0.12 noise:0.18; do
 done
 python -c "import json, sys; r = lambda f: json.load(open(f))['models']['cv']['rmse']; \
 a = [(v, r(f'$R/period-dev-{v}.json'), r(f'$R/period-dev-widespeed6-{v}.json')) for v in sys.argv[1:]]; \
-print('CV agrees' if all(x == y for _, x, y in a) else 'CV differs: ' + ', '.join(v for v, x, y in a if x != y))" \
+ok = all(x == y for _, x, y in a); print('CV agrees' if ok else 'CV differs: ' + ', '.join(v for v, x, y in a if x != y)); \
+sys.exit(0 if ok else 1)" \
   noise0.04 noise0.06 noise0.08 noise0.12 noise0.18
 RULE=(); for v in noise0.04 noise0.06 noise0.08 noise0.12 noise0.18; do RULE+=(--within 0.01 $v:i80-0515pm); done
 python benchmarks/horizon_rule.py --candidate $R/period-dev-widespeed6-VIEW.json:wide:ddim10+mu \
@@ -735,28 +736,17 @@ for p in noise:0.08 noise:0.12; do
   $B $DEV --perturb $p --models cv,wide:ddim10+mu --checkpoint wide=runs/period-widespeed6.pt --by-speed 2,5,10 \
     --json $R/period-dev-widespeed6-speed-${p/:/}.json
 done
-# The lead lies in the slow windows: under 2 m/s with 0.08 m, 0.616 / 0.586 at 1-2 s against the shipped
-# three's 0.724 / 0.626; at 5-10 m/s 0.792 / 0.717 / 0.657 / 0.619 / 0.608 against 0.841 / 0.705 / 0.616 /
-# 0.573 / 0.571, about 0.04 worse at 3-5 s
-# If it passes, seeds 1 and 2 of the same command (period-widespeed6-s1.pt, -s2.pt; trained beside
-# seed 0, their scores read only if it passes; it did not: seed 1's file was never scored, seed 2's
-# training was stopped, and none of the commands below were run) and the three as an ensemble, mu averaged (3 samples,
-# one a member), against the shipped ensemble trained without the period (ens-all in
-# period-dev-ens3-*.json). Rule, written before any of their scores (and before seed 0's): the recipe
-# is worth training on all data, three seeds against the shipped ensemble by train_all.sh's rule, if
-# its ensemble is lower than ens-all at 3 or more horizons with noise:0.08 and noise:0.12 and no more
-# than 0.01 of CV above at any horizon at every level; if not, nothing changes
-for seed in 1 2; do
-  python train_predictor.py ${PD/--seed 0/--seed $seed} --epochs 6 --width 2 $AUG $SPEED --val-perturb noise:0.12 \
-    --no-calibration --out runs/period-widespeed6-s$seed.pt
-done
-WENS=runs/period-widespeed6.pt+runs/period-widespeed6-s1.pt+runs/period-widespeed6-s2.pt
-for p in noise:0.04 noise:0.06 noise:0.08 noise:0.12 noise:0.18; do
-  $B $DEV3 --perturb $p --models cv,ens:ddim10+mu --checkpoint ens=$WENS --json $R/period-dev-widespeed6ens-${p/:/}.json
-done
-python benchmarks/horizon_rule.py --candidate $R/period-dev-widespeed6ens-VIEW.json:ens:ddim10+mu \
-  --incumbent $R/period-dev-ens3-VIEW.json:ens-all:ddim10+mu --lower 3 noise0.08:i80-0515pm \
-  --lower 3 noise0.12:i80-0515pm "${RULE[@]}"
+# The lead at 1 s is there at every speed, largest in the slow windows; at 2 s it is ahead of the shipped
+# three only there: under 2 m/s with 0.08 m, 0.616 / 0.586 at 1-2 s against 0.724 / 0.626; at 5-10 m/s
+# 0.792 / 0.717 / 0.657 / 0.619 / 0.608 against 0.841 / 0.705 / 0.616 / 0.573 / 0.571, 0.037-0.046 worse
+# at 3-5 s (the shipped three as retrained by their commands, within 0.006 of period-dev-ens3-*.json)
+# Had it passed, seeds 1 and 2 of the same command (period-widespeed6-s1.pt, -s2.pt) and the three as
+# an ensemble, mu averaged (3 samples), were to be set against the shipped ensemble trained without the
+# period (ens-all in period-dev-ens3-*.json) by a rule written after seed 0's first level was scored and
+# before any of its figures were read: lower at 3 or more horizons with noise:0.08 and noise:0.12 and no
+# more than 0.01 of CV above at any horizon at every level, and the recipe would then be trained on all
+# data against the shipped ensemble by train_all.sh's rule. It did not pass, so nothing of it was run
+# (seed 1, trained beside seed 0 ahead of the verdict, was never scored; seed 2's training was stopped)
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with

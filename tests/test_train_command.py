@@ -131,7 +131,7 @@ def test_the_benchmark_flags_checkpoints_whose_training_overlaps_the_scored_part
     assert "split_warning" in r["models"]["old"] and "split_warning" not in r["models"]["m"]
 
 
-def test_calibration_uses_the_checkpoints_own_split_seed(tmp_path):
+def test_calibration_uses_the_checkpoints_own_split_seed(tmp_path, capsys):
     from crossfusor.diffusion.calibration import main as calibrate_main
 
     data = save_platoons(cv_platoons(n=30, frames=100), tmp_path / "p.npz")
@@ -139,6 +139,7 @@ def test_calibration_uses_the_checkpoints_own_split_seed(tmp_path):
     assert main(["--data", str(data), "--split", "paper", "--epochs", "1", "--max-train-windows",
                  "32", "--val-windows", "8", "--val-samples", "2", "--seed", "1", "--split-seed", "0",
                  "--no-calibration", "--out", str(out), "--no-progress"]) == 0
+    assert "split paper, split seed 0, seed 1" in capsys.readouterr().out  # the random split's own seed
     for extra, expect in (([], 0), (["--split-seed", "2"], 2)):
         assert calibrate_main(["--checkpoint", str(out), "--data", str(data), "--split", "paper",
                                "--samplers", "ddim1", "--samples", "2", "--seed", "5", *extra]) == 0
