@@ -717,11 +717,14 @@ for p in noise:0.04 noise:0.06 noise:0.08 noise:0.12 noise:0.18; do
   $B $DEV --perturb $p --models cv,wide:ddim10+mu --checkpoint wide=runs/period-widespeed6.pt \
     --json $R/period-dev-widespeed6-${p/:/}.json
 done
-python -c "import json, sys; r = lambda f: json.load(open(f))['models']['cv']['rmse']; \
-a = [(v, r(f'$R/period-dev-{v}.json'), r(f'$R/period-dev-widespeed6-{v}.json')) for v in sys.argv[1:]]; \
+# cv_agrees NAME: CV's RMSE in period-dev-NAME-VIEW.json equals period-dev-VIEW.json's at the five levels
+cv_agrees() {
+  python -c "import json, sys; r = lambda f: json.load(open(f))['models']['cv']['rmse']; \
+a = [(v, r(f'$R/period-dev-{v}.json'), r(f'$R/period-dev-$1-{v}.json')) for v in sys.argv[1:]]; \
 ok = all(x == y for _, x, y in a); print('CV agrees' if ok else 'CV differs: ' + ', '.join(v for v, x, y in a if x != y)); \
-sys.exit(0 if ok else 1)" \
-  noise0.04 noise0.06 noise0.08 noise0.12 noise0.18
+sys.exit(0 if ok else 1)" noise0.04 noise0.06 noise0.08 noise0.12 noise0.18
+}
+cv_agrees widespeed6
 RULE=(); for v in noise0.04 noise0.06 noise0.08 noise0.12 noise0.18; do RULE+=(--within 0.01 $v:i80-0515pm); done
 python benchmarks/horizon_rule.py --candidate $R/period-dev-widespeed6-VIEW.json:wide:ddim10+mu \
   --incumbent $R/period-dev-VIEW.json:aug:ddim10+mu --lower 3 noise0.08:i80-0515pm --lower 3 noise0.12:i80-0515pm \
@@ -747,6 +750,31 @@ done
 # more than 0.01 of CV above at any horizon at every level, and the recipe would then be trained on all
 # data against the shipped ensemble by train_all.sh's rule. It did not pass, so nothing of it was run
 # (seed 1, trained beside seed 0 ahead of the verdict, was never scored; seed 2's training was stopped)
+# Is its standing the one phase's, the width's or the offset's? Two more probes, seed 0, trained without
+# the period, each scored on the same blocks at the five levels (mu, 2 samples): the shipped recipe's
+# phases (3 + 2 plain epochs, then the first member's last phase) with --width 2 (period-wide-aug.pt;
+# period-dev-widephases-*.json), and the wide-and-long recipe without the offset (period-wide6.pt;
+# period-dev-wide6-*.json). Rule for each, written before their scores, the probe's above: seeds 1 and
+# 2 are worth training if against the first member alone (aug in period-dev-noise*.json) it is lower at
+# 3 or more horizons with noise:0.08 and noise:0.12 and no more than 0.01 of CV above at any horizon at
+# every level
+python train_predictor.py $PD --epochs 3 --width 2 --no-calibration --out runs/period-wide-3.pt
+python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine --resume runs/period-wide-3.pt \
+  --no-calibration --out runs/period-wide-plain.pt
+FROM=runs/period-wide-plain.pt last_phase aug runs/period-wide-aug.pt
+python train_predictor.py $PD --epochs 6 --width 2 $AUG --val-perturb noise:0.12 --no-calibration \
+  --out runs/period-wide6.pt
+for v in widephases:period-wide-aug wide6:period-wide6; do
+  name=${v%%:*}
+  for p in noise:0.04 noise:0.06 noise:0.08 noise:0.12 noise:0.18; do
+    $B $DEV --perturb $p --models cv,$name:ddim10+mu --checkpoint $name=runs/${v#*:}.pt \
+      --json $R/period-dev-$name-${p/:/}.json
+  done
+  cv_agrees $name
+  python benchmarks/horizon_rule.py --candidate $R/period-dev-$name-VIEW.json:$name:ddim10+mu \
+    --incumbent $R/period-dev-VIEW.json:aug:ddim10+mu --lower 3 noise0.08:i80-0515pm \
+    --lower 3 noise0.12:i80-0515pm "${RULE[@]}"
+done
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
