@@ -779,7 +779,7 @@ done
 # kept their starting weights, 1 of the last phase): lower at every horizon with 0.08 and 0.12 m (0.804 /
 # 0.679 / 0.608 / 0.585 / 0.600 and 0.766 / 0.665 / 0.604 / 0.584 / 0.599), at most 0.006 above at any
 # horizon at any level. Seeds 1 and 2 are worth training. The wide-and-long recipe without the offset
-# fails, as with it: 0.024-0.043 above at 2-5 s with 0.08 m
+# fails, as with it: 0.017-0.043 above at 2-5 s with 0.08 m
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
