@@ -711,24 +711,25 @@ python benchmarks/horizon_rule.py --candidate $R/cross-widespeed6-us101-VIEW.jso
 # noise:0.08 and noise:0.12 (a typical raw window, raw-level noise) and no more than 0.01 of CV above
 # at any horizon at every level. aug was scored by the code of its day: CV's RMSE in each pair of files
 # must agree, or the windows or the noise draws differ and the script stops before the rule
-python train_predictor.py $PD --epochs 6 --width 2 $AUG $SPEED --val-perturb noise:0.12 --no-calibration \
-  --out runs/period-widespeed6.pt
-for p in noise:0.04 noise:0.06 noise:0.08 noise:0.12 noise:0.18; do
-  $B $DEV --perturb $p --models cv,wide:ddim10+mu --checkpoint wide=runs/period-widespeed6.pt \
-    --json $R/period-dev-widespeed6-${p/:/}.json
-done
-# cv_agrees NAME: CV's RMSE in period-dev-NAME-VIEW.json equals period-dev-VIEW.json's at the five levels
-cv_agrees() {
+# period_probe TAG MODEL CKPT: CKPT as MODEL on those blocks at the five levels (period-dev-TAG-*.json),
+# CV's RMSE checked against period-dev-noise*.json's (the script stops if any differs), then the rule
+period_probe() {
+  local tag=$1 model=$2 ckpt=$3 p v rule=()
+  for p in noise:0.04 noise:0.06 noise:0.08 noise:0.12 noise:0.18; do
+    $B $DEV --perturb $p --models cv,$model:ddim10+mu --checkpoint $model=$ckpt --json $R/period-dev-$tag-${p/:/}.json
+  done
   python -c "import json, sys; r = lambda f: json.load(open(f))['models']['cv']['rmse']; \
-a = [(v, r(f'$R/period-dev-{v}.json'), r(f'$R/period-dev-$1-{v}.json')) for v in sys.argv[1:]]; \
+a = [(v, r(f'$R/period-dev-{v}.json'), r(f'$R/period-dev-$tag-{v}.json')) for v in sys.argv[1:]]; \
 ok = all(x == y for _, x, y in a); print('CV agrees' if ok else 'CV differs: ' + ', '.join(v for v, x, y in a if x != y)); \
 sys.exit(0 if ok else 1)" noise0.04 noise0.06 noise0.08 noise0.12 noise0.18
+  for v in noise0.04 noise0.06 noise0.08 noise0.12 noise0.18; do rule+=(--within 0.01 $v:i80-0515pm); done
+  python benchmarks/horizon_rule.py --candidate $R/period-dev-$tag-VIEW.json:$model:ddim10+mu \
+    --incumbent $R/period-dev-VIEW.json:aug:ddim10+mu --lower 3 noise0.08:i80-0515pm --lower 3 noise0.12:i80-0515pm \
+    "${rule[@]}"
 }
-cv_agrees widespeed6
-RULE=(); for v in noise0.04 noise0.06 noise0.08 noise0.12 noise0.18; do RULE+=(--within 0.01 $v:i80-0515pm); done
-python benchmarks/horizon_rule.py --candidate $R/period-dev-widespeed6-VIEW.json:wide:ddim10+mu \
-  --incumbent $R/period-dev-VIEW.json:aug:ddim10+mu --lower 3 noise0.08:i80-0515pm --lower 3 noise0.12:i80-0515pm \
-  "${RULE[@]}"
+python train_predictor.py $PD --epochs 6 --width 2 $AUG $SPEED --val-perturb noise:0.12 --no-calibration \
+  --out runs/period-widespeed6.pt
+period_probe widespeed6 wide runs/period-widespeed6.pt
 # It fails: much lower at 1 s (by 0.053-0.128 of CV at every level) and at 2 s with 0.08-0.18 m, but
 # 0.02-0.04 above at 3-5 s with 0.04-0.08 m; lower at every horizon only with 0.18 m (CV agrees in every
 # pair of files). Where does its lead at 1-2 s lie? The same model by the study vehicle's speed with
@@ -758,23 +759,12 @@ done
 # 2 are worth training if against the first member alone (aug in period-dev-noise*.json) it is lower at
 # 3 or more horizons with noise:0.08 and noise:0.12 and no more than 0.01 of CV above at any horizon at
 # every level
-python train_predictor.py $PD --epochs 3 --width 2 --no-calibration --out runs/period-wide-3.pt
-python train_predictor.py $PD --epochs 2 --lr 3e-4 --lr-schedule cosine --resume runs/period-wide-3.pt \
-  --no-calibration --out runs/period-wide-plain.pt
+plain_phase period-wide --width 2
 FROM=runs/period-wide-plain.pt last_phase aug runs/period-wide-aug.pt
 python train_predictor.py $PD --epochs 6 --width 2 $AUG --val-perturb noise:0.12 --no-calibration \
   --out runs/period-wide6.pt
-for v in widephases:period-wide-aug wide6:period-wide6; do
-  name=${v%%:*}
-  for p in noise:0.04 noise:0.06 noise:0.08 noise:0.12 noise:0.18; do
-    $B $DEV --perturb $p --models cv,$name:ddim10+mu --checkpoint $name=runs/${v#*:}.pt \
-      --json $R/period-dev-$name-${p/:/}.json
-  done
-  cv_agrees $name
-  python benchmarks/horizon_rule.py --candidate $R/period-dev-$name-VIEW.json:$name:ddim10+mu \
-    --incumbent $R/period-dev-VIEW.json:aug:ddim10+mu --lower 3 noise0.08:i80-0515pm \
-    --lower 3 noise0.12:i80-0515pm "${RULE[@]}"
-done
+period_probe widephases widephases runs/period-wide-aug.pt
+period_probe wide6 wide6 runs/period-wide6.pt
 # The shipped recipe's phases with --width 2 pass (best epochs: 1 of the 3 plain ones, the annealed two
 # kept their starting weights, 1 of the last phase): lower at every horizon with 0.08 and 0.12 m (0.804 /
 # 0.679 / 0.608 / 0.585 / 0.600 and 0.766 / 0.665 / 0.604 / 0.584 / 0.599), at most 0.006 above at any
