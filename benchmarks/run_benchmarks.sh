@@ -712,19 +712,22 @@ python benchmarks/horizon_rule.py --candidate $R/cross-widespeed6-us101-VIEW.jso
 # at any horizon at every level. aug was scored by the code of its day: CV's RMSE in each pair of files
 # must agree, or the windows or the noise draws differ and the script stops before the rule
 # period_probe TAG MODEL CKPT: CKPT as MODEL on those blocks at the five levels (period-dev-TAG-*.json),
-# CV's RMSE checked against period-dev-noise*.json's (the script stops if any differs), then the rule
+# CV's RMSE checked against the incumbent's files (the script stops if any differs), then the rule. The
+# incumbent is aug in period-dev-noise*.json (2 samples) unless INC names another: INC=ens3 reads ens-all
+# in period-dev-ens3-noise*.json and scores CKPT with 3 samples, as that ensemble was scored
 period_probe() {
-  local tag=$1 model=$2 ckpt=$3 p v rule=()
+  local tag=$1 model=$2 ckpt=$3 p v rule=() files=period-dev- inc=aug dev=$DEV
+  if [ "${INC:-}" = ens3 ]; then files=period-dev-ens3- inc=ens-all dev=$DEV3; fi
   for p in noise:0.04 noise:0.06 noise:0.08 noise:0.12 noise:0.18; do
-    $B $DEV --perturb $p --models cv,$model:ddim10+mu --checkpoint $model=$ckpt --json $R/period-dev-$tag-${p/:/}.json
+    $B $dev --perturb $p --models cv,$model:ddim10+mu --checkpoint $model=$ckpt --json $R/period-dev-$tag-${p/:/}.json
   done
   python -c "import json, sys; r = lambda f: json.load(open(f))['models']['cv']['rmse']; \
-a = [(v, r(f'$R/period-dev-{v}.json'), r(f'$R/period-dev-$tag-{v}.json')) for v in sys.argv[1:]]; \
+a = [(v, r(f'$R/$files{v}.json'), r(f'$R/period-dev-$tag-{v}.json')) for v in sys.argv[1:]]; \
 ok = all(x == y for _, x, y in a); print('CV agrees' if ok else 'CV differs: ' + ', '.join(v for v, x, y in a if x != y)); \
 sys.exit(0 if ok else 1)" noise0.04 noise0.06 noise0.08 noise0.12 noise0.18
   for v in noise0.04 noise0.06 noise0.08 noise0.12 noise0.18; do rule+=(--within 0.01 $v:i80-0515pm); done
   python benchmarks/horizon_rule.py --candidate $R/period-dev-$tag-VIEW.json:$model:ddim10+mu \
-    --incumbent $R/period-dev-VIEW.json:aug:ddim10+mu --lower 3 noise0.08:i80-0515pm --lower 3 noise0.12:i80-0515pm \
+    --incumbent $R/${files}VIEW.json:$inc:ddim10+mu --lower 3 noise0.08:i80-0515pm --lower 3 noise0.12:i80-0515pm \
     "${rule[@]}"
 }
 python train_predictor.py $PD --epochs 6 --width 2 $AUG $SPEED --val-perturb noise:0.12 --no-calibration \
@@ -770,6 +773,24 @@ period_probe wide6 wide6 runs/period-wide6.pt
 # 0.679 / 0.608 / 0.585 / 0.600 and 0.766 / 0.665 / 0.604 / 0.584 / 0.599), at most 0.006 above at any
 # horizon at any level. Seeds 1 and 2 are worth training. The wide-and-long recipe without the offset
 # fails, as with it: 0.017-0.043 above at 2-5 s with 0.08 m
+# The shipped recipe whole with --width 2 on its plain phase: its three last phases (aug, share1,
+# range) from seed 0's wide plain weights (period-wide-aug.pt above, period-wide-share1.pt,
+# period-wide-range.pt) as an ensemble (mu averaged, 3 samples) against the shipped three trained
+# without the period (ens-all in period-dev-ens3-*.json) on the same blocks at the five levels
+# (period-dev-ens-wide-*.json). Rule, written before their scores: the wide three replace the shipped
+# three in the recipe (then trained on all data by train_all.sh with --width 2 on the plain phase, and
+# shipped only if they also win train_all.sh's rule on val) if they are lower at 3 or more horizons with
+# noise:0.08 and noise:0.12 and no more than 0.01 of CV above at any horizon at every level. Beside it,
+# seed 1 of the probe above (every phase with --seed 1: period-wide-s1-aug.pt) by the probe's rule
+# (period-dev-widephases-s1-*.json): whether one wide model's pass holds on another draw of its plain
+# phase, a measurement; nothing is chosen on it
+for m in share1 range; do
+  FROM=runs/period-wide-plain.pt last_phase $m runs/period-wide-$m.pt
+done
+INC=ens3 period_probe ens-wide ens-wide runs/period-wide-aug.pt+runs/period-wide-share1.pt+runs/period-wide-range.pt
+PD=${PD/--seed 0/--seed 1} plain_phase period-wide-s1 --width 2
+PD=${PD/--seed 0/--seed 1} FROM=runs/period-wide-s1-plain.pt last_phase aug runs/period-wide-s1-aug.pt
+period_probe widephases-s1 widephases runs/period-wide-s1-aug.pt
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
