@@ -788,6 +788,10 @@ for m in share1 range; do
   FROM=runs/period-wide-plain.pt last_phase $m runs/period-wide-$m.pt
 done
 INC=ens3 period_probe ens-wide ens-wide runs/period-wide-aug.pt+runs/period-wide-share1.pt+runs/period-wide-range.pt
+# The wide three pass (CV agrees at every level): 0.798 / 0.674 / 0.602 / 0.575 / 0.583 with 0.08 m and
+# 0.761 / 0.663 / 0.603 / 0.580 / 0.588 with 0.12 m, against 0.799 / 0.691 / 0.617 / 0.585 / 0.593 and
+# 0.759 / 0.686 / 0.627 / 0.599 / 0.607; lower at 4 or 5 horizons at every level, level at 1 s, at most
+# 0.001 above anywhere. Their members on all data and their rule: train_all.sh ("--width 2")
 PD=${PD/--seed 0/--seed 1} plain_phase period-wide-s1 --width 2
 PD=${PD/--seed 0/--seed 1} FROM=runs/period-wide-s1-plain.pt last_phase aug runs/period-wide-s1-aug.pt
 period_probe widephases-s1 widephases runs/period-wide-s1-aug.pt

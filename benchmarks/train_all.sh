@@ -35,7 +35,8 @@ python train_predictor.py $D $P $S $F --model regressor --resume runs/regressor-
 A="--augment-noise 0.12 --augment-length 0.5 --augment-drop-follower 0.1 --augment-share 0.5"
 # The shipped ensemble's three last phases, from the plain weights: last_phase MEMBER OUT [FLAGS...]
 # (origin: half the windows perturbed at 0.12 m; share1: every window; range: the noise level drawn
-# from 0.04-0.16 m; FLAGS, such as another seed, are added to the member's own)
+# from 0.04-0.16 m; FLAGS, such as another seed, are added to the member's own; FROM, if set, names
+# other starting weights)
 last_phase() {
   local m=$1 out=$2
   shift 2
@@ -44,7 +45,7 @@ last_phase() {
     share1) set -- ${A/--augment-share 0.5/--augment-share 1.0} --val-perturb noise:0.12 "$@" ;;
     range) set -- ${A/--augment-noise 0.12/--augment-noise 0.16 --augment-noise-min 0.04} --val-perturb noise:0.04-0.16 "$@" ;;
   esac
-  python train_predictor.py $D $P $S $F "$@" --resume runs/crossfusor-ngsim.pt --no-calibration --out $out
+  python train_predictor.py $D $P $S $F "$@" --resume ${FROM:-runs/crossfusor-ngsim.pt} --no-calibration --out $out
 }
 python train_predictor.py $D $P $S $F $A --resume runs/crossfusor-ngsim.pt --no-calibration \
   --out runs/crossfusor-ngsim-aug.pt
@@ -264,6 +265,32 @@ done
 # three with the offset replace crossfusor-ngsim if their mean RMSE / CV over 1-5 s and over ens-val's
 # three val views is lower than the shipped ensemble's, the test part then scored once. The offset
 # lost on the held-out period (0.6694 against 0.6699 with noise:0.08), so they were not trained.
+# The shipped recipe with --width 2 on its plain phase (every width of the network doubled; the last
+# phases keep the config they resume). Chosen on the held-out period: trained without it, these
+# three were lower than the shipped three at 4 or 5 of the 5 horizons with 0.08 and with 0.12 m of
+# noise and at most 0.001 of CV above at any horizon at five levels (run_benchmarks.sh,
+# period-dev-ens-wide-*.json). Rule, written before any score of these members: the wide three (each
+# member with its band, the pool with factors of its own) replace crossfusor-ngsim if their mean
+# RMSE / CV over 1-5 s and over ens-val's three val views (12 samples, 4 a member:
+# ens-wide-val-*.json) is lower than the shipped three's; the test part is then scored once. The
+# files under runs/wide/ keep them apart from the shipped ones.
+mkdir -p runs/wide
+python train_predictor.py $D $P $S --epochs 3 --width 2 --no-calibration --out runs/wide/plain-3.pt
+python train_predictor.py $D $P $S $F --resume runs/wide/plain-3.pt --no-calibration --out runs/wide/plain.pt
+for m in origin share1 range; do
+  FROM=runs/wide/plain.pt last_phase $m runs/wide/$m.pt
+  $B --checkpoint runs/wide/$m.pt --samplers ddim10+mu --samples 20 --centre prior-mean
+  $B --checkpoint runs/wide/$m.pt --samplers ddim1+mu --samples 8
+done
+EW=runs/wide/origin.pt+runs/wide/share1.pt+runs/wide/range.pt
+$C --checkpoint $EW --samplers ddim10+mu --samples 21
+for p in none noise:0.06 noise:0.12; do
+  python -m crossfusor.evaluation.benchmark $D --split val --samples 12 --perturb $p --seed 0 --no-progress \
+    --models cv,crossfusor-ngsim,ens-wide --checkpoint ens-wide=$EW --json benchmarks/results/ens-wide-val-${p/:/}.json
+done
+python benchmarks/ship_forecaster.py --view benchmarks/results/ens-wide-val-none.json:us101 \
+  --view benchmarks/results/ens-wide-val-noise0.06.json:i80-pairs --view benchmarks/results/ens-wide-val-noise0.12.json:i80-pairs \
+  --candidate ens-wide --incumbent crossfusor-ngsim
 # The plain GRU as a checkpoint (the benchmark's `gru`, fitted the same way), for the views that
 # filter or perturb the histories it must not be fitted on (run_benchmarks.sh, proxy-*.json)
 python train_predictor.py $D $P $S --model gru --epochs 2 --batch-size 128 --patience 2 --out runs/gru-ngsim.pt
