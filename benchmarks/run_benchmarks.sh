@@ -792,6 +792,14 @@ INC=ens3 period_probe ens-wide ens-wide runs/period-wide-aug.pt+runs/period-wide
 # 0.761 / 0.663 / 0.603 / 0.580 / 0.588 with 0.12 m, against 0.799 / 0.691 / 0.617 / 0.585 / 0.593 and
 # 0.759 / 0.686 / 0.627 / 0.599 / 0.607; lower at 4 or 5 horizons at every level, level at 1 s, at most
 # 0.001 above anywhere. Their members on all data and their rule: train_all.sh ("--width 2")
+# Where does their lead lie? The same three by the study vehicle's speed with noise:0.08 and noise:0.12,
+# beside the shipped three's figures by speed (period-dev-ens-speed-*.json): a measurement, nothing
+# chosen on it, written before its scores (period-dev-ens-wide-speed-*.json)
+EW=runs/period-wide-aug.pt+runs/period-wide-share1.pt+runs/period-wide-range.pt
+for p in noise:0.08 noise:0.12; do
+  $B $DEV3 --perturb $p --models cv,ens-wide:ddim10+mu --checkpoint ens-wide=$EW --by-speed 2,5,10 \
+    --json $R/period-dev-ens-wide-speed-${p/:/}.json
+done
 PD=${PD/--seed 0/--seed 1} plain_phase period-wide-s1 --width 2
 PD=${PD/--seed 0/--seed 1} FROM=runs/period-wide-s1-plain.pt last_phase aug runs/period-wide-s1-aug.pt
 period_probe widephases-s1 widephases runs/period-wide-s1-aug.pt
