@@ -16,8 +16,8 @@ and all: `aug:ddim10+mu`); VIEW in FILE stands for each view's name. A view
 is NAME:SOURCE: the files with NAME for VIEW, and the one source of each whose --data path
 contains SOURCE. A recipe's figure in a view is its members' mean RMSE / CV at each horizon.
 The candidate passes if, in every --lower view, it is lower than the incumbent at K or more
-horizons, and, in every --within view, it is above the incumbent by no more than M at any
-horizon. The members of a view must have scored the same windows (data, part, seed, stride,
+horizons; in every --mean-lower view, its mean over the horizons is lower by M or more; and, in
+every --within view, it is above the incumbent by no more than M at any horizon. The members of a view must have scored the same windows (data, part, seed, stride,
 perturbation and count). Every file is read and checked before anything is printed.
 """
 
@@ -86,6 +86,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="one seed of the recipe in use (repeatable)")
     p.add_argument("--lower", nargs=2, action="append", default=[], metavar=("K", "NAME:SOURCE"),
                    help="the candidate must be lower at K or more horizons in this view (repeatable)")
+    p.add_argument("--mean-lower", nargs=2, action="append", default=[], metavar=("M", "NAME:SOURCE"),
+                   help="the candidate's mean over the horizons must be lower by M of CV or more here "
+                        "(repeatable)")
     p.add_argument("--within", nargs=2, action="append", default=[], metavar=("M", "NAME:SOURCE"),
                    help="the candidate may be above by no more than M of CV at any horizon here (repeatable)")
     args = p.parse_args(argv)
@@ -96,7 +99,8 @@ def main(argv: list[str] | None = None) -> int:
             if len(set(members)) != len(members):
                 raise ConfigError(f"--{side}: a member is named twice")
         rules = []
-        for flag, given in (("--lower", args.lower), ("--within", args.within)):
+        given_rules = (("--lower", args.lower), ("--mean-lower", args.mean_lower), ("--within", args.within))
+        for flag, given in given_rules:
             for value, view in given:
                 try:
                     number = int(value) if flag == "--lower" else float(value)
@@ -108,7 +112,8 @@ def main(argv: list[str] | None = None) -> int:
                     raise ConfigError(f"{flag} {value!r}: must be {least} or more")
                 rules.append((flag, number, parse_view(view, flag)))
         if not rules:
-            raise ConfigError("no rule: give --lower K NAME:SOURCE or --within M NAME:SOURCE")
+            raise ConfigError("no rule: give --lower K NAME:SOURCE, --mean-lower M NAME:SOURCE "
+                              "or --within M NAME:SOURCE")
         cache: dict[Path, dict] = {}
         first: dict[str, tuple[Path, dict]] = {}
         scored = [(rule, {side: recipe_rows(m, rule[2], cache, first) for side, m in sides.items()})
@@ -142,6 +147,12 @@ def main(argv: list[str] | None = None) -> int:
             count = int((diff < 0).sum())
             ok = count >= number
             print(f"lower at {count} of {h} horizons, {number} needed: {'met' if ok else 'not met'}\n")
+        elif flag == "--mean-lower":
+            gain = float(mean["incumbent"].mean() - mean["candidate"].mean())
+            ok = gain >= number - 1e-12
+            verdict = "met" if ok else "not met"
+            print(f"mean over the horizons {mean['candidate'].mean():.4f} against {mean['incumbent'].mean():.4f}, "
+                  f"lower by {gain:+.4f}, {number:g} needed: {verdict}\n")
         else:
             worst = float(diff.max())
             ok = worst <= number

@@ -803,6 +803,31 @@ done
 PD=${PD/--seed 0/--seed 1} plain_phase period-wide-s1 --width 2
 PD=${PD/--seed 0/--seed 1} FROM=runs/period-wide-s1-plain.pt last_phase aug runs/period-wide-s1-aug.pt
 period_probe widephases-s1 widephases runs/period-wide-s1-aug.pt
+# Seed 1 fails the probe's rule, at its long horizons with little noise: 0.014 / 0.011 / 0.022 above at
+# 3-5 s with 0.04 m; with 0.08 m 0.675 / 0.659 / 0.619 / 0.591 / 0.612 (lower at 4 horizons), with 0.12 m
+# lower at all 5. At 1 s it is 0.13-0.15 of CV below the first member at every level, as the one-phase
+# recipe was, where seed 0's wide model was level: the plain phase's draw moves the wide model's 1 s as
+# much as the recipe did. Do two draws of the wide plain phase read the period better than one? The
+# six (seed 0's wide three above and seed 1's: period-wide-s1-aug.pt, and share1 and range from seed 1's
+# wide plain weights, every phase with --seed 1) against seed 0's wide three (period-dev-ens-wide-*.json;
+# mu is each member's prior mean whatever the sample count, so the point forecasts compare at 6 samples
+# against 3). Rule, written before their scores: the six replace the three in the recipe (two plain
+# phases on all data, six last phases) if with noise:0.08 and with noise:0.12 their mean RMSE / CV over
+# 1-5 s is lower by 0.003 or more at both and higher by more than 0.002 at no horizon
+# (period-dev-wide-six-*.json). Seed 1's wide three alone beside them (3 samples,
+# period-dev-wide-s1-*.json): a measurement of the draw, nothing chosen on it
+for m in share1 range; do
+  PD=${PD/--seed 0/--seed 1} FROM=runs/period-wide-s1-plain.pt last_phase $m runs/period-wide-s1-$m.pt
+done
+EW1=runs/period-wide-s1-aug.pt+runs/period-wide-s1-share1.pt+runs/period-wide-s1-range.pt
+for p in noise:0.08 noise:0.12; do
+  $B ${DEV/--samples 2/--samples 6} --perturb $p --models cv,six:ddim10+mu --checkpoint six=$EW+$EW1 \
+    --json $R/period-dev-wide-six-${p/:/}.json
+  $B $DEV3 --perturb $p --models cv,ens-s1:ddim10+mu --checkpoint ens-s1=$EW1 --json $R/period-dev-wide-s1-${p/:/}.json
+done
+python benchmarks/horizon_rule.py --candidate $R/period-dev-wide-six-VIEW.json:six:ddim10+mu \
+  --incumbent $R/period-dev-ens-wide-VIEW.json:ens-wide:ddim10+mu --mean-lower 0.003 noise0.08:i80-0515pm \
+  --mean-lower 0.003 noise0.12:i80-0515pm --within 0.002 noise0.08:i80-0515pm --within 0.002 noise0.12:i80-0515pm
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with

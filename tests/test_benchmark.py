@@ -476,6 +476,16 @@ def test_the_horizon_rule_compares_seed_means_view_by_view(tmp_path, capsys, mon
     assert "0.01 allowed: not met" in out and out.rstrip().endswith("the candidate fails: the incumbent stays")
     assert main(sides + ["--lower", "3", "far:src-a"]) == 0
     assert "lower at 2 of 3 horizons, 3 needed: not met" in capsys.readouterr().out
+    # --mean-lower: far's means are 0.7667 against 0.8000 (0.0333 lower), near's 0.5067 against 0.5
+    assert main(sides + ["--mean-lower", "0.03", "far:src-a"]) == 0
+    out = capsys.readouterr().out
+    assert "mean over the horizons 0.7667 against 0.8000, lower by +0.0333, 0.03 needed: met" in out
+    assert out.rstrip().endswith("the candidate passes: it replaces the incumbent")
+    assert main(sides + ["--mean-lower", "0.04", "far:src-a"]) == 0
+    assert capsys.readouterr().out.rstrip().endswith("the candidate fails: the incumbent stays")
+    assert main(sides + ["--mean-lower", "0", "near:src-a"]) == 0
+    out = capsys.readouterr().out
+    assert "lower by -0.0067, 0 needed: not met" in out and out.rstrip().endswith("the incumbent stays")
     # a model named with its sampler keeps its colon
     _rule_file(tmp_path / "new-samp.json", {"s0:ddim10+mu": [0.5, 0.5, 0.5]})
     _rule_file(tmp_path / "old-samp.json", {"i0:ddim10+mu": [0.6, 0.6, 0.6]})
@@ -498,7 +508,8 @@ def test_the_horizon_rule_compares_seed_means_view_by_view(tmp_path, capsys, mon
         (["--lower", "2", "far"], "--lower 'far': expected NAME:SOURCE"),
         (["--lower", "2", "gone:src-a"], f"{tmp_path / 'new-gone.json'}: no such file"),
         (["--lower", "2", "far:src-c"], "'src-c' names 0 of its sources"),
-        ([], "no rule: give --lower K NAME:SOURCE or --within M NAME:SOURCE"),
+        (["--mean-lower", "-0.1", "far:src-a"], "--mean-lower '-0.1': must be 0 or more"),
+        ([], "no rule: give --lower K NAME:SOURCE, --mean-lower M NAME:SOURCE or --within M NAME:SOURCE"),
     ]:
         assert main(sides + args) == 2, args
         out, err = capsys.readouterr()
