@@ -800,6 +800,10 @@ for p in noise:0.08 noise:0.12; do
   $B $DEV3 --perturb $p --models cv,ens-wide:ddim10+mu --checkpoint ens-wide=$EW --by-speed 2,5,10 \
     --json $R/period-dev-ens-wide-speed-${p/:/}.json
 done
+# The lead is in the slow windows: under 2 m/s with 0.08 m 0.706 / 0.567 / 0.533 / 0.546 / 0.571 against
+# 0.724 / 0.626 / 0.579 / 0.585 / 0.619; at 5-10 m/s, the speeds nearest the hidden data's, 0.833 / 0.694
+# / 0.615 / 0.581 / 0.587 against 0.841 / 0.705 / 0.616 / 0.573 / 0.571 (0.008 / 0.016 worse at 4-5 s;
+# with 0.12 m 0.795 / 0.685 / 0.613 / 0.579 / 0.584 against 0.791 / 0.699 / 0.621 / 0.580 / 0.577)
 PD=${PD/--seed 0/--seed 1} plain_phase period-wide-s1 --width 2
 PD=${PD/--seed 0/--seed 1} FROM=runs/period-wide-s1-plain.pt last_phase aug runs/period-wide-s1-aug.pt
 period_probe widephases-s1 widephases runs/period-wide-s1-aug.pt
