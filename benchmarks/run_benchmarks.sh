@@ -832,6 +832,9 @@ done
 python benchmarks/horizon_rule.py --candidate $R/period-dev-wide-six-VIEW.json:six:ddim10+mu \
   --incumbent $R/period-dev-ens-wide-VIEW.json:ens-wide:ddim10+mu --mean-lower 0.003 noise0.08:i80-0515pm \
   --mean-lower 0.003 noise0.12:i80-0515pm --within 0.002 noise0.08:i80-0515pm --within 0.002 noise0.12:i80-0515pm
+# The six pass (CV agrees): 0.701 / 0.642 / 0.589 / 0.564 / 0.577 with 0.08 m (mean 0.6146 against
+# 0.6462) and 0.660 / 0.628 / 0.586 / 0.567 / 0.580 with 0.12 m (0.6041 against 0.6389), lower at every
+# horizon, by 0.097-0.101 at 1 s. Their members on all data and their rule: train_all.sh ("--width 2")
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with

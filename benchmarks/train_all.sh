@@ -266,31 +266,42 @@ done
 # three val views is lower than the shipped ensemble's, the test part then scored once. The offset
 # lost on the held-out period (0.6694 against 0.6699 with noise:0.08), so they were not trained.
 # The shipped recipe with --width 2 on its plain phase (every width of the network doubled; the last
-# phases keep the config they resume). Chosen on the held-out period: trained without it, these
-# three were lower than the shipped three at 4 or 5 of the 5 horizons with 0.08 and with 0.12 m of
-# noise and at most 0.001 of CV above at any horizon at five levels (run_benchmarks.sh,
-# period-dev-ens-wide-*.json). Rule, written before any score of these members: the wide three (each
-# member with its band, the pool with factors of its own) replace crossfusor-ngsim if their mean
-# RMSE / CV over 1-5 s and over ens-val's three val views (12 samples, 4 a member:
-# ens-wide-val-*.json) is lower than the shipped three's; the test part is then scored once. The
+# phases keep the config they resume), from two draws of the plain phase (seeds 0 and 1, every phase
+# of a draw with its seed): six members. Chosen on the held-out period: trained without it, seed 0's
+# wide three were lower than the shipped three at 4 or 5 of the 5 horizons with 0.08 and with 0.12 m
+# of noise and at most 0.001 of CV above at any horizon at five levels, and the six lower than those
+# three at every horizon with 0.08 and 0.12 m (mean 0.6146 against 0.6462 with 0.08 m; run_benchmarks.sh,
+# period-dev-ens-wide-*.json, period-dev-wide-six-*.json). Rule, written before any score of these
+# members: the six (each member with its band, the pool with factors of its own) replace
+# crossfusor-ngsim if their mean RMSE / CV over 1-5 s and over ens-val's three val views (12 samples,
+# 2 a member: ens-wide-val-*.json) is lower than the shipped three's; the test part is then scored
+# once. Seed 0's wide three beside them in the same files (4 samples a member), a measurement. The
 # files under runs/wide/ keep them apart from the shipped ones.
 mkdir -p runs/wide
-python train_predictor.py $D $P $S --epochs 3 --width 2 --no-calibration --out runs/wide/plain-3.pt
-python train_predictor.py $D $P $S $F --resume runs/wide/plain-3.pt --no-calibration --out runs/wide/plain.pt
-for m in origin share1 range; do
-  FROM=runs/wide/plain.pt last_phase $m runs/wide/$m.pt
-  $B --checkpoint runs/wide/$m.pt --samplers ddim10+mu --samples 20 --centre prior-mean
-  $B --checkpoint runs/wide/$m.pt --samplers ddim1+mu --samples 8
+for seed in 0 1; do
+  python train_predictor.py $D $P $S --seed $seed --epochs 3 --width 2 --no-calibration --out runs/wide/plain-s$seed-3.pt
+  python train_predictor.py $D $P $S $F --seed $seed --resume runs/wide/plain-s$seed-3.pt --no-calibration \
+    --out runs/wide/plain-s$seed.pt
+  for m in origin share1 range; do
+    FROM=runs/wide/plain-s$seed.pt last_phase $m runs/wide/$m-s$seed.pt --seed $seed
+    $B --checkpoint runs/wide/$m-s$seed.pt --samplers ddim10+mu --samples 20 --centre prior-mean
+    $B --checkpoint runs/wide/$m-s$seed.pt --samplers ddim1+mu --samples 8
+  done
 done
-EW=runs/wide/origin.pt+runs/wide/share1.pt+runs/wide/range.pt
-$C --checkpoint $EW --samplers ddim10+mu --samples 21
+EW=runs/wide/origin-s0.pt+runs/wide/share1-s0.pt+runs/wide/range-s0.pt
+EW6=$EW+runs/wide/origin-s1.pt+runs/wide/share1-s1.pt+runs/wide/range-s1.pt
+mkdir -p runs/wide/three && cp runs/wide/*-s0.pt runs/wide/three/  # the three's pooled factors kept apart
+ET=runs/wide/three/origin-s0.pt+runs/wide/three/share1-s0.pt+runs/wide/three/range-s0.pt
+$C --checkpoint $EW6 --samplers ddim10+mu --samples 24
+$C --checkpoint $ET --samplers ddim10+mu --samples 21
 for p in none noise:0.06 noise:0.12; do
   python -m crossfusor.evaluation.benchmark $D --split val --samples 12 --perturb $p --seed 0 --no-progress \
-    --models cv,crossfusor-ngsim,ens-wide --checkpoint ens-wide=$EW --json benchmarks/results/ens-wide-val-${p/:/}.json
+    --models cv,crossfusor-ngsim,wide-six,wide-three --checkpoint wide-six=$EW6 --checkpoint wide-three=$ET \
+    --json benchmarks/results/ens-wide-val-${p/:/}.json
 done
 python benchmarks/ship_forecaster.py --view benchmarks/results/ens-wide-val-none.json:us101 \
   --view benchmarks/results/ens-wide-val-noise0.06.json:i80-pairs --view benchmarks/results/ens-wide-val-noise0.12.json:i80-pairs \
-  --candidate ens-wide --incumbent crossfusor-ngsim
+  --candidate wide-six --incumbent crossfusor-ngsim
 # The plain GRU as a checkpoint (the benchmark's `gru`, fitted the same way), for the views that
 # filter or perturb the histories it must not be fitted on (run_benchmarks.sh, proxy-*.json)
 python train_predictor.py $D $P $S --model gru --epochs 2 --batch-size 128 --patience 2 --out runs/gru-ngsim.pt
