@@ -835,6 +835,10 @@ python benchmarks/horizon_rule.py --candidate $R/period-dev-wide-six-VIEW.json:s
 # The six pass (CV agrees): 0.701 / 0.642 / 0.589 / 0.564 / 0.577 with 0.08 m (mean 0.6146 against
 # 0.6462) and 0.660 / 0.628 / 0.586 / 0.567 / 0.580 with 0.12 m (0.6041 against 0.6389), lower at every
 # horizon, by 0.097-0.101 at 1 s. Their members on all data and their rule: train_all.sh ("--width 2")
+# And by the study vehicle's speed with noise:0.08, beside the wide three's and the shipped three's figures
+# by speed: a measurement, nothing chosen on it, written before its scores (period-dev-wide-six-speed-*.json)
+$B ${DEV/--samples 2/--samples 6} --perturb noise:0.08 --models cv,six:ddim10+mu --checkpoint six=$EW+$EW1 \
+  --by-speed 2,5,10 --json $R/period-dev-wide-six-speed-noise0.08.json
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
