@@ -835,6 +835,9 @@ python benchmarks/horizon_rule.py --candidate $R/period-dev-wide-six-VIEW.json:s
 # The six pass (CV agrees): 0.701 / 0.642 / 0.589 / 0.564 / 0.577 with 0.08 m (mean 0.6146 against
 # 0.6462) and 0.660 / 0.628 / 0.586 / 0.567 / 0.580 with 0.12 m (0.6041 against 0.6389), lower at every
 # horizon, by 0.097-0.101 at 1 s. Their members on all data and their rule: train_all.sh ("--width 2")
+# Seed 1's wide three alone: 0.672 / 0.646 / 0.604 / 0.580 / 0.601 with 0.08 m (0.6205) and 0.634 / 0.630
+# / 0.598 / 0.580 / 0.599 with 0.12 m (0.6084): lower than seed 0's three at 1-2 s, above at 3-5 s with
+# 0.08 m and at 5 s with 0.12 m; the six are below both at 3-5 s
 # And by the study vehicle's speed with noise:0.08, beside the wide three's and the shipped three's figures
 # by speed: a measurement, nothing chosen on it, written before its scores (period-dev-wide-six-speed-*.json)
 $B ${DEV/--samples 2/--samples 6} --perturb noise:0.08 --models cv,six:ddim10+mu --checkpoint six=$EW+$EW1 \
