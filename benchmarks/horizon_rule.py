@@ -17,8 +17,8 @@ is NAME:SOURCE: the files with NAME for VIEW, and the one source of each whose -
 contains SOURCE. A recipe's figure in a view is its members' mean RMSE / CV at each horizon.
 The candidate passes if, in every --lower view, it is lower than the incumbent at K or more
 horizons; in every --mean-lower view, its mean over the horizons is lower by M or more; and, in
-every --within view, it is above the incumbent by no more than M at any horizon. The members of a view must have scored the same windows (data, part, seed, stride,
-perturbation and count). Every file is read and checked before anything is printed.
+every --within view, it is above the incumbent by no more than M at any horizon. The members
+of a view must have scored the same windows (data, part, seed, stride, perturbation and count). Every file is read and checked before anything is printed.
 """
 
 from __future__ import annotations

@@ -791,7 +791,8 @@ INC=ens3 period_probe ens-wide ens-wide runs/period-wide-aug.pt+runs/period-wide
 # The wide three pass (CV agrees at every level): 0.798 / 0.674 / 0.602 / 0.575 / 0.583 with 0.08 m and
 # 0.761 / 0.663 / 0.603 / 0.580 / 0.588 with 0.12 m, against 0.799 / 0.691 / 0.617 / 0.585 / 0.593 and
 # 0.759 / 0.686 / 0.627 / 0.599 / 0.607; lower at 4 or 5 horizons at every level, level at 1 s, at most
-# 0.001 above anywhere. Their members on all data and their rule: train_all.sh ("--width 2")
+# 0.001 above anywhere. Their members on all data, as six from two plain draws (below): train_all.sh
+# ("--width 2")
 # Where does their lead lie? The same three by the study vehicle's speed with noise:0.08 and noise:0.12,
 # beside the shipped three's figures by speed (period-dev-ens-speed-*.json): a measurement, nothing
 # chosen on it, written before its scores (period-dev-ens-wide-speed-*.json)
@@ -802,16 +803,16 @@ for p in noise:0.08 noise:0.12; do
 done
 # The lead is in the slow windows: under 2 m/s with 0.08 m 0.706 / 0.567 / 0.533 / 0.546 / 0.571 against
 # 0.724 / 0.626 / 0.579 / 0.585 / 0.619; at 5-10 m/s, the speeds nearest the hidden data's, 0.833 / 0.694
-# / 0.615 / 0.581 / 0.587 against 0.841 / 0.705 / 0.616 / 0.573 / 0.571 (0.008 / 0.016 worse at 4-5 s;
+# / 0.615 / 0.581 / 0.587 against 0.841 / 0.705 / 0.616 / 0.573 / 0.571 (0.007 / 0.016 worse at 4-5 s;
 # with 0.12 m 0.795 / 0.685 / 0.613 / 0.579 / 0.584 against 0.791 / 0.699 / 0.621 / 0.580 / 0.577)
 PD=${PD/--seed 0/--seed 1} plain_phase period-wide-s1 --width 2
 PD=${PD/--seed 0/--seed 1} FROM=runs/period-wide-s1-plain.pt last_phase aug runs/period-wide-s1-aug.pt
 period_probe widephases-s1 widephases runs/period-wide-s1-aug.pt
 # Seed 1 fails the probe's rule, at its long horizons with little noise: 0.014 / 0.011 / 0.022 above at
-# 3-5 s with 0.04 m; with 0.08 m 0.675 / 0.659 / 0.619 / 0.591 / 0.612 (lower at 4 horizons), with 0.12 m
+# 3-5 s with 0.04 m, 0.016 at 5 s with 0.06 m; with 0.08 m 0.675 / 0.659 / 0.619 / 0.591 / 0.612 (lower at 4 horizons), with 0.12 m
 # lower at all 5. At 1 s it is 0.13-0.15 of CV below the first member at every level, as the one-phase
-# recipe was, where seed 0's wide model was level: the plain phase's draw moves the wide model's 1 s as
-# much as the recipe did. Do two draws of the wide plain phase read the period better than one? The
+# recipe was, where seed 0's wide model was within 0.008 up to 0.12 m: the plain phase's draw moves the
+# wide model's 1 s as much as the recipe did. Do two draws of the wide plain phase read the period better than one? The
 # six (seed 0's wide three above and seed 1's: period-wide-s1-aug.pt, and share1 and range from seed 1's
 # wide plain weights, every phase with --seed 1) against seed 0's wide three (period-dev-ens-wide-*.json;
 # mu is each member's prior mean whatever the sample count, so the point forecasts compare at 6 samples
@@ -837,7 +838,7 @@ python benchmarks/horizon_rule.py --candidate $R/period-dev-wide-six-VIEW.json:s
 # horizon, by 0.097-0.101 at 1 s. Their members on all data and their rule: train_all.sh ("--width 2")
 # Seed 1's wide three alone: 0.672 / 0.646 / 0.604 / 0.580 / 0.601 with 0.08 m (0.6205) and 0.634 / 0.630
 # / 0.598 / 0.580 / 0.599 with 0.12 m (0.6084): lower than seed 0's three at 1-2 s, above at 3-5 s with
-# 0.08 m and at 5 s with 0.12 m; the six are below both at 3-5 s
+# 0.08 m and at 4-5 s with 0.12 m; the six are below both at 3-5 s
 # And by the study vehicle's speed with noise:0.08, beside the wide three's and the shipped three's figures
 # by speed: a measurement, nothing chosen on it, written before its scores (period-dev-wide-six-speed-*.json)
 $B ${DEV/--samples 2/--samples 6} --perturb noise:0.08 --models cv,six:ddim10+mu --checkpoint six=$EW+$EW1 \

@@ -290,7 +290,7 @@ for seed in 0 1; do
 done
 EW=runs/wide/origin-s0.pt+runs/wide/share1-s0.pt+runs/wide/range-s0.pt
 EW6=$EW+runs/wide/origin-s1.pt+runs/wide/share1-s1.pt+runs/wide/range-s1.pt
-mkdir -p runs/wide/three && cp runs/wide/*-s0.pt runs/wide/three/  # the three's pooled factors kept apart
+mkdir -p runs/wide/three && cp ${EW//+/ } runs/wide/three/  # the three's pooled factors kept apart
 ET=runs/wide/three/origin-s0.pt+runs/wide/three/share1-s0.pt+runs/wide/three/range-s0.pt
 $C --checkpoint $EW6 --samplers ddim10+mu --samples 24
 $C --checkpoint $ET --samplers ddim10+mu --samples 21

@@ -451,7 +451,8 @@ def test_the_forecaster_shipping_rule_averages_views_and_copies_only_a_winner(tm
 
 
 def test_the_horizon_rule_compares_seed_means_view_by_view(tmp_path, capsys, monkeypatch):
-    """Each recipe is its seeds' mean; --lower counts horizons, --within bounds the worst one."""
+    """Each recipe is its seeds' mean; --lower counts horizons, --mean-lower bounds the mean over them,
+    --within bounds the worst one."""
     monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
     main = importlib.import_module("horizon_rule").main
     _rule_file(tmp_path / "new-far.json", {"s0": [0.5, 0.9, 0.7], "s1": [0.7, 0.9, 0.9]})  # mean 0.6 0.9 0.8
