@@ -843,6 +843,9 @@ python benchmarks/horizon_rule.py --candidate $R/period-dev-wide-six-VIEW.json:s
 # by speed: a measurement, nothing chosen on it, written before its scores (period-dev-wide-six-speed-*.json)
 $B ${DEV/--samples 2/--samples 6} --perturb noise:0.08 --models cv,six:ddim10+mu --checkpoint six=$EW+$EW1 \
   --by-speed 2,5,10 --json $R/period-dev-wide-six-speed-noise0.08.json
+# At 5-10 m/s 0.744 / 0.668 / 0.605 / 0.573 / 0.580, against the shipped three's 0.841 / 0.705 / 0.616 /
+# 0.573 / 0.571: ahead at 1-3 s, level at 4 s, 0.009 behind at 5 s; under 2 m/s 0.597 / 0.536 / 0.521 /
+# 0.534 / 0.571 (CV agrees with period-dev-ens3-noise0.08.json)
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
