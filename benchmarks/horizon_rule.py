@@ -18,7 +18,8 @@ contains SOURCE. A recipe's figure in a view is its members' mean RMSE / CV at e
 The candidate passes if, in every --lower view, it is lower than the incumbent at K or more
 horizons; in every --mean-lower view, its mean over the horizons is lower by M or more; and, in
 every --within view, it is above the incumbent by no more than M at any horizon. The members
-of a view must have scored the same windows (data, part, seed, stride, perturbation and count). Every file is read and checked before anything is printed.
+of a view must have scored the same windows (data, part, seed, stride, perturbation and count).
+Every file is read and checked before anything is printed.
 """
 
 from __future__ import annotations
@@ -148,11 +149,11 @@ def main(argv: list[str] | None = None) -> int:
             ok = count >= number
             print(f"lower at {count} of {h} horizons, {number} needed: {'met' if ok else 'not met'}\n")
         elif flag == "--mean-lower":
-            gain = float(mean["incumbent"].mean() - mean["candidate"].mean())
-            ok = gain >= number - 1e-12
+            new, old = float(mean["candidate"].mean()), float(mean["incumbent"].mean())
+            ok = old - new >= number - 1e-12
             verdict = "met" if ok else "not met"
-            print(f"mean over the horizons {mean['candidate'].mean():.4f} against {mean['incumbent'].mean():.4f}, "
-                  f"lower by {gain:+.4f}, {number:g} needed: {verdict}\n")
+            print(f"mean over the horizons {new:.4f} against {old:.4f}, lower by {old - new:+.4f}, "
+                  f"{number:g} needed: {verdict}\n")
         else:
             worst = float(diff.max())
             ok = worst <= number

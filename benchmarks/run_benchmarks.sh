@@ -711,23 +711,34 @@ python benchmarks/horizon_rule.py --candidate $R/cross-widespeed6-us101-VIEW.jso
 # noise:0.08 and noise:0.12 (a typical raw window, raw-level noise) and no more than 0.01 of CV above
 # at any horizon at every level. aug was scored by the code of its day: CV's RMSE in each pair of files
 # must agree, or the windows or the noise draws differ and the script stops before the rule
+# cv_agrees OLD NEW VIEW...: CV's RMSE in $R/NEW-VIEW.json equals $R/OLD-VIEW.json's for each VIEW (the
+# same windows and noise draws), or the script stops
+cv_agrees() {
+  local old=$1 new=$2
+  shift 2
+  python -c "import json, sys; r = lambda f: json.load(open(f))['models']['cv']['rmse']; \
+a = [(v, r(f'$R/$old-{v}.json'), r(f'$R/$new-{v}.json')) for v in sys.argv[1:]]; \
+ok = all(x == y for _, x, y in a); print('CV agrees' if ok else 'CV differs: ' + ', '.join(v for v, x, y in a if x != y)); \
+sys.exit(0 if ok else 1)" "$@"
+}
 # period_probe TAG MODEL CKPT: CKPT as MODEL on those blocks at the five levels (period-dev-TAG-*.json),
-# CV's RMSE checked against the incumbent's files (the script stops if any differs), then the rule. The
-# incumbent is aug in period-dev-noise*.json (2 samples) unless INC names another: INC=ens3 reads ens-all
-# in period-dev-ens3-noise*.json and scores CKPT with 3 samples, as that ensemble was scored
+# CV's RMSE checked against the incumbent's files, then the rule. The incumbent is aug in
+# period-dev-noise*.json (2 samples; INC unset or INC=aug), or with INC=ens3 ens-all in
+# period-dev-ens3-noise*.json, CKPT then scored with 3 samples, as that ensemble was
 period_probe() {
-  local tag=$1 model=$2 ckpt=$3 p v rule=() files=period-dev- inc=aug dev=$DEV
-  if [ "${INC:-}" = ens3 ]; then files=period-dev-ens3- inc=ens-all dev=$DEV3; fi
+  local tag=$1 model=$2 ckpt=$3 p v rule=() files inc dev
+  case ${INC:-aug} in
+    aug) files=period-dev inc=aug dev=$DEV ;;
+    ens3) files=period-dev-ens3 inc=ens-all dev=$DEV3 ;;
+    *) echo "period_probe: INC=$INC names no incumbent (aug or ens3)" >&2; return 2 ;;
+  esac
   for p in noise:0.04 noise:0.06 noise:0.08 noise:0.12 noise:0.18; do
     $B $dev --perturb $p --models cv,$model:ddim10+mu --checkpoint $model=$ckpt --json $R/period-dev-$tag-${p/:/}.json
   done
-  python -c "import json, sys; r = lambda f: json.load(open(f))['models']['cv']['rmse']; \
-a = [(v, r(f'$R/$files{v}.json'), r(f'$R/period-dev-$tag-{v}.json')) for v in sys.argv[1:]]; \
-ok = all(x == y for _, x, y in a); print('CV agrees' if ok else 'CV differs: ' + ', '.join(v for v, x, y in a if x != y)); \
-sys.exit(0 if ok else 1)" noise0.04 noise0.06 noise0.08 noise0.12 noise0.18
+  cv_agrees $files period-dev-$tag noise0.04 noise0.06 noise0.08 noise0.12 noise0.18
   for v in noise0.04 noise0.06 noise0.08 noise0.12 noise0.18; do rule+=(--within 0.01 $v:i80-0515pm); done
   python benchmarks/horizon_rule.py --candidate $R/period-dev-$tag-VIEW.json:$model:ddim10+mu \
-    --incumbent $R/${files}VIEW.json:$inc:ddim10+mu --lower 3 noise0.08:i80-0515pm --lower 3 noise0.12:i80-0515pm \
+    --incumbent $R/$files-VIEW.json:$inc:ddim10+mu --lower 3 noise0.08:i80-0515pm --lower 3 noise0.12:i80-0515pm \
     "${rule[@]}"
 }
 python train_predictor.py $PD --epochs 6 --width 2 $AUG $SPEED --val-perturb noise:0.12 --no-calibration \
@@ -787,7 +798,8 @@ period_probe wide6 wide6 runs/period-wide6.pt
 for m in share1 range; do
   FROM=runs/period-wide-plain.pt last_phase $m runs/period-wide-$m.pt
 done
-INC=ens3 period_probe ens-wide ens-wide runs/period-wide-aug.pt+runs/period-wide-share1.pt+runs/period-wide-range.pt
+EW=runs/period-wide-aug.pt+runs/period-wide-share1.pt+runs/period-wide-range.pt
+INC=ens3 period_probe ens-wide ens-wide $EW
 # The wide three pass (CV agrees at every level): 0.798 / 0.674 / 0.602 / 0.575 / 0.583 with 0.08 m and
 # 0.761 / 0.663 / 0.603 / 0.580 / 0.588 with 0.12 m, against 0.799 / 0.691 / 0.617 / 0.585 / 0.593 and
 # 0.759 / 0.686 / 0.627 / 0.599 / 0.607; lower at 4 or 5 horizons at every level, level at 1 s, at most
@@ -796,7 +808,6 @@ INC=ens3 period_probe ens-wide ens-wide runs/period-wide-aug.pt+runs/period-wide
 # Where does their lead lie? The same three by the study vehicle's speed with noise:0.08 and noise:0.12,
 # beside the shipped three's figures by speed (period-dev-ens-speed-*.json): a measurement, nothing
 # chosen on it, written before its scores (period-dev-ens-wide-speed-*.json)
-EW=runs/period-wide-aug.pt+runs/period-wide-share1.pt+runs/period-wide-range.pt
 for p in noise:0.08 noise:0.12; do
   $B $DEV3 --perturb $p --models cv,ens-wide:ddim10+mu --checkpoint ens-wide=$EW --by-speed 2,5,10 \
     --json $R/period-dev-ens-wide-speed-${p/:/}.json
@@ -805,15 +816,16 @@ done
 # 0.724 / 0.626 / 0.579 / 0.585 / 0.619; at 5-10 m/s, the speeds nearest the hidden data's, 0.833 / 0.694
 # / 0.615 / 0.581 / 0.587 against 0.841 / 0.705 / 0.616 / 0.573 / 0.571 (0.007 / 0.016 worse at 4-5 s;
 # with 0.12 m 0.795 / 0.685 / 0.613 / 0.579 / 0.584 against 0.791 / 0.699 / 0.621 / 0.580 / 0.577)
-PD=${PD/--seed 0/--seed 1} plain_phase period-wide-s1 --width 2
-PD=${PD/--seed 0/--seed 1} FROM=runs/period-wide-s1-plain.pt last_phase aug runs/period-wide-s1-aug.pt
+PD1=${PD/--seed 0/--seed 1}  # every phase of seed 1's draw
+PD=$PD1 plain_phase period-wide-s1 --width 2
+PD=$PD1 FROM=runs/period-wide-s1-plain.pt last_phase aug runs/period-wide-s1-aug.pt
 period_probe widephases-s1 widephases runs/period-wide-s1-aug.pt
 # Seed 1 fails the probe's rule, at its long horizons with little noise: 0.014 / 0.011 / 0.022 above at
-# 3-5 s with 0.04 m, 0.016 at 5 s with 0.06 m; with 0.08 m 0.675 / 0.659 / 0.619 / 0.591 / 0.612 (lower at 4 horizons), with 0.12 m
-# lower at all 5. At 1 s it is 0.13-0.15 of CV below the first member at every level, as the one-phase
+# 3-5 s with 0.04 m, 0.016 at 5 s with 0.06 m; with 0.08 m 0.675 / 0.659 / 0.619 / 0.591 / 0.612 (lower
+# at 4 horizons), with 0.12 m lower at all 5. At 1 s it is 0.13-0.15 of CV below the first member at every level, as the one-phase
 # recipe was, where seed 0's wide model was within 0.008 up to 0.12 m: the plain phase's draw moves the
-# wide model's 1 s as much as the recipe did. Do two draws of the wide plain phase read the period better than one? The
-# six (seed 0's wide three above and seed 1's: period-wide-s1-aug.pt, and share1 and range from seed 1's
+# wide model's 1 s as much as the recipe did. Do two draws of the wide plain phase read the period
+# better than one? The six (seed 0's wide three above and seed 1's: period-wide-s1-aug.pt, and share1 and range from seed 1's
 # wide plain weights, every phase with --seed 1) against seed 0's wide three (period-dev-ens-wide-*.json;
 # mu is each member's prior mean whatever the sample count, so the point forecasts compare at 6 samples
 # against 3). Rule, written before their scores: the six replace the three in the recipe (two plain
@@ -822,14 +834,17 @@ period_probe widephases-s1 widephases runs/period-wide-s1-aug.pt
 # (period-dev-wide-six-*.json). Seed 1's wide three alone beside them (3 samples,
 # period-dev-wide-s1-*.json): a measurement of the draw, nothing chosen on it
 for m in share1 range; do
-  PD=${PD/--seed 0/--seed 1} FROM=runs/period-wide-s1-plain.pt last_phase $m runs/period-wide-s1-$m.pt
+  PD=$PD1 FROM=runs/period-wide-s1-plain.pt last_phase $m runs/period-wide-s1-$m.pt
 done
 EW1=runs/period-wide-s1-aug.pt+runs/period-wide-s1-share1.pt+runs/period-wide-s1-range.pt
+DEV6=${DEV/--samples 2/--samples 6}  # six members: one sample a member
 for p in noise:0.08 noise:0.12; do
-  $B ${DEV/--samples 2/--samples 6} --perturb $p --models cv,six:ddim10+mu --checkpoint six=$EW+$EW1 \
+  $B $DEV6 --perturb $p --models cv,six:ddim10+mu --checkpoint six=$EW+$EW1 \
     --json $R/period-dev-wide-six-${p/:/}.json
   $B $DEV3 --perturb $p --models cv,ens-s1:ddim10+mu --checkpoint ens-s1=$EW1 --json $R/period-dev-wide-s1-${p/:/}.json
 done
+cv_agrees period-dev-ens-wide period-dev-wide-six noise0.08 noise0.12
+cv_agrees period-dev-ens-wide period-dev-wide-s1 noise0.08 noise0.12
 python benchmarks/horizon_rule.py --candidate $R/period-dev-wide-six-VIEW.json:six:ddim10+mu \
   --incumbent $R/period-dev-ens-wide-VIEW.json:ens-wide:ddim10+mu --mean-lower 0.003 noise0.08:i80-0515pm \
   --mean-lower 0.003 noise0.12:i80-0515pm --within 0.002 noise0.08:i80-0515pm --within 0.002 noise0.12:i80-0515pm
@@ -841,8 +856,9 @@ python benchmarks/horizon_rule.py --candidate $R/period-dev-wide-six-VIEW.json:s
 # 0.08 m and at 4-5 s with 0.12 m; the six are below both at 3-5 s
 # And by the study vehicle's speed with noise:0.08, beside the wide three's and the shipped three's figures
 # by speed: a measurement, nothing chosen on it, written before its scores (period-dev-wide-six-speed-*.json)
-$B ${DEV/--samples 2/--samples 6} --perturb noise:0.08 --models cv,six:ddim10+mu --checkpoint six=$EW+$EW1 \
+$B $DEV6 --perturb noise:0.08 --models cv,six:ddim10+mu --checkpoint six=$EW+$EW1 \
   --by-speed 2,5,10 --json $R/period-dev-wide-six-speed-noise0.08.json
+cv_agrees period-dev-ens3 period-dev-wide-six-speed noise0.08
 # At 5-10 m/s 0.744 / 0.668 / 0.605 / 0.573 / 0.580, against the shipped three's 0.841 / 0.705 / 0.616 /
 # 0.573 / 0.571: ahead at 1-3 s, level at 4 s, 0.009 behind at 5 s; under 2 m/s 0.597 / 0.536 / 0.521 /
 # 0.534 / 0.571 (CV agrees with period-dev-ens3-noise0.08.json)

@@ -279,7 +279,8 @@ done
 # files under runs/wide/ keep them apart from the shipped ones.
 mkdir -p runs/wide
 for seed in 0 1; do
-  python train_predictor.py $D $P $S --seed $seed --epochs 3 --width 2 --no-calibration --out runs/wide/plain-s$seed-3.pt
+  python train_predictor.py $D $P $S --seed $seed --epochs 3 --width 2 --no-calibration \
+    --out runs/wide/plain-s$seed-3.pt
   python train_predictor.py $D $P $S $F --seed $seed --resume runs/wide/plain-s$seed-3.pt --no-calibration \
     --out runs/wide/plain-s$seed.pt
   for m in origin share1 range; do
