@@ -275,8 +275,8 @@ done
 # members: the six (each member with its band, the pool with factors of its own) replace
 # crossfusor-ngsim if their mean RMSE / CV over 1-5 s and over ens-val's three val views (12 samples,
 # 2 a member: ens-wide-val-*.json) is lower than the shipped three's; the test part is then scored
-# once. Seed 0's wide three beside them in the same files (4 samples a member), a measurement. The
-# files under runs/wide/ keep them apart from the shipped ones.
+# once. Seed 0's wide three are scored after, on their own (ens-wide-three-val-*.json), a measurement.
+# The files under runs/wide/ keep them apart from the shipped ones.
 mkdir -p runs/wide
 for seed in 0 1; do
   python train_predictor.py $D $P $S --seed $seed --epochs 3 --width 2 --no-calibration \
@@ -294,15 +294,18 @@ EW6=$EW+runs/wide/origin-s1.pt+runs/wide/share1-s1.pt+runs/wide/range-s1.pt
 mkdir -p runs/wide/three && cp ${EW//+/ } runs/wide/three/  # the three's pooled factors kept apart
 ET=runs/wide/three/origin-s0.pt+runs/wide/three/share1-s0.pt+runs/wide/three/range-s0.pt
 $C --checkpoint $EW6 --samplers ddim10+mu --samples 24
-$C --checkpoint $ET --samplers ddim10+mu --samples 21
 for p in none noise:0.06 noise:0.12; do
   python -m crossfusor.evaluation.benchmark $D --split val --samples 12 --perturb $p --seed 0 --no-progress \
-    --models cv,crossfusor-ngsim,wide-six,wide-three --checkpoint wide-six=$EW6 --checkpoint wide-three=$ET \
-    --json benchmarks/results/ens-wide-val-${p/:/}.json
+    --models cv,crossfusor-ngsim,wide-six --checkpoint wide-six=$EW6 --json benchmarks/results/ens-wide-val-${p/:/}.json
 done
 python benchmarks/ship_forecaster.py --view benchmarks/results/ens-wide-val-none.json:us101 \
   --view benchmarks/results/ens-wide-val-noise0.06.json:i80-pairs --view benchmarks/results/ens-wide-val-noise0.12.json:i80-pairs \
   --candidate wide-six --incumbent crossfusor-ngsim
+$C --checkpoint $ET --samplers ddim10+mu --samples 21
+for p in none noise:0.06 noise:0.12; do
+  python -m crossfusor.evaluation.benchmark $D --split val --samples 12 --perturb $p --seed 0 --no-progress \
+    --models cv,wide-three --checkpoint wide-three=$ET --json benchmarks/results/ens-wide-three-val-${p/:/}.json
+done
 # The plain GRU as a checkpoint (the benchmark's `gru`, fitted the same way), for the views that
 # filter or perturb the histories it must not be fitted on (run_benchmarks.sh, proxy-*.json)
 python train_predictor.py $D $P $S --model gru --epochs 2 --batch-size 128 --patience 2 --out runs/gru-ngsim.pt
