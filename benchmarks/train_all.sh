@@ -275,8 +275,11 @@ done
 # members: the six (each member with its band, the pool with factors of its own) replace
 # crossfusor-ngsim if their mean RMSE / CV over 1-5 s and over ens-val's three val views (12 samples,
 # 2 a member: ens-wide-val-*.json) is lower than the shipped three's; the test part is then scored
-# once. Seed 0's wide three are scored after, on their own (ens-wide-three-val-*.json), a measurement.
-# The files under runs/wide/ keep them apart from the shipped ones.
+# once. Seed 0's wide three are scored after, on their own (ens-wide-three-val-*.json, 4 samples a
+# member): if the six do not win, the three replace crossfusor-ngsim by the same rule on those files
+# (written with this one, before any score of these members), the test part then scored once; if
+# the six win, the three are a measurement. The files under runs/wide/ keep them apart from the
+# shipped ones.
 mkdir -p runs/wide
 for seed in 0 1; do
   python train_predictor.py $D $P $S --seed $seed --epochs 3 --width 2 --no-calibration \
@@ -304,8 +307,12 @@ python benchmarks/ship_forecaster.py --view benchmarks/results/ens-wide-val-none
 $C --checkpoint $ET --samplers ddim10+mu --samples 21
 for p in none noise:0.06 noise:0.12; do
   python -m crossfusor.evaluation.benchmark $D --split val --samples 12 --perturb $p --seed 0 --no-progress \
-    --models cv,wide-three --checkpoint wide-three=$ET --json benchmarks/results/ens-wide-three-val-${p/:/}.json
+    --models cv,crossfusor-ngsim,wide-three --checkpoint wide-three=$ET \
+    --json benchmarks/results/ens-wide-three-val-${p/:/}.json
 done
+python benchmarks/ship_forecaster.py --view benchmarks/results/ens-wide-three-val-none.json:us101 \
+  --view benchmarks/results/ens-wide-three-val-noise0.06.json:i80-pairs \
+  --view benchmarks/results/ens-wide-three-val-noise0.12.json:i80-pairs --candidate wide-three --incumbent crossfusor-ngsim
 # The plain GRU as a checkpoint (the benchmark's `gru`, fitted the same way), for the views that
 # filter or perturb the histories it must not be fitted on (run_benchmarks.sh, proxy-*.json)
 python train_predictor.py $D $P $S --model gru --epochs 2 --batch-size 128 --patience 2 --out runs/gru-ngsim.pt
