@@ -304,6 +304,8 @@ done
 python benchmarks/ship_forecaster.py --view benchmarks/results/ens-wide-val-none.json:us101 \
   --view benchmarks/results/ens-wide-val-noise0.06.json:i80-pairs --view benchmarks/results/ens-wide-val-noise0.12.json:i80-pairs \
   --candidate wide-six --incumbent crossfusor-ngsim
+# It did not win: 0.646 against 0.620 (0.6458 against 0.6197), behind on every view (0.071 of CV at 1 s
+# on US-101 as recorded, ahead there at 4-5 s only); so the wide three's rule below was applied
 $C --checkpoint $ET --samplers ddim10+mu --samples 21
 for p in none noise:0.06 noise:0.12; do
   python -m crossfusor.evaluation.benchmark $D --split val --samples 12 --perturb $p --seed 0 --no-progress \
@@ -313,6 +315,7 @@ done
 python benchmarks/ship_forecaster.py --view benchmarks/results/ens-wide-three-val-none.json:us101 \
   --view benchmarks/results/ens-wide-three-val-noise0.06.json:i80-pairs \
   --view benchmarks/results/ens-wide-three-val-noise0.12.json:i80-pairs --candidate wide-three --incumbent crossfusor-ngsim
+# It did not win either: 0.681 against 0.620 (0.6807 against 0.6197); crossfusor-ngsim stays the three
 # The plain GRU as a checkpoint (the benchmark's `gru`, fitted the same way), for the views that
 # filter or perturb the histories it must not be fitted on (run_benchmarks.sh, proxy-*.json)
 python train_predictor.py $D $P $S --model gru --epochs 2 --batch-size 128 --patience 2 --out runs/gru-ngsim.pt
