@@ -820,19 +820,20 @@ PD1=${PD/--seed 0/--seed 1}  # every phase of seed 1's draw
 PD=$PD1 plain_phase period-wide-s1 --width 2
 PD=$PD1 FROM=runs/period-wide-s1-plain.pt last_phase aug runs/period-wide-s1-aug.pt
 period_probe widephases-s1 widephases runs/period-wide-s1-aug.pt
-# Seed 1 fails the probe's rule, at its long horizons with little noise: 0.014 / 0.011 / 0.022 above at
-# 3-5 s with 0.04 m, 0.016 at 5 s with 0.06 m; with 0.08 m 0.675 / 0.659 / 0.619 / 0.591 / 0.612 (lower
-# at 4 horizons), with 0.12 m lower at all 5. At 1 s it is 0.13-0.15 of CV below the first member at every level, as the one-phase
-# recipe was, where seed 0's wide model was within 0.008 up to 0.12 m: the plain phase's draw moves the
-# wide model's 1 s as much as the recipe did. Do two draws of the wide plain phase read the period
-# better than one? The six (seed 0's wide three above and seed 1's: period-wide-s1-aug.pt, and share1 and range from seed 1's
-# wide plain weights, every phase with --seed 1) against seed 0's wide three (period-dev-ens-wide-*.json;
-# mu is each member's prior mean whatever the sample count, so the point forecasts compare at 6 samples
-# against 3). Rule, written before their scores: the six replace the three in the recipe (two plain
-# phases on all data, six last phases) if with noise:0.08 and with noise:0.12 their mean RMSE / CV over
-# 1-5 s is lower by 0.003 or more at both and higher by more than 0.002 at no horizon
-# (period-dev-wide-six-*.json). Seed 1's wide three alone beside them (3 samples,
-# period-dev-wide-s1-*.json): a measurement of the draw, nothing chosen on it
+# Seed 1 fails the probe's rule, at its long horizons with little noise: 0.014 / 0.011 / 0.022 above
+# at 3-5 s with 0.04 m, 0.016 at 5 s with 0.06 m; with 0.08 m 0.675 / 0.659 / 0.619 / 0.591 / 0.612
+# (lower at 4 horizons), with 0.12 m lower at all 5. At 1 s it is 0.13-0.15 of CV below the first
+# member at every level, as the one-phase recipe was, where seed 0's wide model was within 0.008 up to
+# 0.12 m: the plain phase's draw moves the wide model's 1 s as much as the recipe did. Do two draws of
+# the wide plain phase read the period better than one? The six (seed 0's wide three above and seed
+# 1's: period-wide-s1-aug.pt, and share1 and range from seed 1's wide plain weights, every phase with
+# --seed 1) against seed 0's wide three (period-dev-ens-wide-*.json; mu is each member's prior mean
+# whatever the sample count, so the point forecasts compare at 6 samples against 3). Rule, written
+# before their scores: the six replace the three in the recipe (two plain phases on all data, six last
+# phases) if with noise:0.08 and with noise:0.12 their mean RMSE / CV over 1-5 s is lower by 0.003 or
+# more at both and higher by more than 0.002 at no horizon (period-dev-wide-six-*.json). Seed 1's wide
+# three alone beside them (3 samples, period-dev-wide-s1-*.json): a measurement of the draw, nothing
+# chosen on it
 for m in share1 range; do
   PD=$PD1 FROM=runs/period-wide-s1-plain.pt last_phase $m runs/period-wide-s1-$m.pt
 done
@@ -850,7 +851,8 @@ python benchmarks/horizon_rule.py --candidate $R/period-dev-wide-six-VIEW.json:s
   --mean-lower 0.003 noise0.12:i80-0515pm --within 0.002 noise0.08:i80-0515pm --within 0.002 noise0.12:i80-0515pm
 # The six pass (CV agrees): 0.701 / 0.642 / 0.589 / 0.564 / 0.577 with 0.08 m (mean 0.6146 against
 # 0.6462) and 0.660 / 0.628 / 0.586 / 0.567 / 0.580 with 0.12 m (0.6041 against 0.6389), lower at every
-# horizon, by 0.097-0.101 at 1 s. Their members on all data and their rule: train_all.sh ("--width 2")
+# horizon, by 0.097-0.101 at 1 s. Their members on all data and their rule: train_all.sh ("--width 2"),
+# where they lost it (0.6458 against 0.6197)
 # Seed 1's wide three alone: 0.672 / 0.646 / 0.604 / 0.580 / 0.601 with 0.08 m (0.6205) and 0.634 / 0.630
 # / 0.598 / 0.580 / 0.599 with 0.12 m (0.6084): lower than seed 0's three at 1-2 s, above at 3-5 s with
 # 0.08 m and at 4-5 s with 0.12 m; the six are below both at 3-5 s

@@ -270,16 +270,16 @@ done
 # of a draw with its seed): six members. Chosen on the held-out period: trained without it, seed 0's
 # wide three were lower than the shipped three at 4 or 5 of the 5 horizons with 0.08 and with 0.12 m
 # of noise and at most 0.001 of CV above at any horizon at five levels, and the six lower than those
-# three at every horizon with 0.08 and 0.12 m (mean 0.6146 against 0.6462 with 0.08 m; run_benchmarks.sh,
-# period-dev-ens-wide-*.json, period-dev-wide-six-*.json). Rule, written before any score of these
-# members: the six (each member with its band, the pool with factors of its own) replace
-# crossfusor-ngsim if their mean RMSE / CV over 1-5 s and over ens-val's three val views (12 samples,
-# 2 a member: ens-wide-val-*.json) is lower than the shipped three's; the test part is then scored
-# once. Seed 0's wide three are scored after, on their own (ens-wide-three-val-*.json, 4 samples a
-# member): if the six do not win, the three replace crossfusor-ngsim by the same rule on those files
-# (written with this one, before any score of these members), the test part then scored once; if
-# the six win, the three are a measurement. The files under runs/wide/ keep them apart from the
-# shipped ones.
+# three at every horizon with 0.08 and 0.12 m (mean 0.6146 against 0.6462 with 0.08 m;
+# run_benchmarks.sh, period-dev-ens-wide-*.json, period-dev-wide-six-*.json). Rule, written before
+# any score of these members: the six (each member with its band, the pool with factors of its own)
+# replace crossfusor-ngsim if their mean RMSE / CV over 1-5 s and over ens-val's three val views (12
+# samples, 2 a member: ens-wide-val-*.json) is lower than the shipped three's; the test part is then
+# scored once. Seed 0's wide three are scored after, on their own (ens-wide-three-val-*.json, 4
+# samples a member): if the six do not win, the three replace crossfusor-ngsim by the same rule on
+# those files (written with this one, before any score of these members), the test part then scored
+# once; if the six win, the three are a measurement. The files under runs/wide/ keep them apart from
+# the shipped ones.
 mkdir -p runs/wide
 for seed in 0 1; do
   python train_predictor.py $D $P $S --seed $seed --epochs 3 --width 2 --no-calibration \
@@ -294,27 +294,27 @@ for seed in 0 1; do
 done
 EW=runs/wide/origin-s0.pt+runs/wide/share1-s0.pt+runs/wide/range-s0.pt
 EW6=$EW+runs/wide/origin-s1.pt+runs/wide/share1-s1.pt+runs/wide/range-s1.pt
-mkdir -p runs/wide/three && cp ${EW//+/ } runs/wide/three/  # the three's pooled factors kept apart
-ET=runs/wide/three/origin-s0.pt+runs/wide/three/share1-s0.pt+runs/wide/three/range-s0.pt
+# wide_rule FILE NAME CKPT: CKPT as NAME beside the shipped three on ens-val's three val views (12
+# samples; benchmarks/results/FILE-*.json), then the ensemble's rule. Each pool's factors are stored in
+# its members under that member set's own key (crossfusor.diffusion.ensemble.member_key), so the six's
+# and the three's share the member files. (The three's recorded files name copies of them under
+# runs/wide/three/: the same weights and bands.)
+wide_rule() {
+  local file=$1 name=$2 ckpt=$3 p
+  for p in none noise:0.06 noise:0.12; do
+    python -m crossfusor.evaluation.benchmark $D --split val --samples 12 --perturb $p --seed 0 --no-progress \
+      --models cv,crossfusor-ngsim,$name --checkpoint $name=$ckpt --json benchmarks/results/$file-${p/:/}.json
+  done
+  python benchmarks/ship_forecaster.py --view benchmarks/results/$file-none.json:us101 \
+    --view benchmarks/results/$file-noise0.06.json:i80-pairs --view benchmarks/results/$file-noise0.12.json:i80-pairs \
+    --candidate $name --incumbent crossfusor-ngsim
+}
 $C --checkpoint $EW6 --samplers ddim10+mu --samples 24
-for p in none noise:0.06 noise:0.12; do
-  python -m crossfusor.evaluation.benchmark $D --split val --samples 12 --perturb $p --seed 0 --no-progress \
-    --models cv,crossfusor-ngsim,wide-six --checkpoint wide-six=$EW6 --json benchmarks/results/ens-wide-val-${p/:/}.json
-done
-python benchmarks/ship_forecaster.py --view benchmarks/results/ens-wide-val-none.json:us101 \
-  --view benchmarks/results/ens-wide-val-noise0.06.json:i80-pairs --view benchmarks/results/ens-wide-val-noise0.12.json:i80-pairs \
-  --candidate wide-six --incumbent crossfusor-ngsim
+wide_rule ens-wide-val wide-six $EW6
 # It did not win: 0.646 against 0.620 (0.6458 against 0.6197), behind on every view (0.071 of CV at 1 s
-# on US-101 as recorded, ahead there at 4-5 s only); so the wide three's rule below was applied
-$C --checkpoint $ET --samplers ddim10+mu --samples 21
-for p in none noise:0.06 noise:0.12; do
-  python -m crossfusor.evaluation.benchmark $D --split val --samples 12 --perturb $p --seed 0 --no-progress \
-    --models cv,crossfusor-ngsim,wide-three --checkpoint wide-three=$ET \
-    --json benchmarks/results/ens-wide-three-val-${p/:/}.json
-done
-python benchmarks/ship_forecaster.py --view benchmarks/results/ens-wide-three-val-none.json:us101 \
-  --view benchmarks/results/ens-wide-three-val-noise0.06.json:i80-pairs \
-  --view benchmarks/results/ens-wide-three-val-noise0.12.json:i80-pairs --candidate wide-three --incumbent crossfusor-ngsim
+# on US-101 as recorded, ahead there at 4-5 s only); so the wide three's rule was applied
+$C --checkpoint $EW --samplers ddim10+mu --samples 21
+wide_rule ens-wide-three-val wide-three $EW
 # It did not win either: 0.681 against 0.620 (0.6807 against 0.6197); crossfusor-ngsim stays the three
 # The plain GRU as a checkpoint (the benchmark's `gru`, fitted the same way), for the views that
 # filter or perturb the histories it must not be fitted on (run_benchmarks.sh, proxy-*.json)
