@@ -232,15 +232,17 @@ def test_a_model_trained_on_no_perturbed_histories_is_named_when_scored_on_raw_r
     clean = model.save(tmp_path / "clean.pt")
     model.meta = {**base, "augment": {"noise_m": 0.12, "share": 0.5}}
     noisy = model.save(tmp_path / "noisy.pt")
-    ckpts = ["--checkpoint", f"clean={clean}", "--checkpoint", f"noisy={noisy}",
+    model.meta = {**base, "augment": {"recorded_noise": str(raw), "share": 0.5}}
+    recorded = model.save(tmp_path / "recorded.pt")
+    ckpts = ["--checkpoint", f"clean={clean}", "--checkpoint", f"noisy={noisy}", "--checkpoint", f"rec={recorded}",
              "--checkpoint", f"mixed={clean}+{noisy}", "--checkpoint", f"cleans={clean}+{clean}"]
     for data, flags, warned in ((raw, [], True), (smooth, [], False), (raw, ["--input-filter", "causal:5"], False)):
         out = tmp_path / f"{data.stem}{len(flags)}.json"
-        assert main(["--data", str(data), "--split", "all", "--models", "cv,clean,noisy,mixed,cleans", *ckpts,
+        assert main(["--data", str(data), "--split", "all", "--models", "cv,clean,noisy,rec,mixed,cleans", *ckpts,
                      *flags, "--samples", "4", "--seed", "0", "--json", str(out), "--no-progress"]) == 0
         models = json.loads(out.read_text())["models"]
         assert ("raw_warning" in models["clean"]) == warned and ("raw_warning" in models["cleans"]) == warned
-        assert not any("raw_warning" in models[m] for m in ("noisy", "mixed", "cv"))
+        assert not any("raw_warning" in models[m] for m in ("noisy", "rec", "mixed", "cv"))
         err = capsys.readouterr().err
         assert ("clean: its training record names no histories perturbed" in err) == warned
         if warned:
@@ -290,7 +292,7 @@ def test_benchmark_sampler_spec_with_a_centre(tmp_path, capsys):
     (["--plot", "{out}/r.jpgx"], "--plot {out}/r.jpgx: the file must end in one of .png, .pdf, .svg, .jpg"),
     (["--max-test-windows", "0"], "--max-test-windows must be >= 1, got 0"),
     (["--smooth", "-3"], "--smooth must be >= 0, got -3"),
-    (["--perturb", "blur:3"], "--perturb: perturbation 'blur:3': expected noise:M, noise:A-B, length:M, smooth:A, assume-length:L, no-follower or noisy-future"),
+    (["--perturb", "blur:3"], "--perturb: perturbation 'blur:3': expected noise:M, noise:A-B, length:M, smooth:A, assume-length:L, no-follower, noisy-future or recorded-noise:FILE"),
     (["--device", "bogus"], "--device must be auto, cpu, cuda or cuda:N, got 'bogus'"),
     (["--by-speed", "5,2"], "--by-speed: '5,2' must be rising numbers >= 0"),
     (["--online-window", "100,many"], "--online-window takes whole numbers joined by ',', got '100,many'"),

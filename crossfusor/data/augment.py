@@ -33,6 +33,10 @@ drawn white and smoothed by a Gaussian kernel of 2 frames (standard deviation), 
 0.12 m, gives 0.27 m/s and 2.4 m/s^2: `RAW_NGSIM_NOISE_M` with `noise_frames=2`. Speeds get
 the noise's causal 4-frame difference, (n[t] - n[t-4]) / 0.4 s, as the causal speeds are
 built (`crossfusor.data.ngsim`), and the spacings the difference of the two vehicles' noise.
+The raw rows' own noise is not Gaussian, though (a kurtosis near 90: clean stretches and
+jumps): ``recorded-noise:FILE`` draws each vehicle's noise from a raw file's residuals instead,
+stretches as recorded (`crossfusor.data.recorded_noise`), and goes through the same speeds
+and spacings.
 
 **The smoothing.** A source smoothed by a tracker (a radar's filter, a causal reconstruction)
 looks the other way: less rough than the raw rows. A smoothed window's positions go through an
@@ -66,9 +70,10 @@ import torch
 
 from crossfusor.data.platoon import FRAME_DT as DT
 from crossfusor.data.platoon import VIRTUAL_GAP
+from crossfusor.data.recorded_noise import load_bank
 from crossfusor.data.windows import FUT, HIST, History, PlatoonWindows, future_times
 from crossfusor.dictconfig import DictConfig
-from crossfusor.errors import ConfigError
+from crossfusor.errors import ConfigError, DataError
 
 #: Position noise [m] that makes smoothed histories look like the raw US-101 rows (see above).
 RAW_NGSIM_NOISE_M = 0.12
@@ -112,6 +117,9 @@ class Augmentation(DictConfig):
         speed_share: share of windows that get the speed offset.
         noisy_future: evaluation only: the position noise goes on through the future (the
             module's docstring), as a raw source's recorded future carries it.
+        recorded_noise: in place of the synthetic noise, each vehicle's position noise is a
+            stretch of a raw recording's own (`crossfusor.data.recorded_noise`: ``FILE`` or
+            ``FILE@PART``), as recorded; "" for none.
     """
 
     noise_m: float = 0.0
@@ -126,6 +134,7 @@ class Augmentation(DictConfig):
     speed_offset: float = 0.0
     speed_share: float = 0.0
     noisy_future: bool = False
+    recorded_noise: str = ""
 
     def __post_init__(self) -> None:
         for name in ("noise_m", "noise_min_m", "noise_frames", "length_m", "assumed_length", "speed_offset"):
@@ -147,14 +156,34 @@ class Augmentation(DictConfig):
         if self.noisy_future and self.smooth > 0:
             raise ConfigError("noisy-future is a raw source's future: it does not go with smooth:A (a "
                               "tracker's future is its own output)", field="noisy_future")
-        if self.noisy_future and self.noise_m == 0:
+        if not isinstance(self.recorded_noise, str):
+            raise ConfigError(f"recorded_noise must be a file (FILE or FILE@PART), got {self.recorded_noise!r}",
+                              field="recorded_noise")
+        if self.recorded_noise and self.noise_m > 0:
+            raise ConfigError("recorded noise takes the place of the synthetic noise: give one of them, "
+                              f"not both (noise {self.noise_m} m)", field="recorded_noise")
+        if self.noisy_future and self.noise_m == 0 and not self.recorded_noise:
             raise ConfigError("noisy-future continues the position noise into the future: give its "
-                              "level too (noise:M)", field="noisy_future")
+                              "level too (noise:M) or recorded noise (recorded-noise:FILE)", field="noisy_future")
 
     @property
     def active(self) -> bool:
-        return ((self.noise_m > 0 or self.length_m > 0) and self.share > 0 or self.drop_follower > 0
+        noisy = self.noise_m > 0 or self.length_m > 0 or bool(self.recorded_noise)
+        return (noisy and self.share > 0 or self.drop_follower > 0
                 or self.smooth > 0 or self.assumed_length > 0 or self.moves_speed)
+
+    def check_readable(self, flag: str) -> None:
+        """Read the recorded noise's file now (once a process), so that a command names a bad
+        one before it writes anything.
+
+        Raises:
+            ConfigError: naming `flag`, the file and what is wrong with it.
+        """
+        if self.recorded_noise:
+            try:
+                load_bank(self.recorded_noise).starts(SPEED_LAG + HIST + FUT)
+            except (ConfigError, DataError) as exc:
+                raise ConfigError(f"{flag}: {exc}") from None
 
     @property
     def moves_speed(self) -> bool:
@@ -166,8 +195,10 @@ class Augmentation(DictConfig):
         """A command-line spec: "noise:0.12", "noise:0.04-0.16" (each window's level drawn
         log-uniformly between the two), "length:0.5", "smooth:A" (a tracker, alpha drawn
         from A to 0.5), "no-follower", "assume-length:L" (every vehicle taken as L m long),
-        "noisy-future" (with noise:M, the noise goes on through the scored future), or several
-        joined by "+" ("noise:0.12+smooth:0.1"); every window is perturbed.
+        "noisy-future" (with noise:M, the noise goes on through the scored future),
+        "recorded-noise:FILE" or "recorded-noise:FILE@PART" (a raw recording's own noise in
+        place of noise:M; `crossfusor.data.recorded_noise`), or several joined by "+"
+        ("noise:0.12+smooth:0.1"); every window is perturbed.
 
         Raises:
             ConfigError: naming the part that is not understood.
@@ -180,6 +211,8 @@ class Augmentation(DictConfig):
                 kw["drop_follower"] = 1.0
             elif part == "noisy-future":
                 kw["noisy_future"] = True
+            elif name == "recorded-noise" and value:
+                kw["recorded_noise"] = value
             elif name == "smooth" and value:
                 try:
                     kw["smooth"], kw["smooth_alpha"] = 1.0, float(value)
@@ -202,7 +235,7 @@ class Augmentation(DictConfig):
                     raise ConfigError(f"perturbation {part!r}: {name} must be a finite number > 0")
             else:
                 raise ConfigError(f"perturbation {part!r}: expected noise:M, noise:A-B, length:M, smooth:A, "
-                                  "assume-length:L, no-follower or noisy-future")
+                                  "assume-length:L, no-follower, noisy-future or recorded-noise:FILE")
         return cls(**kw)
 
     @classmethod
@@ -327,7 +360,11 @@ def perturb(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentati
         gap[virtual, 1] = VIRTUAL_GAP
     hit = (torch.rand(b, generator=gen, device=device) < aug.share).to(x.dtype)[:, None, None]
     future_noise = None
-    if aug.noise_m > 0:
+    if aug.recorded_noise:  # history and future in one draw, so a noisy future moves no history
+        recorded = load_bank(aug.recorded_noise).draw((b, 3), SPEED_LAG + HIST + FUT, gen, device, x.dtype)
+        dx, dv, dgap = _noise_moves(recorded[..., :SPEED_LAG + HIST] * hit)
+        x, v, gap = x + dx, v + dv, gap + dgap
+    elif aug.noise_m > 0:
         n, white, level = _smooth_noise((b, 3), aug, gen, device)
         dx, dv, dgap = _noise_moves(n * hit)
         x, v, gap = x + dx, v + dv, gap + dgap
@@ -337,7 +374,7 @@ def perturb(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentati
     if aug.smooth > 0:
         x, v, gap = _smooth(x, v, gap, aug, gen)
     if aug.noisy_future:
-        future_noise = _future_noise(white, level, aug, gen) * hit
+        future_noise = (recorded[..., HIST:] if aug.recorded_noise else _future_noise(white, level, aug, gen)) * hit
     shift = origin - x[:, 1, -1]  # the spacings and speeds are unchanged by a common shift
     return Perturbed(x + shift[:, None, None], v, gap, shift, offset, future_noise)
 

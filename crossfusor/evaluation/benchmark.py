@@ -78,7 +78,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         "through the last N frames; centred:N is an N-frame centred average, "
                         "which looks N//2 frames ahead (crossfusor.data.filters)")
     p.add_argument("--perturb", default="none",
-                   metavar="none|noise:M|noise:A-B|length:M|smooth:A|assume-length:L|no-follower|noisy-future",
+                   metavar="none|noise:M|noise:A-B|length:M|smooth:A|assume-length:L|no-follower|noisy-future|"
+                           "recorded-noise:FILE[@PART]",
                    help="perturb each scored history once (seeded; the future as recorded, seen from "
                         "the perturbed last position; the fit windows as they are): position noise of "
                         "M metres (the raw NGSIM rows' level is 0.12; A-B: each window's level drawn "
@@ -86,7 +87,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         "lengths, a tracker's smoothing (alpha from A to 0.5), every vehicle taken as L m "
                         "long (a source without lengths), or a virtual follower; several joined by '+' "
                         "(crossfusor.data.augment). With noise, noisy-future carries the noise on through "
-                        "the scored future, as a raw source's recorded future has it")
+                        "the scored future, as a raw source's recorded future has it; recorded-noise:FILE takes "
+                        "each vehicle's noise from a raw NGSIM file's own instead (@PART: train, val, test or "
+                        "held-out, that time block's rows; crossfusor.data.recorded_noise)")
     p.add_argument("--models", default="cv,kf,ca,idm,lstm,gru",
                    help=f"comma-separated, from: {', '.join(available())}; a diffusion model "
                         f"takes a sampler after a colon: crossfusor:ddpm, crossfusor:ddim5, "
@@ -174,7 +177,7 @@ def validate(args: argparse.Namespace) -> None:
         parse_filter(args.input_filter)
     except ValueError as exc:
         raise ConfigError(f"--input-filter: {exc}") from exc
-    Augmentation.from_flag("--perturb", args.perturb)
+    Augmentation.from_flag("--perturb", args.perturb).check_readable("--perturb")
     parse_rising("--by-speed", args.by_speed)
     least = least_outcomes(LEVEL)
     if args.online_min < least:
@@ -725,7 +728,8 @@ def raw_warning(metas: list[dict | None], data: Scoring, input_filter: str = "no
     without a record, or a baseline fitted here, is not judged."""
     if input_filter != "none" or not metas or not all(isinstance(m, dict) and m for m in metas):
         return None
-    if any((m.get("augment") or {}).get("noise_m", 0) > 0 for m in metas):
+    if any((m.get("augment") or {}).get("noise_m", 0) > 0 or (m.get("augment") or {}).get("recorded_noise")
+           for m in metas):
         return None
     raw = [s for s, info in data.sources.items() if info.get("raw")]
     if not raw:
