@@ -864,6 +864,44 @@ cv_agrees period-dev-ens3 period-dev-wide-six-speed noise0.08
 # At 5-10 m/s 0.744 / 0.668 / 0.605 / 0.573 / 0.580, against the shipped three's 0.841 / 0.705 / 0.616 /
 # 0.573 / 0.571: ahead at 1-3 s, level at 4 s, 0.009 behind at 5 s; under 2 m/s 0.597 / 0.536 / 0.521 /
 # 0.534 / 0.571 (CV agrees with period-dev-ens3-noise0.08.json)
+# A raw recording's own noise in place of the synthetic one (--perturb recorded-noise:FILE@PART,
+# crossfusor.data.recorded_noise: the raw US-101 positions less a 21-frame quadratic fit, stretches
+# as recorded; kurtosis 93 where the synthetic noise's is 3). The period's stand-in so far adds
+# Gaussian noise; the hidden data's is NGSIM's own. The noise of US-101's val and test blocks
+# (@held-out) on the held-out period, carried on through the scored future, beside the same blocks
+# with noise:0.08 and the future as noisy, and US-101 val as recorded (period-dev-recorded-*.json;
+# mu, 6 samples: one a member of the six). The shipped recipe's three (ENS3) and its first member
+# (aug) retrained by their commands above, beside the six wide members trained the same way
+# (nothing chosen on those two: a measurement of whether the six's lead on the period holds with
+# the raw rows' own noise) and a probe: the first member's last phase with the raw rows' noise of
+# US-101's train block in place of noise:0.12 (rec, from the same plain weights). Rule for the
+# probe, written before any score: it goes on (the first member's last phase trained on all data
+# with recorded noise, the three with it in place of the first member then put to train_all.sh's
+# rule) if with the recorded noise its mean RMSE / CV over 1-5 s is lower than aug's by 0.005 or
+# more, and with noise:0.08 and on US-101 val as recorded it is above aug's by no more than 0.01 at
+# any horizon
+REC=recorded-noise:$U@held-out
+last_phase rec runs/period-rec.pt ${AUG/--augment-noise 0.12/--augment-recorded-noise $U@train}
+RV="--models cv,aug:ddim10+mu,rec:ddim10+mu,ens-all:ddim10+mu,six:ddim10+mu --checkpoint aug=runs/period-aug.pt \
+  --checkpoint rec=runs/period-rec.pt --checkpoint ens-all=$ENS3 --checkpoint six=$EW+$EW1"
+for p in $REC noise:0.08; do
+  v=recorded; [ $p = noise:0.08 ] && v=noise0.08
+  $B ${DEV/--samples 2/--samples 6} --perturb $p+noisy-future ${RV/--models cv,/--models cv,idm,gru,} \
+    --by-speed 2,5,10 --json $R/period-dev-recorded-$v.json
+done
+$B --data $U --split val --samples 6 $RV --json $R/period-dev-recorded-us101val.json
+python benchmarks/horizon_rule.py --candidate $R/period-dev-recorded-VIEW.json:rec:ddim10+mu \
+  --incumbent $R/period-dev-recorded-VIEW.json:aug:ddim10+mu --mean-lower 0.005 recorded:i80-0515pm \
+  --within 0.01 noise0.08:i80-0515pm --within 0.01 us101val:us101
+# The stand-in for the hidden check with the raw rows' own noise: every window of the held-out
+# period, the three as the stand-in's ensemble (each member with its band, the pooled factors on
+# top, 12 samples: $PE, retrained by the commands above) beside every baseline, leaned toward IDM
+# too, and the six (given no band: their point forecast only) (period-heldout-future-recorded.json):
+# a measurement, nothing chosen on it
+$B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split all --samples 12 \
+  --perturb $REC+noisy-future --models cv,ca,idm,gru,ens-band,six:ddim10+mu --checkpoint ens-band=$PE \
+  --checkpoint six=$EW+$EW1 --online-blend idm --by-speed 2,5,10 --bootstrap 1000 \
+  --json $R/period-heldout-future-recorded.json
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
