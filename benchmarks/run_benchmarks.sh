@@ -881,7 +881,7 @@ cv_agrees period-dev-ens3 period-dev-wide-six-speed noise0.08
 # more, and with noise:0.08 and on US-101 val as recorded it is above aug's by no more than 0.01 at
 # any horizon
 REC=recorded-noise:$U@held-out
-last_phase rec runs/period-rec.pt ${AUG/--augment-noise 0.12/--augment-recorded-noise $U@train}
+last_phase rec runs/period-rec.pt ${AUG/--augment-noise 0.12/--augment-recorded-noise $U@train} --val-perturb noise:0.12
 RV="--models cv,aug:ddim10+mu,rec:ddim10+mu,ens-all:ddim10+mu,six:ddim10+mu --checkpoint aug=runs/period-aug.pt \
   --checkpoint rec=runs/period-rec.pt --checkpoint ens-all=$ENS3 --checkpoint six=$EW+$EW1"
 for p in $REC noise:0.08; do
