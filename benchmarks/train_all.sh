@@ -316,6 +316,12 @@ wide_rule ens-wide-val wide-six $EW6
 $C --checkpoint $EW --samplers ddim10+mu --samples 21
 wide_rule ens-wide-three-val wide-three $EW
 # It did not win either: 0.681 against 0.620 (0.6807 against 0.6197); crossfusor-ngsim stays the three
+# The same on I-80 val with the raw US-101 rows' own noise (recorded-noise, the rows of US-101's val
+# and test blocks; crossfusor.data.recorded_noise) in place of the synthetic noise: does the kind of
+# noise change the verdict? A measurement, nothing chosen on it (ens-wide-val-recorded.json)
+python -m crossfusor.evaluation.benchmark --data $I --split val --samples 12 --perturb recorded-noise:$U@held-out \
+  --seed 0 --no-progress --models cv,crossfusor-ngsim,wide-six,wide-three --checkpoint wide-six=$EW6 \
+  --checkpoint wide-three=$EW --json benchmarks/results/ens-wide-val-recorded.json
 # The plain GRU as a checkpoint (the benchmark's `gru`, fitted the same way), for the views that
 # filter or perturb the histories it must not be fitted on (run_benchmarks.sh, proxy-*.json)
 python train_predictor.py $D $P $S --model gru --epochs 2 --batch-size 128 --patience 2 --out runs/gru-ngsim.pt
