@@ -173,3 +173,14 @@ def test_the_benchmark_scores_histories_with_recorded_noise_and_names_a_bad_file
     assert main(["--data", str(data), "--models", "cv", "--perturb", f"recorded-noise:{tmp_path}/absent.txt",
                  "--json", str(out), "--no-progress"]) == 2
     assert "--perturb: " in capsys.readouterr().err and not out.exists()
+
+
+def test_the_command_prints_each_banks_noise_and_names_a_bad_part(tmp_path, capsys):
+    from crossfusor.data.recorded_noise import main
+
+    path, _ = noisy_release(tmp_path / "raw.txt")
+    assert main([str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "420 frames in 3 runs" in out and "kurtosis" in out
+    assert main([str(path), f"{path}@soon"]) == 2
+    assert "part 'soon' is not one of" in capsys.readouterr().err

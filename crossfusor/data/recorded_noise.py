@@ -12,6 +12,7 @@ A `NoiseBank` holds those residuals of one file, or of one time block of it (``@
 ``@val``, ``@test``, ``@held-out``: its val and test blocks; the split's bounds,
 `crossfusor.data.windows.time_blocks`), and draws stretches of them as recorded, one vehicle
 and stretch per slot: ``recorded-noise:FILE[@PART]`` in `Augmentation.parse`.
+``python -m crossfusor.data.recorded_noise FILE[@PART] ...`` prints each bank's level and tails.
 """
 
 from __future__ import annotations
@@ -160,3 +161,31 @@ def load_bank(spec: str) -> NoiseBank:
     if bank.residual.size == 0:
         raise DataError(f"{spec}: no vehicle has {RESIDUAL_FRAMES + 1} consecutive frames to take residuals from")
     return bank
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m crossfusor.data.recorded_noise FILE[@PART] ...``: each bank's residuals, a line each."""
+    import argparse
+    import sys
+
+    p = argparse.ArgumentParser(prog="python -m crossfusor.data.recorded_noise",
+                                description="The position noise of raw NGSIM rows (their positions less a "
+                                            f"{RESIDUAL_FRAMES}-frame quadratic fit): its level, tails and "
+                                            "roughness, per file or time block (@train, @val, @test, @held-out)")
+    p.add_argument("spec", nargs="+", metavar="FILE[@PART]")
+    args = p.parse_args(argv)
+    try:
+        banks = [(spec, load_bank(spec)) for spec in args.spec]
+    except (ConfigError, DataError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    for spec, bank in banks:
+        s = bank.stats()
+        print(f"{spec}: {s['frames']} frames in {len(bank.run_lengths)} runs; standard deviation "
+              f"{s['std_m']:.3f} m, kurtosis {s['kurtosis']:.1f} (Gaussian: 3), second difference "
+              f"{s['second_difference_std']:.2f} m/s^2")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
