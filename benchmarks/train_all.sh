@@ -294,12 +294,12 @@ for seed in 0 1; do
 done
 EW=runs/wide/origin-s0.pt+runs/wide/share1-s0.pt+runs/wide/range-s0.pt
 EW6=$EW+runs/wide/origin-s1.pt+runs/wide/share1-s1.pt+runs/wide/range-s1.pt
-# wide_rule FILE NAME CKPT: CKPT as NAME beside the shipped three on ens-val's three val views (12
+# ship_rule FILE NAME CKPT: CKPT as NAME beside the shipped three on ens-val's three val views (12
 # samples; benchmarks/results/FILE-*.json), then the ensemble's rule. Each pool's factors are stored in
 # its members under that member set's own key (crossfusor.diffusion.ensemble.member_key), so the six's
 # and the three's share the member files. (The three's recorded files name copies of them under
 # runs/wide/three/: the same weights and bands.)
-wide_rule() {
+ship_rule() {
   local file=$1 name=$2 ckpt=$3 p
   for p in none noise:0.06 noise:0.12; do
     python -m crossfusor.evaluation.benchmark $D --split val --samples 12 --perturb $p --seed 0 --no-progress \
@@ -310,11 +310,11 @@ wide_rule() {
     --candidate $name --incumbent crossfusor-ngsim
 }
 $C --checkpoint $EW6 --samplers ddim10+mu --samples 24
-wide_rule ens-wide-val wide-six $EW6
+ship_rule ens-wide-val wide-six $EW6
 # It did not win: 0.646 against 0.620 (0.6458 against 0.6197), behind on every view (0.071 of CV at 1 s
 # on US-101 as recorded, ahead there at 4-5 s only); so the wide three's rule was applied
 $C --checkpoint $EW --samplers ddim10+mu --samples 21
-wide_rule ens-wide-three-val wide-three $EW
+ship_rule ens-wide-three-val wide-three $EW
 # It did not win either: 0.681 against 0.620 (0.6807 against 0.6197); crossfusor-ngsim stays the three
 # The same on I-80 val with the raw US-101 rows' own noise (recorded-noise, the rows of US-101's val
 # and test blocks; crossfusor.data.recorded_noise) in place of the synthetic noise: does the kind of
@@ -322,6 +322,16 @@ wide_rule ens-wide-three-val wide-three $EW
 python -m crossfusor.evaluation.benchmark --data $I --split val --samples 12 --perturb recorded-noise:$U@held-out \
   --seed 0 --no-progress --models cv,crossfusor-ngsim,wide-six,wide-three --checkpoint wide-six=$EW6 \
   --checkpoint wide-three=$EW --json benchmarks/results/ens-wide-val-recorded.json
+# The first member's last phase with the raw rows' own noise (recorded-noise, the rows of US-101's
+# train block) in place of noise:0.12, trained for the ensemble only if its probe on the held-out
+# period passes (run_benchmarks.sh, period-dev-recorded-*.json). The three with it in place of the
+# first member (rec-three, the shipped second and third members as they are) against crossfusor-ngsim
+# by the rule every shipped ensemble met, ens-val's three val views (ens-rec-val-*.json; the point
+# forecast is the members' mu averaged, so no band is needed to score it); its band and the pooled
+# factors are fitted only if it wins
+python train_predictor.py $D $P $S $F ${A/--augment-noise 0.12/--augment-recorded-noise $U@train} \
+  --val-perturb noise:0.12 --resume runs/crossfusor-ngsim.pt --no-calibration --out runs/crossfusor-ngsim-rec.pt
+ship_rule ens-rec-val rec-three runs/crossfusor-ngsim-rec.pt+$N-every-window.pt+$N-noise-range.pt
 # The plain GRU as a checkpoint (the benchmark's `gru`, fitted the same way), for the views that
 # filter or perturb the histories it must not be fitted on (run_benchmarks.sh, proxy-*.json)
 python train_predictor.py $D $P $S --model gru --epochs 2 --batch-size 128 --patience 2 --out runs/gru-ngsim.pt
