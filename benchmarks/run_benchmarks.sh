@@ -902,6 +902,10 @@ $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split a
   --perturb $REC+noisy-future --models cv,ca,idm,gru,ens-band,six:ddim10+mu --checkpoint ens-band=$PE \
   --checkpoint six=$EW+$EW1 --online-blend idm --by-speed 2,5,10 --bootstrap 1000 \
   --json $R/period-heldout-future-recorded.json
+# ... and its fingerprint, as the stand-ins' below: CV, CA and IDM with its default parameters on
+# every window with the raw rows' own noise (fingerprint-period-recorded.json; nothing chosen on it)
+$B --data $H --split all --models cv,ca,idm --perturb $REC+noisy-future --by-speed 2,5,10 --bootstrap 1000 \
+  --json $R/fingerprint-period-recorded.json
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
