@@ -870,7 +870,8 @@ cv_agrees period-dev-ens3 period-dev-wide-six-speed noise0.08
 # Gaussian noise; the hidden data's is NGSIM's own. The noise of US-101's val and test blocks
 # (@held-out) on the held-out period, carried on through the scored future, beside the same blocks
 # with noise:0.08 and the future as noisy, and US-101 val as recorded (period-dev-recorded-*.json;
-# mu, 6 samples: one a member of the six). The shipped recipe's three (ENS3) and its first member
+# mu, 6 samples: one a member of the six; IDM and the GRU fitted on the models' own train data, the
+# pair data too). The shipped recipe's three (ENS3) and its first member
 # (aug) retrained by their commands above, beside the six wide members trained the same way
 # (nothing chosen on those two: a measurement of whether the six's lead on the period holds with
 # the raw rows' own noise) and a probe: the first member's last phase with the raw rows' noise of
@@ -881,18 +882,23 @@ cv_agrees period-dev-ens3 period-dev-wide-six-speed noise0.08
 # more, and with noise:0.08 and on US-101 val as recorded it is above aug's by no more than 0.01 at
 # any horizon
 REC=recorded-noise:$U@held-out
-last_phase rec runs/period-rec.pt ${AUG/--augment-noise 0.12/--augment-recorded-noise $U@train} --val-perturb noise:0.12
+RUN="at_commit 6979bf3" last_phase rec runs/period-rec.pt ${AUG/--augment-noise 0.12/--augment-recorded-noise $U@train} \
+  --val-perturb noise:0.12
 RV="--models cv,aug:ddim10+mu,rec:ddim10+mu,ens-all:ddim10+mu,six:ddim10+mu --checkpoint aug=runs/period-aug.pt \
   --checkpoint rec=runs/period-rec.pt --checkpoint ens-all=$ENS3 --checkpoint six=$EW+$EW1"
 for p in $REC noise:0.08; do
   v=recorded; [ $p = noise:0.08 ] && v=noise0.08
-  $B ${DEV/--samples 2/--samples 6} --perturb $p+noisy-future ${RV/--models cv,/--models cv,idm,gru,} \
-    --by-speed 2,5,10 --json $R/period-dev-recorded-$v.json
+  $B ${DEV/--samples 2/--samples 6} --pair-data $U --pair-data $A --perturb $p+noisy-future \
+    ${RV/--models cv,/--models cv,idm,gru,} --by-speed 2,5,10 --json $R/period-dev-recorded-$v.json
 done
 $B --data $U --split val --samples 6 $RV --json $R/period-dev-recorded-us101val.json
 python benchmarks/horizon_rule.py --candidate $R/period-dev-recorded-VIEW.json:rec:ddim10+mu \
   --incumbent $R/period-dev-recorded-VIEW.json:aug:ddim10+mu --mean-lower 0.005 recorded:i80-0515pm \
   --within 0.01 noise0.08:i80-0515pm --within 0.01 us101val:us101
+# It fails: with the recorded noise 0.835 / 0.701 / 0.635 / 0.606 / 0.604 (mean 0.6760) against aug's
+# 0.802 / 0.702 / 0.635 / 0.603 / 0.611 (0.6706), 0.033 worse at 1 s; with noise:0.08 0.046 worse at
+# 1 s; level on US-101 val (within 0.003). The flag was removed (its command runs the code of commit
+# 6979bf3); --perturb recorded-noise stays, to measure
 # The stand-in for the hidden check with the raw rows' own noise: every window of the held-out
 # period, the three as the stand-in's ensemble (each member with its band, the pooled factors on
 # top, 12 samples: $PE, retrained by the commands above) beside every baseline, leaned toward IDM

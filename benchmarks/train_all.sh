@@ -322,16 +322,9 @@ ship_rule ens-wide-three-val wide-three $EW
 python -m crossfusor.evaluation.benchmark --data $I --split val --samples 12 --perturb recorded-noise:$U@held-out \
   --seed 0 --no-progress --models cv,crossfusor-ngsim,wide-six,wide-three --checkpoint wide-six=$EW6 \
   --checkpoint wide-three=$EW --json benchmarks/results/ens-wide-val-recorded.json
-# The first member's last phase with the raw rows' own noise (recorded-noise, the rows of US-101's
-# train block) in place of noise:0.12, trained for the ensemble only if its probe on the held-out
-# period passes (run_benchmarks.sh, period-dev-recorded-*.json). The three with it in place of the
-# first member (rec-three, the shipped second and third members as they are) against crossfusor-ngsim
-# by the rule every shipped ensemble met, ens-val's three val views (ens-rec-val-*.json; the point
-# forecast is the members' mu averaged, so no band is needed to score it); its band and the pooled
-# factors are fitted only if it wins
-python train_predictor.py $D $P $S $F ${A/--augment-noise 0.12/--augment-recorded-noise $U@train} \
-  --val-perturb noise:0.12 --resume runs/crossfusor-ngsim.pt --no-calibration --out runs/crossfusor-ngsim-rec.pt
-ship_rule ens-rec-val rec-three runs/crossfusor-ngsim-rec.pt+$N-every-window.pt+$N-noise-range.pt
+# The first member's last phase with the raw rows' own noise in place of noise:0.12 was to be trained
+# here and its three put to ship_rule if its probe on the held-out period passed; it failed
+# (run_benchmarks.sh, period-dev-recorded-*.json), so neither runs
 # The plain GRU as a checkpoint (the benchmark's `gru`, fitted the same way), for the views that
 # filter or perturb the histories it must not be fitted on (run_benchmarks.sh, proxy-*.json)
 python train_predictor.py $D $P $S --model gru --epochs 2 --batch-size 128 --patience 2 --out runs/gru-ngsim.pt

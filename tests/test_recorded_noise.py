@@ -116,22 +116,12 @@ def test_recorded_noise_specs_and_bad_input(tmp_path):
         load_bank(str(short))
 
 
-def test_training_takes_recorded_noise_and_names_a_bad_file(tmp_path):
-    from crossfusor.diffusion.model import Crossfusor
+def test_training_names_a_bad_recorded_noise_file_for_its_val_view(tmp_path):
     from train_predictor import main
 
-    path, _ = noisy_release(tmp_path / "raw.txt")
     data = save_platoons(cv_platoons(n=30, frames=100), tmp_path / "p.npz")
-    out = tmp_path / "cf.pt"
-    assert main(["--data", str(data), "--epochs", "1", "--max-train-windows", "64", "--val-windows", "8",
-                 "--val-samples", "1", "--no-calibration", "--augment-recorded-noise", str(path),
-                 "--seed", "0", "--no-progress", "--out", str(out)]) == 0
-    meta = Crossfusor.load(out, device="cpu").meta
-    assert Augmentation.from_dict(meta["augment"]) == Augmentation(recorded_noise=str(path), share=0.5)
-    for bad in (["--augment-recorded-noise", str(tmp_path / "absent.txt")],
-                ["--augment-recorded-noise", f"{path}@later"],
-                ["--augment-recorded-noise", str(path), "--augment-noise", "0.1"]):
-        assert main(["--data", str(data), *bad, "--out", str(tmp_path / "x.pt")]) == 2
+    for bad in (f"recorded-noise:{tmp_path / 'absent.txt'}", f"recorded-noise:{data}"):
+        assert main(["--data", str(data), "--val-perturb", bad, "--out", str(tmp_path / "x.pt")]) == 2
         assert not (tmp_path / "x.pt").exists()
 
 

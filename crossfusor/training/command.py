@@ -72,10 +72,6 @@ def add_model_flags(p: argparse.ArgumentParser) -> None:
                    help="draw each window's noise level log-uniformly from M to --augment-noise "
                         "(raw rows hold clean stretches and rough ones); 0 = every window at "
                         "--augment-noise")
-    p.add_argument("--augment-recorded-noise", default="", metavar="FILE[@PART]",
-                   help="in place of --augment-noise, each vehicle's position noise drawn from a raw NGSIM "
-                        "file's own (its positions less a smooth fit, stretches as recorded; PART: train, val, "
-                        "test or held-out, that time block's rows only; crossfusor.data.recorded_noise)")
     p.add_argument("--augment-length", type=float, default=0.0, metavar="M",
                    help="errors of M metres (standard deviation) in vehicle lengths, i.e. spacings")
     p.add_argument("--augment-drop-follower", type=float, default=0.0, metavar="P",
@@ -166,7 +162,7 @@ def train_config(args: argparse.Namespace) -> TrainConfig:
 AUGMENT_FLAGS = {"noise_m": "--augment-noise", "noise_min_m": "--augment-noise-min",
                  "length_m": "--augment-length", "drop_follower": "--augment-drop-follower",
                  "share": "--augment-share", "speed_offset": "--augment-speed-offset",
-                 "speed_share": "--augment-speed-share", "recorded_noise": "--augment-recorded-noise"}
+                 "speed_share": "--augment-speed-share"}
 
 
 def augmentation(args: argparse.Namespace) -> Augmentation:
@@ -180,7 +176,7 @@ def augmentation(args: argparse.Namespace) -> Augmentation:
         return Augmentation(noise_m=args.augment_noise, noise_min_m=args.augment_noise_min,
                             length_m=args.augment_length, drop_follower=args.augment_drop_follower,
                             share=args.augment_share, speed_offset=args.augment_speed_offset,
-                            speed_share=speed_share, recorded_noise=args.augment_recorded_noise)
+                            speed_share=speed_share)
     except ConfigError as exc:
         raise flag_error(exc, AUGMENT_FLAGS) from None
 
@@ -216,7 +212,6 @@ def validate(args: argparse.Namespace) -> TrainConfig:
         raise ConfigError(f"--augment-* flags train Crossfusor or the regressor, not --model {args.model}")
     if Augmentation.from_flag("--val-perturb", args.val_perturb).active and args.model in ("lstm", "gru"):
         raise ConfigError(f"--val-perturb chooses epochs of Crossfusor or the regressor, not --model {args.model}")
-    augment.check_readable("--augment-recorded-noise")
     Augmentation.from_flag("--val-perturb", args.val_perturb).check_readable("--val-perturb")
     if args.width != 1 and args.model in ("lstm", "gru"):
         raise ConfigError(f"--width scales Crossfusor or the regressor, not --model {args.model}")
