@@ -866,8 +866,9 @@ cv_agrees period-dev-ens3 period-dev-wide-six-speed noise0.08
 # 0.534 / 0.571 (CV agrees with period-dev-ens3-noise0.08.json)
 # A raw recording's own noise in place of the synthetic one (--perturb recorded-noise:FILE@PART,
 # crossfusor.data.recorded_noise: the raw US-101 positions less a 21-frame quadratic fit, stretches
-# as recorded; kurtosis 93 where the synthetic noise's is 3). The period's stand-in so far adds
-# Gaussian noise; the hidden data's is NGSIM's own. The noise of US-101's val and test blocks
+# as recorded; kurtosis 93 over the whole file, 12 as the val and test blocks are drawn, where the
+# synthetic noise's is 3). The period's stand-in so far adds Gaussian noise; the hidden data's is
+# NGSIM's own. The noise of US-101's val and test blocks
 # (@held-out) on the held-out period, carried on through the scored future, beside the same blocks
 # with noise:0.08 and the future as noisy, and US-101 val as recorded (period-dev-recorded-*.json;
 # mu, 6 samples: one a member of the six; IDM and the GRU fitted on the models' own train data, the

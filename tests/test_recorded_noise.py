@@ -70,6 +70,19 @@ def test_every_draw_is_one_stretch_of_one_run():
         bank.starts(120)
 
 
+def test_the_stats_weigh_each_frame_by_the_draws_that_read_it():
+    e = np.random.default_rng(0).standard_normal(100)
+    bank = NoiseBank(residual=e, run_starts=np.array([0]), run_lengths=np.array([100]), source="test")
+    assert bank.stats()["std_m"] == pytest.approx(e.std())
+    j = np.arange(100)
+    w = np.minimum.reduce([j + 1, np.full(100, 100 - LENGTH + 1), 100 - j, np.full(100, LENGTH)]).astype(float)
+    mean = np.sum(w * e) / w.sum()
+    assert bank.stats(LENGTH)["std_m"] == pytest.approx(np.sqrt(np.sum(w * (e - mean) ** 2) / w.sum()))
+    assert bank.stats(LENGTH)["frames"] == 100
+    with pytest.raises(DataError, match="consecutive frames"):
+        bank.stats(101)
+
+
 def test_recorded_noise_perturbs_as_the_synthetic_noise_does(tmp_path):
     path, _ = noisy_release(tmp_path / "raw.txt")
     w = make_windows(cv_platoons(n=20, frames=120))
@@ -171,6 +184,16 @@ def test_the_command_prints_each_banks_noise_and_names_a_bad_part(tmp_path, caps
     path, _ = noisy_release(tmp_path / "raw.txt")
     assert main([str(path)]) == 0
     out = capsys.readouterr().out
-    assert "420 frames in 3 runs" in out and "kurtosis" in out
+    assert "every run: 420 frames" in out and "as draws of a window's 84 frames read it: 420 frames" in out
     assert main([str(path), f"{path}@soon"]) == 2
     assert "part 'soon' is not one of" in capsys.readouterr().err
+
+
+def test_calibration_names_a_bad_recorded_noise_file_before_loading_anything(tmp_path, capsys):
+    from crossfusor.diffusion.calibration import main
+
+    ckpt = tmp_path / "absent.pt"  # not read: the flag is checked first
+    assert main(["--checkpoint", str(ckpt), "--data", str(tmp_path),
+                 "--also-perturbed", f"recorded-noise:{tmp_path / 'absent.txt'}"]) == 2
+    err = capsys.readouterr().err
+    assert "--also-perturbed: " in err and "absent.txt: no such file" in err

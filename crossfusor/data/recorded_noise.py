@@ -4,8 +4,8 @@ fit of them, kept as stretches of consecutive frames to draw from.
 The synthetic noise of `crossfusor.data.augment` is Gaussian and of one level a window. The
 raw NGSIM rows' is not: less their Savitzky-Golay fit (`RESIDUAL_FRAMES` frames, a quadratic)
 the raw US-101 positions keep 0.057 m of standard deviation, 2.24 m/s^2 in their second
-difference (the raw rows' own 2.27) and a kurtosis near 90 (3 for Gaussian noise): long clean
-stretches and short jumps. The same fit leaves 0.003 m on the smoothed I-80 pair files, so
+difference (the data folder's README gives 2.27 for the raw rows, the median over vehicles) and a
+kurtosis near 90 (3 for Gaussian noise): long clean stretches and short jumps. The same fit leaves 0.003 m on the smoothed I-80 pair files, so
 what it takes from raw rows is the noise, not the motion.
 
 A `NoiseBank` holds those residuals of one file, or of one time block of it (``@train``,
@@ -26,6 +26,7 @@ import torch
 from scipy.signal import savgol_filter
 
 from crossfusor.data.ngsim import VehicleRows, read_csv_export, read_release_file
+from crossfusor.data.platoon import FRAME_DT
 from crossfusor.errors import ConfigError, DataError
 
 #: The smooth fit's window [frames] and polynomial order.
@@ -50,7 +51,7 @@ class NoiseBank:
     run_starts: np.ndarray
     run_lengths: np.ndarray
     source: str
-    _on: dict = field(default_factory=dict, repr=False, compare=False)  # (length, device, dtype): tensors
+    _on: dict = field(default_factory=dict, init=False, repr=False, compare=False)  # (length, device, dtype)
 
     def starts(self, length: int) -> np.ndarray:
         """[S] every index of `residual` where `length` frames of one run begin.
@@ -77,19 +78,41 @@ class NoiseBank:
         pick = torch.randint(len(starts), shape, generator=gen, device=device)
         return residual[starts[pick][..., None] + torch.arange(length, device=device)]
 
-    def stats(self) -> dict[str, float]:
-        """The residuals' standard deviation [m], kurtosis, and that of their second difference
-        [m/s^2] within runs."""
-        e = self.residual
-        d2 = np.concatenate([np.diff(e[s:s + n], 2) / 0.01 for s, n in zip(self.run_starts, self.run_lengths)])
-        return {"std_m": float(e.std()), "kurtosis": float(np.mean((e - e.mean()) ** 4) / e.var() ** 2),
-                "second_difference_std": float(d2.std()), "frames": int(e.size)}
+    def stats(self, length: int = 0) -> dict[str, float]:
+        """The residuals' standard deviation [m], kurtosis, and the standard deviation of their
+        second difference [m/s^2] within runs: over every run (`length` 0), or as draws of
+        `length` frames read them (each frame weighted by the stretches that hold it).
+
+        Raises:
+            DataError: if no run is `length` frames long.
+        """
+        if length:
+            cover = np.zeros(self.residual.size + 1)
+            starts = self.starts(length)
+            np.add.at(cover, starts, 1.0)
+            np.add.at(cover, starts + length, -1.0)
+            weight = np.cumsum(cover)[:-1]
+        else:
+            weight = np.ones(self.residual.size)
+        inner = np.zeros(self.residual.size, bool)  # frames with a neighbour on both sides in their run
+        for s, n in zip(self.run_starts, self.run_lengths):
+            inner[s + 1:s + n - 1] = True
+        e, w = self.residual, weight / weight.sum()
+        mean = float(np.sum(w * e))
+        var = float(np.sum(w * (e - mean) ** 2))
+        d2 = np.zeros_like(e)
+        d2[1:-1] = (e[2:] - 2 * e[1:-1] + e[:-2]) / FRAME_DT**2
+        wi = weight * inner
+        d2_mean = np.sum(wi * d2) / wi.sum()
+        return {"std_m": var**0.5, "kurtosis": float(np.sum(w * (e - mean) ** 4) / var**2),
+                "second_difference_std": float(np.sqrt(np.sum(wi * (d2 - d2_mean) ** 2) / wi.sum())),
+                "frames": int(np.count_nonzero(weight))}
 
 
 def residuals(rows: VehicleRows, keep: np.ndarray | None = None, source: str = "") -> NoiseBank:
     """The bank of `rows`' residual positions: each vehicle's runs of consecutive frames (of
     a recording, among the rows where `keep` is true) less their Savitzky-Golay fit, the fit's
-    half-window cut from each end of a run. Runs shorter than the fit's window are left out."""
+    half-window cut from each end of a run. Runs of the fit's window or fewer frames are left out."""
     keep = np.ones(len(rows.y), bool) if keep is None else keep
     order = np.lexsort((rows.frame[keep], rows.vehicle[keep], rows.group[keep]))
     vehicle, frame, group = (a[keep][order] for a in (rows.vehicle, rows.frame, rows.group))
@@ -157,6 +180,9 @@ def load_bank(spec: str) -> NoiseBank:
             if hi is not None:
                 here &= rows.frame < hi
             keep |= here
+    if keep is not None and not keep.any():
+        raise DataError(f"{spec}: no recording of {path} has time blocks (no platoon of 80 frames), so it has "
+                        f"no {part} block; give the whole file")
     bank = residuals(rows, keep, source=spec)
     if bank.residual.size == 0:
         raise DataError(f"{spec}: no vehicle has {RESIDUAL_FRAMES + 1} consecutive frames to take residuals from")
@@ -179,11 +205,15 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, DataError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    from crossfusor.data.augment import SPEED_LAG
+    from crossfusor.data.windows import FUT, HIST
+
+    window = SPEED_LAG + HIST + FUT
     for spec, bank in banks:
-        s = bank.stats()
-        print(f"{spec}: {s['frames']} frames in {len(bank.run_lengths)} runs; standard deviation "
-              f"{s['std_m']:.3f} m, kurtosis {s['kurtosis']:.1f} (Gaussian: 3), second difference "
-              f"{s['second_difference_std']:.2f} m/s^2")
+        for label, s in (("every run", bank.stats()), (f"as draws of a window's {window} frames read it",
+                                                       bank.stats(window))):
+            print(f"{spec}, {label}: {s['frames']} frames; standard deviation {s['std_m']:.3f} m, kurtosis "
+                  f"{s['kurtosis']:.1f} (Gaussian: 3), second difference {s['second_difference_std']:.2f} m/s^2")
     return 0
 
 

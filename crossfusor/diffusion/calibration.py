@@ -207,6 +207,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.floor and len(paths) > 1:
         raise ConfigError("--floor fits single checkpoints; an ensemble is calibrated with factors alone")
     also = Augmentation.from_flag("--also-perturbed", args.also_perturbed)
+    also.check_readable("--also-perturbed")
     specs = args.samplers.split(",")
     for spec in specs:  # every spec, before anything is loaded
         try:
