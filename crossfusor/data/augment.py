@@ -195,7 +195,7 @@ class Augmentation(DictConfig):
         """A command-line spec: "noise:0.12", "noise:0.04-0.16" (each window's level drawn
         log-uniformly between the two), "length:0.5", "smooth:A" (a tracker, alpha drawn
         from A to 0.5), "no-follower", "assume-length:L" (every vehicle taken as L m long),
-        "noisy-future" (with noise:M, the noise goes on through the scored future),
+        "noisy-future" (with noise:M or recorded noise, the noise goes on through the scored future),
         "recorded-noise:FILE" or "recorded-noise:FILE@PART" (a raw recording's own noise in
         place of noise:M; `crossfusor.data.recorded_noise`), or several joined by "+"
         ("noise:0.12+smooth:0.1"); every window is perturbed.
