@@ -898,7 +898,7 @@ python benchmarks/horizon_rule.py --candidate $R/period-dev-recorded-VIEW.json:r
   --within 0.01 noise0.08:i80-0515pm --within 0.01 us101val:us101
 # It fails: with the recorded noise 0.835 / 0.701 / 0.635 / 0.606 / 0.604 (mean 0.6760) against aug's
 # 0.802 / 0.702 / 0.635 / 0.603 / 0.611 (0.6706), 0.033 worse at 1 s; with noise:0.08 0.046 worse at
-# 1 s; level on US-101 val (within 0.003). The flag was removed (its command runs the code of commit
+# 1 s; level on US-101 val (within 0.004). The flag was removed (its command runs the code of commit
 # 6979bf3); --perturb recorded-noise stays, to measure
 # The stand-in for the hidden check with the raw rows' own noise: every window of the held-out
 # period, the three as the stand-in's ensemble (each member with its band, the pooled factors on
