@@ -334,6 +334,13 @@ for p in recorded-noise:$U@held-out noise:0.06; do
     --checkpoint wide-share1=runs/wide/share1-s0.pt --checkpoint wide-range=runs/wide/range-s0.pt \
     --json benchmarks/results/ens-members-val-$v.json
 done
+# ... and the same members alone on US-101 val as recorded, the rule's real-noise view, where the
+# shipped three led the six by 0.071 at 1 s (ens-members-val-us101.json; a measurement)
+python -m crossfusor.evaluation.benchmark --data $U --split val --samples 4 --seed 0 --no-progress \
+  --models cv,$M --checkpoint origin=$N.pt --checkpoint every-window=$N-every-window.pt \
+  --checkpoint noise-range=$N-noise-range.pt --checkpoint wide-origin=runs/wide/origin-s0.pt \
+  --checkpoint wide-share1=runs/wide/share1-s0.pt --checkpoint wide-range=runs/wide/range-s0.pt \
+  --json benchmarks/results/ens-members-val-us101.json
 # The first member's last phase with the raw rows' own noise in place of noise:0.12 was to be trained
 # here and its three put to ship_rule if its probe on the held-out period passed; it failed
 # (run_benchmarks.sh, period-dev-recorded-*.json), so neither runs
