@@ -323,24 +323,21 @@ python -m crossfusor.evaluation.benchmark --data $I --split val --samples 12 --p
   --seed 0 --no-progress --models cv,crossfusor-ngsim,wide-six,wide-three --checkpoint wide-six=$EW6 \
   --checkpoint wide-three=$EW --json benchmarks/results/ens-wide-val-recorded.json
 # ... and which members read it: each of the shipped three and of seed 0's wide three alone, with it
-# and with noise:0.06 (ens-members-val-*.json; mu, 4 samples; a measurement, nothing chosen on it)
-M="origin:ddim10+mu,every-window:ddim10+mu,noise-range:ddim10+mu,wide-origin:ddim10+mu"
-M="$M,wide-share1:ddim10+mu,wide-range:ddim10+mu"
-for p in recorded-noise:$U@held-out noise:0.06; do
-  v=recorded; [ $p = noise:0.06 ] && v=noise0.06
-  python -m crossfusor.evaluation.benchmark --data $I --split val --samples 4 --perturb $p --seed 0 --no-progress \
-    --models cv,$M --checkpoint origin=$N.pt --checkpoint every-window=$N-every-window.pt \
+# and with noise:0.06, and (written after those two were scored) on US-101 val as recorded, the rule's
+# real-noise view, where the shipped three led the six by 0.071 at 1 s (ens-members-val-*.json; mu, 4
+# samples; measurements, nothing chosen on them)
+members() {  # members FILE DATA [FLAGS]: the six members alone, into benchmarks/results/ens-members-val-FILE.json
+  local m="origin:ddim10+mu,every-window:ddim10+mu,noise-range:ddim10+mu"
+  m="$m,wide-origin:ddim10+mu,wide-share1:ddim10+mu,wide-range:ddim10+mu"
+  python -m crossfusor.evaluation.benchmark --data $2 --split val --samples 4 --seed 0 --no-progress "${@:3}" \
+    --models cv,$m --checkpoint origin=$N.pt --checkpoint every-window=$N-every-window.pt \
     --checkpoint noise-range=$N-noise-range.pt --checkpoint wide-origin=runs/wide/origin-s0.pt \
     --checkpoint wide-share1=runs/wide/share1-s0.pt --checkpoint wide-range=runs/wide/range-s0.pt \
-    --json benchmarks/results/ens-members-val-$v.json
-done
-# ... and the same members alone on US-101 val as recorded, the rule's real-noise view, where the
-# shipped three led the six by 0.071 at 1 s (ens-members-val-us101.json; a measurement)
-python -m crossfusor.evaluation.benchmark --data $U --split val --samples 4 --seed 0 --no-progress \
-  --models cv,$M --checkpoint origin=$N.pt --checkpoint every-window=$N-every-window.pt \
-  --checkpoint noise-range=$N-noise-range.pt --checkpoint wide-origin=runs/wide/origin-s0.pt \
-  --checkpoint wide-share1=runs/wide/share1-s0.pt --checkpoint wide-range=runs/wide/range-s0.pt \
-  --json benchmarks/results/ens-members-val-us101.json
+    --json benchmarks/results/ens-members-val-$1.json
+}
+members recorded $I --perturb recorded-noise:$U@held-out
+members noise0.06 $I --perturb noise:0.06
+members us101 $U
 # The first member's last phase with the raw rows' own noise in place of noise:0.12 was to be trained
 # here and its three put to ship_rule if its probe on the held-out period passed; it failed
 # (run_benchmarks.sh, period-dev-recorded-*.json), so neither runs

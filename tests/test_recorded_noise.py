@@ -8,15 +8,16 @@ import pytest
 import torch
 
 from crossfusor import make_windows, save_platoons
-from crossfusor.data.augment import SPEED_LAG, Augmentation, _perturb_once, perturb, perturb_windows
+from crossfusor.data.augment import (SPEED_LAG, WINDOW_NOISE_FRAMES, Augmentation, _perturb_once, perturb,
+                                     perturb_windows)
 from crossfusor.data.recorded_noise import RESIDUAL_FRAMES, NoiseBank, load_bank, parse_spec, residuals
-from crossfusor.data.windows import FUT, HIST
+from crossfusor.data.windows import HIST
 from crossfusor.errors import ConfigError, DataError
 from tests.conftest import US101, needs_ngsim
 from tests.synth import FT, platoon_rows, write_release
 from tests.test_baselines import cv_platoons
 
-LENGTH = SPEED_LAG + HIST + FUT
+LENGTH = WINDOW_NOISE_FRAMES
 
 
 def noisy_release(path, frames=160, level_ft=0.2, seed=0):

@@ -79,6 +79,9 @@ from crossfusor.errors import ConfigError, DataError
 RAW_NGSIM_NOISE_M = 0.12
 #: Frames between a speed's two positions (the causal speed is a 4-frame difference).
 SPEED_LAG = 4
+#: Frames of position noise one window takes: the speeds' lag before its history, the history
+#: and the future (a noisy future is the same process carried on).
+WINDOW_NOISE_FRAMES = SPEED_LAG + HIST + FUT
 #: The lightest smoothing a smoothed window gets (the tracker's largest alpha).
 MAX_SMOOTH_ALPHA = 0.5
 
@@ -181,7 +184,7 @@ class Augmentation(DictConfig):
         """
         if self.recorded_noise:
             try:
-                load_bank(self.recorded_noise).starts(SPEED_LAG + HIST + FUT)
+                load_bank(self.recorded_noise).starts(WINDOW_NOISE_FRAMES)
             except (ConfigError, DataError) as exc:
                 raise ConfigError(f"{flag}: {exc}") from None
 
@@ -361,7 +364,7 @@ def perturb(x: torch.Tensor, v: torch.Tensor, gap: torch.Tensor, aug: Augmentati
     hit = (torch.rand(b, generator=gen, device=device) < aug.share).to(x.dtype)[:, None, None]
     future_noise = None
     if aug.recorded_noise:  # history and future in one draw, so a noisy future moves no history
-        recorded = load_bank(aug.recorded_noise).draw((b, 3), SPEED_LAG + HIST + FUT, gen, device, x.dtype)
+        recorded = load_bank(aug.recorded_noise).draw((b, 3), WINDOW_NOISE_FRAMES, gen, device, x.dtype)
         dx, dv, dgap = _noise_moves(recorded[..., :SPEED_LAG + HIST] * hit)
         x, v, gap = x + dx, v + dv, gap + dgap
     elif aug.noise_m > 0:

@@ -168,6 +168,9 @@ def load_bank(spec: str) -> NoiseBank:
     keep = None
     if part != "all":
         bounds = time_blocks(load_platoons(path, progress=False)).bounds
+        if not any(name in bounds for name in rows.group_names):
+            raise DataError(f"{spec}: no recording of {path} has time blocks (no platoon of 80 frames), so "
+                            f"it has no {part} block; give the whole file")
         keep = np.zeros(len(rows.y), bool)
         for g, name in enumerate(rows.group_names):
             if name not in bounds:
@@ -180,9 +183,6 @@ def load_bank(spec: str) -> NoiseBank:
             if hi is not None:
                 here &= rows.frame < hi
             keep |= here
-    if keep is not None and not keep.any():
-        raise DataError(f"{spec}: no recording of {path} has time blocks (no platoon of 80 frames), so it has "
-                        f"no {part} block; give the whole file")
     bank = residuals(rows, keep, source=spec)
     if bank.residual.size == 0:
         raise DataError(f"{spec}: no vehicle has {RESIDUAL_FRAMES + 1} consecutive frames to take residuals from")
@@ -205,10 +205,8 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, DataError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    from crossfusor.data.augment import SPEED_LAG
-    from crossfusor.data.windows import FUT, HIST
+    from crossfusor.data.augment import WINDOW_NOISE_FRAMES as window  # augment imports this module
 
-    window = SPEED_LAG + HIST + FUT
     for spec, bank in banks:
         for label, s in (("every run", bank.stats()), (f"as draws of a window's {window} frames read it",
                                                        bank.stats(window))):

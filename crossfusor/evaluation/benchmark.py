@@ -728,8 +728,8 @@ def raw_warning(metas: list[dict | None], data: Scoring, input_filter: str = "no
     without a record, or a baseline fitted here, is not judged."""
     if input_filter != "none" or not metas or not all(isinstance(m, dict) and m for m in metas):
         return None
-    if any((m.get("augment") or {}).get("noise_m", 0) > 0 or (m.get("augment") or {}).get("recorded_noise")
-           for m in metas):
+    augments = [m.get("augment") or {} for m in metas]
+    if any(a.get("noise_m", 0) > 0 or a.get("recorded_noise") for a in augments):
         return None
     raw = [s for s, info in data.sources.items() if info.get("raw")]
     if not raw:

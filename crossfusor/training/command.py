@@ -210,9 +210,10 @@ def validate(args: argparse.Namespace) -> TrainConfig:
     augment = augmentation(args)
     if augment.active and args.model in ("lstm", "gru"):
         raise ConfigError(f"--augment-* flags train Crossfusor or the regressor, not --model {args.model}")
-    if Augmentation.from_flag("--val-perturb", args.val_perturb).active and args.model in ("lstm", "gru"):
+    val_perturb = Augmentation.from_flag("--val-perturb", args.val_perturb)
+    if val_perturb.active and args.model in ("lstm", "gru"):
         raise ConfigError(f"--val-perturb chooses epochs of Crossfusor or the regressor, not --model {args.model}")
-    Augmentation.from_flag("--val-perturb", args.val_perturb).check_readable("--val-perturb")
+    val_perturb.check_readable("--val-perturb")
     if args.width != 1 and args.model in ("lstm", "gru"):
         raise ConfigError(f"--width scales Crossfusor or the regressor, not --model {args.model}")
     if args.width != 1 and args.resume:
