@@ -10,7 +10,8 @@ A view is one source of one file (SOURCE: a part of its --data path that names o
 A model's rule score is its RMSE / CV, averaged over the file's horizons and then over the
 views. The candidate wins if its score is lower than the incumbent's; with --ship, its
 checkpoint is then copied over the incumbent's, and left where it is otherwise. The scores and
-the verdict are printed either way.
+the verdict are printed either way. `--ahead-of FILE:SOURCE:MODEL` adds a condition: on that view
+the candidate's RMSE / CV must also be below MODEL's (a baseline, say) at every horizon.
 
 A winner's --ship FROM must make the forecasts the views scored: its forecast digest (weights,
 statistics, config and sample centre; `crossfusor.checkpoint.forecast_digest`) must be the one
@@ -112,6 +113,13 @@ def parse_view(spec: str) -> tuple[Path, str]:
     return Path(path), source
 
 
+def parse_ahead(spec: str) -> tuple[Path, str, str]:
+    view, sep, model = spec.rpartition(":")
+    if not sep or not model or ":" not in view:
+        raise ConfigError(f"--ahead-of {spec!r}: expected FILE:SOURCE:MODEL")
+    return (*parse_view(view), model)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--view", action="append", required=True, metavar="FILE:SOURCE",
@@ -121,9 +129,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ship", nargs=2, metavar=("FROM", "TO"),
                    help="copy the candidate's checkpoint FROM over TO if it wins (an ensemble: "
                         "A.pt+B.pt onto as many files)")
+    p.add_argument("--ahead-of", action="append", default=[], metavar="FILE:SOURCE:MODEL",
+                   help="a condition besides the rule score: on that view the candidate's RMSE / CV is "
+                        "below MODEL's at every horizon (repeatable)")
     args = p.parse_args(argv)
     try:
         views = [parse_view(v) for v in args.view]
+        aheads = [parse_ahead(a) for a in args.ahead_of]
         sources, targets = ([[Path(f) for f in given.split("+")] for given in args.ship] if args.ship
                             else ([], []))
         if len(sources) != len(targets):
@@ -138,12 +150,18 @@ def main(argv: list[str] | None = None) -> int:
         for f in targets:
             if not f.parent.is_dir():
                 raise ConfigError(f"--ship: {f}: no folder {f.parent}")
-        results = read_views(views)
+        results = read_views(views + [(path, source) for path, source, _ in aheads])
         scores = rule_scores(views, [args.candidate, args.incumbent], results)
+        conditions = [(path, source, model,
+                       *(view_ratios(results[path], source, m, f"{path}:{source}") for m in (args.candidate, model)))
+                      for path, source, model in aheads]
+        horizons = len(scores[args.candidate][0])
+        for path, source, model, mine, _ in conditions:
+            if len(mine) != horizons:
+                raise DataError(f"--ahead-of {path}:{source}:{model}: other horizons than the views'")
     except (ConfigError, DataError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    horizons = len(scores[args.candidate][0])
     print("| model | view | " + " | ".join(f"h{k + 1}" for k in range(horizons)) + " | mean |")
     print("|---|---|" + "---:|" * (horizons + 1))
     for model, rows in scores.items():
@@ -151,10 +169,17 @@ def main(argv: list[str] | None = None) -> int:
             print(f"| {model} | {path.name}:{source} | " + " | ".join(f"{x:.3f}" for x in r) + f" | {r.mean():.3f} |")
     total = {m: float(np.mean([r.mean() for r in rows])) for m, rows in scores.items()}
     wins = total[args.candidate] < total[args.incumbent]
+    for path, source, model, mine, theirs in conditions:
+        behind = [k + 1 for k in range(horizons) if not mine[k] < theirs[k]]
+        print(f"ahead of {model} on {path.name}:{source} at every horizon: " + ("yes" if not behind else
+              "no, not at h" + ", h".join(map(str, behind))) + " (" + ", ".join(
+              f"{a:.3f} / {b:.3f}" for a, b in zip(mine, theirs)) + ")")
+        wins = wins and not behind
     verdict = (f"{args.candidate} replaces {args.incumbent}" if wins
                else f"{args.incumbent} stays ({args.candidate} does not beat it)")
     print(f"rule score (mean RMSE / CV over horizons and views): {args.candidate} {total[args.candidate]:.3f}, "
-          f"{args.incumbent} {total[args.incumbent]:.3f}: {verdict}")
+          f"{args.incumbent} {total[args.incumbent]:.3f}" + (" (and the conditions above)" if conditions else "")
+          + f": {verdict}")
     if args.ship and wins:
         try:
             check_scored(results, args.candidate, sources)

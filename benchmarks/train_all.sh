@@ -341,6 +341,45 @@ members us101 $U
 # The first member's last phase with the raw rows' own noise in place of noise:0.12 was to be trained
 # here and its three put to ship_rule if its probe on the held-out period passed; it failed
 # (run_benchmarks.sh, period-dev-recorded-*.json), so neither runs
+# A second draw of the shipped recipe, pooled with the first. Alone, each member reads the raw rows'
+# own noise about as well as any other, but members that share a plain phase make the same errors
+# there (pairs-val-recorded.json, run_benchmarks.sh: benchmark --pair-errors), and the shipped three
+# share one. So every phase again with seed 1, the plain phase's too: three more members of the
+# shipped size. Rule, written before any score of these members: the six narrow members (each with
+# its band, the pool with factors of its own) replace crossfusor-ngsim if their mean RMSE / CV over
+# 1-5 s and over four val views (ens-val's three, and I-80 val with the raw US-101 rows' own noise,
+# recorded-noise:$U@held-out; 12 samples, 2 a member: narrow6-val-*.json) is lower than the shipped
+# three's, and if on US-101 val as recorded they are ahead of regressor-ngsim at every horizon (as the
+# test target asks of every baseline); the test part is then scored once. The fourth view came in after
+# ens-wide-val-recorded.json showed the synthetic views reward training on the synthetic noise's kind;
+# the shipped three's scores on all four were known when this was written. The copies under
+# runs/narrow6/ keep the shipped files' factors apart.
+mkdir -p runs/draw2 runs/narrow6
+python train_predictor.py $D $P $S --seed 1 --epochs 3 --no-calibration --out runs/draw2/plain-3.pt
+python train_predictor.py $D $P $S $F --seed 1 --resume runs/draw2/plain-3.pt --no-calibration --out runs/draw2/plain.pt
+cp $N.pt $N-every-window.pt $N-noise-range.pt runs/narrow6/
+for m in origin share1 range; do
+  FROM=runs/draw2/plain.pt last_phase $m runs/draw2/$m.pt --seed 1
+  cp runs/draw2/$m.pt runs/narrow6/$m-draw2.pt
+  $B --checkpoint runs/narrow6/$m-draw2.pt --samplers ddim10+mu --samples 20 --centre prior-mean
+  $B --checkpoint runs/narrow6/$m-draw2.pt --samplers ddim1+mu --samples 8
+done
+EN=runs/narrow6/crossfusor-ngsim.pt+runs/narrow6/crossfusor-ngsim-every-window.pt
+EN=$EN+runs/narrow6/crossfusor-ngsim-noise-range.pt+runs/narrow6/origin-draw2.pt
+EN=$EN+runs/narrow6/share1-draw2.pt+runs/narrow6/range-draw2.pt
+$C --checkpoint $EN --samplers ddim10+mu --samples 24
+for p in none noise:0.06 noise:0.12; do
+  python -m crossfusor.evaluation.benchmark $D --split val --samples 12 --perturb $p --seed 0 --no-progress \
+    --models cv,crossfusor-ngsim,regressor-ngsim,narrow6 --checkpoint narrow6=$EN \
+    --json benchmarks/results/narrow6-val-${p/:/}.json
+done
+python -m crossfusor.evaluation.benchmark --data $I --split val --samples 12 --perturb recorded-noise:$U@held-out \
+  --seed 0 --no-progress --models cv,crossfusor-ngsim,narrow6 --checkpoint narrow6=$EN \
+  --json benchmarks/results/narrow6-val-recorded.json
+V=benchmarks/results/narrow6-val
+python benchmarks/ship_forecaster.py --view $V-none.json:us101 --view $V-noise0.06.json:i80-pairs \
+  --view $V-noise0.12.json:i80-pairs --view $V-recorded.json:i80-pairs --ahead-of $V-none.json:us101:regressor-ngsim \
+  --candidate narrow6 --incumbent crossfusor-ngsim
 # The plain GRU as a checkpoint (the benchmark's `gru`, fitted the same way), for the views that
 # filter or perturb the histories it must not be fitted on (run_benchmarks.sh, proxy-*.json)
 python train_predictor.py $D $P $S --model gru --epochs 2 --batch-size 128 --patience 2 --out runs/gru-ngsim.pt

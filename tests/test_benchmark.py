@@ -452,6 +452,32 @@ def test_the_forecaster_shipping_rule_averages_views_and_copies_only_a_winner(tm
     assert main(views) == 2 and "different horizons" in capsys.readouterr().err
 
 
+def test_the_shipping_rule_can_also_ask_the_candidate_to_lead_a_baseline_at_every_horizon(tmp_path, capsys,
+                                                                                         monkeypatch):
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    main = importlib.import_module("ship_forecaster").main
+    one = _rule_file(tmp_path / "one.json", {"new": [0.5, 0.7], "old": [0.6, 0.8], "base": [0.6, 0.65]})
+    rule = ["--view", f"{one}:src-a", "--candidate", "new", "--incumbent", "old"]
+    assert main(rule) == 0 and "new replaces old" in capsys.readouterr().out  # the score alone: it wins
+    assert main(rule + ["--ahead-of", f"{one}:src-a:base"]) == 0  # behind base at h2: it does not
+    out = capsys.readouterr().out
+    assert "ahead of base on one.json:src-a at every horizon: no, not at h2 (0.500 / 0.600, 0.700 / 0.650)" in out
+    assert "(and the conditions above): old stays (new does not beat it)" in out
+    assert main(rule + ["--ahead-of", f"{one}:src-b:base"]) == 0  # on src-b every model is 1.0: a tie is not ahead
+    assert "no, not at h1, h2" in capsys.readouterr().out
+    _rule_file(one, {"new": [0.5, 0.6], "old": [0.6, 0.8], "base": [0.6, 0.65]})
+    assert main(rule + ["--ahead-of", f"{one}:src-a:base"]) == 0
+    out = capsys.readouterr().out
+    assert "at every horizon: yes" in out and "new replaces old" in out
+    three = _rule_file(tmp_path / "three.json", {"new": [0.5, 0.6, 0.6], "base": [0.9, 0.9, 0.9]})
+    for flag, fragment in ((f"{one}:src-a", "expected FILE:SOURCE:MODEL"),
+                           (f"{one}:src-a:gru", "no model 'gru'"),
+                           (f"{three}:src-a:base", "other horizons than the views'")):
+        assert main(rule + ["--ahead-of", flag]) == 2
+        out, err = capsys.readouterr()
+        assert out == "" and len(err.strip().splitlines()) == 1 and fragment in err, err
+
+
 def test_the_horizon_rule_compares_seed_means_view_by_view(tmp_path, capsys, monkeypatch):
     """Each recipe is its seeds' mean; --lower counts horizons, --mean-lower bounds the mean over them,
     --within bounds the worst one."""
