@@ -97,6 +97,31 @@ def test_benchmark_breaks_rmse_down_by_the_study_vehicles_speed(tmp_path, capsys
         assert f"#### {Path(src).name}, study vehicle's speed [15, inf) m/s" in text
 
 
+def test_pair_errors_report_how_two_models_errors_go_together_per_source(tmp_path, capsys):
+    data = save_platoons(cv_platoons(n=20), tmp_path / "p.npz")
+    other = save_platoons(PlatoonSet([dataclasses.replace(p, source="other") for p in cv_platoons(n=10, seed=3)]),
+                          tmp_path / "q.npz")
+    out = tmp_path / "r.json"
+    assert main(["--data", str(data), "--data", str(other), "--models", "cv,ca,kf", "--split", "all",
+                 "--perturb", "noise:0.3", "--pair-errors", "--seed", "0", "--json", str(out), "--no-progress"]) == 0
+    text = capsys.readouterr().out
+    r = json.loads(out.read_text())
+    assert sorted(r["pair_errors"]) == ["other", "synthetic"]
+    for src, pairs in r["pair_errors"].items():
+        assert list(pairs) == ["ca + kf"]  # cv is the reference, not a pair
+        pair = pairs["ca + kf"]
+        assert all(-1 <= c <= 1 for c in pair["error_correlation"])
+        cv = r["models"]["cv"]["by_source"][src]["rmse"]
+        np.testing.assert_allclose(pair["average_rmse_ratio_cv"], np.divide(pair["average_rmse"], cv))
+        # averaging can only help as much as the errors differ: no worse than the worse of the two
+        worse = np.maximum(r["models"]["ca"]["by_source"][src]["rmse"], r["models"]["kf"]["by_source"][src]["rmse"])
+        assert np.all(np.asarray(pair["average_rmse"]) <= worse + 1e-9)
+    assert text.count("| ca + kf | correlation |") == 2 and "the RMSE / CV of their average" in text
+    assert main(["--data", str(data), "--models", "cv,ca", "--split", "all", "--seed", "0", "--json", str(out),
+                 "--no-progress"]) == 0
+    assert "pair_errors" not in json.loads(out.read_text()) and "correlation |" not in capsys.readouterr().out
+
+
 def test_benchmark_labels_the_leaky_paper_split(tmp_path, capsys):
     data = save_platoons(cv_platoons(n=5), tmp_path / "p.npz")
     assert main(["--data", str(data), "--models", "cv", "--split", "paper", "--no-progress"]) == 0

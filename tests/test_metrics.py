@@ -6,7 +6,7 @@ import pytest
 from crossfusor.data.platoon import FEET
 from crossfusor.errors import ConfigError
 from crossfusor.evaluation.bootstrap import cluster_intervals, time_clusters
-from crossfusor.evaluation.metrics import point_errors, sample_errors, to_feet
+from crossfusor.evaluation.metrics import pair_errors, point_errors, sample_errors, to_feet
 
 
 def test_point_errors_against_hand_computed_values():
@@ -21,6 +21,26 @@ def test_point_errors_against_hand_computed_values():
     assert m["rmse_upto"][0] == pytest.approx(np.sqrt((10 + 9) / 20))
     assert m["ade"] == pytest.approx((50 + 3) / 100)
     assert m["fde"] == pytest.approx(0.5)
+
+
+def test_pair_errors_correlate_the_two_errors_and_score_their_average():
+    rng = np.random.default_rng(0)
+    truth = rng.normal(size=(400, 50))
+    common, own = rng.normal(size=(400, 50)), rng.normal(size=(2, 400, 50))
+    a, b = truth + common + own[0], truth + common + own[1]  # errors share half their variance
+    p = pair_errors(a, b, truth)
+    assert p["error_correlation"] == pytest.approx([0.5] * 5, abs=0.12)
+    # the average's error is common + (own_a + own_b) / 2: variance 1.5 against each one's 2
+    assert p["average_rmse"] == pytest.approx(point_errors((a + b) / 2, truth)["rmse"])
+    assert np.mean(p["average_rmse"]) == pytest.approx(np.sqrt(1.5), rel=0.06)
+    same = pair_errors(a, a, truth)
+    assert same["error_correlation"] == pytest.approx([1.0] * 5)
+    assert same["average_rmse"] == point_errors(a, truth)["rmse"]
+    zero = np.zeros_like(truth)
+    assert pair_errors(np.ones_like(truth), a - truth, zero)["error_correlation"] == [None] * 5  # a constant error
+    assert pair_errors(a, -a + 2 * truth, truth)["error_correlation"] == pytest.approx([-1.0] * 5)
+    with pytest.raises(ValueError, match="one shape"):
+        pair_errors(a[:10], b, truth)
 
 
 def test_sample_metrics_min_and_coverage():

@@ -47,7 +47,7 @@ from crossfusor.diffusion.online import (LEVEL, MIN_OUTCOMES, WINDOW, inside, le
                                          replay_coverage)
 from crossfusor.errors import CheckpointError, ConfigError, DataError, check_writable
 from crossfusor.evaluation.bootstrap import LEAST_RESAMPLES, cluster_intervals, time_clusters
-from crossfusor.evaluation.metrics import HORIZON_INDEX, sample_errors, to_feet
+from crossfusor.evaluation.metrics import HORIZON_INDEX, pair_errors, sample_errors, to_feet
 from crossfusor.registry import SHIPPED_NAMES, available, checkpoint_paths, make_predictor
 from crossfusor.training.loop import check_device
 
@@ -140,6 +140,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--online-plot", type=Path, default=None, metavar="OUT.png",
                    help="a figure of the first sampling model's 90%% band coverage along each "
                         "recording's time, offline and recalibrated online (the first --online-window)")
+    p.add_argument("--pair-errors", action="store_true",
+                   help="also report, for every two models scored (cv aside), how their point forecasts' "
+                        "errors go together: per horizon, their correlation over the windows and the RMSE "
+                        "of the two forecasts' average (what a pool of the two scores), per source")
     p.add_argument("--bootstrap", type=int, default=0, metavar="N",
                    help="N resamples, each drawing as many clusters (platoons, or --bootstrap-by blocks) as "
                         "scored with replacement (seeded by --seed): the 90%% interval of every ratio of two models' RMSEs, paired, the ratio to "
@@ -367,6 +371,8 @@ def run(args: argparse.Namespace) -> dict:
             replays[name] = replay
     leaned = add_online_blend(result, args, data, forecasts, speed_edges) if args.online_blend else {}
     _add_ratios(result)
+    if args.pair_errors:
+        result["pair_errors"] = pairs_by_source(result, data, forecasts)
     if args.bootstrap:
         add_bootstrap(result, args, data, forecasts, leaned)
     if args.online_plot:
@@ -547,6 +553,27 @@ def add_online_blend(result: dict, args: argparse.Namespace, data: Scoring,
                     if (mask & (data.source == src)).any():
                         part["by_speed"][label]["online_blend"] = summary(mask & (data.source == src))
     return leaned
+
+
+def pairs_by_source(result: dict, data: Scoring, forecasts: dict[str, np.ndarray]) -> dict[str, dict]:
+    """--pair-errors: per source, for every two models but cv ("A + B", in scoring order),
+    `pair_errors` of their point forecasts (the mean of each one's samples), the average's RMSE
+    in feet and, with cv scored, as a ratio to CV's."""
+    names = [n for n in forecasts if n != "cv"]
+    out = {}
+    for src in sorted(set(data.source)):
+        mask = data.source == src
+        points = {n: forecasts[n][mask].mean(axis=1) for n in names}
+        cv = result["models"].get("cv", {}).get("by_source", {}).get(src)
+        part = {}
+        for i, a in enumerate(names):
+            for b in names[i + 1:]:
+                pair = to_feet(pair_errors(points[a], points[b], data.test.future[mask]))
+                if cv is not None:
+                    pair["average_rmse_ratio_cv"] = ratio(pair["average_rmse"], cv["rmse"])
+                part[f"{a} + {b}"] = pair
+        out[src] = part
+    return out
 
 
 def bootstrap_block(flag: str) -> float:
@@ -905,10 +932,29 @@ def report(r: dict) -> str:
                       f"as scored): median {q['median']:.2f} m/s^2, 5-95% {q['p5']:.2f}-{q['p95']:.2f}", ""]
         lines += markdown_table(models, r["horizons_s"], timing=single)
         lines += _speed_tables(models, r["horizons_s"], Path(src).name)
+        lines += _pair_table(r.get("pair_errors", {}).get(src, {}), r["horizons_s"])
     if not single:
         lines += ["", "### pooled over all sources (secondary: the sources differ in processing)", ""]
         lines += markdown_table(r["models"], r["horizons_s"])
     return "\n".join(lines)
+
+
+def _pair_table(pairs: dict[str, dict], horizons: list) -> list[str]:
+    """The report's --pair-errors table of one source: each pair's error correlation and its
+    average's RMSE (/ CV where cv was scored) per horizon."""
+    if not pairs:
+        return []
+    as_ratio = all("average_rmse_ratio_cv" in p for p in pairs.values())
+    unit = "RMSE / CV" if as_ratio else "RMSE [ft]"
+    lines = ["", "two models' point forecasts: their errors' correlation over the windows, and the "
+                 f"{unit} of their average", "",
+             "| pair | | " + " | ".join(f"{h:g} s" for h in horizons) + " |", "|---|---|" + "---:|" * len(horizons)]
+    fmt = lambda v: "n/a" if v is None else f"{v:.3f}"  # noqa: E731
+    for name, p in pairs.items():
+        avg = p["average_rmse_ratio_cv"] if as_ratio else p["average_rmse"]
+        lines.append(f"| {name} | correlation | " + " | ".join(map(fmt, p["error_correlation"])) + " |")
+        lines.append(f"| | average, {unit} | " + " | ".join(map(fmt, avg)) + " |")
+    return lines
 
 
 def _speed_tables(models: dict, horizons: list, source: str) -> list[str]:

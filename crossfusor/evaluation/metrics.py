@@ -68,8 +68,24 @@ def sample_errors(samples: np.ndarray, truth: np.ndarray, band: float = 0.9) -> 
     return out
 
 
+def pair_errors(a: np.ndarray, b: np.ndarray, truth: np.ndarray) -> dict[str, list]:
+    """Two point forecasts a, b and truth: [N, 50] (m) -> per horizon, ``error_correlation``
+    (Pearson's, over the windows, of a - truth and b - truth; None where either error is
+    constant) and ``average_rmse``, the RMSE of (a + b) / 2 (m): what pooling the two can gain,
+    and why (errors that go together average to themselves)."""
+    if a.shape != truth.shape or b.shape != truth.shape:
+        raise ValueError(f"a, b and truth must have one shape, got {a.shape}, {b.shape}, {truth.shape}")
+    ea, eb = a.astype(np.float64) - truth, b.astype(np.float64) - truth
+    corr = []
+    for i in HORIZON_INDEX:
+        x, y = ea[:, i] - ea[:, i].mean(), eb[:, i] - eb[:, i].mean()
+        norm = np.sqrt(np.sum(x**2) * np.sum(y**2))
+        corr.append(float(np.sum(x * y) / norm) if norm > 0 else None)
+    return {"error_correlation": corr, "average_rmse": point_errors((a + b) / 2, truth)["rmse"]}
+
+
 LENGTH_FIELDS = ("rmse", "rmse_upto", "ade", "fde", "min_ade", "min_fde",
-                 "single_rmse", "single_ade", "single_fde")
+                 "single_rmse", "single_ade", "single_fde", "average_rmse")
 
 
 def to_feet(metrics: dict[str, object]) -> dict[str, object]:
