@@ -914,17 +914,17 @@ $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split a
 $B --data $H --split all --models cv,ca,idm --perturb $REC+noisy-future --by-speed 2,5,10 --bootstrap 1000 \
   --json $R/fingerprint-period-recorded.json
 # How the members' errors go together with the raw rows' own noise: I-80 val with US-101's val and test
-# blocks' noise, as train_all.sh's members view has it; each of the shipped three, seed 0's wide three
-# and seed 1's first wide member alone, and every two of them (--pair-errors; mu, 4 samples;
-# pairs-val-recorded.json): a measurement, nothing chosen on it
+# blocks' noise, as train_all.sh's members view has it, and US-101 val as recorded; each of the shipped
+# three, seed 0's wide three and seed 1's first wide member alone, and every two of them (--pair-errors;
+# mu, 4 samples; pairs-val-*.json): a measurement, nothing chosen on it
 NS=crossfusor/pretrained/crossfusor-ngsim
 PM="origin:ddim10+mu,every-window:ddim10+mu,noise-range:ddim10+mu,wide-origin:ddim10+mu,wide-share1:ddim10+mu"
-$B --data $I --split val --samples 4 --perturb $REC --pair-errors \
-  --models cv,$PM,wide-range:ddim10+mu,wide-origin-s1:ddim10+mu --checkpoint origin=$NS.pt \
-  --checkpoint every-window=$NS-every-window.pt --checkpoint noise-range=$NS-noise-range.pt \
-  --checkpoint wide-origin=runs/wide/origin-s0.pt --checkpoint wide-share1=runs/wide/share1-s0.pt \
-  --checkpoint wide-range=runs/wide/range-s0.pt --checkpoint wide-origin-s1=runs/wide/origin-s1.pt \
-  --json $R/pairs-val-recorded.json
+PM="--models cv,$PM,wide-range:ddim10+mu,wide-origin-s1:ddim10+mu --checkpoint origin=$NS.pt"
+PM="$PM --checkpoint every-window=$NS-every-window.pt --checkpoint noise-range=$NS-noise-range.pt"
+PM="$PM --checkpoint wide-origin=runs/wide/origin-s0.pt --checkpoint wide-share1=runs/wide/share1-s0.pt"
+PM="$PM --checkpoint wide-range=runs/wide/range-s0.pt --checkpoint wide-origin-s1=runs/wide/origin-s1.pt"
+$B --data $I --split val --samples 4 --perturb $REC --pair-errors $PM --json $R/pairs-val-recorded.json
+$B --data $U --split val --samples 4 --pair-errors $PM --json $R/pairs-val-us101.json
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with

@@ -355,18 +355,23 @@ members us101 $U
 # the shipped three's scores on all four were known when this was written. The copies under
 # runs/narrow6/ keep the shipped files' factors apart.
 mkdir -p runs/draw2 runs/narrow6
+member_file() {  # the shipped names' pattern: crossfusor-ngsim[-every-window|-noise-range]-draw2.pt
+  case $1 in origin) echo crossfusor-ngsim-draw2.pt ;; share1) echo crossfusor-ngsim-every-window-draw2.pt ;;
+    range) echo crossfusor-ngsim-noise-range-draw2.pt ;; esac
+}
 python train_predictor.py $D $P $S --seed 1 --epochs 3 --no-calibration --out runs/draw2/plain-3.pt
 python train_predictor.py $D $P $S $F --seed 1 --resume runs/draw2/plain-3.pt --no-calibration --out runs/draw2/plain.pt
 cp $N.pt $N-every-window.pt $N-noise-range.pt runs/narrow6/
 for m in origin share1 range; do
+  t=$(member_file $m)
   FROM=runs/draw2/plain.pt last_phase $m runs/draw2/$m.pt --seed 1
-  cp runs/draw2/$m.pt runs/narrow6/$m-draw2.pt
-  $B --checkpoint runs/narrow6/$m-draw2.pt --samplers ddim10+mu --samples 20 --centre prior-mean
-  $B --checkpoint runs/narrow6/$m-draw2.pt --samplers ddim1+mu --samples 8
+  cp runs/draw2/$m.pt runs/narrow6/$t
+  $B --checkpoint runs/narrow6/$t --samplers ddim10+mu --samples 20 --centre prior-mean
+  $B --checkpoint runs/narrow6/$t --samplers ddim1+mu --samples 8
 done
 EN=runs/narrow6/crossfusor-ngsim.pt+runs/narrow6/crossfusor-ngsim-every-window.pt
-EN=$EN+runs/narrow6/crossfusor-ngsim-noise-range.pt+runs/narrow6/origin-draw2.pt
-EN=$EN+runs/narrow6/share1-draw2.pt+runs/narrow6/range-draw2.pt
+EN=$EN+runs/narrow6/crossfusor-ngsim-noise-range.pt+runs/narrow6/crossfusor-ngsim-draw2.pt
+EN=$EN+runs/narrow6/crossfusor-ngsim-every-window-draw2.pt+runs/narrow6/crossfusor-ngsim-noise-range-draw2.pt
 $C --checkpoint $EN --samplers ddim10+mu --samples 24
 for p in none noise:0.06 noise:0.12; do
   python -m crossfusor.evaluation.benchmark $D --split val --samples 12 --perturb $p --seed 0 --no-progress \
