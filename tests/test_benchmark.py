@@ -120,6 +120,10 @@ def test_pair_errors_report_how_two_models_errors_go_together_per_source(tmp_pat
     assert main(["--data", str(data), "--models", "cv,ca", "--split", "all", "--seed", "0", "--json", str(out),
                  "--no-progress"]) == 0
     assert "pair_errors" not in json.loads(out.read_text()) and "correlation |" not in capsys.readouterr().out
+    assert main(["--data", str(data), "--models", "cv,ca", "--pair-errors", "--json", str(tmp_path / "no.json"),
+                 "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["error: --pair-errors needs two models besides cv, got --models cv,ca"] and not (tmp_path / "no.json").exists()
 
 
 def test_benchmark_labels_the_leaky_paper_split(tmp_path, capsys):

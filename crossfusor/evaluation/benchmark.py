@@ -195,6 +195,8 @@ def validate(args: argparse.Namespace) -> None:
         if n < args.online_min:
             raise ConfigError(f"--online-window {n} is below --online-min {args.online_min}: a band of the "
                               f"latest {n} outcomes needs --online-min {n} or less")
+    if args.pair_errors and len([n for n in _model_names(args) if n != "cv"]) < 2:
+        raise ConfigError(f"--pair-errors needs two models besides cv, got --models {args.models}")
     for flag, path in (("--plot", args.plot), ("--online-plot", args.online_plot)):
         if path and path.suffix.lower() not in PLOT_SUFFIXES:
             raise ConfigError(f"{flag} {path}: the file must end in one of {', '.join(PLOT_SUFFIXES)}")
