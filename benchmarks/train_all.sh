@@ -385,6 +385,18 @@ V=benchmarks/results/narrow6-val
 python benchmarks/ship_forecaster.py --view $V-none.json:us101 --view $V-noise0.06.json:i80-pairs \
   --view $V-noise0.12.json:i80-pairs --view $V-recorded.json:i80-pairs --ahead-of $V-none.json:us101:regressor-ngsim \
   --candidate narrow6 --incumbent crossfusor-ngsim
+# Each member of the second draw alone, on the members views of the shipped three (US-101 val as
+# recorded, I-80 val with the raw rows' own noise; ens-members-val-*.json): is the shipped three's
+# 0.711-0.761 at 1 s on US-101 val their draw's? (draw2-members-val-*.json; mu, 4 samples; a
+# measurement, nothing chosen on it)
+M2="--models cv,origin:ddim10+mu,every-window:ddim10+mu,noise-range:ddim10+mu"
+M2="$M2 --checkpoint origin=runs/narrow6/crossfusor-ngsim-draw2.pt"
+M2="$M2 --checkpoint every-window=runs/narrow6/crossfusor-ngsim-every-window-draw2.pt"
+M2="$M2 --checkpoint noise-range=runs/narrow6/crossfusor-ngsim-noise-range-draw2.pt"
+python -m crossfusor.evaluation.benchmark --data $U --split val --samples 4 --seed 0 --no-progress $M2 \
+  --json benchmarks/results/draw2-members-val-us101.json
+python -m crossfusor.evaluation.benchmark --data $I --split val --samples 4 --seed 0 --no-progress $M2 \
+  --perturb recorded-noise:$U@held-out --json benchmarks/results/draw2-members-val-recorded.json
 # The plain GRU as a checkpoint (the benchmark's `gru`, fitted the same way), for the views that
 # filter or perturb the histories it must not be fitted on (run_benchmarks.sh, proxy-*.json)
 python train_predictor.py $D $P $S --model gru --epochs 2 --batch-size 128 --patience 2 --out runs/gru-ngsim.pt
