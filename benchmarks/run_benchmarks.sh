@@ -1182,6 +1182,9 @@ $B $D --pair-data $I --pair-data $U --split test --samples 20 --models cv,crossf
 NE=runs/ngsim-ens/crossfusor-ngsim
 $B $D --pair-data $I --pair-data $U --split test --samples 21 --models cv,crossfusor-ngsim \
   --checkpoint crossfusor-ngsim=$NE.pt+$NE-every-window.pt+$NE-noise-range.pt --json $R/headline-ens-test.json
+# crossfusor-ngsim as an ensemble of six, two draws of the three's recipe (shipped by train_all.sh's
+# rule): its test part, scored once, at 24 samples (4 a member, as its pool's factors were fitted)
+$B $D --pair-data $I --pair-data $U --split test --samples 24 --models cv,crossfusor-ngsim --json $R/headline-ens6-test.json
 # The env's default `crossfusor` (NGSIM plus 20 rollout episodes, train_all.sh): its test part,
 # scored once, with the rollouts (runs/rollouts-train.npz of train_all.sh) as a third source
 $B $D --data runs/rollouts-train.npz --pair-data $I --pair-data $U --split test --samples 20 \

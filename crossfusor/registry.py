@@ -37,13 +37,16 @@ SHIPPED = {
         "plus highway-env rollout platoons, none perturbed; the shipped agent drives with it. Ahead "
         "of crossfusor-ngsim on the env's traffic, behind it on raw recordings (RESULTS.md section 2)")),
     "ngsim": ShippedModel("crossfusor-ngsim", (
-        "crossfusor-ngsim.pt", "crossfusor-ngsim-every-window.pt", "crossfusor-ngsim-noise-range.pt"),
+        "crossfusor-ngsim.pt", "crossfusor-ngsim-every-window.pt", "crossfusor-ngsim-noise-range.pt",
+        "crossfusor-ngsim-draw2.pt", "crossfusor-ngsim-every-window-draw2.pt",
+        "crossfusor-ngsim-noise-range-draw2.pt"),
         env=True, about=(
             "NGSIM alone, on the time-block split with causal speeds: the platoons' train part plus "
-            "every leader-study run of both shared sources in the train block; an ensemble of three "
-            "last phases from the same weights, two epochs each on histories perturbed as raw sources "
-            "are (crossfusor.data.augment): half the windows at 0.12 m of noise, every window, and "
-            "half the windows at a noise level drawn from 0.04-0.16 m")),
+            "every leader-study run of both shared sources in the train block; an ensemble of six: "
+            "two draws of the plain phase (seeds 0 and 1), each with three last phases of two epochs "
+            "on histories perturbed as raw sources are (crossfusor.data.augment): half the windows "
+            "at 0.12 m of noise, every window, and half the windows at a noise level drawn from "
+            "0.04-0.16 m")),
     "regressor-ngsim": ShippedModel("regressor-ngsim", ("regressor-ngsim.pt",), env=False, about=(
         "the deterministic regressor of the same data and recipe as crossfusor-ngsim")),
 }
