@@ -241,8 +241,8 @@ def test_too_few_samples_for_an_ensemble_or_an_unwritable_json_is_one_line_and_n
     assert main(["--data", str(data), "--split", "all", "--models", "cv,crossfusor-ngsim", "--samples", "2",
                  "--no-progress"]) == 2  # a shipped ensemble: refused before the data is read
     captured = capsys.readouterr()
-    assert captured.err.strip() == ("error: --samples 2: crossfusor-ngsim shares its samples among its 3 members; "
-                                    "give --samples 3 or more") and captured.out == ""
+    assert captured.err.strip() == ("error: --samples 2: crossfusor-ngsim shares its samples among its 6 members; "
+                                    "give --samples 6 or more") and captured.out == ""
 
 
 def test_a_model_trained_on_no_perturbed_histories_is_named_when_scored_on_raw_rows(tmp_path, capsys):

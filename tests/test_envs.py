@@ -814,8 +814,8 @@ def test_a_sampler_or_a_sample_count_the_predictor_cannot_take_is_an_env_error_a
 
     with pytest.raises(EnvConfigError, match=r"^sampler_steps must be in 1\.\.200, got 5000$"):
         gym.make("CrossfusorHighway-v0", config=QUICK, forecast={"sampler_steps": 5000})
-    with pytest.raises(EnvConfigError, match="^num_samples 2: crossfusor-ngsim shares its samples among its 3 "
-                                             "members; give 3 or more$"):
+    with pytest.raises(EnvConfigError, match="^num_samples 2: crossfusor-ngsim shares its samples among its 6 "
+                                             "members; give 6 or more$"):
         gym.make("CrossfusorHighway-v0", config=QUICK, forecast={"predictor": "crossfusor-ngsim", "num_samples": 2})
 
 

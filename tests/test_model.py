@@ -338,7 +338,7 @@ def test_the_shipped_checkpoints_default_ngsim_only_and_its_regressor():
     reg = make_predictor("regressor-ngsim", device="cpu")
     assert ngsim.name == "crossfusor-ngsim" and reg.name == "regressor-ngsim"
     assert ngsim.config.mode == "diffusion" and reg.config.mode == "regressor"
-    assert isinstance(ngsim, Ensemble) and len(ngsim.members) == 3 and ngsim.centre == "prior-mean"
+    assert isinstance(ngsim, Ensemble) and len(ngsim.members) == 6 and ngsim.centre == "prior-mean"
     for m in (*ngsim.members, reg):
         # NGSIM alone, time blocks, causal speeds, the leader-study runs of both sources
         assert m.meta["split"] == "test" and m.meta["split_scheme"] == SPLIT_SCHEME
@@ -348,11 +348,14 @@ def test_the_shipped_checkpoints_default_ngsim_only_and_its_regressor():
         # warm-started for 2 annealed epochs on perturbed histories (crossfusor.data.augment)
         assert m.meta["train"]["lr_schedule"] == "cosine" and m.meta["train"]["epochs"] == 2
         assert m.meta["augment"]["drop_follower"] > 0
-    # three last phases from the same weights: half the windows at the raw level of noise, every
-    # window, and half the windows at a level drawn from 0.04-0.16 m (RESULTS.md, "Generalisation")
+    # two draws of the plain phase (seeds 0 and 1), each with three last phases from its weights: half
+    # the windows at the raw level of noise, every window, and half the windows at a level drawn from
+    # 0.04-0.16 m (RESULTS.md, "Generalisation")
     assert [(m.meta["augment"]["share"], m.meta["augment"]["noise_m"], m.meta["augment"].get("noise_min_m", 0.0))
-            for m in ngsim.members] == [(0.5, RAW_NGSIM_NOISE_M, 0.0), (1.0, RAW_NGSIM_NOISE_M, 0.0), (0.5, 0.16, 0.04)]
-    assert len({repr(m.meta["resumed_from"]) for m in ngsim.members}) == 1
+            for m in ngsim.members] == 2 * [(0.5, RAW_NGSIM_NOISE_M, 0.0), (1.0, RAW_NGSIM_NOISE_M, 0.0), (0.5, 0.16, 0.04)]
+    draws = [{repr(m.meta["resumed_from"]) for m in ngsim.members[k:k + 3]} for k in (0, 3)]
+    assert [len(d) for d in draws] == [1, 1] and draws[0] != draws[1]
+    assert [m.meta["train"]["seed"] for m in ngsim.members] == [0, 0, 0, 1, 1, 1]
     assert reg.meta["augment"]["share"] == 0.5 and reg.meta["augment"]["noise_m"] == RAW_NGSIM_NOISE_M
     # each member's band: a scale and a floor per roughness bin, fitted for two samplers; the
     # ensemble's pooled factors on top, for the same two
@@ -365,7 +368,7 @@ def test_the_shipped_checkpoints_default_ngsim_only_and_its_regressor():
     assert set(ngsim.spread_scale) == {"ddim10+mu", "ddim1+mu"}
     assert (ngsim.sampler, ngsim.sampler_steps) == ("ddim", 10)
     h = make_windows(cv_platoons(n=2)).history()
-    assert not np.array_equal(ngsim.predict(h, 3, seed=2), default.predict(h, 3, seed=2))
+    assert not np.array_equal(ngsim.predict(h, 6, seed=2), default.predict(h, 6, seed=2))
     with pytest.raises(ValueError, match="which must be one of"):
         crossfusor.load_pretrained("cpu", which="nope")
 
