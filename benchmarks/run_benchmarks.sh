@@ -925,6 +925,20 @@ PM="$PM --checkpoint wide-origin=runs/wide/origin-s0.pt --checkpoint wide-share1
 PM="$PM --checkpoint wide-range=runs/wide/range-s0.pt --checkpoint wide-origin-s1=runs/wide/origin-s1.pt"
 $B --data $I --split val --samples 4 --perturb $REC --pair-errors $PM --json $R/pairs-val-recorded.json
 $B --data $U --split val --samples 4 --pair-errors $PM --json $R/pairs-val-us101.json
+# The shipped six's recipe on the stand-in for the hidden check: seed 1's draw of the shipped recipe,
+# every phase, trained without the period, pooled with the three retrained by their commands ($ENS3);
+# the six's and the three's point forecasts (mu, 12 samples; no band fitted) on every window of the
+# held-out period with the raw rows' own noise on history and future, beside the GRU fitted alike, as
+# period-heldout-future-recorded.json scored the three (period-heldout-future-recorded-six.json): a
+# measurement, nothing chosen on it
+PD=$PD1 plain_phase period-s1
+for m in aug share1 range; do
+  PD=$PD1 FROM=runs/period-s1-plain.pt last_phase $m runs/period-s1-$m.pt
+done
+N6P=$ENS3+runs/period-s1-aug.pt+runs/period-s1-share1.pt+runs/period-s1-range.pt
+$B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split all --samples 12 \
+  --perturb $REC+noisy-future --models cv,gru,three:ddim10+mu,six:ddim10+mu --checkpoint three=$ENS3 \
+  --checkpoint six=$N6P --by-speed 2,5,10 --bootstrap 1000 --json $R/period-heldout-future-recorded-six.json
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
