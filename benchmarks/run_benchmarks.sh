@@ -1343,7 +1343,7 @@ for b in 64 256; do
 done
 # The env's speed: unwrapped, with forecasts in torch and on ONNX Runtime, and the network's floor
 python benchmarks/env_speed.py --seed 0 --steps 300 --sampler-steps 1 --refresh 1,3 --runtime torch,onnx
-# ... with crossfusor-ngsim (the ensemble of three), then the default again, one after the other
+# ... with crossfusor-ngsim (the ensemble of six), then the default again, one after the other
 for p in crossfusor-ngsim crossfusor; do
   python benchmarks/env_speed.py --seed 0 --steps 300 --sampler-steps 1 --refresh 1,3 --runtime torch --predictor $p
 done  # > env-speed-ngsim.txt, env-speed-default-beside-ngsim.txt
