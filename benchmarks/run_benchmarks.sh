@@ -7,7 +7,13 @@ I=../shared/data/ngsim/i80-pairs
 D="--data $U --data $I"
 R=benchmarks/results
 mkdir -p runs
+# crossfusor-ngsim where a command names it without a --checkpoint of its own (a later one wins): the
+# ensemble of three that the commands written while it shipped met (its three files, whose pool
+# factors are kept under their own key); the six shipped since are pinned where scored ($N6)
+N3=crossfusor/pretrained/crossfusor-ngsim
+N6=$N3.pt+$N3-every-window.pt+$N3-noise-range.pt+$N3-draw2.pt+$N3-every-window-draw2.pt+$N3-noise-range-draw2.pt
 B="python -m crossfusor.evaluation.benchmark --seed 0 --no-progress"
+B="$B --checkpoint crossfusor-ngsim=$N3.pt+$N3-every-window.pt+$N3-noise-range.pt"
 # at_commit SHA ARGS: `python ARGS` under an earlier commit's code, for the flags since removed
 source benchmarks/at_commit.sh
 OLDB="-m crossfusor.evaluation.benchmark --seed 0 --no-progress"
@@ -1198,7 +1204,8 @@ $B $D --pair-data $I --pair-data $U --split test --samples 21 --models cv,crossf
   --checkpoint crossfusor-ngsim=$NE.pt+$NE-every-window.pt+$NE-noise-range.pt --json $R/headline-ens-test.json
 # crossfusor-ngsim as an ensemble of six, two draws of the three's recipe (shipped by train_all.sh's
 # rule): its test part, scored once, at 24 samples (4 a member, as its pool's factors were fitted)
-$B $D --pair-data $I --pair-data $U --split test --samples 24 --models cv,crossfusor-ngsim --json $R/headline-ens6-test.json
+$B $D --pair-data $I --pair-data $U --split test --samples 24 --models cv,crossfusor-ngsim \
+  --checkpoint crossfusor-ngsim=$N6 --json $R/headline-ens6-test.json
 # The env's default `crossfusor` (NGSIM plus 20 rollout episodes, train_all.sh): its test part,
 # scored once, with the rollouts (runs/rollouts-train.npz of train_all.sh) as a third source
 $B $D --data runs/rollouts-train.npz --pair-data $I --pair-data $U --split test --samples 20 \

@@ -198,6 +198,8 @@ python benchmarks/ship_forecaster.py --view benchmarks/results/ens-val-none.json
   --view benchmarks/results/ens-val-noise0.06.json:i80-pairs --view benchmarks/results/ens-val-noise0.12.json:i80-pairs \
   --candidate ens --incumbent crossfusor-ngsim --ship $ENS $N.pt+$N-every-window.pt+$N-noise-range.pt
 C="python -m crossfusor.diffusion.calibration $D --seed 0 --also-perturbed noise:0.12 --windows 2000"
+# the incumbent the rules below met, pinned (crossfusor-ngsim is six since: the last rule below)
+SHIPPED_THEN="--checkpoint crossfusor-ngsim=$N.pt+$N-every-window.pt+$N-noise-range.pt"
 $C --checkpoint $N.pt+$N-every-window.pt+$N-noise-range.pt --samplers ddim10+mu --samples 21
 $C --checkpoint $N.pt+$N-every-window.pt+$N-noise-range.pt --samplers ddim1+mu --samples 8
 mkdir -p runs/ngsim-ens && cp $N*.pt runs/ngsim-ens/
@@ -242,7 +244,7 @@ E6=$E6+runs/ens6/origin-s1.pt+runs/ens6/share1-s1.pt+runs/ens6/range-s1.pt
 $C --checkpoint $E6 --samplers ddim10+mu --samples 24
 for p in none noise:0.06 noise:0.12; do
   python -m crossfusor.evaluation.benchmark $D --split val --samples 12 --perturb $p --seed 0 --no-progress \
-    --models cv,crossfusor-ngsim,ens6 --checkpoint ens6=$E6 --json benchmarks/results/ens6-val-${p/:/}.json
+    --models cv,crossfusor-ngsim,ens6 --checkpoint ens6=$E6 $SHIPPED_THEN --json benchmarks/results/ens6-val-${p/:/}.json
 done
 python benchmarks/ship_forecaster.py --view benchmarks/results/ens6-val-none.json:us101 \
   --view benchmarks/results/ens6-val-noise0.06.json:i80-pairs --view benchmarks/results/ens6-val-noise0.12.json:i80-pairs \
@@ -303,7 +305,7 @@ ship_rule() {
   local file=$1 name=$2 ckpt=$3 p
   for p in none noise:0.06 noise:0.12; do
     python -m crossfusor.evaluation.benchmark $D --split val --samples 12 --perturb $p --seed 0 --no-progress \
-      --models cv,crossfusor-ngsim,$name --checkpoint $name=$ckpt --json benchmarks/results/$file-${p/:/}.json
+      --models cv,crossfusor-ngsim,$name --checkpoint $name=$ckpt $SHIPPED_THEN --json benchmarks/results/$file-${p/:/}.json
   done
   python benchmarks/ship_forecaster.py --view benchmarks/results/$file-none.json:us101 \
     --view benchmarks/results/$file-noise0.06.json:i80-pairs --view benchmarks/results/$file-noise0.12.json:i80-pairs \
@@ -320,7 +322,7 @@ ship_rule ens-wide-three-val wide-three $EW
 # and test blocks; crossfusor.data.recorded_noise) in place of the synthetic noise: does the kind of
 # noise change the verdict? A measurement, nothing chosen on it (ens-wide-val-recorded.json)
 python -m crossfusor.evaluation.benchmark --data $I --split val --samples 12 --perturb recorded-noise:$U@held-out \
-  --seed 0 --no-progress --models cv,crossfusor-ngsim,wide-six,wide-three --checkpoint wide-six=$EW6 \
+  --seed 0 --no-progress --models cv,crossfusor-ngsim,wide-six,wide-three --checkpoint wide-six=$EW6 $SHIPPED_THEN \
   --checkpoint wide-three=$EW --json benchmarks/results/ens-wide-val-recorded.json
 # ... and which members read it: each of the shipped three and of seed 0's wide three alone, with it
 # and with noise:0.06, and (written after those two were scored) on US-101 val as recorded, the rule's
@@ -341,10 +343,9 @@ members us101 $U
 # The first member's last phase with the raw rows' own noise in place of noise:0.12 was to be trained
 # here and its three put to ship_rule if its probe on the held-out period passed; it failed
 # (run_benchmarks.sh, period-dev-recorded-*.json), so neither runs
-# A second draw of the shipped recipe, pooled with the first. Alone, each member reads the raw rows'
-# own noise about as well as any other, but members that share a plain phase make the same errors
-# there (pairs-val-recorded.json, run_benchmarks.sh: benchmark --pair-errors), and the shipped three
-# share one. So every phase again with seed 1, the plain phase's too: three more members of the
+# A second draw of the shipped recipe, pooled with the first. With the raw rows' own noise, members
+# that share a plain phase make the same errors (pairs-val-recorded.json, run_benchmarks.sh: benchmark
+# --pair-errors), and the shipped three share one. So every phase again with seed 1, the plain phase's too: three more members of the
 # shipped size. Rule, written before any score of these members: the six narrow members (each with
 # its band, the pool with factors of its own) replace crossfusor-ngsim if their mean RMSE / CV over
 # 1-5 s and over four val views (ens-val's three, and I-80 val with the raw US-101 rows' own noise,
@@ -375,11 +376,11 @@ EN=$EN+runs/narrow6/crossfusor-ngsim-every-window-draw2.pt+runs/narrow6/crossfus
 $C --checkpoint $EN --samplers ddim10+mu --samples 24
 for p in none noise:0.06 noise:0.12; do
   python -m crossfusor.evaluation.benchmark $D --split val --samples 12 --perturb $p --seed 0 --no-progress \
-    --models cv,crossfusor-ngsim,regressor-ngsim,narrow6 --checkpoint narrow6=$EN \
+    --models cv,crossfusor-ngsim,regressor-ngsim,narrow6 --checkpoint narrow6=$EN $SHIPPED_THEN \
     --json benchmarks/results/narrow6-val-${p/:/}.json
 done
 python -m crossfusor.evaluation.benchmark --data $I --split val --samples 12 --perturb recorded-noise:$U@held-out \
-  --seed 0 --no-progress --models cv,crossfusor-ngsim,narrow6 --checkpoint narrow6=$EN \
+  --seed 0 --no-progress --models cv,crossfusor-ngsim,narrow6 --checkpoint narrow6=$EN $SHIPPED_THEN \
   --json benchmarks/results/narrow6-val-recorded.json
 V=benchmarks/results/narrow6-val
 python benchmarks/ship_forecaster.py --view $V-none.json:us101 --view $V-noise0.06.json:i80-pairs \
