@@ -114,10 +114,12 @@ def parse_view(spec: str) -> tuple[Path, str]:
 
 
 def parse_ahead(spec: str) -> tuple[Path, str, str]:
-    view, sep, model = spec.rpartition(":")
-    if not sep or not model or ":" not in view:
-        raise ConfigError(f"--ahead-of {spec!r}: expected FILE:SOURCE:MODEL")
-    return (*parse_view(view), model)
+    """FILE.json:SOURCE:MODEL; MODEL may hold a sampler (NAME:ddim10+mu), SOURCE no ':'."""
+    path, sep, rest = spec.partition(".json:")
+    source, colon, model = rest.partition(":")
+    if not sep or not path or not source or not colon or not model:
+        raise ConfigError(f"--ahead-of {spec!r}: expected FILE.json:SOURCE:MODEL")
+    return Path(path + ".json"), source, model
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -182,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
           + f": {verdict}")
     if args.ship and wins:
         try:
-            check_scored(results, args.candidate, sources)
+            check_scored({path: results[path] for path, _ in views}, args.candidate, sources)
         except (CheckpointError, DataError) as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2

@@ -120,6 +120,9 @@ def test_pair_errors_report_how_two_models_errors_go_together_per_source(tmp_pat
     assert main(["--data", str(data), "--models", "cv,ca", "--split", "all", "--seed", "0", "--json", str(out),
                  "--no-progress"]) == 0
     assert "pair_errors" not in json.loads(out.read_text()) and "correlation |" not in capsys.readouterr().out
+    assert main(["--data", str(data), "--models", "cv,ca,kf", "--split", "all", "--pair-errors", "--seed", "0",
+                 "--no-progress"]) == 0  # one source: its table once
+    assert capsys.readouterr().out.count("| ca + kf | correlation |") == 1
     assert main(["--data", str(data), "--models", "cv,ca", "--pair-errors", "--json", str(tmp_path / "no.json"),
                  "--no-progress"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -498,8 +501,12 @@ def test_the_shipping_rule_can_also_ask_the_candidate_to_lead_a_baseline_at_ever
     assert main(rule + ["--ahead-of", f"{one}:src-a:base"]) == 0
     out = capsys.readouterr().out
     assert "at every horizon: yes" in out and "new replaces old" in out
+    # a model named with its sampler, as the benchmark names it
+    _rule_file(one, {"new": [0.5, 0.6], "old": [0.6, 0.8], "base:ddim10+mu": [0.4, 0.9]})
+    assert main(rule + ["--ahead-of", f"{one}:src-a:base:ddim10+mu"]) == 0
+    assert "ahead of base:ddim10+mu on one.json:src-a at every horizon: no, not at h1" in capsys.readouterr().out
     three = _rule_file(tmp_path / "three.json", {"new": [0.5, 0.6, 0.6], "base": [0.9, 0.9, 0.9]})
-    for flag, fragment in ((f"{one}:src-a", "expected FILE:SOURCE:MODEL"),
+    for flag, fragment in ((f"{one}:src-a", "expected FILE.json:SOURCE:MODEL"), (f"{one}::base", "expected"),
                            (f"{one}:src-a:gru", "no model 'gru'"),
                            (f"{three}:src-a:base", "other horizons than the views'")):
         assert main(rule + ["--ahead-of", flag]) == 2

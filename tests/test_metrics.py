@@ -41,6 +41,9 @@ def test_pair_errors_correlate_the_two_errors_and_score_their_average():
     assert pair_errors(a, -a + 2 * truth, truth)["error_correlation"] == pytest.approx([-1.0] * 5)
     with pytest.raises(ValueError, match="one shape"):
         pair_errors(a[:10], b, truth)
+    a[0, 3] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        pair_errors(a, b, truth)
 
 
 def test_sample_metrics_min_and_coverage():

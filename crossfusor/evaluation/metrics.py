@@ -75,6 +75,8 @@ def pair_errors(a: np.ndarray, b: np.ndarray, truth: np.ndarray) -> dict[str, li
     and why (errors that go together average to themselves)."""
     if a.shape != truth.shape or b.shape != truth.shape:
         raise ValueError(f"a, b and truth must have one shape, got {a.shape}, {b.shape}, {truth.shape}")
+    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b)) and np.all(np.isfinite(truth))):
+        raise ValueError("a, b and truth must be finite")
     ea, eb = a.astype(np.float64) - truth, b.astype(np.float64) - truth
     corr = []
     for i in HORIZON_INDEX:
