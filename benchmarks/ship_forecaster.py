@@ -10,7 +10,7 @@ A view is one source of one file (SOURCE: a part of its --data path that names o
 A model's rule score is its RMSE / CV, averaged over the file's horizons and then over the
 views. The candidate wins if its score is lower than the incumbent's; with --ship, its
 checkpoint is then copied over the incumbent's, and left where it is otherwise. The scores and
-the verdict are printed either way. `--ahead-of FILE:SOURCE:MODEL` adds a condition: on that view
+the verdict are printed either way. `--ahead-of FILE.json:SOURCE:MODEL` adds a condition: on that view
 the candidate's RMSE / CV must also be below MODEL's (a baseline, say) at every horizon.
 
 A winner's --ship FROM must make the forecasts the views scored: its forecast digest (weights,
@@ -131,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ship", nargs=2, metavar=("FROM", "TO"),
                    help="copy the candidate's checkpoint FROM over TO if it wins (an ensemble: "
                         "A.pt+B.pt onto as many files)")
-    p.add_argument("--ahead-of", action="append", default=[], metavar="FILE:SOURCE:MODEL",
+    p.add_argument("--ahead-of", action="append", default=[], metavar="FILE.json:SOURCE:MODEL",
                    help="a condition besides the rule score: on that view the candidate's RMSE / CV is "
                         "below MODEL's at every horizon (repeatable)")
     args = p.parse_args(argv)

@@ -383,18 +383,15 @@ python -m crossfusor.evaluation.benchmark --data $I --split val --samples 12 --p
   --seed 0 --no-progress --models cv,crossfusor-ngsim,narrow6 --checkpoint narrow6=$EN $SHIPPED_THEN \
   --json benchmarks/results/narrow6-val-recorded.json
 V=benchmarks/results/narrow6-val
-python benchmarks/ship_forecaster.py --view $V-none.json:us101 --view $V-noise0.06.json:i80-pairs \
-  --view $V-noise0.12.json:i80-pairs --view $V-recorded.json:i80-pairs --ahead-of $V-none.json:us101:regressor-ngsim \
-  --candidate narrow6 --incumbent crossfusor-ngsim
-# They won: 0.619 against 0.630 (ahead on all four views, by 0.082 of CV at 1 s with the raw rows' own
-# noise; on US-101 val 0.725 against 0.729 for regressor-ngsim at 1 s). So they ship, each file copied onto
-# the shipped one in its place, and the pool is given factors for the env's sampler as the three had
-# (DDIM-1, 8 samples); the test part is scored once, 24 samples (4 a member, as the pool's DDIM-10
-# factors were fitted: run_benchmarks.sh, headline-ens6-test.json)
 T=$N.pt+$N-every-window.pt+$N-noise-range.pt+$N-draw2.pt+$N-every-window-draw2.pt+$N-noise-range-draw2.pt
 python benchmarks/ship_forecaster.py --view $V-none.json:us101 --view $V-noise0.06.json:i80-pairs \
   --view $V-noise0.12.json:i80-pairs --view $V-recorded.json:i80-pairs --ahead-of $V-none.json:us101:regressor-ngsim \
   --candidate narrow6 --incumbent crossfusor-ngsim --ship $EN $T
+# They won: 0.619 against 0.630 (ahead on all four views, by 0.082 of CV at 1 s with the raw rows' own
+# noise; on US-101 val 0.725 against 0.729 for regressor-ngsim at 1 s). So they ship (--ship above: each
+# file copied onto the shipped one in its place), and the pool is given factors for the env's sampler as
+# the three had (DDIM-1, 8 samples); the test part is scored once, 24 samples (4 a member, as the pool's
+# DDIM-10 factors were fitted: run_benchmarks.sh, headline-ens6-test.json)
 $C --checkpoint $T --samplers ddim1+mu --samples 8
 # Each member of the second draw alone, on the members views of the shipped three (US-101 val as
 # recorded, I-80 val with the raw rows' own noise; ens-members-val-*.json): is the shipped three's

@@ -129,6 +129,13 @@ def test_pair_errors_report_how_two_models_errors_go_together_per_source(tmp_pat
     assert err == ["error: --pair-errors needs two models besides cv, got --models cv,ca"] and not (tmp_path / "no.json").exists()
 
 
+def test_a_checkpoint_named_twice_takes_the_last():
+    """The benchmark scripts pin a default for a name and let a command's own --checkpoint replace it."""
+    from crossfusor.evaluation.benchmark import parse_checkpoints
+
+    assert parse_checkpoints(["m=a.pt", "other=b.pt", "m=c.pt+d.pt"]) == {"m": "c.pt+d.pt", "other": "b.pt"}
+
+
 def test_benchmark_labels_the_leaky_paper_split(tmp_path, capsys):
     data = save_platoons(cv_platoons(n=5), tmp_path / "p.npz")
     assert main(["--data", str(data), "--models", "cv", "--split", "paper", "--no-progress"]) == 0

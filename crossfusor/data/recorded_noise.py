@@ -5,8 +5,9 @@ The synthetic noise of `crossfusor.data.augment` is Gaussian and of one level a 
 raw NGSIM rows' is not: less their Savitzky-Golay fit (`RESIDUAL_FRAMES` frames, a quadratic)
 the raw US-101 positions keep 0.057 m of standard deviation, 2.24 m/s^2 in their second
 difference (the data folder's README gives 2.27 for the raw rows, the median over vehicles) and a
-kurtosis near 90 (3 for Gaussian noise): long clean stretches and short jumps. The same fit leaves 0.003 m on the smoothed I-80 pair files, so
-what it takes from raw rows is the noise, not the motion.
+kurtosis near 90 (3 for Gaussian noise): long clean stretches and short jumps. The same fit
+leaves 0.003 m on the smoothed I-80 pair files, so what it takes from raw rows is the noise, not
+the motion.
 
 A `NoiseBank` holds those residuals of one file, or of one time block of it (``@train``,
 ``@val``, ``@test``, ``@held-out``: its val and test blocks; the split's bounds,

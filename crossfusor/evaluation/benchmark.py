@@ -96,7 +96,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         f"crossfusor:ddim10+mu (samples centred on the prior mean), "
                         f"crossfusor:ddim10+samples (on their own mean)")
     p.add_argument("--checkpoint", action="append", default=[], metavar="NAME=PATH",
-                   help="load a learned model instead of fitting it (repeatable)")
+                   help="load a learned model instead of fitting it (repeatable; a NAME given twice "
+                        "takes the last)")
     p.add_argument("--pair-data", action="append", default=[], metavar="PATH",
                    help="extra training runs for the learned baselines, as train_predictor.py "
                         "takes them: every leader-study run, windows in their train block only")
@@ -566,11 +567,12 @@ def pairs_by_source(result: dict, data: Scoring, forecasts: dict[str, np.ndarray
     for src in sorted(set(data.source)):
         mask = data.source == src
         points = {n: forecasts[n][mask].mean(axis=1) for n in names}
+        truth = data.test.future[mask]
         cv = result["models"].get("cv", {}).get("by_source", {}).get(src)
         part = {}
         for i, a in enumerate(names):
             for b in names[i + 1:]:
-                pair = to_feet(pair_errors(points[a], points[b], data.test.future[mask]))
+                pair = to_feet(pair_errors(points[a], points[b], truth))
                 if cv is not None:
                     pair["average_rmse_ratio_cv"] = ratio(pair["average_rmse"], cv["rmse"])
                 part[f"{a} + {b}"] = pair
