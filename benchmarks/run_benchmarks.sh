@@ -945,6 +945,14 @@ N6P=$ENS3+runs/period-s1-aug.pt+runs/period-s1-share1.pt+runs/period-s1-range.pt
 $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split all --samples 12 \
   --perturb $REC+noisy-future --models cv,gru,three:ddim10+mu,six:ddim10+mu --checkpoint three=$ENS3 \
   --checkpoint six=$N6P --by-speed 2,5,10 --bootstrap 1000 --json $R/period-heldout-future-recorded-six.json
+# The twelve of train_all.sh's narrow-and-wide rule, trained without the period: the six above and the
+# wide recipe's six ($EW+$EW1), pooled; their point forecasts and the six's, 24 samples each, on the same
+# windows with the same noise, beside the GRU fitted alike (period-heldout-future-recorded-twelve.json;
+# written before its score: a measurement, nothing chosen on it)
+$B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split all --samples 24 \
+  --perturb $REC+noisy-future --models cv,gru,six:ddim10+mu,twelve:ddim10+mu --checkpoint six=$N6P \
+  --checkpoint twelve=$N6P+$EW+$EW1 --by-speed 2,5,10 --bootstrap 1000 \
+  --json $R/period-heldout-future-recorded-twelve.json
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with

@@ -405,6 +405,32 @@ python -m crossfusor.evaluation.benchmark --data $U --split val --samples 4 --se
   --json benchmarks/results/draw2-members-val-us101.json
 python -m crossfusor.evaluation.benchmark --data $I --split val --samples 4 --seed 0 --no-progress $M2 \
   --perturb recorded-noise:$U@held-out --json benchmarks/results/draw2-members-val-recorded.json
+# Narrow and wide members pooled. With the raw rows' own noise a narrow member and a wide one err
+# apart (pairs-val-recorded.json: correlation 0.51-0.60 at 1 s, against 0.73-0.95 within the shipped
+# three), and on the hidden check's stand-in the wide recipe's six, trained without the period, were
+# the best pool scored (run_benchmarks.sh, period-heldout-future-recorded.json). Rule, written before
+# any score of this pool: the shipped six and the wide six above (seed 0's and seed 1's wide three),
+# twelve members, replace crossfusor-ngsim if their mean RMSE / CV over 1-5 s and over the six's four
+# rule views is lower than the six's, and if on US-101 val as recorded they are ahead of
+# regressor-ngsim at every horizon; the test part is then scored once. Both pools at 24 samples in
+# the same run (2 a member for the twelve, 4 for the six), each view on the one source it scores
+# (twelve-val-*.json). The six's scores on these views at 12 samples are known (narrow6-val-*.json),
+# the twelve's on none. The point forecast and so the rule do not depend on the pool's factors,
+# fitted after for the band (the six's keep their own key).
+N6=$N.pt+$N-every-window.pt+$N-noise-range.pt+$N-draw2.pt+$N-every-window-draw2.pt+$N-noise-range-draw2.pt
+E12=$N6+$EW6
+TW="--samples 24 --seed 0 --no-progress --models cv,crossfusor-ngsim,regressor-ngsim,twelve"
+TW="$TW --checkpoint crossfusor-ngsim=$N6 --checkpoint twelve=$E12"
+python -m crossfusor.evaluation.benchmark --data $U --split val $TW --json benchmarks/results/twelve-val-none.json
+for p in noise:0.06 noise:0.12 recorded-noise:$U@held-out; do
+  f=${p%%:*}; f=${f/recorded-noise/recorded}; [ $f = noise ] && f=${p/:/}
+  python -m crossfusor.evaluation.benchmark --data $I --split val $TW --perturb $p \
+    --json benchmarks/results/twelve-val-$f.json
+done
+V=benchmarks/results/twelve-val
+python benchmarks/ship_forecaster.py --view $V-none.json:us101 --view $V-noise0.06.json:i80-pairs \
+  --view $V-noise0.12.json:i80-pairs --view $V-recorded.json:i80-pairs --ahead-of $V-none.json:us101:regressor-ngsim \
+  --candidate twelve --incumbent crossfusor-ngsim
 # The plain GRU as a checkpoint (the benchmark's `gru`, fitted the same way), for the views that
 # filter or perturb the histories it must not be fitted on (run_benchmarks.sh, proxy-*.json)
 python train_predictor.py $D $P $S --model gru --epochs 2 --batch-size 128 --patience 2 --out runs/gru-ngsim.pt
