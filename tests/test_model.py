@@ -720,3 +720,25 @@ def test_each_sampler_keeps_its_own_calibration_record(tmp_path):
     records = Crossfusor.load(path, device="cpu").meta["calibration"]
     assert {s: (r["samples"], r["also_perturbed"]) for s, r in records.items()} == {
         "ddim2": (4, "none"), "ddim1": (3, "noise:0.1")}
+
+
+def test_members_of_other_widths_share_a_sampler_and_other_steps_are_refused():
+    """an ensemble of a narrow and a wide member (the same diffusion steps) takes a sampler
+    spec as one model; members trained with other step counts have no one count to check."""
+    from crossfusor.diffusion.ensemble import Ensemble
+    from crossfusor.evaluation.benchmark import set_sampler
+
+    w = make_windows(cv_platoons(n=6))
+    narrow = Crossfusor(tiny(), device="cpu")
+    wide = Crossfusor(tiny(gru_hidden=2 * TINY["gru_hidden"], embed=2 * TINY["embed"]), device="cpu")
+    for m in (narrow, wide):
+        m.fit(w, w, TrainConfig(epochs=1, batch_size=64, val_windows=8, val_samples=2), progress=False, verbose=False)
+    ens = Ensemble([narrow, wide])
+    assert ens.diffusion_steps == TINY["steps"]
+    set_sampler(ens, "ddim2+mu")
+    assert ens.sampler_spec == "ddim2+mu" and ens.predict(w.history(), 4).shape == (len(w), 4, 50)
+    with pytest.raises(AttributeError, match="members differ in config"):
+        ens.config  # noqa: B018
+    other = Ensemble([narrow, Crossfusor(tiny(steps=TINY["steps"] + 5), device="cpu")])
+    with pytest.raises(AttributeError, match="members differ in diffusion_steps"):
+        other.diffusion_steps  # noqa: B018

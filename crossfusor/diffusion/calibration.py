@@ -64,7 +64,7 @@ def calibrate(model, val: PlatoonWindows, specs: list[str], seed: int = 0, num_s
     saved = (model.sampler, model.sampler_steps, model.centre)
     out, bands = {}, {}
     for spec in specs:
-        sampler, steps, centre = parse_spec(spec, model.config.steps)
+        sampler, steps, centre = parse_spec(spec, model.diffusion_steps)
         n = min(len(val), ddpm_windows if sampler == "ddpm" else max_windows)
         pick = np.sort(rng.choice(len(val), n, replace=False))
         sub = val.subset(pick)
@@ -223,7 +223,7 @@ def _run(args: argparse.Namespace) -> int:
     if not model.stochastic:
         raise ConfigError(f"--checkpoint {args.checkpoint}: a deterministic model has no spread to calibrate")
     first = model.members[0] if len(paths) > 1 else model
-    check_steps("--samplers", specs, first.config.steps)
+    check_steps("--samplers", specs, model.diffusion_steps)
     if args.samples < model.least_samples:
         raise ConfigError(f"--samples {args.samples}: the ensemble shares its samples among its "
                           f"{model.least_samples} members; give {model.least_samples} or more")

@@ -158,6 +158,11 @@ class Ensemble(Predictor):
         return self._shared("config")
 
     @property
+    def diffusion_steps(self) -> int:
+        """The members' diffusion steps (members of other widths may share them)."""
+        return self._shared("diffusion_steps")
+
+    @property
     def meta(self) -> dict:
         """What trained the members: the first member's record, with every member's seed."""
         if not all(isinstance(getattr(m, "meta", None), dict) for m in self.members):

@@ -97,6 +97,11 @@ class Crossfusor(Predictor):
         return self.config.mode == "diffusion"
 
     @property
+    def diffusion_steps(self) -> int:
+        """The diffusion steps it was trained with: the most a sampler may take."""
+        return self.config.steps
+
+    @property
     def needs_fit(self) -> bool:  # type: ignore[override]
         return self.stats is None
 

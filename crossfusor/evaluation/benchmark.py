@@ -477,7 +477,7 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
                                  f"least {2 * len(members)})")
         print(f"warning: {name}: {entry['band_warning']}", file=sys.stderr)
     if hasattr(model, "sampler") and model.stochastic:
-        entry["sampler"] = (f"{model.sampler}, {model.sampler_steps if model.sampler == 'ddim' else model.config.steps} steps"
+        entry["sampler"] = (f"{model.sampler}, {model.sampler_steps if model.sampler == 'ddim' else model.diffusion_steps} steps"
                             + (", centred on mu" if getattr(model, "centre", "samples") == "prior-mean" else ""))
     return entry, samples, replay
 
@@ -777,7 +777,7 @@ def set_sampler(model, spec: str) -> None:
     if not hasattr(model, "set_sampler"):
         raise ConfigError(f"{model.name} has no sampler to set (got ':{spec}')")
     try:
-        sampler, steps, centre = parse_spec(spec, model.config.steps)
+        sampler, steps, centre = parse_spec(spec, model.diffusion_steps)
         model.set_sampler(sampler, steps)  # more steps than the model was trained with are refused here
     except ValueError as exc:
         raise ConfigError(f"--models {model.name}:{spec}: {exc}") from exc
