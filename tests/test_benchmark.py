@@ -639,6 +639,29 @@ def test_an_ensemble_scored_with_too_few_samples_for_its_bands_says_so(tmp_path,
         assert ("warning: ens: 3 samples among 2 members: under 2 a member" in err) == warned
 
 
+def test_a_band_scored_with_fewer_samples_than_it_was_fitted_at_says_so(tmp_path, capsys):
+    """a model, or an ensemble's pool, whose band was fitted at 6 samples warns when scored
+    at fewer (its band is narrower than calibrated), and not at 6 or more."""
+    from crossfusor.diffusion.calibration import main as calibrate_main
+    from tests.test_model import _fitted
+
+    paths = [_fitted()[0].save(tmp_path / f"m{k}.pt") for k in range(2)]
+    data = save_platoons(cv_platoons(n=30), tmp_path / "p.npz")
+    for ckpt in (str(paths[0]), f"{paths[0]}+{paths[1]}"):
+        assert calibrate_main(["--checkpoint", ckpt, "--data", str(data), "--samplers", "ddim10",
+                               "--samples", "6", "--windows", "50"]) == 0
+        capsys.readouterr()
+        for samples, warned in (("4", True), ("6", False)):
+            out = tmp_path / "r.json"
+            assert main(["--data", str(data), "--models", "cv,mine:ddim10", "--checkpoint", f"mine={ckpt}",
+                         "--split", "all", "--seed", "0", "--no-progress", "--samples", samples,
+                         "--json", str(out)]) == 0
+            err = capsys.readouterr().err
+            entry = json.loads(out.read_text())["models"]["mine:ddim10"]
+            assert ("band_warning" in entry) == warned, (ckpt, samples)
+            assert ("warning: mine:ddim10: 4 samples, fewer than the 6 its 90% band was fitted at" in err) == warned
+
+
 def test_a_sampling_model_gets_its_band_recalibrated_online_per_window_size(tmp_path, capsys):
     from tests.test_model import _fitted
 

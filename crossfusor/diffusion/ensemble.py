@@ -59,6 +59,7 @@ class Ensemble(Predictor):
         self.stochastic = kinds.pop()
         self.spread_scale: dict[str, list[float]] = {}  # sampler spec -> [50], the pooled band
         self.spread_band: dict[str, SpreadBand] = {}  # sampler spec -> scale and floor, in its place
+        self.calibration_records: dict[str, dict] = {}  # sampler spec -> how its pooled band was fitted
 
     @property
     def least_samples(self) -> int:  # type: ignore[override]
@@ -78,6 +79,7 @@ class Ensemble(Predictor):
 
         ens.spread_scale = {k: [float(x) for x in v] for k, v in (stored(ENSEMBLE_CALIBRATION) or {}).items()}
         ens.spread_band = {k: SpreadBand.from_dict(v) for k, v in (stored(ENSEMBLE_BAND) or {}).items()}
+        ens.calibration_records = dict(stored(ENSEMBLE_CALIBRATION_RECORDS) or {})
         return ens
 
     def save_calibration(self, paths: list[str | Path], record: dict | None = None,
@@ -156,6 +158,15 @@ class Ensemble(Predictor):
     @property
     def config(self):
         return self._shared("config")
+
+    @property
+    def fitted_samples(self) -> int | None:
+        """The sample count the pooled band (or factors) of the current sampler was fitted at;
+        None if it has none, or its record does not say."""
+        spec = self.sampler_spec
+        if spec not in self.spread_band and spec not in self.spread_scale:
+            return None
+        return (self.calibration_records.get(spec) or {}).get("samples")
 
     @property
     def diffusion_steps(self) -> int:

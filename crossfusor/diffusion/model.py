@@ -102,6 +102,17 @@ class Crossfusor(Predictor):
         return self.config.steps
 
     @property
+    def fitted_samples(self) -> int | None:
+        """The sample count the current sampler's band (or factors) was fitted at; None if it
+        has none, or its record does not say. Fewer samples give a narrower band than fitted."""
+        from crossfusor.diffusion.calibration import calibration_records
+
+        spec = self.sampler_spec
+        if spec not in self.spread_band and spec not in self.spread_scale:
+            return None
+        return (calibration_records(self.meta).get(spec) or {}).get("samples")
+
+    @property
     def needs_fit(self) -> bool:  # type: ignore[override]
         return self.stats is None
 

@@ -471,11 +471,18 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
     if raw:
         entry["raw_warning"] = raw
         print(f"warning: {name}: {raw}", file=sys.stderr)
+    band = []  # why the 90% band is not the one calibrated
+    fitted_at = getattr(model, "fitted_samples", None) if model.stochastic else None
+    if fitted_at is not None and n_samples < fitted_at:
+        band.append(f"{n_samples} samples, fewer than the {fitted_at} its 90% band was fitted at: fewer "
+                    f"samples make a narrower band than calibrated (ask for {fitted_at})")
     if model.stochastic and len(members) > 1 and n_samples < 2 * len(members):
-        entry["band_warning"] = (f"{n_samples} samples among {len(members)} members: under 2 a member, the "
-                                 "members' bands do not apply and the 90% band is not calibrated (ask for at "
-                                 f"least {2 * len(members)})")
-        print(f"warning: {name}: {entry['band_warning']}", file=sys.stderr)
+        band.append(f"{n_samples} samples among {len(members)} members: under 2 a member, the members' bands "
+                    f"do not apply and the 90% band is not calibrated (ask for at least {2 * len(members)})")
+    for w in band:
+        print(f"warning: {name}: {w}", file=sys.stderr)
+    if band:
+        entry["band_warning"] = "; ".join(band)
     if hasattr(model, "sampler") and model.stochastic:
         entry["sampler"] = (f"{model.sampler}, {model.sampler_steps if model.sampler == 'ddim' else model.diffusion_steps} steps"
                             + (", centred on mu" if getattr(model, "centre", "samples") == "prior-mean" else ""))
