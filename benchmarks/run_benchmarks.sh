@@ -953,6 +953,32 @@ $B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split a
   --perturb $REC+noisy-future --models cv,gru,six:ddim10+mu,twelve:ddim10+mu --checkpoint six=$N6P \
   --checkpoint twelve=$N6P+$EW+$EW1 --by-speed 2,5,10 --bootstrap 1000 \
   --json $R/period-heldout-future-recorded-twelve.json
+# A pool's band of its own (calibration --floor --rough-edges 0.7 on the pooled samples, a scale and a
+# floor per roughness bin covering each source, as each member's) in place of its factors (one a frame).
+# Chosen on the held-out period: the six trained without it, each member with its band fitted as the
+# shipped members' (on US-101 and I-80 17:00-17:15), then on copies the pool's factors and the pool's
+# band, fitted alike (24 samples, --also-perturbed noise:0.12, 2000 windows). Rule, written before their
+# scores: the band replaces the factors in the shipped recipe if on the period's train and val blocks
+# with the raw rows' own noise on history and future (24 samples; period-dev-band6-recorded.json) the
+# furthest its coverage lies outside 85-95% over the five horizons is less than the factors' (a tie
+# keeps the factors). The period's test block alike after, a measurement (period-test-band6-recorded.json)
+mkdir -p runs/pband
+CAL="python -m crossfusor.diffusion.calibration --data $U --data $A --seed 0 --also-perturbed noise:0.12 --windows 2000"
+PF= PBD=
+for m in aug v-share1 v-range s1-aug s1-share1 s1-range; do
+  cp runs/period-$m.pt runs/pband/f-$m.pt
+  $CAL --checkpoint runs/pband/f-$m.pt --floor --rough-edges 0.7 --samplers ddim10+mu --samples 20 --centre prior-mean
+  cp runs/pband/f-$m.pt runs/pband/b-$m.pt
+  PF=$PF${PF:++}runs/pband/f-$m.pt PBD=$PBD${PBD:++}runs/pband/b-$m.pt
+done
+$CAL --checkpoint $PF --samplers ddim10+mu --samples 24
+$CAL --checkpoint $PBD --floor --rough-edges 0.7 --samplers ddim10+mu --samples 24
+BANDS="--models cv,factors:ddim10+mu,band:ddim10+mu --checkpoint factors=$PF --checkpoint band=$PBD"
+$B ${DEV/--samples 2/--samples 24} --perturb $REC+noisy-future $BANDS --json $R/period-dev-band6-recorded.json
+python benchmarks/band_rule.py --candidate $R/period-dev-band6-recorded.json:i80-0515pm:band:ddim10+mu \
+  --incumbent $R/period-dev-band6-recorded.json:i80-0515pm:factors:ddim10+mu
+$B --data $H --fit-data $U --fit-data $A --split test --samples 24 --perturb $REC+noisy-future $BANDS \
+  --json $R/period-test-band6-recorded.json
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with

@@ -431,6 +431,9 @@ V=benchmarks/results/twelve-val
 python benchmarks/ship_forecaster.py --view $V-none.json:us101 --view $V-noise0.06.json:i80-pairs \
   --view $V-noise0.12.json:i80-pairs --view $V-recorded.json:i80-pairs --ahead-of $V-none.json:us101:regressor-ngsim \
   --candidate twelve --incumbent crossfusor-ngsim
+# They did not win: 0.6087 against 0.6089 on the score, behind regressor-ngsim at 1 s on US-101 val
+# (0.749 against 0.729); ahead with the raw rows' own noise (0.700 against 0.770 at 1 s), behind on
+# the other three views. crossfusor-ngsim stays the six
 # The plain GRU as a checkpoint (the benchmark's `gru`, fitted the same way), for the views that
 # filter or perturb the histories it must not be fitted on (run_benchmarks.sh, proxy-*.json)
 python train_predictor.py $D $P $S --model gru --epochs 2 --batch-size 128 --patience 2 --out runs/gru-ngsim.pt

@@ -907,3 +907,38 @@ def test_the_env_band_script_counts_the_egos_outcomes_and_refuses_bad_flags_befo
     assert record["steps"] == 60 and record["seeds"] == [3, 4]
     assert 0 < record["band_ms_per_step"] < 1e3 * record["wall_s"] / 60  # a part of each step's time
     assert "| crossfusor | online |" in capsys.readouterr().out
+
+
+def test_the_band_rule_takes_the_band_nearer_85_to_95_percent(tmp_path, capsys, monkeypatch):
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    main = importlib.import_module("band_rule").main
+
+    def result(path, covers, perturb="none"):
+        models = {m: {"by_source": {"data/src-a": {"coverage90": c}, "data/src-b": {"coverage90": [0.5] * len(c)}}}
+                  for m, c in covers.items()}
+        path.write_text(json.dumps({"split": "val", "perturb": perturb, "n_windows": 10, "models": models}))
+        return path
+
+    f = result(tmp_path / "r.json", {"band:ddim10+mu": [0.86, 0.88, 0.90], "factors": [0.84, 0.96, 0.90],
+                                     "tie": [0.84, 0.90, 0.90]})
+    args = ["--candidate", f"{f}:src-a:band:ddim10+mu", "--incumbent", f"{f}:src-a:factors"]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "furthest outside 0.85-0.95: 0.000" in out and "furthest outside 0.85-0.95: 0.010" in out
+    assert out.strip().endswith("the candidate's band replaces the incumbent's")
+    assert main(["--candidate", f"{f}:src-a:tie", "--incumbent", f"{f}:src-a:factors"]) == 0  # 0.010 each
+    assert capsys.readouterr().out.strip().endswith("the incumbent's band stays")
+    assert main(args + ["--low", "0.80"]) == 0  # inside 0.80-0.95 is 0.86..0.90; factors 0.96 misses by 0.010
+    assert capsys.readouterr().out.strip().endswith("the candidate's band replaces the incumbent's")
+    other = result(tmp_path / "o.json", {"factors": [0.9] * 3}, perturb="noise:0.12")
+    for given, says in (
+            (["--candidate", f"{f}:src-a:band:ddim10+mu", "--incumbent", f"{other}:src-a:factors"],
+             "the two bands scored other windows (perturb: 'none' against 'noise:0.12')"),
+            (["--candidate", f"{f}:src:band:ddim10+mu", "--incumbent", f"{f}:src-a:factors"], "'src' names 2 of its sources"),
+            (["--candidate", f"{f}:src-a:gone", "--incumbent", f"{f}:src-a:factors"], "no model 'gone'"),
+            (["--candidate", f"{f}:src-a", "--incumbent", f"{f}:src-a:factors"], "expected FILE.json:SOURCE:MODEL"),
+            (args + ["--low", "0.96"], "need 0 <= low < high <= 1"),
+            (["--candidate", f"{tmp_path / 'gone.json'}:src-a:band", "--incumbent", f"{f}:src-a:factors"], "no such file")):
+        assert main(given) == 2, given
+        out, err = capsys.readouterr()
+        assert out == "" and len(err.strip().splitlines()) == 1 and says in err, (given, err)
