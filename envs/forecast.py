@@ -136,6 +136,10 @@ class Forecaster:
             raise EnvConfigError(f"num_samples {num_samples}: {getattr(self.predictor, 'name', predictor)} shares "
                                  f"its samples among its {self.predictor.least_samples} members; give "
                                  f"{self.predictor.least_samples} or more")
+        fitted_at = getattr(self.predictor, "fitted_samples", None) if self.predictor is not None else None
+        if fitted_at is not None and num_samples < fitted_at:
+            gym.logger.warn("%s", f"num_samples {num_samples}: {getattr(self.predictor, 'name', predictor)}'s 90% "
+                            f"band was fitted at {fitted_at} samples; fewer make a narrower band than calibrated")
         if runtime != "torch":
             if not hasattr(self.predictor, "set_runtime"):
                 raise EnvConfigError(f"runtime {runtime!r}: {getattr(self.predictor, 'name', predictor)} "

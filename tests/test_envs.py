@@ -819,6 +819,18 @@ def test_a_sampler_or_a_sample_count_the_predictor_cannot_take_is_an_env_error_a
         gym.make("CrossfusorHighway-v0", config=QUICK, forecast={"predictor": "crossfusor-ngsim", "num_samples": 2})
 
 
+def test_fewer_samples_than_the_band_was_fitted_at_warn_at_make():
+    """crossfusor-ngsim's pool has its band for the env's sampler (DDIM-1) fitted at 8 samples:
+    6 (one a member) warn, 8 do not."""
+    ngsim = {"predictor": "crossfusor-ngsim"}
+    with pytest.warns(UserWarning, match="num_samples 6: crossfusor-ngsim's 90% band was fitted at 8 samples; fewer"):
+        gym.make("CrossfusorHighway-v0", config=QUICK, forecast={**ngsim, "num_samples": 6}).close()
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        gym.make("CrossfusorHighway-v0", config=QUICK, forecast={**ngsim, "num_samples": 8}).close()
+    assert not [w for w in seen if "band was fitted at" in str(w.message)]
+
+
 def test_an_unknown_predictor_is_an_env_error_naming_it_and_the_known_names(tmp_path):
     from envs.errors import EnvConfigError
 
