@@ -434,6 +434,12 @@ python benchmarks/ship_forecaster.py --view $V-none.json:us101 --view $V-noise0.
 # They did not win: 0.6087 against 0.6089 on the score, behind regressor-ngsim at 1 s on US-101 val
 # (0.749 against 0.729); ahead with the raw rows' own noise (0.700 against 0.770 at 1 s), behind on
 # the other three views. crossfusor-ngsim stays the six
+# The pool's band of its own (a scale and a floor per roughness bin on the pooled samples,
+# crossfusor.diffusion.bands) in place of its factors, if it wins its rule on the held-out period
+# (run_benchmarks.sh, period-dev-band6-recorded.json; written before its scores): the shipped six get it
+# for the benchmark's sampler (DDIM-10, 24 samples, the factors' settings; the env's DDIM-1 factors stay),
+# and its coverage is scored once on the test part (headline-ens6-band-test.json; the point forecast,
+# and so every RMSE, is the six's as scored)
 # The plain GRU as a checkpoint (the benchmark's `gru`, fitted the same way), for the views that
 # filter or perturb the histories it must not be fitted on (run_benchmarks.sh, proxy-*.json)
 python train_predictor.py $D $P $S --model gru --epochs 2 --batch-size 128 --patience 2 --out runs/gru-ngsim.pt
