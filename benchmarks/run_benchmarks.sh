@@ -972,13 +972,17 @@ for m in aug v-share1 v-range s1-aug s1-share1 s1-range; do
   PF=$PF${PF:++}runs/pband/f-$m.pt PBD=$PBD${PBD:++}runs/pband/b-$m.pt
 done
 $CAL --checkpoint $PF --samplers ddim10+mu --samples 24
-$CAL --checkpoint $PBD --floor --rough-edges 0.7 --samplers ddim10+mu --samples 24
+# (the pool's band, --floor on an ensemble, was removed since: the code of 2f685f4 fits and scores it)
+at_commit 2f685f4 ${CAL#python } --checkpoint $PBD --floor --rough-edges 0.7 --samplers ddim10+mu --samples 24
 BANDS="--models cv,factors:ddim10+mu,band:ddim10+mu --checkpoint factors=$PF --checkpoint band=$PBD"
-$B ${DEV/--samples 2/--samples 24} --perturb $REC+noisy-future $BANDS --json $R/period-dev-band6-recorded.json
+at_commit 2f685f4 ${B#python } ${DEV/--samples 2/--samples 24} --perturb $REC+noisy-future $BANDS \
+  --json $R/period-dev-band6-recorded.json
 python benchmarks/band_rule.py --candidate $R/period-dev-band6-recorded.json:i80-0515pm:band:ddim10+mu \
   --incumbent $R/period-dev-band6-recorded.json:i80-0515pm:factors:ddim10+mu
-$B --data $H --fit-data $U --fit-data $A --split test --samples 24 --perturb $REC+noisy-future $BANDS \
-  --json $R/period-test-band6-recorded.json
+# The band stays the factors: the band covers 0.982 / 0.953 / 0.970 / 0.971 / 0.972 there, the factors
+# 0.960 / 0.944 / 0.962 / 0.961 / 0.964 (furthest outside 85-95%: 0.032 against 0.014)
+at_commit 2f685f4 ${B#python } --data $H --fit-data $U --fit-data $A --split test --samples 24 \
+  --perturb $REC+noisy-future $BANDS --json $R/period-test-band6-recorded.json
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with

@@ -440,6 +440,7 @@ python benchmarks/ship_forecaster.py --view $V-none.json:us101 --view $V-noise0.
 # for the benchmark's sampler (DDIM-10, 24 samples, the factors' settings; the env's DDIM-1 factors stay),
 # and its coverage is scored once on the test part (headline-ens6-band-test.json; the point forecast,
 # and so every RMSE, is the six's as scored)
+# It lost there (0.95-0.98 against the factors' 0.94-0.96): the six keep their factors
 # The plain GRU as a checkpoint (the benchmark's `gru`, fitted the same way), for the views that
 # filter or perturb the histories it must not be fitted on (run_benchmarks.sh, proxy-*.json)
 python train_predictor.py $D $P $S --model gru --epochs 2 --batch-size 128 --patience 2 --out runs/gru-ngsim.pt

@@ -463,49 +463,6 @@ def test_an_ensemble_is_calibrated_as_one_predictor_and_keeps_it(tmp_path):
             "ddim10": (6, 5, "val", [str(data)]), "ddim2": (4, 6, "val", [str(data)])}
 
 
-def test_an_ensemble_takes_a_band_of_its_own_in_place_of_its_factors(tmp_path, capsys):
-    """calibration --floor on '+'-joined members fits one scale and floor on the pooled samples,
-    stores it in every member under the member set's key, keeps the point forecast, and a
-    later fit of plain factors for that sampler takes the band's place."""
-    from crossfusor.diffusion.calibration import main as calibrate_main
-    from crossfusor.diffusion.ensemble import ENSEMBLE_BAND, member_key
-    from crossfusor.evaluation.metrics import sample_errors
-    from crossfusor.registry import load_any
-
-    platoons = cv_platoons(n=40, frames=120)
-    w = make_windows(platoons)
-    data = save_platoons(platoons, tmp_path / "p.npz")
-    paths = []
-    for seed in (0, 1):
-        m = Crossfusor(tiny(), device="cpu")
-        m.fit(w, w, TrainConfig(epochs=1, batch_size=64, val_windows=10, val_samples=2, seed=seed),
-              progress=False, verbose=False)
-        paths.append(str(m.save(tmp_path / f"m{seed}.pt")))
-    joined = "+".join(paths)
-    val = split_windows(w, platoons, "test")["val"]
-    plain = load_any(joined, "cpu")
-    before = plain.predict(val.history(), 6, seed=5)
-    args = ["--checkpoint", joined, "--data", str(data), "--samplers", "ddim10", "--samples", "6", "--seed", "5"]
-    assert calibrate_main(args + ["--floor"]) == 0
-    assert "bin 0:" in capsys.readouterr().out
-    ens = load_any(joined, "cpu")
-    assert set(ens.spread_band) == {"ddim10"} and ens.spread_scale == {}
-    for path in paths:  # the same band in every member, under this member set's key
-        meta = Crossfusor.load(path, "cpu").meta
-        assert set(meta[ENSEMBLE_BAND]) == {member_key(paths)}
-        assert meta["ensemble_calibration_records"][member_key(paths)]["ddim10"]["spread_band"] == {"rough_edges": []}
-    after = ens.predict(val.history(), 6, seed=5)
-    np.testing.assert_allclose(after.mean(1), before.mean(1), atol=1e-4)  # the mean is kept
-    expected = ens.spread_band["ddim10"].apply(before, val.history())
-    np.testing.assert_allclose(after, expected, atol=1e-4)
-    assert min(sample_errors(after, val.future)["coverage90"]) >= 0.85
-    assert load_any(paths[1] + "+" + paths[0], "cpu").spread_band == ens.spread_band  # order aside
-    assert calibrate_main(args) == 0  # plain factors for the same sampler replace the band
-    again = load_any(joined, "cpu")
-    assert again.spread_band == {} and set(again.spread_scale) == {"ddim10"}
-    assert Crossfusor.load(paths[0], "cpu").meta.get(ENSEMBLE_BAND, {}) == {}
-
-
 @pytest.mark.parametrize("flags, says", [
     (["--samplers", "ddim10,ddim0"], "error: --samplers: sampler spec ddimN needs N >= 1 steps"),
     (["--samplers", "ddim10+median"], "error: --samplers: sampler spec suffix must be +mu or +samples"),
@@ -514,6 +471,7 @@ def test_an_ensemble_takes_a_band_of_its_own_in_place_of_its_factors(tmp_path, c
     (["--rough-edges", "0.7"], "error: --rough-edges needs --floor"),
     (["--rough-edges", "1,x", "--floor", ""], "error: --rough-edges: '1,x' is not a list of numbers"),
     (["--rough-edges", "1,0.5", "--floor", ""], "error: --rough-edges: '1,0.5' must be rising numbers >= 0"),
+    (["--checkpoint", "a.pt+b.pt", "--floor", ""], "error: --floor fits single checkpoints"),
     (["--checkpoint", "a.pt+b.pt", "--out", "c.pt"], "error: --out takes one checkpoint"),
     (["--checkpoint", "missing.pt"], "missing.pt: no such checkpoint file"),
     (["--data", "missing.txt"], "missing.txt: no such file"),

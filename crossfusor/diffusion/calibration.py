@@ -153,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--checkpoint", required=True,
                    help="rewritten in place (or --out); members joined by '+' are calibrated as "
-                        "one ensemble, its factors (or band) stored in every member")
+                        "one ensemble, its factors stored in every member")
     p.add_argument("--data", action="append", required=True)
     p.add_argument("--split", choices=("test", "paper"), default="test")
     p.add_argument("--samplers", default="ddim10,ddim5,ddim2,ddim1,ddpm",
@@ -173,8 +173,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--floor", action="store_true",
                    help="fit a scale and a floor [m] on each window's own band instead of a factor "
                         "alone, wide enough for each --data source (and each one's --also-perturbed "
-                        "copy) on its own (crossfusor.diffusion.bands); for an ensemble, one band on the pooled "
-                        "samples, stored in every member")
+                        "copy) on its own (crossfusor.diffusion.bands); single checkpoints only")
     p.add_argument("--rough-edges", default="", metavar="E[,E...]",
                    help="with --floor: one band per bin of the history's roughness, split at these "
                         "values [m/s^2] (raw NGSIM rows about 1.25, smoothed pairs about 0.28)")
@@ -205,6 +204,8 @@ def _run(args: argparse.Namespace) -> int:
     edges = parse_rising("--rough-edges", args.rough_edges)
     if edges and not args.floor:
         raise ConfigError("--rough-edges needs --floor")
+    if args.floor and len(paths) > 1:
+        raise ConfigError("--floor fits single checkpoints; an ensemble is calibrated with factors alone")
     also = Augmentation.from_flag("--also-perturbed", args.also_perturbed)
     also.check_readable("--also-perturbed")
     specs = args.samplers.split(",")

@@ -14,10 +14,7 @@ An ensemble is calibrated as one predictor, at the sample count it is scored
 with: ``python -m crossfusor.diffusion.calibration --checkpoint a.pt+b.pt --samples 20 ...``
 fits factors on the pooled samples (on top of each member's own) and stores them
 in every member's checkpoint under the member set's key (`member_key`), so the same
-members joined again load them, and any other set of members does not. With ``--floor``
-(and ``--rough-edges``) the pool gets a `crossfusor.diffusion.bands.SpreadBand` in their
-place, a scale and a floor per roughness bin covering each source: one factor a frame serves
-the sources on average, and can leave the rough ones under-covered.
+members joined again load them, and any other set of members does not.
 """
 
 from __future__ import annotations
@@ -27,7 +24,6 @@ from pathlib import Path
 import numpy as np
 
 from crossfusor.data.windows import History
-from crossfusor.diffusion.bands import SpreadBand
 from crossfusor.errors import ConfigError
 from crossfusor.predictor import Predictor
 
@@ -35,8 +31,6 @@ from crossfusor.predictor import Predictor
 ENSEMBLE_CALIBRATION = "ensemble_calibration"
 #: A member's meta key: per member set, how each sampler's pooled factors were fitted.
 ENSEMBLE_CALIBRATION_RECORDS = "ensemble_calibration_records"
-#: A member's meta key: per member set, each sampler's pooled band (a `SpreadBand` as a dict).
-ENSEMBLE_BAND = "ensemble_band"
 
 
 def member_key(paths: list[str | Path]) -> str:
@@ -58,7 +52,6 @@ class Ensemble(Predictor):
         self.members, self.name = list(members), name
         self.stochastic = kinds.pop()
         self.spread_scale: dict[str, list[float]] = {}  # sampler spec -> [50], the pooled band
-        self.spread_band: dict[str, SpreadBand] = {}  # sampler spec -> scale and floor, in its place
         self.calibration_records: dict[str, dict] = {}  # sampler spec -> how its pooled band was fitted
 
     @property
@@ -68,8 +61,9 @@ class Ensemble(Predictor):
     @classmethod
     def from_files(cls, members: list[Predictor], paths: list[str | Path],
                    name: str = "ensemble") -> Ensemble:
-        """An ensemble of members loaded from `paths`, with the pooled-band factors (or
-        bands) that calibration stored for exactly this set of members (none if it never ran)."""
+        """An ensemble of members loaded from `paths`, with the pooled-band factors that
+        calibration stored for exactly this set of members (none if it never ran), and how
+        they were fitted."""
         ens = cls(members, name=name)
         key = member_key(paths)
 
@@ -78,26 +72,17 @@ class Ensemble(Predictor):
             return found[0] if found[0] and all(f == found[0] for f in found) else None
 
         ens.spread_scale = {k: [float(x) for x in v] for k, v in (stored(ENSEMBLE_CALIBRATION) or {}).items()}
-        ens.spread_band = {k: SpreadBand.from_dict(v) for k, v in (stored(ENSEMBLE_BAND) or {}).items()}
         ens.calibration_records = dict(stored(ENSEMBLE_CALIBRATION_RECORDS) or {})
         return ens
 
     def save_calibration(self, paths: list[str | Path], record: dict | None = None,
                          fitted: list[str] | None = None) -> None:
-        """Store `spread_scale` and `spread_band` in every member's checkpoint (rewritten in
-        place), with `record` (`crossfusor.diffusion.calibration.calibration_record`: how they
-        were fitted) for the samplers `fitted` now; the records of samplers fitted before are
-        kept. A sampler fitted now keeps only what it was fitted with: factors or a band."""
+        """Store `spread_scale` in every member's checkpoint (rewritten in place), with
+        `record` (`crossfusor.diffusion.calibration.calibration_record`: how they were fitted)
+        for the samplers `fitted` now; the records of samplers fitted before are kept."""
         key = member_key(paths)
-        for spec in fitted or []:
-            if spec in self.spread_band:
-                self.spread_scale.pop(spec, None)
         for m, path in zip(self.members, paths, strict=True):
             m.meta.setdefault(ENSEMBLE_CALIBRATION, {})[key] = dict(self.spread_scale)
-            bands = m.meta.setdefault(ENSEMBLE_BAND, {})
-            bands[key] = {spec: b.to_dict() for spec, b in self.spread_band.items()}
-            if not bands[key]:
-                del bands[key]
             if record is not None:
                 records = m.meta.setdefault(ENSEMBLE_CALIBRATION_RECORDS, {})
                 records[key] = {**records.get(key, {}), **{spec: record for spec in fitted or []}}
@@ -161,10 +146,10 @@ class Ensemble(Predictor):
 
     @property
     def fitted_samples(self) -> int | None:
-        """The sample count the pooled band (or factors) of the current sampler was fitted at;
-        None if it has none, or its record does not say."""
+        """The sample count the pooled factors of the current sampler were fitted at; None if
+        it has none, or its record does not say."""
         spec = self.sampler_spec
-        if spec not in self.spread_band and spec not in self.spread_scale:
+        if spec not in self.spread_scale:
             return None
         return (self.calibration_records.get(spec) or {}).get("samples")
 
@@ -196,9 +181,6 @@ class Ensemble(Predictor):
         # every member weighs the same in the point forecast, however the samples were shared
         mean = np.mean([d.mean(axis=1, keepdims=True) for d in draws], axis=0)
         pooled = pooled + (mean - pooled.mean(axis=1, keepdims=True))
-        band = self.spread_band.get(self.sampler_spec)
-        if band is not None and num_samples > 1:  # a scale and a floor per roughness bin
-            return band.apply(pooled, history)
         scale = self.spread_scale.get(self.sampler_spec)
         if scale is not None and num_samples > 1:  # the pooled band, around the unchanged mean
             pooled = mean + np.asarray(scale, dtype=pooled.dtype) * (pooled - mean)
