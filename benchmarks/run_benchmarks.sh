@@ -983,6 +983,22 @@ python benchmarks/band_rule.py --candidate $R/period-dev-band6-recorded.json:i80
 # 0.960 / 0.944 / 0.962 / 0.961 / 0.964 (furthest outside 85-95%: 0.032 against 0.014)
 at_commit 2f685f4 ${B#python } --data $H --fit-data $U --fit-data $A --split test --samples 24 \
   --perturb $REC+noisy-future $BANDS --json $R/period-test-band6-recorded.json
+# Is the gain of pooling two draws lost only to a weaker draw? Seed 2's draw of every phase, trained
+# without the held-out period as seed 1's was; its own training val beside seed 0's (4.337 m at 5 s
+# after the plain phase) and seed 1's (4.586); the pools of seed 0's three with seed 2's (six) and of
+# all three draws (nine), beside seed 0's three, on the stand-in (24 samples, 2 or 3 a member for the
+# nine; period-heldout-future-recorded-draws.json; written before its score, a measurement, nothing
+# chosen on it; seeds 0 and 1's six there: period-heldout-future-recorded-twelve.json)
+PD2=${PD/--seed 0/--seed 2}
+PD=$PD2 plain_phase period-s2
+for m in aug share1 range; do
+  PD=$PD2 FROM=runs/period-s2-plain.pt last_phase $m runs/period-s2-$m.pt
+done
+S2=runs/period-s2-aug.pt+runs/period-s2-share1.pt+runs/period-s2-range.pt
+$B --data $H --fit-data $U --fit-data $A --pair-data $U --pair-data $A --split all --samples 24 \
+  --perturb $REC+noisy-future --models cv,gru,three:ddim10+mu,six-s2:ddim10+mu,nine:ddim10+mu \
+  --checkpoint three=$ENS3 --checkpoint six-s2=$ENS3+$S2 --checkpoint nine=$N6P+$S2 \
+  --by-speed 2,5,10 --bootstrap 1000 --json $R/period-heldout-future-recorded-draws.json
 # Can the check's I-80 ensemble be trained again from these commands? Its first member,
 # only-I80-std-band.pt, was seed 0 of the 3-epoch command retrained (above); the earlier model of
 # that name, trained by code since changed, is gone. Seeds 0, 1 and 2 of the same command, each with
