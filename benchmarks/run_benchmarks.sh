@@ -14,6 +14,9 @@ N3=crossfusor/pretrained/crossfusor-ngsim
 N6=$N3.pt+$N3-every-window.pt+$N3-noise-range.pt+$N3-draw2.pt+$N3-every-window-draw2.pt+$N3-noise-range-draw2.pt
 B="python -m crossfusor.evaluation.benchmark --seed 0 --no-progress"
 B="$B --checkpoint crossfusor-ngsim=$N3.pt+$N3-every-window.pt+$N3-noise-range.pt"
+# 20 samples a window wherever a command gives no --samples of its own (a later one wins): the count
+# those commands' figures were scored at (the benchmark's default is each model's fitted count)
+B="$B --samples 20"
 # at_commit SHA ARGS: `python ARGS` under an earlier commit's code, for the flags since removed
 source benchmarks/at_commit.sh
 OLDB="-m crossfusor.evaluation.benchmark --seed 0 --no-progress"

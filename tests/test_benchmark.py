@@ -641,7 +641,8 @@ def test_an_ensemble_scored_with_too_few_samples_for_its_bands_says_so(tmp_path,
 
 def test_a_band_scored_with_fewer_samples_than_it_was_fitted_at_says_so(tmp_path, capsys):
     """a model, or an ensemble's pool, whose band was fitted at 6 samples warns when scored
-    at fewer (its band is narrower than calibrated), and not at 6 or more."""
+    at fewer (its band is narrower than calibrated), and not at 6 or more; without --samples
+    it is scored at 6, and a sampler it has no band for at 20."""
     from crossfusor.diffusion.calibration import main as calibrate_main
     from tests.test_model import _fitted
 
@@ -660,6 +661,12 @@ def test_a_band_scored_with_fewer_samples_than_it_was_fitted_at_says_so(tmp_path
             entry = json.loads(out.read_text())["models"]["mine:ddim10"]
             assert ("band_warning" in entry) == warned, (ckpt, samples)
             assert ("warning: mine:ddim10: 4 samples, fewer than the 6 its 90% band was fitted at" in err) == warned
+        out = tmp_path / "d.json"  # without --samples: the count the band was fitted at
+        assert main(["--data", str(data), "--models", "cv,mine:ddim10,mine:ddim2", "--checkpoint", f"mine={ckpt}",
+                     "--split", "all", "--seed", "0", "--no-progress", "--json", str(out)]) == 0
+        models = json.loads(out.read_text())["models"]
+        assert models["mine:ddim10"]["samples"] == 6 and "band_warning" not in models["mine:ddim10"]
+        assert models["mine:ddim2"]["samples"] == 20  # a sampler without a record of its own
 
 
 def test_a_sampling_model_gets_its_band_recalibrated_online_per_window_size(tmp_path, capsys):

@@ -52,6 +52,8 @@ from crossfusor.registry import SHIPPED_NAMES, available, checkpoint_paths, make
 from crossfusor.training.loop import check_device
 
 PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
+#: Samples a window for a sampling model whose calibration record names no count.
+DEFAULT_SAMPLES = 20
 #: The benchmark's splits: the time-block ones, "all", "paper", and "dev" (train and val blocks).
 SCORED_SPLITS = (*SPLITS, "dev")
 SCORED_NOTES = {**SPLIT_NOTES, "dev": "the train and val blocks of the time-block split, for choices on a "
@@ -106,7 +108,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--fit-data", action="append", default=[], metavar="PATH",
                    help="fit the learned baselines on the train block of these files instead of "
                         "--data's (cross-dataset scoring: pair with --split all or dev)")
-    p.add_argument("--samples", type=int, default=20, help="samples per window for sampling models")
+    p.add_argument("--samples", type=int, default=None,
+                   help="samples per window for sampling models (default: the count each model's 90%% band "
+                        f"was fitted at, as its calibration record names it; {DEFAULT_SAMPLES} for one without)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--split-seed", type=int, default=None,
                    help="seed of the paper's random window split (default: --seed); the time "
@@ -218,7 +222,7 @@ def validate(args: argparse.Namespace) -> None:
         raise ConfigError(f"--online-blend-cold {args.online_blend_cold:g}: a weight must be in [0, 1]")
     if args.online_blend_cold and not args.online_blend:
         raise ConfigError("--online-blend-cold sets the weight of --online-blend while cold: give --online-blend MODEL too")
-    if args.online_plot and args.samples < 2:
+    if args.online_plot and args.samples is not None and args.samples < 2:
         raise ConfigError(f"--online-plot draws a sampling model's band: give --samples 2 or more, got {args.samples}")
     if args.bootstrap and args.bootstrap < LEAST_RESAMPLES:
         raise ConfigError(f"--bootstrap {args.bootstrap}: give 0 (no bootstrap) or at least {LEAST_RESAMPLES} draws")
@@ -238,13 +242,21 @@ def validate(args: argparse.Namespace) -> None:
         if base not in available() and base not in ckpts:
             raise ConfigError(f"--models: unknown model '{base}'; known: {', '.join(available())} "
                               f"(or any name given --checkpoint NAME=PATH)")
-        if base in SHIPPED_NAMES and base not in ckpts:  # a shipped ensemble samples; a '+'-joined one
-            check_samples(base, len(checkpoint_paths(base)), args.samples)  # is checked once loaded
+        if base in SHIPPED_NAMES and base not in ckpts and args.samples is not None:  # a shipped ensemble
+            check_samples(base, len(checkpoint_paths(base)), args.samples)  # samples; a '+'-joined one once loaded
         if spec:
             try:
                 parse_spec(spec, 200)
             except ValueError as exc:
                 raise ConfigError(f"--models {m}: {exc}") from exc
+
+
+def sample_count(model, given: int | None) -> int:
+    """--samples if given; else the count the model's band was fitted at (`fitted_samples`), or
+    `DEFAULT_SAMPLES` (at least one a member) for a model whose record names none."""
+    if given is not None:
+        return given
+    return getattr(model, "fitted_samples", None) or max(DEFAULT_SAMPLES, model.least_samples)
 
 
 def check_samples(name: str, least: int, samples: int) -> None:
@@ -423,7 +435,8 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
     model = make_predictor(base, ckpts.get(base), args.device)
     if sampler:
         set_sampler(model, sampler)
-    check_samples(name, model.least_samples, args.samples)
+    n_samples = sample_count(model, args.samples)
+    check_samples(name, model.least_samples, n_samples)
     members = getattr(model, "members", [model])
     warnings = [w for m in members for w in checkpoint_warnings(getattr(m, "meta", None), args)]
     raw = raw_warning([getattr(m, "meta", None) for m in members], data, args.input_filter)
@@ -441,7 +454,7 @@ def score_model(name: str, args: argparse.Namespace, ckpts: dict[str, str], data
             t = time.perf_counter()
             model.fit(data.fit_train, data.fit_val, seed=args.seed, progress=progress)
             fit_s, fitted = time.perf_counter() - t, data.fit_note
-    n_samples = args.samples if model.stochastic else 1
+    n_samples = n_samples if model.stochastic else 1
     history, truth = data.test.history(), data.test.future
     for m in members:  # a bar over each model's prediction batches
         m.show_progress = progress
