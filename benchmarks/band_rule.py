@@ -9,8 +9,9 @@ A band is FILE.json:SOURCE:MODEL: MODEL's coverage on the one source of FILE who
 contains SOURCE (MODEL as the file names it, a sampler and all). Its miss is the furthest its
 coverage lies outside [--low, --high] over the file's horizons (0 where it lies inside at every
 one). The candidate passes if its miss is less than the incumbent's; a tie keeps the incumbent.
-The two must have scored the same windows (data, part, seed, perturbation and count). Both
-files are read and checked before anything is printed.
+The two must have scored the same windows (data, part, seed, perturbation and count) at the
+same sample count (fewer samples make a narrower band). Both files are read and checked before
+anything is printed.
 """
 
 from __future__ import annotations
@@ -70,6 +71,10 @@ def main(argv: list[str] | None = None) -> int:
                                 f"{second.get(key)!r})")
         covers = {flag: coverage(results[path], source, model, f"{flag} {path}:{source}")
                   for flag, (path, source, model) in specs.items()}
+        counts = [results[path]["models"][model].get("samples") for path, _, model in specs.values()]
+        if counts[0] != counts[1]:
+            raise DataError(f"the two bands were scored at other sample counts ({counts[0]} against {counts[1]}); "
+                            "fewer samples make a narrower band")
         if len({len(c) for c in covers.values()}) != 1:
             raise DataError("the two bands were scored at other horizons")
     except (ConfigError, DataError) as exc:

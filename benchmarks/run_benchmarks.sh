@@ -982,7 +982,7 @@ at_commit 2f685f4 ${B#python } ${DEV/--samples 2/--samples 24} --perturb $REC+no
   --json $R/period-dev-band6-recorded.json
 python benchmarks/band_rule.py --candidate $R/period-dev-band6-recorded.json:i80-0515pm:band:ddim10+mu \
   --incumbent $R/period-dev-band6-recorded.json:i80-0515pm:factors:ddim10+mu
-# The band stays the factors: the band covers 0.982 / 0.953 / 0.970 / 0.971 / 0.972 there, the factors
+# The factors stay: the band covers 0.982 / 0.953 / 0.970 / 0.971 / 0.972 there, the factors
 # 0.960 / 0.944 / 0.962 / 0.961 / 0.964 (furthest outside 85-95%: 0.032 against 0.014)
 at_commit 2f685f4 ${B#python } --data $H --fit-data $U --fit-data $A --split test --samples 24 \
   --perturb $REC+noisy-future $BANDS --json $R/period-test-band6-recorded.json

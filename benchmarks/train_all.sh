@@ -431,9 +431,11 @@ V=benchmarks/results/twelve-val
 python benchmarks/ship_forecaster.py --view $V-none.json:us101 --view $V-noise0.06.json:i80-pairs \
   --view $V-noise0.12.json:i80-pairs --view $V-recorded.json:i80-pairs --ahead-of $V-none.json:us101:regressor-ngsim \
   --candidate twelve --incumbent crossfusor-ngsim
-# They did not win: 0.6087 against 0.6089 on the score, behind regressor-ngsim at 1 s on US-101 val
-# (0.749 against 0.729); ahead with the raw rows' own noise (0.700 against 0.770 at 1 s), behind on
-# the other three views. crossfusor-ngsim stays the six
+# They did not win: lower by 0.0002 on the score (0.6087 against 0.6089), but behind regressor-ngsim
+# at 1 s on US-101 val (0.749 against 0.729); ahead with the raw rows' own noise (0.700 against 0.770
+# at 1 s), behind with synthetic noise. crossfusor-ngsim stays the six, and the twelve's pool factors
+# were not fitted. (On the I-80 synthetic views the six's figures are not narrow6-val's: that file
+# scored both sources in one run, so its noise draws are others.)
 # The pool's band of its own (a scale and a floor per roughness bin on the pooled samples,
 # crossfusor.diffusion.bands) in place of its factors, if it wins its rule on the held-out period
 # (run_benchmarks.sh, period-dev-band6-recorded.json; written before its scores): the shipped six get it

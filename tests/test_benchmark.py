@@ -667,6 +667,14 @@ def test_a_band_scored_with_fewer_samples_than_it_was_fitted_at_says_so(tmp_path
         models = json.loads(out.read_text())["models"]
         assert models["mine:ddim10"]["samples"] == 6 and "band_warning" not in models["mine:ddim10"]
         assert models["mine:ddim2"]["samples"] == 20  # a sampler without a record of its own
+    # the pool at 3: fewer than fitted and under 2 a member, both said in one entry
+    assert main(["--data", str(data), "--models", "cv,mine:ddim10", "--checkpoint", f"mine={ckpt}", "--split", "all",
+                 "--seed", "0", "--no-progress", "--samples", "3", "--json", str(out)]) == 0
+    said = json.loads(out.read_text())["models"]["mine:ddim10"]["band_warning"].split("; ")
+    assert [s.split(":")[0] for s in said] == ["3 samples, fewer than the 6 its 90% band was fitted at",
+                                               "3 samples among 2 members"]
+    err = capsys.readouterr().err.splitlines()
+    assert len([line for line in err if line.startswith("warning: mine:ddim10: 3 samples")]) == 2
 
 
 def test_a_sampling_model_gets_its_band_recalibrated_online_per_window_size(tmp_path, capsys):
@@ -920,8 +928,9 @@ def test_the_band_rule_takes_the_band_nearer_85_to_95_percent(tmp_path, capsys, 
     monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
     main = importlib.import_module("band_rule").main
 
-    def result(path, covers, perturb="none"):
-        models = {m: {"by_source": {"data/src-a": {"coverage90": c}, "data/src-b": {"coverage90": [0.5] * len(c)}}}
+    def result(path, covers, perturb="none", samples=24):
+        models = {m: {"samples": samples, "by_source": {"data/src-a": {"coverage90": c},
+                                                        "data/src-b": {"coverage90": [0.5] * len(c)}}}
                   for m, c in covers.items()}
         path.write_text(json.dumps({"split": "val", "perturb": perturb, "n_windows": 10, "models": models}))
         return path
@@ -938,7 +947,10 @@ def test_the_band_rule_takes_the_band_nearer_85_to_95_percent(tmp_path, capsys, 
     assert main(args + ["--low", "0.80"]) == 0  # inside 0.80-0.95 is 0.86..0.90; factors 0.96 misses by 0.010
     assert capsys.readouterr().out.strip().endswith("the candidate's band replaces the incumbent's")
     other = result(tmp_path / "o.json", {"factors": [0.9] * 3}, perturb="noise:0.12")
+    fewer = result(tmp_path / "s.json", {"factors": [0.9] * 3}, samples=12)
     for given, says in (
+            (["--candidate", f"{f}:src-a:band:ddim10+mu", "--incumbent", f"{fewer}:src-a:factors"],
+             "the two bands were scored at other sample counts (24 against 12)"),
             (["--candidate", f"{f}:src-a:band:ddim10+mu", "--incumbent", f"{other}:src-a:factors"],
              "the two bands scored other windows (perturb: 'none' against 'noise:0.12')"),
             (["--candidate", f"{f}:src:band:ddim10+mu", "--incumbent", f"{f}:src-a:factors"], "'src' names 2 of its sources"),

@@ -698,5 +698,20 @@ def test_members_of_other_widths_share_a_sampler_and_other_steps_are_refused():
     with pytest.raises(AttributeError, match="members differ in config"):
         ens.config  # noqa: B018
     other = Ensemble([narrow, Crossfusor(tiny(steps=TINY["steps"] + 5), device="cpu")])
-    with pytest.raises(AttributeError, match="members differ in diffusion_steps"):
+    with pytest.raises(ConfigError, match=r"its members were trained with other diffusion steps \(20, 25\)"):
         other.diffusion_steps  # noqa: B018
+
+
+def test_the_commands_refuse_members_of_other_diffusion_steps_in_one_line(tmp_path, capsys):
+    from crossfusor.diffusion.calibration import main as calibrate_main
+    from crossfusor.evaluation.benchmark import main as benchmark_main
+
+    paths = [str(_fitted(steps=s)[0].save(tmp_path / f"m{s}.pt")) for s in (20, 25)]
+    data = save_platoons(cv_platoons(n=30), tmp_path / "p.npz")
+    joined = "+".join(paths)
+    for run in (lambda: calibrate_main(["--checkpoint", joined, "--data", str(data), "--samplers", "ddim2"]),
+                lambda: benchmark_main(["--data", str(data), "--models", "cv,ens:ddim2", "--checkpoint",
+                                        f"ens={joined}", "--split", "all", "--no-progress"])):
+        assert run() == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "its members were trained with other diffusion steps (20, 25)" in err[0], err

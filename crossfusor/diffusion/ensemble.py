@@ -147,7 +147,8 @@ class Ensemble(Predictor):
     @property
     def fitted_samples(self) -> int | None:
         """The sample count the pooled factors of the current sampler were fitted at; None if
-        it has none, or its record does not say."""
+        it has none, or its record does not say. Only the pool's own factors count: a pool
+        without them shows its members' bands, which need 2 samples a member."""
         spec = self.sampler_spec
         if spec not in self.spread_scale:
             return None
@@ -155,8 +156,18 @@ class Ensemble(Predictor):
 
     @property
     def diffusion_steps(self) -> int:
-        """The members' diffusion steps (members of other widths may share them)."""
-        return self._shared("diffusion_steps")
+        """The members' diffusion steps (members of other widths may share them).
+
+        Raises:
+            ConfigError: if the members were trained with other step counts (no one sampler
+                spec is checked against them all).
+        """
+        steps = sorted({getattr(m, "diffusion_steps") for m in self.members})
+        if len(steps) != 1:
+            raise ConfigError(f"{self.name}: its members were trained with other diffusion steps "
+                              f"({', '.join(map(str, steps))}); an ensemble's members share them",
+                              field="diffusion_steps")
+        return steps[0]
 
     @property
     def meta(self) -> dict:
