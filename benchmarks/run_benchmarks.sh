@@ -991,7 +991,7 @@ at_commit 2f685f4 ${B#python } --data $H --fit-data $U --fit-data $A --split tes
 # after the plain phase) and seed 1's (4.586); the pools of seed 0's three with seed 2's (six) and of
 # all three draws (nine), beside seed 0's three, on the stand-in (24 samples, 2 or 3 a member for the
 # nine; period-heldout-future-recorded-draws.json; written before its score, a measurement, nothing
-# chosen on it; seeds 0 and 1's six there: period-heldout-future-recorded-twelve.json)
+# chosen on it; seeds 0 and 1's six there, with its paired figures: period-heldout-future-recorded-six.json)
 PD2=${PD/--seed 0/--seed 2}
 PD=$PD2 plain_phase period-s2
 for m in aug share1 range; do
