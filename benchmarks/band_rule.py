@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 from horizon_rule import SAME_WINDOWS
-from ship_forecaster import parse_ahead
+from ship_forecaster import parse_ahead, source_part
 from tables import read_result
 
 from crossfusor.errors import ConfigError, DataError
@@ -30,13 +30,7 @@ from crossfusor.errors import ConfigError, DataError
 
 def coverage(result: dict, source: str, model: str, where: str) -> np.ndarray:
     """[H] the 90% band's coverage of `model` on the one source of `result` naming `source`."""
-    if model not in result["models"]:
-        raise DataError(f"{where}: no model {model!r} (it has {', '.join(result['models'])})")
-    parts = result["models"][model].get("by_source", {})
-    names = [s for s in parts if source in s]
-    if len(names) != 1:
-        raise DataError(f"{where}: {source!r} names {len(names)} of its sources (it has: {', '.join(parts) or 'none'})")
-    cover = parts[names[0]].get("coverage90")
+    cover = source_part(result, source, model, where).get("coverage90")
     if not cover or any(c is None for c in cover):
         raise DataError(f"{where}: no 90% band coverage for {model!r} (a point forecast, or one sample?)")
     return np.asarray(cover, dtype=float)
@@ -57,12 +51,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if not 0 <= args.low < args.high <= 1:
             raise ConfigError(f"--low {args.low} --high {args.high}: need 0 <= low < high <= 1")
-        specs = {}
-        for flag, given in (("--candidate", args.candidate), ("--incumbent", args.incumbent)):
-            try:
-                specs[flag] = parse_ahead(given)
-            except ConfigError:
-                raise ConfigError(f"{flag} {given!r}: expected FILE.json:SOURCE:MODEL") from None
+        specs = {flag: parse_ahead(given, flag)
+                 for flag, given in (("--candidate", args.candidate), ("--incumbent", args.incumbent))}
         results = {path: read_result(path) for path, _, _ in specs.values()}
         first, second = (results[path] for path, _, _ in specs.values())
         for key in SAME_WINDOWS:

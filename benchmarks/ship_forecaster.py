@@ -36,15 +36,20 @@ from crossfusor.checkpoint import file_sha256, forecast_digest
 from crossfusor.errors import CheckpointError, ConfigError, DataError
 
 
-def view_ratios(result: dict, source: str, model: str, where: str) -> np.ndarray:
-    """[H] RMSE / CV of `model` on the one source of `result` whose path contains `source`."""
+def source_part(result: dict, source: str, model: str, where: str) -> dict:
+    """`model`'s figures on the one source of `result` whose path contains `source`."""
     if model not in result["models"]:
         raise DataError(f"{where}: no model {model!r} (it has {', '.join(result['models'])})")
-    names = [s for s in result["models"][model].get("by_source", {}) if source in s]
+    parts = result["models"][model].get("by_source", {})
+    names = [s for s in parts if source in s]
     if len(names) != 1:
-        have = ", ".join(result["models"][model].get("by_source", {})) or "none"
-        raise DataError(f"{where}: {source!r} names {len(names)} of its sources (it has: {have})")
-    ratios = result["models"][model]["by_source"][names[0]].get("rmse_ratio_cv")
+        raise DataError(f"{where}: {source!r} names {len(names)} of its sources (it has: {', '.join(parts) or 'none'})")
+    return parts[names[0]]
+
+
+def view_ratios(result: dict, source: str, model: str, where: str) -> np.ndarray:
+    """[H] RMSE / CV of `model` on the one source of `result` whose path contains `source`."""
+    ratios = source_part(result, source, model, where).get("rmse_ratio_cv")
     if ratios is None:
         raise DataError(f"{where}: no RMSE / CV for {model!r} (scored without cv?)")
     ratios = np.asarray([np.nan if r is None else r for r in ratios], dtype=float)
@@ -113,12 +118,12 @@ def parse_view(spec: str) -> tuple[Path, str]:
     return Path(path), source
 
 
-def parse_ahead(spec: str) -> tuple[Path, str, str]:
+def parse_ahead(spec: str, flag: str = "--ahead-of") -> tuple[Path, str, str]:
     """FILE.json:SOURCE:MODEL; MODEL may hold a sampler (NAME:ddim10+mu), SOURCE no ':'."""
     path, sep, rest = spec.partition(".json:")
     source, colon, model = rest.partition(":")
     if not sep or not path or not source or not colon or not model:
-        raise ConfigError(f"--ahead-of {spec!r}: expected FILE.json:SOURCE:MODEL")
+        raise ConfigError(f"{flag} {spec!r}: expected FILE.json:SOURCE:MODEL")
     return Path(path + ".json"), source, model
 
 

@@ -422,10 +422,9 @@ E12=$N6+$EW6
 TW="--samples 24 --seed 0 --no-progress --models cv,crossfusor-ngsim,regressor-ngsim,twelve"
 TW="$TW --checkpoint crossfusor-ngsim=$N6 --checkpoint twelve=$E12"
 python -m crossfusor.evaluation.benchmark --data $U --split val $TW --json benchmarks/results/twelve-val-none.json
-for p in noise:0.06 noise:0.12 recorded-noise:$U@held-out; do
-  f=${p%%:*}; f=${f/recorded-noise/recorded}; [ $f = noise ] && f=${p/:/}
-  python -m crossfusor.evaluation.benchmark --data $I --split val $TW --perturb $p \
-    --json benchmarks/results/twelve-val-$f.json
+for v in noise0.06=noise:0.06 noise0.12=noise:0.12 recorded=recorded-noise:$U@held-out; do  # FILE=PERTURBATION
+  python -m crossfusor.evaluation.benchmark --data $I --split val $TW --perturb ${v#*=} \
+    --json benchmarks/results/twelve-val-${v%%=*}.json
 done
 V=benchmarks/results/twelve-val
 python benchmarks/ship_forecaster.py --view $V-none.json:us101 --view $V-noise0.06.json:i80-pairs \

@@ -81,6 +81,8 @@ class Ensemble(Predictor):
         `record` (`crossfusor.diffusion.calibration.calibration_record`: how they were fitted)
         for the samplers `fitted` now; the records of samplers fitted before are kept."""
         key = member_key(paths)
+        if record is not None:  # as `from_files` would read them back
+            self.calibration_records.update({spec: record for spec in fitted or []})
         for m, path in zip(self.members, paths, strict=True):
             m.meta.setdefault(ENSEMBLE_CALIBRATION, {})[key] = dict(self.spread_scale)
             if record is not None:

@@ -32,6 +32,7 @@ from crossfusor.checkpoint import load_checkpoint, load_state, save_checkpoint
 from crossfusor.data.augment import Augmentation, perturb, perturb_scored, perturb_windows
 from crossfusor.data.windows import FUT, History, PlatoonWindows, future_times
 from crossfusor.diffusion.bands import SpreadBand
+from crossfusor.diffusion.calibration import calibration_records
 from crossfusor.diffusion.config import CrossfusorConfig
 from crossfusor.diffusion.network import CrossfusorNet, diffusion_loss, regression_loss
 from crossfusor.diffusion.runtime import RUNTIMES, OnnxNet
@@ -105,8 +106,6 @@ class Crossfusor(Predictor):
     def fitted_samples(self) -> int | None:
         """The sample count the current sampler's band (or factors) was fitted at; None if it
         has none, or its record does not say. Fewer samples give a narrower band than fitted."""
-        from crossfusor.diffusion.calibration import calibration_records
-
         spec = self.sampler_spec
         if spec not in self.spread_band and spec not in self.spread_scale:
             return None
